@@ -1,0 +1,32 @@
+//! The mass matrix `A(q)` of (33): `A = J^T M J` summed over bodies, computed as composite
+//! inertias. `A_ji = S_j . (I^c_i S_i)` where `I^c_i` is the inertia of bodies i..n about `O0`:
+//! the cut-set suffix sum applied to unit accelerations of joint i.
+
+use nalgebra::DMatrix;
+
+use super::kinematics::{update_inertia, update_joint};
+use crate::data::Data;
+use crate::error::Result;
+use crate::model::Model;
+
+/// `A(q)`, full symmetric, into `data.mass_matrix`.
+pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>> {
+    let n = model.nv();
+    super::check("q", q, n)?;
+    for (i, &qi) in q.iter().enumerate() {
+        update_joint(model, data, i, qi);
+        update_inertia(model, data, i);
+    }
+    for i in (0..n).rev() {
+        if i + 1 < n {
+            data.inertia[i] = data.inertia[i].add(&data.inertia[i + 1]);
+        }
+        let f = data.inertia[i].mul(&data.subspace[i]);
+        for j in 0..=i {
+            let a = data.subspace[j].dot(&f);
+            data.mass_matrix[(j, i)] = a;
+            data.mass_matrix[(i, j)] = a;
+        }
+    }
+    Ok(&data.mass_matrix)
+}

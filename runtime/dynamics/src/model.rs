@@ -1,0 +1,408 @@
+//! The immutable robot model: an open kinematic chain of `n` one-degree-of-freedom joints.
+//!
+//! # Frames
+//! * **World frame** `O0 x0 y0 z0`: the base frame of the paper; gravity is given in it.
+//! * **Joint frame i** (i = 0..n-1 in code, joint i+1 in the paper): attached to body i, origin `o_i`
+//!   on the joint axis. At `q_i = 0` it sits at [`Joint::placement`] relative to joint frame i-1
+//!   (joint frame -1 is the world frame). Kinematics:
+//!   `T_world_i(q) = T_world_(i-1)(q) * placement_i * J_i(q_i)`, with `J_i` the rotation by `q_i`
+//!   about `axis` (revolute) or the translation `q_i * axis` (prismatic).
+//! * Body i (link i of the paper) is rigidly attached to joint frame i; its centre of mass `C_i`
+//!   and inertia tensor are given in joint frame i.
+//!
+//! In the paper's energy graph the contact point `C_{i-1,i}` of joint i is the joint-frame origin
+//! `o_i`: for a revolute joint it lies on the axis and is fixed in both adjacent links; for a
+//! prismatic joint it is fixed in body i and slides along the axis relative to body i-1.
+
+use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use crate::error::{Error, Result};
+
+/// Kind of a one-degree-of-freedom joint (the paper's "fifth class" joints).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointKind {
+    /// Rotation about the axis; `q` in rad, torque in N m.
+    Revolute,
+    /// Translation along the axis; `q` in m, force in N.
+    Prismatic,
+}
+
+/// Joint limits. Position limits are required; velocity, acceleration and effort limits are
+/// optional (the planner enforces what is given).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Limits {
+    pub lower: f64,
+    pub upper: f64,
+    pub velocity: Option<f64>,
+    pub acceleration: Option<f64>,
+    pub effort: Option<f64>,
+}
+
+impl Limits {
+    /// Unlimited motion (all limits infinite / absent).
+    pub const NONE: Limits = Limits {
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+        velocity: None,
+        acceleration: None,
+        effort: None,
+    };
+}
+
+/// Mass properties of one body.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Inertia {
+    /// Mass [kg].
+    pub mass: f64,
+    /// Centre of mass `C_i` in joint frame i [m].
+    pub com: Vector3<f64>,
+    /// Inertia tensor about the centre of mass, in the axes of joint frame i [kg m^2].
+    pub inertia_com: Matrix3<f64>,
+}
+
+impl Inertia {
+    /// A point mass at `com`.
+    pub fn point(mass: f64, com: Vector3<f64>) -> Self {
+        Inertia {
+            mass,
+            com,
+            inertia_com: Matrix3::zeros(),
+        }
+    }
+
+    /// The sum of two bodies expressed in the same frame (used to merge fixed joints).
+    pub fn merged(&self, other: &Inertia) -> Inertia {
+        let mass = self.mass + other.mass;
+        if mass <= 0.0 {
+            return Inertia {
+                mass: 0.0,
+                com: Vector3::zeros(),
+                inertia_com: self.inertia_com + other.inertia_com,
+            };
+        }
+        let com = (self.com * self.mass + other.com * other.mass) / mass;
+        let shift = |m: f64, d: Vector3<f64>| m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
+        let inertia_com = self.inertia_com
+            + shift(self.mass, self.com - com)
+            + other.inertia_com
+            + shift(other.mass, other.com - com);
+        Inertia {
+            mass,
+            com,
+            inertia_com,
+        }
+    }
+
+    /// The same body seen from a frame in which the body's frame is at `pose`.
+    pub fn transformed(&self, pose: &Isometry3<f64>) -> Inertia {
+        let r = pose.rotation.to_rotation_matrix().into_inner();
+        Inertia {
+            mass: self.mass,
+            com: pose.transform_point(&self.com.into()).coords,
+            inertia_com: r * self.inertia_com * r.transpose(),
+        }
+    }
+}
+
+/// One joint and the body that follows it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// Unit joint axis in joint frame i (`e_3^(i)` of the paper when it is the z axis).
+    pub axis: Unit<Vector3<f64>>,
+    /// Pose of joint frame i relative to joint frame i-1 (or the world) at `q_i = 0`.
+    pub placement: Isometry3<f64>,
+    pub limits: Limits,
+    /// Body i, rigidly attached to joint frame i.
+    pub body: Inertia,
+}
+
+/// Where each part of a joint came from in its file, for error messages
+/// (e.g. `joints[2].body.mass`, `links[1].mass`, `link 'forearm' <inertial><mass>`).
+#[derive(Debug, Clone, Default)]
+pub struct FieldPaths {
+    pub joint: String,
+    pub kind: String,
+    pub axis: String,
+    pub placement: String,
+    pub limits: String,
+    pub mass: String,
+    pub com: String,
+    pub inertia: String,
+}
+
+impl FieldPaths {
+    /// Paths `{prefix}.{name}` for every part, with the body fields under `{prefix}.{body}`.
+    pub fn under(prefix: &str, body: Option<&str>) -> Self {
+        let b = match body {
+            Some(b) => format!("{prefix}.{b}"),
+            None => prefix.to_owned(),
+        };
+        FieldPaths {
+            joint: prefix.to_owned(),
+            kind: format!("{prefix}.type"),
+            axis: format!("{prefix}.axis"),
+            placement: format!("{prefix}.placement"),
+            limits: format!("{prefix}.limits"),
+            mass: format!("{b}.mass"),
+            com: format!("{b}.com"),
+            inertia: format!("{b}.inertia"),
+        }
+    }
+}
+
+/// A joint as read from a file, before validation.
+#[derive(Debug, Clone)]
+pub struct JointSpec {
+    pub name: String,
+    pub kind: JointKind,
+    pub axis: Vector3<f64>,
+    pub placement_rotation: Matrix3<f64>,
+    pub placement_translation: Vector3<f64>,
+    pub limits: Limits,
+    pub body: Inertia,
+    pub fields: FieldPaths,
+}
+
+/// How strictly bodies are checked.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Validation {
+    /// Accept bodies that are not physical rigid bodies on their own: zero mass, or an inertia that
+    /// is only positive semi-definite or violates the triangle inequality. Such "bodies" appear in
+    /// textbook models (Corke's PUMA 560 link 1 is a massless link with inertia about one axis only).
+    /// Negative masses, negative principal moments and asymmetric tensors are always refused.
+    pub allow_degenerate_bodies: bool,
+}
+
+/// `R(q) = a + sin(q) b + (1 - cos q) c`: placement rotation times the Rodrigues rotation about the
+/// axis, expanded once at load time so that the kinematics costs 18 multiply-adds per joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct JointCache {
+    pub(crate) rot_a: Matrix3<f64>,
+    pub(crate) rot_b: Matrix3<f64>,
+    pub(crate) rot_c: Matrix3<f64>,
+    /// Placement translation (joint frame i-1).
+    pub(crate) trans: Vector3<f64>,
+    /// Placement rotation times the axis (the axis in joint frame i-1 axes, prismatic joints).
+    pub(crate) axis_parent: Vector3<f64>,
+    pub(crate) axis: Vector3<f64>,
+    pub(crate) revolute: bool,
+}
+
+/// The immutable model of an open chain. Build it with a loader ([`crate::load`]) or
+/// [`Model::from_specs`]; every algorithm takes `&Model` and a [`crate::Data`] workspace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    pub name: String,
+    pub joints: Vec<Joint>,
+    /// Gravitational acceleration in the world frame [m/s^2] (e.g. `[0, 0, -9.81]`).
+    pub gravity: Vector3<f64>,
+    /// Tool (gripper) frame relative to the last joint frame; identity if the file gives none.
+    pub tool: Isometry3<f64>,
+    pub(crate) cache: Vec<JointCache>,
+}
+
+const ROTATION_TOL: f64 = 1e-9;
+const INERTIA_TOL: f64 = 1e-9;
+
+fn finite_vec(v: &Vector3<f64>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn fmt_vec(v: &Vector3<f64>) -> String {
+    format!("[{}, {}, {}]", v.x, v.y, v.z)
+}
+
+fn fmt_mat(m: &Matrix3<f64>) -> String {
+    let row = |i: usize| format!("[{}, {}, {}]", m[(i, 0)], m[(i, 1)], m[(i, 2)]);
+    format!("[{}, {}, {}]", row(0), row(1), row(2))
+}
+
+impl Model {
+    /// Validate joint specifications and build the model. `source` names the file in errors.
+    pub fn from_specs(
+        source: &str,
+        name: &str,
+        specs: Vec<JointSpec>,
+        gravity: Vector3<f64>,
+        tool: Isometry3<f64>,
+        validation: Validation,
+    ) -> Result<Model> {
+        if specs.is_empty() {
+            return Err(Error::invalid(source, "joints", "[]", "the chain has no joints (n = 0)"));
+        }
+        if !finite_vec(&gravity) {
+            return Err(Error::invalid(source, "gravity", fmt_vec(&gravity), "not finite"));
+        }
+        let mut joints = Vec::with_capacity(specs.len());
+        for spec in specs {
+            joints.push(validate_joint(source, spec, validation)?);
+        }
+        Ok(Model::new(name, joints, gravity, tool))
+    }
+
+    /// Build from already validated joints (used by generators of random test chains).
+    pub fn new(name: &str, joints: Vec<Joint>, gravity: Vector3<f64>, tool: Isometry3<f64>) -> Model {
+        let cache = joints.iter().map(JointCache::new).collect();
+        Model {
+            name: name.to_owned(),
+            joints,
+            gravity,
+            tool,
+            cache,
+        }
+    }
+
+    /// Number of degrees of freedom `n`.
+    pub fn nv(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// The same model with another gravity vector.
+    pub fn with_gravity(mut self, gravity: Vector3<f64>) -> Model {
+        self.gravity = gravity;
+        self
+    }
+}
+
+impl JointCache {
+    fn new(j: &Joint) -> Self {
+        let r0 = j.placement.rotation.to_rotation_matrix().into_inner();
+        let k = j.axis.into_inner().cross_matrix();
+        let revolute = j.kind == JointKind::Revolute;
+        let (rot_b, rot_c) = if revolute {
+            (r0 * k, r0 * k * k)
+        } else {
+            (Matrix3::zeros(), Matrix3::zeros())
+        };
+        JointCache {
+            rot_a: r0,
+            rot_b,
+            rot_c,
+            trans: j.placement.translation.vector,
+            axis_parent: r0 * j.axis.into_inner(),
+            axis: j.axis.into_inner(),
+            revolute,
+        }
+    }
+}
+
+fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
+    let f = &s.fields;
+    if !finite_vec(&s.axis) {
+        return Err(Error::invalid(source, &f.axis, fmt_vec(&s.axis), "not finite"));
+    }
+    let norm = s.axis.norm();
+    if norm < 1e-12 {
+        return Err(Error::invalid(source, &f.axis, fmt_vec(&s.axis), "the joint axis is the zero vector"));
+    }
+    let r = s.placement_rotation;
+    if !r.iter().all(|x| x.is_finite()) || !finite_vec(&s.placement_translation) {
+        return Err(Error::invalid(
+            source,
+            &f.placement,
+            format!("rotation {} translation {}", fmt_mat(&r), fmt_vec(&s.placement_translation)),
+            "not finite",
+        ));
+    }
+    let orth = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if orth > ROTATION_TOL || r.determinant() < 0.0 {
+        return Err(Error::invalid(
+            source,
+            format!("{}.rotation", f.placement),
+            fmt_mat(&r),
+            format!("not a rotation matrix (|R^T R - 1| = {orth:.3e}, det = {:.6})", r.determinant()),
+        ));
+    }
+    let lim = s.limits;
+    if lim.lower.is_nan() || lim.upper.is_nan() || lim.lower > lim.upper {
+        return Err(Error::invalid(
+            source,
+            &f.limits,
+            format!("[{}, {}]", lim.lower, lim.upper),
+            "lower limit must not exceed upper limit",
+        ));
+    }
+    for (what, val) in [("velocity", lim.velocity), ("acceleration", lim.acceleration), ("effort", lim.effort)] {
+        if let Some(x) = val
+            && !(x.is_finite() && x > 0.0)
+        {
+            return Err(Error::invalid(
+                source,
+                format!("{}.{what}", f.limits),
+                x,
+                "a limit must be a positive finite number",
+            ));
+        }
+    }
+    validate_body(source, f, &s.body, v)?;
+    let rotation = UnitQuaternion::from_matrix_eps(&r, 1e-15, 100, UnitQuaternion::identity());
+    Ok(Joint {
+        name: s.name,
+        kind: s.kind,
+        axis: Unit::new_normalize(s.axis),
+        placement: Isometry3::from_parts(Translation3::from(s.placement_translation), rotation),
+        limits: lim,
+        body: s.body,
+    })
+}
+
+fn validate_body(source: &str, f: &FieldPaths, b: &Inertia, v: Validation) -> Result<()> {
+    if !b.mass.is_finite() || b.mass < 0.0 || (b.mass == 0.0 && !v.allow_degenerate_bodies) {
+        let reason = if b.mass == 0.0 {
+            "mass must be positive (a massless link is accepted only with `allow_degenerate_bodies` / --allow-degenerate-bodies)"
+        } else {
+            "mass must be a positive finite number"
+        };
+        return Err(Error::invalid(source, &f.mass, b.mass, reason));
+    }
+    if !finite_vec(&b.com) {
+        return Err(Error::invalid(source, &f.com, fmt_vec(&b.com), "not finite"));
+    }
+    let i = b.inertia_com;
+    if !i.iter().all(|x| x.is_finite()) {
+        return Err(Error::invalid(source, &f.inertia, fmt_mat(&i), "not finite"));
+    }
+    let scale = i.abs().max().max(f64::MIN_POSITIVE);
+    let asym = (i - i.transpose()).abs().max();
+    if asym > INERTIA_TOL * scale {
+        return Err(Error::invalid(source, &f.inertia, fmt_mat(&i), format!("not symmetric (|I - I^T| = {asym:.3e})")));
+    }
+    let eig = i.symmetric_eigenvalues();
+    let (e_min, e_max) = (eig.min(), eig.max());
+    let tol = INERTIA_TOL * scale;
+    if e_min < -tol {
+        return Err(Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            format!("not positive semi-definite (smallest principal moment {e_min:.6e})"),
+        ));
+    }
+    if v.allow_degenerate_bodies {
+        return Ok(());
+    }
+    if e_min <= tol {
+        return Err(Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            format!("not positive definite (smallest principal moment {e_min:.6e}); pass --allow-degenerate-bodies for idealised links"),
+        ));
+    }
+    let sum = eig.sum();
+    if 2.0 * e_max > sum + tol {
+        return Err(Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            format!(
+                "principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle inequality (largest exceeds the sum of the others)",
+                eig[0], eig[1], eig[2]
+            ),
+        ));
+    }
+    Ok(())
+}

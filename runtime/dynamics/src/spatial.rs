@@ -1,0 +1,191 @@
+//! Spatial (6D) vectors in the world frame, referred to the world origin `O0`.
+//!
+//! The paper's across and through variables are absolute, world-frame vectors. Referring every
+//! moment to the one point `O0` turns the cut-set equations of both graphs G_p and G_r into plain
+//! sums along the chain (the connection terms `rho x F` of (19) become part of the moment about
+//! `O0`), which is what lets the fast path apply `P^-1` as a suffix sum without frame changes.
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// A twist: angular velocity `ang` and the velocity `lin` of the body point that is at `O0`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Motion {
+    pub ang: Vector3<f64>,
+    pub lin: Vector3<f64>,
+}
+
+/// A wrench: moment `ang` about `O0` and force `lin`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Force {
+    pub ang: Vector3<f64>,
+    pub lin: Vector3<f64>,
+}
+
+impl Motion {
+    pub const ZERO: Motion = Motion {
+        ang: Vector3::new(0.0, 0.0, 0.0),
+        lin: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// `self * s` for a scalar.
+    #[inline]
+    pub fn scale(&self, s: f64) -> Motion {
+        Motion {
+            ang: self.ang * s,
+            lin: self.lin * s,
+        }
+    }
+
+    #[inline]
+    pub fn add(&self, o: &Motion) -> Motion {
+        Motion {
+            ang: self.ang + o.ang,
+            lin: self.lin + o.lin,
+        }
+    }
+
+    /// Motion cross product `self x m` (the derivative of `m` moving with twist `self`).
+    #[inline]
+    pub fn cross(&self, m: &Motion) -> Motion {
+        Motion {
+            ang: self.ang.cross(&m.ang),
+            lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
+        }
+    }
+
+    /// Force cross product `self x* f`.
+    #[inline]
+    pub fn cross_force(&self, f: &Force) -> Force {
+        Force {
+            ang: self.ang.cross(&f.ang) + self.lin.cross(&f.lin),
+            lin: self.ang.cross(&f.lin),
+        }
+    }
+
+    /// Power pairing `self . f`.
+    #[inline]
+    pub fn dot(&self, f: &Force) -> f64 {
+        self.ang.dot(&f.ang) + self.lin.dot(&f.lin)
+    }
+
+    /// Velocity of the body point at `p` (world coordinates).
+    #[inline]
+    pub fn point_velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.lin + self.ang.cross(p)
+    }
+
+    #[inline]
+    pub fn to_vector(self) -> Vector6<f64> {
+        Vector6::new(self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z)
+    }
+
+    #[inline]
+    pub fn from_vector(v: &Vector6<f64>) -> Motion {
+        Motion {
+            ang: Vector3::new(v[0], v[1], v[2]),
+            lin: Vector3::new(v[3], v[4], v[5]),
+        }
+    }
+}
+
+impl Force {
+    pub const ZERO: Force = Force {
+        ang: Vector3::new(0.0, 0.0, 0.0),
+        lin: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    #[inline]
+    pub fn add(&self, o: &Force) -> Force {
+        Force {
+            ang: self.ang + o.ang,
+            lin: self.lin + o.lin,
+        }
+    }
+
+    #[inline]
+    pub fn sub(&self, o: &Force) -> Force {
+        Force {
+            ang: self.ang - o.ang,
+            lin: self.lin - o.lin,
+        }
+    }
+
+    /// A force `f` applied at point `p` plus a couple `n` (all world coordinates).
+    #[inline]
+    pub fn at_point(f: &Vector3<f64>, n: &Vector3<f64>, p: &Vector3<f64>) -> Force {
+        Force {
+            ang: n + p.cross(f),
+            lin: *f,
+        }
+    }
+
+    /// Moment about point `p` instead of `O0`.
+    #[inline]
+    pub fn moment_about(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.ang - p.cross(&self.lin)
+    }
+
+    #[inline]
+    pub fn to_vector(self) -> Vector6<f64> {
+        Vector6::new(self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z)
+    }
+}
+
+/// Rigid-body inertia about `O0` in world axes: mass `m`, first moment `h = m c` and rotational
+/// inertia `i_o` about `O0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidInertia {
+    pub m: f64,
+    pub h: Vector3<f64>,
+    pub i_o: Matrix3<f64>,
+}
+
+impl RigidInertia {
+    pub const ZERO: RigidInertia = RigidInertia {
+        m: 0.0,
+        h: Vector3::new(0.0, 0.0, 0.0),
+        i_o: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
+    /// From mass, world centre of mass `c` and the world-axes inertia about the centre of mass.
+    #[inline]
+    pub fn new(m: f64, c: &Vector3<f64>, i_c: &Matrix3<f64>) -> Self {
+        let h = c * m;
+        // I_O = I_C + m ([c]x)^T [c]x = I_C + m (|c|^2 1 - c c^T)
+        let mut i_o = *i_c - (h * c.transpose());
+        let d = m * c.norm_squared();
+        i_o[(0, 0)] += d;
+        i_o[(1, 1)] += d;
+        i_o[(2, 2)] += d;
+        RigidInertia { m, h, i_o }
+    }
+
+    #[inline]
+    pub fn add(&self, o: &RigidInertia) -> RigidInertia {
+        RigidInertia {
+            m: self.m + o.m,
+            h: self.h + o.h,
+            i_o: self.i_o + o.i_o,
+        }
+    }
+
+    /// Momentum `I v`.
+    #[inline]
+    pub fn mul(&self, v: &Motion) -> Force {
+        Force {
+            ang: self.i_o * v.ang + self.h.cross(&v.lin),
+            lin: v.lin * self.m - self.h.cross(&v.ang),
+        }
+    }
+
+    /// The 6x6 matrix in (angular, linear) order.
+    pub fn to_matrix(&self) -> Matrix6<f64> {
+        let hx = self.h.cross_matrix();
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.i_o);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-hx));
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.m));
+        m
+    }
+}
