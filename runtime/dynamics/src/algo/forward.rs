@@ -53,8 +53,8 @@ pub fn forward_dynamics<'d>(
         let ia = data.art_inertia[i];
         let u_vec = ia * s;
         let d = s.dot(&u_vec);
-        let scale = ia.abs().max();
-        if !(d > 1e-14 * scale.max(f64::MIN_POSITIVE)) {
+        let scale = (0..6).map(|k| ia[(k, k)]).sum::<f64>();
+        if !(d > 1e-14 * scale) {
             return Err(Error::Singular {
                 joint: i,
                 name: model.joints[i].name.clone(),

@@ -8,7 +8,7 @@
 
 use nalgebra::DVector;
 
-use super::kinematics::{update_inertia, update_joint};
+use super::kinematics::update_joint;
 use crate::data::{Data, ExternalWrench};
 use crate::error::Result;
 use crate::model::Model;
@@ -52,16 +52,26 @@ pub(crate) fn rnea(
     };
     for i in 0..n {
         update_joint(model, data, i, q[i]);
-        update_inertia(model, data, i);
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);
         let v = v_parent.add(&sv);
         let a = a_parent.add(&s.scale(qdd[i])).add(&v.cross(&sv));
-        let inertia = &data.inertia[i];
-        let mut f = inertia.mul(&a).add(&v.cross_force(&inertia.mul(&v)));
+        // Terminal equations (17)-(18) at the mass centre, the inertia kept in body axes:
+        // F = m a_C, N_C = R (I R^T w' + (R^T w) x I R^T w); then the moment is referred to O0.
+        let body = &model.joints[i].body;
+        let (c, r) = (data.com[i], data.rotation[i]);
+        let w = v.ang;
+        let a_c = a.point_velocity(&c) + w.cross(&v.point_velocity(&c));
+        let f_lin = a_c * body.mass;
+        let (w_b, wd_b) = (r.tr_mul(&w), r.tr_mul(&a.ang));
+        let n_c = r * (body.inertia_com * wd_b + w_b.cross(&(body.inertia_com * w_b)));
+        let mut f = Force {
+            ang: n_c + c.cross(&f_lin),
+            lin: f_lin,
+        };
         if let Some(ext) = f_ext {
             let w = &ext[i];
-            f = f.sub(&Force::at_point(&w.force, &w.couple, &data.com[i]));
+            f = f.sub(&Force::at_point(&w.force, &w.couple, &c));
         }
         data.velocity[i] = v;
         data.acceleration[i] = a;

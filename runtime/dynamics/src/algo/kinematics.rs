@@ -49,8 +49,7 @@ pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
 #[inline(always)]
 pub(crate) fn update_inertia(model: &Model, data: &mut Data, i: usize) {
     let b = &model.joints[i].body;
-    let r = &data.rotation[i];
-    data.inertia[i] = RigidInertia::new(b.mass, &data.com[i], &(r * b.inertia_com * r.transpose()));
+    data.inertia[i] = RigidInertia::new(b.mass, &data.com[i], &rotate_symmetric(&data.rotation[i], &b.inertia_com));
 }
 
 /// Poses of all joint frames, centres of mass, axes and motion subspaces for `q`.
@@ -71,4 +70,14 @@ pub fn tool_pose(model: &Model, data: &Data) -> (Matrix3<f64>, Vector3<f64>) {
         r * t.rotation.to_rotation_matrix().into_inner(),
         data.origin[n] + r * t.translation.vector,
     )
+}
+
+/// `R S R^T` for a symmetric `S`, forming only the six distinct entries (45 multiplications
+/// instead of 54).
+#[inline(always)]
+pub(crate) fn rotate_symmetric(r: &Matrix3<f64>, s: &Matrix3<f64>) -> Matrix3<f64> {
+    let m = r * s;
+    let e = |i: usize, j: usize| m[(i, 0)] * r[(j, 0)] + m[(i, 1)] * r[(j, 1)] + m[(i, 2)] * r[(j, 2)];
+    let (xx, xy, xz, yy, yz, zz) = (e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2));
+    Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }

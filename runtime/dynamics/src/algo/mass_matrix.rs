@@ -22,10 +22,16 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
             data.inertia[i] = data.inertia[i].add(&data.inertia[i + 1]);
         }
         let f = data.inertia[i].mul(&data.subspace[i]);
-        for j in 0..=i {
-            let a = data.subspace[j].dot(&f);
-            data.mass_matrix[(j, i)] = a;
-            data.mass_matrix[(i, j)] = a;
+        // column i, rows 0..=i: contiguous in column-major storage
+        let column = &mut data.mass_matrix.as_mut_slice()[i * n..i * n + i + 1];
+        for (a, s) in column.iter_mut().zip(&data.subspace) {
+            *a = s.dot(&f);
+        }
+    }
+    // mirror the upper triangle
+    for i in 0..n {
+        for j in 0..i {
+            data.mass_matrix[(i, j)] = data.mass_matrix[(j, i)];
         }
     }
     Ok(&data.mass_matrix)
