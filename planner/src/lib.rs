@@ -1,1 +1,32 @@
+//! # tellegen-planner
+//!
+//! Inverse kinematics and joint trajectories that enforce the joint limits. Pure computation, no
+//! IO: the planner process (issue 3) wraps it.
+//!
+//! * [`ik`]: closed-form inverse kinematics of the paper's planar 3R arm with the redundancy
+//!   resolved by a stated criterion (minimum feasible task time under the trapezoid limits);
+//! * [`profile`]: synchronised trapezoidal velocity profiles (all joints share the acceleration
+//!   phase, so the motion is a straight line in joint space) that enforce velocity, acceleration
+//!   and position limits, or refuse the task with the reason and the minimum feasible time.
 
+pub mod ik;
+pub mod profile;
+
+/// Errors of planning: every variant says why and, where it exists, what would work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("target ({x:.4}, {y:.4}) m is out of reach (reach {reach:.4} m)")]
+    Unreachable { x: f64, y: f64, reach: f64 },
+    #[error("no inverse-kinematics solution of ({x:.4}, {y:.4}) m lies within the joint limits")]
+    OutsideLimits { x: f64, y: f64 },
+    #[error("joint {joint}: position {value:.6} outside its limits [{lower:.6}, {upper:.6}]")]
+    PositionLimit { joint: usize, value: f64, lower: f64, upper: f64 },
+    #[error("task time {requested:.4} s is too short for the velocity/acceleration limits ({binding}); minimum feasible time {minimum:.4} s")]
+    TooShort { requested: f64, minimum: f64, binding: String },
+    #[error("joint {joint} has no {what} limit; a trapezoid needs positive finite velocity and acceleration limits")]
+    MissingLimit { joint: usize, what: &'static str },
+    #[error("invalid argument: {0}")]
+    Invalid(String),
+    #[error("model is not a planar 3R arm: {0}")]
+    NotPlanar3R(String),
+}

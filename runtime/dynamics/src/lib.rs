@@ -22,6 +22,7 @@ pub mod graph;
 pub mod load;
 pub mod model;
 pub mod paper;
+pub mod paper3r;
 #[cfg(feature = "sample")]
 pub mod sample;
 pub mod spatial;
