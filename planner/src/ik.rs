@@ -175,7 +175,7 @@ pub fn resolve_point_to_point(arm: &Planar3R, a: [f64; 2], b: [f64; 2], limits: 
         }
     }
     let mut best: Option<((f64, f64), Resolution)> = None;
-    let mut search = |center: [f64; 2], half: f64, step: f64, best: &mut Option<((f64, f64), Resolution)>| {
+    let search = |center: [f64; 2], half: f64, step: f64, best: &mut Option<((f64, f64), Resolution)>| {
         let steps = (half / step).round() as i64;
         let sols_a: Vec<(f64, Vec<[f64; 3]>)> =
             (-steps..=steps).map(|k| center[0] + k as f64 * step).map(|p| (p, arm.solve(a, p))).collect();

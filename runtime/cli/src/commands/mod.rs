@@ -1,0 +1,54 @@
+//! One module per subcommand.
+
+pub mod case_study;
+pub mod dynamics;
+pub mod graph;
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use tellegen_dynamics::{Model, Validation, load_model};
+
+/// Model selection shared by the subcommands.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ModelArgs {
+    /// Model file: DH table (.toml), URDF (.urdf) or joint-frame JSON (.json).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Accept idealised bodies (zero mass, inertia only semi-definite or violating the triangle
+    /// inequality), e.g. Corke's PUMA 560 link 1.
+    #[arg(long)]
+    pub allow_degenerate_bodies: bool,
+}
+
+/// The paper's arm, embedded so that the commands work from any directory.
+pub const PAPER_ARM_TOML: &str = include_str!("../../../../models/paper-arm.toml");
+
+impl ModelArgs {
+    pub fn validation(&self) -> Validation {
+        Validation {
+            allow_degenerate_bodies: self.allow_degenerate_bodies,
+        }
+    }
+
+    /// Load `--model`, or the embedded paper arm when it is absent.
+    pub fn load_or_paper_arm(&self) -> anyhow::Result<Model> {
+        match &self.model {
+            Some(p) => load_model(p, self.validation()).with_context(|| format!("loading model {}", p.display())),
+            None => Ok(tellegen_dynamics::load::dh::from_str(PAPER_ARM_TOML, "models/paper-arm.toml (built in)", self.validation())?),
+        }
+    }
+}
+
+/// Parse `x,y,z`-style lists of numbers.
+pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("`{x}` is not a number: {e}")))
+        .collect::<Result<_, _>>()?;
+    let arr: [f64; N] = v.try_into().map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))?;
+    if let Some(x) = arr.iter().find(|x| !x.is_finite()) {
+        return Err(format!("{x} is not finite"));
+    }
+    Ok(arr)
+}
