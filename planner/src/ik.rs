@@ -46,7 +46,9 @@ impl Planar3R {
     /// Recognise a planar 3R arm: three revolute joints whose axes stay parallel to world z.
     pub fn from_model(model: &Model) -> Result<Self, PlanError> {
         if model.nv() != 3 || model.joints.iter().any(|j| j.kind != JointKind::Revolute) {
-            return Err(PlanError::NotPlanar3R("it needs exactly three revolute joints".into()));
+            return Err(PlanError::NotPlanar3R(
+                "it needs exactly three revolute joints".into(),
+            ));
         }
         let mut data = Data::new(model);
         let fk = |data: &mut Data, q: &[f64]| -> [Vector3<f64>; 4] {
@@ -58,7 +60,9 @@ impl Planar3R {
         let mut signs = [0.0; 3];
         for (i, z) in data.axis.iter().enumerate() {
             if (z.x.abs() + z.y.abs()) > 1e-9 {
-                return Err(PlanError::NotPlanar3R(format!("joint {i} axis {z:?} is not parallel to world z")));
+                return Err(PlanError::NotPlanar3R(format!(
+                    "joint {i} axis {z:?} is not parallel to world z"
+                )));
             }
             signs[i] = z.z.signum();
         }
@@ -84,7 +88,9 @@ impl Planar3R {
             let p = fk(&mut data, &q)[3];
             let f = arm.forward(q);
             if (p.x - f[0]).abs() + (p.y - f[1]).abs() > 1e-9 {
-                return Err(PlanError::NotPlanar3R(format!("kinematics at q = {q:?} is not that of a planar 3R chain")));
+                return Err(PlanError::NotPlanar3R(format!(
+                    "kinematics at q = {q:?} is not that of a planar 3R chain"
+                )));
             }
         }
         Ok(arm)
@@ -114,14 +120,19 @@ impl Planar3R {
 
     fn admissible(&self, q: f64, i: usize) -> Option<f64> {
         let (lo, hi) = self.limits[i];
-        [q, q - std::f64::consts::TAU, q + std::f64::consts::TAU].into_iter().find(|&x| x >= lo && x <= hi)
+        [q, q - std::f64::consts::TAU, q + std::f64::consts::TAU]
+            .into_iter()
+            .find(|&x| x >= lo && x <= hi)
     }
 
     /// The (up to two) solutions within the joint limits that put the gripper at `target` with
     /// the last link pointing along `phi`.
     pub fn solve(&self, target: [f64; 2], phi: f64) -> Vec<[f64; 3]> {
         let [l1, l2, l3] = self.lengths;
-        let w = [target[0] - self.base[0] - l3 * phi.cos(), target[1] - self.base[1] - l3 * phi.sin()];
+        let w = [
+            target[0] - self.base[0] - l3 * phi.cos(),
+            target[1] - self.base[1] - l3 * phi.sin(),
+        ];
         let r2 = w[0] * w[0] + w[1] * w[1];
         let c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
         if !(-1.0..=1.0).contains(&c2) {
@@ -133,7 +144,9 @@ impl Planar3R {
             let t1 = w[1].atan2(w[0]) - (l2 * t2.sin()).atan2(l1 + l2 * t2.cos());
             let t3 = phi - t1 - t2;
             let rel = [t1, t2, t3];
-            let q: Option<Vec<f64>> = (0..3).map(|i| self.admissible(wrap(self.signs[i] * (rel[i] - self.offsets[i])), i)).collect();
+            let q: Option<Vec<f64>> = (0..3)
+                .map(|i| self.admissible(wrap(self.signs[i] * (rel[i] - self.offsets[i])), i))
+                .collect();
             if let Some(q) = q {
                 let q = [q[0], q[1], q[2]];
                 if !out.contains(&q) {
@@ -161,40 +174,68 @@ pub struct Resolution {
 
 fn cost(d: &[f64; 3], limits: &[JointLimits; 3]) -> (f64, f64) {
     let (t, _) = minimum_time(d, limits);
-    let w: f64 = d.iter().zip(limits).map(|(x, l)| (x / l.velocity).powi(2)).sum();
+    let w: f64 = d
+        .iter()
+        .zip(limits)
+        .map(|(x, l)| (x / l.velocity).powi(2))
+        .sum();
     (t, w)
 }
 
 /// Minimum-time redundancy resolution between gripper points `a` and `b` (see the module doc).
-pub fn resolve_point_to_point(arm: &Planar3R, a: [f64; 2], b: [f64; 2], limits: &[JointLimits; 3]) -> Result<Resolution, PlanError> {
+pub fn resolve_point_to_point(
+    arm: &Planar3R,
+    a: [f64; 2],
+    b: [f64; 2],
+    limits: &[JointLimits; 3],
+) -> Result<Resolution, PlanError> {
     let reach = arm.lengths.iter().sum::<f64>();
     for p in [a, b] {
         let d = ((p[0] - arm.base[0]).powi(2) + (p[1] - arm.base[1]).powi(2)).sqrt();
         if d > reach {
-            return Err(PlanError::Unreachable { x: p[0], y: p[1], reach });
+            return Err(PlanError::Unreachable {
+                x: p[0],
+                y: p[1],
+                reach,
+            });
         }
     }
     let mut best: Option<((f64, f64), Resolution)> = None;
-    let search = |center: [f64; 2], half: f64, step: f64, best: &mut Option<((f64, f64), Resolution)>| {
-        let steps = (half / step).round() as i64;
-        let sols_a: Vec<(f64, Vec<[f64; 3]>)> =
-            (-steps..=steps).map(|k| center[0] + k as f64 * step).map(|p| (p, arm.solve(a, p))).collect();
-        let sols_b: Vec<(f64, Vec<[f64; 3]>)> =
-            (-steps..=steps).map(|k| center[1] + k as f64 * step).map(|p| (p, arm.solve(b, p))).collect();
-        for (pa, qa_all) in &sols_a {
-            for qa in qa_all {
-                for (pb, qb_all) in &sols_b {
-                    for qb in qb_all {
-                        let d = [qb[0] - qa[0], qb[1] - qa[1], qb[2] - qa[2]];
-                        let c = cost(&d, limits);
-                        if best.as_ref().is_none_or(|(bc, _)| c.0 < bc.0 - 1e-12 || (c.0 <= bc.0 + 1e-12 && c.1 < bc.1)) {
-                            *best = Some((c, Resolution { start: *qa, goal: *qb, phi: [*pa, *pb], minimum_time: c.0 }));
+    let search =
+        |center: [f64; 2], half: f64, step: f64, best: &mut Option<((f64, f64), Resolution)>| {
+            let steps = (half / step).round() as i64;
+            let sols_a: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
+                .map(|k| center[0] + k as f64 * step)
+                .map(|p| (p, arm.solve(a, p)))
+                .collect();
+            let sols_b: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
+                .map(|k| center[1] + k as f64 * step)
+                .map(|p| (p, arm.solve(b, p)))
+                .collect();
+            for (pa, qa_all) in &sols_a {
+                for qa in qa_all {
+                    for (pb, qb_all) in &sols_b {
+                        for qb in qb_all {
+                            let d = [qb[0] - qa[0], qb[1] - qa[1], qb[2] - qa[2]];
+                            let c = cost(&d, limits);
+                            if best.as_ref().is_none_or(|(bc, _)| {
+                                c.0 < bc.0 - 1e-12 || (c.0 <= bc.0 + 1e-12 && c.1 < bc.1)
+                            }) {
+                                *best = Some((
+                                    c,
+                                    Resolution {
+                                        start: *qa,
+                                        goal: *qb,
+                                        phi: [*pa, *pb],
+                                        minimum_time: c.0,
+                                    },
+                                ));
+                            }
                         }
                     }
                 }
             }
-        }
-    };
+        };
     let deg = std::f64::consts::PI / 180.0;
     search([0.0, 0.0], 180.0 * deg, deg, &mut best);
     for (half, step) in [(1.0 * deg, 0.01 * deg), (0.01 * deg, 1e-4 * deg)] {
@@ -203,7 +244,8 @@ pub fn resolve_point_to_point(arm: &Planar3R, a: [f64; 2], b: [f64; 2], limits: 
             search(c, half, step, &mut best);
         }
     }
-    best.map(|(_, r)| r).ok_or(PlanError::OutsideLimits { x: b[0], y: b[1] })
+    best.map(|(_, r)| r)
+        .ok_or(PlanError::OutsideLimits { x: b[0], y: b[1] })
 }
 
 #[cfg(test)]
@@ -212,14 +254,19 @@ mod tests {
     use tellegen_dynamics::{Validation, load_model};
 
     fn paper_arm() -> Planar3R {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml");
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml");
         Planar3R::from_model(&load_model(&path, Validation::default()).unwrap()).unwrap()
     }
 
     #[test]
     fn paper_arm_is_recognised() {
         let arm = paper_arm();
-        assert!((arm.lengths[0] - 0.15).abs() < 1e-12 && (arm.lengths[1] - 0.1).abs() < 1e-12 && (arm.lengths[2] - 0.1).abs() < 1e-12);
+        assert!(
+            (arm.lengths[0] - 0.15).abs() < 1e-12
+                && (arm.lengths[1] - 0.1).abs() < 1e-12
+                && (arm.lengths[2] - 0.1).abs() < 1e-12
+        );
         assert_eq!(arm.signs, [1.0; 3]);
     }
 

@@ -20,10 +20,23 @@ pub enum PlanError {
     #[error("no inverse-kinematics solution of ({x:.4}, {y:.4}) m lies within the joint limits")]
     OutsideLimits { x: f64, y: f64 },
     #[error("joint {joint}: position {value:.6} outside its limits [{lower:.6}, {upper:.6}]")]
-    PositionLimit { joint: usize, value: f64, lower: f64, upper: f64 },
-    #[error("task time {requested:.4} s is too short for the velocity/acceleration limits ({binding}); minimum feasible time {minimum:.4} s")]
-    TooShort { requested: f64, minimum: f64, binding: String },
-    #[error("joint {joint} has no {what} limit; a trapezoid needs positive finite velocity and acceleration limits")]
+    PositionLimit {
+        joint: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+    #[error(
+        "task time {requested:.4} s is too short for the velocity/acceleration limits ({binding}); minimum feasible time {minimum:.4} s"
+    )]
+    TooShort {
+        requested: f64,
+        minimum: f64,
+        binding: String,
+    },
+    #[error(
+        "joint {joint} has no {what} limit; a trapezoid needs positive finite velocity and acceleration limits"
+    )]
     MissingLimit { joint: usize, what: &'static str },
     #[error("invalid argument: {0}")]
     Invalid(String),

@@ -56,7 +56,10 @@ pub fn minimum_time(delta: &[f64], limits: &[JointLimits]) -> (f64, String) {
         }
     }
     if v >= k.sqrt() && v > 0.0 {
-        (v + k / v, format!("velocity limit of joint {kv}, acceleration limit of joint {ka}"))
+        (
+            v + k / v,
+            format!("velocity limit of joint {kv}, acceleration limit of joint {ka}"),
+        )
     } else {
         (2.0 * k.sqrt(), format!("acceleration limit of joint {ka}"))
     }
@@ -64,24 +67,46 @@ pub fn minimum_time(delta: &[f64], limits: &[JointLimits]) -> (f64, String) {
 
 impl Trapezoid {
     /// Plan from `start` to `goal` in `duration` seconds.
-    pub fn plan(start: &[f64], goal: &[f64], duration: f64, limits: &[JointLimits]) -> Result<Trapezoid, PlanError> {
+    pub fn plan(
+        start: &[f64],
+        goal: &[f64],
+        duration: f64,
+        limits: &[JointLimits],
+    ) -> Result<Trapezoid, PlanError> {
         let n = start.len();
         if goal.len() != n || limits.len() != n {
-            return Err(PlanError::Invalid(format!("start has {n} joints, goal {}, limits {}", goal.len(), limits.len())));
+            return Err(PlanError::Invalid(format!(
+                "start has {n} joints, goal {}, limits {}",
+                goal.len(),
+                limits.len()
+            )));
         }
         if !(duration.is_finite() && duration > 0.0) {
-            return Err(PlanError::Invalid(format!("task time {duration} s must be positive and finite")));
+            return Err(PlanError::Invalid(format!(
+                "task time {duration} s must be positive and finite"
+            )));
         }
         for (i, l) in limits.iter().enumerate() {
             if !(l.velocity.is_finite() && l.velocity > 0.0) {
-                return Err(PlanError::MissingLimit { joint: i, what: "velocity" });
+                return Err(PlanError::MissingLimit {
+                    joint: i,
+                    what: "velocity",
+                });
             }
             if !(l.acceleration.is_finite() && l.acceleration > 0.0) {
-                return Err(PlanError::MissingLimit { joint: i, what: "acceleration" });
+                return Err(PlanError::MissingLimit {
+                    joint: i,
+                    what: "acceleration",
+                });
             }
             for value in [start[i], goal[i]] {
                 if !(value.is_finite() && value >= l.lower && value <= l.upper) {
-                    return Err(PlanError::PositionLimit { joint: i, value, lower: l.lower, upper: l.upper });
+                    return Err(PlanError::PositionLimit {
+                        joint: i,
+                        value,
+                        lower: l.lower,
+                        upper: l.upper,
+                    });
                 }
             }
         }
@@ -89,12 +114,29 @@ impl Trapezoid {
         let (minimum, binding) = minimum_time(&delta, limits);
         // a relative slack absorbs rounding when the task time equals the minimum
         if duration < minimum * (1.0 - 1e-12) {
-            return Err(PlanError::TooShort { requested: duration, minimum, binding });
+            return Err(PlanError::TooShort {
+                requested: duration,
+                minimum,
+                binding,
+            });
         }
-        let k = delta.iter().zip(limits).map(|(d, l)| d.abs() / l.acceleration).fold(0.0, f64::max);
+        let k = delta
+            .iter()
+            .zip(limits)
+            .map(|(d, l)| d.abs() / l.acceleration)
+            .fold(0.0, f64::max);
         let disc = (duration * duration - 4.0 * k).max(0.0);
-        let accel_time = if k == 0.0 { duration / 2.0 } else { 0.5 * (duration - disc.sqrt()) };
-        Ok(Trapezoid { start: start.to_vec(), delta, duration, accel_time })
+        let accel_time = if k == 0.0 {
+            duration / 2.0
+        } else {
+            0.5 * (duration - disc.sqrt())
+        };
+        Ok(Trapezoid {
+            start: start.to_vec(),
+            delta,
+            duration,
+            accel_time,
+        })
     }
 
     /// Normalised profile `(s, s', s'')` at time `t` (clamped to `[0, T]`).
@@ -117,7 +159,12 @@ impl Trapezoid {
     pub fn sample(&self, t: f64) -> Setpoint {
         let (s, sd, sdd) = self.normalised(t);
         Setpoint {
-            q: self.start.iter().zip(&self.delta).map(|(q0, d)| q0 + d * s).collect(),
+            q: self
+                .start
+                .iter()
+                .zip(&self.delta)
+                .map(|(q0, d)| q0 + d * s)
+                .collect(),
             qd: self.delta.iter().map(|d| d * sd).collect(),
             qdd: self.delta.iter().map(|d| d * sdd).collect(),
         }
@@ -127,7 +174,10 @@ impl Trapezoid {
     pub fn peaks(&self) -> (Vec<f64>, Vec<f64>) {
         let v = 1.0 / (self.duration - self.accel_time);
         let a = v / self.accel_time;
-        (self.delta.iter().map(|d| d * v).collect(), self.delta.iter().map(|d| d * a).collect())
+        (
+            self.delta.iter().map(|d| d * v).collect(),
+            self.delta.iter().map(|d| d * a).collect(),
+        )
     }
 }
 
@@ -137,7 +187,12 @@ mod tests {
     use proptest::prelude::*;
 
     fn lim(v: f64, a: f64) -> JointLimits {
-        JointLimits { lower: -10.0, upper: 10.0, velocity: v, acceleration: a }
+        JointLimits {
+            lower: -10.0,
+            upper: 10.0,
+            velocity: v,
+            acceleration: a,
+        }
     }
 
     #[test]
@@ -151,7 +206,10 @@ mod tests {
         }
         let t = Trapezoid::plan(&[0.0, 0.0], &[3.0, 1.0], 3.5, &limits).unwrap();
         let (v, a) = t.peaks();
-        assert!((v[0] - 1.0).abs() < 1e-9 && (a[0] - 2.0).abs() < 1e-9, "{v:?} {a:?}");
+        assert!(
+            (v[0] - 1.0).abs() < 1e-9 && (a[0] - 2.0).abs() < 1e-9,
+            "{v:?} {a:?}"
+        );
         let e = Trapezoid::plan(&[0.0], &[11.0], 100.0, &[lim(1.0, 1.0)]).unwrap_err();
         assert!(matches!(e, PlanError::PositionLimit { joint: 0, .. }));
     }

@@ -30,7 +30,8 @@ fn dynamics_command_reproduces_the_reference_vectors() {
     let dir = std::env::temp_dir().join(format!("tellegen-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for file in ["planar3r_gravity.json", "puma560.json"] {
-        let doc: Value = serde_json::from_str(&std::fs::read_to_string(reference(file)).unwrap()).unwrap();
+        let doc: Value =
+            serde_json::from_str(&std::fs::read_to_string(reference(file)).unwrap()).unwrap();
         let samples = doc["samples"].as_array().unwrap();
         let states: Vec<Value> = samples
             .iter()
@@ -39,15 +40,31 @@ fn dynamics_command_reproduces_the_reference_vectors() {
         let states_path = dir.join(format!("states-{file}"));
         std::fs::write(&states_path, serde_json::to_string(&states).unwrap()).unwrap();
         let model = reference(file);
-        let args = ["dynamics", "--allow-degenerate-bodies", "--model", model.to_str().unwrap(), "--states", states_path.to_str().unwrap()];
+        let args = [
+            "dynamics",
+            "--allow-degenerate-bodies",
+            "--model",
+            model.to_str().unwrap(),
+            "--states",
+            states_path.to_str().unwrap(),
+        ];
         let out = run_ok(&args);
-        let got: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}\n{}", describe(&args, &out)));
+        let got: Value = serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{e}\n{}", describe(&args, &out)));
         for (k, (g, s)) in got.as_array().unwrap().iter().zip(samples).enumerate() {
             close(&g["tau"], &s["tau_rnea"], &format!("{file}[{k}].tau"));
-            close(&g["mass_matrix"], &s["mass_matrix"], &format!("{file}[{k}].mass_matrix"));
+            close(
+                &g["mass_matrix"],
+                &s["mass_matrix"],
+                &format!("{file}[{k}].mass_matrix"),
+            );
             close(&g["bias"], &s["nle"], &format!("{file}[{k}].bias"));
             close(&g["qdd"], &s["qdd_aba"], &format!("{file}[{k}].qdd"));
-            close(&g["reactions"], &s["joint_wrench_local"], &format!("{file}[{k}].reactions"));
+            close(
+                &g["reactions"],
+                &s["joint_wrench_local"],
+                &format!("{file}[{k}].reactions"),
+            );
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();
@@ -59,18 +76,40 @@ fn dynamics_command_names_bad_input() {
     std::fs::create_dir_all(&dir).unwrap();
     let model = reference("planar3r_gravity.json");
     let cases = [
-        ("short.json", r#"[{"q": [0, 0], "qd": [0, 0, 0], "qdd": [0, 0, 0], "tau": [0, 0, 0]}]"#, "`q` has length 2"),
-        ("missing.json", r#"[{"q": [0, 0, 0], "qd": [0, 0, 0], "qdd": [0, 0, 0]}]"#, "missing field `tau`"),
-        ("type.json", r#"[{"q": [0, "x", 0], "qd": [0, 0, 0], "qdd": [0, 0, 0], "tau": [0, 0, 0]}]"#, "[0].q[1]"),
+        (
+            "short.json",
+            r#"[{"q": [0, 0], "qd": [0, 0, 0], "qdd": [0, 0, 0], "tau": [0, 0, 0]}]"#,
+            "`q` has length 2",
+        ),
+        (
+            "missing.json",
+            r#"[{"q": [0, 0, 0], "qd": [0, 0, 0], "qdd": [0, 0, 0]}]"#,
+            "missing field `tau`",
+        ),
+        (
+            "type.json",
+            r#"[{"q": [0, "x", 0], "qd": [0, 0, 0], "qdd": [0, 0, 0], "tau": [0, 0, 0]}]"#,
+            "[0].q[1]",
+        ),
         ("garbage.json", "\u{1}\u{2}", "garbage.json"),
     ];
     for (name, text, fragment) in cases {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
-        let args = ["dynamics", "--model", model.to_str().unwrap(), "--states", p.to_str().unwrap()];
+        let args = [
+            "dynamics",
+            "--model",
+            model.to_str().unwrap(),
+            "--states",
+            p.to_str().unwrap(),
+        ];
         let out = run(&args);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && err.contains(fragment) && !err.contains("panicked"), "{name}: {}", describe(&args, &out));
+        assert!(
+            !out.status.success() && err.contains(fragment) && !err.contains("panicked"),
+            "{name}: {}",
+            describe(&args, &out)
+        );
     }
     let out = run(&["dynamics", "--model", "nope.toml", "--states", "x.json"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("nope.toml"));
@@ -83,9 +122,21 @@ fn graph_command_prints_figure8_and_writes_dot() {
     let out = run_ok(&["graph", "--joints", "3", "--dot", dot.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("7 vertices, 14 edges"), "{text}");
-    let row = text.lines().find(|l| l.trim_start().starts_with("C2,3")).unwrap();
-    assert_eq!(row.split_whitespace().skip(1).collect::<Vec<_>>(), ["0", "0", "0", "0", "-1", "0", "0", "0", "0", "-1", "-1", "0", "0", "0"]);
-    assert!(std::fs::read_to_string(&dot).unwrap().starts_with("digraph energy_graph"));
+    let row = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("C2,3"))
+        .unwrap();
+    assert_eq!(
+        row.split_whitespace().skip(1).collect::<Vec<_>>(),
+        [
+            "0", "0", "0", "0", "-1", "0", "0", "0", "0", "-1", "-1", "0", "0", "0"
+        ]
+    );
+    assert!(
+        std::fs::read_to_string(&dot)
+            .unwrap()
+            .starts_with("digraph energy_graph")
+    );
     std::fs::remove_file(dot).unwrap();
     let out = run(&["graph", "--joints", "0"]);
     assert!(!out.status.success());
@@ -96,16 +147,29 @@ fn case_study_reaches_b_within_the_limits_and_writes_its_figures() {
     let dir = std::env::temp_dir().join(format!("tellegen-case-{}", std::process::id()));
     let out = run_ok(&["case-study", "--out", dir.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("gripper at the end: (269.000, 155.000) mm"), "{text}");
+    assert!(
+        text.contains("gripper at the end: (269.000, 155.000) mm"),
+        "{text}"
+    );
     let residual: f64 = text
         .lines()
-        .find_map(|l| l.strip_prefix("orthogonality (power balance) residual along the motion: max "))
+        .find_map(|l| {
+            l.strip_prefix("orthogonality (power balance) residual along the motion: max ")
+        })
         .and_then(|l| l.split_whitespace().next())
         .unwrap()
         .parse()
         .unwrap();
     assert!(residual < 1e-10, "{text}");
-    for f in ["figure9.png", "figure9.svg", "figure10.png", "figure10.svg", "reactions.png", "trajectory.csv", "report.txt"] {
+    for f in [
+        "figure9.png",
+        "figure9.svg",
+        "figure10.png",
+        "figure10.svg",
+        "reactions.png",
+        "trajectory.csv",
+        "report.txt",
+    ] {
         let m = std::fs::metadata(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert!(m.len() > 1000, "{f} is too small");
     }
@@ -115,7 +179,12 @@ fn case_study_reaches_b_within_the_limits_and_writes_its_figures() {
     for line in csv.lines().skip(1) {
         let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         for i in 0..3 {
-            assert!(v[4 + i].abs() <= limits[i] * (1.0 + 1e-9), "q'_{} = {}", i + 1, v[4 + i]);
+            assert!(
+                v[4 + i].abs() <= limits[i] * (1.0 + 1e-9),
+                "q'_{} = {}",
+                i + 1,
+                v[4 + i]
+            );
             assert!(v[1 + i].abs() <= std::f64::consts::FRAC_PI_2 + 1e-12);
         }
     }
@@ -123,7 +192,10 @@ fn case_study_reaches_b_within_the_limits_and_writes_its_figures() {
     // bad arguments are refused with the reason
     let out = run(&["case-study", "--no-files", "--time", "0.5"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("minimum feasible time"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("minimum feasible time"),
+        "{err}"
+    );
     let out = run(&["case-study", "--no-files", "--to", "900,0"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("out of reach"));
     let out = run(&["case-study", "--no-files", "--gravity", "0,x,0"]);

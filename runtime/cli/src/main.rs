@@ -6,7 +6,11 @@ mod plot;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "tellegen", version, about = "Energy-graph robot-arm dynamics and control runtime")]
+#[command(
+    name = "tellegen",
+    version,
+    about = "Energy-graph robot-arm dynamics and control runtime"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -14,14 +14,25 @@ pub struct Panel<'a> {
     pub series: Vec<(String, Vec<(f64, f64)>)>,
 }
 
-const COLORS: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, panels: &[Panel]) -> Result<()>
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[Panel],
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let areas = root.split_evenly((panels.len(), 1));
     for (area, panel) in areas.iter().zip(panels) {
         let pts = panel.series.iter().flat_map(|(_, p)| p.iter());
@@ -49,10 +60,15 @@ where
         for (k, (name, points)) in panel.series.iter().enumerate() {
             let color = COLORS[k % COLORS.len()];
             chart
-                .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    points.iter().copied(),
+                    color.stroke_width(2),
+                ))
                 .map_err(|e| anyhow::anyhow!("{e}"))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -70,7 +86,17 @@ pub fn figure(stem: &Path, title: &str, panels: &[Panel]) -> Result<()> {
     let size = (1000, 360 * panels.len() as u32);
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    draw(&BitMapBackend::new(&png, size).into_drawing_area(), title, panels).with_context(|| format!("writing {}", png.display()))?;
-    draw(&SVGBackend::new(&svg, size).into_drawing_area(), title, panels).with_context(|| format!("writing {}", svg.display()))?;
+    draw(
+        &BitMapBackend::new(&png, size).into_drawing_area(),
+        title,
+        panels,
+    )
+    .with_context(|| format!("writing {}", png.display()))?;
+    draw(
+        &SVGBackend::new(&svg, size).into_drawing_area(),
+        title,
+        panels,
+    )
+    .with_context(|| format!("writing {}", svg.display()))?;
     Ok(())
 }

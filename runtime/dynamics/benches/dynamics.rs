@@ -7,14 +7,24 @@ use std::path::Path;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use tellegen_dynamics::sample::{random_chain, random_state};
-use tellegen_dynamics::{Data, Model, Validation, forward_dynamics, inverse_dynamics, load_model, mass_matrix};
+use tellegen_dynamics::{
+    Data, Model, Validation, forward_dynamics, inverse_dynamics, load_model, mass_matrix,
+};
 
 fn models() -> Vec<(String, Model)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
-    let lenient = Validation { allow_degenerate_bodies: true };
+    let lenient = Validation {
+        allow_degenerate_bodies: true,
+    };
     let mut v = vec![
-        ("n3-paper-arm".to_string(), load_model(&root.join("paper-arm.toml"), lenient).unwrap()),
-        ("n6-puma560".to_string(), load_model(&root.join("puma560.toml"), lenient).unwrap()),
+        (
+            "n3-paper-arm".to_string(),
+            load_model(&root.join("paper-arm.toml"), lenient).unwrap(),
+        ),
+        (
+            "n6-puma560".to_string(),
+            load_model(&root.join("puma560.toml"), lenient).unwrap(),
+        ),
     ];
     for n in [7, 15, 30, 60] {
         v.push((format!("n{n}-random"), random_chain(n, 0.0, n as u64)));
@@ -27,12 +37,21 @@ fn bench(c: &mut Criterion) {
         let n = model.nv();
         let mut data = Data::new(&model);
         let (q, qd, qdd) = random_state(n, 7);
-        let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None).unwrap().clone();
+        let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None)
+            .unwrap()
+            .clone();
         let mut g = c.benchmark_group(name.clone());
         g.bench_function(BenchmarkId::new("inverse_dynamics", n), |b| {
             b.iter(|| {
-                inverse_dynamics(&model, &mut data, black_box(&q), black_box(&qd), black_box(&qdd), None)
-                    .unwrap()[0]
+                inverse_dynamics(
+                    &model,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(&qdd),
+                    None,
+                )
+                .unwrap()[0]
             })
         });
         g.bench_function(BenchmarkId::new("mass_matrix", n), |b| {
@@ -40,8 +59,15 @@ fn bench(c: &mut Criterion) {
         });
         g.bench_function(BenchmarkId::new("forward_dynamics", n), |b| {
             b.iter(|| {
-                forward_dynamics(&model, &mut data, black_box(&q), black_box(&qd), black_box(tau.as_slice()), None)
-                    .unwrap()[0]
+                forward_dynamics(
+                    &model,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(tau.as_slice()),
+                    None,
+                )
+                .unwrap()[0]
             })
         });
         g.finish();

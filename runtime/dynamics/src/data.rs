@@ -19,7 +19,14 @@ pub struct Wrench {
 impl Wrench {
     /// `[fx, fy, fz, nx, ny, nz]` (force first, the order of the reference vectors).
     pub fn to_array(&self) -> [f64; 6] {
-        [self.force.x, self.force.y, self.force.z, self.moment.x, self.moment.y, self.moment.z]
+        [
+            self.force.x,
+            self.force.y,
+            self.force.z,
+            self.moment.x,
+            self.moment.y,
+            self.moment.z,
+        ]
     }
 }
 

@@ -50,7 +50,9 @@ pub enum Error {
     },
     /// Forward dynamics met a joint whose articulated inertia about its axis is not positive
     /// (massless tip, or a degenerate body accepted with `allow_degenerate_bodies`).
-    #[error("joint {joint} (`{name}`): articulated inertia about the axis is {value:e}, not positive; the mass matrix is singular")]
+    #[error(
+        "joint {joint} (`{name}`): articulated inertia about the axis is {value:e}, not positive; the mass matrix is singular"
+    )]
     Singular {
         joint: usize,
         name: String,

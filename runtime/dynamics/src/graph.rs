@@ -159,7 +159,9 @@ impl EnergyGraph {
 
     fn block(&self, kind: EdgeKind) -> DMatrix<f64> {
         let d = self.reduced_incidence();
-        let cols: Vec<usize> = (0..self.edge_count()).filter(|&j| self.edges[j].kind == kind).collect();
+        let cols: Vec<usize> = (0..self.edge_count())
+            .filter(|&j| self.edges[j].kind == kind)
+            .collect();
         d.select_columns(cols.iter())
     }
 
@@ -187,7 +189,8 @@ impl EnergyGraph {
     pub fn v_c(&self) -> DMatrix<f64> {
         let mut v = DMatrix::zeros(2 * self.n, 3 * self.n - 1);
         v.columns_mut(0, 2 * self.n - 1).copy_from(&(-self.p()));
-        v.columns_mut(2 * self.n - 1, self.n).copy_from(&(-self.e()));
+        v.columns_mut(2 * self.n - 1, self.n)
+            .copy_from(&(-self.e()));
         v
     }
 
@@ -248,7 +251,11 @@ impl EnergyGraph {
                 EdgeKind::ReactionChord => "red",
                 EdgeKind::ExternalChord => "green",
             };
-            let style = if e.kind == EdgeKind::Branch { "solid" } else { "dashed" };
+            let style = if e.kind == EdgeKind::Branch {
+                "solid"
+            } else {
+                "dashed"
+            };
             let _ = writeln!(
                 s,
                 "  v{} -> v{} [label=\"{}\", color={color}, fontcolor={color}, style={style}];",

@@ -28,8 +28,8 @@ pub mod sample;
 pub mod spatial;
 
 pub use algo::{
-    PowerBalance, bias, forward_dynamics, forward_kinematics, gravity_torque, inverse_dynamics, joint_reactions,
-    kinetic_energy, mass_matrix, potential_energy, power_balance, tool_pose,
+    PowerBalance, bias, forward_dynamics, forward_kinematics, gravity_torque, inverse_dynamics,
+    joint_reactions, kinetic_energy, mass_matrix, potential_energy, power_balance, tool_pose,
 };
 pub use data::{Data, ExternalWrench, Wrench};
 pub use error::{Error, Result};

@@ -82,7 +82,8 @@ impl Inertia {
             };
         }
         let com = (self.com * self.mass + other.com * other.mass) / mass;
-        let shift = |m: f64, d: Vector3<f64>| m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
+        let shift =
+            |m: f64, d: Vector3<f64>| m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
         let inertia_com = self.inertia_com
             + shift(self.mass, self.com - com)
             + other.inertia_com
@@ -231,10 +232,20 @@ impl Model {
         validation: Validation,
     ) -> Result<Model> {
         if specs.is_empty() {
-            return Err(Error::invalid(source, "joints", "[]", "the chain has no joints (n = 0)"));
+            return Err(Error::invalid(
+                source,
+                "joints",
+                "[]",
+                "the chain has no joints (n = 0)",
+            ));
         }
         if !finite_vec(&gravity) {
-            return Err(Error::invalid(source, "gravity", fmt_vec(&gravity), "not finite"));
+            return Err(Error::invalid(
+                source,
+                "gravity",
+                fmt_vec(&gravity),
+                "not finite",
+            ));
         }
         let mut joints = Vec::with_capacity(specs.len());
         for spec in specs {
@@ -244,7 +255,12 @@ impl Model {
     }
 
     /// Build from already validated joints (used by generators of random test chains).
-    pub fn new(name: &str, joints: Vec<Joint>, gravity: Vector3<f64>, tool: Isometry3<f64>) -> Model {
+    pub fn new(
+        name: &str,
+        joints: Vec<Joint>,
+        gravity: Vector3<f64>,
+        tool: Isometry3<f64>,
+    ) -> Model {
         let cache = joints.iter().map(JointCache::new).collect();
         Model {
             name: name.to_owned(),
@@ -292,18 +308,32 @@ impl JointCache {
 fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
     let f = &s.fields;
     if !finite_vec(&s.axis) {
-        return Err(Error::invalid(source, &f.axis, fmt_vec(&s.axis), "not finite"));
+        return Err(Error::invalid(
+            source,
+            &f.axis,
+            fmt_vec(&s.axis),
+            "not finite",
+        ));
     }
     let norm = s.axis.norm();
     if norm < 1e-12 {
-        return Err(Error::invalid(source, &f.axis, fmt_vec(&s.axis), "the joint axis is the zero vector"));
+        return Err(Error::invalid(
+            source,
+            &f.axis,
+            fmt_vec(&s.axis),
+            "the joint axis is the zero vector",
+        ));
     }
     let r = s.placement_rotation;
     if !r.iter().all(|x| x.is_finite()) || !finite_vec(&s.placement_translation) {
         return Err(Error::invalid(
             source,
             &f.placement,
-            format!("rotation {} translation {}", fmt_mat(&r), fmt_vec(&s.placement_translation)),
+            format!(
+                "rotation {} translation {}",
+                fmt_mat(&r),
+                fmt_vec(&s.placement_translation)
+            ),
             "not finite",
         ));
     }
@@ -313,7 +343,10 @@ fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
             source,
             format!("{}.rotation", f.placement),
             fmt_mat(&r),
-            format!("not a rotation matrix (|R^T R - 1| = {orth:.3e}, det = {:.6})", r.determinant()),
+            format!(
+                "not a rotation matrix (|R^T R - 1| = {orth:.3e}, det = {:.6})",
+                r.determinant()
+            ),
         ));
     }
     let lim = s.limits;
@@ -325,7 +358,11 @@ fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
             "lower limit must not exceed upper limit",
         ));
     }
-    for (what, val) in [("velocity", lim.velocity), ("acceleration", lim.acceleration), ("effort", lim.effort)] {
+    for (what, val) in [
+        ("velocity", lim.velocity),
+        ("acceleration", lim.acceleration),
+        ("effort", lim.effort),
+    ] {
         if let Some(x) = val
             && !(x.is_finite() && x > 0.0)
         {
@@ -359,16 +396,31 @@ fn validate_body(source: &str, f: &FieldPaths, b: &Inertia, v: Validation) -> Re
         return Err(Error::invalid(source, &f.mass, b.mass, reason));
     }
     if !finite_vec(&b.com) {
-        return Err(Error::invalid(source, &f.com, fmt_vec(&b.com), "not finite"));
+        return Err(Error::invalid(
+            source,
+            &f.com,
+            fmt_vec(&b.com),
+            "not finite",
+        ));
     }
     let i = b.inertia_com;
     if !i.iter().all(|x| x.is_finite()) {
-        return Err(Error::invalid(source, &f.inertia, fmt_mat(&i), "not finite"));
+        return Err(Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            "not finite",
+        ));
     }
     let scale = i.abs().max().max(f64::MIN_POSITIVE);
     let asym = (i - i.transpose()).abs().max();
     if asym > INERTIA_TOL * scale {
-        return Err(Error::invalid(source, &f.inertia, fmt_mat(&i), format!("not symmetric (|I - I^T| = {asym:.3e})")));
+        return Err(Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            format!("not symmetric (|I - I^T| = {asym:.3e})"),
+        ));
     }
     let eig = i.symmetric_eigenvalues();
     let (e_min, e_max) = (eig.min(), eig.max());
@@ -389,7 +441,9 @@ fn validate_body(source: &str, f: &FieldPaths, b: &Inertia, v: Validation) -> Re
             source,
             &f.inertia,
             fmt_mat(&i),
-            format!("not positive definite (smallest principal moment {e_min:.6e}); pass --allow-degenerate-bodies for idealised links"),
+            format!(
+                "not positive definite (smallest principal moment {e_min:.6e}); pass --allow-degenerate-bodies for idealised links"
+            ),
         ));
     }
     let sum = eig.sum();

@@ -63,7 +63,13 @@ pub struct ReferenceSolution {
 
 /// `M (x) I_3`: a scalar graph matrix acting on stacked 3-vectors.
 fn kron3(m: &DMatrix<f64>) -> DMatrix<f64> {
-    DMatrix::from_fn(3 * m.nrows(), 3 * m.ncols(), |r, c| if r % 3 == c % 3 { m[(r / 3, c / 3)] } else { 0.0 })
+    DMatrix::from_fn(3 * m.nrows(), 3 * m.ncols(), |r, c| {
+        if r % 3 == c % 3 {
+            m[(r / 3, c / 3)]
+        } else {
+            0.0
+        }
+    })
 }
 
 fn stack(v: &[Vector3<f64>]) -> DVector<f64> {
@@ -71,7 +77,9 @@ fn stack(v: &[Vector3<f64>]) -> DVector<f64> {
 }
 
 fn unstack(v: &DVector<f64>) -> Vec<Vector3<f64>> {
-    (0..v.len() / 3).map(|k| Vector3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2])).collect()
+    (0..v.len() / 3)
+        .map(|k| Vector3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]))
+        .collect()
 }
 
 /// `(M (x) I_3) x` for stacked 3-vectors.
@@ -98,7 +106,10 @@ struct Matrices {
 impl Matrices {
     fn new(n: usize) -> Self {
         let graph = EnergyGraph::new(n);
-        let p_hat_inv = graph.p_hat().try_inverse().expect("P^ of an energy graph is invertible");
+        let p_hat_inv = graph
+            .p_hat()
+            .try_inverse()
+            .expect("P^ of an energy graph is invertible");
         Matrices {
             p_hat_inv_t: p_hat_inv.transpose(),
             p_hat_inv,
@@ -129,7 +140,11 @@ pub fn link_orientations(model: &Model, q: &[f64]) -> (Vec<Matrix3<f64>>, Vec<Ve
 
 /// (9) for G_p positions: the chord across variables `rho_k` (world), and the position of the
 /// base contact point `C_{0,1}` (the across variable of branch 1).
-pub fn eq9_chord_vectors(model: &Model, q: &[f64], rot: &[Matrix3<f64>]) -> (Vector3<f64>, Vec<Vector3<f64>>) {
+pub fn eq9_chord_vectors(
+    model: &Model,
+    q: &[f64],
+    rot: &[Matrix3<f64>],
+) -> (Vector3<f64>, Vec<Vector3<f64>>) {
     let n = model.nv();
     // placement translation of joint i+1 in frame i, moved along its axis if prismatic
     let offset = |i: usize| {
@@ -154,7 +169,11 @@ pub fn eq9_chord_vectors(model: &Model, q: &[f64], rot: &[Matrix3<f64>]) -> (Vec
 
 /// (28) for G_p and (30) for G_r: branch across variables from the chord ones,
 /// `X_b = -P^-T [X_b,1; X_c]` (the across variable of branch 1 is an input: the base point).
-pub fn eq28_30_branch_across(p_hat_inv_t: &DMatrix<f64>, first: Vector3<f64>, chords: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+pub fn eq28_30_branch_across(
+    p_hat_inv_t: &DMatrix<f64>,
+    first: Vector3<f64>,
+    chords: &[Vector3<f64>],
+) -> Vec<Vector3<f64>> {
     apply(&(-p_hat_inv_t), &prepend(first, chords))
 }
 
@@ -176,7 +195,11 @@ pub fn eq31_32_joint_rates(model: &Model, axes: &[Vector3<f64>], qd: &[f64]) -> 
 /// i-1, which shows on branch 1 (i = 1) or on chord `C_{i-1} -> C_{i-1,i}`. Returns the branch-1
 /// entry and the chord entries (zero for revolute joints). This extends (20), which the paper
 /// gives for revolute joints only.
-fn sliding(model: &Model, axes: &[Vector3<f64>], rate: &[f64]) -> (Vector3<f64>, Vec<Vector3<f64>>) {
+fn sliding(
+    model: &Model,
+    axes: &[Vector3<f64>],
+    rate: &[f64],
+) -> (Vector3<f64>, Vec<Vector3<f64>>) {
     let n = model.nv();
     let mut chords = vec![Vector3::zeros(); 2 * n - 1];
     let mut first = Vector3::zeros();
@@ -201,13 +224,24 @@ pub fn eq20_connection_rates(
     slide: &[Vector3<f64>],
 ) -> Vec<Vector3<f64>> {
     let w_tail = apply(p_star_t, xd_b_r);
-    w_tail.iter().zip(rho).zip(slide).map(|((w, r), s)| w.cross(r) + s).collect()
+    w_tail
+        .iter()
+        .zip(rho)
+        .zip(slide)
+        .map(|((w, r), s)| w.cross(r) + s)
+        .collect()
 }
 
 /// (17): `M_T X''_b^p = -Y_b^p`, masses on the mass-centre vertices, zero on contact points.
 pub fn eq17_terminal_forces(model: &Model, xdd_b_p: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
     (0..xdd_b_p.len())
-        .map(|k| if k % 2 == 1 { -xdd_b_p[k] * model.joints[k / 2].body.mass } else { Vector3::zeros() })
+        .map(|k| {
+            if k % 2 == 1 {
+                -xdd_b_p[k] * model.joints[k / 2].body.mass
+            } else {
+                Vector3::zeros()
+            }
+        })
         .collect()
 }
 
@@ -270,7 +304,14 @@ pub fn eq27_cut_set_torques(
 }
 
 /// Steps 1-7 of section 2.2.4 for one state: all variables of both graphs.
-fn solve_graph(m: &Matrices, model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], f_ext: Option<&[ExternalWrench]>) -> GraphVariables {
+fn solve_graph(
+    m: &Matrices,
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    f_ext: Option<&[ExternalWrench]>,
+) -> GraphVariables {
     let n = model.nv();
     let (rot, axes) = link_orientations(model, q);
     // positions
@@ -308,13 +349,19 @@ fn solve_graph(m: &Matrices, model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], 
     let y_b_p = eq17_terminal_forces(model, &xdd_b_p);
     let y_b_r = eq18_terminal_torques(model, &rot, &xd_b_r, &xdd_b_r);
     let y_e_p: Vec<Vector3<f64>> = (0..n)
-        .map(|i| model.gravity * model.joints[i].body.mass + f_ext.map_or(Vector3::zeros(), |f| f[i].force))
+        .map(|i| {
+            model.gravity * model.joints[i].body.mass
+                + f_ext.map_or(Vector3::zeros(), |f| f[i].force)
+        })
         .collect();
-    let y_e_r: Vec<Vector3<f64>> = (0..n).map(|i| f_ext.map_or(Vector3::zeros(), |f| f[i].couple)).collect();
+    let y_e_r: Vec<Vector3<f64>> = (0..n)
+        .map(|i| f_ext.map_or(Vector3::zeros(), |f| f[i].couple))
+        .collect();
     // cut-set equations
     let (y1_p, y_c_p) = eq25_cut_set(&m.p_hat_inv, &m.e, &y_b_p, &y_e_p, None);
     let connection = eq19_connection_moments(&x_c_p, &y_c_p);
-    let (y1_r, y_c_r) = eq27_cut_set_torques(&m.p_hat_inv, &m.e, &m.p_star, &y_b_r, &y_e_r, &connection);
+    let (y1_r, y_c_r) =
+        eq27_cut_set_torques(&m.p_hat_inv, &m.e, &m.p_star, &y_b_r, &y_e_r, &connection);
     let mut y_b_p = y_b_p;
     let mut y_b_r = y_b_r;
     y_b_p[0] = y1_p;
@@ -410,7 +457,9 @@ pub fn eq33_mass_matrix(model: &Model, q: &[f64]) -> Result<DMatrix<f64>> {
     let mut sigma = DMatrix::zeros(3 * nb, n);
     for i in 0..n {
         match model.joints[i].kind {
-            JointKind::Revolute => s.fixed_view_mut::<3, 1>(3 * (2 * i + 1), i).copy_from(&axes[i]),
+            JointKind::Revolute => s
+                .fixed_view_mut::<3, 1>(3 * (2 * i + 1), i)
+                .copy_from(&axes[i]),
             JointKind::Prismatic => {
                 let row = if i == 0 { 0 } else { 3 * (2 * i) };
                 sigma.fixed_view_mut::<3, 1>(row, i).copy_from(&axes[i]);
@@ -422,7 +471,9 @@ pub fn eq33_mass_matrix(model: &Model, q: &[f64]) -> Result<DMatrix<f64>> {
     let w_tail = kron3(&m.p_star_t) * &j_w;
     let mut rho_x = DMatrix::zeros(3 * nb, 3 * (nb - 1));
     for (k, r) in rho.iter().enumerate() {
-        rho_x.fixed_view_mut::<3, 3>(3 * (k + 1), 3 * k).copy_from(&(-r.cross_matrix()));
+        rho_x
+            .fixed_view_mut::<3, 3>(3 * (k + 1), 3 * k)
+            .copy_from(&(-r.cross_matrix()));
     }
     let j_v = -(&kinv_t * (&rho_x * w_tail + sigma));
     let mut inertia = DMatrix::zeros(3 * nb, 3 * nb);
@@ -433,7 +484,8 @@ pub fn eq33_mass_matrix(model: &Model, q: &[f64]) -> Result<DMatrix<f64>> {
         inertia
             .fixed_view_mut::<3, 3>(k, k)
             .copy_from(&(rot[i] * b.inertia_com * rot[i].transpose()));
-        mass.fixed_view_mut::<3, 3>(k, k).copy_from(&(Matrix3::identity() * b.mass));
+        mass.fixed_view_mut::<3, 3>(k, k)
+            .copy_from(&(Matrix3::identity() * b.mass));
     }
     Ok(j_w.transpose() * inertia * &j_w + j_v.transpose() * mass * &j_v)
 }

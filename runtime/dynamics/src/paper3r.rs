@@ -52,7 +52,10 @@ pub fn printed_a(p: &ArmParameters, q: [f64; 3]) -> [f64; 6] {
     let [m1, m2, m3] = p.big_m();
     let [i1, i2, i3] = p.izz;
     let (c2, c3, c23) = (q[1].cos(), q[2].cos(), (q[1] + q[2]).cos());
-    let a11 = d1 * d1 * (m1 + 3.0 * m2) + 2.0 * d1 * d2 * (2.0 * m2 + m3) * c2 + 4.0 * d1 * d3 * m3 * c23 + 4.0 * d1 * d2 * m3 * c3
+    let a11 = d1 * d1 * (m1 + 3.0 * m2)
+        + 2.0 * d1 * d2 * (2.0 * m2 + m3) * c2
+        + 4.0 * d1 * d3 * m3 * c23
+        + 4.0 * d1 * d2 * m3 * c3
         + d1 * d3 * m3
         + 4.0 * d1 * d2 * m3 * c3
         + d1 * d3 * m3 * d2 * d2 * (m2 + m3)
@@ -61,7 +64,13 @@ pub fn printed_a(p: &ArmParameters, q: [f64; 3]) -> [f64; 6] {
         + i1
         + i2
         + i3;
-    let a12 = d2 * d2 * (m2 + 2.0 * m3) + 2.0 * d1 * d2 * (m2 + m3) * c2 + 2.0 * d1 * d3 * m3 * c23 + 4.0 * d2 * d3 * m3 * c3 + d3 * d3 * m3 + i2 + i3;
+    let a12 = d2 * d2 * (m2 + 2.0 * m3)
+        + 2.0 * d1 * d2 * (m2 + m3) * c2
+        + 2.0 * d1 * d3 * m3 * c23
+        + 4.0 * d2 * d3 * m3 * c3
+        + d3 * d3 * m3
+        + i2
+        + i3;
     let a13 = 2.0 * d1 * d3 * m3 * c23 + 2.0 * d2 * d3 * m3 * c3 + d3 * d3 * m3 + i2;
     let a22 = d2 * d2 * (m2 + m3) + 4.0 * d2 * d3 * m3 * c3 + 3.0 * d3 * d3 * m3 + i2;
     let a23 = 2.0 * d2 * d3 * m3 * c3 + d3 * d3 * m3 + i2;
@@ -77,11 +86,15 @@ pub fn printed_b(p: &ArmParameters, q: [f64; 3], qd: [f64; 3], tau: [f64; 3]) ->
     let (s2, s3, s23) = (q[1].sin(), q[2].sin(), (q[1] + q[2]).sin());
     let (w1, w12, w123) = (qd[0], qd[0] + qd[1], qd[0] + qd[1] + qd[2]);
     let k = 2.0 * m2 + 4.0 * m3;
-    let b1 = tau[0] + d1 * d2 * w1 * w1 * s2 * k - d1 * d2 * w12 * w12 * s2 * k - d1 * d3 * w123 * w123 * s23 * 2.0 * m3
+    let b1 = tau[0] + d1 * d2 * w1 * w1 * s2 * k
+        - d1 * d2 * w12 * w12 * s2 * k
+        - d1 * d3 * w123 * w123 * s23 * 2.0 * m3
         - d2 * d3 * w123 * w123 * s3 * 2.0 * m3
         + d2 * d3 * w12 * w12 * s3 * 2.0 * m3
         + d1 * d3 * w1 * w1 * s23 * 2.0 * m3;
-    let b2 = tau[1] + d1 * d2 * w1 * w1 * s2 * k - d2 * d3 * w123 * w123 * s3 * 2.0 * m3 + d1 * d3 * w12 * w12 * s3 * 2.0 * m3 + d1 * d3 * w1 * w1 * s23 * 2.0 * m3;
+    let b2 = tau[1] + d1 * d2 * w1 * w1 * s2 * k - d2 * d3 * w123 * w123 * s3 * 2.0 * m3
+        + d1 * d3 * w12 * w12 * s3 * 2.0 * m3
+        + d1 * d3 * w1 * w1 * s23 * 2.0 * m3;
     let b3 = tau[2] + d2 * d3 * w12 * w12 * s3 * 2.0 * m3 + d1 * d3 * w1 * w1 * s23 * 2.0 * m3;
     [b1, b2, b3]
 }
@@ -98,7 +111,10 @@ pub fn derived_a(p: &ArmParameters, q: [f64; 3]) -> [f64; 6] {
     let a22 = d2 * d2 * (m2 + 3.0 * m3) + 4.0 * d2 * d3 * m3 * c3 + d3 * d3 * m3 + i2 + i3;
     let a13 = a23 + 2.0 * d1 * d3 * m3 * c23;
     let a12 = a22 + 2.0 * d1 * d2 * (m2 + m3) * c2 + 2.0 * d1 * d3 * m3 * c23;
-    let a11 = d1 * d1 * (m1 + 3.0 * m2) + d2 * d2 * (m2 + 3.0 * m3) + d3 * d3 * m3 + 4.0 * d1 * d2 * (m2 + m3) * c2
+    let a11 = d1 * d1 * (m1 + 3.0 * m2)
+        + d2 * d2 * (m2 + 3.0 * m3)
+        + d3 * d3 * m3
+        + 4.0 * d1 * d2 * (m2 + m3) * c2
         + 4.0 * d1 * d3 * m3 * c23
         + 4.0 * d2 * d3 * m3 * c3
         + i1
@@ -118,7 +134,9 @@ pub fn derived_b(p: &ArmParameters, q: [f64; 3], qd: [f64; 3], tau: [f64; 3]) ->
     let k12 = d1 * d2 * (2.0 * m2 + 4.0 * m3) * s2;
     let k13 = 2.0 * m3 * d1 * d3 * s23;
     let k23 = 2.0 * m3 * d2 * d3 * s3;
-    let h1 = -k12 * (w12 * w12 - w1 * w1) - k13 * (w123 * w123 - w1 * w1) - k23 * (w123 * w123 - w12 * w12);
+    let h1 = -k12 * (w12 * w12 - w1 * w1)
+        - k13 * (w123 * w123 - w1 * w1)
+        - k23 * (w123 * w123 - w12 * w12);
     let h2 = k12 * w1 * w1 + k13 * w1 * w1 - k23 * (w123 * w123 - w12 * w12);
     let h3 = k13 * w1 * w1 + k23 * w12 * w12;
     [tau[0] - h1, tau[1] - h2, tau[2] - h3]

@@ -10,7 +10,11 @@ use crate::model::{Inertia, Joint, JointKind, Limits, Model};
 
 fn unit_vector(rng: &mut StdRng) -> Vector3<f64> {
     loop {
-        let v = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let v = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
         let n = v.norm();
         if (0.1..=1.0).contains(&n) {
             return v / n;
@@ -19,7 +23,10 @@ fn unit_vector(rng: &mut StdRng) -> Vector3<f64> {
 }
 
 fn rotation(rng: &mut StdRng) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_axis_angle(&Unit::new_normalize(unit_vector(rng)), rng.random_range(-3.1..3.1))
+    UnitQuaternion::from_axis_angle(
+        &Unit::new_normalize(unit_vector(rng)),
+        rng.random_range(-3.1..3.1),
+    )
 }
 
 /// A random rigid body: principal moments from three positive second moments (so the triangle
@@ -31,7 +38,11 @@ fn inertia(rng: &mut StdRng) -> Inertia {
     let r = Rotation3::from(rotation(rng)).into_inner();
     Inertia {
         mass,
-        com: Vector3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)),
+        com: Vector3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+        ),
         inertia_com: r * d * r.transpose(),
     }
 }
@@ -43,22 +54,39 @@ pub fn random_chain(n: usize, prismatic_share: f64, seed: u64) -> Model {
     let joints = (0..n)
         .map(|i| Joint {
             name: format!("j{i}"),
-            kind: if rng.random_bool(prismatic_share) { JointKind::Prismatic } else { JointKind::Revolute },
+            kind: if rng.random_bool(prismatic_share) {
+                JointKind::Prismatic
+            } else {
+                JointKind::Revolute
+            },
             axis: Unit::new_normalize(unit_vector(&mut rng)),
             placement: Isometry3::from_parts(
-                Translation3::new(rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)),
+                Translation3::new(
+                    rng.random_range(-0.4..0.4),
+                    rng.random_range(-0.4..0.4),
+                    rng.random_range(-0.4..0.4),
+                ),
                 rotation(&mut rng),
             ),
             limits: Limits::NONE,
             body: inertia(&mut rng),
         })
         .collect();
-    Model::new(&format!("random{n}"), joints, Vector3::new(0.0, 0.0, -9.81), Isometry3::identity())
+    Model::new(
+        &format!("random{n}"),
+        joints,
+        Vector3::new(0.0, 0.0, -9.81),
+        Isometry3::identity(),
+    )
 }
 
 /// A random state `(q, q', q'')` with entries in `[-2, 2]`, `[-2, 2]`, `[-5, 5]`.
 pub fn random_state(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut rng = StdRng::seed_from_u64(seed);
-    let mut v = |a: f64| (0..n).map(|_| rng.random_range(-a..a)).collect::<Vec<f64>>();
+    let mut v = |a: f64| {
+        (0..n)
+            .map(|_| rng.random_range(-a..a))
+            .collect::<Vec<f64>>()
+    };
     (v(2.0), v(2.0), v(5.0))
 }

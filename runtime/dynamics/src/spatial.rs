@@ -76,7 +76,9 @@ impl Motion {
 
     #[inline]
     pub fn to_vector(self) -> Vector6<f64> {
-        Vector6::new(self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z)
+        Vector6::new(
+            self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z,
+        )
     }
 
     #[inline]
@@ -127,7 +129,9 @@ impl Force {
 
     #[inline]
     pub fn to_vector(self) -> Vector6<f64> {
-        Vector6::new(self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z)
+        Vector6::new(
+            self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z,
+        )
     }
 }
 
@@ -185,7 +189,8 @@ impl RigidInertia {
         m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.i_o);
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&hx);
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-hx));
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.m));
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(Matrix3::identity() * self.m));
         m
     }
 }

@@ -13,7 +13,9 @@ inertia = [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.02]]
 "#;
 
 fn dh(link_body: &str) -> String {
-    format!("convention = \"modified\"\ngravity = [0.0, 0.0, -9.81]\n{LINK_OK}\n[[links]]\n{link_body}")
+    format!(
+        "convention = \"modified\"\ngravity = [0.0, 0.0, -9.81]\n{LINK_OK}\n[[links]]\n{link_body}"
+    )
 }
 
 const BODY: &str = "mass = 1.0\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.02]]\n";
@@ -43,39 +45,215 @@ fn urdf(joints: &str) -> String {
 fn every_bad_model_gets_a_clear_error() {
     let rev = "type = \"revolute\"\na_prev = 0.1\n";
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
-        ("missing-mass.toml", dh(&format!("{rev}com = [0.0, 0.0, 0.0]\ninertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n")), vec!["links[1]", "mass", "missing"]),
-        ("zero-mass.toml", dh(&format!("{rev}{}", BODY.replace("mass = 1.0", "mass = 0.0"))), vec!["links[1].mass", "= 0", "positive"]),
-        ("negative-mass.toml", dh(&format!("{rev}{}", BODY.replace("mass = 1.0", "mass = -2.5"))), vec!["links[1].mass", "-2.5"]),
-        ("nan-mass.toml", dh(&format!("{rev}{}", BODY.replace("mass = 1.0", "mass = nan"))), vec!["links[1].mass", "NaN"]),
-        ("inf-d.toml", dh(&format!("{rev}d = inf\n{BODY}")), vec!["links[1].d", "inf", "not finite"]),
-        ("asymmetric.toml", dh(&format!("{rev}{}", BODY.replace("[[0.01, 0.0, 0.0]", "[[0.01, 0.005, 0.0]"))), vec!["links[1].inertia", "not symmetric"]),
-        ("indefinite.toml", dh(&format!("{rev}{}", BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, -0.02]]"))), vec!["links[1].inertia", "positive semi-definite", "-0.02"]),
-        ("triangle.toml", dh(&format!("{rev}{}", BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, 0.05]]"))), vec!["links[1].inertia", "triangle inequality"]),
-        ("helical.toml", dh(&format!("type = \"helical\"\n{BODY}")), vec!["links[1].type", "helical", "revolute"]),
-        ("no-links.toml", "convention = \"modified\"\ngravity = [0.0, 0.0, 0.0]\nlinks = []\n".into(), vec!["no-links.toml", "joints", "n = 0"]),
-        ("short-com.toml", dh(&format!("{rev}{}", BODY.replace("com = [0.0, 0.0, 0.0]", "com = [0.0, 0.0]"))), vec!["links[1].com", "length 2"]),
-        ("unknown-key.toml", dh(&format!("{rev}{BODY}stiffness = 3.0\n")), vec!["links[1]", "stiffness"]),
-        ("wrong-convention-key.toml", dh(&format!("type = \"revolute\"\nalpha = 0.5\n{BODY}")), vec!["links[1].alpha", "0.5", "alpha_prev"]),
-        ("bad-limits.toml", dh(&format!("{rev}limits = {{ lower = 1.0, upper = -1.0 }}\n{BODY}")), vec!["links[1].limits", "[1, -1]"]),
-        ("bad-velocity.toml", dh(&format!("{rev}limits = {{ lower = -1.0, upper = 1.0, velocity = -3.0 }}\n{BODY}")), vec!["links[1].limits.velocity", "-3"]),
-        ("wrong-type.toml", dh(&format!("{rev}{}", BODY.replace("mass = 1.0", "mass = \"heavy\""))), vec!["links[1].mass", "string"]),
-        ("syntax.toml", "convention = = 3".into(), vec!["syntax.toml", "TOML"]),
-        ("json-parent.json", json_joint(r#"{"parent": 3}"#), vec!["joints[0].parent", "3", "serial"]),
-        ("json-axis.json", json_joint(r#"{"axis": [0.0, 0.0, 0.0]}"#), vec!["joints[0].axis", "zero vector"]),
-        ("json-axis-length.json", json_joint(r#"{"axis": [0.0, 1.0]}"#), vec!["joints[0].axis", "length 2"]),
-        ("json-rotation.json", json_joint(r#"{"placement": {"rotation": [[1.0, 0.2, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "translation": [0.0, 0.0, 0.0]}}"#), vec!["joints[0].placement.rotation", "not a rotation"]),
-        ("json-type.json", json_joint(r#"{"type": "spherical"}"#), vec!["joints[0].type", "spherical"]),
-        ("json-mass.json", json_joint(r#"{"body": {"mass": -1.0, "com": [0.0, 0.0, 0.0], "inertia_com": [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.02]]}}"#), vec!["joints[0].body.mass", "-1"]),
-        ("json-missing.json", r#"{"joints": [{"name": "j"}]}"#.into(), vec!["joints[0]", "missing field"]),
-        ("json-empty.json", r#"{"joints": []}"#.into(), vec!["json-empty.json", "n = 0"]),
-        ("json-garbage.json", "\u{0}\u{1}not json".into(), vec!["json-garbage.json", "JSON"]),
-        ("tree.urdf", urdf(r#"<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#), vec!["link 'a'", "serial chain", "j1", "j2"]),
-        ("floating.urdf", urdf(r#"<joint name="j1" type="floating"><parent link="a"/><child link="b"/></joint><joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>"#), vec!["joint 'j1' type", "floating"]),
-        ("no-moving.urdf", urdf(r#"<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>"#), vec!["n = 0"]),
-        ("missing-link.urdf", urdf(r#"<joint name="j1" type="revolute"><parent link="a"/><child link="zz"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#), vec!["joint 'j1'", "zz", "no such link"]),
-        ("massless.urdf", urdf(r#"<joint name="j1" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint>"#), vec!["link 'a' <inertial><mass>", "positive"]),
-        ("broken.urdf", "<robot name=\"x\"><link name=".into(), vec!["broken.urdf", "URDF"]),
-        ("model.yaml", "joints: []".into(), vec!["model.yaml", "unknown model format"]),
+        (
+            "missing-mass.toml",
+            dh(&format!(
+                "{rev}com = [0.0, 0.0, 0.0]\ninertia = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n"
+            )),
+            vec!["links[1]", "mass", "missing"],
+        ),
+        (
+            "zero-mass.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("mass = 1.0", "mass = 0.0")
+            )),
+            vec!["links[1].mass", "= 0", "positive"],
+        ),
+        (
+            "negative-mass.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("mass = 1.0", "mass = -2.5")
+            )),
+            vec!["links[1].mass", "-2.5"],
+        ),
+        (
+            "nan-mass.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("mass = 1.0", "mass = nan")
+            )),
+            vec!["links[1].mass", "NaN"],
+        ),
+        (
+            "inf-d.toml",
+            dh(&format!("{rev}d = inf\n{BODY}")),
+            vec!["links[1].d", "inf", "not finite"],
+        ),
+        (
+            "asymmetric.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("[[0.01, 0.0, 0.0]", "[[0.01, 0.005, 0.0]")
+            )),
+            vec!["links[1].inertia", "not symmetric"],
+        ),
+        (
+            "indefinite.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, -0.02]]")
+            )),
+            vec!["links[1].inertia", "positive semi-definite", "-0.02"],
+        ),
+        (
+            "triangle.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, 0.05]]")
+            )),
+            vec!["links[1].inertia", "triangle inequality"],
+        ),
+        (
+            "helical.toml",
+            dh(&format!("type = \"helical\"\n{BODY}")),
+            vec!["links[1].type", "helical", "revolute"],
+        ),
+        (
+            "no-links.toml",
+            "convention = \"modified\"\ngravity = [0.0, 0.0, 0.0]\nlinks = []\n".into(),
+            vec!["no-links.toml", "joints", "n = 0"],
+        ),
+        (
+            "short-com.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("com = [0.0, 0.0, 0.0]", "com = [0.0, 0.0]")
+            )),
+            vec!["links[1].com", "length 2"],
+        ),
+        (
+            "unknown-key.toml",
+            dh(&format!("{rev}{BODY}stiffness = 3.0\n")),
+            vec!["links[1]", "stiffness"],
+        ),
+        (
+            "wrong-convention-key.toml",
+            dh(&format!("type = \"revolute\"\nalpha = 0.5\n{BODY}")),
+            vec!["links[1].alpha", "0.5", "alpha_prev"],
+        ),
+        (
+            "bad-limits.toml",
+            dh(&format!(
+                "{rev}limits = {{ lower = 1.0, upper = -1.0 }}\n{BODY}"
+            )),
+            vec!["links[1].limits", "[1, -1]"],
+        ),
+        (
+            "bad-velocity.toml",
+            dh(&format!(
+                "{rev}limits = {{ lower = -1.0, upper = 1.0, velocity = -3.0 }}\n{BODY}"
+            )),
+            vec!["links[1].limits.velocity", "-3"],
+        ),
+        (
+            "wrong-type.toml",
+            dh(&format!(
+                "{rev}{}",
+                BODY.replace("mass = 1.0", "mass = \"heavy\"")
+            )),
+            vec!["links[1].mass", "string"],
+        ),
+        (
+            "syntax.toml",
+            "convention = = 3".into(),
+            vec!["syntax.toml", "TOML"],
+        ),
+        (
+            "json-parent.json",
+            json_joint(r#"{"parent": 3}"#),
+            vec!["joints[0].parent", "3", "serial"],
+        ),
+        (
+            "json-axis.json",
+            json_joint(r#"{"axis": [0.0, 0.0, 0.0]}"#),
+            vec!["joints[0].axis", "zero vector"],
+        ),
+        (
+            "json-axis-length.json",
+            json_joint(r#"{"axis": [0.0, 1.0]}"#),
+            vec!["joints[0].axis", "length 2"],
+        ),
+        (
+            "json-rotation.json",
+            json_joint(
+                r#"{"placement": {"rotation": [[1.0, 0.2, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "translation": [0.0, 0.0, 0.0]}}"#,
+            ),
+            vec!["joints[0].placement.rotation", "not a rotation"],
+        ),
+        (
+            "json-type.json",
+            json_joint(r#"{"type": "spherical"}"#),
+            vec!["joints[0].type", "spherical"],
+        ),
+        (
+            "json-mass.json",
+            json_joint(
+                r#"{"body": {"mass": -1.0, "com": [0.0, 0.0, 0.0], "inertia_com": [[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.02]]}}"#,
+            ),
+            vec!["joints[0].body.mass", "-1"],
+        ),
+        (
+            "json-missing.json",
+            r#"{"joints": [{"name": "j"}]}"#.into(),
+            vec!["joints[0]", "missing field"],
+        ),
+        (
+            "json-empty.json",
+            r#"{"joints": []}"#.into(),
+            vec!["json-empty.json", "n = 0"],
+        ),
+        (
+            "json-garbage.json",
+            "\u{0}\u{1}not json".into(),
+            vec!["json-garbage.json", "JSON"],
+        ),
+        (
+            "tree.urdf",
+            urdf(
+                r#"<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
+            ),
+            vec!["link 'a'", "serial chain", "j1", "j2"],
+        ),
+        (
+            "floating.urdf",
+            urdf(
+                r#"<joint name="j1" type="floating"><parent link="a"/><child link="b"/></joint><joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>"#,
+            ),
+            vec!["joint 'j1' type", "floating"],
+        ),
+        (
+            "no-moving.urdf",
+            urdf(
+                r#"<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>"#,
+            ),
+            vec!["n = 0"],
+        ),
+        (
+            "missing-link.urdf",
+            urdf(
+                r#"<joint name="j1" type="revolute"><parent link="a"/><child link="zz"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
+            ),
+            vec!["joint 'j1'", "zz", "no such link"],
+        ),
+        (
+            "massless.urdf",
+            urdf(
+                r#"<joint name="j1" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint>"#,
+            ),
+            vec!["link 'a' <inertial><mass>", "positive"],
+        ),
+        (
+            "broken.urdf",
+            "<robot name=\"x\"><link name=".into(),
+            vec!["broken.urdf", "URDF"],
+        ),
+        (
+            "model.yaml",
+            "joints: []".into(),
+            vec!["model.yaml", "unknown model format"],
+        ),
     ];
     let dir = std::env::temp_dir().join(format!("tellegen-bad-models-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -89,7 +267,10 @@ fn every_bad_model_gets_a_clear_error() {
             Err(_) => panic!("{name}: panicked"),
         };
         let msg = err.to_string();
-        assert!(msg.contains(name), "{name}: the message must name the file: {msg}");
+        assert!(
+            msg.contains(name),
+            "{name}: the message must name the file: {msg}"
+        );
         for f in fragments {
             assert!(msg.contains(f), "{name}: message lacks `{f}`: {msg}");
         }
@@ -97,7 +278,10 @@ fn every_bad_model_gets_a_clear_error() {
             assert!(matches!(err, Error::Invalid { .. }));
         }
     }
-    assert!(matches!(load_model(&dir.join("missing-file.toml"), Validation::default()), Err(Error::Io { .. })));
+    assert!(matches!(
+        load_model(&dir.join("missing-file.toml"), Validation::default()),
+        Err(Error::Io { .. })
+    ));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -108,10 +292,26 @@ fn degenerate_bodies_are_accepted_only_when_asked() {
     let path = dir.join("rotor.toml");
     std::fs::write(&path, dh("type = \"revolute\"\nmass = 0.0\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.3]]\n")).unwrap();
     assert!(load_model(&path, Validation::default()).is_err());
-    assert!(load_model(&path, Validation { allow_degenerate_bodies: true }).is_ok());
+    assert!(
+        load_model(
+            &path,
+            Validation {
+                allow_degenerate_bodies: true
+            }
+        )
+        .is_ok()
+    );
     // negative principal moments are refused even then
     std::fs::write(&path, dh("type = \"revolute\"\nmass = 0.0\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -0.3]]\n")).unwrap();
-    assert!(load_model(&path, Validation { allow_degenerate_bodies: true }).is_err());
+    assert!(
+        load_model(
+            &path,
+            Validation {
+                allow_degenerate_bodies: true
+            }
+        )
+        .is_err()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -119,8 +319,22 @@ fn degenerate_bodies_are_accepted_only_when_asked() {
 fn algorithms_refuse_wrong_lengths_and_non_finite_inputs() {
     let model = tellegen_dynamics::sample::random_chain(3, 0.0, 1);
     let mut data = tellegen_dynamics::Data::new(&model);
-    let e = tellegen_dynamics::inverse_dynamics(&model, &mut data, &[0.0; 2], &[0.0; 3], &[0.0; 3], None).unwrap_err();
-    assert_eq!(e.to_string(), "argument `q` has length 2, the model has 3 degrees of freedom");
-    let e = tellegen_dynamics::forward_dynamics(&model, &mut data, &[0.0; 3], &[0.0, f64::NAN, 0.0], &[0.0; 3], None).unwrap_err();
+    let e = tellegen_dynamics::inverse_dynamics(
+        &model, &mut data, &[0.0; 2], &[0.0; 3], &[0.0; 3], None,
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "argument `q` has length 2, the model has 3 degrees of freedom"
+    );
+    let e = tellegen_dynamics::forward_dynamics(
+        &model,
+        &mut data,
+        &[0.0; 3],
+        &[0.0, f64::NAN, 0.0],
+        &[0.0; 3],
+        None,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("`qd`[1] = NaN"));
 }

@@ -3,10 +3,20 @@
 
 use nalgebra::{DVector, Vector3};
 use tellegen_dynamics::sample::{random_chain, random_state};
-use tellegen_dynamics::{Data, ExternalWrench, Model, forward_dynamics, inverse_dynamics, kinetic_energy, power_balance};
+use tellegen_dynamics::{
+    Data, ExternalWrench, Model, forward_dynamics, inverse_dynamics, kinetic_energy, power_balance,
+};
 
-fn accel(model: &Model, data: &mut Data, q: &DVector<f64>, qd: &DVector<f64>, tau: &[f64]) -> DVector<f64> {
-    forward_dynamics(model, data, q.as_slice(), qd.as_slice(), tau, None).unwrap().clone()
+fn accel(
+    model: &Model,
+    data: &mut Data,
+    q: &DVector<f64>,
+    qd: &DVector<f64>,
+    tau: &[f64],
+) -> DVector<f64> {
+    forward_dynamics(model, data, q.as_slice(), qd.as_slice(), tau, None)
+        .unwrap()
+        .clone()
 }
 
 #[test]
@@ -34,12 +44,24 @@ fn free_motion_of_a_7_dof_chain_conserves_energy_for_10_s() {
         let e = kinetic_energy(&model, &mut data, q.as_slice(), qd.as_slice()).unwrap();
         worst_drift = worst_drift.max((e - e0).abs() / e0);
         let qdd = accel(&model, &mut data, &q, &qd, &tau);
-        let pb = power_balance(&model, &mut data, q.as_slice(), qd.as_slice(), qdd.as_slice(), &tau, None).unwrap();
+        let pb = power_balance(
+            &model,
+            &mut data,
+            q.as_slice(),
+            qd.as_slice(),
+            qdd.as_slice(),
+            &tau,
+            None,
+        )
+        .unwrap();
         worst_power = worst_power.max(pb.residual.abs() / e0);
     }
     println!("energy drift {worst_drift:e}, power residual {worst_power:e} 1/s");
     assert!(worst_drift < 1e-8, "relative energy drift {worst_drift:e}");
-    assert!(worst_power < 1e-11, "power residual {worst_power:e} (per unit energy)");
+    assert!(
+        worst_power < 1e-11,
+        "power residual {worst_power:e} (per unit energy)"
+    );
 }
 
 #[test]
@@ -54,17 +76,44 @@ fn power_balance_vanishes_for_inverse_dynamics_and_measures_torque_errors() {
                 couple: Vector3::new(-0.1, 0.05, 0.02 * i as f64),
             })
             .collect();
-        let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, Some(&loads)).unwrap().clone();
-        let pb = power_balance(&model, &mut data, &q, &qd, &qdd, tau.as_slice(), Some(&loads)).unwrap();
+        let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, Some(&loads))
+            .unwrap()
+            .clone();
+        let pb = power_balance(
+            &model,
+            &mut data,
+            &q,
+            &qd,
+            &qdd,
+            tau.as_slice(),
+            Some(&loads),
+        )
+        .unwrap();
         assert!(pb.relative < 1e-12, "n = {n}: {pb:?}");
         assert!(pb.gravity.abs() > 0.0 && pb.external.abs() > 0.0 && pb.joints.abs() > 0.0);
         // a torque error dT shows as the power q' . dT
         let mut wrong = tau.clone();
         wrong[n - 1] += 0.5;
-        let pb2 = power_balance(&model, &mut data, &q, &qd, &qdd, wrong.as_slice(), Some(&loads)).unwrap();
-        assert!((pb2.residual - 0.5 * qd[n - 1]).abs() < 1e-9, "n = {n}: {}", pb2.residual);
+        let pb2 = power_balance(
+            &model,
+            &mut data,
+            &q,
+            &qd,
+            &qdd,
+            wrong.as_slice(),
+            Some(&loads),
+        )
+        .unwrap();
+        assert!(
+            (pb2.residual - 0.5 * qd[n - 1]).abs() < 1e-9,
+            "n = {n}: {}",
+            pb2.residual
+        );
         // and so does an unmodelled load
         let pb3 = power_balance(&model, &mut data, &q, &qd, &qdd, tau.as_slice(), None).unwrap();
-        assert!(pb3.relative > 1e-6, "n = {n}: dropping the loads must unbalance the sum");
+        assert!(
+            pb3.relative > 1e-6,
+            "n = {n}: dropping the loads must unbalance the sum"
+        );
     }
 }

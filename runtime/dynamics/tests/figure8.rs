@@ -23,14 +23,27 @@ fn printed() -> DMatrix<f64> {
 #[test]
 fn figure8_is_reproduced_except_its_misprinted_row() {
     let g = EnergyGraph::new(3);
-    assert_eq!((g.vertex_count(), g.edge_count()), (7, 14), "v = 2n+1, sigma = 5n-1");
+    assert_eq!(
+        (g.vertex_count(), g.edge_count()),
+        (7, 14),
+        "v = 2n+1, sigma = 5n-1"
+    );
     let ours = g.incidence();
     let fig = printed();
-    let diff: Vec<(usize, usize)> =
-        (0..7).flat_map(|r| (0..14).map(move |c| (r, c))).filter(|&(r, c)| ours[(r, c)] != fig[(r, c)]).collect();
+    let diff: Vec<(usize, usize)> = (0..7)
+        .flat_map(|r| (0..14).map(move |c| (r, c)))
+        .filter(|&(r, c)| ours[(r, c)] != fig[(r, c)])
+        .collect();
     // The misprint: row C_{2,3} (index 5) marks edges 9 and 10; it must mark 10 and 11.
-    assert_eq!(diff, vec![(5, 8), (5, 10)], "only the C23 entries of edges 9 and 11 differ");
-    assert_eq!((ours[(5, 8)], ours[(5, 9)], ours[(5, 10)]), (0.0, -1.0, -1.0));
+    assert_eq!(
+        diff,
+        vec![(5, 8), (5, 10)],
+        "only the C23 entries of edges 9 and 11 differ"
+    );
+    assert_eq!(
+        (ours[(5, 8)], ours[(5, 9)], ours[(5, 10)]),
+        (0.0, -1.0, -1.0)
+    );
     // As printed, column 9 has two -1 (C12 and C23) and column 11 no -1: not an incidence matrix.
     let col_sum = |m: &DMatrix<f64>, c: usize| m.column(c).sum();
     assert_eq!(col_sum(&fig, 8), -1.0);
@@ -44,9 +57,19 @@ fn figure8_is_reproduced_except_its_misprinted_row() {
 fn incidence_table_prints_like_figure8() {
     let t = EnergyGraph::new(3).table();
     let lines: Vec<&str> = t.lines().collect();
-    assert_eq!(lines[0].split_whitespace().collect::<Vec<_>>(), ["1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11", "[2]", "[4]", "[6]"]);
+    assert_eq!(
+        lines[0].split_whitespace().collect::<Vec<_>>(),
+        [
+            "1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11", "[2]", "[4]", "[6]"
+        ]
+    );
     assert!(lines[6].trim_start().starts_with("C2,3"));
-    assert_eq!(lines[6].split_whitespace().skip(1).collect::<Vec<_>>(), ["0", "0", "0", "0", "-1", "0", "0", "0", "0", "-1", "-1", "0", "0", "0"]);
+    assert_eq!(
+        lines[6].split_whitespace().skip(1).collect::<Vec<_>>(),
+        [
+            "0", "0", "0", "0", "-1", "0", "0", "0", "0", "-1", "-1", "0", "0", "0"
+        ]
+    );
     let dot = EnergyGraph::new(3).to_dot();
     assert_eq!(dot.matches("->").count(), 14);
     assert!(dot.contains("v6 -> v5 [label=\"11\", color=red"));
@@ -58,7 +81,11 @@ fn matrices_and_identities_10_to_16() {
         let g = EnergyGraph::new(n);
         let (ub, p, e, uc) = (g.u_b(), g.p(), g.e(), g.u_c());
         assert_eq!(ub, DMatrix::identity(2 * n, 2 * n));
-        assert_eq!((p.nrows(), p.ncols()), (2 * n, 2 * n - 1), "2n-1 reaction chords");
+        assert_eq!(
+            (p.nrows(), p.ncols()),
+            (2 * n, 2 * n - 1),
+            "2n-1 reaction chords"
+        );
         assert_eq!((e.nrows(), e.ncols()), (2 * n, n));
         for i in 0..n {
             assert_eq!(e[(2 * i + 1, i)], -1.0, "E: -1 at row C_i, column i");
@@ -80,7 +107,10 @@ fn matrices_and_identities_10_to_16() {
         assert_eq!(q, -g.reduced_incidence());
         let a = g.incidence();
         let circuits = traced_circuits(&g);
-        assert_eq!(&a * circuits.transpose(), DMatrix::zeros(2 * n + 1, 3 * n - 1));
+        assert_eq!(
+            &a * circuits.transpose(),
+            DMatrix::zeros(2 * n + 1, 3 * n - 1)
+        );
         assert_eq!(circuits, b);
     }
 }
@@ -88,11 +118,20 @@ fn matrices_and_identities_10_to_16() {
 /// Fundamental circuit of every chord, found by walking the tree: orientation of the chord, the
 /// branch to its tail traversed forwards, the branch to its head backwards.
 fn traced_circuits(g: &EnergyGraph) -> DMatrix<f64> {
-    let chords: Vec<_> = g.edges.iter().enumerate().filter(|(_, e)| e.kind != EdgeKind::Branch).collect();
+    let chords: Vec<_> = g
+        .edges
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.kind != EdgeKind::Branch)
+        .collect();
     let mut b = DMatrix::zeros(chords.len(), g.edge_count());
     for (row, (col, e)) in chords.iter().enumerate() {
         b[(row, *col)] = 1.0;
-        let branch_to = |v: usize| g.edges.iter().position(|x| x.kind == EdgeKind::Branch && x.head == v);
+        let branch_to = |v: usize| {
+            g.edges
+                .iter()
+                .position(|x| x.kind == EdgeKind::Branch && x.head == v)
+        };
         if let Some(t) = branch_to(e.tail) {
             b[(row, t)] += 1.0;
         }
@@ -112,13 +151,21 @@ fn p_hat_is_the_papers_p_and_its_inverse_is_triangular_with_unit_entries() {
         // (4): p_ii = p_{i,i+1} = (-1)^(i-1) (1-based), zero elsewhere; it is -P^.
         let eq4 = DMatrix::from_fn(m, m, |r, c| {
             let i = r + 1;
-            if c == r || c == r + 1 { if (i - 1) % 2 == 0 { 1.0 } else { -1.0 } } else { 0.0 }
+            if c == r || c == r + 1 {
+                if (i - 1) % 2 == 0 { 1.0 } else { -1.0 }
+            } else {
+                0.0
+            }
         });
         assert_eq!(-&p_hat, eq4, "n = {n}");
         let inv = p_hat.clone().try_inverse().unwrap();
         for r in 0..m {
             for c in 0..m {
-                let want = if c >= r { if (r + 1) % 2 == 0 { 1.0 } else { -1.0 } } else { 0.0 };
+                let want = if c >= r {
+                    if (r + 1) % 2 == 0 { 1.0 } else { -1.0 }
+                } else {
+                    0.0
+                };
                 assert!((inv[(r, c)] - want).abs() < 1e-14, "P^-1({r},{c})");
             }
         }
@@ -141,7 +188,13 @@ fn p_star_keeps_the_mass_centre_rows() {
     // (21) as printed keeps rows i odd (1-based) of -P^ = rows C01, C12, C23 in Figure 8's order:
     // read with Figure 8's numbering it would put the connection moments on the massless contact
     // points. It is consistent only with the odd-mass-centre numbering of (17), (18) and (34).
-    let printed_21 = DMatrix::from_fn(6, 6, |r, c| if r % 2 == 0 && (c == r || c == r + 1) { -1.0 } else { 0.0 });
+    let printed_21 = DMatrix::from_fn(6, 6, |r, c| {
+        if r % 2 == 0 && (c == r || c == r + 1) {
+            -1.0
+        } else {
+            0.0
+        }
+    });
     let p_hat = g.p_hat();
     for r in 0..6 {
         let is_contact_row = r % 2 == 0;

@@ -6,10 +6,14 @@ mod common;
 
 use std::path::PathBuf;
 use tellegen_dynamics::sample::random_state;
-use tellegen_dynamics::{Data, Model, Validation, inverse_dynamics, joint_reactions, load_model, mass_matrix, tool_pose};
+use tellegen_dynamics::{
+    Data, Model, Validation, inverse_dynamics, joint_reactions, load_model, mass_matrix, tool_pose,
+};
 
 fn models_dir(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models")
+        .join(name)
 }
 
 fn same_dynamics(a: &Model, b: &Model, what: &str) {
@@ -18,18 +22,37 @@ fn same_dynamics(a: &Model, b: &Model, what: &str) {
     let (mut da, mut db) = (Data::new(a), Data::new(b));
     for seed in 0..10 {
         let (q, qd, qdd) = random_state(n, seed);
-        let ta = inverse_dynamics(a, &mut da, &q, &qd, &qdd, None).unwrap().clone();
+        let ta = inverse_dynamics(a, &mut da, &q, &qd, &qdd, None)
+            .unwrap()
+            .clone();
         let tb = inverse_dynamics(b, &mut db, &q, &qd, &qdd, None).unwrap();
-        assert!(common::rel_err(ta.as_slice(), tb.as_slice(), 1.0) < 1e-12, "{what}: tau");
-        let ra: Vec<f64> = joint_reactions(a, &mut da, &q, &qd, &qdd, None).unwrap().iter().flat_map(|w| w.to_array()).collect();
-        let rb: Vec<f64> = joint_reactions(b, &mut db, &q, &qd, &qdd, None).unwrap().iter().flat_map(|w| w.to_array()).collect();
+        assert!(
+            common::rel_err(ta.as_slice(), tb.as_slice(), 1.0) < 1e-12,
+            "{what}: tau"
+        );
+        let ra: Vec<f64> = joint_reactions(a, &mut da, &q, &qd, &qdd, None)
+            .unwrap()
+            .iter()
+            .flat_map(|w| w.to_array())
+            .collect();
+        let rb: Vec<f64> = joint_reactions(b, &mut db, &q, &qd, &qdd, None)
+            .unwrap()
+            .iter()
+            .flat_map(|w| w.to_array())
+            .collect();
         assert!(common::rel_err(&ra, &rb, 1.0) < 1e-12, "{what}: reactions");
         let ma = mass_matrix(a, &mut da, &q).unwrap().clone();
         let mb = mass_matrix(b, &mut db, &q).unwrap();
-        assert!(common::rel_err(ma.as_slice(), mb.as_slice(), 1.0) < 1e-12, "{what}: A");
+        assert!(
+            common::rel_err(ma.as_slice(), mb.as_slice(), 1.0) < 1e-12,
+            "{what}: A"
+        );
         let (ra, pa) = tool_pose(a, &da);
         let (rb, pb) = tool_pose(b, &db);
-        assert!((pa - pb).norm() < 1e-12 && (ra - rb).norm() < 1e-12, "{what}: tool pose");
+        assert!(
+            (pa - pb).norm() < 1e-12 && (ra - rb).norm() < 1e-12,
+            "{what}: tool pose"
+        );
     }
 }
 
@@ -45,14 +68,23 @@ fn paper_arm_in_all_three_formats() {
     // the JSON file has no tool frame: give it the TOML's to compare tool poses too
     let json = Model::new(&json.name, json.joints.clone(), json.gravity, toml.tool);
     same_dynamics(&toml, &json, "TOML vs JSON");
-    same_dynamics(&toml, &urdf.clone().with_gravity(toml.gravity), "TOML vs URDF");
-    assert!((urdf.joints[2].body.mass - 0.17).abs() < 1e-15, "gripper merged into link 3");
+    same_dynamics(
+        &toml,
+        &urdf.clone().with_gravity(toml.gravity),
+        "TOML vs URDF",
+    );
+    assert!(
+        (urdf.joints[2].body.mass - 0.17).abs() < 1e-15,
+        "gripper merged into link 3"
+    );
     assert!((urdf.tool.translation.vector - toml.tool.translation.vector).norm() < 1e-15);
 }
 
 #[test]
 fn puma_standard_dh_matches_the_joint_frame_json() {
-    let lenient = Validation { allow_degenerate_bodies: true };
+    let lenient = Validation {
+        allow_degenerate_bodies: true,
+    };
     let toml = load_model(&models_dir("puma560.toml"), lenient).unwrap();
     let json = load_model(&common::data("puma560.json"), lenient).unwrap();
     // the JSON has no tool frame; the DH table's last X_6 is the flange: compare without it

@@ -7,7 +7,9 @@ use tellegen_dynamics::{Data, Validation, bias, load_model, mass_matrix};
 
 fn model() -> tellegen_dynamics::Model {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml");
-    load_model(&p, Validation::default()).unwrap().with_gravity(Vector3::zeros())
+    load_model(&p, Validation::default())
+        .unwrap()
+        .with_gravity(Vector3::zeros())
 }
 
 const NAMES: [&str; 6] = ["a11", "a12", "a13", "a22", "a23", "a33"];
@@ -20,9 +22,20 @@ fn deviations() -> ([f64; 6], [f64; 6], [f64; 3], [f64; 3]) {
     let (mut da, mut pa, mut db, mut pb) = ([0.0f64; 6], [0.0f64; 6], [0.0f64; 3], [0.0f64; 3]);
     for seed in 0..50 {
         let (q, qd, tau) = random_state(3, seed);
-        let (qa, qda, ta) = ([q[0], q[1], q[2]], [qd[0], qd[1], qd[2]], [tau[0], tau[1], tau[2]]);
+        let (qa, qda, ta) = (
+            [q[0], q[1], q[2]],
+            [qd[0], qd[1], qd[2]],
+            [tau[0], tau[1], tau[2]],
+        );
         let a = mass_matrix(&m, &mut data, &q).unwrap().clone();
-        let want = [a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]];
+        let want = [
+            a[(0, 0)],
+            a[(0, 1)],
+            a[(0, 2)],
+            a[(1, 1)],
+            a[(1, 2)],
+            a[(2, 2)],
+        ];
         let (d, pr) = (derived_a(&p, qa), printed_a(&p, qa));
         for k in 0..6 {
             da[k] = da[k].max(((d[k] - want[k]) / want[k]).abs());
@@ -55,9 +68,17 @@ fn derived_closed_form_equals_the_graph_model() {
 fn every_printed_element_of_a_is_wrong() {
     // Each printed a_ij deviates from the model; the test records by how much (relative).
     let (_, pa, _, _) = deviations();
-    println!("largest relative deviation of the printed elements: {:?}", NAMES.iter().zip(pa).collect::<Vec<_>>());
+    println!(
+        "largest relative deviation of the printed elements: {:?}",
+        NAMES.iter().zip(pa).collect::<Vec<_>>()
+    );
     for k in 0..6 {
-        assert!(pa[k] > 1e-3, "{} as printed agrees with the model ({:e}): update the errata", NAMES[k], pa[k]);
+        assert!(
+            pa[k] > 1e-3,
+            "{} as printed agrees with the model ({:e}): update the errata",
+            NAMES[k],
+            pa[k]
+        );
     }
 }
 
@@ -95,7 +116,11 @@ fn printed_b_has_the_velocity_terms_with_the_wrong_sign_and_one_misprint() {
     let m3 = p.m[2];
     for seed in 0..10 {
         let (q, qd, tau) = random_state(3, seed);
-        let (q, qd, tau) = ([q[0], q[1], q[2]], [qd[0], qd[1], qd[2]], [tau[0], tau[1], tau[2]]);
+        let (q, qd, tau) = (
+            [q[0], q[1], q[2]],
+            [qd[0], qd[1], qd[2]],
+            [tau[0], tau[1], tau[2]],
+        );
         let (pr, ok) = (printed_b(&p, q, qd, tau), derived_b(&p, q, qd, tau));
         // printed b = T + h (h = T - derived b), except b2's d1 d3 (q1'+q2')^2 sq3 2 m3 term
         let w12 = qd[0] + qd[1];

@@ -5,7 +5,9 @@ mod common;
 
 use nalgebra::DVector;
 use tellegen_dynamics::sample::{random_chain, random_state};
-use tellegen_dynamics::{Data, ExternalWrench, forward_dynamics, joint_reactions, mass_matrix, paper};
+use tellegen_dynamics::{
+    Data, ExternalWrench, forward_dynamics, joint_reactions, mass_matrix, paper,
+};
 
 const TOL: f64 = 1e-12;
 
@@ -24,7 +26,9 @@ fn fast_and_reference_paths_agree() {
                 .collect();
             for f_ext in [None, Some(loads.as_slice())] {
                 let reference = paper::inverse_dynamics(&model, &q, &qd, &qdd, f_ext).unwrap();
-                let fast = joint_reactions(&model, &mut data, &q, &qd, &qdd, f_ext).unwrap().to_vec();
+                let fast = joint_reactions(&model, &mut data, &q, &qd, &qdd, f_ext)
+                    .unwrap()
+                    .to_vec();
                 let tau = data.tau.clone();
                 let e = common::rel_err(tau.as_slice(), reference.tau.as_slice(), 1.0);
                 assert!(e < TOL, "n = {n}: tau {e:e}");
@@ -32,8 +36,10 @@ fn fast_and_reference_paths_agree() {
                     let e = common::rel_err(&a.to_array(), &b.to_array(), 1.0);
                     assert!(e < TOL, "n = {n}: reaction {e:e}");
                 }
-                let qdd_ref = paper::forward_dynamics(&model, &q, &qd, tau.as_slice(), f_ext).unwrap();
-                let qdd_fast = forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice(), f_ext).unwrap();
+                let qdd_ref =
+                    paper::forward_dynamics(&model, &q, &qd, tau.as_slice(), f_ext).unwrap();
+                let qdd_fast =
+                    forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice(), f_ext).unwrap();
                 let e = common::rel_err(qdd_fast.as_slice(), qdd_ref.as_slice(), 1.0);
                 assert!(e < TOL, "n = {n}: qdd {e:e}");
                 // both recover the acceleration the torques were made for
@@ -62,14 +68,23 @@ fn graph_variables_satisfy_the_cut_set_and_circuit_equations() {
     let model = random_chain(n, 0.4, 8);
     let (q, qd, qdd) = random_state(n, 3);
     let g = tellegen_dynamics::EnergyGraph::new(n);
-    let v = paper::inverse_dynamics(&model, &q, &qd, &qdd, None).unwrap().variables;
+    let v = paper::inverse_dynamics(&model, &q, &qd, &qdd, None)
+        .unwrap()
+        .variables;
     let inc = g.incidence();
     let through_p: Vec<_> = v.y_b_p.iter().chain(&v.y_c_p).chain(&v.y_e_p).collect();
     for r in 1..g.vertex_count() {
-        let sum: nalgebra::Vector3<f64> = (0..g.edge_count()).map(|j| through_p[j] * inc[(r, j)]).sum();
+        let sum: nalgebra::Vector3<f64> = (0..g.edge_count())
+            .map(|j| through_p[j] * inc[(r, j)])
+            .sum();
         assert!(sum.norm() < 1e-12, "G_p vertex {r}: {sum}");
     }
-    for (k, e) in g.edges.iter().filter(|e| e.kind == tellegen_dynamics::graph::EdgeKind::ReactionChord).enumerate() {
+    for (k, e) in g
+        .edges
+        .iter()
+        .filter(|e| e.kind == tellegen_dynamics::graph::EdgeKind::ReactionChord)
+        .enumerate()
+    {
         let d = v.x_b_p[e.head - 1] - v.x_b_p[e.tail - 1];
         assert!((d - v.x_c_p[k]).norm() < 1e-12);
         let dw = v.xd_b_r[e.head - 1] - v.xd_b_r[e.tail - 1];

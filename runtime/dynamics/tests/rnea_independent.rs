@@ -5,7 +5,9 @@ mod common;
 
 use nalgebra::{DVector, Vector3};
 use tellegen_dynamics::sample::{random_chain, random_state};
-use tellegen_dynamics::{Data, bias, forward_dynamics, inverse_dynamics, joint_reactions, mass_matrix};
+use tellegen_dynamics::{
+    Data, bias, forward_dynamics, inverse_dynamics, joint_reactions, mass_matrix,
+};
 
 const TOL: f64 = 1e-10;
 
@@ -17,14 +19,23 @@ fn inverse_dynamics_and_reactions_match_independent_rnea() {
             let mut data = Data::new(&model);
             let (q, qd, qdd) = random_state(n, seed);
             let reference = common::rnea(&model, &q, &qd, &qdd);
-            let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None).unwrap().clone();
+            let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None)
+                .unwrap()
+                .clone();
             let e = common::rel_err(tau.as_slice(), reference.tau.as_slice(), 1e-3);
             assert!(e < TOL, "n = {n}, seed {seed}: torque relative error {e:e}");
             let reactions = joint_reactions(&model, &mut data, &q, &qd, &qdd, None).unwrap();
             for (i, w) in reactions.iter().enumerate() {
-                let want: Vec<f64> = reference.force[i].iter().chain(reference.moment[i].iter()).copied().collect();
+                let want: Vec<f64> = reference.force[i]
+                    .iter()
+                    .chain(reference.moment[i].iter())
+                    .copied()
+                    .collect();
                 let e = common::rel_err(&w.to_array(), &want, 1e-3);
-                assert!(e < TOL, "n = {n}, seed {seed}, joint {i}: reaction relative error {e:e}");
+                assert!(
+                    e < TOL,
+                    "n = {n}, seed {seed}, joint {i}: reaction relative error {e:e}"
+                );
             }
         }
     }
@@ -43,7 +54,10 @@ fn mass_matrix_bias_and_forward_dynamics_match_independent_rnea() {
         let zero = vec![0.0; n];
         let h_ref = common::rnea(&model, &q, &qd, &zero).tau;
         let h = bias(&model, &mut data, &q, &qd).unwrap().clone();
-        assert!(common::rel_err(h.as_slice(), h_ref.as_slice(), 1e-3) < TOL, "n = {n}: bias");
+        assert!(
+            common::rel_err(h.as_slice(), h_ref.as_slice(), 1e-3) < TOL,
+            "n = {n}: bias"
+        );
         // forward dynamics: tau = A qdd + h for a known qdd, then recover it
         let qdd_true = DVector::from_fn(n, |i, _| ((i * 7 % 11) as f64 - 5.0) * 0.7);
         let tau = &a_ref * &qdd_true + &h_ref;
@@ -51,7 +65,10 @@ fn mass_matrix_bias_and_forward_dynamics_match_independent_rnea() {
         let cond = a_ref.clone().svd(false, false).singular_values;
         let kappa = cond.max() / cond.min();
         let e = common::rel_err(qdd.as_slice(), qdd_true.as_slice(), 1.0);
-        assert!(e < TOL.max(1e-15 * kappa * 100.0), "n = {n}: forward dynamics relative error {e:e} (cond {kappa:e})");
+        assert!(
+            e < TOL.max(1e-15 * kappa * 100.0),
+            "n = {n}: forward dynamics relative error {e:e} (cond {kappa:e})"
+        );
     }
 }
 
@@ -63,14 +80,22 @@ fn external_loads_enter_like_a_point_force() {
     let model = random_chain(n, 0.3, 4242);
     let mut data = Data::new(&model);
     let (q, qd, qdd) = random_state(n, 9);
-    let free = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None).unwrap().clone();
+    let free = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None)
+        .unwrap()
+        .clone();
     let mut loads = vec![tellegen_dynamics::ExternalWrench::default(); n];
     loads[n - 1].force = Vector3::new(1.0, -2.0, 0.5);
     loads[n - 1].couple = Vector3::new(0.3, 0.2, -0.1);
-    let loaded = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, Some(&loads)).unwrap().clone();
+    let loaded = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, Some(&loads))
+        .unwrap()
+        .clone();
     // the same load as an equivalent extra gravity on a point mass is hard to set up; instead use
     // the reference path, which forms the load on the external chord of (24)
-    let paper = tellegen_dynamics::paper::inverse_dynamics(&model, &q, &qd, &qdd, Some(&loads)).unwrap();
+    let paper =
+        tellegen_dynamics::paper::inverse_dynamics(&model, &q, &qd, &qdd, Some(&loads)).unwrap();
     assert!(common::rel_err(loaded.as_slice(), paper.tau.as_slice(), 1e-3) < 1e-12);
-    assert!((loaded - free).norm() > 1e-3, "the load must change the torques");
+    assert!(
+        (loaded - free).norm() > 1e-3,
+        "the load must change the torques"
+    );
 }

@@ -64,7 +64,12 @@ pub struct Sample {
 }
 
 /// Inverse dynamics along a trajectory given as a function of time.
-pub fn evaluate(model: &Model, duration: f64, rate: f64, setpoint: impl Fn(f64) -> [Vec<f64>; 3]) -> Result<Vec<Sample>> {
+pub fn evaluate(
+    model: &Model,
+    duration: f64,
+    rate: f64,
+    setpoint: impl Fn(f64) -> [Vec<f64>; 3],
+) -> Result<Vec<Sample>> {
     let steps = (duration * rate).round() as usize;
     let mut data = Data::new(model);
     let mut out = Vec::with_capacity(steps + 1);
@@ -74,7 +79,15 @@ pub fn evaluate(model: &Model, duration: f64, rate: f64, setpoint: impl Fn(f64) 
         let reactions = joint_reactions(model, &mut data, &q, &qd, &qdd, None)?.to_vec();
         let tau = data.tau.as_slice().to_vec();
         let pb = power_balance(model, &mut data, &q, &qd, &qdd, &tau, None)?;
-        out.push(Sample { t, q, qd, qdd, tau, reactions, power_residual: pb.relative });
+        out.push(Sample {
+            t,
+            q,
+            qd,
+            qdd,
+            tau,
+            reactions,
+            power_residual: pb.relative,
+        });
     }
     Ok(out)
 }
@@ -82,17 +95,36 @@ pub fn evaluate(model: &Model, duration: f64, rate: f64, setpoint: impl Fn(f64) 
 /// `(max |x_i|, time)` per joint.
 fn peaks(samples: &[Sample], f: impl Fn(&Sample, usize) -> f64, n: usize) -> Vec<(f64, f64)> {
     (0..n)
-        .map(|i| samples.iter().map(|s| (f(s, i).abs(), s.t)).fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a }))
+        .map(|i| {
+            samples
+                .iter()
+                .map(|s| (f(s, i).abs(), s.t))
+                .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        })
         .collect()
 }
 
 fn limits_of(model: &Model) -> Result<[JointLimits; 3]> {
-    let mut out = [JointLimits { lower: 0.0, upper: 0.0, velocity: 0.0, acceleration: 0.0 }; 3];
+    let mut out = [JointLimits {
+        lower: 0.0,
+        upper: 0.0,
+        velocity: 0.0,
+        acceleration: 0.0,
+    }; 3];
     for (i, j) in model.joints.iter().enumerate().take(3) {
-        let (Some(velocity), Some(acceleration)) = (j.limits.velocity, j.limits.acceleration) else {
-            bail!("joint {i} (`{}`) of the model has no velocity/acceleration limit; the trapezoid needs both", j.name);
+        let (Some(velocity), Some(acceleration)) = (j.limits.velocity, j.limits.acceleration)
+        else {
+            bail!(
+                "joint {i} (`{}`) of the model has no velocity/acceleration limit; the trapezoid needs both",
+                j.name
+            );
         };
-        out[i] = JointLimits { lower: j.limits.lower, upper: j.limits.upper, velocity, acceleration };
+        out[i] = JointLimits {
+            lower: j.limits.lower,
+            upper: j.limits.upper,
+            velocity,
+            acceleration,
+        };
     }
     Ok(out)
 }
@@ -107,7 +139,13 @@ pub struct PaperHypothesis {
     pub miss_mm: f64,
 }
 
-pub fn paper_hypothesis(arm: &Planar3R, limits: &[JointLimits; 3], a: [f64; 2], b: [f64; 2], duration: f64) -> PaperHypothesis {
+pub fn paper_hypothesis(
+    arm: &Planar3R,
+    limits: &[JointLimits; 3],
+    a: [f64; 2],
+    b: [f64; 2],
+    duration: f64,
+) -> PaperHypothesis {
     // the paper gives joint 2's velocity as negative
     let sign = [1.0, -1.0, 1.0];
     let accel_time = [0, 1, 2].map(|i| limits[i].velocity / limits[i].acceleration);
@@ -126,11 +164,22 @@ pub fn paper_hypothesis(arm: &Planar3R, limits: &[JointLimits; 3], a: [f64; 2], 
             }
         }
     }
-    PaperHypothesis { accel_time, delta, best_start: best, miss_mm: miss * 1e3 }
+    PaperHypothesis {
+        accel_time,
+        delta,
+        best_start: best,
+        miss_mm: miss * 1e3,
+    }
 }
 
 fn fmt3(v: &[f64]) -> String {
-    format!("[{}]", v.iter().map(|x| format!("{x:+.4}")).collect::<Vec<_>>().join(", "))
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| format!("{x:+.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -141,9 +190,13 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(g) = args.gravity {
         model = model.with_gravity(Vector3::from(g));
     }
-    let arm = Planar3R::from_model(&model).context("the case study needs the paper's planar 3R arm")?;
+    let arm =
+        Planar3R::from_model(&model).context("the case study needs the paper's planar 3R arm")?;
     let limits = limits_of(&model)?;
-    let (a, b) = ([args.from[0] / 1e3, args.from[1] / 1e3], [args.to[0] / 1e3, args.to[1] / 1e3]);
+    let (a, b) = (
+        [args.from[0] / 1e3, args.from[1] / 1e3],
+        [args.to[0] / 1e3, args.to[1] / 1e3],
+    );
     let res: Resolution = resolve_point_to_point(&arm, a, b, &limits)?;
     let plan = Trapezoid::plan(&res.start, &res.goal, args.time, &limits)?;
     let samples = evaluate(&model, args.time, args.rate, |t| {
@@ -153,29 +206,112 @@ pub fn run(args: Args) -> Result<()> {
     let mut report = String::new();
     let r = &mut report;
     let g = model.gravity;
-    writeln!(r, "Case study (paper section 3.2.2): gripper A({:.0}, {:.0}) mm -> B({:.0}, {:.0}) mm in {:.3} s", args.from[0], args.from[1], args.to[0], args.to[1], args.time)?;
-    writeln!(r, "model `{}`: {} joints, gravity [{}, {}, {}] m/s^2", model.name, model.nv(), g.x, g.y, g.z)?;
-    writeln!(r, "inverse kinematics (minimum-time redundancy resolution under the joint limits):")?;
-    writeln!(r, "  start q = {} rad, last link at {:+.2} deg", fmt3(&res.start), res.phi[0].to_degrees())?;
-    writeln!(r, "  goal  q = {} rad, last link at {:+.2} deg", fmt3(&res.goal), res.phi[1].to_degrees())?;
-    writeln!(r, "  minimum feasible time of this motion under the limits: {:.4} s", res.minimum_time)?;
+    writeln!(
+        r,
+        "Case study (paper section 3.2.2): gripper A({:.0}, {:.0}) mm -> B({:.0}, {:.0}) mm in {:.3} s",
+        args.from[0], args.from[1], args.to[0], args.to[1], args.time
+    )?;
+    writeln!(
+        r,
+        "model `{}`: {} joints, gravity [{}, {}, {}] m/s^2",
+        model.name,
+        model.nv(),
+        g.x,
+        g.y,
+        g.z
+    )?;
+    writeln!(
+        r,
+        "inverse kinematics (minimum-time redundancy resolution under the joint limits):"
+    )?;
+    writeln!(
+        r,
+        "  start q = {} rad, last link at {:+.2} deg",
+        fmt3(&res.start),
+        res.phi[0].to_degrees()
+    )?;
+    writeln!(
+        r,
+        "  goal  q = {} rad, last link at {:+.2} deg",
+        fmt3(&res.goal),
+        res.phi[1].to_degrees()
+    )?;
+    writeln!(
+        r,
+        "  minimum feasible time of this motion under the limits: {:.4} s",
+        res.minimum_time
+    )?;
     let (vpk, apk) = plan.peaks();
-    writeln!(r, "profile: synchronised trapezoid, acceleration phase {:.4} s", plan.accel_time)?;
-    writeln!(r, "  peak q'  = {} rad/s   (limits {})", fmt3(&vpk), fmt3(&limits.map(|l| l.velocity)))?;
-    writeln!(r, "  peak q'' = {} rad/s^2 (limits {})", fmt3(&apk), fmt3(&limits.map(|l| l.acceleration)))?;
-    let end = arm.forward([plan.sample(args.time).q[0], plan.sample(args.time).q[1], plan.sample(args.time).q[2]]);
-    writeln!(r, "  gripper at the end: ({:.3}, {:.3}) mm", end[0] * 1e3, end[1] * 1e3)?;
+    writeln!(
+        r,
+        "profile: synchronised trapezoid, acceleration phase {:.4} s",
+        plan.accel_time
+    )?;
+    writeln!(
+        r,
+        "  peak q'  = {} rad/s   (limits {})",
+        fmt3(&vpk),
+        fmt3(&limits.map(|l| l.velocity))
+    )?;
+    writeln!(
+        r,
+        "  peak q'' = {} rad/s^2 (limits {})",
+        fmt3(&apk),
+        fmt3(&limits.map(|l| l.acceleration))
+    )?;
+    let end = arm.forward([
+        plan.sample(args.time).q[0],
+        plan.sample(args.time).q[1],
+        plan.sample(args.time).q[2],
+    ]);
+    writeln!(
+        r,
+        "  gripper at the end: ({:.3}, {:.3}) mm",
+        end[0] * 1e3,
+        end[1] * 1e3
+    )?;
     let tau_pk = peaks(&samples, |s, i| s.tau[i], 3);
-    writeln!(r, "\npeak drive torques      ours                     paper (Figure 10b)")?;
-    writeln!(r, "joint   |T|max [N m]  at t [s]        |T|max [N m]  at t [s]   ours/paper")?;
+    writeln!(
+        r,
+        "\npeak drive torques      ours                     paper (Figure 10b)"
+    )?;
+    writeln!(
+        r,
+        "joint   |T|max [N m]  at t [s]        |T|max [N m]  at t [s]   ours/paper"
+    )?;
     for i in 0..3 {
-        writeln!(r, "  {}     {:10.4}  {:8.3}          {:10.4}  {:8.3}   {:8.3}", i + 1, tau_pk[i].0, tau_pk[i].1, PAPER_PEAKS[i], PAPER_PEAK_TIME, tau_pk[i].0 / PAPER_PEAKS[i])?;
+        writeln!(
+            r,
+            "  {}     {:10.4}  {:8.3}          {:10.4}  {:8.3}   {:8.3}",
+            i + 1,
+            tau_pk[i].0,
+            tau_pk[i].1,
+            PAPER_PEAKS[i],
+            PAPER_PEAK_TIME,
+            tau_pk[i].0 / PAPER_PEAKS[i]
+        )?;
     }
-    let at = samples.iter().min_by(|x, y| (x.t - PAPER_PEAK_TIME).abs().total_cmp(&(y.t - PAPER_PEAK_TIME).abs())).expect("samples");
+    let at = samples
+        .iter()
+        .min_by(|x, y| {
+            (x.t - PAPER_PEAK_TIME)
+                .abs()
+                .total_cmp(&(y.t - PAPER_PEAK_TIME).abs())
+        })
+        .expect("samples");
     writeln!(r, "ours at t = {:.3} s: T = {} N m", at.t, fmt3(&at.tau))?;
-    writeln!(r, "\njoint reactions: wrench from link i-1 (or the base) onto link i at the joint, joint frame;")?;
-    writeln!(r, "the bearing moment is the moment component normal to the joint axis")?;
-    writeln!(r, "joint   |F|max [N]  at t [s]   |M_bearing|max [N m]  at t [s]   F at the peak (x, y, z) [N]")?;
+    writeln!(
+        r,
+        "\njoint reactions: wrench from link i-1 (or the base) onto link i at the joint, joint frame;"
+    )?;
+    writeln!(
+        r,
+        "the bearing moment is the moment component normal to the joint axis"
+    )?;
+    writeln!(
+        r,
+        "joint   |F|max [N]  at t [s]   |M_bearing|max [N m]  at t [s]   F at the peak (x, y, z) [N]"
+    )?;
     let force_pk = peaks(&samples, |s, i| s.reactions[i].force.norm(), 3);
     let bearing = |s: &Sample, i: usize| {
         let axis = model.joints[i].axis.into_inner();
@@ -184,32 +320,88 @@ pub fn run(args: Args) -> Result<()> {
     };
     let moment_pk = peaks(&samples, bearing, 3);
     for i in 0..3 {
-        let s = samples.iter().find(|s| s.t == force_pk[i].1).expect("peak sample");
+        let s = samples
+            .iter()
+            .find(|s| s.t == force_pk[i].1)
+            .expect("peak sample");
         let f = s.reactions[i].force;
-        writeln!(r, "  {}     {:9.4}  {:8.3}   {:19.5}  {:8.3}   ({:+.4}, {:+.4}, {:+.4})", i + 1, force_pk[i].0, force_pk[i].1, moment_pk[i].0, moment_pk[i].1, f.x, f.y, f.z)?;
+        writeln!(
+            r,
+            "  {}     {:9.4}  {:8.3}   {:19.5}  {:8.3}   ({:+.4}, {:+.4}, {:+.4})",
+            i + 1,
+            force_pk[i].0,
+            force_pk[i].1,
+            moment_pk[i].0,
+            moment_pk[i].1,
+            f.x,
+            f.y,
+            f.z
+        )?;
     }
     let worst_power = samples.iter().map(|s| s.power_residual).fold(0.0, f64::max);
-    writeln!(r, "orthogonality (power balance) residual along the motion: max {worst_power:.2e} (relative)")?;
+    writeln!(
+        r,
+        "orthogonality (power balance) residual along the motion: max {worst_power:.2e} (relative)"
+    )?;
     // Can the paper's numbers be reproduced from its stated data?
     let h = paper_hypothesis(&arm, &limits, a, b, args.time);
-    writeln!(r, "\nreproducing the paper: its limits read as per-joint trapezoids (cruise v_i, acceleration a_i)")?;
-    writeln!(r, "  give acceleration phases {} s and displacements dq = {} rad;", fmt3(&h.accel_time), fmt3(&h.delta))?;
-    writeln!(r, "  no configuration at A moves the gripper to B with that dq: the closest misses B by {:.1} mm", h.miss_mm)?;
-    writeln!(r, "  (start {} rad). The joint-2 limit of 0.0698 rad/s allows |dq_2| <= {:.4} rad in {:.1} s.", fmt3(&h.best_start), h.delta[1].abs(), args.time)?;
-    writeln!(r, "  Under those profiles joints 1 and 3 stop accelerating at {:.4} s, so q'' = 0 at t = 0.4 s, where the", h.accel_time[0])?;
-    writeln!(r, "  paper reports the accelerations and torques at their maximum: its profile is not the stated one.")?;
+    writeln!(
+        r,
+        "\nreproducing the paper: its limits read as per-joint trapezoids (cruise v_i, acceleration a_i)"
+    )?;
+    writeln!(
+        r,
+        "  give acceleration phases {} s and displacements dq = {} rad;",
+        fmt3(&h.accel_time),
+        fmt3(&h.delta)
+    )?;
+    writeln!(
+        r,
+        "  no configuration at A moves the gripper to B with that dq: the closest misses B by {:.1} mm",
+        h.miss_mm
+    )?;
+    writeln!(
+        r,
+        "  (start {} rad). The joint-2 limit of 0.0698 rad/s allows |dq_2| <= {:.4} rad in {:.1} s.",
+        fmt3(&h.best_start),
+        h.delta[1].abs(),
+        args.time
+    )?;
+    writeln!(
+        r,
+        "  Under those profiles joints 1 and 3 stop accelerating at {:.4} s, so q'' = 0 at t = 0.4 s, where the",
+        h.accel_time[0]
+    )?;
+    writeln!(
+        r,
+        "  paper reports the accelerations and torques at their maximum: its profile is not the stated one."
+    )?;
     let paper_profile = evaluate(&model, args.time, args.rate, |t| {
         let mut out = [vec![0.0; 3], vec![0.0; 3], vec![0.0; 3]];
         for i in 0..3 {
-            let one = Trapezoid { start: vec![h.best_start[i]], delta: vec![h.delta[i]], duration: args.time, accel_time: h.accel_time[i] };
+            let one = Trapezoid {
+                start: vec![h.best_start[i]],
+                delta: vec![h.delta[i]],
+                duration: args.time,
+                accel_time: h.accel_time[i],
+            };
             let s = one.sample(t);
             (out[0][i], out[1][i], out[2][i]) = (s.q[0], s.qd[0], s.qdd[0]);
         }
         out
     })?;
     let pp = peaks(&paper_profile, |s, i| s.tau[i], 3);
-    writeln!(r, "  Driving our model along those per-joint profiles anyway gives peak torques {} N m at t = {} s", fmt3(&pp.iter().map(|p| p.0).collect::<Vec<_>>()), fmt3(&pp.iter().map(|p| p.1).collect::<Vec<_>>()))?;
-    writeln!(r, "  (paper {} N m at 0.4 s). The printed closed form (section 3.2.1) is itself inconsistent: see docs/dynamics.md.", fmt3(&PAPER_PEAKS))?;
+    writeln!(
+        r,
+        "  Driving our model along those per-joint profiles anyway gives peak torques {} N m at t = {} s",
+        fmt3(&pp.iter().map(|p| p.0).collect::<Vec<_>>()),
+        fmt3(&pp.iter().map(|p| p.1).collect::<Vec<_>>())
+    )?;
+    writeln!(
+        r,
+        "  (paper {} N m at 0.4 s). The printed closed form (section 3.2.1) is itself inconsistent: see docs/dynamics.md.",
+        fmt3(&PAPER_PEAKS)
+    )?;
     print!("{report}");
     if !args.no_files {
         write_outputs(&args.out, &samples, &report)?;
@@ -219,31 +411,63 @@ pub fn run(args: Args) -> Result<()> {
 
 fn write_outputs(dir: &std::path::Path, samples: &[Sample], report: &str) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let series = |f: &dyn Fn(&Sample, usize) -> f64, unit: &str| -> Vec<(String, Vec<(f64, f64)>)> {
-        (0..3).map(|i| (format!("joint {} {unit}", i + 1), samples.iter().map(|s| (s.t, f(s, i))).collect())).collect()
-    };
+    let series =
+        |f: &dyn Fn(&Sample, usize) -> f64, unit: &str| -> Vec<(String, Vec<(f64, f64)>)> {
+            (0..3)
+                .map(|i| {
+                    (
+                        format!("joint {}{unit}", i + 1),
+                        samples.iter().map(|s| (s.t, f(s, i))).collect(),
+                    )
+                })
+                .collect()
+        };
     figure(
         &dir.join("figure9"),
         "Figure 9: joint positions (a) and velocities (b)",
         &[
-            Panel { title: "(a) q", y_label: "q [rad]", series: series(&|s, i| s.q[i], "") },
-            Panel { title: "(b) q'", y_label: "q' [rad/s]", series: series(&|s, i| s.qd[i], "") },
+            Panel {
+                title: "(a) q",
+                y_label: "q [rad]",
+                series: series(&|s, i| s.q[i], ""),
+            },
+            Panel {
+                title: "(b) q'",
+                y_label: "q' [rad/s]",
+                series: series(&|s, i| s.qd[i], ""),
+            },
         ],
     )?;
     figure(
         &dir.join("figure10"),
         "Figure 10: joint accelerations (a) and drive torques (b)",
         &[
-            Panel { title: "(a) q''", y_label: "q'' [rad/s^2]", series: series(&|s, i| s.qdd[i], "") },
-            Panel { title: "(b) T", y_label: "T [N m]", series: series(&|s, i| s.tau[i], "") },
+            Panel {
+                title: "(a) q''",
+                y_label: "q'' [rad/s^2]",
+                series: series(&|s, i| s.qdd[i], ""),
+            },
+            Panel {
+                title: "(b) T",
+                y_label: "T [N m]",
+                series: series(&|s, i| s.tau[i], ""),
+            },
         ],
     )?;
     figure(
         &dir.join("reactions"),
         "Joint reactions: force magnitude (a) and bearing moment magnitude (b)",
         &[
-            Panel { title: "(a) |F|", y_label: "|F| [N]", series: series(&|s, i| s.reactions[i].force.norm(), "") },
-            Panel { title: "(b) |M| (all components)", y_label: "|M| [N m]", series: series(&|s, i| s.reactions[i].moment.norm(), "") },
+            Panel {
+                title: "(a) |F|",
+                y_label: "|F| [N]",
+                series: series(&|s, i| s.reactions[i].force.norm(), ""),
+            },
+            Panel {
+                title: "(b) |M| (all components)",
+                y_label: "|M| [N m]",
+                series: series(&|s, i| s.reactions[i].moment.norm(), ""),
+            },
         ],
     )?;
     let mut csv = String::from("t,q1,q2,q3,qd1,qd2,qd3,qdd1,qdd2,qdd3,T1,T2,T3");
@@ -259,10 +483,20 @@ fn write_outputs(dir: &std::path::Path, samples: &[Sample], report: &str) -> Res
         for w in &s.reactions {
             row.extend(w.to_array());
         }
-        let _ = writeln!(csv, "{}", row.iter().map(|x| format!("{x:.9e}")).collect::<Vec<_>>().join(","));
+        let _ = writeln!(
+            csv,
+            "{}",
+            row.iter()
+                .map(|x| format!("{x:.9e}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
     }
     std::fs::write(dir.join("trajectory.csv"), csv)?;
     std::fs::write(dir.join("report.txt"), report)?;
-    println!("\nwrote {}/{{figure9,figure10,reactions}}.{{png,svg}}, trajectory.csv, report.txt", dir.display());
+    println!(
+        "\nwrote {}/{{figure9,figure10,reactions}}.{{png,svg}}, trajectory.csv, report.txt",
+        dir.display()
+    );
     Ok(())
 }

@@ -41,23 +41,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--model FILE is required");
     }
     let model = args.model.load_or_paper_arm()?;
-    let text = std::fs::read_to_string(&args.states).with_context(|| format!("reading {}", args.states.display()))?;
+    let text = std::fs::read_to_string(&args.states)
+        .with_context(|| format!("reading {}", args.states.display()))?;
     let mut de = serde_json::Deserializer::from_str(&text);
     let states: Vec<State> = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        anyhow::anyhow!("{}: at `{}`: {} (expected a JSON list of {{q, qd, qdd, tau}})", args.states.display(), e.path(), e.inner())
+        anyhow::anyhow!(
+            "{}: at `{}`: {} (expected a JSON list of {{q, qd, qdd, tau}})",
+            args.states.display(),
+            e.path(),
+            e.inner()
+        )
     })?;
     let mut data = Data::new(&model);
     let mut out = Vec::with_capacity(states.len());
     for (k, s) in states.iter().enumerate() {
         let ctx = || format!("{}: state [{k}]", args.states.display());
-        let reactions = joint_reactions(&model, &mut data, &s.q, &s.qd, &s.qdd, None).with_context(ctx)?;
+        let reactions =
+            joint_reactions(&model, &mut data, &s.q, &s.qd, &s.qdd, None).with_context(ctx)?;
         let reactions = reactions.iter().map(|w| w.to_array()).collect();
         let tau = data.tau.as_slice().to_vec();
         let a = mass_matrix(&model, &mut data, &s.q).with_context(ctx)?;
         let mass_matrix = a.row_iter().map(|r| r.iter().copied().collect()).collect();
-        let h = bias(&model, &mut data, &s.q, &s.qd).with_context(ctx)?.as_slice().to_vec();
-        let qdd = forward_dynamics(&model, &mut data, &s.q, &s.qd, &s.tau, None).with_context(ctx)?.as_slice().to_vec();
-        out.push(Output { tau, mass_matrix, bias: h, qdd, reactions });
+        let h = bias(&model, &mut data, &s.q, &s.qd)
+            .with_context(ctx)?
+            .as_slice()
+            .to_vec();
+        let qdd = forward_dynamics(&model, &mut data, &s.q, &s.qd, &s.tau, None)
+            .with_context(ctx)?
+            .as_slice()
+            .to_vec();
+        out.push(Output {
+            tau,
+            mass_matrix,
+            bias: h,
+            qdd,
+            reactions,
+        });
     }
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())

@@ -34,8 +34,13 @@ impl ModelArgs {
     /// Load `--model`, or the embedded paper arm when it is absent.
     pub fn load_or_paper_arm(&self) -> anyhow::Result<Model> {
         match &self.model {
-            Some(p) => load_model(p, self.validation()).with_context(|| format!("loading model {}", p.display())),
-            None => Ok(tellegen_dynamics::load::dh::from_str(PAPER_ARM_TOML, "models/paper-arm.toml (built in)", self.validation())?),
+            Some(p) => load_model(p, self.validation())
+                .with_context(|| format!("loading model {}", p.display())),
+            None => Ok(tellegen_dynamics::load::dh::from_str(
+                PAPER_ARM_TOML,
+                "models/paper-arm.toml (built in)",
+                self.validation(),
+            )?),
         }
     }
 }
@@ -44,9 +49,15 @@ impl ModelArgs {
 pub fn parse_list<const N: usize>(s: &str) -> Result<[f64; N], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("`{x}` is not a number: {e}")))
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|e| format!("`{x}` is not a number: {e}"))
+        })
         .collect::<Result<_, _>>()?;
-    let arr: [f64; N] = v.try_into().map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))?;
+    let arr: [f64; N] = v
+        .try_into()
+        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))?;
     if let Some(x) = arr.iter().find(|x| !x.is_finite()) {
         return Err(format!("{x} is not finite"));
     }

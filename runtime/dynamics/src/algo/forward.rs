@@ -54,7 +54,7 @@ pub fn forward_dynamics<'d>(
         let u_vec = ia * s;
         let d = s.dot(&u_vec);
         let scale = (0..6).map(|k| ia[(k, k)]).sum::<f64>();
-        if !(d > 1e-14 * scale) {
+        if d.is_nan() || d <= 1e-14 * scale {
             return Err(Error::Singular {
                 joint: i,
                 name: model.joints[i].name.clone(),

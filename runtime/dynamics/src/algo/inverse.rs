@@ -48,7 +48,11 @@ pub(crate) fn rnea(
     let mut v_parent = Motion::ZERO;
     let mut a_parent = Motion {
         ang: nalgebra::Vector3::zeros(),
-        lin: if with_gravity { -model.gravity } else { nalgebra::Vector3::zeros() },
+        lin: if with_gravity {
+            -model.gravity
+        } else {
+            nalgebra::Vector3::zeros()
+        },
     };
     for i in 0..n {
         update_joint(model, data, i, q[i]);
@@ -90,7 +94,12 @@ pub(crate) fn rnea(
 
 /// `h(q, q') = C(q, q') q' + g(q)` (inverse dynamics at `q'' = 0`, no external loads) into
 /// `data.bias`.
-pub fn bias<'d>(model: &Model, data: &'d mut Data, q: &[f64], qd: &[f64]) -> Result<&'d DVector<f64>> {
+pub fn bias<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<&'d DVector<f64>> {
     let n = model.nv();
     super::check("q", q, n)?;
     super::check("qd", qd, n)?;
@@ -102,10 +111,22 @@ pub fn bias<'d>(model: &Model, data: &'d mut Data, q: &[f64], qd: &[f64]) -> Res
 }
 
 /// Gravity torques `g(q)` (returned in `data.tau`).
-pub fn gravity_torque<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DVector<f64>> {
+pub fn gravity_torque<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+) -> Result<&'d DVector<f64>> {
     super::check("q", q, model.nv())?;
     let zeros = std::mem::take(&mut data.zeros);
-    rnea(model, data, q, zeros.as_slice(), zeros.as_slice(), None, true);
+    rnea(
+        model,
+        data,
+        q,
+        zeros.as_slice(),
+        zeros.as_slice(),
+        None,
+        true,
+    );
     data.zeros = zeros;
     Ok(&data.tau)
 }

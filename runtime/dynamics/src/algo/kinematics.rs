@@ -36,7 +36,10 @@ pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
     data.axis[i] = z;
     data.com[i] = o + r * model.joints[i].body.com;
     data.subspace[i] = if c.revolute {
-        Motion { ang: z, lin: o.cross(&z) }
+        Motion {
+            ang: z,
+            lin: o.cross(&z),
+        }
     } else {
         Motion {
             ang: Vector3::zeros(),
@@ -49,7 +52,11 @@ pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
 #[inline(always)]
 pub(crate) fn update_inertia(model: &Model, data: &mut Data, i: usize) {
     let b = &model.joints[i].body;
-    data.inertia[i] = RigidInertia::new(b.mass, &data.com[i], &rotate_symmetric(&data.rotation[i], &b.inertia_com));
+    data.inertia[i] = RigidInertia::new(
+        b.mass,
+        &data.com[i],
+        &rotate_symmetric(&data.rotation[i], &b.inertia_com),
+    );
 }
 
 /// Poses of all joint frames, centres of mass, axes and motion subspaces for `q`.
@@ -77,7 +84,8 @@ pub fn tool_pose(model: &Model, data: &Data) -> (Matrix3<f64>, Vector3<f64>) {
 #[inline(always)]
 pub(crate) fn rotate_symmetric(r: &Matrix3<f64>, s: &Matrix3<f64>) -> Matrix3<f64> {
     let m = r * s;
-    let e = |i: usize, j: usize| m[(i, 0)] * r[(j, 0)] + m[(i, 1)] * r[(j, 1)] + m[(i, 2)] * r[(j, 2)];
+    let e =
+        |i: usize, j: usize| m[(i, 0)] * r[(j, 0)] + m[(i, 1)] * r[(j, 1)] + m[(i, 2)] * r[(j, 2)];
     let (xx, xy, xz, yy, yz, zz) = (e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2));
     Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }

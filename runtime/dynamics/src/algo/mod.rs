@@ -65,7 +65,12 @@ pub(crate) fn check_external(f_ext: Option<&[ExternalWrench]>, n: usize) -> Resu
             });
         }
         for (index, w) in f.iter().enumerate() {
-            if let Some(&value) = w.force.iter().chain(w.couple.iter()).find(|v| !v.is_finite()) {
+            if let Some(&value) = w
+                .force
+                .iter()
+                .chain(w.couple.iter())
+                .find(|v| !v.is_finite())
+            {
                 return Err(Error::NonFinite {
                     argument: "f_ext",
                     index,

@@ -78,9 +78,19 @@ pub fn power_balance(
         }
         pb.joints += tau[i] * qd[i];
     }
-    let terms = [pb.branches_p, pb.branches_r, pb.gravity, pb.external, pb.joints];
+    let terms = [
+        pb.branches_p,
+        pb.branches_r,
+        pb.gravity,
+        pb.external,
+        pb.joints,
+    ];
     pb.residual = terms.iter().sum();
     let scale: f64 = terms.iter().map(|t| t.abs()).sum();
-    pb.relative = if scale > 0.0 { pb.residual.abs() / scale } else { 0.0 };
+    pb.relative = if scale > 0.0 {
+        pb.residual.abs() / scale
+    } else {
+        0.0
+    };
     Ok(pb)
 }

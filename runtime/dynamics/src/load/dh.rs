@@ -104,10 +104,16 @@ struct DhLimits {
 }
 
 fn rz(t: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), t))
+    Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), t),
+    )
 }
 fn rx(t: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), t))
+    Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), t),
+    )
 }
 fn tz(d: f64) -> Isometry3<f64> {
     Isometry3::translation(0.0, 0.0, d)
@@ -119,8 +125,16 @@ fn tx(a: f64) -> Isometry3<f64> {
 /// The pair `(alpha, a)` for the convention, refusing the other convention's keys.
 fn twist(source: &str, i: usize, l: &Link, conv: Convention) -> Result<(f64, f64)> {
     let (used, unused, names) = match conv {
-        Convention::Modified => ((l.alpha_prev, l.a_prev), (l.alpha, l.a), ("alpha_prev", "a_prev", "alpha", "a")),
-        Convention::Standard => ((l.alpha, l.a), (l.alpha_prev, l.a_prev), ("alpha", "a", "alpha_prev", "a_prev")),
+        Convention::Modified => (
+            (l.alpha_prev, l.a_prev),
+            (l.alpha, l.a),
+            ("alpha_prev", "a_prev", "alpha", "a"),
+        ),
+        Convention::Standard => (
+            (l.alpha, l.a),
+            (l.alpha_prev, l.a_prev),
+            ("alpha", "a", "alpha_prev", "a_prev"),
+        ),
     };
     for (val, key) in [(unused.0, names.2), (unused.1, names.3)] {
         if let Some(v) = val {
@@ -128,7 +142,16 @@ fn twist(source: &str, i: usize, l: &Link, conv: Convention) -> Result<(f64, f64
                 source,
                 format!("links[{i}].{key}"),
                 v,
-                format!("not a parameter of the {} convention (use `{}` / `{}`)", if conv == Convention::Modified { "modified" } else { "standard" }, names.0, names.1),
+                format!(
+                    "not a parameter of the {} convention (use `{}` / `{}`)",
+                    if conv == Convention::Modified {
+                        "modified"
+                    } else {
+                        "standard"
+                    },
+                    names.0,
+                    names.1
+                ),
             ));
         }
     }
@@ -138,22 +161,45 @@ fn twist(source: &str, i: usize, l: &Link, conv: Convention) -> Result<(f64, f64
 /// Parse a DH table.
 pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Model> {
     let file: File = deserialize_toml(text, source)?;
-    let base = file.base.as_ref().map(Pose::isometry).unwrap_or_else(Isometry3::identity);
-    let mut tool = file.tool.as_ref().map(Pose::isometry).unwrap_or_else(Isometry3::identity);
+    let base = file
+        .base
+        .as_ref()
+        .map(Pose::isometry)
+        .unwrap_or_else(Isometry3::identity);
+    let mut tool = file
+        .tool
+        .as_ref()
+        .map(Pose::isometry)
+        .unwrap_or_else(Isometry3::identity);
     let mut specs = Vec::with_capacity(file.links.len());
     // standard DH: the constant part X_{i-1} of the previous row becomes joint i's placement
     let mut previous = base;
     for (i, l) in file.links.iter().enumerate() {
         let (alpha, a) = twist(source, i, l, file.convention)?;
-        for (key, v) in [("d", l.d), ("theta", l.theta), ("offset", l.offset), ("alpha", alpha), ("a", a)] {
+        for (key, v) in [
+            ("d", l.d),
+            ("theta", l.theta),
+            ("offset", l.offset),
+            ("alpha", alpha),
+            ("a", a),
+        ] {
             if !v.is_finite() {
-                return Err(Error::invalid(source, format!("links[{i}].{key}"), v, "not finite"));
+                return Err(Error::invalid(
+                    source,
+                    format!("links[{i}].{key}"),
+                    v,
+                    "not finite",
+                ));
             }
         }
         let prismatic = l.kind == JointKind::Prismatic;
         let (placement, body_in_joint) = match file.convention {
             Convention::Modified => {
-                let screw = if prismatic { rz(l.theta) * tz(l.d + l.offset) } else { rz(l.offset) * tz(l.d) };
+                let screw = if prismatic {
+                    rz(l.theta) * tz(l.d + l.offset)
+                } else {
+                    rz(l.offset) * tz(l.d)
+                };
                 let pre = if i == 0 { base } else { Isometry3::identity() };
                 (pre * rx(alpha) * tx(a) * screw, Isometry3::identity())
             }
@@ -199,5 +245,12 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         tool = previous * tool;
     }
     let name = file.name.unwrap_or_else(|| "robot".into());
-    Model::from_specs(source, &name, specs, Vector3::from(file.gravity), tool, validation)
+    Model::from_specs(
+        source,
+        &name,
+        specs,
+        Vector3::from(file.gravity),
+        tool,
+        validation,
+    )
 }

@@ -67,14 +67,22 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         if let Some(index) = j.index
             && index != i
         {
-            return Err(Error::invalid(source, format!("{prefix}.index"), index, format!("joints must be listed in order; expected {i}")));
+            return Err(Error::invalid(
+                source,
+                format!("{prefix}.index"),
+                index,
+                format!("joints must be listed in order; expected {i}"),
+            ));
         }
         if j.parent != i as i64 - 1 {
             return Err(Error::invalid(
                 source,
                 format!("{prefix}.parent"),
                 j.parent,
-                format!("only serial chains are supported: the parent of joint {i} must be {}", i as i64 - 1),
+                format!(
+                    "only serial chains are supported: the parent of joint {i} must be {}",
+                    i as i64 - 1
+                ),
             ));
         }
         let mut fields = FieldPaths::under(&prefix, Some("body"));
@@ -103,8 +111,18 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
     let tool = match file.tool {
         Some(t) => {
             let r = mat3(t.rotation);
-            if (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() > 1e-9 || r.determinant() < 0.0 {
-                return Err(Error::invalid(source, "tool.rotation", format!("{r:?}"), "not a rotation matrix"));
+            if (r.transpose() * r - nalgebra::Matrix3::identity())
+                .abs()
+                .max()
+                > 1e-9
+                || r.determinant() < 0.0
+            {
+                return Err(Error::invalid(
+                    source,
+                    "tool.rotation",
+                    format!("{r:?}"),
+                    "not a rotation matrix",
+                ));
             }
             isometry(&r, Vector3::from(t.translation))
         }

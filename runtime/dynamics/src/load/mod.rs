@@ -24,16 +24,26 @@ pub fn load_model(path: &Path, validation: Validation) -> Result<Model> {
         source,
     })?;
     let source = path.display().to_string();
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("toml") => dh::from_str(&text, &source, validation),
         Some("urdf") => urdf::from_str(&text, &source, validation),
         Some("json") => frames_json::from_str(&text, &source, validation),
-        _ => Err(Error::UnknownFormat { path: path.to_owned() }),
+        _ => Err(Error::UnknownFormat {
+            path: path.to_owned(),
+        }),
     }
 }
 
 /// Deserialize with the path of the failing field in the message.
-pub(crate) fn deserialize_json<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T> {
+pub(crate) fn deserialize_json<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source: &str,
+) -> Result<T> {
     let mut de = serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(&mut de).map_err(|e| Error::Parse {
         source_name: source.to_owned(),
@@ -42,7 +52,10 @@ pub(crate) fn deserialize_json<T: serde::de::DeserializeOwned>(text: &str, sourc
     })
 }
 
-pub(crate) fn deserialize_toml<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T> {
+pub(crate) fn deserialize_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source: &str,
+) -> Result<T> {
     let de = toml::Deserializer::parse(text).map_err(|e| Error::Parse {
         source_name: source.to_owned(),
         format: "TOML",

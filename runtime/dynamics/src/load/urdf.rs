@@ -23,7 +23,9 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
 
 fn link_inertia(l: &urdf_rs::Link) -> Inertia {
     let i = &l.inertial.inertia;
-    let local = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+    let local = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
     Inertia {
         mass: l.inertial.mass.value,
         com: Vector3::zeros(),
@@ -39,22 +41,39 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         format: "URDF",
         message: e.to_string(),
     })?;
-    let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let links: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
     for j in &robot.joints {
         for (role, name) in [("parent", &j.parent.link), ("child", &j.child.link)] {
             if !links.contains_key(name.as_str()) {
-                return Err(Error::invalid(source, format!("joint '{}' <{role} link>", j.name), name, "no such link"));
+                return Err(Error::invalid(
+                    source,
+                    format!("joint '{}' <{role} link>", j.name),
+                    name,
+                    "no such link",
+                ));
             }
         }
         children.entry(j.parent.link.as_str()).or_default().push(j);
     }
-    let is_child: std::collections::HashSet<&str> = robot.joints.iter().map(|j| j.child.link.as_str()).collect();
-    let roots: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).filter(|n| !is_child.contains(n)).collect();
+    let is_child: std::collections::HashSet<&str> =
+        robot.joints.iter().map(|j| j.child.link.as_str()).collect();
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !is_child.contains(n))
+        .collect();
     let root = match roots.as_slice() {
         [r] => *r,
         _ => {
-            return Err(Error::invalid(source, "<robot>", format!("roots {roots:?}"), "a serial chain needs exactly one root link"));
+            return Err(Error::invalid(
+                source,
+                "<robot>",
+                format!("roots {roots:?}"),
+                "a serial chain needs exactly one root link",
+            ));
         }
     };
     let mut specs: Vec<JointSpec> = Vec::new();
@@ -65,14 +84,24 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
     loop {
         visited += 1;
         if visited > robot.links.len() {
-            return Err(Error::invalid(source, "<robot>", robot.name.clone(), "the joint graph has a cycle"));
+            return Err(Error::invalid(
+                source,
+                "<robot>",
+                robot.name.clone(),
+                "the joint graph has a cycle",
+            ));
         }
         let next = match children.get(link).map(Vec::as_slice) {
             None | Some([]) => break,
             Some([j]) => *j,
             Some(many) => {
                 let names: Vec<&str> = many.iter().map(|j| j.name.as_str()).collect();
-                return Err(Error::invalid(source, format!("link '{link}'"), format!("child joints {names:?}"), "not a serial chain (a link has more than one child joint)"));
+                return Err(Error::invalid(
+                    source,
+                    format!("link '{link}'"),
+                    format!("child joints {names:?}"),
+                    "not a serial chain (a link has more than one child joint)",
+                ));
             }
         };
         let origin = fixed * pose(&next.origin);
@@ -82,7 +111,12 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
             JointType::Prismatic => Some(JointKind::Prismatic),
             JointType::Fixed => None,
             ref other => {
-                return Err(Error::invalid(source, format!("joint '{}' type", next.name), format!("{other:?}").to_lowercase(), "unsupported joint type (revolute, continuous, prismatic, fixed)"));
+                return Err(Error::invalid(
+                    source,
+                    format!("joint '{}' type", next.name),
+                    format!("{other:?}").to_lowercase(),
+                    "unsupported joint type (revolute, continuous, prismatic, fixed)",
+                ));
             }
         };
         match kind {
@@ -132,7 +166,19 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         link = child.name.as_str();
     }
     if specs.is_empty() {
-        return Err(Error::invalid(source, "<robot>", robot.name.clone(), "the chain has no moving joints (n = 0)"));
+        return Err(Error::invalid(
+            source,
+            "<robot>",
+            robot.name.clone(),
+            "the chain has no moving joints (n = 0)",
+        ));
     }
-    Model::from_specs(source, &robot.name, specs, Vector3::new(0.0, 0.0, -9.81), fixed, validation)
+    Model::from_specs(
+        source,
+        &robot.name,
+        specs,
+        Vector3::new(0.0, 0.0, -9.81),
+        fixed,
+        validation,
+    )
 }

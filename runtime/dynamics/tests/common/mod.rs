@@ -72,7 +72,11 @@ pub fn rnea(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64]) -> Rnea {
     for i in (0..n).rev() {
         let c = model.joints[i].body.com;
         let (f_child, n_child, p_child) = if i + 1 < n {
-            (rot[i + 1] * force[i + 1], rot[i + 1] * moment[i + 1], pos[i + 1])
+            (
+                rot[i + 1] * force[i + 1],
+                rot[i + 1] * moment[i + 1],
+                pos[i + 1],
+            )
         } else {
             (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
         };
@@ -105,10 +109,15 @@ pub fn mass_matrix(model: &Model, q: &[f64]) -> DMatrix<f64> {
 pub fn rel_err(a: &[f64], b: &[f64], floor: f64) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().fold(floor, |m, x| m.max(x.abs()));
-    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
 }
 
 /// Path of a test data file.
 pub fn data(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
