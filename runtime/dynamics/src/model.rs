@@ -189,7 +189,18 @@ pub(crate) struct JointCache {
     /// Placement rotation times the axis (the axis in joint frame i-1 axes, prismatic joints).
     pub(crate) axis_parent: Vector3<f64>,
     pub(crate) axis: Vector3<f64>,
-    pub(crate) revolute: bool,
+    pub(crate) motion: JointMotion,
+    /// Centre of mass of the body (joint frame), kept beside the kinematics for locality.
+    pub(crate) com: Vector3<f64>,
+}
+
+/// The joint kind as the kinematics kernels see it: revolute joints about the joint frame's own z
+/// axis (every DH joint) take a cheaper rotation than arbitrary axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum JointMotion {
+    RevoluteZ,
+    Revolute,
+    Prismatic,
 }
 
 /// The immutable model of an open chain. Build it with a loader ([`crate::load`]) or
@@ -300,7 +311,14 @@ impl JointCache {
             trans: j.placement.translation.vector,
             axis_parent: r0 * j.axis.into_inner(),
             axis: j.axis.into_inner(),
-            revolute,
+            motion: match j.kind {
+                JointKind::Prismatic => JointMotion::Prismatic,
+                JointKind::Revolute if j.axis.into_inner() == Vector3::z() => {
+                    JointMotion::RevoluteZ
+                }
+                JointKind::Revolute => JointMotion::Revolute,
+            },
+            com: j.body.com,
         }
     }
 }

@@ -156,11 +156,18 @@ impl RigidInertia {
     pub fn new(m: f64, c: &Vector3<f64>, i_c: &Matrix3<f64>) -> Self {
         let h = c * m;
         // I_O = I_C + m ([c]x)^T [c]x = I_C + m (|c|^2 1 - c c^T)
-        let mut i_o = *i_c - (h * c.transpose());
         let d = m * c.norm_squared();
-        i_o[(0, 0)] += d;
-        i_o[(1, 1)] += d;
-        i_o[(2, 2)] += d;
+        let i_o = Matrix3::new(
+            i_c.m11 - h.x * c.x + d,
+            i_c.m12 - h.x * c.y,
+            i_c.m13 - h.x * c.z,
+            i_c.m21 - h.y * c.x,
+            i_c.m22 - h.y * c.y + d,
+            i_c.m23 - h.y * c.z,
+            i_c.m31 - h.z * c.x,
+            i_c.m32 - h.z * c.y,
+            i_c.m33 - h.z * c.z + d,
+        );
         RigidInertia { m, h, i_o }
     }
 
@@ -177,7 +184,7 @@ impl RigidInertia {
     #[inline]
     pub fn mul(&self, v: &Motion) -> Force {
         Force {
-            ang: self.i_o * v.ang + self.h.cross(&v.lin),
+            ang: crate::algo::mulv(&self.i_o, &v.ang) + self.h.cross(&v.lin),
             lin: v.lin * self.m - self.h.cross(&v.ang),
         }
     }

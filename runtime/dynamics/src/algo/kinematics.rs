@@ -5,17 +5,64 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::data::Data;
 use crate::error::Result;
-use crate::model::{JointCache, Model};
+use crate::model::{JointCache, JointMotion, Model};
 use crate::spatial::{Motion, RigidInertia};
+
+// 3x3 kernels written out on the named fields (`m<row><col>`): nalgebra's generic products and
+// its bounds-checked `(i, j)` indexing cost about twice the instructions here.
+
+/// `a b` for 3x3 matrices.
+#[inline(always)]
+pub(crate) fn mul3(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::new(
+        a.m11 * b.m11 + a.m12 * b.m21 + a.m13 * b.m31,
+        a.m11 * b.m12 + a.m12 * b.m22 + a.m13 * b.m32,
+        a.m11 * b.m13 + a.m12 * b.m23 + a.m13 * b.m33,
+        a.m21 * b.m11 + a.m22 * b.m21 + a.m23 * b.m31,
+        a.m21 * b.m12 + a.m22 * b.m22 + a.m23 * b.m32,
+        a.m21 * b.m13 + a.m22 * b.m23 + a.m23 * b.m33,
+        a.m31 * b.m11 + a.m32 * b.m21 + a.m33 * b.m31,
+        a.m31 * b.m12 + a.m32 * b.m22 + a.m33 * b.m32,
+        a.m31 * b.m13 + a.m32 * b.m23 + a.m33 * b.m33,
+    )
+}
+
+/// `a v` for a 3x3 matrix.
+#[inline(always)]
+pub(crate) fn mulv(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        a.m11 * v.x + a.m12 * v.y + a.m13 * v.z,
+        a.m21 * v.x + a.m22 * v.y + a.m23 * v.z,
+        a.m31 * v.x + a.m32 * v.y + a.m33 * v.z,
+    )
+}
 
 /// Pose of joint frame i in joint frame i-1: `(R, p)`.
 #[inline(always)]
 pub(crate) fn joint_transform(c: &JointCache, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
-    if c.revolute {
-        let (s, co) = q.sin_cos();
-        (c.rot_a + c.rot_b * s + c.rot_c * (1.0 - co), c.trans)
-    } else {
-        (c.rot_a, c.trans + c.axis_parent * q)
+    match c.motion {
+        JointMotion::RevoluteZ => {
+            // R_pl Rz(q): the first two columns of R_pl rotate, the third stays
+            let (s, co) = q.sin_cos();
+            let a = &c.rot_a;
+            let r = Matrix3::new(
+                co * a.m11 + s * a.m12,
+                co * a.m12 - s * a.m11,
+                a.m13,
+                co * a.m21 + s * a.m22,
+                co * a.m22 - s * a.m21,
+                a.m23,
+                co * a.m31 + s * a.m32,
+                co * a.m32 - s * a.m31,
+                a.m33,
+            );
+            (r, c.trans)
+        }
+        JointMotion::Revolute => {
+            let (s, co) = q.sin_cos();
+            (c.rot_a + c.rot_b * s + c.rot_c * (1.0 - co), c.trans)
+        }
+        JointMotion::Prismatic => (c.rot_a, c.trans + c.axis_parent * q),
     }
 }
 
@@ -27,23 +74,26 @@ pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
     let (r, o) = if i == 0 {
         (r_rel, p_rel)
     } else {
-        let rp = data.rotation[i - 1];
-        (rp * r_rel, data.origin[i - 1] + rp * p_rel)
+        let rp = &data.rotation[i - 1];
+        (mul3(rp, &r_rel), data.origin[i - 1] + mulv(rp, &p_rel))
     };
-    let z = r * c.axis;
+    let z = match c.motion {
+        JointMotion::RevoluteZ => Vector3::new(r.m13, r.m23, r.m33),
+        _ => mulv(&r, &c.axis),
+    };
     data.rotation[i] = r;
     data.origin[i] = o;
     data.axis[i] = z;
-    data.com[i] = o + r * model.joints[i].body.com;
-    data.subspace[i] = if c.revolute {
-        Motion {
-            ang: z,
-            lin: o.cross(&z),
-        }
-    } else {
+    data.com[i] = o + mulv(&r, &c.com);
+    data.subspace[i] = if c.motion == JointMotion::Prismatic {
         Motion {
             ang: Vector3::zeros(),
             lin: z,
+        }
+    } else {
+        Motion {
+            ang: z,
+            lin: o.cross(&z),
         }
     };
 }
@@ -83,9 +133,12 @@ pub fn tool_pose(model: &Model, data: &Data) -> (Matrix3<f64>, Vector3<f64>) {
 /// instead of 54).
 #[inline(always)]
 pub(crate) fn rotate_symmetric(r: &Matrix3<f64>, s: &Matrix3<f64>) -> Matrix3<f64> {
-    let m = r * s;
-    let e =
-        |i: usize, j: usize| m[(i, 0)] * r[(j, 0)] + m[(i, 1)] * r[(j, 1)] + m[(i, 2)] * r[(j, 2)];
-    let (xx, xy, xz, yy, yz, zz) = (e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2));
+    let m = mul3(r, s);
+    let xx = m.m11 * r.m11 + m.m12 * r.m12 + m.m13 * r.m13;
+    let xy = m.m11 * r.m21 + m.m12 * r.m22 + m.m13 * r.m23;
+    let xz = m.m11 * r.m31 + m.m12 * r.m32 + m.m13 * r.m33;
+    let yy = m.m21 * r.m21 + m.m22 * r.m22 + m.m23 * r.m23;
+    let yz = m.m21 * r.m31 + m.m22 * r.m32 + m.m23 * r.m33;
+    let zz = m.m31 * r.m31 + m.m32 * r.m32 + m.m33 * r.m33;
     Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }

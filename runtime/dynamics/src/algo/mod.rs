@@ -28,6 +28,7 @@ mod reactions;
 pub use energy::{kinetic_energy, potential_energy};
 pub use forward::forward_dynamics;
 pub use inverse::{bias, gravity_torque, inverse_dynamics};
+pub(crate) use kinematics::mulv;
 pub use kinematics::{forward_kinematics, tool_pose};
 pub use mass_matrix::mass_matrix;
 pub use power::{PowerBalance, power_balance};
