@@ -1,0 +1,98 @@
+//! # tellegen-msgs
+//!
+//! The one place where the runtime's messages are defined: their types ([`types`]), their key
+//! expressions with the payload type each carries ([`keys`]), and their wire format
+//! ([`encode`] / [`decode`]).
+//!
+//! ## Wire format (version [`WIRE_VERSION`])
+//! `[wire version: u16 LE][kind: u8][postcard body]`. The body is the message struct in postcard
+//! (varint integers, little-endian `f64`, length-prefixed sequences and strings). [`decode`]
+//! rejects another version, another kind, a malformed body and trailing bytes, each with its own
+//! [`DecodeError`]. The golden vectors in `tests/golden.rs` pin the format: changing them is a
+//! protocol change (bump [`WIRE_VERSION`]), not a test update.
+
+pub mod keys;
+pub mod types;
+
+pub use keys::{Key, Plane, RobotId};
+pub use types::*;
+
+/// Version of the wire format.
+pub const WIRE_VERSION: u16 = 1;
+
+/// Length of the fixed prefix (version + kind).
+pub const PREFIX_LEN: usize = 3;
+
+/// A type that travels on the wire, with its kind byte.
+pub trait Message: serde::Serialize + serde::de::DeserializeOwned {
+    /// Kind byte, unique per message type.
+    const KIND: u8;
+    /// Name for logs and errors.
+    const NAME: &'static str;
+    /// The message header.
+    fn header(&self) -> &Header;
+}
+
+/// Why a payload could not be decoded.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("payload of {len} bytes is shorter than the {PREFIX_LEN}-byte prefix")]
+    Truncated { len: usize },
+    #[error("wire version {got}, this build speaks {WIRE_VERSION}")]
+    Version { got: u16 },
+    #[error("message kind {got}, expected {expected} ({name})")]
+    Kind {
+        got: u8,
+        expected: u8,
+        name: &'static str,
+    },
+    #[error("malformed {name} body: {reason}")]
+    Body { name: &'static str, reason: String },
+    #[error("{count} trailing bytes after a complete {name}")]
+    Trailing { count: usize, name: &'static str },
+}
+
+/// Encode a message: prefix then postcard body.
+pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
+    let mut out = Vec::with_capacity(64);
+    out.extend_from_slice(&WIRE_VERSION.to_le_bytes());
+    out.push(T::KIND);
+    postcard::to_io(msg, &mut out).expect("writing to a Vec cannot fail");
+    out
+}
+
+/// The kind byte of a payload, after checking the version (for dispatch before [`decode`]).
+pub fn peek_kind(bytes: &[u8]) -> Result<u8, DecodeError> {
+    if bytes.len() < PREFIX_LEN {
+        return Err(DecodeError::Truncated { len: bytes.len() });
+    }
+    let version = u16::from_le_bytes([bytes[0], bytes[1]]);
+    if version != WIRE_VERSION {
+        return Err(DecodeError::Version { got: version });
+    }
+    Ok(bytes[2])
+}
+
+/// Decode a message of type `T`; the whole payload must be consumed.
+pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let kind = peek_kind(bytes)?;
+    if kind != T::KIND {
+        return Err(DecodeError::Kind {
+            got: kind,
+            expected: T::KIND,
+            name: T::NAME,
+        });
+    }
+    let (msg, rest) =
+        postcard::take_from_bytes::<T>(&bytes[PREFIX_LEN..]).map_err(|e| DecodeError::Body {
+            name: T::NAME,
+            reason: e.to_string(),
+        })?;
+    if !rest.is_empty() {
+        return Err(DecodeError::Trailing {
+            count: rest.len(),
+            name: T::NAME,
+        });
+    }
+    Ok(msg)
+}

@@ -1,0 +1,186 @@
+//! The message types. SI units; times are monotonic nanoseconds of the sender's clock unless a
+//! field says otherwise; joint vectors are indexed like the model's joints.
+
+use serde::{Deserialize, Serialize};
+
+use crate::Message;
+
+/// Which process sent a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Source {
+    Planner,
+    Torque,
+    Bridge,
+    Monitor,
+    Cli,
+    Launcher,
+}
+
+/// Header of every message.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Robot id (the `<robot>` of the key expressions).
+    pub robot: String,
+    pub source: Source,
+    /// Instance of the source (several bridges, monitors, ...).
+    pub instance: u16,
+    /// Per-sender, per-key sequence number, starting at 0.
+    pub seq: u64,
+    /// Monotonic send time [ns].
+    pub stamp_ns: u64,
+}
+
+/// Measured joint state (bridge -> torque process, monitors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    /// Time of the measurement [ns] (bus clock of the bridge).
+    pub measured_ns: u64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+}
+
+/// Desired motion at time `t_ns` (planner -> torque process / bridge in position mode).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Setpoint {
+    pub header: Header,
+    /// Task the setpoint belongs to.
+    pub task: u64,
+    /// Time the setpoint is for [ns].
+    pub t_ns: u64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+}
+
+/// How a torque command was formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ControlMode {
+    /// `T = A(q)(q''_d + Kp e + Kd e') + h(q, q')`.
+    ComputedTorque,
+    /// `T = A(q_d) q''_d + h(q_d, q'_d)`.
+    Feedforward,
+    /// Hold the last pose.
+    Hold,
+}
+
+/// Drive torques / forces (torque process -> bridge).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TorqueCommand {
+    pub header: Header,
+    pub mode: ControlMode,
+    /// Sequence number of the joint state the command was computed from.
+    pub state_seq: u64,
+    pub tau: Vec<f64>,
+}
+
+/// Joint reactions: per joint `[fx, fy, fz, nx, ny, nz]`, the wrench from link i-1 onto link i in
+/// joint frame i, moment about its origin (`tellegen_dynamics::joint_reactions`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointReactions {
+    pub header: Header,
+    pub state_seq: u64,
+    pub wrenches: Vec<[f64; 6]>,
+}
+
+/// Health of one servo (bridge -> monitors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServoStatus {
+    pub header: Header,
+    pub servo_id: u8,
+    pub temperature_c: f64,
+    pub voltage_v: f64,
+    /// HerkuleX status error and status detail bytes.
+    pub status_error: u8,
+    pub status_detail: u8,
+    pub checksum_errors: u32,
+    pub timeouts: u32,
+    pub torque_on: bool,
+}
+
+/// A task for the planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Task {
+    /// Move the gripper to `(x, y)` [m] in the plane of motion in `duration_s`.
+    MoveTo { x: f64, y: f64, duration_s: f64 },
+    /// Move the joints to `q` in `duration_s`.
+    Joints { q: Vec<f64>, duration_s: f64 },
+    /// Stop at the current pose.
+    Stop,
+}
+
+/// A task request (CLI / monitor -> planner queryable).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskRequest {
+    pub header: Header,
+    pub id: u64,
+    pub task: Task,
+}
+
+/// State of a task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TaskState {
+    Accepted {
+        duration_s: f64,
+    },
+    Rejected {
+        reason: String,
+        minimum_time_s: Option<f64>,
+    },
+    Running {
+        progress: f64,
+    },
+    Completed,
+    Aborted {
+        reason: String,
+    },
+}
+
+/// Task status (planner -> requester, monitors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskStatus {
+    pub header: Header,
+    pub id: u64,
+    pub state: TaskState,
+}
+
+/// Liveness and loop statistics of a process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Heartbeat {
+    pub header: Header,
+    pub rate_hz: f64,
+    pub overruns: u64,
+    pub loop_p99_us: f64,
+}
+
+/// Emergency stop: every actuating process goes to its safe state while `engaged`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EStop {
+    pub header: Header,
+    pub engaged: bool,
+    pub reason: String,
+}
+
+macro_rules! messages {
+    ($($ty:ident = $kind:literal),* $(,)?) => {
+        $(impl Message for $ty {
+            const KIND: u8 = $kind;
+            const NAME: &'static str = stringify!($ty);
+            fn header(&self) -> &Header {
+                &self.header
+            }
+        })*
+    };
+}
+
+messages! {
+    JointState = 1,
+    Setpoint = 2,
+    TorqueCommand = 3,
+    JointReactions = 4,
+    ServoStatus = 5,
+    TaskRequest = 6,
+    TaskStatus = 7,
+    Heartbeat = 8,
+    EStop = 9,
+}

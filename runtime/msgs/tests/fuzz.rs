@@ -1,0 +1,43 @@
+//! Property tests: round trips of arbitrary messages, and no panic on arbitrary bytes.
+
+use proptest::prelude::*;
+use tellegen_msgs::*;
+
+fn arb_header() -> impl Strategy<Value = Header> {
+    ("[a-z0-9]{1,8}", any::<u16>(), any::<u64>(), any::<u64>()).prop_map(
+        |(robot, instance, seq, stamp_ns)| Header {
+            robot,
+            source: Source::Torque,
+            instance,
+            seq,
+            stamp_ns,
+        },
+    )
+}
+
+proptest! {
+    #[test]
+    fn joint_state_round_trips(h in arb_header(), t in any::<u64>(), q in proptest::collection::vec(any::<f64>(), 0..40)) {
+        let m = JointState { header: h, measured_ns: t, qd: q.clone(), q };
+        let back: JointState = decode(&encode(&m)).unwrap();
+        // compare bitwise: NaN payloads must survive too
+        prop_assert_eq!(back.q.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), m.q.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        prop_assert_eq!(back.header, m.header);
+    }
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+        let _ = decode::<JointState>(&bytes);
+        let _ = decode::<TaskRequest>(&bytes);
+        let _ = decode::<TaskStatus>(&bytes);
+        let _ = decode::<ServoStatus>(&bytes);
+    }
+
+    #[test]
+    fn truncation_is_an_error(tau in proptest::collection::vec(-1e3f64..1e3, 1..10), cut in 0usize..50) {
+        let m = TorqueCommand { header: Header { robot: "r".into(), source: Source::Torque, instance: 0, seq: 1, stamp_ns: 2 }, mode: ControlMode::Hold, state_seq: 0, tau };
+        let b = encode(&m);
+        let cut = cut.min(b.len() - 1);
+        prop_assert!(decode::<TorqueCommand>(&b[..cut]).is_err());
+    }
+}

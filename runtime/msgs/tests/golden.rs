@@ -1,0 +1,144 @@
+//! Golden wire vectors: the exact bytes of one message of every type. A failure here is a protocol
+//! change: bump `WIRE_VERSION`, do not edit the bytes.
+
+use tellegen_msgs::*;
+
+fn header(seq: u64) -> Header {
+    Header {
+        robot: "arm1".into(),
+        source: Source::Bridge,
+        instance: 2,
+        seq,
+        stamp_ns: 1_000_000_007,
+    }
+}
+
+/// Header bytes: "arm1" (length 4), Bridge = 2, instance 2, seq (varint), stamp 1_000_000_007
+/// (varint 87 94 eb dc 03).
+fn hexd(b: &[u8]) -> String {
+    b.iter()
+        .map(|x| format!("{x:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[test]
+fn joint_state_bytes() {
+    let m = JointState {
+        header: header(5),
+        measured_ns: 300,
+        q: vec![0.5, -1.0],
+        qd: vec![0.0],
+    };
+    let bytes = encode(&m);
+    // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0
+    let want = "01 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
+                02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00";
+    assert_eq!(
+        hexd(&bytes),
+        want.split_whitespace().collect::<Vec<_>>().join(" ")
+    );
+    assert_eq!(decode::<JointState>(&bytes).unwrap(), m);
+}
+
+#[test]
+fn every_type_has_a_pinned_encoding() {
+    let h = header(1);
+    let cases: Vec<(u8, Vec<u8>, &str)> = vec![
+        (
+            3,
+            encode(&TorqueCommand {
+                header: h.clone(),
+                mode: ControlMode::ComputedTorque,
+                state_seq: 9,
+                tau: vec![1.5],
+            }),
+            "01 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 01 00 00 00 00 00 00 f8 3f",
+        ),
+        (
+            9,
+            encode(&EStop {
+                header: h.clone(),
+                engaged: true,
+                reason: "x".into(),
+            }),
+            "01 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
+        ),
+        (
+            7,
+            encode(&TaskStatus {
+                header: h.clone(),
+                id: 3,
+                state: TaskState::Completed,
+            }),
+            "01 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
+        ),
+        (
+            6,
+            encode(&TaskRequest {
+                header: h.clone(),
+                id: 4,
+                task: Task::Stop,
+            }),
+            "01 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
+        ),
+        (
+            5,
+            encode(&ServoStatus {
+                header: h.clone(),
+                servo_id: 1,
+                temperature_c: 0.0,
+                voltage_v: 0.0,
+                status_error: 0x40,
+                status_detail: 0,
+                checksum_errors: 300,
+                timeouts: 0,
+                torque_on: false,
+            }),
+            "01 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
+        ),
+    ];
+    for (kind, bytes, want) in cases {
+        assert_eq!(bytes[2], kind);
+        assert_eq!(hexd(&bytes), want, "kind {kind}");
+    }
+}
+
+#[test]
+fn decode_rejects_other_versions_kinds_trailing_and_garbage() {
+    let m = EStop {
+        header: header(0),
+        engaged: false,
+        reason: "stop".into(),
+    };
+    let good = encode(&m);
+    let mut v2 = good.clone();
+    v2[0] = 2;
+    assert_eq!(decode::<EStop>(&v2), Err(DecodeError::Version { got: 2 }));
+    assert!(matches!(
+        decode::<Heartbeat>(&good),
+        Err(DecodeError::Kind {
+            got: 9,
+            expected: 8,
+            ..
+        })
+    ));
+    let mut long = good.clone();
+    long.push(0);
+    assert_eq!(
+        decode::<EStop>(&long),
+        Err(DecodeError::Trailing {
+            count: 1,
+            name: "EStop"
+        })
+    );
+    assert!(matches!(
+        decode::<EStop>(&good[..good.len() - 1]),
+        Err(DecodeError::Body { .. })
+    ));
+    assert_eq!(
+        decode::<EStop>(&[1]),
+        Err(DecodeError::Truncated { len: 1 })
+    );
+    assert_eq!(decode::<EStop>(&good).unwrap(), m);
+}
