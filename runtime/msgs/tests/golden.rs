@@ -13,8 +13,9 @@ fn header(seq: u64) -> Header {
     }
 }
 
-/// Header bytes: "arm1" (length 4), Bridge = 2, instance 2, seq (varint), stamp 1_000_000_007
-/// (varint 87 94 eb dc 03).
+// Header bytes: "arm1" (length 4), Bridge = 2, instance 2, seq (varint), stamp 1_000_000_007
+// (varint 87 94 eb dc 03).
+
 fn hexd(b: &[u8]) -> String {
     b.iter()
         .map(|x| format!("{x:02x}"))

@@ -1,0 +1,34 @@
+//! # tellegen-transport
+//!
+//! Typed publish/subscribe of [`tellegen_msgs`] messages over Zenoh: a [`Node`] is one process's
+//! session (robot id, source, instance); [`Publisher<T>`] and [`Subscriber<T>`] carry only the
+//! payload type of their [`Key<T>`]; payloads that do not decode are counted and dropped, never a
+//! panic. Every node announces itself with a liveliness token on
+//! `tellegen/<robot>/ctl/alive/<source>/<instance>`; a [`Watchdog`] reports peers appearing and
+//! vanishing.
+
+mod config;
+mod node;
+
+pub use config::{Mode, ZenohConfig, free_tcp_endpoint};
+pub use node::{Node, PeerEvent, Publisher, Subscriber, Watchdog};
+pub use tellegen_msgs::{Key, Message, RobotId, Source};
+
+/// Errors of the transport.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("zenoh configuration: {0}")]
+    Config(String),
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error("the subscription on `{key}` is closed")]
+    Closed { key: String },
+}
+
+impl Error {
+    pub(crate) fn zenoh(e: impl std::fmt::Display) -> Self {
+        Error::Zenoh(e.to_string())
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
