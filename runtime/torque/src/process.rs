@@ -1,0 +1,215 @@
+//! `run(config, shutdown)`: the periodic loop over the transport.
+
+use std::future::Future;
+use std::time::{Duration, Instant};
+
+use tellegen_dynamics::Model;
+use tellegen_msgs::{
+    ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
+};
+use tellegen_transport::{Node, RobotId, ZenohConfig};
+
+use crate::{Controller, Error, Gains, Result};
+
+/// Everything the torque process needs.
+#[derive(Debug, Clone)]
+pub struct TorqueConfig {
+    pub robot: RobotId,
+    pub instance: u16,
+    /// A validated model (loading refuses invalid files, so the process never starts with one).
+    pub model: Model,
+    pub rate_hz: f64,
+    pub mode: ControlMode,
+    pub gains: Gains,
+    /// No joint state newer than this: stop commanding.
+    pub stale_after: Duration,
+    pub zenoh: ZenohConfig,
+}
+
+impl TorqueConfig {
+    fn check(&self) -> Result<()> {
+        if !(self.rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.rate_hz)) {
+            return Err(Error::Config(format!(
+                "rate_hz = {}: must be within 1..=10000",
+                self.rate_hz
+            )));
+        }
+        if self.stale_after.is_zero() {
+            return Err(Error::Config("stale_after must be positive".into()));
+        }
+        if self.mode == ControlMode::Hold {
+            return Err(Error::Config(
+                "mode must be computed-torque or feedforward".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the loop did (returned at shutdown, and summarised in the heartbeats).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoopStats {
+    pub cycles: u64,
+    pub commands: u64,
+    /// Cycles whose work exceeded the period, or ticks that were late by more than a period.
+    pub overruns: u64,
+    /// Cycles without a fresh joint state.
+    pub stale_cycles: u64,
+    /// Messages dropped for the wrong number of joints.
+    pub rejected: u64,
+    /// Work time per cycle [us]: median, 99th percentile, maximum.
+    pub work_p50_us: f64,
+    pub work_p99_us: f64,
+    pub work_max_us: f64,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Run the torque process until `shutdown` completes.
+pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Result<LoopStats> {
+    config.check()?;
+    let n = config.model.nv();
+    let mut controller = Controller::new(config.model.clone(), config.gains.clone(), config.mode)?;
+    let robot = config.robot.clone();
+    let node = Node::open(
+        &config.zenoh,
+        robot.clone(),
+        Source::Torque,
+        config.instance,
+    )
+    .await?;
+    let states = node
+        .subscriber::<JointState>(keys::joint_state(&robot).as_str())
+        .await?;
+    let setpoints = node
+        .subscriber::<Setpoint>(keys::setpoint(&robot).as_str())
+        .await?;
+    let torque_pub = node.publisher(&keys::torque_command(&robot)).await?;
+    let reaction_pub = node.publisher(&keys::reactions(&robot)).await?;
+    let heartbeat_pub = node
+        .publisher(&keys::heartbeat(&robot, Source::Torque))
+        .await?;
+    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let mut interval = tokio::time::interval(period);
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut stats = LoopStats::default();
+    let mut work = Vec::with_capacity(1 << 16);
+    let (mut state, mut setpoint): (Option<(JointState, Instant)>, Option<Setpoint>) = (None, None);
+    let mut hold: Option<Vec<f64>> = None;
+    let mut stale_reported = false;
+    let zeros = vec![0.0; n];
+    tracing::info!(robot = %robot, rate_hz = config.rate_hz, mode = ?config.mode, "torque process running");
+    tokio::pin!(shutdown);
+    let mut last_tick = Instant::now();
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = interval.tick() => {}
+        }
+        let start = Instant::now();
+        if start.duration_since(last_tick) > period * 2 {
+            stats.overruns += 1;
+        }
+        last_tick = start;
+        stats.cycles += 1;
+        while let Some(s) = states.try_recv() {
+            if s.q.len() == n && s.qd.len() == n {
+                state = Some((s, start));
+            } else {
+                stats.rejected += 1;
+                tracing::warn!(
+                    "joint state with {} / {} values for {n} joints dropped",
+                    s.q.len(),
+                    s.qd.len()
+                );
+            }
+        }
+        while let Some(sp) = setpoints.try_recv() {
+            if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n {
+                setpoint = Some(sp);
+            } else {
+                stats.rejected += 1;
+                tracing::warn!(
+                    "setpoint with {} joints dropped, the model has {n}",
+                    sp.q.len()
+                );
+            }
+        }
+        let fresh = state
+            .as_ref()
+            .filter(|(_, t)| start.duration_since(*t) <= config.stale_after);
+        let Some((s, _)) = fresh else {
+            stats.stale_cycles += 1;
+            if !stale_reported {
+                let why = match &state {
+                    None => "no joint state received yet".to_owned(),
+                    Some((_, t)) => format!(
+                        "no joint state for {:.1} ms (limit {:.1} ms)",
+                        start.duration_since(*t).as_secs_f64() * 1e3,
+                        config.stale_after.as_secs_f64() * 1e3
+                    ),
+                };
+                tracing::warn!("not commanding: {why}");
+                stale_reported = true;
+            }
+            hold = None;
+            continue;
+        };
+        if stale_reported {
+            tracing::info!("joint state fresh again: commanding");
+            stale_reported = false;
+        }
+        let hold_q = hold.get_or_insert_with(|| s.q.clone());
+        let (q_d, qd_d, qdd_d, mode) = match &setpoint {
+            Some(sp) => (&sp.q, &sp.qd, &sp.qdd, config.mode),
+            None => (&*hold_q, &zeros, &zeros, ControlMode::Hold),
+        };
+        let tau = controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?.to_vec();
+        let state_seq = s.header.seq;
+        torque_pub
+            .put(&TorqueCommand {
+                header: node.header(torque_pub.next_seq()),
+                mode,
+                state_seq,
+                tau,
+            })
+            .await?;
+        reaction_pub
+            .put(&JointReactions {
+                header: node.header(reaction_pub.next_seq()),
+                state_seq,
+                wrenches: controller.reactions().to_vec(),
+            })
+            .await?;
+        stats.commands += 1;
+        let us = start.elapsed().as_secs_f64() * 1e6;
+        if us > period.as_secs_f64() * 1e6 {
+            stats.overruns += 1;
+        }
+        work.push(us);
+        if stats.cycles % (config.rate_hz.round() as u64).max(1) == 0 {
+            let mut sorted = work.clone();
+            sorted.sort_by(f64::total_cmp);
+            heartbeat_pub
+                .put(&Heartbeat {
+                    header: node.header(heartbeat_pub.next_seq()),
+                    rate_hz: config.rate_hz,
+                    overruns: stats.overruns,
+                    loop_p99_us: percentile(&sorted, 0.99),
+                })
+                .await?;
+        }
+    }
+    work.sort_by(f64::total_cmp);
+    stats.work_p50_us = percentile(&work, 0.5);
+    stats.work_p99_us = percentile(&work, 0.99);
+    stats.work_max_us = work.last().copied().unwrap_or(0.0);
+    tracing::info!(?stats, "torque process stopped");
+    node.close().await?;
+    Ok(stats)
+}

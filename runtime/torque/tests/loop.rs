@@ -1,0 +1,157 @@
+//! The torque process in one tokio runtime with a fake bridge and planner on loopback Zenoh.
+
+use std::time::{Duration, Instant};
+
+use tellegen_dynamics::{Validation, load_model};
+use tellegen_msgs::{ControlMode, JointState, Setpoint, TorqueCommand, keys};
+use tellegen_torque::{Controller, Gains, TorqueConfig, run};
+use tellegen_transport::{Node, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+
+fn paper_arm() -> tellegen_dynamics::Model {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml");
+    load_model(&p, Validation::default()).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_follow_the_control_law_and_stop_on_stale_state() {
+    let robot = RobotId::new("arm1").unwrap();
+    let hub = free_tcp_endpoint().unwrap();
+    let bridge = Node::open(
+        &ZenohConfig::peer(&hub, &[]),
+        robot.clone(),
+        Source::Bridge,
+        0,
+    )
+    .await
+    .unwrap();
+    let gains = Gains::critically_damped(3, 20.0);
+    let stale = Duration::from_millis(30);
+    let config = TorqueConfig {
+        robot: robot.clone(),
+        instance: 0,
+        model: paper_arm(),
+        rate_hz: 200.0,
+        mode: ControlMode::ComputedTorque,
+        gains: gains.clone(),
+        stale_after: stale,
+        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), &[hub.clone()]),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let process = tokio::spawn(run(config, async move {
+        let _ = stop_rx.await;
+    }));
+    let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
+    let sp_pub = bridge.publisher(&keys::setpoint(&robot)).await.unwrap();
+    let cmds = bridge
+        .subscriber::<TorqueCommand>(keys::torque_command(&robot).as_str())
+        .await
+        .unwrap();
+    let watch = bridge.watchdog().await.unwrap();
+    // wait for the torque process to be alive
+    tokio::time::timeout(Duration::from_secs(10), async {
+        while !matches!(watch.next().await.unwrap(), tellegen_transport::PeerEvent::Alive(k) if k.ends_with("torque/0")) {}
+    })
+    .await
+    .expect("torque process alive");
+    let (q, qd) = (vec![0.1, -0.4, 0.3], vec![0.2, 0.0, -0.1]);
+    let sp = Setpoint {
+        header: bridge.header(0),
+        task: 1,
+        t_ns: 0,
+        q: vec![0.2, -0.3, 0.2],
+        qd: vec![0.1; 3],
+        qdd: vec![1.0, -0.5, 0.2],
+    };
+    // publish state (and the setpoint) at 500 Hz until a computed-torque command comes back
+    let got = tokio::time::timeout(Duration::from_secs(10), async {
+        loop {
+            state_pub
+                .put(&JointState {
+                    header: bridge.header(state_pub.next_seq()),
+                    measured_ns: 0,
+                    q: q.clone(),
+                    qd: qd.clone(),
+                })
+                .await
+                .unwrap();
+            sp_pub.put(&sp).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(2)).await;
+            if let Some(c) = cmds.try_recv()
+                && c.mode == ControlMode::ComputedTorque
+            {
+                return c;
+            }
+        }
+    })
+    .await
+    .expect("a torque command");
+    let mut reference = Controller::new(paper_arm(), gains, ControlMode::ComputedTorque).unwrap();
+    let want = reference.command(&q, &qd, &sp.q, &sp.qd, &sp.qdd).unwrap();
+    for (a, b) in got.tau.iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", got.tau);
+    }
+    // stop the state stream: commands must cease within stale_after plus two periods
+    let last_state = Instant::now();
+    let mut last_cmd = last_state;
+    let deadline = last_state + Duration::from_millis(300);
+    while Instant::now() < deadline {
+        if cmds.try_recv().is_some() {
+            last_cmd = Instant::now();
+        }
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    let silent_after = last_cmd.duration_since(last_state);
+    assert!(
+        silent_after <= stale + Duration::from_millis(10) + Duration::from_millis(40),
+        "commands continued {silent_after:?} after the last state"
+    );
+    stop_tx.send(()).unwrap();
+    let stats = process.await.unwrap().unwrap();
+    assert!(stats.commands > 0 && stats.stale_cycles > 0, "{stats:?}");
+    bridge.close().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_configurations_are_refused() {
+    let robot = RobotId::new("arm1").unwrap();
+    let base = TorqueConfig {
+        robot,
+        instance: 0,
+        model: paper_arm(),
+        rate_hz: 500.0,
+        mode: ControlMode::ComputedTorque,
+        gains: Gains::critically_damped(3, 20.0),
+        stale_after: Duration::from_millis(6),
+        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
+    };
+    let mut c = base.clone();
+    c.rate_hz = 0.0;
+    assert!(
+        run(c, async {})
+            .await
+            .unwrap_err()
+            .to_string()
+            .contains("rate_hz = 0")
+    );
+    let mut c = base.clone();
+    c.gains = Gains {
+        kp: vec![1.0; 2],
+        kd: vec![1.0; 3],
+    };
+    assert!(
+        run(c, async {})
+            .await
+            .unwrap_err()
+            .to_string()
+            .contains("2 / 3 joints")
+    );
+    let mut c = base;
+    c.gains.kd[1] = f64::NAN;
+    assert!(
+        run(c, async {})
+            .await
+            .unwrap_err()
+            .to_string()
+            .contains("NaN")
+    );
+}
