@@ -34,7 +34,7 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
         mode: ControlMode::ComputedTorque,
         gains: gains.clone(),
         stale_after: stale,
-        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), &[hub.clone()]),
+        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let process = tokio::spawn(run(config, async move {
