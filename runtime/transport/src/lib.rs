@@ -11,7 +11,7 @@ mod config;
 mod node;
 
 pub use config::{Mode, ZenohConfig, free_tcp_endpoint};
-pub use node::{Node, PeerEvent, Publisher, Subscriber, Watchdog};
+pub use node::{Node, PeerEvent, Publisher, Queryable, Request, Subscriber, Watchdog};
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 
 /// Errors of the transport.
@@ -21,6 +21,11 @@ pub enum Error {
     Config(String),
     #[error("zenoh: {0}")]
     Zenoh(String),
+    #[error("no reply on `{key}` within {timeout:?}")]
+    NoReply {
+        key: String,
+        timeout: std::time::Duration,
+    },
     #[error("the subscription on `{key}` is closed")]
     Closed { key: String },
 }

@@ -122,6 +122,52 @@ impl Node {
         })
     }
 
+    /// Serve requests of type `Req` on `key`, answering with `Resp` (see [`Queryable`]).
+    pub async fn queryable<Req: Message, Resp: Message>(
+        &self,
+        key: &Key<Req>,
+    ) -> Result<Queryable<Req, Resp>> {
+        let inner = self
+            .session
+            .declare_queryable(key.as_str().to_owned())
+            .await
+            .map_err(Error::zenoh)?;
+        Ok(Queryable {
+            inner,
+            key: key.as_str().to_owned(),
+            rejected: AtomicU64::new(0),
+            _t: PhantomData,
+        })
+    }
+
+    /// Send `req` to the queryable on `key` and wait up to `timeout` for its answer.
+    pub async fn request<Req: Message, Resp: Message>(
+        &self,
+        key: &Key<Req>,
+        req: &Req,
+        timeout: std::time::Duration,
+    ) -> Result<Resp> {
+        let replies = self
+            .session
+            .get(key.as_str().to_owned())
+            .payload(encode(req))
+            .timeout(timeout)
+            .await
+            .map_err(Error::zenoh)?;
+        let reply = replies.recv_async().await.map_err(|_| Error::NoReply {
+            key: key.as_str().to_owned(),
+            timeout,
+        })?;
+        match reply.into_result() {
+            Ok(sample) => decode::<Resp>(&sample.payload().to_bytes())
+                .map_err(|e| Error::Zenoh(format!("reply on `{key}`: {e}"))),
+            Err(e) => Err(Error::Zenoh(format!(
+                "`{key}` answered with an error: {}",
+                String::from_utf8_lossy(&e.payload().to_bytes())
+            ))),
+        }
+    }
+
     /// Watch the liveliness of every process of this robot.
     pub async fn watchdog(&self) -> Result<Watchdog> {
         let key = format!("{}/{}/ctl/alive/**", keys::ROOT, self.robot);
@@ -221,6 +267,95 @@ impl<T: Message> Subscriber<T> {
     }
 
     /// Payloads dropped because they did not decode.
+    pub fn rejected(&self) -> u64 {
+        self.rejected.load(Ordering::Relaxed)
+    }
+}
+
+/// Requests of type `Req`, answered with `Resp`; undecodable requests are answered with an error
+/// reply and counted.
+pub struct Queryable<Req, Resp> {
+    inner: zenoh::query::Queryable<FifoChannelHandler<zenoh::query::Query>>,
+    key: String,
+    rejected: AtomicU64,
+    _t: PhantomData<fn(Req) -> Resp>,
+}
+
+impl<Req, Resp> std::fmt::Debug for Queryable<Req, Resp> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Queryable({})", self.key)
+    }
+}
+
+/// One pending request: read it with [`Request::body`], answer with [`Request::reply`].
+#[derive(Debug)]
+pub struct Request<Req, Resp> {
+    query: zenoh::query::Query,
+    body: Req,
+    _t: PhantomData<fn() -> Resp>,
+}
+
+impl<Req: Message, Resp: Message> Request<Req, Resp> {
+    pub fn body(&self) -> &Req {
+        &self.body
+    }
+
+    pub async fn reply(self, resp: &Resp) -> Result<()> {
+        let key = self.query.key_expr().clone();
+        self.query
+            .reply(key, encode(resp))
+            .await
+            .map_err(Error::zenoh)
+    }
+}
+
+impl<Req: Message, Resp: Message> Queryable<Req, Resp> {
+    fn accept(&self, query: zenoh::query::Query) -> Option<Request<Req, Resp>> {
+        let bytes = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default();
+        match decode::<Req>(&bytes) {
+            Ok(body) => Some(Request {
+                query,
+                body,
+                _t: PhantomData,
+            }),
+            Err(e) => {
+                self.rejected.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(key = %self.key, "rejected a request that is not a {}: {e}", Req::NAME);
+                let msg = format!("not a {}: {e}", Req::NAME);
+                tokio::spawn(async move {
+                    let _ = query.reply_err(msg).await;
+                });
+                None
+            }
+        }
+    }
+
+    /// The next valid request.
+    pub async fn recv(&self) -> Result<Request<Req, Resp>> {
+        loop {
+            let q = self.inner.recv_async().await.map_err(|_| Error::Closed {
+                key: self.key.clone(),
+            })?;
+            if let Some(r) = self.accept(q) {
+                return Ok(r);
+            }
+        }
+    }
+
+    /// A valid request if one is queued.
+    pub fn try_recv(&self) -> Option<Request<Req, Resp>> {
+        while let Ok(Some(q)) = self.inner.try_recv() {
+            if let Some(r) = self.accept(q) {
+                return Some(r);
+            }
+        }
+        None
+    }
+
+    /// Requests rejected because they did not decode.
     pub fn rejected(&self) -> u64 {
         self.rejected.load(Ordering::Relaxed)
     }

@@ -138,3 +138,83 @@ fn bad_endpoints_are_refused() {
             .is_ok()
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn requests_are_answered_and_garbage_requests_get_an_error() {
+    use tellegen_msgs::{Task, TaskRequest, TaskState, TaskStatus};
+    let (planner, cli) = pair().await;
+    let key = keys::task(planner.robot());
+    let q = planner
+        .queryable::<TaskRequest, TaskStatus>(&key)
+        .await
+        .unwrap();
+    let server = tokio::spawn(async move {
+        let req = q.recv().await.unwrap();
+        let id = req.body().id;
+        let status = TaskStatus {
+            header: tellegen_msgs::Header {
+                robot: "arm1".into(),
+                source: Source::Planner,
+                instance: 0,
+                seq: 0,
+                stamp_ns: 0,
+            },
+            id,
+            state: TaskState::Completed,
+        };
+        req.reply(&status).await.unwrap();
+        q
+    });
+    let watch = cli.watchdog().await.unwrap();
+    wait_alive(&watch, "bridge/0").await;
+    let req = TaskRequest {
+        header: cli.header(0),
+        id: 77,
+        task: Task::Stop,
+    };
+    // the queryable's declaration travels to the other session: retry until answered
+    let status: TaskStatus = tokio::time::timeout(WAIT, async {
+        loop {
+            if let Ok(s) = cli.request(&key, &req, Duration::from_millis(200)).await {
+                return s;
+            }
+        }
+    })
+    .await
+    .expect("an answer");
+    assert_eq!((status.id, status.state), (77, TaskState::Completed));
+    let q = server.await.unwrap();
+    let garbage = cli
+        .session()
+        .get(key.as_str())
+        .payload(vec![9u8, 9, 9])
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    let reply = tokio::time::timeout(WAIT, async {
+        loop {
+            // the queryable answers errors while it is polled
+            let _ = q.try_recv();
+            if let Ok(r) = garbage.try_recv()
+                && let Some(r) = r
+            {
+                return r;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    })
+    .await
+    .unwrap();
+    let err = reply.into_result().unwrap_err();
+    assert!(String::from_utf8_lossy(&err.payload().to_bytes()).contains("not a TaskRequest"));
+    assert_eq!(q.rejected(), 1);
+    drop(q);
+    let none = cli
+        .request::<TaskRequest, TaskStatus>(
+            &keys::task(&RobotId::new("nobody").unwrap()),
+            &req,
+            Duration::from_millis(200),
+        )
+        .await;
+    assert!(none.is_err());
+}
