@@ -182,6 +182,62 @@ fn cost(d: &[f64; 3], limits: &[JointLimits; 3]) -> (f64, f64) {
     (t, w)
 }
 
+/// The goal configuration for gripper point `b` from the fixed configuration `start` (a running
+/// arm): the same criterion as [`resolve_point_to_point`] with the start given.
+pub fn resolve_goal(
+    arm: &Planar3R,
+    start: [f64; 3],
+    b: [f64; 2],
+    limits: &[JointLimits; 3],
+) -> Result<Resolution, PlanError> {
+    let reach = arm.lengths.iter().sum::<f64>();
+    let d = ((b[0] - arm.base[0]).powi(2) + (b[1] - arm.base[1]).powi(2)).sqrt();
+    if d > reach {
+        return Err(PlanError::Unreachable {
+            x: b[0],
+            y: b[1],
+            reach,
+        });
+    }
+    let deg = std::f64::consts::PI / 180.0;
+    let mut best: Option<((f64, f64), Resolution)> = None;
+    let phi0 = arm.link_angles(start)[2];
+    for (center, half, step) in [
+        (0.0, 180.0 * deg, deg),
+        (f64::NAN, deg, 0.01 * deg),
+        (f64::NAN, 0.01 * deg, 1e-4 * deg),
+    ] {
+        let c = if center.is_nan() {
+            best.as_ref().map_or(0.0, |(_, r)| r.phi[1])
+        } else {
+            center
+        };
+        let steps = (half / step).round() as i64;
+        for k in -steps..=steps {
+            let phi = c + k as f64 * step;
+            for qb in arm.solve(b, phi) {
+                let dq = [qb[0] - start[0], qb[1] - start[1], qb[2] - start[2]];
+                let cst = cost(&dq, limits);
+                if best.as_ref().is_none_or(|(bc, _)| {
+                    cst.0 < bc.0 - 1e-12 || (cst.0 <= bc.0 + 1e-12 && cst.1 < bc.1)
+                }) {
+                    best = Some((
+                        cst,
+                        Resolution {
+                            start,
+                            goal: qb,
+                            phi: [phi0, phi],
+                            minimum_time: cst.0,
+                        },
+                    ));
+                }
+            }
+        }
+    }
+    best.map(|(_, r)| r)
+        .ok_or(PlanError::OutsideLimits { x: b[0], y: b[1] })
+}
+
 /// Minimum-time redundancy resolution between gripper points `a` and `b` (see the module doc).
 pub fn resolve_point_to_point(
     arm: &Planar3R,
@@ -287,5 +343,27 @@ mod tests {
         }
         assert!(found > 10);
         assert!(arm.solve([0.5, 0.0], 0.0).is_empty(), "out of reach");
+    }
+
+    #[test]
+    fn goal_from_a_fixed_start_is_no_slower_than_any_sampled_solution() {
+        let arm = paper_arm();
+        let lim = |v: f64, a: f64| JointLimits {
+            lower: -1.5707963267948966,
+            upper: 1.5707963267948966,
+            velocity: v,
+            acceleration: a,
+        };
+        let limits = [lim(1.4137, 4.1888), lim(0.0698, 5.5851), lim(1.885, 5.5851)];
+        let start = arm.solve([0.233, -0.172], -1.0)[0];
+        let r = resolve_goal(&arm, start, [0.269, 0.155], &limits).unwrap();
+        let p = arm.forward(r.goal);
+        assert!((p[0] - 0.269).abs() < 1e-12 && (p[1] - 0.155).abs() < 1e-12);
+        for k in 0..360 {
+            for qb in arm.solve([0.269, 0.155], (k as f64).to_radians()) {
+                let dq = [qb[0] - start[0], qb[1] - start[1], qb[2] - start[2]];
+                assert!(minimum_time(&dq, &limits).0 >= r.minimum_time - 1e-9);
+            }
+        }
     }
 }

@@ -5,11 +5,14 @@
 //!
 //! * [`ik`]: closed-form inverse kinematics of the paper's planar 3R arm with the redundancy
 //!   resolved by a stated criterion (minimum feasible task time under the trapezoid limits);
+//! * [`process`]: the planner process, `run(config, shutdown)`: tasks over a Zenoh queryable,
+//!   setpoints at the control rate, task status;
 //! * [`profile`]: synchronised trapezoidal velocity profiles (all joints share the acceleration
 //!   phase, so the motion is a straight line in joint space) that enforce velocity, acceleration
 //!   and position limits, or refuse the task with the reason and the minimum feasible time.
 
 pub mod ik;
+pub mod process;
 pub mod profile;
 
 /// Errors of planning: every variant says why and, where it exists, what would work.

@@ -1,0 +1,217 @@
+//! The planner process: tasks in, setpoints out.
+//!
+//! Tasks arrive on the queryable `tellegen/<robot>/task` ([`TaskRequest`] -> [`TaskStatus`]) and
+//! are planned from the newest measured joint state: [`Task::MoveTo`] by the planar 3R inverse
+//! kinematics ([`crate::ik::resolve_goal`]), [`Task::Joints`] directly, both as synchronised
+//! trapezoids under the model's limits; an infeasible task is rejected with the reason and, where
+//! it exists, the minimum feasible time. While a task runs, setpoints go out at `rate_hz`; after
+//! it, the final setpoint keeps going out (the torque process holds it). A task is reported
+//! `Completed` only when the measured joints reach the goal within `settle_tolerance`, `Aborted`
+//! if they do not within `settle_timeout` after the planned end.
+
+use std::future::Future;
+use std::time::{Duration, Instant};
+
+use tellegen_dynamics::Model;
+use tellegen_msgs::{
+    Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
+};
+use tellegen_transport::{Node, RobotId, ZenohConfig};
+
+use crate::PlanError;
+use crate::ik::{Planar3R, resolve_goal};
+use crate::profile::{JointLimits, Trapezoid};
+
+/// Everything the planner process needs.
+#[derive(Debug, Clone)]
+pub struct PlannerConfig {
+    pub robot: RobotId,
+    pub instance: u16,
+    pub model: Model,
+    /// Setpoint rate [Hz].
+    pub rate_hz: f64,
+    /// Largest joint error at which a task counts as completed [rad or m].
+    pub settle_tolerance: f64,
+    /// How long after the planned end the joints may take to settle.
+    pub settle_timeout: Duration,
+    pub zenoh: ZenohConfig,
+}
+
+/// Errors of the planner process.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    #[error(transparent)]
+    Transport(#[from] tellegen_transport::Error),
+    #[error("invalid configuration: {0}")]
+    Config(String),
+}
+
+struct Active {
+    id: u64,
+    plan: Trapezoid,
+    started: Instant,
+    done: bool,
+}
+
+fn limits_of(model: &Model) -> Result<Vec<JointLimits>, PlanError> {
+    model
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let velocity = j.limits.velocity.ok_or(PlanError::MissingLimit {
+                joint: i,
+                what: "velocity",
+            })?;
+            let acceleration = j.limits.acceleration.ok_or(PlanError::MissingLimit {
+                joint: i,
+                what: "acceleration",
+            })?;
+            Ok(JointLimits {
+                lower: j.limits.lower,
+                upper: j.limits.upper,
+                velocity,
+                acceleration,
+            })
+        })
+        .collect()
+}
+
+/// Plan `task` from the measured `q`.
+pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, PlanError> {
+    let limits = limits_of(model)?;
+    match task {
+        Task::Joints {
+            q: goal,
+            duration_s,
+        } => {
+            if goal.len() != q.len() {
+                return Err(PlanError::Invalid(format!(
+                    "{} joint targets for {} joints",
+                    goal.len(),
+                    q.len()
+                )));
+            }
+            Trapezoid::plan(q, goal, *duration_s, &limits)
+        }
+        Task::MoveTo { x, y, duration_s } => {
+            let arm = Planar3R::from_model(model)?;
+            let l: [JointLimits; 3] = [limits[0], limits[1], limits[2]];
+            let r = resolve_goal(&arm, [q[0], q[1], q[2]], [*x, *y], &l)?;
+            Trapezoid::plan(q, &r.goal, *duration_s, &limits)
+        }
+        Task::Stop => Trapezoid::plan(q, q, 1e-3, &limits),
+    }
+}
+
+/// Run the planner until `shutdown` completes.
+pub async fn run(
+    config: PlannerConfig,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), ProcessError> {
+    if !(config.rate_hz.is_finite() && (1.0..=10_000.0).contains(&config.rate_hz)) {
+        return Err(ProcessError::Config(format!(
+            "rate_hz = {}: must be within 1..=10000",
+            config.rate_hz
+        )));
+    }
+    if !(config.settle_tolerance.is_finite() && config.settle_tolerance > 0.0) {
+        return Err(ProcessError::Config(format!(
+            "settle_tolerance = {}: must be positive",
+            config.settle_tolerance
+        )));
+    }
+    let robot = config.robot.clone();
+    let n = config.model.nv();
+    let node = Node::open(
+        &config.zenoh,
+        robot.clone(),
+        Source::Planner,
+        config.instance,
+    )
+    .await?;
+    let states = node
+        .subscriber::<JointState>(keys::joint_state(&robot).as_str())
+        .await?;
+    let tasks = node
+        .queryable::<TaskRequest, TaskStatus>(&keys::task(&robot))
+        .await?;
+    let setpoint_pub = node.publisher(&keys::setpoint(&robot)).await?;
+    let status_pub = node.publisher(&keys::task_status(&robot)).await?;
+    let heartbeat_pub = node
+        .publisher(&keys::heartbeat(&robot, Source::Planner))
+        .await?;
+    let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / config.rate_hz));
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut measured: Option<Vec<f64>> = None;
+    let mut active: Option<Active> = None;
+    let mut ticks = 0u64;
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            req = tasks.recv() => {
+                let req = req?;
+                let (id, task) = (req.body().id, req.body().task.clone());
+                let state = match &measured {
+                    None => TaskState::Rejected { reason: "no joint state received yet".into(), minimum_time_s: None },
+                    Some(q) => match plan_task(&config.model, q, &task) {
+                        Ok(plan) => {
+                            let duration_s = plan.duration;
+                            if let Some(old) = active.take().filter(|a| !a.done) {
+                                let s = TaskStatus { header: node.header(status_pub.next_seq()), id: old.id, state: TaskState::Aborted { reason: format!("superseded by task {id}") } };
+                                status_pub.put(&s).await?;
+                            }
+                            tracing::info!(id, ?task, duration_s, "task accepted");
+                            active = Some(Active { id, plan, started: Instant::now(), done: false });
+                            TaskState::Accepted { duration_s }
+                        }
+                        Err(e) => {
+                            let minimum_time_s = match &e { PlanError::TooShort { minimum, .. } => Some(*minimum), _ => None };
+                            tracing::warn!(id, "task rejected: {e}");
+                            TaskState::Rejected { reason: e.to_string(), minimum_time_s }
+                        }
+                    },
+                };
+                req.reply(&TaskStatus { header: node.header(status_pub.next_seq()), id, state }).await?;
+            }
+            _ = interval.tick() => {
+                ticks += 1;
+                if ticks % (config.rate_hz.round() as u64).max(1) == 0 {
+                    heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: config.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
+                }
+                while let Some(s) = states.try_recv() {
+                    if s.q.len() == n {
+                        measured = Some(s.q);
+                    }
+                }
+                let Some(a) = active.as_mut() else { continue };
+                let t = a.started.elapsed().as_secs_f64();
+                let sp = a.plan.sample(t);
+                let goal = a.plan.sample(a.plan.duration).q;
+                setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
+                if a.done {
+                    continue;
+                }
+                let state = if t < a.plan.duration {
+                    (ticks % 10 == 0).then(|| TaskState::Running { progress: t / a.plan.duration })
+                } else {
+                    let err = measured.as_ref().map_or(f64::INFINITY, |q| q.iter().zip(&goal).map(|(x, g)| (x - g).abs()).fold(0.0, f64::max));
+                    if err <= config.settle_tolerance {
+                        Some(TaskState::Completed)
+                    } else if t > a.plan.duration + config.settle_timeout.as_secs_f64() {
+                        Some(TaskState::Aborted { reason: format!("joints did not settle within {:?} of the planned end (error {err:.4})", config.settle_timeout) })
+                    } else {
+                        None
+                    }
+                };
+                if let Some(state) = state {
+                    a.done = !matches!(state, TaskState::Running { .. });
+                    status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state }).await?;
+                }
+            }
+        }
+    }
+    node.close().await?;
+    Ok(())
+}

@@ -1,0 +1,214 @@
+//! The planner process on loopback Zenoh with a bridge that tracks perfectly (it reports the last
+//! setpoint as the measured state): tasks accepted, setpoints published, completion reported only
+//! at the goal; infeasible tasks rejected with the minimum time.
+
+use std::time::Duration;
+
+use tellegen_dynamics::{Validation, load_model};
+use tellegen_msgs::{JointState, Setpoint, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_planner::process::{PlannerConfig, run};
+use tellegen_transport::{Node, PeerEvent, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+
+const WAIT: Duration = Duration::from_secs(10);
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
+    let robot = RobotId::new("arm1").unwrap();
+    let model = load_model(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml"),
+        Validation::default(),
+    )
+    .unwrap();
+    let hub = free_tcp_endpoint().unwrap();
+    let bridge = Node::open(
+        &ZenohConfig::peer(&hub, &[]),
+        robot.clone(),
+        Source::Bridge,
+        0,
+    )
+    .await
+    .unwrap();
+    let config = PlannerConfig {
+        robot: robot.clone(),
+        instance: 0,
+        model,
+        rate_hz: 200.0,
+        settle_tolerance: 1e-6,
+        settle_timeout: Duration::from_millis(500),
+        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let planner = tokio::spawn(run(config, async move {
+        let _ = stop_rx.await;
+    }));
+    let watch = bridge.watchdog().await.unwrap();
+    tokio::time::timeout(WAIT, async {
+        while !matches!(watch.next().await.unwrap(), PeerEvent::Alive(k) if k.ends_with("planner/0")) {}
+    })
+    .await
+    .expect("planner alive");
+    // the perfectly tracking bridge
+    let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
+    let setpoints = bridge
+        .subscriber::<Setpoint>(keys::setpoint(&robot).as_str())
+        .await
+        .unwrap();
+    let statuses = bridge
+        .subscriber::<TaskStatus>(keys::task_status(&robot).as_str())
+        .await
+        .unwrap();
+    let start = vec![-0.9, 0.3, 0.4];
+    let request = |id: u64, task: Task| TaskRequest {
+        header: bridge.header(id),
+        id,
+        task,
+    };
+    let ask = |req: TaskRequest| {
+        let bridge = &bridge;
+        async move {
+            tokio::time::timeout(WAIT, async {
+                loop {
+                    if let Ok(s) = bridge
+                        .request::<TaskRequest, TaskStatus>(
+                            &keys::task(bridge.robot()),
+                            &req,
+                            Duration::from_millis(300),
+                        )
+                        .await
+                    {
+                        return s;
+                    }
+                }
+            })
+            .await
+            .expect("task answered")
+        }
+    };
+    // before any joint state the planner cannot plan
+    let r = ask(request(
+        1,
+        Task::Joints {
+            q: vec![0.0; 3],
+            duration_s: 1.0,
+        },
+    ))
+    .await;
+    assert!(
+        matches!(r.state, TaskState::Rejected { ref reason, .. } if reason.contains("no joint state")),
+        "{r:?}"
+    );
+    state_pub
+        .put(&JointState {
+            header: bridge.header(0),
+            measured_ns: 0,
+            q: start.clone(),
+            qd: vec![0.0; 3],
+        })
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    // too short for the paper's limits: rejected with the minimum time
+    let r = ask(request(
+        2,
+        Task::MoveTo {
+            x: 0.269,
+            y: 0.155,
+            duration_s: 0.05,
+        },
+    ))
+    .await;
+    match r.state {
+        TaskState::Rejected {
+            minimum_time_s: Some(t),
+            ref reason,
+        } => assert!(
+            t > 0.05 && reason.contains("minimum feasible time"),
+            "{reason}"
+        ),
+        s => panic!("{s:?}"),
+    }
+    // a feasible move: accepted, setpoints stream, completed at the goal
+    let r = ask(request(
+        3,
+        Task::MoveTo {
+            x: 0.269,
+            y: 0.155,
+            duration_s: 1.2,
+        },
+    ))
+    .await;
+    assert!(
+        matches!(r.state, TaskState::Accepted { duration_s } if (duration_s - 1.2).abs() < 1e-12),
+        "{r:?}"
+    );
+    let completed = tokio::time::timeout(Duration::from_secs(5), async {
+        let mut last_q = start.clone();
+        loop {
+            while let Some(sp) = setpoints.try_recv() {
+                last_q = sp.q.clone();
+            }
+            state_pub
+                .put(&JointState {
+                    header: bridge.header(1),
+                    measured_ns: 0,
+                    q: last_q.clone(),
+                    qd: vec![0.0; 3],
+                })
+                .await
+                .unwrap();
+            while let Some(s) = statuses.try_recv() {
+                if s.id == 3 && !matches!(s.state, TaskState::Running { .. }) {
+                    return (s, last_q);
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    })
+    .await
+    .expect("task 3 finished");
+    assert_eq!(completed.0.state, TaskState::Completed);
+    // the gripper is at B
+    let arm = tellegen_planner::ik::Planar3R::from_model(
+        &load_model(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml"),
+            Validation::default(),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let p = arm.forward([completed.1[0], completed.1[1], completed.1[2]]);
+    assert!(
+        (p[0] - 0.269).abs() < 1e-9 && (p[1] - 0.155).abs() < 1e-9,
+        "{p:?}"
+    );
+    // a task whose joints never arrive (the bridge stops tracking) is aborted, not completed
+    let goal = vec![completed.1[0] + 0.05, completed.1[1], completed.1[2] - 0.05];
+    let r = ask(request(
+        4,
+        Task::Joints {
+            q: goal,
+            duration_s: 0.5,
+        },
+    ))
+    .await;
+    assert!(matches!(r.state, TaskState::Accepted { .. }), "{r:?}");
+    let end = tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            if let Ok(s) = statuses.recv().await
+                && s.id == 4
+                && !matches!(s.state, TaskState::Running { .. })
+            {
+                return s.state;
+            }
+        }
+    })
+    .await
+    .expect("task 4 finished");
+    assert!(
+        matches!(end, TaskState::Aborted { ref reason } if reason.contains("did not settle")),
+        "{end:?}"
+    );
+    stop_tx.send(()).unwrap();
+    planner.await.unwrap().unwrap();
+    bridge.close().await.unwrap();
+}
