@@ -349,8 +349,8 @@ mod tests {
     fn goal_from_a_fixed_start_is_no_slower_than_any_sampled_solution() {
         let arm = paper_arm();
         let lim = |v: f64, a: f64| JointLimits {
-            lower: -1.5707963267948966,
-            upper: 1.5707963267948966,
+            lower: -std::f64::consts::FRAC_PI_2,
+            upper: std::f64::consts::FRAC_PI_2,
             velocity: v,
             acceleration: a,
         };

@@ -177,7 +177,7 @@ pub async fn run(
             }
             _ = interval.tick() => {
                 ticks += 1;
-                if ticks % (config.rate_hz.round() as u64).max(1) == 0 {
+                if ticks.is_multiple_of((config.rate_hz.round() as u64).max(1)) {
                     heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: config.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
                 }
                 while let Some(s) = states.try_recv() {
@@ -194,7 +194,7 @@ pub async fn run(
                     continue;
                 }
                 let state = if t < a.plan.duration {
-                    (ticks % 10 == 0).then(|| TaskState::Running { progress: t / a.plan.duration })
+                    ticks.is_multiple_of(10).then(|| TaskState::Running { progress: t / a.plan.duration })
                 } else {
                     let err = measured.as_ref().map_or(f64::INFINITY, |q| q.iter().zip(&goal).map(|(x, g)| (x - g).abs()).fold(0.0, f64::max));
                     if err <= config.settle_tolerance {

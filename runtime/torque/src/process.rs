@@ -192,7 +192,10 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             stats.overruns += 1;
         }
         work.push(us);
-        if stats.cycles % (config.rate_hz.round() as u64).max(1) == 0 {
+        if stats
+            .cycles
+            .is_multiple_of((config.rate_hz.round() as u64).max(1))
+        {
             let mut sorted = work.clone();
             sorted.sort_by(f64::total_cmp);
             heartbeat_pub
