@@ -7,7 +7,7 @@ use std::time::Duration;
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{JointState, Setpoint, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_planner::process::{PlannerConfig, run};
-use tellegen_transport::{Node, PeerEvent, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+use tellegen_transport::{Node, RobotId, Source, ZenohConfig, free_tcp_endpoint};
 
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -42,11 +42,10 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         let _ = stop_rx.await;
     }));
     let watch = bridge.watchdog().await.unwrap();
-    tokio::time::timeout(WAIT, async {
-        while !matches!(watch.next().await.unwrap(), PeerEvent::Alive(k) if k.ends_with("planner/0")) {}
-    })
-    .await
-    .expect("planner alive");
+    watch
+        .wait_alive("planner/0", WAIT)
+        .await
+        .expect("planner alive");
     // the perfectly tracking bridge
     let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
     let setpoints = bridge

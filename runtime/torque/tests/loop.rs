@@ -47,12 +47,10 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
         .await
         .unwrap();
     let watch = bridge.watchdog().await.unwrap();
-    // wait for the torque process to be alive
-    tokio::time::timeout(Duration::from_secs(10), async {
-        while !matches!(watch.next().await.unwrap(), tellegen_transport::PeerEvent::Alive(k) if k.ends_with("torque/0")) {}
-    })
-    .await
-    .expect("torque process alive");
+    watch
+        .wait_alive("torque/0", Duration::from_secs(10))
+        .await
+        .expect("torque process alive");
     let (q, qd) = (vec![0.1, -0.4, 0.3], vec![0.2, 0.0, -0.1]);
     let sp = Setpoint {
         header: bridge.header(0),

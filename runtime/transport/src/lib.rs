@@ -26,6 +26,11 @@ pub enum Error {
         key: String,
         timeout: std::time::Duration,
     },
+    #[error("no process `{suffix}` became alive within {timeout:?}")]
+    NotAlive {
+        suffix: String,
+        timeout: std::time::Duration,
+    },
     #[error("the subscription on `{key}` is closed")]
     Closed { key: String },
 }

@@ -374,6 +374,25 @@ pub struct Watchdog {
 }
 
 impl Watchdog {
+    /// Wait until a process whose liveliness key ends with `suffix` (e.g. `torque/0`) is alive.
+    pub async fn wait_alive(&self, suffix: &str, timeout: std::time::Duration) -> Result<()> {
+        let wait = async {
+            loop {
+                if let PeerEvent::Alive(k) = self.next().await?
+                    && k.ends_with(suffix)
+                {
+                    return Ok(());
+                }
+            }
+        };
+        tokio::time::timeout(timeout, wait)
+            .await
+            .map_err(|_| Error::NotAlive {
+                suffix: suffix.to_owned(),
+                timeout,
+            })?
+    }
+
     /// The next event.
     pub async fn next(&self) -> Result<PeerEvent> {
         let s = self.inner.recv_async().await.map_err(|_| Error::Closed {

@@ -26,26 +26,11 @@ async fn pair() -> (Node, Node) {
     (a, b)
 }
 
-/// Wait until the watchdog of `node` reports `want` alive (never sleep-and-hope).
-async fn wait_alive(watch: &tellegen_transport::Watchdog, want: &str) {
-    tokio::time::timeout(WAIT, async {
-        loop {
-            if let PeerEvent::Alive(k) = watch.next().await.unwrap()
-                && k.ends_with(want)
-            {
-                return;
-            }
-        }
-    })
-    .await
-    .unwrap_or_else(|_| panic!("{want} never became alive"));
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn typed_round_trip_and_garbage_is_counted() {
     let (bridge, torque) = pair().await;
     let watch = bridge.watchdog().await.unwrap();
-    wait_alive(&watch, "torque/0").await;
+    watch.wait_alive("torque/0", WAIT).await.unwrap();
     let key = keys::joint_state(bridge.robot());
     let sub = torque.subscriber::<JointState>(key.as_str()).await.unwrap();
     let publisher = bridge.publisher(&key).await.unwrap();
@@ -103,7 +88,7 @@ async fn typed_round_trip_and_garbage_is_counted() {
 async fn a_lost_peer_is_noticed() {
     let (bridge, torque) = pair().await;
     let watch = bridge.watchdog().await.unwrap();
-    wait_alive(&watch, "torque/0").await;
+    watch.wait_alive("torque/0", WAIT).await.unwrap();
     torque.close().await.unwrap();
     let lost = tokio::time::timeout(WAIT, async {
         loop {
@@ -166,7 +151,7 @@ async fn requests_are_answered_and_garbage_requests_get_an_error() {
         q
     });
     let watch = cli.watchdog().await.unwrap();
-    wait_alive(&watch, "bridge/0").await;
+    watch.wait_alive("bridge/0", WAIT).await.unwrap();
     let req = TaskRequest {
         header: cli.header(0),
         id: 77,

@@ -259,11 +259,8 @@ pub fn run(args: Args) -> Result<()> {
         fmt3(&apk),
         fmt3(&limits.map(|l| l.acceleration))
     )?;
-    let end = arm.forward([
-        plan.sample(args.time).q[0],
-        plan.sample(args.time).q[1],
-        plan.sample(args.time).q[2],
-    ]);
+    let q_end = plan.sample(args.time).q;
+    let end = arm.forward([q_end[0], q_end[1], q_end[2]]);
     writeln!(
         r,
         "  gripper at the end: ({:.3}, {:.3}) mm",

@@ -2,7 +2,19 @@
 //! `case-study`, plus bad input.
 
 use serde_json::{Value, json};
-use tellegen_e2e::{describe, root, run, run_ok};
+use tellegen_e2e::{Binary, describe, root};
+
+fn tellegen() -> Binary {
+    Binary::new(env!("CARGO_BIN_EXE_tellegen"))
+}
+
+fn run(args: &[&str]) -> std::process::Output {
+    tellegen().run(args)
+}
+
+fn run_ok(args: &[&str]) -> std::process::Output {
+    tellegen().run_ok(args)
+}
 
 fn reference(name: &str) -> std::path::PathBuf {
     root().join("runtime/dynamics/tests/data").join(name)
