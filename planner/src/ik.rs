@@ -172,6 +172,35 @@ pub struct Resolution {
     pub minimum_time: f64,
 }
 
+/// The best candidate so far with its cost.
+type Best = Option<((f64, f64), Resolution)>;
+
+/// Keep `start -> goal` if it is faster than the best so far (ties: smaller weighted displacement).
+fn offer(
+    best: &mut Best,
+    start: [f64; 3],
+    goal: [f64; 3],
+    phi: [f64; 2],
+    limits: &[JointLimits; 3],
+) {
+    let d = [goal[0] - start[0], goal[1] - start[1], goal[2] - start[2]];
+    let c = cost(&d, limits);
+    if best
+        .as_ref()
+        .is_none_or(|(bc, _)| c.0 < bc.0 - 1e-12 || (c.0 <= bc.0 + 1e-12 && c.1 < bc.1))
+    {
+        *best = Some((
+            c,
+            Resolution {
+                start,
+                goal,
+                phi,
+                minimum_time: c.0,
+            },
+        ));
+    }
+}
+
 fn cost(d: &[f64; 3], limits: &[JointLimits; 3]) -> (f64, f64) {
     let (t, _) = minimum_time(d, limits);
     let w: f64 = d
@@ -200,7 +229,7 @@ pub fn resolve_goal(
         });
     }
     let deg = std::f64::consts::PI / 180.0;
-    let mut best: Option<((f64, f64), Resolution)> = None;
+    let mut best: Best = None;
     let phi0 = arm.link_angles(start)[2];
     for (center, half, step) in [
         (0.0, 180.0 * deg, deg),
@@ -216,21 +245,7 @@ pub fn resolve_goal(
         for k in -steps..=steps {
             let phi = c + k as f64 * step;
             for qb in arm.solve(b, phi) {
-                let dq = [qb[0] - start[0], qb[1] - start[1], qb[2] - start[2]];
-                let cst = cost(&dq, limits);
-                if best.as_ref().is_none_or(|(bc, _)| {
-                    cst.0 < bc.0 - 1e-12 || (cst.0 <= bc.0 + 1e-12 && cst.1 < bc.1)
-                }) {
-                    best = Some((
-                        cst,
-                        Resolution {
-                            start,
-                            goal: qb,
-                            phi: [phi0, phi],
-                            minimum_time: cst.0,
-                        },
-                    ));
-                }
+                offer(&mut best, start, qb, [phi0, phi], limits);
             }
         }
     }
@@ -256,42 +271,27 @@ pub fn resolve_point_to_point(
             });
         }
     }
-    let mut best: Option<((f64, f64), Resolution)> = None;
-    let search =
-        |center: [f64; 2], half: f64, step: f64, best: &mut Option<((f64, f64), Resolution)>| {
-            let steps = (half / step).round() as i64;
-            let sols_a: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
-                .map(|k| center[0] + k as f64 * step)
-                .map(|p| (p, arm.solve(a, p)))
-                .collect();
-            let sols_b: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
-                .map(|k| center[1] + k as f64 * step)
-                .map(|p| (p, arm.solve(b, p)))
-                .collect();
-            for (pa, qa_all) in &sols_a {
-                for qa in qa_all {
-                    for (pb, qb_all) in &sols_b {
-                        for qb in qb_all {
-                            let d = [qb[0] - qa[0], qb[1] - qa[1], qb[2] - qa[2]];
-                            let c = cost(&d, limits);
-                            if best.as_ref().is_none_or(|(bc, _)| {
-                                c.0 < bc.0 - 1e-12 || (c.0 <= bc.0 + 1e-12 && c.1 < bc.1)
-                            }) {
-                                *best = Some((
-                                    c,
-                                    Resolution {
-                                        start: *qa,
-                                        goal: *qb,
-                                        phi: [*pa, *pb],
-                                        minimum_time: c.0,
-                                    },
-                                ));
-                            }
-                        }
+    let mut best: Best = None;
+    let search = |center: [f64; 2], half: f64, step: f64, best: &mut Best| {
+        let steps = (half / step).round() as i64;
+        let sols_a: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
+            .map(|k| center[0] + k as f64 * step)
+            .map(|p| (p, arm.solve(a, p)))
+            .collect();
+        let sols_b: Vec<(f64, Vec<[f64; 3]>)> = (-steps..=steps)
+            .map(|k| center[1] + k as f64 * step)
+            .map(|p| (p, arm.solve(b, p)))
+            .collect();
+        for (pa, qa_all) in &sols_a {
+            for qa in qa_all {
+                for (pb, qb_all) in &sols_b {
+                    for qb in qb_all {
+                        offer(best, *qa, *qb, [*pa, *pb], limits);
                     }
                 }
             }
-        };
+        }
+    };
     let deg = std::f64::consts::PI / 180.0;
     search([0.0, 0.0], 180.0 * deg, deg, &mut best);
     for (half, step) in [(1.0 * deg, 0.01 * deg), (0.01 * deg, 1e-4 * deg)] {
