@@ -16,7 +16,7 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::{
     Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
 };
-use tellegen_transport::{Node, RobotId, ZenohConfig};
+use tellegen_transport::{Node, RobotId, TransportConfig};
 
 use crate::PlanError;
 use crate::ik::{Planar3R, resolve_goal};
@@ -34,7 +34,7 @@ pub struct PlannerConfig {
     pub settle_tolerance: f64,
     /// How long after the planned end the joints may take to settle.
     pub settle_timeout: Duration,
-    pub zenoh: ZenohConfig,
+    pub transport: TransportConfig,
 }
 
 /// Errors of the planner process.
@@ -124,14 +124,14 @@ pub async fn run(
     let robot = config.robot.clone();
     let n = config.model.nv();
     let node = Node::open(
-        &config.zenoh,
+        &config.transport,
         robot.clone(),
         Source::Planner,
         config.instance,
     )
     .await?;
     let states = node
-        .subscriber::<JointState>(keys::joint_state(&robot).as_str())
+        .subscriber::<JointState>(&keys::joint_state(&robot))
         .await?;
     let tasks = node
         .queryable::<TaskRequest, TaskStatus>(&keys::task(&robot))

@@ -7,7 +7,7 @@ use std::time::Duration;
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{JointState, Setpoint, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_planner::process::{PlannerConfig, run};
-use tellegen_transport::{Node, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -21,7 +21,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
     .unwrap();
     let hub = free_tcp_endpoint().unwrap();
     let bridge = Node::open(
-        &ZenohConfig::peer(&hub, &[]),
+        &TransportConfig::peer(&hub, &[]),
         robot.clone(),
         Source::Bridge,
         0,
@@ -35,7 +35,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         rate_hz: 200.0,
         settle_tolerance: 1e-6,
         settle_timeout: Duration::from_millis(500),
-        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
+        transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let planner = tokio::spawn(run(config, async move {
@@ -49,11 +49,11 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
     // the perfectly tracking bridge
     let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
     let setpoints = bridge
-        .subscriber::<Setpoint>(keys::setpoint(&robot).as_str())
+        .subscriber::<Setpoint>(&keys::setpoint(&robot))
         .await
         .unwrap();
     let statuses = bridge
-        .subscriber::<TaskStatus>(keys::task_status(&robot).as_str())
+        .subscriber::<TaskStatus>(&keys::task_status(&robot))
         .await
         .unwrap();
     let start = vec![-0.9, 0.3, 0.4];

@@ -164,6 +164,12 @@ impl<T> Key<T> {
         self.plane
     }
 
+    /// A control-loop topic (joint state, setpoint, torque command): carried over iceoryx2 shared
+    /// memory between co-located processes, besides Zenoh.
+    pub fn control_loop(&self) -> bool {
+        matches!(self.plane, Plane::State | Plane::Setpoint | Plane::Cmd)
+    }
+
     /// The iceoryx2 service name of the same topic.
     pub fn service_name(&self) -> String {
         self.expr.clone()

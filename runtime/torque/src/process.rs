@@ -7,7 +7,7 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::{
     ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::{Node, RobotId, ZenohConfig};
+use tellegen_transport::{Node, RobotId, TransportConfig};
 
 use crate::{Controller, Error, Gains, Result};
 
@@ -23,7 +23,7 @@ pub struct TorqueConfig {
     pub gains: Gains,
     /// No joint state newer than this: stop commanding.
     pub stale_after: Duration,
-    pub zenoh: ZenohConfig,
+    pub transport: TransportConfig,
 }
 
 impl TorqueConfig {
@@ -77,18 +77,16 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     let mut controller = Controller::new(config.model.clone(), config.gains.clone(), config.mode)?;
     let robot = config.robot.clone();
     let node = Node::open(
-        &config.zenoh,
+        &config.transport,
         robot.clone(),
         Source::Torque,
         config.instance,
     )
     .await?;
     let states = node
-        .subscriber::<JointState>(keys::joint_state(&robot).as_str())
+        .subscriber::<JointState>(&keys::joint_state(&robot))
         .await?;
-    let setpoints = node
-        .subscriber::<Setpoint>(keys::setpoint(&robot).as_str())
-        .await?;
+    let setpoints = node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?;
     let torque_pub = node.publisher(&keys::torque_command(&robot)).await?;
     let reaction_pub = node.publisher(&keys::reactions(&robot)).await?;
     let heartbeat_pub = node

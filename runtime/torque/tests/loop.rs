@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ControlMode, JointState, Setpoint, TorqueCommand, keys};
 use tellegen_torque::{Controller, Gains, TorqueConfig, run};
-use tellegen_transport::{Node, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 fn paper_arm() -> tellegen_dynamics::Model {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml");
@@ -17,7 +17,7 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
     let robot = RobotId::new("arm1").unwrap();
     let hub = free_tcp_endpoint().unwrap();
     let bridge = Node::open(
-        &ZenohConfig::peer(&hub, &[]),
+        &TransportConfig::peer(&hub, &[]),
         robot.clone(),
         Source::Bridge,
         0,
@@ -34,7 +34,7 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
         mode: ControlMode::ComputedTorque,
         gains: gains.clone(),
         stale_after: stale,
-        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
+        transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let process = tokio::spawn(run(config, async move {
@@ -43,7 +43,7 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
     let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
     let sp_pub = bridge.publisher(&keys::setpoint(&robot)).await.unwrap();
     let cmds = bridge
-        .subscriber::<TorqueCommand>(keys::torque_command(&robot).as_str())
+        .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
         .await
         .unwrap();
     let watch = bridge.watchdog().await.unwrap();
@@ -120,7 +120,7 @@ async fn bad_configurations_are_refused() {
         mode: ControlMode::ComputedTorque,
         gains: Gains::critically_damped(3, 20.0),
         stale_after: Duration::from_millis(6),
-        zenoh: ZenohConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
+        transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
     };
     let mut c = base.clone();
     c.rate_hz = 0.0;

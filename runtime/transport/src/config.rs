@@ -17,6 +17,71 @@ pub enum Mode {
     Router,
 }
 
+/// How the control-loop topics (joint state, setpoint, torque command) travel between processes
+/// on one host. Every message is published on Zenoh as well, for remote monitors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Local {
+    /// Zenoh only.
+    Zenoh,
+    /// Subscribers of control-loop topics read iceoryx2 shared memory only (every peer must be on
+    /// this host).
+    Iceoryx2,
+    /// Subscribers read both and take whichever copy arrives first: shared memory from co-located
+    /// peers, Zenoh from remote ones (default).
+    #[default]
+    Auto,
+}
+
+impl Local {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Local::Zenoh => "zenoh",
+            Local::Iceoryx2 => "iceoryx2",
+            Local::Auto => "auto",
+        }
+    }
+}
+
+impl std::str::FromStr for Local {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "zenoh" => Ok(Local::Zenoh),
+            "iceoryx2" => Ok(Local::Iceoryx2),
+            "auto" => Ok(Local::Auto),
+            other => Err(format!(
+                "unknown transport `{other}` (expected zenoh, iceoryx2 or auto)"
+            )),
+        }
+    }
+}
+
+/// Everything a process needs to join the others.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransportConfig {
+    #[serde(default)]
+    pub local: Local,
+    #[serde(default)]
+    pub zenoh: ZenohConfig,
+}
+
+impl TransportConfig {
+    /// Zenoh only, a loopback peer (see [`ZenohConfig::peer`]).
+    pub fn peer(listen: &str, connect: &[String]) -> Self {
+        TransportConfig {
+            local: Local::Zenoh,
+            zenoh: ZenohConfig::peer(listen, connect),
+        }
+    }
+
+    pub fn with_local(mut self, local: Local) -> Self {
+        self.local = local;
+        self
+    }
+}
+
 /// Where a session listens and what it connects to.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,6 +1,7 @@
 //! # tellegen-transport
 //!
-//! Typed publish/subscribe of [`tellegen_msgs`] messages over Zenoh: a [`Node`] is one process's
+//! Typed publish/subscribe of [`tellegen_msgs`] messages over Zenoh, with the control-loop topics
+//! also over iceoryx2 shared memory between processes of one host ([`Local`]): a [`Node`] is one process's
 //! session (robot id, source, instance); [`Publisher<T>`] and [`Subscriber<T>`] carry only the
 //! payload type of their [`Key<T>`]; payloads that do not decode are counted and dropped, never a
 //! panic. Every node announces itself with a liveliness token on
@@ -8,10 +9,14 @@
 //! vanishing.
 
 mod config;
+mod local;
 mod node;
 
-pub use config::{Mode, ZenohConfig, free_tcp_endpoint};
-pub use node::{Node, PeerEvent, Publisher, Queryable, Request, Subscriber, Watchdog};
+pub use config::{Local, Mode, TransportConfig, ZenohConfig, free_tcp_endpoint};
+pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
+pub use node::{
+    Node, PeerEvent, Publisher, Queryable, Request, Subscriber, SubscriberStats, Watchdog,
+};
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 
 /// Errors of the transport.
@@ -21,6 +26,8 @@ pub enum Error {
     Config(String),
     #[error("zenoh: {0}")]
     Zenoh(String),
+    #[error("iceoryx2: {0}")]
+    Local(String),
     #[error("no reply on `{key}` within {timeout:?}")]
     NoReply {
         key: String,

@@ -1,19 +1,29 @@
 //! Sessions, typed publishers and subscribers, liveliness.
 
+use std::collections::VecDeque;
+use std::hash::{Hash, Hasher};
 use std::marker::PhantomData;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use tellegen_msgs::{Header, Key, Message, RobotId, Source, decode, encode, keys};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::sample::{Sample, SampleKind};
 
-use crate::{Error, Result, ZenohConfig};
+use crate::local::{LocalNode, LocalPublisher, LocalSubscription};
+use crate::{Error, Local, Result, TransportConfig};
 
-/// One process's connection: a Zenoh session plus who it is.
+/// Messages a subscriber queues before it counts further arrivals as dropped.
+const SUBSCRIBER_QUEUE: usize = 256;
+/// Recent payload hashes a dual-path subscriber remembers to drop the second copy of a message.
+const DEDUPE_WINDOW: usize = 64;
+
+/// One process's connection: a Zenoh session (and an iceoryx2 node unless the control loop is
+/// Zenoh only) plus who it is.
 pub struct Node {
     session: zenoh::Session,
+    local: Option<(Local, LocalNode)>,
     robot: RobotId,
     source: Source,
     instance: u16,
@@ -25,10 +35,11 @@ impl std::fmt::Debug for Node {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "Node({}/{}/{})",
+            "Node({}/{}/{}, local {})",
             self.robot,
             keys::source_name(self.source),
-            self.instance
+            self.instance,
+            self.local_mode().as_str()
         )
     }
 }
@@ -43,14 +54,22 @@ pub fn alive_key(robot: &RobotId, source: Source, instance: u16) -> String {
 }
 
 impl Node {
-    /// Open the session and declare the liveliness token.
+    /// Open the session (after removing stale shared memory of crashed processes, when iceoryx2
+    /// is in use) and declare the liveliness token.
     pub async fn open(
-        config: &ZenohConfig,
+        config: &TransportConfig,
         robot: RobotId,
         source: Source,
         instance: u16,
     ) -> Result<Node> {
-        let session = zenoh::open(config.to_zenoh()?)
+        let local = match config.local {
+            Local::Zenoh => None,
+            mode => {
+                let name = format!("tellegen-{robot}-{}-{instance}", keys::source_name(source));
+                Some((mode, LocalNode::open(&name)?))
+            }
+        };
+        let session = zenoh::open(config.zenoh.to_zenoh()?)
             .await
             .map_err(Error::zenoh)?;
         let token = session
@@ -60,6 +79,7 @@ impl Node {
             .map_err(Error::zenoh)?;
         Ok(Node {
             session,
+            local,
             robot,
             source,
             instance,
@@ -74,6 +94,19 @@ impl Node {
 
     pub fn session(&self) -> &zenoh::Session {
         &self.session
+    }
+
+    /// How this node carries the control-loop topics.
+    pub fn local_mode(&self) -> Local {
+        self.local.as_ref().map_or(Local::Zenoh, |(m, _)| *m)
+    }
+
+    /// The iceoryx2 node, if `key` is a control-loop topic and shared memory is in use.
+    fn local_for<T>(&self, key: &Key<T>) -> Option<(Local, &LocalNode)> {
+        self.local
+            .as_ref()
+            .filter(|_| key.control_loop())
+            .map(|(m, n)| (*m, n))
     }
 
     /// Monotonic nanoseconds since the node opened.
@@ -92,8 +125,13 @@ impl Node {
         }
     }
 
-    /// A publisher of `T` on `key` (express: no batching, for latency).
+    /// A publisher of `T` on `key`: Zenoh (express: no batching, for latency) always, and iceoryx2
+    /// as well for control-loop topics unless the node is Zenoh only.
     pub async fn publisher<T: Message>(&self, key: &Key<T>) -> Result<Publisher<T>> {
+        let local = self
+            .local_for(key)
+            .map(|(_, n)| n.publisher(&key.service_name()))
+            .transpose()?;
         let inner = self
             .session
             .declare_publisher(key.as_str().to_owned())
@@ -102,22 +140,75 @@ impl Node {
             .map_err(Error::zenoh)?;
         Ok(Publisher {
             inner,
+            local,
             seq: AtomicU64::new(0),
             _t: PhantomData,
         })
     }
 
-    /// A subscriber of `T` on `key` (or on a wildcard of keys of type `T`).
-    pub async fn subscriber<T: Message>(&self, key: &str) -> Result<Subscriber<T>> {
-        let inner = self
-            .session
-            .declare_subscriber(key.to_owned())
-            .await
-            .map_err(Error::zenoh)?;
+    /// A subscriber of `T` on `key`. Control-loop topics come over iceoryx2 (mode `iceoryx2`), or
+    /// over both with the second copy dropped (mode `auto`); everything else over Zenoh.
+    pub async fn subscriber<T: Message>(&self, key: &Key<T>) -> Result<Subscriber<T>> {
+        let local = self.local_for(key);
+        let zenoh = !matches!(local, Some((Local::Iceoryx2, _)));
+        self.subscribe(
+            key.as_str(),
+            zenoh,
+            local.map(|(_, n)| (n, key.service_name())),
+        )
+        .await
+    }
+
+    /// A subscriber of `T` on a Zenoh key expression with wildcards (monitors), Zenoh only.
+    pub async fn subscriber_wildcard<T: Message>(&self, key_expr: &str) -> Result<Subscriber<T>> {
+        self.subscribe(key_expr, true, None).await
+    }
+
+    async fn subscribe<T: Message>(
+        &self,
+        key: &str,
+        zenoh: bool,
+        local: Option<(&LocalNode, String)>,
+    ) -> Result<Subscriber<T>> {
+        let (tx, rx) = flume::bounded(SUBSCRIBER_QUEUE);
+        let counters = Arc::new(Counters::default());
+        let local_sub = match &local {
+            Some((n, service)) => {
+                let c = counters.clone();
+                Some(n.subscribe(service, tx.clone(), move || {
+                    c.dropped.fetch_add(1, Ordering::Relaxed);
+                })?)
+            }
+            None => None,
+        };
+        let zenoh_sub = if zenoh {
+            let c = counters.clone();
+            let sub = self
+                .session
+                .declare_subscriber(key.to_owned())
+                .callback(move |sample: Sample| {
+                    let bytes = sample.payload().to_bytes().into_owned();
+                    if let Err(flume::TrySendError::Full(_)) = tx.try_send(Incoming {
+                        bytes,
+                        path: Path::Zenoh,
+                    }) {
+                        c.dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .await
+                .map_err(Error::zenoh)?;
+            Some(sub)
+        } else {
+            None
+        };
+        let dedupe = (zenoh && local.is_some()).then(|| Mutex::new(VecDeque::new()));
         Ok(Subscriber {
-            inner,
+            rx,
+            _zenoh: zenoh_sub,
+            _local: local_sub,
+            dedupe,
             key: key.to_owned(),
-            rejected: Arc::new(AtomicU64::new(0)),
+            counters,
             _t: PhantomData,
         })
     }
@@ -189,7 +280,16 @@ impl Node {
 
 impl<T> std::fmt::Debug for Publisher<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Publisher({})", self.inner.key_expr())
+        write!(
+            f,
+            "Publisher({}{})",
+            self.inner.key_expr(),
+            if self.local.is_some() {
+                ", iceoryx2"
+            } else {
+                ""
+            }
+        )
     }
 }
 
@@ -208,6 +308,7 @@ impl std::fmt::Debug for Watchdog {
 /// Publishes messages of type `T` on one key; numbers them.
 pub struct Publisher<T> {
     inner: zenoh::pubsub::Publisher<'static>,
+    local: Option<LocalPublisher>,
     seq: AtomicU64,
     _t: PhantomData<fn(T)>,
 }
@@ -218,27 +319,94 @@ impl<T: Message> Publisher<T> {
         self.seq.fetch_add(1, Ordering::Relaxed)
     }
 
-    /// Encode and send.
+    /// Encode once; send over shared memory (if in use), then over Zenoh.
     pub async fn put(&self, msg: &T) -> Result<()> {
-        self.inner.put(encode(msg)).await.map_err(Error::zenoh)
+        let bytes = encode(msg);
+        if let Some(l) = &self.local {
+            l.send(&bytes)?;
+        }
+        self.inner.put(bytes).await.map_err(Error::zenoh)
     }
+}
+
+/// Which transport delivered a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Path {
+    Zenoh,
+    Local,
+}
+
+/// An encoded message on its way from a transport to a [`Subscriber`].
+#[derive(Debug)]
+pub(crate) struct Incoming {
+    pub bytes: Vec<u8>,
+    pub path: Path,
+}
+
+#[derive(Debug, Default)]
+struct Counters {
+    rejected: AtomicU64,
+    dropped: AtomicU64,
+    duplicates: AtomicU64,
+    via_zenoh: AtomicU64,
+    via_local: AtomicU64,
+}
+
+/// What a subscriber has seen (see [`Subscriber::stats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SubscriberStats {
+    /// Delivered messages that came over Zenoh.
+    pub via_zenoh: u64,
+    /// Delivered messages that came over iceoryx2 shared memory.
+    pub via_local: u64,
+    /// Payloads that did not decode as `T` (logged).
+    pub rejected: u64,
+    /// Arrivals lost because the subscriber's queue was full (the reader is too slow).
+    pub dropped: u64,
+    /// Second copies of a message that arrived over both transports.
+    pub duplicates: u64,
 }
 
 /// Receives messages of type `T`; payloads that do not decode are logged, counted and skipped.
 pub struct Subscriber<T> {
-    inner: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    rx: flume::Receiver<Incoming>,
+    _zenoh: Option<zenoh::pubsub::Subscriber<()>>,
+    _local: Option<LocalSubscription>,
+    /// Hashes of the latest payloads, when a message can arrive twice (mode `auto`).
+    dedupe: Option<Mutex<VecDeque<u64>>>,
     key: String,
-    rejected: Arc<AtomicU64>,
+    counters: Arc<Counters>,
     _t: PhantomData<fn() -> T>,
 }
 
 impl<T: Message> Subscriber<T> {
-    fn accept(&self, sample: &Sample) -> Option<T> {
-        match decode::<T>(&sample.payload().to_bytes()) {
-            Ok(m) => Some(m),
+    fn accept(&self, incoming: Incoming) -> Option<T> {
+        if let Some(window) = &self.dedupe {
+            let mut h = std::hash::DefaultHasher::new();
+            incoming.bytes.hash(&mut h);
+            let h = h.finish();
+            let mut w = window.lock().unwrap_or_else(|p| p.into_inner());
+            if w.contains(&h) {
+                self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
+                return None;
+            }
+            if w.len() == DEDUPE_WINDOW {
+                w.pop_front();
+            }
+            w.push_back(h);
+        }
+        match decode::<T>(&incoming.bytes) {
+            Ok(m) => {
+                let c = match incoming.path {
+                    Path::Zenoh => &self.counters.via_zenoh,
+                    Path::Local => &self.counters.via_local,
+                };
+                c.fetch_add(1, Ordering::Relaxed);
+                Some(m)
+            }
             Err(e) => {
-                self.rejected.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(key = %sample.key_expr(), "dropped a payload that is not a {}: {e}", T::NAME);
+                self.counters.rejected.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(key = %self.key, path = ?incoming.path, "dropped a payload that is not a {}: {e}", T::NAME);
                 None
             }
         }
@@ -247,10 +415,10 @@ impl<T: Message> Subscriber<T> {
     /// The next valid message.
     pub async fn recv(&self) -> Result<T> {
         loop {
-            let sample = self.inner.recv_async().await.map_err(|_| Error::Closed {
+            let incoming = self.rx.recv_async().await.map_err(|_| Error::Closed {
                 key: self.key.clone(),
             })?;
-            if let Some(m) = self.accept(&sample) {
+            if let Some(m) = self.accept(incoming) {
                 return Ok(m);
             }
         }
@@ -258,8 +426,8 @@ impl<T: Message> Subscriber<T> {
 
     /// A valid message if one is queued.
     pub fn try_recv(&self) -> Option<T> {
-        while let Ok(Some(sample)) = self.inner.try_recv() {
-            if let Some(m) = self.accept(&sample) {
+        while let Ok(incoming) = self.rx.try_recv() {
+            if let Some(m) = self.accept(incoming) {
                 return Some(m);
             }
         }
@@ -268,7 +436,19 @@ impl<T: Message> Subscriber<T> {
 
     /// Payloads dropped because they did not decode.
     pub fn rejected(&self) -> u64 {
-        self.rejected.load(Ordering::Relaxed)
+        self.counters.rejected.load(Ordering::Relaxed)
+    }
+
+    pub fn stats(&self) -> SubscriberStats {
+        let c = &self.counters;
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        SubscriberStats {
+            via_zenoh: get(&c.via_zenoh),
+            via_local: get(&c.via_local),
+            rejected: get(&c.rejected),
+            dropped: get(&c.dropped),
+            duplicates: get(&c.duplicates),
+        }
     }
 }
 

@@ -4,15 +4,23 @@
 use std::time::Duration;
 
 use tellegen_msgs::{ControlMode, JointState, TorqueCommand, keys};
-use tellegen_transport::{Node, PeerEvent, RobotId, Source, ZenohConfig, free_tcp_endpoint};
+use tellegen_transport::{
+    Local, Node, PeerEvent, RobotId, Source, TransportConfig, ZenohConfig, free_tcp_endpoint,
+};
 
 const WAIT: Duration = Duration::from_secs(10);
 
 async fn pair() -> (Node, Node) {
-    let robot = RobotId::new("arm1").unwrap();
+    pair_with("arm1", Local::Zenoh).await
+}
+
+/// A bridge and a torque node, joined over loopback Zenoh, with `local` for the control loop.
+/// iceoryx2 services are host-wide: tests that use them pick a robot id of their own.
+async fn pair_with(robot: &str, local: Local) -> (Node, Node) {
+    let robot = RobotId::new(robot).unwrap();
     let a_ep = free_tcp_endpoint().unwrap();
     let a = Node::open(
-        &ZenohConfig::peer(&a_ep, &[]),
+        &TransportConfig::peer(&a_ep, &[]).with_local(local),
         robot.clone(),
         Source::Bridge,
         0,
@@ -20,9 +28,14 @@ async fn pair() -> (Node, Node) {
     .await
     .unwrap();
     let b_ep = free_tcp_endpoint().unwrap();
-    let b = Node::open(&ZenohConfig::peer(&b_ep, &[a_ep]), robot, Source::Torque, 0)
-        .await
-        .unwrap();
+    let b = Node::open(
+        &TransportConfig::peer(&b_ep, &[a_ep]).with_local(local),
+        robot,
+        Source::Torque,
+        0,
+    )
+    .await
+    .unwrap();
     (a, b)
 }
 
@@ -32,7 +45,7 @@ async fn typed_round_trip_and_garbage_is_counted() {
     let watch = bridge.watchdog().await.unwrap();
     watch.wait_alive("torque/0", WAIT).await.unwrap();
     let key = keys::joint_state(bridge.robot());
-    let sub = torque.subscriber::<JointState>(key.as_str()).await.unwrap();
+    let sub = torque.subscriber::<JointState>(&key).await.unwrap();
     let publisher = bridge.publisher(&key).await.unwrap();
     // the subscriber's declaration must reach the publisher's session: publish until it arrives
     let msg = JointState {
@@ -202,4 +215,160 @@ async fn requests_are_answered_and_garbage_requests_get_an_error() {
         )
         .await;
     assert!(none.is_err());
+}
+
+/// Publish `n` joint states on `key` until the first arrives, then `n` more; return what arrived.
+async fn stream_joint_states(
+    bridge: &Node,
+    torque: &Node,
+    n: usize,
+) -> (Vec<JointState>, tellegen_transport::SubscriberStats) {
+    let key = keys::joint_state(bridge.robot());
+    let sub = torque.subscriber::<JointState>(&key).await.unwrap();
+    let publisher = bridge.publisher(&key).await.unwrap();
+    let msg = |seq: u64| JointState {
+        header: bridge.header(seq),
+        measured_ns: seq,
+        q: vec![seq as f64; 3],
+        qd: vec![0.0; 3],
+    };
+    // connect: both transports discover the subscriber lazily
+    tokio::time::timeout(WAIT, async {
+        loop {
+            publisher.put(&msg(publisher.next_seq())).await.unwrap();
+            if let Ok(Ok(_)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
+                return;
+            }
+        }
+    })
+    .await
+    .expect("first joint state delivered");
+    // let stragglers of the connection phase arrive, then count only the measured stream
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    while sub.try_recv().is_some() {}
+    let before = sub.stats();
+    let first = publisher.next_seq();
+    let mut got = Vec::new();
+    for i in 0..n as u64 {
+        publisher.put(&msg(first + i)).await.unwrap();
+        got.push(
+            tokio::time::timeout(WAIT, sub.recv())
+                .await
+                .unwrap()
+                .unwrap(),
+        );
+    }
+    // a second copy (auto mode) would come right behind: give it the time to show up
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    assert!(sub.try_recv().is_none(), "a message was delivered twice");
+    let after = sub.stats();
+    let delta = tellegen_transport::SubscriberStats {
+        via_zenoh: after.via_zenoh - before.via_zenoh,
+        via_local: after.via_local - before.via_local,
+        rejected: after.rejected - before.rejected,
+        dropped: after.dropped - before.dropped,
+        duplicates: after.duplicates - before.duplicates,
+    };
+    (got, delta)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn control_loop_topics_go_over_shared_memory() {
+    let (bridge, torque) = pair_with("shm-only", Local::Iceoryx2).await;
+    let (got, stats) = stream_joint_states(&bridge, &torque, 200).await;
+    let seqs: Vec<u64> = got.iter().map(|m| m.measured_ns).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "in order, none lost: {seqs:?}"
+    );
+    assert_eq!(
+        (stats.via_local, stats.via_zenoh, stats.duplicates),
+        (200, 0, 0),
+        "{stats:?}"
+    );
+    // non-control topics stay on Zenoh even in iceoryx2 mode
+    let status_key = keys::heartbeat(bridge.robot(), Source::Bridge);
+    let sub = torque
+        .subscriber::<tellegen_msgs::Heartbeat>(&status_key)
+        .await
+        .unwrap();
+    let hb = bridge.publisher(&status_key).await.unwrap();
+    let got = tokio::time::timeout(WAIT, async {
+        loop {
+            hb.put(&tellegen_msgs::Heartbeat {
+                header: bridge.header(hb.next_seq()),
+                rate_hz: 500.0,
+                overruns: 0,
+                loop_p99_us: 1.0,
+            })
+            .await
+            .unwrap();
+            if let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(50), sub.recv()).await {
+                return m;
+            }
+        }
+    })
+    .await
+    .expect("heartbeat over zenoh");
+    assert_eq!(got.rate_hz, 500.0);
+    assert!(sub.stats().via_zenoh >= 1 && sub.stats().via_local == 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn auto_takes_the_first_copy_and_drops_the_second() {
+    let (bridge, torque) = pair_with("shm-auto", Local::Auto).await;
+    let (got, stats) = stream_joint_states(&bridge, &torque, 200).await;
+    assert_eq!(got.len(), 200);
+    assert_eq!(stats.via_local + stats.via_zenoh, 200, "{stats:?}");
+    assert_eq!(
+        stats.duplicates, 200,
+        "every message arrived twice: {stats:?}"
+    );
+    // co-located: shared memory wins (almost) every race
+    assert!(stats.via_local >= 190, "{stats:?}");
+}
+
+/// The child half of `stale_shared_memory_of_a_killed_process_is_removed`: holds an iceoryx2
+/// publisher until it is killed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn child_holding_shared_memory() {
+    let Ok(robot) = std::env::var("TELLEGEN_TEST_CHILD_ROBOT") else {
+        return; // only runs as the child
+    };
+    let node = Node::open(
+        &TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]).with_local(Local::Iceoryx2),
+        RobotId::new(&robot).unwrap(),
+        Source::Bridge,
+        7,
+    )
+    .await
+    .unwrap();
+    let _p = node
+        .publisher(&keys::joint_state(node.robot()))
+        .await
+        .unwrap();
+    println!("READY");
+    tokio::time::sleep(Duration::from_secs(60)).await;
+}
+
+#[test]
+fn stale_shared_memory_of_a_killed_process_is_removed() {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "child_holding_shared_memory", "--nocapture"])
+        .env("TELLEGEN_TEST_CHILD_ROBOT", "shm-stale")
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = std::io::BufReader::new(child.stdout.take().unwrap());
+    let ready = out
+        .lines()
+        .map_while(Result::ok)
+        .any(|l| l.contains("READY"));
+    assert!(ready, "child never became ready");
+    child.kill().unwrap(); // SIGKILL: no destructor runs
+    child.wait().unwrap();
+    let cleaned = tellegen_transport::remove_stale_resources().unwrap();
+    assert!(cleaned >= 1, "the killed child's node was not found dead");
+    assert_eq!(tellegen_transport::remove_stale_resources().unwrap(), 0);
 }

@@ -1,0 +1,240 @@
+//! iceoryx2 shared memory for co-located processes.
+//!
+//! Each control-loop topic is one publish-subscribe service of byte slices (the same encoded
+//! message as on Zenoh) plus one event service whose notification wakes the subscriber's reader
+//! thread, so a waiting subscriber reacts within microseconds instead of a polling period. Service
+//! names are [`tellegen_msgs::Key::service_name`] (and `<name>.event`).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use iceoryx2::prelude::*;
+
+use crate::node::{Incoming, Path};
+use crate::{Error, Result};
+
+/// The thread-safe flavour: publishers live inside tokio tasks.
+type Svc = ipc_threadsafe::Service;
+
+/// The largest encoded message a local topic carries (a 60-joint joint state is ~1 kB).
+pub const MAX_LOCAL_PAYLOAD: usize = 4096;
+/// Samples queued per subscriber before the oldest is overwritten (control topics: newest wins).
+const SUBSCRIBER_BUFFER: usize = 16;
+/// How often a reader thread looks at its stop flag while no sample arrives.
+const READER_WAKE: Duration = Duration::from_millis(50);
+
+fn err(what: &str, e: impl std::fmt::Debug) -> Error {
+    Error::Local(format!("{what}: {e:?}"))
+}
+
+/// One process's iceoryx2 node.
+#[derive(Clone)]
+pub(crate) struct LocalNode {
+    node: Arc<iceoryx2::node::Node<Svc>>,
+}
+
+impl std::fmt::Debug for LocalNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "LocalNode({:?})", self.node.name())
+    }
+}
+
+/// Remove what crashed processes left behind (their nodes' shared memory and port entries).
+/// Returns how many dead nodes were cleaned up.
+pub fn remove_stale_resources() -> Result<usize> {
+    let mut cleaned = 0;
+    let mut failures = Vec::new();
+    iceoryx2::node::Node::<Svc>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            let id = format!("{view:?}");
+            match view.try_remove_stale_resources() {
+                Ok(()) => cleaned += 1,
+                Err(e) => failures.push(format!("{id}: {e:?}")),
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("listing iceoryx2 nodes", e))?;
+    for f in failures {
+        tracing::warn!("could not remove the stale iceoryx2 resources of dead node {f}");
+    }
+    if cleaned > 0 {
+        tracing::info!("removed the stale iceoryx2 resources of {cleaned} dead node(s)");
+    }
+    Ok(cleaned)
+}
+
+impl LocalNode {
+    /// Clean up after dead nodes, then create this process's node.
+    pub fn open(name: &str) -> Result<Self> {
+        set_log_level_from_env_or(LogLevel::Warn);
+        remove_stale_resources()?;
+        let name: NodeName = name
+            .try_into()
+            .map_err(|e| err(&format!("iceoryx2 node name `{name}`"), e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            // Ctrl-C and SIGTERM belong to the process (tokio), not to iceoryx2.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| err("creating the iceoryx2 node", e))?;
+        Ok(LocalNode {
+            node: Arc::new(node),
+        })
+    }
+
+    fn service_name(name: &str) -> Result<ServiceName> {
+        name.try_into()
+            .map_err(|e| err(&format!("iceoryx2 service name `{name}`"), e))
+    }
+
+    fn pubsub(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [u8], ()>>
+    {
+        self.node
+            .service_builder(&Self::service_name(name)?)
+            .publish_subscribe::<[u8]>()
+            .max_publishers(8)
+            .max_subscribers(16)
+            .history_size(0)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| err(&format!("iceoryx2 service `{name}`"), e))
+    }
+
+    fn event(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+        let name = format!("{name}.event");
+        self.node
+            .service_builder(&Self::service_name(&name)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| err(&format!("iceoryx2 event service `{name}`"), e))
+    }
+
+    pub fn publisher(&self, name: &str) -> Result<LocalPublisher> {
+        let publisher = self
+            .pubsub(name)?
+            .publisher_builder()
+            .initial_max_slice_len(MAX_LOCAL_PAYLOAD)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|e| err(&format!("iceoryx2 publisher on `{name}`"), e))?;
+        let notifier = self
+            .event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(&format!("iceoryx2 notifier on `{name}`"), e))?;
+        Ok(LocalPublisher {
+            name: name.to_owned(),
+            publisher,
+            notifier,
+        })
+    }
+
+    /// Start a reader thread that forwards every sample of `name` into `tx`.
+    pub fn subscribe(
+        &self,
+        name: &str,
+        tx: flume::Sender<Incoming>,
+        on_full: impl Fn() + Send + 'static,
+    ) -> Result<LocalSubscription> {
+        let subscriber = self
+            .pubsub(name)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| err(&format!("iceoryx2 subscriber on `{name}`"), e))?;
+        let listener = self
+            .event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(&format!("iceoryx2 listener on `{name}`"), e))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_thread = stop.clone();
+        let node = self.node.clone();
+        let key = name.to_owned();
+        std::thread::Builder::new()
+            .name(format!("iox2 {name}"))
+            .spawn(move || {
+                let _node = node; // the ports need their node alive
+                while !stop_thread.load(Ordering::Relaxed) {
+                    loop {
+                        match subscriber.receive() {
+                            Ok(Some(sample)) => {
+                                let bytes = sample.payload().to_vec();
+                                drop(sample);
+                                match tx.try_send(Incoming {
+                                    bytes,
+                                    path: Path::Local,
+                                }) {
+                                    Ok(()) => {}
+                                    Err(flume::TrySendError::Full(_)) => on_full(),
+                                    Err(flume::TrySendError::Disconnected(_)) => return,
+                                }
+                            }
+                            Ok(None) => break,
+                            Err(e) => {
+                                tracing::error!(key = %key, "iceoryx2 receive failed: {e:?}");
+                                return;
+                            }
+                        }
+                    }
+                    if let Err(e) = listener.timed_wait(|_| {}, READER_WAKE) {
+                        tracing::error!(key = %key, "iceoryx2 wait failed: {e:?}");
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| err("spawning the iceoryx2 reader thread", e))?;
+        Ok(LocalSubscription { stop })
+    }
+}
+
+/// The iceoryx2 side of a [`crate::Publisher`].
+pub(crate) struct LocalPublisher {
+    name: String,
+    publisher: iceoryx2::port::publisher::Publisher<Svc, [u8], ()>,
+    notifier: iceoryx2::port::notifier::Notifier<Svc>,
+}
+
+impl LocalPublisher {
+    pub fn send(&self, bytes: &[u8]) -> Result<()> {
+        if bytes.len() > MAX_LOCAL_PAYLOAD {
+            return Err(Error::Local(format!(
+                "`{}`: a {}-byte message exceeds the {MAX_LOCAL_PAYLOAD}-byte shared-memory slot",
+                self.name,
+                bytes.len()
+            )));
+        }
+        let sample = self
+            .publisher
+            .loan_slice_uninit(bytes.len())
+            .map_err(|e| err(&format!("loaning a sample on `{}`", self.name), e))?;
+        sample
+            .write_from_slice(bytes)
+            .send()
+            .map_err(|e| err(&format!("sending on `{}`", self.name), e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err(&format!("notifying on `{}`", self.name), e))?;
+        Ok(())
+    }
+}
+
+/// Stops its reader thread when dropped (within [`READER_WAKE`]).
+#[derive(Debug)]
+pub(crate) struct LocalSubscription {
+    stop: Arc<AtomicBool>,
+}
+
+impl Drop for LocalSubscription {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
