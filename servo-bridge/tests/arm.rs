@@ -1,0 +1,63 @@
+//! The simulated arm against physics: free motion keeps its energy, the brake only dissipates,
+//! and a constant torque from rest gives `q'' = A^-1 (T - h)` at the first instant.
+
+use tellegen_dynamics::sample::random_chain;
+use tellegen_dynamics::{Data, forward_dynamics, kinetic_energy, potential_energy};
+use tellegen_servo_bridge::ArmSim;
+
+fn energy(arm: &ArmSim) -> f64 {
+    let mut d = Data::new(arm.model());
+    kinetic_energy(arm.model(), &mut d, arm.q(), arm.qd()).unwrap()
+        + potential_energy(arm.model(), &mut d, arm.q()).unwrap()
+}
+
+#[test]
+fn free_motion_keeps_energy_and_the_brake_dissipates_it() {
+    for n in [1, 3, 6] {
+        let model = random_chain(n, 0.3, 7 + n as u64);
+        let q0: Vec<f64> = (0..n).map(|i| 0.3 * i as f64 - 0.2).collect();
+        let mut arm = ArmSim::new(model, &q0).unwrap();
+        let e0 = energy(&arm);
+        arm.advance(2.0, 1e-3, |_, _| vec![0.0; n]).unwrap();
+        let drift = (energy(&arm) - e0).abs() / e0.abs().max(1e-3);
+        assert!(drift < 1e-6, "n={n}: energy drift {drift:e}");
+        assert!((arm.t() - 2.0).abs() < 1e-12);
+        let moving = arm.qd().iter().map(|v| v * v).sum::<f64>();
+        assert!(moving > 1e-6, "n={n}: gravity should have set the chain moving");
+        let mut last = energy(&arm);
+        for _ in 0..200 {
+            arm.advance(0.01, 1e-3, |_, qd| qd.iter().map(|v| -5.0 * v).collect()).unwrap();
+            let e = energy(&arm);
+            assert!(e <= last + 1e-9, "n={n}: the brake added energy ({last} -> {e})");
+            last = e;
+        }
+    }
+}
+
+#[test]
+fn a_short_step_from_rest_follows_the_forward_dynamics() {
+    let model = random_chain(4, 0.25, 11);
+    let q0 = [0.1, -0.5, 0.7, 0.2];
+    let tau = [0.3, -0.2, 0.1, 0.05];
+    let mut d = Data::new(&model);
+    let qdd = forward_dynamics(&model, &mut d, &q0, &[0.0; 4], &tau, None)
+        .unwrap()
+        .clone();
+    let mut arm = ArmSim::new(model, &q0).unwrap();
+    let h = 1e-4;
+    arm.step(&tau, h).unwrap();
+    for i in 0..4 {
+        // q = q0 + qdd h^2 / 2 + O(h^3), q' = qdd h + O(h^2)
+        assert!((arm.qd()[i] / h - qdd[i]).abs() < 1e-2 * (1.0 + qdd[i].abs()));
+        assert!(((arm.q()[i] - q0[i]) * 2.0 / (h * h) - qdd[i]).abs() < 1e-2 * (1.0 + qdd[i].abs()));
+    }
+}
+
+#[test]
+fn a_wrong_initial_pose_is_refused() {
+    let model = random_chain(3, 0.0, 1);
+    let e = ArmSim::new(model.clone(), &[0.0; 2]).unwrap_err().to_string();
+    assert!(e.contains("2 joint values") && e.contains("3 joints"), "{e}");
+    let e = ArmSim::new(model, &[0.0, f64::NAN, 0.0]).unwrap_err().to_string();
+    assert!(e.contains("NaN"), "{e}");
+}
