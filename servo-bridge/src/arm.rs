@@ -29,7 +29,9 @@ impl ArmSim {
             )));
         }
         if let Some(x) = q0.iter().find(|x| !x.is_finite()) {
-            return Err(Error::Config(format!("initial pose value {x} is not finite")));
+            return Err(Error::Config(format!(
+                "initial pose value {x} is not finite"
+            )));
         }
         let data = Data::new(&model);
         Ok(ArmSim {
@@ -58,9 +60,11 @@ impl ArmSim {
     }
 
     fn qdd(&mut self, q: &[f64], qd: &[f64], tau: &[f64]) -> Result<Vec<f64>> {
-        Ok(forward_dynamics(&self.model, &mut self.data, q, qd, tau, None)?
-            .as_slice()
-            .to_vec())
+        Ok(
+            forward_dynamics(&self.model, &mut self.data, q, qd, tau, None)?
+                .as_slice()
+                .to_vec(),
+        )
     }
 
     /// One RK4 step of `dt` seconds under `tau`.

@@ -52,7 +52,9 @@ impl BridgeConfig {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(Error::Config(format!("{name} = {v}: must be within {lo}..={hi}")))
+                Err(Error::Config(format!(
+                    "{name} = {v}: must be within {lo}..={hi}"
+                )))
             }
         };
         range("rate_hz", self.rate_hz, 1.0, 10_000.0)?;
@@ -114,7 +116,9 @@ fn validate(model: &Model, c: &TorqueCommand) -> std::result::Result<(), String>
         if let Some(max) = j.limits.effort
             && t.abs() > max
         {
-            return Err(format!("joint {i}: torque {t} beyond the effort limit {max}"));
+            return Err(format!(
+                "joint {i}: torque {t} beyond the effort limit {max}"
+            ));
         }
     }
     Ok(())
@@ -126,7 +130,13 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     let Bus::Ideal = config.bus;
     let mut arm = ArmSim::new(config.model.clone(), &config.q0)?;
     let robot = config.robot.clone();
-    let node = Node::open(&config.transport, robot.clone(), Source::Bridge, config.instance).await?;
+    let node = Node::open(
+        &config.transport,
+        robot.clone(),
+        Source::Bridge,
+        config.instance,
+    )
+    .await?;
     let commands = node
         .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
         .await?;
@@ -198,7 +208,11 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             }
             safe = wanted;
         }
-        let applied = if safe.is_none() { command.as_ref() } else { None };
+        let applied = if safe.is_none() {
+            command.as_ref()
+        } else {
+            None
+        };
         if applied.is_some() {
             stats.commands += 1;
         }
@@ -214,7 +228,10 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
                 qd: arm.qd().to_vec(),
             })
             .await?;
-        if stats.cycles.is_multiple_of((config.rate_hz.round() as u64).max(1)) {
+        if stats
+            .cycles
+            .is_multiple_of((config.rate_hz.round() as u64).max(1))
+        {
             heartbeat_pub
                 .put(&Heartbeat {
                     header: node.header(heartbeat_pub.next_seq()),

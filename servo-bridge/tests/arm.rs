@@ -23,12 +23,19 @@ fn free_motion_keeps_energy_and_the_brake_dissipates_it() {
         assert!(drift < 1e-6, "n={n}: energy drift {drift:e}");
         assert!((arm.t() - 2.0).abs() < 1e-12);
         let moving = arm.qd().iter().map(|v| v * v).sum::<f64>();
-        assert!(moving > 1e-6, "n={n}: gravity should have set the chain moving");
+        assert!(
+            moving > 1e-6,
+            "n={n}: gravity should have set the chain moving"
+        );
         let mut last = energy(&arm);
         for _ in 0..200 {
-            arm.advance(0.01, 1e-3, |_, qd| qd.iter().map(|v| -5.0 * v).collect()).unwrap();
+            arm.advance(0.01, 1e-3, |_, qd| qd.iter().map(|v| -5.0 * v).collect())
+                .unwrap();
             let e = energy(&arm);
-            assert!(e <= last + 1e-9, "n={n}: the brake added energy ({last} -> {e})");
+            assert!(
+                e <= last + 1e-9,
+                "n={n}: the brake added energy ({last} -> {e})"
+            );
             last = e;
         }
     }
@@ -49,15 +56,24 @@ fn a_short_step_from_rest_follows_the_forward_dynamics() {
     for i in 0..4 {
         // q = q0 + qdd h^2 / 2 + O(h^3), q' = qdd h + O(h^2)
         assert!((arm.qd()[i] / h - qdd[i]).abs() < 1e-2 * (1.0 + qdd[i].abs()));
-        assert!(((arm.q()[i] - q0[i]) * 2.0 / (h * h) - qdd[i]).abs() < 1e-2 * (1.0 + qdd[i].abs()));
+        assert!(
+            ((arm.q()[i] - q0[i]) * 2.0 / (h * h) - qdd[i]).abs() < 1e-2 * (1.0 + qdd[i].abs())
+        );
     }
 }
 
 #[test]
 fn a_wrong_initial_pose_is_refused() {
     let model = random_chain(3, 0.0, 1);
-    let e = ArmSim::new(model.clone(), &[0.0; 2]).unwrap_err().to_string();
-    assert!(e.contains("2 joint values") && e.contains("3 joints"), "{e}");
-    let e = ArmSim::new(model, &[0.0, f64::NAN, 0.0]).unwrap_err().to_string();
+    let e = ArmSim::new(model.clone(), &[0.0; 2])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2 joint values") && e.contains("3 joints"),
+        "{e}"
+    );
+    let e = ArmSim::new(model, &[0.0, f64::NAN, 0.0])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("NaN"), "{e}");
 }

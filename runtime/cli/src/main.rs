@@ -24,12 +24,35 @@ enum Command {
     Dynamics(commands::dynamics::Args),
     /// The paper's experiment (section 3): the 3-DoF arm moves its gripper from A to B in 2 s.
     CaseStudy(commands::case_study::Args),
+    /// Run the daemon set (bridge, torque process, planner) from a set file, or the embedded
+    /// simulated set performing the case study (`--sim`).
+    Up(commands::daemon::UpArgs),
+    /// The servo bridge process.
+    Bridge(commands::daemon::ProcessArgs),
+    /// The torque process (computed-torque control on the graph-dynamics model).
+    Torque(commands::daemon::ProcessArgs),
+    /// The planner process (inverse kinematics, trapezoidal profiles, tasks).
+    Planner(commands::daemon::ProcessArgs),
+    /// Send a task to a running set: `--to 269,155 --in 2s` or `--joints 0.1,0.2,0.3`.
+    Move(commands::daemon::MoveArgs),
 }
 
 fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
     match Cli::parse().command {
         Command::Graph(a) => commands::graph::run(a),
         Command::Dynamics(a) => commands::dynamics::run(a),
         Command::CaseStudy(a) => commands::case_study::run(a),
+        Command::Up(a) => commands::daemon::up(a),
+        Command::Bridge(a) => commands::daemon::bridge(a),
+        Command::Torque(a) => commands::daemon::torque(a),
+        Command::Planner(a) => commands::daemon::planner(a),
+        Command::Move(a) => commands::daemon::move_(a),
     }
 }

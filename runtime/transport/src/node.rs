@@ -231,24 +231,40 @@ impl Node {
         })
     }
 
-    /// Send `req` to the queryable on `key` and wait up to `timeout` for its answer.
+    /// Send `req` to the queryable on `key` and wait up to `timeout` for its answer. While no
+    /// queryable is declared on `key` yet (a process that just became live may not have
+    /// propagated it), the request is sent again every 20 ms; a queryable that is there but slow
+    /// gets the whole remaining time and the request only once.
     pub async fn request<Req: Message, Resp: Message>(
         &self,
         key: &Key<Req>,
         req: &Req,
         timeout: std::time::Duration,
     ) -> Result<Resp> {
-        let replies = self
-            .session
-            .get(key.as_str().to_owned())
-            .payload(encode(req))
-            .timeout(timeout)
-            .await
-            .map_err(Error::zenoh)?;
-        let reply = replies.recv_async().await.map_err(|_| Error::NoReply {
-            key: key.as_str().to_owned(),
-            timeout,
-        })?;
+        let deadline = tokio::time::Instant::now() + timeout;
+        let payload = encode(req);
+        let reply = loop {
+            let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
+            let replies = self
+                .session
+                .get(key.as_str().to_owned())
+                .payload(payload.clone())
+                .timeout(remaining)
+                .await
+                .map_err(Error::zenoh)?;
+            match replies.recv_async().await {
+                Ok(r) => break r,
+                Err(_) if remaining > std::time::Duration::from_millis(20) => {
+                    tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+                }
+                Err(_) => {
+                    return Err(Error::NoReply {
+                        key: key.as_str().to_owned(),
+                        timeout,
+                    });
+                }
+            }
+        };
         match reply.into_result() {
             Ok(sample) => decode::<Resp>(&sample.payload().to_bytes())
                 .map_err(|e| Error::Zenoh(format!("reply on `{key}`: {e}"))),

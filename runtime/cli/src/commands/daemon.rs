@@ -1,0 +1,270 @@
+//! The daemon set's subcommands: `up` (the launcher), `bridge`, `torque`, `planner` (one process
+//! each), and `move` (a task from the command line). All read the same set file
+//! (`--config`, default: the embedded simulated set) and share the connection flags.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use tellegen_launch::{Launch, SetConfig};
+use tellegen_msgs::{Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_transport::{Local, Node, TransportConfig};
+
+/// Connection flags shared by every process (zenoh examples style).
+#[derive(clap::Args, Debug, Clone)]
+pub struct Conn {
+    /// Set file (TOML; see configs/sim.toml). Default: the embedded simulated set.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable), added to the set file's.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Control-loop transport: zenoh, iceoryx2 or auto (overrides the set file).
+    #[arg(long, value_name = "TRANSPORT")]
+    pub transport: Option<Local>,
+}
+
+impl Conn {
+    fn set(&self) -> Result<SetConfig> {
+        Ok(SetConfig::load_or_sim(self.config.as_deref())?)
+    }
+
+    /// The set's transport with the flags applied.
+    fn transport(&self, set: &SetConfig) -> TransportConfig {
+        let mut t = set.transport.clone();
+        if !self.listen.is_empty() {
+            t.zenoh.listen = self.listen.clone();
+        }
+        t.zenoh.connect.extend(self.connect.iter().cloned());
+        if let Some(l) = self.transport {
+            t.local = l;
+        }
+        t
+    }
+}
+
+/// A multi-threaded runtime (zenoh needs one) running `f` until Ctrl-C or SIGTERM.
+fn serve<F, T>(f: impl FnOnce(std::pin::Pin<Box<dyn Future<Output = ()> + Send>>) -> F) -> Result<T>
+where
+    F: Future<Output = Result<T>>,
+{
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    rt.block_on(async {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .context("installing the SIGTERM handler")?;
+        let shutdown = Box::pin(async move {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+        });
+        f(shutdown).await
+    })
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ProcessArgs {
+    #[command(flatten)]
+    conn: Conn,
+}
+
+pub fn bridge(a: ProcessArgs) -> Result<()> {
+    let set = a.conn.set()?;
+    let config = set.bridge_config(a.conn.transport(&set));
+    let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
+    println!(
+        "bridge: {} cycles, {} commands applied, {} refused, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns",
+        stats.cycles,
+        stats.commands,
+        stats.rejected,
+        stats.safe_entries,
+        stats.max_safe_latency_us,
+        stats.overruns
+    );
+    Ok(())
+}
+
+pub fn torque(a: ProcessArgs) -> Result<()> {
+    let set = a.conn.set()?;
+    let config = set.torque_config(a.conn.transport(&set));
+    let s = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
+    println!(
+        "torque: {} cycles, {} commands, {} stale cycles, {} overruns, work p50 {:.1} us p99 {:.1} us max {:.1} us",
+        s.cycles,
+        s.commands,
+        s.stale_cycles,
+        s.overruns,
+        s.work_p50_us,
+        s.work_p99_us,
+        s.work_max_us
+    );
+    Ok(())
+}
+
+pub fn planner(a: ProcessArgs) -> Result<()> {
+    let set = a.conn.set()?;
+    let config = set.planner_config(a.conn.transport(&set));
+    serve(|stop| async { Ok(tellegen_planner::process::run(config, stop).await?) })
+}
+
+#[derive(clap::Args, Debug)]
+pub struct UpArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Use the embedded simulated set (the default when no --config is given).
+    #[arg(long, conflicts_with = "config")]
+    sim: bool,
+    /// Stop the set once its task has ended; exit non-zero unless it completed.
+    #[arg(long)]
+    once: bool,
+    /// Seconds each process may take to become live.
+    #[arg(long, default_value_t = 30.0)]
+    ready_timeout: f64,
+}
+
+pub fn up(a: UpArgs) -> Result<()> {
+    let mut set = a.conn.set()?;
+    set.transport = a.conn.transport(&set);
+    let exe = std::env::current_exe().context("locating the tellegen executable")?;
+    // the children read the same file; the flags that changed the set are passed on
+    let config_path = a.conn.config.clone();
+    let launch = Launch {
+        set,
+        config_path,
+        exe,
+        once: a.once,
+        ready_timeout: Duration::from_secs_f64(a.ready_timeout),
+        transport_override: a.conn.transport,
+    };
+    let outcome = serve(|stop| async { Ok(tellegen_launch::launcher::run(launch, stop).await?) })?;
+    println!(
+        "up: task {:?}, restarts bridge {} torque {} planner {}",
+        outcome.task, outcome.restarts[0], outcome.restarts[1], outcome.restarts[2]
+    );
+    if a.once && outcome.task != Some(TaskState::Completed) {
+        bail!("the task did not complete: {:?}", outcome.task);
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MoveArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Gripper goal `x,y` in mm (plane of motion).
+    #[arg(long, value_parser = super::parse_list::<2>, allow_hyphen_values = true, conflicts_with = "joints")]
+    to: Option<[f64; 2]>,
+    /// Joint goal, comma-separated [rad or m].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    joints: Option<Vec<f64>>,
+    /// Task time, e.g. `2s`, `1500ms` or `2` (seconds).
+    #[arg(long = "in", value_parser = parse_duration, default_value = "2s")]
+    time: f64,
+    /// Task id (default: milliseconds since the epoch).
+    #[arg(long)]
+    id: Option<u64>,
+    /// Wait for the task's final status.
+    #[arg(long)]
+    wait: bool,
+}
+
+fn parse_duration(s: &str) -> Result<f64, String> {
+    let (num, scale) = if let Some(v) = s.strip_suffix("ms") {
+        (v, 1e-3)
+    } else if let Some(v) = s.strip_suffix('s') {
+        (v, 1.0)
+    } else {
+        (s, 1.0)
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|e| format!("`{s}` is not a duration: {e}"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("`{s}`: the task time must be positive"));
+    }
+    Ok(v * scale)
+}
+
+pub fn move_(a: MoveArgs) -> Result<()> {
+    let set = a.conn.set()?;
+    let mut transport = a.conn.transport(&set);
+    transport.local = Local::Zenoh;
+    if transport.zenoh.connect.is_empty() {
+        bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
+    }
+    let task = match (a.to, a.joints) {
+        (Some([x, y]), None) => Task::MoveTo {
+            x: x * 1e-3,
+            y: y * 1e-3,
+            duration_s: a.time,
+        },
+        (None, Some(q)) => Task::Joints {
+            q,
+            duration_s: a.time,
+        },
+        _ => bail!("give either --to X,Y or --joints Q1,Q2,..."),
+    };
+    let id = a.id.unwrap_or_else(|| {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_millis() as u64)
+    });
+    let robot = set.robot.clone();
+    serve(|stop| async move {
+        let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
+        let statuses = node
+            .subscriber::<TaskStatus>(&keys::task_status(&robot))
+            .await?;
+        let watchdog = node.watchdog().await?;
+        watchdog
+            .wait_alive("planner/0", Duration::from_secs(10))
+            .await?;
+        let req = TaskRequest {
+            header: node.header(0),
+            id,
+            task,
+        };
+        let reply: TaskStatus = node
+            .request(&keys::task(&robot), &req, Duration::from_secs(5))
+            .await?;
+        println!("task {id}: {:?}", reply.state);
+        let mut last = reply.state;
+        if a.wait && matches!(last, TaskState::Accepted { .. }) {
+            tokio::pin!(stop);
+            loop {
+                tokio::select! {
+                    _ = &mut stop => break,
+                    st = statuses.recv() => {
+                        let st = st?;
+                        if st.id != id { continue; }
+                        if matches!(st.state, TaskState::Running { .. }) { continue; }
+                        println!("task {id}: {:?}", st.state);
+                        last = st.state;
+                        break;
+                    }
+                }
+            }
+        }
+        node.close().await?;
+        match last {
+            TaskState::Rejected {
+                reason,
+                minimum_time_s,
+            } => bail!(
+                "task rejected: {reason}{}",
+                minimum_time_s.map_or(String::new(), |t| format!(
+                    " (minimum feasible time {t:.3} s)"
+                ))
+            ),
+            TaskState::Aborted { reason } => bail!("task aborted: {reason}"),
+            _ => Ok(()),
+        }
+    })
+}

@@ -1,0 +1,274 @@
+//! `tellegen up`: start the daemon set (bridge, torque process, planner) as child processes of
+//! one executable, wait until each is live (its liveliness token, never a sleep), stream their
+//! logs with a `[role]` prefix, restart a crashed process per policy, submit the set's task, and
+//! stop everything (planner first, bridge last) on shutdown.
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::process::{ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use tellegen_msgs::{Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_transport::{Local, Node, PeerEvent, TransportConfig, ZenohConfig, free_tcp_endpoint};
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::sync::mpsc;
+
+use crate::config::{RestartPolicy, SetConfig};
+use crate::{Error, Result};
+
+/// A process of the set, in start order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Bridge,
+    Torque,
+    Planner,
+}
+
+impl Role {
+    pub const ALL: [Role; 3] = [Role::Bridge, Role::Torque, Role::Planner];
+
+    /// The subcommand that runs it, also its log prefix.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Role::Bridge => "bridge",
+            Role::Torque => "torque",
+            Role::Planner => "planner",
+        }
+    }
+}
+
+/// What to launch.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    pub set: SetConfig,
+    /// Handed to the children as `--config`; `None`: they use the embedded default too.
+    pub config_path: Option<PathBuf>,
+    /// The `tellegen` executable the children run.
+    pub exe: PathBuf,
+    /// Stop after the task's final status (the quick start and the tests).
+    pub once: bool,
+    /// How long each process may take to become live.
+    pub ready_timeout: Duration,
+    /// Handed to the children as `--transport` (a command-line override of the set file's).
+    pub transport_override: Option<Local>,
+}
+
+/// How the set ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The final state of the set's task, if it had one and it ended.
+    pub task: Option<TaskState>,
+    /// Restarts per role, in [`Role::ALL`] order.
+    pub restarts: [u32; 3],
+}
+
+struct Running {
+    role: Role,
+    pid: Pid,
+    started: Instant,
+}
+
+type Exit = (Role, std::io::Result<ExitStatus>);
+
+fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> Result<Running> {
+    let listen = free_tcp_endpoint().map_err(|e| Error::Launch(format!("no free port: {e}")))?;
+    let mut cmd = tokio::process::Command::new(&launch.exe);
+    cmd.arg(role.name());
+    if let Some(p) = &launch.config_path {
+        cmd.arg("--config").arg(p);
+    }
+    if let Some(l) = launch.transport_override {
+        cmd.args(["--transport", l.as_str()]);
+    }
+    cmd.args(["--listen", &listen, "--connect", hub])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .kill_on_drop(true);
+    let mut child = cmd.spawn().map_err(|e| {
+        Error::Launch(format!(
+            "starting `{} {}`: {e}",
+            launch.exe.display(),
+            role.name()
+        ))
+    })?;
+    let pid = child
+        .id()
+        .map(|id| Pid::from_raw(id as i32))
+        .ok_or_else(|| Error::Launch(format!("{} exited at once", role.name())))?;
+    for stream in [
+        child
+            .stdout
+            .take()
+            .map(|s| Box::new(s) as Box<dyn tokio::io::AsyncRead + Unpin + Send>),
+        child
+            .stderr
+            .take()
+            .map(|s| Box::new(s) as Box<dyn tokio::io::AsyncRead + Unpin + Send>),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        let name = role.name();
+        tokio::spawn(async move {
+            let mut lines = BufReader::new(stream).lines();
+            while let Ok(Some(line)) = lines.next_line().await {
+                eprintln!("[{name}] {line}");
+            }
+        });
+    }
+    tokio::spawn(async move {
+        let status = child.wait().await;
+        let _ = exits.send((role, status)).await;
+    });
+    tracing::info!(role = role.name(), pid = pid.as_raw(), "started");
+    Ok(Running {
+        role,
+        pid,
+        started: Instant::now(),
+    })
+}
+
+/// Run the set until `shutdown` (or, with `once`, until the task ends).
+pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
+    let set = &launch.set;
+    // the children connect to the launcher's session: the set's `zenoh.listen` if given, else a
+    // free loopback port
+    let hub = match set.transport.zenoh.listen.first() {
+        Some(ep) => ep.clone(),
+        None => free_tcp_endpoint().map_err(|e| Error::Launch(format!("no free port: {e}")))?,
+    };
+    eprintln!("[up] joining the set: --connect {hub}");
+    let node = Node::open(
+        &TransportConfig {
+            local: Local::Zenoh,
+            zenoh: ZenohConfig {
+                listen: vec![hub.clone()],
+                mode: tellegen_transport::Mode::Peer,
+                ..set.transport.zenoh.clone()
+            },
+        },
+        set.robot.clone(),
+        Source::Launcher,
+        0,
+    )
+    .await?;
+    let watchdog = node.watchdog().await?;
+    let statuses = node
+        .subscriber::<TaskStatus>(&keys::task_status(&set.robot))
+        .await?;
+    let (exit_tx, mut exits) = mpsc::channel::<Exit>(8);
+    let mut running: Vec<Running> = Vec::new();
+    let mut outcome = Outcome {
+        task: None,
+        restarts: [0; 3],
+    };
+    tokio::pin!(shutdown);
+    let result = async {
+        for role in Role::ALL {
+            running.push(spawn(&launch, role, &hub, exit_tx.clone())?);
+            let suffix = format!("{}/0", role.name());
+            tokio::select! {
+                r = watchdog.wait_alive(&suffix, launch.ready_timeout) => r?,
+                Some((r, status)) = exits.recv() => {
+                    return Err(Error::Launch(format!("{} exited before it was live: {status:?}", r.name())));
+                }
+                _ = &mut shutdown => return Ok(()),
+            }
+            tracing::info!(role = role.name(), "live");
+        }
+        eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
+        let task_id = match &set.task {
+            Some(t) => {
+                let req = TaskRequest {
+                    header: node.header(0),
+                    id: 1,
+                    task: Task::MoveTo { x: t.to[0] * 1e-3, y: t.to[1] * 1e-3, duration_s: t.time_s },
+                };
+                let reply: TaskStatus = node.request(&keys::task(&set.robot), &req, Duration::from_secs(5)).await?;
+                eprintln!("[up] task 1 (gripper to {:?} mm in {} s): {:?}", t.to, t.time_s, reply.state);
+                if matches!(reply.state, TaskState::Rejected { .. }) {
+                    outcome.task = Some(reply.state);
+                    if launch.once { return Ok(()); }
+                }
+                Some(1)
+            }
+            None => None,
+        };
+        loop {
+            tokio::select! {
+                _ = &mut shutdown => return Ok(()),
+                Some((role, status)) = exits.recv() => {
+                    let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
+                    running.retain(|r| r.role != role);
+                    let failed = !matches!(&status, Ok(s) if s.success());
+                    eprintln!("[up] {} exited: {status:?}", role.name());
+                    let restart = match set.restart.policy {
+                        RestartPolicy::Never => false,
+                        RestartPolicy::OnFailure => failed,
+                        RestartPolicy::Always => true,
+                    };
+                    if !restart {
+                        return Err(Error::Launch(format!("{} exited ({status:?}) and the restart policy is {:?}", role.name(), set.restart.policy)));
+                    }
+                    if outcome.restarts[i] >= set.restart.max_restarts {
+                        return Err(Error::Launch(format!("{} exited ({status:?}) after {} restarts (max_restarts)", role.name(), outcome.restarts[i])));
+                    }
+                    outcome.restarts[i] += 1;
+                    eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
+                    running.push(spawn(&launch, role, &hub, exit_tx.clone())?);
+                }
+                ev = watchdog.next() => {
+                    if let PeerEvent::Lost(k) = ev? {
+                        eprintln!("[up] lost {k}");
+                    }
+                }
+                st = statuses.recv() => {
+                    let st = st?;
+                    if Some(st.id) != task_id { continue; }
+                    match &st.state {
+                        TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {
+                            eprintln!("[up] task {}: {:?}", st.id, st.state);
+                            outcome.task = Some(st.state);
+                            if launch.once { return Ok(()); }
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    .await;
+    // planner first (no new setpoints), bridge last (it brakes once commands stop)
+    for role in Role::ALL.iter().rev() {
+        if let Some(r) = running.iter().find(|r| r.role == *role) {
+            stop(r, &mut exits).await;
+        }
+    }
+    node.close().await?;
+    result.map(|()| outcome)
+}
+
+/// SIGTERM, then SIGKILL if the process has not exited within 5 s.
+async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) {
+    let _ = kill(r.pid, Signal::SIGTERM);
+    let deadline = tokio::time::sleep(Duration::from_secs(5));
+    tokio::pin!(deadline);
+    loop {
+        tokio::select! {
+            Some((role, status)) = exits.recv() => {
+                if role == r.role {
+                    tracing::info!(role = role.name(), ?status, up_s = r.started.elapsed().as_secs_f64(), "stopped");
+                    return;
+                }
+            }
+            _ = &mut deadline => {
+                eprintln!("[up] {} ignored SIGTERM for 5 s: killing it", r.role.name());
+                let _ = kill(r.pid, Signal::SIGKILL);
+                return;
+            }
+        }
+    }
+}

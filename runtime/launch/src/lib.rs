@@ -1,0 +1,23 @@
+//! # tellegen-launch
+//!
+//! The daemon set in one TOML file ([`SetConfig`], embedded default [`config::SIM_TOML`]) and the
+//! launcher that runs it ([`launcher::run`]).
+
+pub mod config;
+pub mod launcher;
+
+pub use config::{ConfigError, SetConfig};
+pub use launcher::{Launch, Outcome, Role};
+
+/// Errors of the launcher.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Transport(#[from] tellegen_transport::Error),
+    #[error("launcher: {0}")]
+    Launch(String),
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
