@@ -46,6 +46,9 @@ pub enum ProcessError {
     Config(String),
 }
 
+/// How long a task that arrives before any joint state waits for the first one.
+const FIRST_STATE_WAIT: Duration = Duration::from_millis(500);
+
 struct Active {
     id: u64,
     plan: Trapezoid,
@@ -153,6 +156,13 @@ pub async fn run(
             req = tasks.recv() => {
                 let req = req?;
                 let (id, task) = (req.body().id, req.body().task.clone());
+                if measured.is_none() {
+                    // just started: the first joint state is a few bridge periods away
+                    let first = tokio::time::timeout(FIRST_STATE_WAIT, states.recv()).await;
+                    if let Ok(Ok(s)) = first && s.q.len() == n {
+                        measured = Some(s.q);
+                    }
+                }
                 let state = match &measured {
                     None => TaskState::Rejected { reason: "no joint state received yet".into(), minimum_time_s: None },
                     Some(q) => match plan_task(&config.model, q, &task) {

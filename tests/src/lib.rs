@@ -53,3 +53,123 @@ pub fn describe(args: &[&str], out: &Output) -> String {
         String::from_utf8_lossy(&out.stderr)
     )
 }
+
+/// A running binary whose stdout and stderr lines are collected as they come; killed when
+/// dropped. [`Running::fail`] panics with everything it wrote.
+#[derive(Debug)]
+pub struct Running {
+    args: Vec<String>,
+    child: std::process::Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    log: Vec<String>,
+}
+
+impl Binary {
+    /// Start with `args` from the repository root.
+    pub fn spawn(&self, args: &[&str]) -> Running {
+        use std::io::BufRead;
+        let mut child = Command::new(&self.path)
+            .args(args)
+            .current_dir(root())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning {}: {e}", self.path.display()));
+        let (tx, lines) = std::sync::mpsc::channel();
+        let out: Vec<Box<dyn std::io::Read + Send>> = vec![
+            Box::new(child.stdout.take().expect("piped stdout")),
+            Box::new(child.stderr.take().expect("piped stderr")),
+        ];
+        for stream in out {
+            let tx = tx.clone();
+            std::thread::spawn(move || {
+                for line in std::io::BufReader::new(stream)
+                    .lines()
+                    .map_while(Result::ok)
+                {
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        Running {
+            args: args.iter().map(|s| s.to_string()).collect(),
+            child,
+            lines,
+            log: Vec::new(),
+        }
+    }
+}
+
+impl Running {
+    /// Panic with the command and every line it wrote.
+    pub fn fail(&mut self, why: &str) -> ! {
+        let _ = self.child.kill();
+        while let Ok(l) = self
+            .lines
+            .recv_timeout(std::time::Duration::from_millis(200))
+        {
+            self.log.push(l);
+        }
+        panic!(
+            "{why}\ncommand: {}\n--- output ---\n{}",
+            self.args.join(" "),
+            self.log.join("\n")
+        );
+    }
+
+    /// Wait up to `timeout` for a line satisfying `pred`; returns it.
+    pub fn wait_for(
+        &mut self,
+        timeout: std::time::Duration,
+        pred: impl Fn(&str) -> bool,
+    ) -> String {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(l) => {
+                    self.log.push(l.clone());
+                    if pred(&l) {
+                        return l;
+                    }
+                }
+                Err(_) => self.fail(&format!("no expected line within {timeout:?}")),
+            }
+        }
+    }
+
+    /// Wait up to `timeout` for the exit; returns the status and every line.
+    pub fn finish(&mut self, timeout: std::time::Duration) -> (std::process::ExitStatus, String) {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            while let Ok(l) = self.lines.try_recv() {
+                self.log.push(l);
+            }
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    while let Ok(l) = self
+                        .lines
+                        .recv_timeout(std::time::Duration::from_millis(200))
+                    {
+                        self.log.push(l);
+                    }
+                    return (status, self.log.join("\n"));
+                }
+                Ok(None) if std::time::Instant::now() < deadline => {
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                _ => self.fail(&format!("did not exit within {timeout:?}")),
+            }
+        }
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -72,6 +72,24 @@ struct Running {
 
 type Exit = (Role, std::io::Result<ExitStatus>);
 
+/// Set by the launcher in its children's environment: its process id.
+pub const LAUNCHER_PID_ENV: &str = "TELLEGEN_LAUNCHER_PID";
+
+/// In a child of the launcher: ask the kernel for SIGTERM when the launcher dies (even by
+/// SIGKILL), so that no process of the set outlives it; exit at once if it is already gone.
+/// Does nothing outside a launched set.
+pub fn bind_to_launcher() -> Result<()> {
+    let Ok(pid) = std::env::var(LAUNCHER_PID_ENV) else {
+        return Ok(());
+    };
+    nix::sys::prctl::set_pdeathsig(Signal::SIGTERM)
+        .map_err(|e| Error::Launch(format!("prctl(PR_SET_PDEATHSIG): {e}")))?;
+    if nix::unistd::getppid().as_raw().to_string() != pid {
+        return Err(Error::Launch(format!("the launcher (pid {pid}) is gone")));
+    }
+    Ok(())
+}
+
 fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> Result<Running> {
     let listen = free_tcp_endpoint().map_err(|e| Error::Launch(format!("no free port: {e}")))?;
     let mut cmd = tokio::process::Command::new(&launch.exe);
@@ -83,6 +101,7 @@ fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> R
         cmd.args(["--transport", l.as_str()]);
     }
     cmd.args(["--listen", &listen, "--connect", hub])
+        .env(LAUNCHER_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

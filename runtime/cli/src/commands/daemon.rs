@@ -75,6 +75,7 @@ pub struct ProcessArgs {
 }
 
 pub fn bridge(a: ProcessArgs) -> Result<()> {
+    tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.set()?;
     let config = set.bridge_config(a.conn.transport(&set));
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
@@ -91,6 +92,7 @@ pub fn bridge(a: ProcessArgs) -> Result<()> {
 }
 
 pub fn torque(a: ProcessArgs) -> Result<()> {
+    tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.set()?;
     let config = set.torque_config(a.conn.transport(&set));
     let s = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
@@ -108,6 +110,7 @@ pub fn torque(a: ProcessArgs) -> Result<()> {
 }
 
 pub fn planner(a: ProcessArgs) -> Result<()> {
+    tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.set()?;
     let config = set.planner_config(a.conn.transport(&set));
     serve(|stop| async { Ok(tellegen_planner::process::run(config, stop).await?) })

@@ -1,0 +1,174 @@
+//! The daemon set as processes: `tellegen up` starts bridge, torque process and planner, waits on
+//! their liveliness, runs the case-study task and stops them; over Zenoh only and with the
+//! control loop on iceoryx2 shared memory. A torque process killed with SIGKILL is restarted and
+//! the task still completes. Bad set files get their file, key and value. Every failure prints
+//! every process's log (the launcher streams them with a `[role]` prefix).
+
+use std::time::Duration;
+
+use tellegen_e2e::Binary;
+
+/// The sets run one at a time: four control loops at 1 kHz on two cores would measure the
+/// machine, not the set.
+static ONE_SET: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_set() -> std::sync::MutexGuard<'static, ()> {
+    ONE_SET.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn tellegen() -> Binary {
+    Binary::new(env!("CARGO_BIN_EXE_tellegen"))
+}
+
+/// A set file in the temp dir; iceoryx2 services are host-wide, so each test has its own robot.
+fn set_file(name: &str, body: &str) -> std::path::PathBuf {
+    let p = std::env::temp_dir().join(format!("tellegen-{}-{name}.toml", std::process::id()));
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+fn case_study_set(robot: &str, transport: &str) -> String {
+    format!(
+        r#"robot = "{robot}"
+transport = "{transport}"
+[task]
+start = [233.0, -172.0]
+to = [269.0, 155.0]
+time_s = 2.0
+"#
+    )
+}
+
+fn up_once(robot: &str, transport: &str) -> String {
+    let _one = one_set();
+    let file = set_file(robot, &case_study_set(robot, transport));
+    let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    if !status.success() {
+        up.fail(&format!("up --once exited with {status}"));
+    }
+    assert!(log.contains("[up] all 3 processes live"), "{log}");
+    assert!(log.contains("task 1: Completed"), "{log}");
+    assert!(
+        log.contains("restarts bridge 0 torque 0 planner 0"),
+        "{log}"
+    );
+    log
+}
+
+#[test]
+fn the_case_study_runs_over_zenoh() {
+    let log = up_once("e2e-zenoh", "zenoh");
+    assert!(log.contains("transport zenoh"), "{log}");
+}
+
+#[test]
+fn the_case_study_runs_with_the_loop_on_shared_memory() {
+    let log = up_once("e2e-shm", "iceoryx2");
+    assert!(log.contains("transport iceoryx2"), "{log}");
+}
+
+#[test]
+fn a_killed_torque_process_is_restarted_and_the_task_completes() {
+    let _one = one_set();
+    let robot = "e2e-restart";
+    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let started = up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("started") && l.contains("\"torque\"")
+    });
+    let pid: i32 = started
+        .rsplit("pid=")
+        .next()
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| up.fail(&format!("no pid in `{started}`")));
+    up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
+    std::thread::sleep(Duration::from_millis(300)); // mid-motion
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let (status, log) = up.finish(Duration::from_secs(60));
+    if !status.success() {
+        up.fail(&format!("up --once exited with {status}"));
+    }
+    assert!(log.contains("[up] restarting torque (1 of 3)"), "{log}");
+    assert!(
+        log.contains("actuators braking: torque commands stopped"),
+        "{log}"
+    );
+    assert!(log.contains("task 1: Completed"), "{log}");
+    assert!(
+        log.contains("restarts bridge 0 torque 1 planner 0"),
+        "{log}"
+    );
+}
+
+#[test]
+fn bad_set_files_name_the_file_the_key_and_the_value() {
+    for (name, body, expected) in [
+        (
+            "unknown-key",
+            "robot = \"a\"\n[torque]\nrate = 5\n",
+            vec!["unknown field `rate`", "torque"],
+        ),
+        (
+            "wrong-type",
+            "robot = \"a\"\n[torque]\nrate_hz = \"fast\"\n",
+            vec!["torque.rate_hz", "invalid type"],
+        ),
+        (
+            "range",
+            "robot = \"a\"\n[bridge]\nphysics_hz = 10\n",
+            vec!["bridge.physics_hz", "10 is out of range"],
+        ),
+        (
+            "transport",
+            "robot = \"a\"\ntransport = \"carrier-pigeon\"\n",
+            vec!["transport", "carrier-pigeon"],
+        ),
+        ("robot", "robot = \"Arm 1\"\n", vec!["`robot`", "Arm 1"]),
+        (
+            "model",
+            "robot = \"a\"\nmodel = \"missing.toml\"\n",
+            vec!["`model`", "missing.toml"],
+        ),
+        (
+            "q0",
+            "robot = \"a\"\n[bridge]\nq0 = [0.0]\n",
+            vec!["bridge.q0", "1 values", "3 joints"],
+        ),
+        (
+            "endpoint",
+            "robot = \"a\"\n[zenoh]\nconnect = [\"udp/1.2.3.4:5\"]\n",
+            vec!["zenoh", "udp/1.2.3.4:5"],
+        ),
+    ] {
+        let file = set_file(name, body);
+        let out = tellegen().run(&["up", "--config", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name}: accepted");
+        assert!(
+            err.contains(file.to_str().unwrap()),
+            "{name}: no file name in {err}"
+        );
+        for e in expected {
+            assert!(err.contains(e), "{name}: `{e}` missing from {err}");
+        }
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+    let out = tellegen().run(&["torque", "--transport", "pigeon"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown transport `pigeon`"));
+    let out = tellegen().run(&["move", "--to", "269,155"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--connect ENDPOINT is required"));
+    let out = tellegen().run(&[
+        "move",
+        "--connect",
+        "tcp/127.0.0.1:1",
+        "--to",
+        "1,2",
+        "--in=-2s",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("must be positive"));
+}
