@@ -61,6 +61,10 @@ pub struct LoopStats {
     pub work_p50_us: f64,
     pub work_p99_us: f64,
     pub work_max_us: f64,
+    /// Deviation of the tick-to-tick interval from the period [us]: median, 99th percentile, max.
+    pub jitter_p50_us: f64,
+    pub jitter_p99_us: f64,
+    pub jitter_max_us: f64,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -97,6 +101,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut stats = LoopStats::default();
     let mut work = Vec::with_capacity(1 << 16);
+    let mut jitter = Vec::with_capacity(1 << 16);
     let (mut state, mut setpoint): (Option<(JointState, Instant)>, Option<Setpoint>) = (None, None);
     let mut hold: Option<Vec<f64>> = None;
     let mut stale_reported = false;
@@ -110,7 +115,11 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             _ = interval.tick() => {}
         }
         let start = Instant::now();
-        if start.duration_since(last_tick) > period * 2 {
+        let interval_s = start.duration_since(last_tick).as_secs_f64();
+        if stats.cycles > 0 {
+            jitter.push((interval_s - period.as_secs_f64()).abs() * 1e6);
+        }
+        if interval_s > 2.0 * period.as_secs_f64() {
             stats.overruns += 1;
         }
         last_tick = start;
@@ -210,6 +219,10 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     stats.work_p50_us = percentile(&work, 0.5);
     stats.work_p99_us = percentile(&work, 0.99);
     stats.work_max_us = work.last().copied().unwrap_or(0.0);
+    jitter.sort_by(f64::total_cmp);
+    stats.jitter_p50_us = percentile(&jitter, 0.5);
+    stats.jitter_p99_us = percentile(&jitter, 0.99);
+    stats.jitter_max_us = jitter.last().copied().unwrap_or(0.0);
     tracing::info!(?stats, "torque process stopped");
     node.close().await?;
     Ok(stats)

@@ -97,14 +97,17 @@ pub fn torque(a: ProcessArgs) -> Result<()> {
     let config = set.torque_config(a.conn.transport(&set));
     let s = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
     println!(
-        "torque: {} cycles, {} commands, {} stale cycles, {} overruns, work p50 {:.1} us p99 {:.1} us max {:.1} us",
+        "torque: {} cycles, {} commands, {} stale cycles, {} overruns, work p50 {:.1} us p99 {:.1} us max {:.1} us, period jitter p50 {:.1} us p99 {:.1} us max {:.1} us",
         s.cycles,
         s.commands,
         s.stale_cycles,
         s.overruns,
         s.work_p50_us,
         s.work_p99_us,
-        s.work_max_us
+        s.work_max_us,
+        s.jitter_p50_us,
+        s.jitter_p99_us,
+        s.jitter_max_us
     );
     Ok(())
 }
