@@ -3,6 +3,8 @@
 //! Inverse kinematics and joint trajectories that enforce the joint limits. Pure computation, no
 //! IO: the planner process (issue 3) wraps it.
 //!
+//! * [`dls`]: damped-least-squares inverse kinematics of the tool point for any chain, within the
+//!   joint limits;
 //! * [`ik`]: closed-form inverse kinematics of the paper's planar 3R arm with the redundancy
 //!   resolved by a stated criterion (minimum feasible task time under the trapezoid limits);
 //! * [`process`]: the planner process, `run(config, shutdown)`: tasks over a Zenoh queryable,
@@ -11,6 +13,7 @@
 //!   phase, so the motion is a straight line in joint space) that enforce velocity, acceleration
 //!   and position limits, or refuse the task with the reason and the minimum feasible time.
 
+pub mod dls;
 pub mod ik;
 pub mod process;
 pub mod profile;
@@ -41,6 +44,15 @@ pub enum PlanError {
         "joint {joint} has no {what} limit; a trapezoid needs positive finite velocity and acceleration limits"
     )]
     MissingLimit { joint: usize, what: &'static str },
+    #[error(
+        "inverse kinematics did not reach ({x:.4}, {y:.4}, {z:.4}) m within the joint limits (closest {residual:.6} m away)"
+    )]
+    NotReached {
+        x: f64,
+        y: f64,
+        z: f64,
+        residual: f64,
+    },
     #[error("invalid argument: {0}")]
     Invalid(String),
     #[error("model is not a planar 3R arm: {0}")]

@@ -2,7 +2,8 @@
 //!
 //! Tasks arrive on the queryable `tellegen/<robot>/task` ([`TaskRequest`] -> [`TaskStatus`]) and
 //! are planned from the newest measured joint state: [`Task::MoveTo`] by the planar 3R inverse
-//! kinematics ([`crate::ik::resolve_goal`]), [`Task::Joints`] directly, both as synchronised
+//! kinematics ([`crate::ik::resolve_goal`]), [`Task::Reach`] by damped least squares
+//! ([`crate::dls::solve_position`]), [`Task::Joints`] directly, both as synchronised
 //! trapezoids under the model's limits; an infeasible task is rejected with the reason and, where
 //! it exists, the minimum feasible time. While a task runs, setpoints go out at `rate_hz`; after
 //! it, the final setpoint keeps going out (the torque process holds it). A task is reported
@@ -19,6 +20,7 @@ use tellegen_msgs::{
 use tellegen_transport::{Node, RobotId, TransportConfig};
 
 use crate::PlanError;
+use crate::dls::{DlsOptions, solve_position};
 use crate::ik::{Planar3R, resolve_goal};
 use crate::profile::{JointLimits, Trapezoid};
 
@@ -104,6 +106,13 @@ pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, Pla
             Trapezoid::plan(q, &r.goal, *duration_s, &limits)
         }
         Task::Stop => Trapezoid::plan(q, q, 1e-3, &limits),
+        Task::Reach {
+            position,
+            duration_s,
+        } => {
+            let goal = solve_position(model, q, *position, &DlsOptions::default())?;
+            Trapezoid::plan(q, &goal, *duration_s, &limits)
+        }
     }
 }
 

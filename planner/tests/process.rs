@@ -62,28 +62,17 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         id,
         task,
     };
+    // `request` resends until the planner's queryable is declared
     let ask = |req: TaskRequest| {
         let bridge = &bridge;
         async move {
-            tokio::time::timeout(WAIT, async {
-                loop {
-                    if let Ok(s) = bridge
-                        .request::<TaskRequest, TaskStatus>(
-                            &keys::task(bridge.robot()),
-                            &req,
-                            Duration::from_millis(300),
-                        )
-                        .await
-                    {
-                        return s;
-                    }
-                }
-            })
-            .await
-            .expect("task answered")
+            bridge
+                .request::<TaskRequest, TaskStatus>(&keys::task(bridge.robot()), &req, WAIT)
+                .await
+                .expect("task answered")
         }
     };
-    // before any joint state the planner cannot plan
+    // before any joint state (the planner waits a moment for the first) it cannot plan
     let r = ask(request(
         1,
         Task::Joints {

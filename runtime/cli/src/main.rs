@@ -33,7 +33,7 @@ enum Command {
     Torque(commands::daemon::ProcessArgs),
     /// The planner process (inverse kinematics, trapezoidal profiles, tasks).
     Planner(commands::daemon::ProcessArgs),
-    /// Send a task to a running set: `--to 269,155 --in 2s` or `--joints 0.1,0.2,0.3`.
+    /// Send a task to a running set: `--to 269,155 --in 2s`, `--point X,Y,Z` or `--joints 0.1,0.2,0.3`.
     Move(commands::daemon::MoveArgs),
 }
 

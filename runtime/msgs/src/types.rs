@@ -107,6 +107,9 @@ pub enum Task {
     Joints { q: Vec<f64>, duration_s: f64 },
     /// Stop at the current pose.
     Stop,
+    /// Move the tool point to `position` [m] (world frame) in `duration_s`, any chain (damped least
+    /// squares from the measured pose).
+    Reach { position: [f64; 3], duration_s: f64 },
 }
 
 /// A task request (CLI / monitor -> planner queryable).

@@ -84,6 +84,21 @@ fn every_type_has_a_pinned_encoding() {
             "01 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
         ),
         (
+            6,
+            // variant 3, then three f64 and one f64, little endian (postcard's fixed-size floats)
+            encode(&TaskRequest {
+                header: h.clone(),
+                id: 5,
+                task: Task::Reach {
+                    position: [1.0, 0.0, -0.5],
+                    duration_s: 2.0,
+                },
+            }),
+            "01 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+             00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
+             00 00 00 00 00 00 00 40",
+        ),
+        (
             5,
             encode(&ServoStatus {
                 header: h.clone(),

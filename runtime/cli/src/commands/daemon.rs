@@ -166,6 +166,9 @@ pub struct MoveArgs {
     /// Gripper goal `x,y` in mm (plane of motion).
     #[arg(long, value_parser = super::parse_list::<2>, allow_hyphen_values = true, conflicts_with = "joints")]
     to: Option<[f64; 2]>,
+    /// Tool-point goal `x,y,z` in mm (world frame), any chain (damped least squares).
+    #[arg(long, value_parser = super::parse_list::<3>, allow_hyphen_values = true, conflicts_with_all = ["to", "joints"])]
+    point: Option<[f64; 3]>,
     /// Joint goal, comma-separated [rad or m].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     joints: Option<Vec<f64>>,
@@ -205,17 +208,21 @@ pub fn move_(a: MoveArgs) -> Result<()> {
     if transport.zenoh.connect.is_empty() {
         bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
     }
-    let task = match (a.to, a.joints) {
-        (Some([x, y]), None) => Task::MoveTo {
+    let task = match (a.to, a.point, a.joints) {
+        (Some([x, y]), None, None) => Task::MoveTo {
             x: x * 1e-3,
             y: y * 1e-3,
             duration_s: a.time,
         },
-        (None, Some(q)) => Task::Joints {
+        (None, Some(p), None) => Task::Reach {
+            position: p.map(|v| v * 1e-3),
+            duration_s: a.time,
+        },
+        (None, None, Some(q)) => Task::Joints {
             q,
             duration_s: a.time,
         },
-        _ => bail!("give either --to X,Y or --joints Q1,Q2,..."),
+        _ => bail!("give one of --to X,Y, --point X,Y,Z or --joints Q1,Q2,..."),
     };
     let id = a.id.unwrap_or_else(|| {
         std::time::SystemTime::now()
