@@ -153,8 +153,8 @@ pub async fn run(
     let heartbeat_pub = node
         .publisher(&keys::heartbeat(&robot, Source::Planner))
         .await?;
-    let mut interval = tokio::time::interval(Duration::from_secs_f64(1.0 / config.rate_hz));
-    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut ticker =
+        tellegen_transport::Ticker::new(Duration::from_secs_f64(1.0 / config.rate_hz))?;
     let mut measured: Option<Vec<f64>> = None;
     let mut active: Option<Active> = None;
     let mut ticks = 0u64;
@@ -194,7 +194,7 @@ pub async fn run(
                 };
                 req.reply(&TaskStatus { header: node.header(status_pub.next_seq()), id, state }).await?;
             }
-            _ = interval.tick() => {
+            _ = ticker.tick() => {
                 ticks += 1;
                 if ticks.is_multiple_of((config.rate_hz.round() as u64).max(1)) {
                     heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: config.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;

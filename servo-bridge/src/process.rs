@@ -147,8 +147,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         .await?;
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
     let max_step = 1.0 / config.physics_hz;
-    let mut interval = tokio::time::interval(period);
-    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut ticker = tellegen_transport::Ticker::new(period)?;
     let mut stats = BridgeStats::default();
     let mut command: Option<(Vec<f64>, Instant)> = None;
     let mut estop: Option<String> = None;
@@ -160,7 +159,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = interval.tick() => {}
+            _ = ticker.tick() => {}
         }
         let now = Instant::now();
         let dt = now.duration_since(last);

@@ -97,8 +97,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         .publisher(&keys::heartbeat(&robot, Source::Torque))
         .await?;
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
-    let mut interval = tokio::time::interval(period);
-    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut ticker = tellegen_transport::Ticker::new(period)?;
     let mut stats = LoopStats::default();
     let mut work = Vec::with_capacity(1 << 16);
     let mut jitter = Vec::with_capacity(1 << 16);
@@ -112,7 +111,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            _ = interval.tick() => {}
+            _ = ticker.tick() => {}
         }
         let start = Instant::now();
         let interval_s = start.duration_since(last_tick).as_secs_f64();

@@ -11,6 +11,7 @@
 mod config;
 mod local;
 mod node;
+mod ticker;
 
 pub use config::{Local, Mode, TransportConfig, ZenohConfig, free_tcp_endpoint};
 pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
@@ -18,6 +19,7 @@ pub use node::{
     Node, PeerEvent, Publisher, Queryable, Request, Subscriber, SubscriberStats, Watchdog,
 };
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
+pub use ticker::Ticker;
 
 /// Errors of the transport.
 #[derive(Debug, thiserror::Error)]
@@ -28,6 +30,8 @@ pub enum Error {
     Zenoh(String),
     #[error("iceoryx2: {0}")]
     Local(String),
+    #[error("cannot start a thread: {0}")]
+    Thread(String),
     #[error("no reply on `{key}` within {timeout:?}")]
     NoReply {
         key: String,

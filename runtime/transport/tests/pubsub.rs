@@ -372,3 +372,57 @@ fn stale_shared_memory_of_a_killed_process_is_removed() {
     assert!(cleaned >= 1, "the killed child's node was not found dead");
     assert_eq!(tellegen_transport::remove_stale_resources().unwrap(), 0);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn clients_meet_through_a_router() {
+    use tellegen_transport::Mode;
+    let robot = RobotId::new("routed").unwrap();
+    let router_ep = free_tcp_endpoint().unwrap();
+    let cfg = |mode: Mode, listen: Vec<String>, connect: Vec<String>| TransportConfig {
+        local: Local::Zenoh,
+        zenoh: ZenohConfig {
+            mode,
+            connect,
+            listen,
+            multicast_scouting: false,
+        },
+    };
+    // the router is a session of its own (what `zenohd` would be), the processes are clients
+    let router = Node::open(
+        &cfg(Mode::Router, vec![router_ep.clone()], vec![]),
+        robot.clone(),
+        Source::Monitor,
+        9,
+    )
+    .await
+    .unwrap();
+    let bridge = Node::open(
+        &cfg(Mode::Client, vec![], vec![router_ep.clone()]),
+        robot.clone(),
+        Source::Bridge,
+        0,
+    )
+    .await
+    .unwrap();
+    let torque = Node::open(
+        &cfg(Mode::Client, vec![], vec![router_ep]),
+        robot,
+        Source::Torque,
+        0,
+    )
+    .await
+    .unwrap();
+    bridge
+        .watchdog()
+        .await
+        .unwrap()
+        .wait_alive("torque/0", WAIT)
+        .await
+        .expect("liveliness through the router");
+    let (got, stats) = stream_joint_states(&bridge, &torque, 50).await;
+    assert_eq!(got.len(), 50);
+    assert_eq!(stats.via_zenoh, 50);
+    for n in [torque, bridge, router] {
+        n.close().await.unwrap();
+    }
+}
