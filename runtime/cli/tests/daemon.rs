@@ -53,6 +53,24 @@ fn up_once(robot: &str, transport: &str) -> String {
         log.contains("restarts bridge 0 torque 0 planner 0"),
         "{log}"
     );
+    // the launcher monitored the motion: the arm followed (no runaway: the loop's stalls on a
+    // loaded two-core machine cost a few hundredths of a radian, see BENCHMARKS.md, so the bound
+    // here is gross), and joint 1 needed at least most of the feedforward peak of the offline case
+    // study (0.575 N m, `tellegen case-study`); `Completed` already means settled within 0.01 rad
+
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("up: tracking error max"))
+        .unwrap_or_else(|| panic!("no tracking report in {log}"));
+    let num = |after: &str| -> f64 {
+        line.split(after)
+            .nth(1)
+            .and_then(|r| r.split([' ', ',', ']']).find(|x| !x.is_empty()))
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("`{after}` in {line}"))
+    };
+    assert!(num("max ") < 0.2, "{line}");
+    assert!(num("[") > 0.5, "{line}");
     log
 }
 

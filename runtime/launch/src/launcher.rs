@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use tellegen_msgs::{Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_msgs::{
+    JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, TorqueCommand, keys,
+};
 use tellegen_transport::{Local, Node, PeerEvent, TransportConfig, ZenohConfig, free_tcp_endpoint};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
@@ -62,6 +64,21 @@ pub struct Outcome {
     pub task: Option<TaskState>,
     /// Restarts per role, in [`Role::ALL`] order.
     pub restarts: [u32; 3],
+    /// What the launcher saw of the task's motion (it monitors the set over Zenoh).
+    pub tracking: Tracking,
+}
+
+/// The task's motion as a monitor sees it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tracking {
+    /// Largest `|q_d - q|` over the joints and the joint states received while the task had
+    /// setpoints, against the newest setpoint [rad or m] (includes up to one setpoint period of
+    /// lag).
+    pub max_error: f64,
+    /// Largest `|T_i|` of the torque commands during the task, per joint [N m or N].
+    pub peak_torque: Vec<f64>,
+    /// Joint states compared.
+    pub samples: u64,
 }
 
 struct Running {
@@ -180,9 +197,20 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         .await?;
     let (exit_tx, mut exits) = mpsc::channel::<Exit>(8);
     let mut running: Vec<Running> = Vec::new();
+    let setpoints = node
+        .subscriber::<Setpoint>(&keys::setpoint(&set.robot))
+        .await?;
+    let states = node
+        .subscriber::<JointState>(&keys::joint_state(&set.robot))
+        .await?;
+    let torques = node
+        .subscriber::<TorqueCommand>(&keys::torque_command(&set.robot))
+        .await?;
+    let mut setpoint: Option<Setpoint> = None;
     let mut outcome = Outcome {
         task: None,
         restarts: [0; 3],
+        tracking: Tracking::default(),
     };
     tokio::pin!(shutdown);
     let result = async {
@@ -244,6 +272,31 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         eprintln!("[up] lost {k}");
                     }
                 }
+                sp = setpoints.recv() => {
+                    let sp = sp?;
+                    if Some(sp.task) == task_id && outcome.task.is_none() {
+                        setpoint = Some(sp);
+                    }
+                }
+                js = states.recv() => {
+                    let js = js?;
+                    if let Some(sp) = setpoint.as_ref().filter(|sp| sp.q.len() == js.q.len()) {
+                        let t = &mut outcome.tracking;
+                        let e = sp.q.iter().zip(&js.q).map(|(d, q)| (d - q).abs()).fold(0.0, f64::max);
+                        t.max_error = t.max_error.max(e);
+                        t.samples += 1;
+                    }
+                }
+                tc = torques.recv() => {
+                    let tc = tc?;
+                    if setpoint.is_some() {
+                        let peak = &mut outcome.tracking.peak_torque;
+                        peak.resize(tc.tau.len(), 0.0);
+                        for (p, t) in peak.iter_mut().zip(&tc.tau) {
+                            *p = p.max(t.abs());
+                        }
+                    }
+                }
                 st = statuses.recv() => {
                     let st = st?;
                     if Some(st.id) != task_id { continue; }
@@ -251,6 +304,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {
                             eprintln!("[up] task {}: {:?}", st.id, st.state);
                             outcome.task = Some(st.state);
+                            setpoint = None;
                             if launch.once { return Ok(()); }
                         }
                         _ => {}

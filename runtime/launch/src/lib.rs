@@ -7,7 +7,7 @@ pub mod config;
 pub mod launcher;
 
 pub use config::{ConfigError, SetConfig};
-pub use launcher::{Launch, Outcome, Role};
+pub use launcher::{Launch, Outcome, Role, Tracking};
 
 /// Errors of the launcher.
 #[derive(Debug, thiserror::Error)]

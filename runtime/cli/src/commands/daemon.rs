@@ -153,6 +153,16 @@ pub fn up(a: UpArgs) -> Result<()> {
         "up: task {:?}, restarts bridge {} torque {} planner {}",
         outcome.task, outcome.restarts[0], outcome.restarts[1], outcome.restarts[2]
     );
+    let t = &outcome.tracking;
+    if t.samples > 0 {
+        let peaks: Vec<String> = t.peak_torque.iter().map(|p| format!("{p:.4}")).collect();
+        println!(
+            "up: tracking error max {:.5} rad over {} joint states; peak |T| per joint [{}] N m",
+            t.max_error,
+            t.samples,
+            peaks.join(", ")
+        );
+    }
     if a.once && outcome.task != Some(TaskState::Completed) {
         bail!("the task did not complete: {:?}", outcome.task);
     }
