@@ -35,6 +35,8 @@ enum Command {
     Planner(commands::daemon::ProcessArgs),
     /// Send a task to a running set: `--to 269,155 --in 2s`, `--point X,Y,Z` or `--joints 0.1,0.2,0.3`.
     Move(commands::daemon::MoveArgs),
+    /// Engage (or `--release`) the e-stop of a running set: the bridge brakes.
+    Estop(commands::daemon::EStopArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -55,5 +57,6 @@ fn main() -> anyhow::Result<()> {
         Command::Torque(a) => commands::daemon::torque(a),
         Command::Planner(a) => commands::daemon::planner(a),
         Command::Move(a) => commands::daemon::move_(a),
+        Command::Estop(a) => commands::daemon::estop(a),
     }
 }

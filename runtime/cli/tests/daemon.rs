@@ -1,7 +1,8 @@
 //! The daemon set as processes: `tellegen up` starts bridge, torque process and planner, waits on
 //! their liveliness, runs the case-study task and stops them; over Zenoh only and with the
 //! control loop on iceoryx2 shared memory. A torque process killed with SIGKILL is restarted and
-//! the task still completes. Bad set files get their file, key and value. Every failure prints
+//! the task still completes. The e-stop brakes the arm until released. Bad set files get their
+//! file, key and value. Every failure prints
 //! every process's log (the launcher streams them with a `[role]` prefix).
 
 use std::time::Duration;
@@ -189,4 +190,31 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
         "--in=-2s",
     ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("must be positive"));
+}
+
+#[test]
+fn the_e_stop_brakes_the_arm_until_released() {
+    let _one = one_set();
+    let robot = "e2e-estop";
+    let file = set_file(robot, &format!("robot = \"{robot}\"\n"));
+    let config = file.to_str().unwrap();
+    let mut up = tellegen().spawn(&["up", "--config", config]);
+    let join = up.wait_for(Duration::from_secs(30), |l| l.contains("--connect "));
+    let endpoint = join.rsplit("--connect ").next().unwrap().trim().to_owned();
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    let estop = |extra: &[&str]| {
+        let mut args = vec!["estop", "--config", config, "--connect", &endpoint];
+        args.extend_from_slice(extra);
+        tellegen().run_ok(&args);
+    };
+    estop(&["--reason", "test stop"]);
+    up.wait_for(Duration::from_secs(10), |l| {
+        l.contains("actuators braking: e-stop engaged: test stop")
+    });
+    estop(&["--release"]);
+    up.wait_for(Duration::from_secs(10), |l| {
+        l.contains("actuators following torque commands")
+    });
 }

@@ -42,6 +42,11 @@ pub enum Error {
         suffix: String,
         timeout: std::time::Duration,
     },
+    #[error("no subscriber on `{key}` within {timeout:?}")]
+    NoSubscriber {
+        key: String,
+        timeout: std::time::Duration,
+    },
     #[error("the subscription on `{key}` is closed")]
     Closed { key: String },
 }

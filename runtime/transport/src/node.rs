@@ -335,6 +335,30 @@ impl<T: Message> Publisher<T> {
         self.seq.fetch_add(1, Ordering::Relaxed)
     }
 
+    /// Wait up to `timeout` until a Zenoh subscriber matches this publisher (a message put before
+    /// that is not delivered to it).
+    pub async fn wait_subscribed(&self, timeout: std::time::Duration) -> Result<()> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            if self
+                .inner
+                .matching_status()
+                .await
+                .map_err(Error::zenoh)?
+                .matching()
+            {
+                return Ok(());
+            }
+            if tokio::time::Instant::now() >= deadline {
+                return Err(Error::NoSubscriber {
+                    key: self.inner.key_expr().to_string(),
+                    timeout,
+                });
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+        }
+    }
+
     /// Encode once; send over shared memory (if in use), then over Zenoh.
     pub async fn put(&self, msg: &T) -> Result<()> {
         let bytes = encode(msg);

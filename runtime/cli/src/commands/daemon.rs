@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use tellegen_launch::{Launch, SetConfig};
-use tellegen_msgs::{Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_msgs::{EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_transport::{Local, Node, TransportConfig};
 
 /// Connection flags shared by every process (zenoh examples style).
@@ -30,6 +30,18 @@ pub struct Conn {
 impl Conn {
     fn set(&self) -> Result<SetConfig> {
         Ok(SetConfig::load_or_sim(self.config.as_deref())?)
+    }
+
+    /// For a command-line client of a running set: the set and a Zenoh-only transport that
+    /// connects to it.
+    fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
+        let set = self.set()?;
+        let mut transport = self.transport(&set);
+        transport.local = Local::Zenoh;
+        if transport.zenoh.connect.is_empty() {
+            bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
+        }
+        Ok((set, transport))
     }
 
     /// The set's transport with the flags applied.
@@ -212,12 +224,7 @@ fn parse_duration(s: &str) -> Result<f64, String> {
 }
 
 pub fn move_(a: MoveArgs) -> Result<()> {
-    let set = a.conn.set()?;
-    let mut transport = a.conn.transport(&set);
-    transport.local = Local::Zenoh;
-    if transport.zenoh.connect.is_empty() {
-        bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
-    }
+    let (set, transport) = a.conn.remote()?;
     let task = match (a.to, a.point, a.joints) {
         (Some([x, y]), None, None) => Task::MoveTo {
             x: x * 1e-3,
@@ -289,5 +296,42 @@ pub fn move_(a: MoveArgs) -> Result<()> {
             TaskState::Aborted { reason } => bail!("task aborted: {reason}"),
             _ => Ok(()),
         }
+    })
+}
+
+#[derive(clap::Args, Debug)]
+pub struct EStopArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Release the e-stop instead of engaging it.
+    #[arg(long)]
+    release: bool,
+    /// Why (logged by the bridge).
+    #[arg(long, default_value = "operator")]
+    reason: String,
+}
+
+/// Engage (or release) the e-stop: the bridge brakes until it is released.
+pub fn estop(a: EStopArgs) -> Result<()> {
+    let (set, transport) = a.conn.remote()?;
+    let robot = set.robot.clone();
+    serve(|_stop| async move {
+        let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
+        let publisher = node.publisher(&keys::estop(&robot)).await?;
+        publisher.wait_subscribed(Duration::from_secs(10)).await?;
+        publisher
+            .put(&EStop {
+                header: node.header(publisher.next_seq()),
+                engaged: !a.release,
+                reason: a.reason.clone(),
+            })
+            .await?;
+        println!(
+            "e-stop {} ({})",
+            if a.release { "released" } else { "engaged" },
+            a.reason
+        );
+        node.close().await?;
+        Ok(())
     })
 }
