@@ -58,33 +58,9 @@ struct Active {
     done: bool,
 }
 
-fn limits_of(model: &Model) -> Result<Vec<JointLimits>, PlanError> {
-    model
-        .joints
-        .iter()
-        .enumerate()
-        .map(|(i, j)| {
-            let velocity = j.limits.velocity.ok_or(PlanError::MissingLimit {
-                joint: i,
-                what: "velocity",
-            })?;
-            let acceleration = j.limits.acceleration.ok_or(PlanError::MissingLimit {
-                joint: i,
-                what: "acceleration",
-            })?;
-            Ok(JointLimits {
-                lower: j.limits.lower,
-                upper: j.limits.upper,
-                velocity,
-                acceleration,
-            })
-        })
-        .collect()
-}
-
 /// Plan `task` from the measured `q`.
 pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, PlanError> {
-    let limits = limits_of(model)?;
+    let limits = JointLimits::of_model(model)?;
     match task {
         Task::Joints {
             q: goal,

@@ -22,6 +22,34 @@ pub struct JointLimits {
     pub acceleration: f64,
 }
 
+impl JointLimits {
+    /// The limits of every joint of `model`; a joint without a velocity or acceleration limit
+    /// cannot be planned and is refused.
+    pub fn of_model(model: &tellegen_dynamics::Model) -> Result<Vec<JointLimits>, PlanError> {
+        model
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| {
+                let velocity = j.limits.velocity.ok_or(PlanError::MissingLimit {
+                    joint: i,
+                    what: "velocity",
+                })?;
+                let acceleration = j.limits.acceleration.ok_or(PlanError::MissingLimit {
+                    joint: i,
+                    what: "acceleration",
+                })?;
+                Ok(JointLimits {
+                    lower: j.limits.lower,
+                    upper: j.limits.upper,
+                    velocity,
+                    acceleration,
+                })
+            })
+            .collect()
+    }
+}
+
 /// A planned synchronised trapezoid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trapezoid {

@@ -307,16 +307,8 @@ impl SetConfig {
             (None, Some((start, to))) => {
                 let arm = Planar3R::from_model(&model)
                     .map_err(|e| err("task.start", format!("needs the planar 3R arm: {e}")))?;
-                let limits: Vec<JointLimits> = model
-                    .joints
-                    .iter()
-                    .map(|j| JointLimits {
-                        lower: j.limits.lower,
-                        upper: j.limits.upper,
-                        velocity: j.limits.velocity.unwrap_or(f64::INFINITY),
-                        acceleration: j.limits.acceleration.unwrap_or(f64::INFINITY),
-                    })
-                    .collect();
+                let limits =
+                    JointLimits::of_model(&model).map_err(|e| err("task.start", e.to_string()))?;
                 let l = [limits[0], limits[1], limits[2]];
                 let mm = |p: [f64; 2]| [p[0] * 1e-3, p[1] * 1e-3];
                 resolve_point_to_point(&arm, mm(start), mm(to), &l)

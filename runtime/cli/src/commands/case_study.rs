@@ -104,31 +104,6 @@ fn peaks(samples: &[Sample], f: impl Fn(&Sample, usize) -> f64, n: usize) -> Vec
         .collect()
 }
 
-fn limits_of(model: &Model) -> Result<[JointLimits; 3]> {
-    let mut out = [JointLimits {
-        lower: 0.0,
-        upper: 0.0,
-        velocity: 0.0,
-        acceleration: 0.0,
-    }; 3];
-    for (i, j) in model.joints.iter().enumerate().take(3) {
-        let (Some(velocity), Some(acceleration)) = (j.limits.velocity, j.limits.acceleration)
-        else {
-            bail!(
-                "joint {i} (`{}`) of the model has no velocity/acceleration limit; the trapezoid needs both",
-                j.name
-            );
-        };
-        out[i] = JointLimits {
-            lower: j.limits.lower,
-            upper: j.limits.upper,
-            velocity,
-            acceleration,
-        };
-    }
-    Ok(out)
-}
-
 /// The paper's data read as independent per-joint trapezoids (cruise velocity `v_i`, acceleration
 /// `a_i`, so `t_a,i = v_i / a_i` and `dq_i = v_i (T - t_a,i)`): the displacement this implies and
 /// the closest that any start configuration at A brings the gripper to B with it.
@@ -192,7 +167,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     let arm =
         Planar3R::from_model(&model).context("the case study needs the paper's planar 3R arm")?;
-    let limits = limits_of(&model)?;
+    // the planar 3R check above guarantees three joints
+    let l = JointLimits::of_model(&model)?;
+    let limits = [l[0], l[1], l[2]];
     let (a, b) = (
         [args.from[0] / 1e3, args.from[1] / 1e3],
         [args.to[0] / 1e3, args.to[1] / 1e3],
