@@ -13,7 +13,9 @@ use nix::unistd::Pid;
 use tellegen_msgs::{
     JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, TorqueCommand, keys,
 };
-use tellegen_transport::{Local, Node, PeerEvent, TransportConfig, ZenohConfig, free_tcp_endpoint};
+use tellegen_transport::{
+    Local, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_tcp_endpoint,
+};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
 
@@ -197,16 +199,8 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         .await?;
     let (exit_tx, mut exits) = mpsc::channel::<Exit>(8);
     let mut running: Vec<Running> = Vec::new();
-    let setpoints = node
-        .subscriber::<Setpoint>(&keys::setpoint(&set.robot))
-        .await?;
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&set.robot))
-        .await?;
-    let torques = node
-        .subscriber::<TorqueCommand>(&keys::torque_command(&set.robot))
-        .await?;
-    let mut setpoint: Option<Setpoint> = None;
+    // subscribed only while the set's task runs
+    let mut monitor: Option<Monitor> = None;
     let mut outcome = Outcome {
         task: None,
         restarts: [0; 3],
@@ -229,6 +223,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
         let task_id = match &set.task {
             Some(t) => {
+                monitor = Some(Monitor::open(&node, 1).await?);
                 let req = TaskRequest {
                     header: node.header(0),
                     id: 1,
@@ -272,31 +267,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         eprintln!("[up] lost {k}");
                     }
                 }
-                sp = setpoints.recv() => {
-                    let sp = sp?;
-                    if Some(sp.task) == task_id && outcome.task.is_none() {
-                        setpoint = Some(sp);
-                    }
-                }
-                js = states.recv() => {
-                    let js = js?;
-                    if let Some(sp) = setpoint.as_ref().filter(|sp| sp.q.len() == js.q.len()) {
-                        let t = &mut outcome.tracking;
-                        let e = sp.q.iter().zip(&js.q).map(|(d, q)| (d - q).abs()).fold(0.0, f64::max);
-                        t.max_error = t.max_error.max(e);
-                        t.samples += 1;
-                    }
-                }
-                tc = torques.recv() => {
-                    let tc = tc?;
-                    if setpoint.is_some() {
-                        let peak = &mut outcome.tracking.peak_torque;
-                        peak.resize(tc.tau.len(), 0.0);
-                        for (p, t) in peak.iter_mut().zip(&tc.tau) {
-                            *p = p.max(t.abs());
-                        }
-                    }
-                }
+                r = Monitor::next(&mut monitor) => r?,
                 st = statuses.recv() => {
                     let st = st?;
                     if Some(st.id) != task_id { continue; }
@@ -304,7 +275,9 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {
                             eprintln!("[up] task {}: {:?}", st.id, st.state);
                             outcome.task = Some(st.state);
-                            setpoint = None;
+                            if let Some(m) = monitor.take() {
+                                outcome.tracking = m.tracking;
+                            }
                             if launch.once { return Ok(()); }
                         }
                         _ => {}
@@ -314,6 +287,9 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         }
     }
     .await;
+    if let Some(m) = monitor.take() {
+        outcome.tracking = m.tracking; // stopped mid-task
+    }
     // planner first (no new setpoints), bridge last (it brakes once commands stop)
     for role in Role::ALL.iter().rev() {
         if let Some(r) = running.iter().find(|r| r.role == *role) {
@@ -322,6 +298,65 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     }
     node.close().await?;
     result.map(|()| outcome)
+}
+
+/// The launcher's record of one task's motion, from the set's own messages.
+struct Monitor {
+    task: u64,
+    setpoints: Subscriber<Setpoint>,
+    states: Subscriber<JointState>,
+    torques: Subscriber<TorqueCommand>,
+    /// The newest setpoint of the task.
+    setpoint: Option<Setpoint>,
+    tracking: Tracking,
+}
+
+impl Monitor {
+    async fn open(node: &Node, task: u64) -> Result<Monitor> {
+        let robot = node.robot();
+        Ok(Monitor {
+            task,
+            setpoints: node.subscriber(&keys::setpoint(robot)).await?,
+            states: node.subscriber(&keys::joint_state(robot)).await?,
+            torques: node.subscriber(&keys::torque_command(robot)).await?,
+            setpoint: None,
+            tracking: Tracking::default(),
+        })
+    }
+
+    /// Take the next message of the motion into the record (never returns without a monitor).
+    async fn next(monitor: &mut Option<Monitor>) -> Result<()> {
+        let Some(m) = monitor else {
+            return std::future::pending().await;
+        };
+        tokio::select! {
+            sp = m.setpoints.recv() => {
+                let sp = sp?;
+                if sp.task == m.task {
+                    m.setpoint = Some(sp);
+                }
+            }
+            js = m.states.recv() => {
+                let js = js?;
+                if let Some(sp) = m.setpoint.as_ref().filter(|sp| sp.q.len() == js.q.len()) {
+                    let e = sp.q.iter().zip(&js.q).map(|(d, q)| (d - q).abs()).fold(0.0, f64::max);
+                    m.tracking.max_error = m.tracking.max_error.max(e);
+                    m.tracking.samples += 1;
+                }
+            }
+            tc = m.torques.recv() => {
+                let tc = tc?;
+                if m.setpoint.is_some() {
+                    let peak = &mut m.tracking.peak_torque;
+                    peak.resize(tc.tau.len(), 0.0);
+                    for (p, t) in peak.iter_mut().zip(&tc.tau) {
+                        *p = p.max(t.abs());
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// SIGTERM, then SIGKILL if the process has not exited within 5 s.
