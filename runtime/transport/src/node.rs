@@ -159,11 +159,6 @@ impl Node {
         .await
     }
 
-    /// A subscriber of `T` on a Zenoh key expression with wildcards (monitors), Zenoh only.
-    pub async fn subscriber_wildcard<T: Message>(&self, key_expr: &str) -> Result<Subscriber<T>> {
-        self.subscribe(key_expr, true, None).await
-    }
-
     async fn subscribe<T: Message>(
         &self,
         key: &str,
@@ -472,11 +467,6 @@ impl<T: Message> Subscriber<T> {
             }
         }
         None
-    }
-
-    /// Payloads dropped because they did not decode.
-    pub fn rejected(&self) -> u64 {
-        self.counters.rejected.load(Ordering::Relaxed)
     }
 
     pub fn stats(&self) -> SubscriberStats {

@@ -92,7 +92,7 @@ async fn typed_round_trip_and_garbage_is_counted() {
     .await
     .unwrap();
     assert_eq!(next.measured_ns, 43);
-    assert_eq!(sub.rejected(), 2);
+    assert_eq!(sub.stats().rejected, 2);
     torque.close().await.unwrap();
     bridge.close().await.unwrap();
 }
