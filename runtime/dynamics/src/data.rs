@@ -79,6 +79,13 @@ pub struct Data {
     pub(crate) art_tau: Vec<f64>,
     pub(crate) art_c: Vec<Motion>,
     pub(crate) zeros: DVector<f64>,
+    /// `X_i`: rotation of joint frame i into joint frame i-1 axes (mass-matrix scratch).
+    pub(crate) local_rotation: Vec<Matrix3<f64>>,
+    /// `X_i`: origin of joint frame i in joint frame i-1 [m] (mass-matrix scratch).
+    pub(crate) local_translation: Vec<Vector3<f64>>,
+    /// Mass-matrix scratch: `subspace` as structure of arrays, component c of `S_k` at `(k, c)`
+    /// (order `ang.x, ang.y, ang.z, lin.x, lin.y, lin.z`), each component contiguous over k.
+    pub(crate) subspace_lanes: DMatrix<f64>,
 }
 
 impl Data {
@@ -107,6 +114,9 @@ impl Data {
             art_tau: vec![0.0; n],
             art_c: vec![Motion::ZERO; n],
             zeros: DVector::zeros(n),
+            local_rotation: vec![Matrix3::identity(); n],
+            local_translation: vec![Vector3::zeros(); n],
+            subspace_lanes: DMatrix::zeros(n, 6),
         }
     }
 }

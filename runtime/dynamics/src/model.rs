@@ -17,6 +17,7 @@
 use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{Error, Result};
+use crate::spatial::{Motion, RigidInertia};
 
 /// Kind of a one-degree-of-freedom joint (the paper's "fifth class" joints).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -192,6 +193,10 @@ pub(crate) struct JointCache {
     pub(crate) motion: JointMotion,
     /// Centre of mass of the body (joint frame), kept beside the kinematics for locality.
     pub(crate) com: Vector3<f64>,
+    /// The body's inertia about the joint-frame origin, joint-frame axes.
+    pub(crate) body_local: RigidInertia,
+    /// Motion subspace `S_i` in joint frame i (unit twist about the joint-frame origin).
+    pub(crate) subspace_local: Motion,
 }
 
 /// The joint kind as the kinematics kernels see it: revolute joints about the joint frame's own z
@@ -319,6 +324,18 @@ impl JointCache {
                 JointKind::Revolute => JointMotion::Revolute,
             },
             com: j.body.com,
+            body_local: RigidInertia::new(j.body.mass, &j.body.com, &j.body.inertia_com),
+            subspace_local: if j.kind == JointKind::Prismatic {
+                Motion {
+                    ang: Vector3::zeros(),
+                    lin: j.axis.into_inner(),
+                }
+            } else {
+                Motion {
+                    ang: j.axis.into_inner(),
+                    lin: Vector3::zeros(),
+                }
+            },
         }
     }
 }

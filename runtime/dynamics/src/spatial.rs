@@ -133,6 +133,17 @@ impl Force {
             self.ang.x, self.ang.y, self.ang.z, self.lin.x, self.lin.y, self.lin.z,
         )
     }
+
+    /// The wrench expressed in a parent frame: `r` rotates this frame's axes into the parent's,
+    /// `p` is this frame's origin in the parent frame (the moment moves to the parent origin).
+    #[inline(always)]
+    pub fn to_parent(&self, r: &Matrix3<f64>, p: &Vector3<f64>) -> Force {
+        let lin = crate::algo::mulv(r, &self.lin);
+        Force {
+            ang: crate::algo::mulv(r, &self.ang) + p.cross(&lin),
+            lin,
+        }
+    }
 }
 
 /// Rigid-body inertia about `O0` in world axes: mass `m`, first moment `h = m c` and rotational
@@ -177,6 +188,35 @@ impl RigidInertia {
             m: self.m + o.m,
             h: self.h + o.h,
             i_o: self.i_o + o.i_o,
+        }
+    }
+
+    /// The inertia expressed in a parent frame: `r` rotates this frame's axes into the parent's,
+    /// `p` is this frame's origin in the parent frame (the reference point moves to the parent
+    /// origin: `I_O = I_P + 2 (u . p) 1 - (u p^T + p u^T)` with `u = h + m p / 2`).
+    #[inline(always)]
+    pub fn to_parent(&self, r: &Matrix3<f64>, p: &Vector3<f64>) -> RigidInertia {
+        let h = crate::algo::mulv(r, &self.h);
+        let i_p = crate::algo::rotate_symmetric(r, &self.i_o);
+        let u = h + p * (0.5 * self.m);
+        let d = 2.0 * u.dot(p);
+        let xy = u.x * p.y + p.x * u.y;
+        let xz = u.x * p.z + p.x * u.z;
+        let yz = u.y * p.z + p.y * u.z;
+        RigidInertia {
+            m: self.m,
+            h: h + p * self.m,
+            i_o: Matrix3::new(
+                i_p.m11 + d - 2.0 * u.x * p.x,
+                i_p.m12 - xy,
+                i_p.m13 - xz,
+                i_p.m21 - xy,
+                i_p.m22 + d - 2.0 * u.y * p.y,
+                i_p.m23 - yz,
+                i_p.m31 - xz,
+                i_p.m32 - yz,
+                i_p.m33 + d - 2.0 * u.z * p.z,
+            ),
         }
     }
 

@@ -129,16 +129,26 @@ pub fn tool_pose(model: &Model, data: &Data) -> (Matrix3<f64>, Vector3<f64>) {
     )
 }
 
-/// `R S R^T` for a symmetric `S`, forming only the six distinct entries (45 multiplications
-/// instead of 54).
+/// `R S R^T` for a symmetric `S` and a rotation `R` (rows `r_a`): `T_ab = r_a . (S r_b)` for the
+/// first two columns, and `T_33 = tr S - T_11 - T_22` (the trace is invariant under rotation):
+/// 33 multiplications instead of 54.
 #[inline(always)]
 pub(crate) fn rotate_symmetric(r: &Matrix3<f64>, s: &Matrix3<f64>) -> Matrix3<f64> {
-    let m = mul3(r, s);
-    let xx = m.m11 * r.m11 + m.m12 * r.m12 + m.m13 * r.m13;
-    let xy = m.m11 * r.m21 + m.m12 * r.m22 + m.m13 * r.m23;
-    let xz = m.m11 * r.m31 + m.m12 * r.m32 + m.m13 * r.m33;
-    let yy = m.m21 * r.m21 + m.m22 * r.m22 + m.m23 * r.m23;
-    let yz = m.m21 * r.m31 + m.m22 * r.m32 + m.m23 * r.m33;
-    let zz = m.m31 * r.m31 + m.m32 * r.m32 + m.m33 * r.m33;
+    let v1 = Vector3::new(
+        s.m11 * r.m11 + s.m12 * r.m12 + s.m13 * r.m13,
+        s.m21 * r.m11 + s.m22 * r.m12 + s.m23 * r.m13,
+        s.m31 * r.m11 + s.m32 * r.m12 + s.m33 * r.m13,
+    );
+    let v2 = Vector3::new(
+        s.m11 * r.m21 + s.m12 * r.m22 + s.m13 * r.m23,
+        s.m21 * r.m21 + s.m22 * r.m22 + s.m23 * r.m23,
+        s.m31 * r.m21 + s.m32 * r.m22 + s.m33 * r.m23,
+    );
+    let xx = r.m11 * v1.x + r.m12 * v1.y + r.m13 * v1.z;
+    let xy = r.m21 * v1.x + r.m22 * v1.y + r.m23 * v1.z;
+    let xz = r.m31 * v1.x + r.m32 * v1.y + r.m33 * v1.z;
+    let yy = r.m21 * v2.x + r.m22 * v2.y + r.m23 * v2.z;
+    let yz = r.m31 * v2.x + r.m32 * v2.y + r.m33 * v2.z;
+    let zz = (s.m11 + s.m22 + s.m33) - xx - yy;
     Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }
