@@ -129,8 +129,8 @@ pub async fn run(
     let heartbeat_pub = node
         .publisher(&keys::heartbeat(&robot, Source::Planner))
         .await?;
-    let mut ticker =
-        tellegen_transport::Ticker::new(Duration::from_secs_f64(1.0 / config.rate_hz))?;
+    let mut ticker = tellegen_transport::Ticker::new(Duration::from_secs_f64(1.0 / config.rate_hz))
+        .map_err(|e| ProcessError::Config(format!("cannot start the ticker thread: {e}")))?;
     let mut measured: Option<Vec<f64>> = None;
     let mut active: Option<Active> = None;
     let mut ticks = 0u64;

@@ -21,7 +21,7 @@ fn main() {
         Validation::default(),
     )
     .unwrap();
-    tellegen_servo_bridge::actuators::precise_sleeps();
+    tellegen_transport::realtime::precise_sleeps();
     println!(
         "| baud | reply delay [us] | bytes per cycle | wire limit [Hz] | cycles/s (mean) | ratio | cycle median / p99 [us] | ratio at the median |"
     );

@@ -540,14 +540,6 @@ impl<P: Port> Drop for Servos<P> {
     }
 }
 
-/// Sleep to deadlines to the microsecond on this thread (Linux timer slack 1 ns instead of
-/// 50 us): the bus cycle waits on byte deadlines tens of microseconds apart.
-pub fn precise_sleeps() {
-    if let Err(e) = nix::sys::prctl::set_timerslack(1) {
-        tracing::warn!("cannot set the timer slack: {e}");
-    }
-}
-
 /// Per-cycle wait before giving up on a reply, for a bus at `baud`, in addition to the wire time.
 pub fn default_margin(baud: u32) -> Duration {
     // two byte times and the simulated reply delay, at least 1 ms

@@ -1,16 +1,19 @@
-//! `run(config, shutdown)`: the bridge. An actuator thread owns the bus and runs the cycle at
-//! `rate_hz` (measure, decide, actuate); the async side receives commands, setpoints and e-stops
-//! into a shared slot and publishes what the thread measured.
+//! `run(config, shutdown)`: the bridge. An actuator thread (real-time priority if allowed) owns
+//! the bus and runs the cycle at `rate_hz`: take the queued commands, setpoints and e-stops,
+//! decide, actuate, measure, publish the joint state, all without an async hop. The async side
+//! publishes the servo status and heartbeats from what the thread hands it.
 //!
 //! Safe state ([`Actuators`] decides what it means on its bus: brake or torque off): without a
 //! valid command newer than `command_timeout`, with a command that is out of range, while the
 //! e-stop is engaged, while a servo reports a fault, and on shutdown. The decision is taken in
-//! the actuator thread every cycle, so its delay is bounded by one cycle whatever the async side
-//! does; entering it is logged with the reason and timed ([`BridgeStats::max_safe_latency_us`]:
-//! the longest delay from a command going stale to the safe state being commanded).
+//! the actuator thread every cycle, so its delay is bounded by one cycle; entering it is logged
+//! with the reason and timed ([`BridgeStats::max_safe_latency_us`]: the longest delay from a
+//! command going stale to the safe state being commanded). A command's age counts from the
+//! cycle that first takes it.
 
 use std::future::Future;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
@@ -18,7 +21,7 @@ use tellegen_herkulex::units::volts_from_raw;
 use tellegen_msgs::{
     EStop, Heartbeat, JointState, ServoStatus, Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::{Node, RobotId, TransportConfig};
+use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
 use crate::actuators::{
     Actuation, Actuators, IdealArm, Reading, ServoSettings, Servos, default_margin,
@@ -60,6 +63,8 @@ pub struct BridgeConfig {
     pub command_timeout: Duration,
     /// Brake damping `b` of the ideal arm's safe state [N m s/rad or N s/m].
     pub brake_damping: f64,
+    /// Run the actuator thread under `SCHED_FIFO` (a warning, not an error, where not permitted).
+    pub realtime: bool,
     pub transport: TransportConfig,
 }
 
@@ -148,11 +153,11 @@ pub struct BridgeStats {
     pub safe_entries: u64,
     /// Longest delay from a command going stale to the safe state being commanded [us].
     pub max_safe_latency_us: f64,
-    /// Cycles that started more than one period late.
+    /// Cycle deadlines lost because a cycle started more than one period late.
     pub overruns: u64,
     /// Longest cycle (measure + actuate) [us].
     pub max_cycle_us: f64,
-    /// Readings the async side could not take in time (not published).
+    /// Readings the async side could not take in time (no servo status published for them).
     pub unpublished: u64,
 }
 
@@ -178,7 +183,7 @@ impl std::fmt::Display for Safe {
     }
 }
 
-/// What the async side hands the actuator thread.
+/// What the actuator thread has taken from its subscribers.
 #[derive(Debug, Default)]
 struct Inputs {
     /// The newest valid command and when it arrived: torques, or positions and their rates.
@@ -188,19 +193,19 @@ struct Inputs {
     /// Commands refused in all.
     rejected: u64,
     estop: Option<String>,
-    stop: bool,
 }
 
 impl Inputs {
-    /// A command checked by `verdict`: held from now on, or refused (dropping the one held).
+    /// A command checked by `verdict`: held from `now` on, or refused (dropping the one held).
     fn offer(
         &mut self,
         verdict: std::result::Result<(), String>,
         values: Vec<f64>,
         rates: Vec<f64>,
+        now: Instant,
     ) {
         match verdict {
-            Ok(()) => self.command = Some((values, rates, Instant::now())),
+            Ok(()) => self.command = Some((values, rates, now)),
             Err(why) => {
                 self.command = None;
                 self.refused = Some(why);
@@ -208,13 +213,6 @@ impl Inputs {
             }
         }
     }
-}
-
-/// The slot, unless the actuator thread died holding it.
-fn lock(inputs: &Mutex<Inputs>) -> Result<std::sync::MutexGuard<'_, Inputs>> {
-    inputs
-        .lock()
-        .map_err(|_| Error::Config("the actuator thread failed".into()))
 }
 
 /// Check a torque command against the model: `n` finite torques within the effort limits.
@@ -256,11 +254,34 @@ fn check_joint_values(
     Ok(())
 }
 
-/// One cycle's measurement, stamped.
-#[derive(Debug)]
-struct Measured {
-    reading: Reading,
-    at: Instant,
+/// What the actuator thread reads and writes.
+struct Ports {
+    commands: Subscriber<TorqueCommand>,
+    setpoints: Subscriber<Setpoint>,
+    estops: Subscriber<EStop>,
+    state: Publisher<JointState>,
+    stamp: Stamp,
+}
+
+impl Ports {
+    /// Everything queued since the last cycle, checked against the model, into `inputs`.
+    fn take(&self, model: &Model, mode: Mode, inputs: &mut Inputs, now: Instant) {
+        while let Some(c) = self.commands.try_recv() {
+            if mode == Mode::Torque {
+                let verdict = validate_torque(model, &c);
+                inputs.offer(verdict, c.tau, Vec::new(), now);
+            }
+        }
+        while let Some(s) = self.setpoints.try_recv() {
+            if mode == Mode::Position {
+                let verdict = validate_setpoint(model, &s);
+                inputs.offer(verdict, s.q, s.qd, now);
+            }
+        }
+        while let Some(e) = self.estops.try_recv() {
+            inputs.estop = e.engaged.then_some(e.reason);
+        }
+    }
 }
 
 /// Run the bridge until `shutdown` completes.
@@ -276,12 +297,15 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?;
-    let commands = node
-        .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
-        .await?;
-    let setpoints = node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?;
-    let estops = node.subscriber::<EStop>(&keys::estop(&robot)).await?;
-    let state_pub = node.publisher(&keys::joint_state(&robot)).await?;
+    let ports = Ports {
+        commands: node
+            .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
+            .await?,
+        setpoints: node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?,
+        estops: node.subscriber::<EStop>(&keys::estop(&robot)).await?,
+        state: node.publisher(&keys::joint_state(&robot)).await?,
+        stamp: node.stamp(),
+    };
     let heartbeat_pub = node
         .publisher(&keys::heartbeat(&robot, Source::Bridge))
         .await?;
@@ -291,20 +315,17 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             status_pubs.push(node.publisher(&keys::servo_status(&robot, j.id)).await?);
         }
     }
-    let inputs = Arc::new(Mutex::new(Inputs::default()));
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<Measured>(64);
-    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<Reading>(64);
     let thread = {
-        let inputs = inputs.clone();
-        let timeout = config.command_timeout;
-        let mode = config.mode;
+        let stop = stop.clone();
+        let config = config.clone();
         std::thread::Builder::new()
             .name("bridge-actuators".into())
-            .spawn(move || actuator_loop(actuators, &inputs, &tx, period, timeout, mode))
+            .spawn(move || actuator_loop(actuators, &config, &ports, &tx, &stop))
             .map_err(|e| Error::Config(format!("cannot start the actuator thread: {e}")))?
     };
     tracing::info!(robot = %robot, rate_hz = config.rate_hz, bus = %config.bus, mode = ?config.mode, "bridge running");
-    let model = &config.model;
     let status_every = u64::from(config.servos.status_every.max(1));
     let heartbeat_every = (config.rate_hz.round() as u64).max(1);
     let mut published = 0u64;
@@ -312,34 +333,12 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
-            c = commands.recv(), if config.mode == Mode::Torque => {
-                let c = c?;
-                let verdict = validate_torque(model, &c);
-                lock(&inputs)?.offer(verdict, c.tau, Vec::new());
-            }
-            s = setpoints.recv(), if config.mode == Mode::Position => {
-                let s = s?;
-                let verdict = validate_setpoint(model, &s);
-                lock(&inputs)?.offer(verdict, s.q, s.qd);
-            }
-            e = estops.recv() => {
-                let e = e?;
-                lock(&inputs)?.estop = e.engaged.then_some(e.reason);
-            }
             m = rx.recv() => {
-                let Some(m) = m else { break };
-                let age = m.at.elapsed().as_nanos() as u64;
-                state_pub
-                    .put(&JointState {
-                        header: node.header(state_pub.next_seq()),
-                        measured_ns: node.now_ns().saturating_sub(age),
-                        q: m.reading.q,
-                        qd: m.reading.qd,
-                    })
-                    .await?;
+                // none: the actuator thread ended (an error, reported by the join below)
+                let Some(reading) = m else { break };
                 published += 1;
                 if published.is_multiple_of(status_every) {
-                    for (p, s) in status_pubs.iter().zip(&m.reading.servos) {
+                    for (p, s) in status_pubs.iter().zip(&reading.servos) {
                         p.put(&ServoStatus {
                             header: node.header(p.next_seq()),
                             servo_id: s.id,
@@ -367,9 +366,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             }
         }
     }
-    if let Ok(mut slot) = inputs.lock() {
-        slot.stop = true;
-    }
+    stop.store(true, Ordering::Relaxed);
     drop(rx);
     let stats = tokio::task::spawn_blocking(move || thread.join())
         .await
@@ -385,37 +382,30 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
 /// (their `Drop`).
 fn actuator_loop(
     mut actuators: Box<dyn Actuators>,
-    inputs: &Mutex<Inputs>,
-    tx: &tokio::sync::mpsc::Sender<Measured>,
-    period: Duration,
-    timeout: Duration,
-    mode: Mode,
+    config: &BridgeConfig,
+    ports: &Ports,
+    tx: &tokio::sync::mpsc::Sender<Reading>,
+    stop: &AtomicBool,
 ) -> Result<BridgeStats> {
-    crate::actuators::precise_sleeps();
+    tellegen_transport::realtime::promote_or_warn(config.realtime, "bridge actuator loop");
+    let (timeout, mode) = (config.command_timeout, config.mode);
+    let mut clock = Deadlines::new(Duration::from_secs_f64(1.0 / config.rate_hz));
     let mut stats = BridgeStats::default();
+    let mut inputs = Inputs::default();
     let mut safe: Option<Safe> = Some(Safe::NoCommand);
     let mut fault: Option<String> = None;
-    let mut next = Instant::now();
     let mut last = Instant::now();
-    loop {
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else if now - next > period {
-            stats.overruns += 1;
-            next = now;
-        }
+    while !stop.load(Ordering::Relaxed) {
+        clock.wait();
         let now = Instant::now();
         let dt = now.duration_since(last).as_secs_f64();
         last = now;
         stats.cycles += 1;
+        stats.overruns = clock.missed();
+        ports.take(&config.model, mode, &mut inputs, now);
+        stats.rejected = inputs.rejected;
         let (wanted, stale_since, command) = {
-            let Ok(mut slot) = inputs.lock() else { break };
-            stats.rejected = slot.rejected;
-            if slot.stop {
-                break;
-            }
+            let slot = &mut inputs;
             let stale_since = slot
                 .command
                 .as_ref()
@@ -468,12 +458,14 @@ fn actuator_loop(
             }
             fault = reading.fault.clone();
         }
-        let measured = Measured {
-            reading,
-            at: Instant::now(),
-        };
+        ports.state.put_now(&JointState {
+            header: ports.stamp.header(ports.state.next_seq()),
+            measured_ns: ports.stamp.now_ns(),
+            q: reading.q.clone(),
+            qd: reading.qd.clone(),
+        })?;
         // never wait on the async side: a reading it cannot take is counted, not queued
-        match tx.try_send(measured) {
+        match tx.try_send(reading) {
             Ok(()) => {}
             Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => stats.unpublished += 1,
             Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => break,

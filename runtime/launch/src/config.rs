@@ -51,6 +51,8 @@ pub struct TorqueSection {
     /// Closed-loop natural frequency [rad/s] of the critically damped error dynamics.
     pub omega: f64,
     pub stale_after_ms: f64,
+    /// Run the control loop's thread under `SCHED_FIFO` where permitted.
+    pub realtime: bool,
 }
 
 impl Default for TorqueSection {
@@ -60,6 +62,7 @@ impl Default for TorqueSection {
             mode: ControlSetting::ComputedTorque,
             omega: 15.0,
             stale_after_ms: 20.0,
+            realtime: true,
         }
     }
 }
@@ -134,6 +137,8 @@ pub struct BridgeSection {
     pub velocity_filter: f64,
     pub servo: Option<Vec<ServoEntry>>,
     pub q0: Option<Vec<f64>>,
+    /// Run the actuator thread under `SCHED_FIFO` where permitted.
+    pub realtime: bool,
 }
 
 impl Default for BridgeSection {
@@ -150,6 +155,7 @@ impl Default for BridgeSection {
             velocity_filter: 0.9,
             servo: None,
             q0: None,
+            realtime: true,
         }
     }
 }
@@ -464,6 +470,7 @@ impl SetConfig {
             },
             gains: Gains::critically_damped(self.model.nv(), t.omega),
             stale_after: Duration::from_secs_f64(t.stale_after_ms * 1e-3),
+            realtime: t.realtime,
             transport,
         }
     }
@@ -507,6 +514,7 @@ impl SetConfig {
             physics_hz: b.physics_hz,
             command_timeout: Duration::from_secs_f64(b.command_timeout_ms * 1e-3),
             brake_damping: b.brake_damping,
+            realtime: b.realtime,
             transport,
         }
     }

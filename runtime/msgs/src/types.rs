@@ -156,6 +156,7 @@ pub struct Heartbeat {
     pub header: Header,
     pub rate_hz: f64,
     pub overruns: u64,
+    /// 99th percentile of the loop's work per cycle over the last second [us] (0: not measured).
     pub loop_p99_us: f64,
 }
 

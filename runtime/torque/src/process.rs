@@ -1,13 +1,19 @@
 //! `run(config, shutdown)`: the periodic loop over the transport.
+//!
+//! The loop runs on its own thread (real-time priority if allowed), not in an async task: it
+//! sleeps to absolute deadlines, takes the queued joint states and setpoints without waiting and
+//! publishes straight from the thread. The async side only opens the node and waits for shutdown.
 
 use std::future::Future;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
     ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::{Node, RobotId, TransportConfig};
+use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
 use crate::{Controller, Error, Gains, Result};
 
@@ -23,6 +29,8 @@ pub struct TorqueConfig {
     pub gains: Gains,
     /// No joint state newer than this: stop commanding.
     pub stale_after: Duration,
+    /// Run the loop thread under `SCHED_FIFO` (a warning, not an error, where not permitted).
+    pub realtime: bool,
     pub transport: TransportConfig,
 }
 
@@ -77,8 +85,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// Run the torque process until `shutdown` completes.
 pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Result<LoopStats> {
     config.check()?;
-    let n = config.model.nv();
-    let mut controller = Controller::new(config.model.clone(), config.gains.clone(), config.mode)?;
+    let controller = Controller::new(config.model.clone(), config.gains.clone(), config.mode)?;
     let robot = config.robot.clone();
     let node = Node::open(
         &config.transport,
@@ -87,17 +94,68 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?;
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await?;
-    let setpoints = node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?;
-    let torque_pub = node.publisher(&keys::torque_command(&robot)).await?;
-    let reaction_pub = node.publisher(&keys::reactions(&robot)).await?;
-    let heartbeat_pub = node
-        .publisher(&keys::heartbeat(&robot, Source::Torque))
-        .await?;
+    let ports = Ports {
+        states: node
+            .subscriber::<JointState>(&keys::joint_state(&robot))
+            .await?,
+        setpoints: node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?,
+        torque: node.publisher(&keys::torque_command(&robot)).await?,
+        reactions: node.publisher(&keys::reactions(&robot)).await?,
+        heartbeat: node
+            .publisher(&keys::heartbeat(&robot, Source::Torque))
+            .await?,
+        stamp: node.stamp(),
+    };
+    tracing::info!(robot = %robot, rate_hz = config.rate_hz, mode = ?config.mode, "torque process running");
+    let stop = Arc::new(AtomicBool::new(false));
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+    let thread = {
+        let stop = stop.clone();
+        std::thread::Builder::new()
+            .name("torque-loop".into())
+            .spawn(move || {
+                let r = control_loop(&config, controller, &ports, &stop);
+                let _ = done_tx.send(());
+                r
+            })
+            .map_err(|e| Error::Config(format!("cannot start the loop thread: {e}")))?
+    };
+    tokio::select! {
+        _ = shutdown => {}
+        // the loop ended on its own: an error
+        _ = done_rx => {}
+    }
+    stop.store(true, Ordering::Relaxed);
+    let stats = tokio::task::spawn_blocking(move || thread.join())
+        .await
+        .map_err(|e| Error::Config(format!("loop thread: {e}")))?
+        .map_err(|_| Error::Config("the loop thread panicked".into()))??;
+    tracing::info!(?stats, "torque process stopped");
+    node.close().await?;
+    Ok(stats)
+}
+
+/// What the loop thread reads and writes.
+struct Ports {
+    states: Subscriber<JointState>,
+    setpoints: Subscriber<Setpoint>,
+    torque: Publisher<TorqueCommand>,
+    reactions: Publisher<JointReactions>,
+    heartbeat: Publisher<Heartbeat>,
+    stamp: Stamp,
+}
+
+/// The periodic loop, until `stop`.
+fn control_loop(
+    config: &TorqueConfig,
+    mut controller: Controller,
+    ports: &Ports,
+    stop: &AtomicBool,
+) -> Result<LoopStats> {
+    tellegen_transport::realtime::promote_or_warn(config.realtime, "torque loop");
+    let n = config.model.nv();
     let period = Duration::from_secs_f64(1.0 / config.rate_hz);
-    let mut ticker = tellegen_transport::Ticker::new(period)?;
+    let mut clock = Deadlines::new(period);
     let mut stats = LoopStats::default();
     let mut work = Vec::with_capacity(1 << 16);
     let mut jitter = Vec::with_capacity(1 << 16);
@@ -105,14 +163,9 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     let mut hold: Option<Vec<f64>> = None;
     let mut stale_reported = false;
     let zeros = vec![0.0; n];
-    tracing::info!(robot = %robot, rate_hz = config.rate_hz, mode = ?config.mode, "torque process running");
-    tokio::pin!(shutdown);
     let mut last_tick = Instant::now();
-    loop {
-        tokio::select! {
-            _ = &mut shutdown => break,
-            _ = ticker.tick() => {}
-        }
+    while !stop.load(Ordering::Relaxed) {
+        clock.wait();
         let start = Instant::now();
         let interval_s = start.duration_since(last_tick).as_secs_f64();
         if stats.cycles > 0 {
@@ -123,7 +176,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         }
         last_tick = start;
         stats.cycles += 1;
-        while let Some(s) = states.try_recv() {
+        while let Some(s) = ports.states.try_recv() {
             if s.q.len() == n && s.qd.len() == n {
                 state = Some((s, start));
             } else {
@@ -135,7 +188,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
                 );
             }
         }
-        while let Some(sp) = setpoints.try_recv() {
+        while let Some(sp) = ports.setpoints.try_recv() {
             if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n {
                 setpoint = Some(sp);
             } else {
@@ -177,21 +230,17 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         };
         let tau = controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?.to_vec();
         let state_seq = s.header.seq;
-        torque_pub
-            .put(&TorqueCommand {
-                header: node.header(torque_pub.next_seq()),
-                mode,
-                state_seq,
-                tau,
-            })
-            .await?;
-        reaction_pub
-            .put(&JointReactions {
-                header: node.header(reaction_pub.next_seq()),
-                state_seq,
-                wrenches: controller.reactions().to_vec(),
-            })
-            .await?;
+        ports.torque.put_now(&TorqueCommand {
+            header: ports.stamp.header(ports.torque.next_seq()),
+            mode,
+            state_seq,
+            tau,
+        })?;
+        ports.reactions.put_now(&JointReactions {
+            header: ports.stamp.header(ports.reactions.next_seq()),
+            state_seq,
+            wrenches: controller.reactions().to_vec(),
+        })?;
         stats.commands += 1;
         let us = start.elapsed().as_secs_f64() * 1e6;
         if us > period.as_secs_f64() * 1e6 {
@@ -202,16 +251,16 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             .cycles
             .is_multiple_of((config.rate_hz.round() as u64).max(1))
         {
-            let mut sorted = work.clone();
+            // the last second's cycles only: sorting the whole run would stall the loop
+            let from = work.len().saturating_sub(config.rate_hz.round() as usize);
+            let mut sorted = work[from..].to_vec();
             sorted.sort_by(f64::total_cmp);
-            heartbeat_pub
-                .put(&Heartbeat {
-                    header: node.header(heartbeat_pub.next_seq()),
-                    rate_hz: config.rate_hz,
-                    overruns: stats.overruns,
-                    loop_p99_us: percentile(&sorted, 0.99),
-                })
-                .await?;
+            ports.heartbeat.put_now(&Heartbeat {
+                header: ports.stamp.header(ports.heartbeat.next_seq()),
+                rate_hz: config.rate_hz,
+                overruns: stats.overruns,
+                loop_p99_us: percentile(&sorted, 0.99),
+            })?;
         }
     }
     work.sort_by(f64::total_cmp);
@@ -222,7 +271,5 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     stats.jitter_p50_us = percentile(&jitter, 0.5);
     stats.jitter_p99_us = percentile(&jitter, 0.99);
     stats.jitter_max_us = jitter.last().copied().unwrap_or(0.0);
-    tracing::info!(?stats, "torque process stopped");
-    node.close().await?;
     Ok(stats)
 }

@@ -34,6 +34,7 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
         mode: ControlMode::ComputedTorque,
         gains: gains.clone(),
         stale_after: stale,
+        realtime: false,
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -120,6 +121,7 @@ async fn bad_configurations_are_refused() {
         mode: ControlMode::ComputedTorque,
         gains: Gains::critically_damped(3, 20.0),
         stale_after: Duration::from_millis(6),
+        realtime: false,
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
     };
     let mut c = base.clone();

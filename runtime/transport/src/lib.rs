@@ -11,13 +11,15 @@
 mod config;
 mod local;
 mod node;
+pub mod realtime;
 mod ticker;
 
 pub use config::{Local, Mode, TransportConfig, ZenohConfig, free_tcp_endpoint};
 pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
 pub use node::{
-    Node, PeerEvent, Publisher, Queryable, Request, Subscriber, SubscriberStats, Watchdog,
+    Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber, SubscriberStats, Watchdog,
 };
+pub use realtime::Deadlines;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;
 
@@ -30,8 +32,6 @@ pub enum Error {
     Zenoh(String),
     #[error("iceoryx2: {0}")]
     Local(String),
-    #[error("cannot start a thread: {0}")]
-    Thread(String),
     #[error("no reply on `{key}` within {timeout:?}")]
     NoReply {
         key: String,

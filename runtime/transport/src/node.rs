@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use tellegen_msgs::{Header, Key, Message, RobotId, Source, decode, encode, keys};
+use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::sample::{Sample, SampleKind};
 
@@ -24,11 +25,36 @@ const DEDUPE_WINDOW: usize = 64;
 pub struct Node {
     session: zenoh::Session,
     local: Option<(Local, LocalNode)>,
+    stamp: Stamp,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+/// Who sends and the node's clock: makes message headers. Cloned into loop threads, which
+/// stamp their messages without the [`Node`].
+#[derive(Debug, Clone)]
+pub struct Stamp {
     robot: RobotId,
     source: Source,
     instance: u16,
     epoch: Instant,
-    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl Stamp {
+    /// Monotonic nanoseconds since the node opened.
+    pub fn now_ns(&self) -> u64 {
+        self.epoch.elapsed().as_nanos() as u64
+    }
+
+    /// A header for the next message with sequence number `seq`.
+    pub fn header(&self, seq: u64) -> Header {
+        Header {
+            robot: self.robot.to_string(),
+            source: self.source,
+            instance: self.instance,
+            seq,
+            stamp_ns: self.now_ns(),
+        }
+    }
 }
 
 impl std::fmt::Debug for Node {
@@ -36,9 +62,9 @@ impl std::fmt::Debug for Node {
         write!(
             f,
             "Node({}/{}/{}, local {})",
-            self.robot,
-            keys::source_name(self.source),
-            self.instance,
+            self.stamp.robot,
+            keys::source_name(self.stamp.source),
+            self.stamp.instance,
             self.local_mode().as_str()
         )
     }
@@ -80,16 +106,23 @@ impl Node {
         Ok(Node {
             session,
             local,
-            robot,
-            source,
-            instance,
-            epoch: Instant::now(),
+            stamp: Stamp {
+                robot,
+                source,
+                instance,
+                epoch: Instant::now(),
+            },
             _token: token,
         })
     }
 
     pub fn robot(&self) -> &RobotId {
-        &self.robot
+        &self.stamp.robot
+    }
+
+    /// The header maker, for a loop thread.
+    pub fn stamp(&self) -> Stamp {
+        self.stamp.clone()
     }
 
     pub fn session(&self) -> &zenoh::Session {
@@ -111,18 +144,12 @@ impl Node {
 
     /// Monotonic nanoseconds since the node opened.
     pub fn now_ns(&self) -> u64 {
-        self.epoch.elapsed().as_nanos() as u64
+        self.stamp.now_ns()
     }
 
     /// A header for the next message with sequence number `seq`.
     pub fn header(&self, seq: u64) -> Header {
-        Header {
-            robot: self.robot.to_string(),
-            source: self.source,
-            instance: self.instance,
-            seq,
-            stamp_ns: self.now_ns(),
-        }
+        self.stamp.header(seq)
     }
 
     /// A publisher of `T` on `key`: Zenoh (express: no batching, for latency) always, and iceoryx2
@@ -272,7 +299,7 @@ impl Node {
 
     /// Watch the liveliness of every process of this robot.
     pub async fn watchdog(&self) -> Result<Watchdog> {
-        let key = format!("{}/{}/ctl/alive/**", keys::ROOT, self.robot);
+        let key = format!("{}/{}/ctl/alive/**", keys::ROOT, self.stamp.robot);
         let inner = self
             .session
             .liveliness()
@@ -356,11 +383,23 @@ impl<T: Message> Publisher<T> {
 
     /// Encode once; send over shared memory (if in use), then over Zenoh.
     pub async fn put(&self, msg: &T) -> Result<()> {
+        let bytes = self.encode_and_send_local(msg)?;
+        self.inner.put(bytes).await.map_err(Error::zenoh)
+    }
+
+    /// [`Publisher::put`] from a thread outside the async runtime (a control loop): returns once
+    /// the message is handed to both transports, without an async hop.
+    pub fn put_now(&self, msg: &T) -> Result<()> {
+        let bytes = self.encode_and_send_local(msg)?;
+        self.inner.put(bytes).wait().map_err(Error::zenoh)
+    }
+
+    fn encode_and_send_local(&self, msg: &T) -> Result<Vec<u8>> {
         let bytes = encode(msg);
         if let Some(l) = &self.local {
             l.send(&bytes)?;
         }
-        self.inner.put(bytes).await.map_err(Error::zenoh)
+        Ok(bytes)
     }
 }
 

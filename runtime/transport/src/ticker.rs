@@ -1,13 +1,16 @@
-//! The loop clock of the periodic processes.
+//! The loop clock of async loops (the planner's setpoint stream).
 //!
 //! tokio's timer has a resolution of 1 ms, which at a 1 ms period gives ticks of 0 or 2 ms. The
-//! [`Ticker`] instead keeps a thread that sleeps to absolute deadlines (`start + k T`, so the
-//! error does not accumulate) and wakes the loop's task at each one; a loop that falls behind
-//! loses ticks (counted) rather than running a burst of late ones.
+//! [`Ticker`] instead keeps a thread that sleeps to absolute [`Deadlines`] and wakes the loop's
+//! task at each one; a loop that falls behind loses ticks (counted) rather than running a burst
+//! of late ones. Hard control loops do not use it: they run on their own thread
+//! ([`crate::realtime`]).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+use crate::realtime::{Deadlines, precise_sleeps};
 
 /// Periodic ticks at absolute deadlines, for an async loop.
 #[derive(Debug)]
@@ -19,7 +22,7 @@ pub struct Ticker {
 
 impl Ticker {
     /// Ticks every `period`, the first one period from now.
-    pub fn new(period: Duration) -> crate::Result<Ticker> {
+    pub fn new(period: Duration) -> std::io::Result<Ticker> {
         let (tx, rx) = tokio::sync::mpsc::channel(1);
         let stop = Arc::new(AtomicBool::new(false));
         let missed = Arc::new(AtomicU64::new(0));
@@ -27,30 +30,23 @@ impl Ticker {
         std::thread::Builder::new()
             .name("ticker".into())
             .spawn(move || {
-                let mut next = Instant::now() + period;
+                precise_sleeps();
+                let mut clock = Deadlines::new(period);
+                let mut skipped = 0;
                 while !stop_t.load(Ordering::Relaxed) {
-                    let now = Instant::now();
-                    if next > now {
-                        std::thread::sleep(next - now);
-                    }
-                    match tx.try_send(next) {
+                    let deadline = clock.wait();
+                    let lost = clock.missed() - skipped;
+                    skipped = clock.missed();
+                    missed_t.fetch_add(lost, Ordering::Relaxed);
+                    match tx.try_send(deadline) {
                         Ok(()) => {}
                         Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => {
                             missed_t.fetch_add(1, Ordering::Relaxed);
                         }
                         Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => return,
                     }
-                    next += period;
-                    let now = Instant::now();
-                    if now > next + period {
-                        // far behind (suspended, overloaded): skip the lost deadlines
-                        let lost = ((now - next).as_secs_f64() / period.as_secs_f64()) as u32;
-                        missed_t.fetch_add(u64::from(lost), Ordering::Relaxed);
-                        next += period * lost;
-                    }
                 }
-            })
-            .map_err(|e| crate::Error::Thread(format!("ticker: {e}")))?;
+            })?;
         Ok(Ticker { rx, stop, missed })
     }
 

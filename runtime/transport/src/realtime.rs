@@ -1,0 +1,101 @@
+//! The clock and scheduling of control-loop threads.
+//!
+//! A control loop runs on its own OS thread, not in an async task: it sleeps to absolute
+//! deadlines ([`Deadlines`], `start + k T`, so the error does not accumulate), takes what its
+//! subscribers have queued without waiting ([`crate::Subscriber::try_recv`]) and publishes with
+//! [`crate::Publisher::put_now`]. [`promote_current_thread`] then gives that thread a real-time
+//! priority, so that the transports' own threads cannot delay its wake-up.
+
+use std::time::{Duration, Instant};
+
+use thread_priority::{
+    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    set_thread_priority_and_policy, thread_native_id,
+};
+
+/// Periodic deadlines for a loop thread. A loop that falls behind by more than a period loses the
+/// deadlines it missed (counted) rather than running a burst of late cycles.
+#[derive(Debug)]
+pub struct Deadlines {
+    period: Duration,
+    next: Instant,
+    missed: u64,
+}
+
+impl Deadlines {
+    /// Deadlines every `period`, the first one period from now.
+    pub fn new(period: Duration) -> Self {
+        Deadlines {
+            period,
+            next: Instant::now() + period,
+            missed: 0,
+        }
+    }
+
+    /// Sleep until the next deadline; returns it.
+    pub fn wait(&mut self) -> Instant {
+        let now = Instant::now();
+        if self.next > now {
+            std::thread::sleep(self.next - now);
+        } else if now - self.next > self.period {
+            // far behind (suspended, overloaded): skip the lost deadlines
+            let lost = ((now - self.next).as_secs_f64() / self.period.as_secs_f64()) as u32;
+            self.missed += u64::from(lost);
+            self.next += self.period * lost;
+        }
+        let deadline = self.next;
+        self.next += self.period;
+        deadline
+    }
+
+    /// Deadlines skipped because the loop was more than a period late.
+    pub fn missed(&self) -> u64 {
+        self.missed
+    }
+}
+
+/// The priority of control-loop threads under `SCHED_FIFO` (1..=99; interrupt threads of a
+/// PREEMPT_RT kernel sit at 50, so the loops go above them).
+pub const LOOP_PRIORITY: u8 = 80;
+
+/// Put the calling thread under `SCHED_FIFO` at `priority` and make its sleeps precise (Linux
+/// timer slack 1 ns instead of 50 us). Needs `CAP_SYS_NICE` or root (or an `rtprio` limit); the
+/// error says what failed, and the caller decides whether to run on without it.
+pub fn promote_current_thread(priority: u8) -> Result<(), String> {
+    precise_sleeps();
+    let value = ThreadPriorityValue::try_from(priority)
+        .map_err(|e| format!("real-time priority {priority}: {e}"))?;
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    )
+    .map_err(|e| format!("SCHED_FIFO at priority {priority}: {e:?}"))
+}
+
+/// Sleep to deadlines to the microsecond on this thread (Linux timer slack 1 ns instead of
+/// 50 us): a servo bus cycle waits on byte deadlines tens of microseconds apart.
+pub fn precise_sleeps() {
+    if let Err(e) = nix::sys::prctl::set_timerslack(1) {
+        tracing::warn!("cannot set the timer slack: {e}");
+    }
+}
+
+/// [`promote_current_thread`] if `wanted`, with a warning (not an error) when the system refuses:
+/// the loop then runs at normal priority. Returns whether the thread runs real-time.
+pub fn promote_or_warn(wanted: bool, what: &str) -> bool {
+    if !wanted {
+        precise_sleeps();
+        return false;
+    }
+    match promote_current_thread(LOOP_PRIORITY) {
+        Ok(()) => {
+            tracing::info!("{what}: real-time scheduling (SCHED_FIFO {LOOP_PRIORITY})");
+            true
+        }
+        Err(e) => {
+            tracing::warn!("{what}: running without real-time scheduling: {e}");
+            false
+        }
+    }
+}
