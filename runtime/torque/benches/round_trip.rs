@@ -2,14 +2,17 @@
 //!
 //! `cargo bench -p tellegen-torque --bench round_trip [-- CYCLES]` (default 10 000 per case).
 //! The bridge side publishes a joint state and waits for the torque command that answers it
-//! (`state_seq`); the torque side answers each state as it arrives:
-//! - raw: a fixed torque command of the same size, nothing computed;
-//! - control: what the torque process does per cycle: computed torque on the graph-dynamics
-//!   model, the command, then the joint reactions.
+//! (`state_seq`); the torque side answers each state as it arrives, alternately (by the parity
+//! of the sequence number, so that both cases see the same moments of the machine):
+//! - raw (even): a fixed torque command of the same size, nothing computed;
+//! - control (odd): what the torque process does per cycle: computed torque on the
+//!   graph-dynamics model, the command, then the joint reactions.
 //!
-//! Both sides are Zenoh sessions of their own in one process, joined over loopback TCP; with
-//! iceoryx2 the loop goes through shared memory as between processes.
+//! The two sides are separate processes (the bench re-runs itself as the torque side), joined
+//! over loopback TCP; with iceoryx2 the loop goes through shared memory.
 
+use std::io::Read;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Validation, load_model};
@@ -17,7 +20,7 @@ use tellegen_msgs::{ControlMode, JointReactions, JointState, TorqueCommand, keys
 use tellegen_torque::{Controller, Gains};
 use tellegen_transport::{Local, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
-async fn answer(node: &Node, compute: bool, stop: tokio::sync::watch::Receiver<bool>) {
+async fn answer(node: &Node, stop: tokio::sync::watch::Receiver<bool>) {
     let robot = node.robot().clone();
     let model = load_model(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml"),
@@ -38,6 +41,7 @@ async fn answer(node: &Node, compute: bool, stop: tokio::sync::watch::Receiver<b
         else {
             continue;
         };
+        let compute = s.header.seq % 2 == 1;
         let tau = if compute {
             controller
                 .command(&s.q, &s.qd, &s.q, &qd_d, &qdd_d)
@@ -66,20 +70,19 @@ async fn answer(node: &Node, compute: bool, stop: tokio::sync::watch::Receiver<b
     }
 }
 
-/// Round-trip times [us] of `cycles` states (after a warm-up).
-async fn measure(bridge: &Node, torque: &Node, compute: bool, cycles: usize) -> Vec<f64> {
+/// Round-trip times [us] of `cycles` states (after a warm-up) against the answering process:
+/// (raw, control).
+async fn measure(bridge: &Node, cycles: usize) -> (Vec<f64>, Vec<f64>) {
     let robot = bridge.robot().clone();
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let answering = answer(torque, compute, stop_rx);
-    let asking = async {
+    {
         let state = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
         let cmds = bridge
             .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
             .await
             .unwrap();
-        let mut times = Vec::with_capacity(cycles);
+        let (mut raw, mut control) = (Vec::with_capacity(cycles), Vec::with_capacity(cycles));
         let warmup = 500;
-        for i in 0..cycles + warmup {
+        for i in 0..2 * cycles + warmup {
             let seq = state.next_seq();
             let msg = JointState {
                 header: bridge.header(seq),
@@ -97,14 +100,50 @@ async fn measure(bridge: &Node, torque: &Node, compute: bool, cycles: usize) -> 
                 }
             }
             if i >= warmup {
-                times.push(t0.elapsed().as_secs_f64() * 1e6);
+                let us = t0.elapsed().as_secs_f64() * 1e6;
+                if seq % 2 == 1 { &mut control } else { &mut raw }.push(us);
             }
         }
-        stop_tx.send(true).unwrap();
-        times
+        (raw, control)
+    }
+}
+
+/// The torque side: `--answer HUB ROBOT zenoh|iceoryx2`, until its stdin closes.
+fn answer_process(args: &[String]) {
+    let [hub, robot, local] = args else {
+        panic!("--answer HUB ROBOT zenoh|iceoryx2, got {args:?}");
     };
-    let ((), times) = tokio::join!(answering, asking);
-    times
+    let local = if local == "iceoryx2" {
+        Local::Iceoryx2
+    } else {
+        Local::Zenoh
+    };
+    let robot = RobotId::new(robot).unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let cfg = TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(hub))
+            .with_local(local);
+        let node = Node::open(&cfg, robot, Source::Torque, 0).await.unwrap();
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        std::thread::spawn(move || {
+            let _ = std::io::stdin().read_to_end(&mut Vec::new());
+            let _ = stop_tx.send(true);
+        });
+        answer(&node, stop_rx).await;
+        node.close().await.unwrap();
+    });
+}
+
+fn spawn_answer(hub: &str, robot: &RobotId, local: &str) -> Child {
+    Command::new(std::env::current_exe().unwrap())
+        .args(["--answer", hub, robot.as_str(), local])
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 fn median_p99(mut v: Vec<f64>) -> (f64, f64) {
@@ -113,28 +152,38 @@ fn median_p99(mut v: Vec<f64>) -> (f64, f64) {
     (at(0.5), at(0.99))
 }
 
-#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
-async fn main() {
-    let cycles: usize = std::env::args()
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--answer") {
+        return answer_process(&args[i + 1..]);
+    }
+    let cycles: usize = args
+        .iter()
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or(10_000);
-    println!("round trip over {cycles} cycles [us]: median / p99");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    println!(
+        "round trip over {cycles} cycles [us], bridge side and torque side in two processes: median / p99"
+    );
     for (name, local) in [("zenoh", Local::Zenoh), ("iceoryx2", Local::Iceoryx2)] {
         let robot = RobotId::new(&format!("bench-{name}-{}", std::process::id())).unwrap();
         let hub = free_tcp_endpoint().unwrap();
-        let bridge_cfg = TransportConfig::peer(&hub, &[]).with_local(local);
-        let bridge = Node::open(&bridge_cfg, robot.clone(), Source::Bridge, 0)
-            .await
-            .unwrap();
-        let torque_cfg =
-            TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub))
-                .with_local(local);
-        let torque = Node::open(&torque_cfg, robot, Source::Torque, 0)
-            .await
-            .unwrap();
-        let raw = median_p99(measure(&bridge, &torque, false, cycles).await);
-        let control = median_p99(measure(&bridge, &torque, true, cycles).await);
+        let mut child = spawn_answer(&hub, &robot, name);
+        let (raw, control) = rt.block_on(async {
+            let cfg = TransportConfig::peer(&hub, &[]).with_local(local);
+            let bridge = Node::open(&cfg, robot, Source::Bridge, 0).await.unwrap();
+            let times = measure(&bridge, cycles).await;
+            bridge.close().await.unwrap();
+            times
+        });
+        drop(child.stdin.take()); // the answering process stops
+        child.wait().unwrap();
+        let (raw, control) = (median_p99(raw), median_p99(control));
         println!(
             "{name:>9}: raw ping-pong {:.1} / {:.1}, control {:.1} / {:.1}, ratio median {:.2} p99 {:.2}",
             raw.0,
@@ -144,7 +193,5 @@ async fn main() {
             control.0 / raw.0,
             control.1 / raw.1
         );
-        torque.close().await.unwrap();
-        bridge.close().await.unwrap();
     }
 }
