@@ -14,10 +14,10 @@
 //! `o_i`: for a revolute joint it lies on the axis and is fixed in both adjacent links; for a
 //! prismatic joint it is fixed in body i and slides along the axis relative to body i-1.
 
-use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use crate::error::{Error, Result};
-use crate::spatial::{Motion, RigidInertia};
+use crate::spatial::{Force, RigidInertia};
 
 /// Kind of a one-degree-of-freedom joint (the paper's "fifth class" joints).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -193,10 +193,98 @@ pub(crate) struct JointCache {
     pub(crate) motion: JointMotion,
     /// Centre of mass of the body (joint frame), kept beside the kinematics for locality.
     pub(crate) com: Vector3<f64>,
-    /// The body's inertia about the joint-frame origin, joint-frame axes.
-    pub(crate) body_local: RigidInertia,
-    /// Motion subspace `S_i` in joint frame i (unit twist about the joint-frame origin).
-    pub(crate) subspace_local: Motion,
+}
+
+/// A joint in its *axis frame*: joint frame i turned by a constant `Q_i` that takes `z` onto the
+/// joint axis (`Q_{-1}` = identity), so that every joint turns about or slides along its own `z`
+/// and a general axis costs what a DH joint costs. The mass-matrix kernels run on this chain
+/// (the mass matrix does not depend on the frames the bodies are described in).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct AxisJoint {
+    /// `Q_{i-1}^T R_pl Q_i`: axis frame i at `q = 0` in axis frame i-1.
+    pub(crate) rot: Matrix3<f64>,
+    /// `Q_{i-1}^T p`: origin of axis frame i at `q = 0` in axis frame i-1.
+    pub(crate) trans: Vector3<f64>,
+    /// Prismatic joints: the sliding direction in axis frame i-1 (`Q_{i-1}^T R_pl a`).
+    pub(crate) slide: Vector3<f64>,
+    pub(crate) prismatic: bool,
+    pub(crate) mass: f64,
+    /// Centre of mass, axis frame i.
+    pub(crate) com: Vector3<f64>,
+    /// Inertia about the centre of mass, axis-frame axes.
+    pub(crate) inertia_com: Matrix3<f64>,
+    /// Inertia about the axis-frame origin, axis-frame axes.
+    pub(crate) body: RigidInertia,
+}
+
+impl AxisJoint {
+    /// The chain in axis frames.
+    fn chain(joints: &[Joint]) -> Vec<AxisJoint> {
+        let mut q_parent = Matrix3::identity();
+        joints
+            .iter()
+            .map(|j| {
+                let a = j.axis.into_inner();
+                let q = z_onto(&a);
+                let r_pl = j.placement.rotation.to_rotation_matrix().into_inner();
+                let com = q.transpose() * j.body.com;
+                let inertia_com = q.transpose() * j.body.inertia_com * q;
+                let joint = AxisJoint {
+                    rot: q_parent.transpose() * r_pl * q,
+                    trans: q_parent.transpose() * j.placement.translation.vector,
+                    slide: q_parent.transpose() * r_pl * a,
+                    prismatic: j.kind == JointKind::Prismatic,
+                    mass: j.body.mass,
+                    com,
+                    inertia_com,
+                    body: RigidInertia::new(j.body.mass, &com, &inertia_com),
+                };
+                q_parent = q;
+                joint
+            })
+            .collect()
+    }
+
+    /// Pose of axis frame i in axis frame i-1 at joint value `q`: `(R, p)`.
+    #[inline(always)]
+    pub(crate) fn transform(&self, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        if self.prismatic {
+            (self.rot, self.trans + self.slide * q)
+        } else {
+            (crate::algo::then_rz(&self.rot, q), self.trans)
+        }
+    }
+
+    /// `S_i . f` for `f` in axis frame i: one component, `S_i` is `z`.
+    #[inline(always)]
+    pub(crate) fn project(&self, f: &Force) -> f64 {
+        if self.prismatic { f.lin.z } else { f.ang.z }
+    }
+
+    /// `I S_i` for an inertia `i` in axis frame i.
+    #[inline(always)]
+    pub(crate) fn column(&self, i: &RigidInertia) -> Force {
+        if self.prismatic {
+            // S = (0, z): ang = h x z, lin = m z
+            Force {
+                ang: Vector3::new(i.h.y, -i.h.x, 0.0),
+                lin: Vector3::new(0.0, 0.0, i.m),
+            }
+        } else {
+            // S = (z, 0): ang = I_O z, lin = -h x z
+            Force {
+                ang: Vector3::new(i.i_o.m13, i.i_o.m23, i.i_o.m33),
+                lin: Vector3::new(-i.h.y, i.h.x, 0.0),
+            }
+        }
+    }
+}
+
+/// A rotation that takes `z` onto the unit vector `a`.
+fn z_onto(a: &Vector3<f64>) -> Matrix3<f64> {
+    Rotation3::rotation_between(&Vector3::z(), a)
+        .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+        .into_inner()
 }
 
 /// The joint kind as the kinematics kernels see it: revolute joints about the joint frame's own z
@@ -219,6 +307,7 @@ pub struct Model {
     /// Tool (gripper) frame relative to the last joint frame; identity if the file gives none.
     pub tool: Isometry3<f64>,
     pub(crate) cache: Vec<JointCache>,
+    pub(crate) axis_chain: Vec<AxisJoint>,
 }
 
 const ROTATION_TOL: f64 = 1e-9;
@@ -278,12 +367,14 @@ impl Model {
         tool: Isometry3<f64>,
     ) -> Model {
         let cache = joints.iter().map(JointCache::new).collect();
+        let axis_chain = AxisJoint::chain(&joints);
         Model {
             name: name.to_owned(),
             joints,
             gravity,
             tool,
             cache,
+            axis_chain,
         }
     }
 
@@ -324,18 +415,6 @@ impl JointCache {
                 JointKind::Revolute => JointMotion::Revolute,
             },
             com: j.body.com,
-            body_local: RigidInertia::new(j.body.mass, &j.body.com, &j.body.inertia_com),
-            subspace_local: if j.kind == JointKind::Prismatic {
-                Motion {
-                    ang: Vector3::zeros(),
-                    lin: j.axis.into_inner(),
-                }
-            } else {
-                Motion {
-                    ang: j.axis.into_inner(),
-                    lin: Vector3::zeros(),
-                }
-            },
         }
     }
 }

@@ -37,27 +37,28 @@ pub(crate) fn mulv(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     )
 }
 
+/// `a Rz(q)`: the first two columns of `a` rotate, the third stays.
+#[inline(always)]
+pub(crate) fn then_rz(a: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
+    let (s, co) = q.sin_cos();
+    Matrix3::new(
+        co * a.m11 + s * a.m12,
+        co * a.m12 - s * a.m11,
+        a.m13,
+        co * a.m21 + s * a.m22,
+        co * a.m22 - s * a.m21,
+        a.m23,
+        co * a.m31 + s * a.m32,
+        co * a.m32 - s * a.m31,
+        a.m33,
+    )
+}
+
 /// Pose of joint frame i in joint frame i-1: `(R, p)`.
 #[inline(always)]
 pub(crate) fn joint_transform(c: &JointCache, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
     match c.motion {
-        JointMotion::RevoluteZ => {
-            // R_pl Rz(q): the first two columns of R_pl rotate, the third stays
-            let (s, co) = q.sin_cos();
-            let a = &c.rot_a;
-            let r = Matrix3::new(
-                co * a.m11 + s * a.m12,
-                co * a.m12 - s * a.m11,
-                a.m13,
-                co * a.m21 + s * a.m22,
-                co * a.m22 - s * a.m21,
-                a.m23,
-                co * a.m31 + s * a.m32,
-                co * a.m32 - s * a.m31,
-                a.m33,
-            );
-            (r, c.trans)
-        }
+        JointMotion::RevoluteZ => (then_rz(&c.rot_a, q), c.trans),
         JointMotion::Revolute => {
             let (s, co) = q.sin_cos();
             (c.rot_a + c.rot_b * s + c.rot_c * (1.0 - co), c.trans)

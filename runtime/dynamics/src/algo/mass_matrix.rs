@@ -4,6 +4,10 @@
 //!
 //! Two placements of the same sums, chosen by the chain length:
 //!
+//! Both run on the chain in *axis frames* (each joint frame turned once, at load, so that its
+//! axis is `z`): a joint's transform is then a constant rotation times `Rz(q)` and `S_j . f` is
+//! one component, whatever the axes.
+//!
 //! * **joint frames** (`n <= JOINT_FRAMES_MAX_DOF`): `I^c_i` is accumulated in joint frame i and
 //!   carried to frame i-1 (`I^c_{i-1} = I_{i-1} + X_i^* I^c_i`), and the column `F_i = I^c_i S_i`
 //!   is carried up the chain frame by frame, meeting each `S_j` in its own frame. No world
@@ -12,27 +16,27 @@
 //!   once, the suffix sum needs no transforms, and each entry is one 6-term dot product, taken
 //!   for a whole column at once over the motion subspaces stored as structure of arrays.
 //!
-//! The crossover was measured (BENCHMARKS.md): the joint-frame form takes 0.66x the world form's
-//! time at n = 3, 0.75x at n = 6, 0.83x at n = 7, 0.98x at n = 9 and 1.14x at n = 12.
+//! The crossover was measured (BENCHMARKS.md, interleaved A/B): the joint-frame form takes 0.60x
+//! the world form's time at n = 3, 0.74x at 6, 0.77x at 7, 0.90x at 10, 1.10x at 11, 1.07x at 15.
 //!
 //! Both kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
-use super::kinematics::{joint_transform, update_inertia, update_joint};
+use super::kinematics::{mul3, mulv, rotate_symmetric};
 use crate::data::Data;
 use crate::error::Result;
-use crate::model::{JointMotion, Model};
-use crate::spatial::{Force, Motion, RigidInertia};
+use crate::model::Model;
+use crate::spatial::{Motion, RigidInertia};
 
 /// Chains up to this many joints take the joint-frame kernel.
-const JOINT_FRAMES_MAX_DOF: usize = 8;
+const JOINT_FRAMES_MAX_DOF: usize = 10;
 
 /// `A(q)`, full symmetric, into `data.mass_matrix`.
 ///
-/// Of the other fields of `data` only the kinematics scratch changes; the world-frame poses
-/// (`rotation`, `origin`, ...) are updated only for chains longer than eight joints, so call
+/// The kernels work in axis frames (each joint frame turned so that its axis is `z`, see
+/// `AxisJoint`), so the world poses of `data` (`rotation`, `origin`, ...) are not updated: call
 /// [`super::forward_kinematics`] when they are needed.
 pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>> {
     super::check("q", q, model.nv())?;
@@ -44,40 +48,31 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
     Ok(&data.mass_matrix)
 }
 
-/// `S_j . f` with `S_j` and `f` in joint frame j; a DH joint's `S_j` picks one component.
-#[inline(always)]
-fn project(motion: JointMotion, s: &Motion, f: &Force) -> f64 {
-    match motion {
-        JointMotion::RevoluteZ => f.ang.z,
-        _ => s.dot(f),
-    }
-}
-
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
-    for ((c, &qi), (r, p)) in model.cache.iter().zip(q).zip(
+    let chain = &model.axis_chain;
+    for ((j, &qi), (r, p)) in chain.iter().zip(q).zip(
         data.local_rotation
             .iter_mut()
             .zip(data.local_translation.iter_mut()),
     ) {
-        (*r, *p) = joint_transform(c, qi);
+        (*r, *p) = j.transform(qi);
     }
     let a = data.mass_matrix.as_mut_slice();
-    // I^c_i, joint frame i, about its origin
+    // I^c_i, axis frame i, about its origin
     let mut composite = RigidInertia::ZERO;
     for i in (0..n).rev() {
-        let c = &model.cache[i];
-        composite = composite.add(&c.body_local);
-        let mut f = composite.mul(&c.subspace_local);
-        a[i * n + i] = project(c.motion, &c.subspace_local, &f);
-        for j in (0..i).rev() {
-            // frame j+1 -> frame j
-            f = f.to_parent(&data.local_rotation[j + 1], &data.local_translation[j + 1]);
-            let cj = &model.cache[j];
-            let v = project(cj.motion, &cj.subspace_local, &f);
-            a[i * n + j] = v;
-            a[j * n + i] = v;
+        let joint = &chain[i];
+        composite = composite.add(&joint.body);
+        let mut f = joint.column(&composite);
+        a[i * n + i] = joint.project(&f);
+        for k in (0..i).rev() {
+            // frame k+1 -> frame k
+            f = f.to_parent(&data.local_rotation[k + 1], &data.local_translation[k + 1]);
+            let v = chain[k].project(&f);
+            a[i * n + k] = v;
+            a[k * n + i] = v;
         }
         if i > 0 {
             composite = composite.to_parent(&data.local_rotation[i], &data.local_translation[i]);
@@ -88,10 +83,30 @@ fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
-    for (i, &qi) in q.iter().enumerate() {
-        update_joint(model, data, i, qi);
-        update_inertia(model, data, i);
-        let s = &data.subspace[i];
+    // world poses of the axis frames, the parent's carried along
+    let (mut r_parent, mut o_parent) = (Matrix3::identity(), Vector3::zeros());
+    for (i, (joint, &qi)) in model.axis_chain.iter().zip(q).enumerate() {
+        let (r_rel, p_rel) = joint.transform(qi);
+        let r = mul3(&r_parent, &r_rel);
+        let o = o_parent + mulv(&r_parent, &p_rel);
+        let z = Vector3::new(r.m13, r.m23, r.m33);
+        let s = if joint.prismatic {
+            Motion {
+                ang: Vector3::zeros(),
+                lin: z,
+            }
+        } else {
+            Motion {
+                ang: z,
+                lin: o.cross(&z),
+            }
+        };
+        data.subspace[i] = s;
+        data.inertia[i] = RigidInertia::new(
+            joint.mass,
+            &(o + mulv(&r, &joint.com)),
+            &rotate_symmetric(&r, &joint.inertia_com),
+        );
         let lanes = data.subspace_lanes.as_mut_slice();
         for (c, x) in [s.ang.x, s.ang.y, s.ang.z, s.lin.x, s.lin.y, s.lin.z]
             .into_iter()
@@ -99,6 +114,7 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
         {
             lanes[c * n + i] = x;
         }
+        (r_parent, o_parent) = (r, o);
     }
     let lanes = data.subspace_lanes.as_slice();
     let (s0, rest) = lanes.split_at(n);
@@ -130,7 +146,13 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
                 + v2 * f.lin.z;
         }
     }
-    data.mass_matrix.fill_lower_triangle_with_upper_triangle();
+    // mirror: row i of the lower triangle is column i of the upper one
+    for i in 1..n {
+        let (upper, lower) = a.split_at_mut(i * n);
+        for (j, v) in lower[..i].iter().enumerate() {
+            upper[j * n + i] = *v;
+        }
+    }
 }
 
 #[cfg(all(test, feature = "sample"))]
@@ -142,7 +164,7 @@ mod tests {
     /// of the crossover.
     #[test]
     fn joint_frames_and_world_frame_agree() {
-        for n in 1..=12 {
+        for n in 1..=14 {
             for seed in 0..3u64 {
                 let model = random_chain(n, 0.3, 500 + 10 * n as u64 + seed);
                 let (q, _, _) = random_state(n, seed);

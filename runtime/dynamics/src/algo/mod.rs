@@ -29,7 +29,7 @@ pub use energy::{kinetic_energy, potential_energy};
 pub use forward::forward_dynamics;
 pub use inverse::{bias, gravity_torque, inverse_dynamics};
 pub use kinematics::{forward_kinematics, tool_pose};
-pub(crate) use kinematics::{mulv, rotate_symmetric};
+pub(crate) use kinematics::{mulv, rotate_symmetric, then_rz};
 pub use mass_matrix::mass_matrix;
 pub use power::{PowerBalance, power_balance};
 pub use reactions::joint_reactions;
