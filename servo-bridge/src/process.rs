@@ -24,7 +24,7 @@ use tellegen_msgs::{
 use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
 use crate::actuators::{
-    Actuation, Actuators, IdealArm, Reading, ServoSettings, Servos, default_margin,
+    Actuation, Actuators, IdealArm, ServoReading, ServoSettings, Servos, default_margin,
 };
 use crate::bus::Bus;
 use crate::client::{Client, ClientConfig};
@@ -316,7 +316,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         }
     }
     let stop = Arc::new(AtomicBool::new(false));
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<Reading>(64);
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<Vec<ServoReading>>(64);
     let thread = {
         let stop = stop.clone();
         let config = config.clone();
@@ -335,10 +335,10 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             _ = &mut shutdown => break,
             m = rx.recv() => {
                 // none: the actuator thread ended (an error, reported by the join below)
-                let Some(reading) = m else { break };
+                let Some(servos) = m else { break };
                 published += 1;
                 if published.is_multiple_of(status_every) {
-                    for (p, s) in status_pubs.iter().zip(&reading.servos) {
+                    for (p, s) in status_pubs.iter().zip(&servos) {
                         p.put(&ServoStatus {
                             header: node.header(p.next_seq()),
                             servo_id: s.id,
@@ -384,7 +384,7 @@ fn actuator_loop(
     mut actuators: Box<dyn Actuators>,
     config: &BridgeConfig,
     ports: &Ports,
-    tx: &tokio::sync::mpsc::Sender<Reading>,
+    tx: &tokio::sync::mpsc::Sender<Vec<ServoReading>>,
     stop: &AtomicBool,
 ) -> Result<BridgeStats> {
     tellegen_transport::realtime::promote_or_warn(config.realtime, "bridge actuator loop");
@@ -404,29 +404,23 @@ fn actuator_loop(
         stats.overruns = clock.missed();
         ports.take(&config.model, mode, &mut inputs, now);
         stats.rejected = inputs.rejected;
-        let (wanted, stale_since, command) = {
-            let slot = &mut inputs;
-            let stale_since = slot
-                .command
-                .as_ref()
-                .map(|(_, _, t)| *t + timeout)
-                .filter(|deadline| now > *deadline);
-            let refused = slot.refused.take();
-            let wanted = match (&slot.estop, refused, &fault, &slot.command) {
-                (Some(why), ..) => Some(Safe::EStop(why.clone())),
-                (None, Some(why), ..) => Some(Safe::Rejected(why)),
-                (None, None, Some(f), _) => Some(Safe::Fault(f.clone())),
-                (None, None, None, None) => Some(safe.clone().unwrap_or(Safe::Stale)),
-                (None, None, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
-                (None, None, None, Some(_)) => None,
-            };
-            (
-                wanted,
-                stale_since,
-                slot.command
-                    .as_ref()
-                    .map(|(c, r, _)| (c.clone(), r.clone())),
-            )
+        let stale_since = inputs
+            .command
+            .as_ref()
+            .map(|(_, _, t)| *t + timeout)
+            .filter(|deadline| now > *deadline);
+        let wanted = match (
+            &inputs.estop,
+            inputs.refused.take(),
+            &fault,
+            &inputs.command,
+        ) {
+            (Some(why), ..) => Some(Safe::EStop(why.clone())),
+            (None, Some(why), ..) => Some(Safe::Rejected(why)),
+            (None, None, Some(f), _) => Some(Safe::Fault(f.clone())),
+            (None, None, None, None) => Some(safe.clone().unwrap_or(Safe::Stale)),
+            (None, None, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
+            (None, None, None, Some(_)) => None,
         };
         if wanted != safe {
             match &wanted {
@@ -442,9 +436,9 @@ fn actuator_loop(
             }
             safe = wanted;
         }
-        let actuation = match (&safe, &command, mode) {
-            (None, Some((c, _)), Mode::Torque) => Actuation::Torque(c),
-            (None, Some((q, qd)), Mode::Position) => Actuation::Position { q, qd },
+        let actuation = match (&safe, &inputs.command, mode) {
+            (None, Some((c, _, _)), Mode::Torque) => Actuation::Torque(c),
+            (None, Some((q, qd, _)), Mode::Position) => Actuation::Position { q, qd },
             _ => Actuation::Safe,
         };
         if actuation != Actuation::Safe {
@@ -461,11 +455,11 @@ fn actuator_loop(
         ports.state.put_now(&JointState {
             header: ports.stamp.header(ports.state.next_seq()),
             measured_ns: ports.stamp.now_ns(),
-            q: reading.q.clone(),
-            qd: reading.qd.clone(),
+            q: reading.q,
+            qd: reading.qd,
         })?;
         // never wait on the async side: a reading it cannot take is counted, not queued
-        match tx.try_send(reading) {
+        match tx.try_send(reading.servos) {
             Ok(()) => {}
             Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => stats.unpublished += 1,
             Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => break,

@@ -27,6 +27,23 @@ impl Motion {
         lin: Vector3::new(0.0, 0.0, 0.0),
     };
 
+    /// The unit twist of a joint with world axis `z` through the point `o`: sliding along `z`
+    /// (prismatic) or turning about it.
+    #[inline(always)]
+    pub fn joint(prismatic: bool, z: &Vector3<f64>, o: &Vector3<f64>) -> Motion {
+        if prismatic {
+            Motion {
+                ang: Vector3::zeros(),
+                lin: *z,
+            }
+        } else {
+            Motion {
+                ang: *z,
+                lin: o.cross(z),
+            }
+        }
+    }
+
     /// `self * s` for a scalar.
     #[inline]
     pub fn scale(&self, s: f64) -> Motion {

@@ -82,20 +82,14 @@ pub fn precise_sleeps() {
 }
 
 /// [`promote_current_thread`] if `wanted`, with a warning (not an error) when the system refuses:
-/// the loop then runs at normal priority. Returns whether the thread runs real-time.
-pub fn promote_or_warn(wanted: bool, what: &str) -> bool {
+/// the loop then runs at normal priority.
+pub fn promote_or_warn(wanted: bool, what: &str) {
     if !wanted {
         precise_sleeps();
-        return false;
+        return;
     }
     match promote_current_thread(LOOP_PRIORITY) {
-        Ok(()) => {
-            tracing::info!("{what}: real-time scheduling (SCHED_FIFO {LOOP_PRIORITY})");
-            true
-        }
-        Err(e) => {
-            tracing::warn!("{what}: running without real-time scheduling: {e}");
-            false
-        }
+        Ok(()) => tracing::info!("{what}: real-time scheduling (SCHED_FIFO {LOOP_PRIORITY})"),
+        Err(e) => tracing::warn!("{what}: running without real-time scheduling: {e}"),
     }
 }

@@ -32,19 +32,16 @@ impl Ticker {
             .spawn(move || {
                 precise_sleeps();
                 let mut clock = Deadlines::new(period);
-                let mut skipped = 0;
+                // ticks the loop had not taken yet when the next one came
+                let mut untaken = 0;
                 while !stop_t.load(Ordering::Relaxed) {
                     let deadline = clock.wait();
-                    let lost = clock.missed() - skipped;
-                    skipped = clock.missed();
-                    missed_t.fetch_add(lost, Ordering::Relaxed);
                     match tx.try_send(deadline) {
                         Ok(()) => {}
-                        Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => {
-                            missed_t.fetch_add(1, Ordering::Relaxed);
-                        }
+                        Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => untaken += 1,
                         Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => return,
                     }
+                    missed_t.store(clock.missed() + untaken, Ordering::Relaxed);
                 }
             })?;
         Ok(Ticker { rx, stop, missed })

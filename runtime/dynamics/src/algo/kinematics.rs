@@ -86,17 +86,7 @@ pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
     data.origin[i] = o;
     data.axis[i] = z;
     data.com[i] = o + mulv(&r, &c.com);
-    data.subspace[i] = if c.motion == JointMotion::Prismatic {
-        Motion {
-            ang: Vector3::zeros(),
-            lin: z,
-        }
-    } else {
-        Motion {
-            ang: z,
-            lin: o.cross(&z),
-        }
-    };
+    data.subspace[i] = Motion::joint(c.motion == JointMotion::Prismatic, &z, &o);
 }
 
 /// World inertia of body i about `O0` (needs [`update_joint`] first).

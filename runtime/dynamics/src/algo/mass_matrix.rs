@@ -90,17 +90,7 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
         let r = mul3(&r_parent, &r_rel);
         let o = o_parent + mulv(&r_parent, &p_rel);
         let z = Vector3::new(r.m13, r.m23, r.m33);
-        let s = if joint.prismatic {
-            Motion {
-                ang: Vector3::zeros(),
-                lin: z,
-            }
-        } else {
-            Motion {
-                ang: z,
-                lin: o.cross(&z),
-            }
-        };
+        let s = Motion::joint(joint.prismatic, &z, &o);
         data.subspace[i] = s;
         data.inertia[i] = RigidInertia::new(
             joint.mass,
