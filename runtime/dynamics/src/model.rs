@@ -261,6 +261,42 @@ impl AxisJoint {
         if self.prismatic { f.lin.z } else { f.ang.z }
     }
 
+    /// `S_i . (X^* f)` for a wrench `f` in axis frame i+1, whose pose in frame i is `(r, p)`:
+    /// the one component of `f.to_parent(r, p)` that [`Self::project`] reads (11 instead of 24
+    /// multiplications).
+    #[inline(always)]
+    pub(crate) fn project_from_child(&self, f: &Force, r: &Matrix3<f64>, p: &Vector3<f64>) -> f64 {
+        let row3 = |v: &Vector3<f64>| r.m31 * v.x + r.m32 * v.y + r.m33 * v.z;
+        if self.prismatic {
+            row3(&f.lin)
+        } else {
+            let lin_x = r.m11 * f.lin.x + r.m12 * f.lin.y + r.m13 * f.lin.z;
+            let lin_y = r.m21 * f.lin.x + r.m22 * f.lin.y + r.m23 * f.lin.z;
+            row3(&f.ang) + p.x * lin_y - p.y * lin_x
+        }
+    }
+
+    /// `S_i . (X^* I) S_i` for an inertia `i` in axis frame i+1, whose pose in frame i is
+    /// `(r, p)`: the one entry of `i.to_parent(r, p)` that `project(column(..))` reads.
+    /// Revolute: `(R I_O R^T)_33 + 2 (u_x p_x + u_y p_y)` with `u = R h + m p / 2`.
+    #[inline(always)]
+    pub(crate) fn diagonal_from_child(
+        &self,
+        i: &RigidInertia,
+        r: &Matrix3<f64>,
+        p: &Vector3<f64>,
+    ) -> f64 {
+        if self.prismatic {
+            i.m
+        } else {
+            let r3 = Vector3::new(r.m31, r.m32, r.m33);
+            let zz = r3.dot(&crate::algo::mulv(&i.i_o, &r3));
+            let u_x = r.m11 * i.h.x + r.m12 * i.h.y + r.m13 * i.h.z + 0.5 * i.m * p.x;
+            let u_y = r.m21 * i.h.x + r.m22 * i.h.y + r.m23 * i.h.z + 0.5 * i.m * p.y;
+            zz + 2.0 * (u_x * p.x + u_y * p.y)
+        }
+    }
+
     /// `I S_i` for an inertia `i` in axis frame i.
     #[inline(always)]
     pub(crate) fn column(&self, i: &RigidInertia) -> Force {

@@ -59,24 +59,36 @@ fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
     ) {
         (*r, *p) = j.transform(qi);
     }
+    let (r, p) = (&data.local_rotation, &data.local_translation);
     let a = data.mass_matrix.as_mut_slice();
+    // Frame 0 only ever needs one component (`S_0 . f`) of what reaches it, so the last hop of
+    // every column and of the composite inertia computes that component alone.
     // I^c_i, axis frame i, about its origin
     let mut composite = RigidInertia::ZERO;
-    for i in (0..n).rev() {
+    for i in (1..n).rev() {
         let joint = &chain[i];
         composite = composite.add(&joint.body);
         let mut f = joint.column(&composite);
         a[i * n + i] = joint.project(&f);
-        for k in (0..i).rev() {
+        for k in (1..i).rev() {
             // frame k+1 -> frame k
-            f = f.to_parent(&data.local_rotation[k + 1], &data.local_translation[k + 1]);
+            f = f.to_parent(&r[k + 1], &p[k + 1]);
             let v = chain[k].project(&f);
             a[i * n + k] = v;
             a[k * n + i] = v;
         }
-        if i > 0 {
-            composite = composite.to_parent(&data.local_rotation[i], &data.local_translation[i]);
+        let v = chain[0].project_from_child(&f, &r[1], &p[1]);
+        a[i * n] = v;
+        a[i] = v;
+        if i > 1 {
+            composite = composite.to_parent(&r[i], &p[i]);
         }
+    }
+    // A_00 = S_0 . (I_0 + X_1^* I^c_1) S_0
+    let base = &chain[0];
+    a[0] = base.project(&base.column(&base.body));
+    if n > 1 {
+        a[0] += base.diagonal_from_child(&composite, &r[1], &p[1]);
     }
 }
 
