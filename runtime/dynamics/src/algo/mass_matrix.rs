@@ -16,8 +16,9 @@
 //!   once, the suffix sum needs no transforms, and each entry is one 6-term dot product, taken
 //!   for a whole column at once over the motion subspaces stored as structure of arrays.
 //!
-//! The crossover was measured (BENCHMARKS.md, interleaved A/B): the joint-frame form takes 0.60x
-//! the world form's time at n = 3, 0.74x at 6, 0.77x at 7, 0.90x at 10, 1.10x at 11, 1.07x at 15.
+//! The crossover was measured (BENCHMARKS.md, interleaved A/B and callgrind): the joint-frame
+//! form takes 0.93x the world form's time at n = 11 (0.96x the instructions), 0.97x at 12
+//! (1.01x), 1.00x at 13 (1.06x) and 1.21x at 15.
 //!
 //! Both kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
@@ -31,7 +32,7 @@ use crate::model::Model;
 use crate::spatial::{Motion, RigidInertia};
 
 /// Chains up to this many joints take the joint-frame kernel.
-const JOINT_FRAMES_MAX_DOF: usize = 10;
+const JOINT_FRAMES_MAX_DOF: usize = 11;
 
 /// `A(q)`, full symmetric, into `data.mass_matrix`.
 ///
