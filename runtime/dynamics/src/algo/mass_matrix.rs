@@ -53,11 +53,17 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
 fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
     let chain = &model.axis_chain;
-    for ((j, &qi), (r, p)) in chain.iter().zip(q).zip(
-        data.local_rotation
-            .iter_mut()
-            .zip(data.local_translation.iter_mut()),
-    ) {
+    // frame 0's own pose in the base is never needed (S_0 is read in frame 0)
+    for ((j, &qi), (r, p)) in chain
+        .iter()
+        .zip(q)
+        .zip(
+            data.local_rotation
+                .iter_mut()
+                .zip(data.local_translation.iter_mut()),
+        )
+        .skip(1)
+    {
         (*r, *p) = j.transform(qi);
     }
     let (r, p) = (&data.local_rotation, &data.local_translation);
