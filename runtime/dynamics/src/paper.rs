@@ -1,9 +1,14 @@
-//! The reference path: section 2.2 of the paper, equation by equation, with dense matrices.
+//! The reference path: section 2.2 of the paper, equation by equation.
 //!
 //! Nothing here is fast and nothing is clever: every across and through variable of both graphs
 //! is formed explicitly from the graph matrices of [`crate::graph`] (`P^-1` is a general dense
-//! inverse, the products are Kronecker-expanded block products), so that the fast path of
-//! [`crate::algo`] can be checked against it (`tests/reference_path.rs`, agreement 1e-12).
+//! inverse, applied entry by entry), so that the fast path of [`crate::algo`] can be checked
+//! against it (`tests/reference_path.rs`, agreement 1e-12).
+//!
+//! The procedure is generic over its number type ([`GraphScalar`]): `f64` here, and symbolic
+//! expressions in `tellegen-closed-form`, which derives the closed-form equations of motion by
+//! running these same functions on symbols. The model's numbers enter through [`Parameters`],
+//! the joint coordinates through [`Coordinate`] (a revolute joint by its cosine and sine).
 //!
 //! Conventions (the consistent form, see the deviations in [`crate::graph`]):
 //! * across variables: G_p branches carry positions of the vertices from `O0` (their rates are
@@ -15,41 +20,140 @@
 //! * vectors in world axes; index vectors are 0-based in code (vertex `k` of the paper is entry
 //!   `k-1` of a branch vector, chord `2n+k` is entry `k-1` of a chord vector).
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use std::ops::Neg;
+
+use nalgebra::{
+    ClosedAddAssign, ClosedMulAssign, ClosedSubAssign, DMatrix, DVector, Matrix3, Scalar, Vector3,
+};
+use num_traits::{One, Zero};
 
 use crate::data::{ExternalWrench, Wrench};
 use crate::error::{Error, Result};
 use crate::graph::EnergyGraph;
 use crate::model::{JointKind, Model};
 
+/// The number type of the procedure: `f64`, or a symbolic expression (the closed form).
+pub trait GraphScalar:
+    Scalar
+    + Copy
+    + Zero
+    + One
+    + ClosedAddAssign
+    + ClosedSubAssign
+    + ClosedMulAssign
+    + Neg<Output = Self>
+{
+    /// A number as a scalar (graph-matrix entries, numeric model parameters).
+    fn constant(x: f64) -> Self;
+}
+
+impl GraphScalar for f64 {
+    fn constant(x: f64) -> f64 {
+        x
+    }
+}
+
+/// One joint coordinate as the procedure uses it: its value (the displacement of a prismatic
+/// joint) and, for a revolute joint, the cosine and sine of its angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coordinate<T> {
+    pub value: T,
+    pub cos: T,
+    pub sin: T,
+}
+
+impl Coordinate<f64> {
+    pub fn of(q: f64) -> Self {
+        let (sin, cos) = q.sin_cos();
+        Coordinate { value: q, cos, sin }
+    }
+}
+
+fn coordinates(q: &[f64]) -> Vec<Coordinate<f64>> {
+    q.iter().map(|&x| Coordinate::of(x)).collect()
+}
+
+/// One joint's numbers. Axes and placement rotations are geometry and stay numbers; lengths,
+/// masses, centres of mass and inertias are scalars of the procedure (they may be symbols).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointParameters<T> {
+    pub kind: JointKind,
+    /// Unit joint axis, joint frame i.
+    pub axis: Vector3<f64>,
+    /// Placement rotation of joint frame i in frame i-1 at `q_i = 0`.
+    pub rotation: Matrix3<f64>,
+    /// Placement translation (origin of frame i in frame i-1 at `q_i = 0`).
+    pub translation: Vector3<T>,
+    pub mass: T,
+    /// Centre of mass, joint frame i.
+    pub com: Vector3<T>,
+    /// Inertia about the centre of mass, joint-frame axes.
+    pub inertia_com: Matrix3<T>,
+}
+
+/// The model's numbers as scalars of the procedure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parameters<T> {
+    pub joints: Vec<JointParameters<T>>,
+    /// Gravity, world frame.
+    pub gravity: Vector3<T>,
+}
+
+impl<T: GraphScalar> Parameters<T> {
+    /// Every number of the model as a constant.
+    pub fn of(model: &Model) -> Self {
+        let c = |x: &f64| T::constant(*x);
+        Parameters {
+            joints: model
+                .joints
+                .iter()
+                .map(|j| JointParameters {
+                    kind: j.kind,
+                    axis: j.axis.into_inner(),
+                    rotation: j.placement.rotation.to_rotation_matrix().into_inner(),
+                    translation: j.placement.translation.vector.map(|x| c(&x)),
+                    mass: c(&j.body.mass),
+                    com: j.body.com.map(|x| c(&x)),
+                    inertia_com: j.body.inertia_com.map(|x| c(&x)),
+                })
+                .collect(),
+            gravity: model.gravity.map(|x| c(&x)),
+        }
+    }
+
+    pub fn nv(&self) -> usize {
+        self.joints.len()
+    }
+}
+
 /// Every across and through variable of both graphs for one state.
 #[derive(Debug, Clone)]
-pub struct GraphVariables {
+pub struct GraphVariables<T = f64> {
     /// World rotation of each link (orientation kinematics; G_r carries only its rates).
-    pub rotation: Vec<Matrix3<f64>>,
+    pub rotation: Vec<Matrix3<T>>,
     /// World joint axes `e_3^(i)`.
-    pub axis: Vec<Vector3<f64>>,
+    pub axis: Vec<Vector3<T>>,
     /// G_p branch across variables: positions of the 2n vertices.
-    pub x_b_p: Vec<Vector3<f64>>,
+    pub x_b_p: Vec<Vector3<T>>,
     /// G_p chord across variables `rho_k` (2n-1).
-    pub x_c_p: Vec<Vector3<f64>>,
+    pub x_c_p: Vec<Vector3<T>>,
     /// Rates of the above.
-    pub xd_b_p: Vec<Vector3<f64>>,
-    pub xd_c_p: Vec<Vector3<f64>>,
-    pub xdd_b_p: Vec<Vector3<f64>>,
-    pub xdd_c_p: Vec<Vector3<f64>>,
+    pub xd_b_p: Vec<Vector3<T>>,
+    pub xd_c_p: Vec<Vector3<T>>,
+    pub xdd_b_p: Vec<Vector3<T>>,
+    pub xdd_c_p: Vec<Vector3<T>>,
     /// G_r: angular velocities of the vertices and relative ones of the chords, and their rates.
-    pub xd_b_r: Vec<Vector3<f64>>,
-    pub xd_c_r: Vec<Vector3<f64>>,
-    pub xdd_b_r: Vec<Vector3<f64>>,
-    pub xdd_c_r: Vec<Vector3<f64>>,
+    pub xd_b_r: Vec<Vector3<T>>,
+    pub xd_c_r: Vec<Vector3<T>>,
+    pub xdd_b_r: Vec<Vector3<T>>,
+    pub xdd_c_r: Vec<Vector3<T>>,
     /// Through variables: branches (entry 0 = base reaction on branch 1), chords, external chords.
-    pub y_b_p: Vec<Vector3<f64>>,
-    pub y_c_p: Vec<Vector3<f64>>,
-    pub y_e_p: Vec<Vector3<f64>>,
-    pub y_b_r: Vec<Vector3<f64>>,
-    pub y_c_r: Vec<Vector3<f64>>,
-    pub y_e_r: Vec<Vector3<f64>>,
+    pub y_b_p: Vec<Vector3<T>>,
+    pub y_c_p: Vec<Vector3<T>>,
+    pub y_e_p: Vec<Vector3<T>>,
+    pub y_b_r: Vec<Vector3<T>>,
+    pub y_c_r: Vec<Vector3<T>>,
+    pub y_e_r: Vec<Vector3<T>>,
 }
 
 /// The result of the reference inverse dynamics.
@@ -61,34 +165,40 @@ pub struct ReferenceSolution {
     pub variables: GraphVariables,
 }
 
-/// `M (x) I_3`: a scalar graph matrix acting on stacked 3-vectors.
-fn kron3(m: &DMatrix<f64>) -> DMatrix<f64> {
-    DMatrix::from_fn(3 * m.nrows(), 3 * m.ncols(), |r, c| {
-        if r % 3 == c % 3 {
-            m[(r / 3, c / 3)]
-        } else {
-            0.0
-        }
-    })
-}
-
-fn stack(v: &[Vector3<f64>]) -> DVector<f64> {
-    DVector::from_iterator(3 * v.len(), v.iter().flat_map(|x| x.iter().copied()))
-}
-
-fn unstack(v: &DVector<f64>) -> Vec<Vector3<f64>> {
-    (0..v.len() / 3)
-        .map(|k| Vector3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]))
+/// `(M (x) I_3) x` for stacked 3-vectors, entry by entry (zero entries skipped, `+-1` without a
+/// product). Each row is summed from the end where consecutive rows of a triangular `M` overlap
+/// (ascending columns for a lower-triangular `M`, descending otherwise), so that for a symbolic
+/// scalar the suffix and prefix sums of `P^-1` and `P^-T` share their partial sums.
+fn apply<T: GraphScalar>(m: &DMatrix<f64>, x: &[Vector3<T>]) -> Vec<Vector3<T>> {
+    let lower = m.upper_triangle() == m.lower_triangle().upper_triangle();
+    (0..m.nrows())
+        .map(|r| {
+            let mut sum = Vector3::zeros();
+            let mut add = |c: usize| {
+                let k = m[(r, c)];
+                if k == 1.0 {
+                    sum += x[c];
+                } else if k == -1.0 {
+                    sum -= x[c];
+                } else if k != 0.0 {
+                    sum += x[c] * T::constant(k);
+                }
+            };
+            if lower {
+                (0..m.ncols()).for_each(&mut add);
+            } else {
+                (0..m.ncols()).rev().for_each(&mut add);
+            }
+            sum
+        })
         .collect()
 }
 
-/// `(M (x) I_3) x` for stacked 3-vectors.
-fn apply(m: &DMatrix<f64>, x: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-    unstack(&(kron3(m) * stack(x)))
-}
+/// One 3-vector per branch or chord.
+type Stacked<T> = Vec<Vector3<T>>;
 
 /// `[first; rest]`.
-fn prepend(first: Vector3<f64>, rest: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+fn prepend<T: GraphScalar>(first: Vector3<T>, rest: &[Vector3<T>]) -> Vec<Vector3<T>> {
     std::iter::once(first).chain(rest.iter().copied()).collect()
 }
 
@@ -120,45 +230,64 @@ impl Matrices {
     }
 }
 
+fn constant<T: GraphScalar>(m: &Matrix3<f64>) -> Matrix3<T> {
+    m.map(T::constant)
+}
+
+/// The rotation by a joint angle about the unit axis `a`, from its cosine and sine (Rodrigues:
+/// `R = c (1 - a a^T) + s [a]x + a a^T`).
+fn axis_rotation<T: GraphScalar>(a: &Vector3<f64>, x: &Coordinate<T>) -> Matrix3<T> {
+    let aa = a * a.transpose();
+    let k = a.cross_matrix();
+    Matrix3::from_fn(|r, c| {
+        let delta = if r == c { 1.0 } else { 0.0 };
+        x.cos * T::constant(delta - aa[(r, c)])
+            + x.sin * T::constant(k[(r, c)])
+            + T::constant(aa[(r, c)])
+    })
+}
+
 /// Link orientations `R_i` and world axes (the rotational part of forward kinematics).
-pub fn link_orientations(model: &Model, q: &[f64]) -> (Vec<Matrix3<f64>>, Vec<Vector3<f64>>) {
+pub fn link_orientations<T: GraphScalar>(
+    p: &Parameters<T>,
+    x: &[Coordinate<T>],
+) -> (Vec<Matrix3<T>>, Vec<Vector3<T>>) {
     let mut r = Matrix3::identity();
-    let mut rot = Vec::with_capacity(q.len());
-    let mut axes = Vec::with_capacity(q.len());
-    for (j, &qi) in model.joints.iter().zip(q) {
-        let pl = j.placement.rotation.to_rotation_matrix().into_inner();
-        let jr = match j.kind {
-            JointKind::Revolute => nalgebra::Rotation3::from_axis_angle(&j.axis, qi).into_inner(),
-            JointKind::Prismatic => Matrix3::identity(),
-        };
-        r = r * pl * jr;
+    let mut rot = Vec::with_capacity(x.len());
+    let mut axes = Vec::with_capacity(x.len());
+    for (j, xi) in p.joints.iter().zip(x) {
+        r *= constant(&j.rotation);
+        if j.kind == JointKind::Revolute {
+            r *= axis_rotation(&j.axis, xi);
+        }
         rot.push(r);
-        axes.push(r * j.axis.into_inner());
+        axes.push(r * j.axis.map(T::constant));
     }
     (rot, axes)
 }
 
 /// (9) for G_p positions: the chord across variables `rho_k` (world), and the position of the
 /// base contact point `C_{0,1}` (the across variable of branch 1).
-pub fn eq9_chord_vectors(
-    model: &Model,
-    q: &[f64],
-    rot: &[Matrix3<f64>],
-) -> (Vector3<f64>, Vec<Vector3<f64>>) {
-    let n = model.nv();
+pub fn eq9_chord_vectors<T: GraphScalar>(
+    p: &Parameters<T>,
+    x: &[Coordinate<T>],
+    rot: &[Matrix3<T>],
+) -> (Vector3<T>, Vec<Vector3<T>>) {
+    let n = p.nv();
     // placement translation of joint i+1 in frame i, moved along its axis if prismatic
     let offset = |i: usize| {
-        let j = &model.joints[i];
-        let t = j.placement.translation.vector;
+        let j = &p.joints[i];
         match j.kind {
-            JointKind::Revolute => t,
-            JointKind::Prismatic => t + j.placement.rotation * j.axis.into_inner() * q[i],
+            JointKind::Revolute => j.translation,
+            JointKind::Prismatic => {
+                j.translation + (j.rotation * j.axis).map(T::constant) * x[i].value
+            }
         }
     };
     let base = offset(0);
     let mut rho = Vec::with_capacity(2 * n - 1);
     for i in 0..n {
-        let c = rot[i] * model.joints[i].body.com;
+        let c = rot[i] * p.joints[i].com;
         rho.push(-c); // chord C_i -> C_{i-1,i}
         if i + 1 < n {
             rho.push(rot[i] * offset(i + 1) - c); // chord C_i -> C_{i,i+1}
@@ -169,22 +298,26 @@ pub fn eq9_chord_vectors(
 
 /// (28) for G_p and (30) for G_r: branch across variables from the chord ones,
 /// `X_b = -P^-T [X_b,1; X_c]` (the across variable of branch 1 is an input: the base point).
-pub fn eq28_30_branch_across(
+pub fn eq28_30_branch_across<T: GraphScalar>(
     p_hat_inv_t: &DMatrix<f64>,
-    first: Vector3<f64>,
-    chords: &[Vector3<f64>],
-) -> Vec<Vector3<f64>> {
+    first: Vector3<T>,
+    chords: &[Vector3<T>],
+) -> Vec<Vector3<T>> {
     apply(&(-p_hat_inv_t), &prepend(first, chords))
 }
 
 /// (31)-(32): chord across rates of G_r, `X'_c^r = -S Q'` (chord `C_i -> C_{i-1,i}` carries
 /// `w_{i-1} - w_i = -q'_i e_3^(i)` for a revolute joint; the other chords are zero).
 /// The sign is the paper's `S Q'` with the chord directions of Figure 3.
-pub fn eq31_32_joint_rates(model: &Model, axes: &[Vector3<f64>], qd: &[f64]) -> Vec<Vector3<f64>> {
-    let n = model.nv();
+pub fn eq31_32_joint_rates<T: GraphScalar>(
+    p: &Parameters<T>,
+    axes: &[Vector3<T>],
+    qd: &[T],
+) -> Vec<Vector3<T>> {
+    let n = p.nv();
     let mut x = vec![Vector3::zeros(); 2 * n - 1];
     for i in 0..n {
-        if model.joints[i].kind == JointKind::Revolute {
+        if p.joints[i].kind == JointKind::Revolute {
             x[2 * i] = -axes[i] * qd[i];
         }
     }
@@ -195,16 +328,16 @@ pub fn eq31_32_joint_rates(model: &Model, axes: &[Vector3<f64>], qd: &[f64]) -> 
 /// i-1, which shows on branch 1 (i = 1) or on chord `C_{i-1} -> C_{i-1,i}`. Returns the branch-1
 /// entry and the chord entries (zero for revolute joints). This extends (20), which the paper
 /// gives for revolute joints only.
-fn sliding(
-    model: &Model,
-    axes: &[Vector3<f64>],
-    rate: &[f64],
-) -> (Vector3<f64>, Vec<Vector3<f64>>) {
-    let n = model.nv();
+fn sliding<T: GraphScalar>(
+    p: &Parameters<T>,
+    axes: &[Vector3<T>],
+    rate: &[T],
+) -> (Vector3<T>, Vec<Vector3<T>>) {
+    let n = p.nv();
     let mut chords = vec![Vector3::zeros(); 2 * n - 1];
     let mut first = Vector3::zeros();
     for i in 0..n {
-        if model.joints[i].kind == JointKind::Prismatic {
+        if p.joints[i].kind == JointKind::Prismatic {
             if i == 0 {
                 first = axes[0] * rate[0];
             } else {
@@ -217,12 +350,12 @@ fn sliding(
 
 /// (20): G_p chord across rates from G_r branch ones, `rho'_k = w_tail(k) x rho_k` with
 /// `w_tail = P*^T X'_b^r` (plus the sliding of prismatic joints).
-pub fn eq20_connection_rates(
+pub fn eq20_connection_rates<T: GraphScalar>(
     p_star_t: &DMatrix<f64>,
-    rho: &[Vector3<f64>],
-    xd_b_r: &[Vector3<f64>],
-    slide: &[Vector3<f64>],
-) -> Vec<Vector3<f64>> {
+    rho: &[Vector3<T>],
+    xd_b_r: &[Vector3<T>],
+    slide: &[Vector3<T>],
+) -> Vec<Vector3<T>> {
     let w_tail = apply(p_star_t, xd_b_r);
     w_tail
         .iter()
@@ -233,11 +366,14 @@ pub fn eq20_connection_rates(
 }
 
 /// (17): `M_T X''_b^p = -Y_b^p`, masses on the mass-centre vertices, zero on contact points.
-pub fn eq17_terminal_forces(model: &Model, xdd_b_p: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+pub fn eq17_terminal_forces<T: GraphScalar>(
+    p: &Parameters<T>,
+    xdd_b_p: &[Vector3<T>],
+) -> Vec<Vector3<T>> {
     (0..xdd_b_p.len())
         .map(|k| {
             if k % 2 == 1 {
-                -xdd_b_p[k] * model.joints[k / 2].body.mass
+                -xdd_b_p[k] * p.joints[k / 2].mass
             } else {
                 Vector3::zeros()
             }
@@ -246,17 +382,17 @@ pub fn eq17_terminal_forces(model: &Model, xdd_b_p: &[Vector3<f64>]) -> Vec<Vect
 }
 
 /// (18): `I_T X'_b^r = -Y_b^r`, `I_T = I d/dt + w x I w` with the world inertia about `C_i`.
-pub fn eq18_terminal_torques(
-    model: &Model,
-    rot: &[Matrix3<f64>],
-    xd_b_r: &[Vector3<f64>],
-    xdd_b_r: &[Vector3<f64>],
-) -> Vec<Vector3<f64>> {
+pub fn eq18_terminal_torques<T: GraphScalar>(
+    p: &Parameters<T>,
+    rot: &[Matrix3<T>],
+    xd_b_r: &[Vector3<T>],
+    xdd_b_r: &[Vector3<T>],
+) -> Vec<Vector3<T>> {
     (0..xd_b_r.len())
         .map(|k| {
             if k % 2 == 1 {
                 let i = k / 2;
-                let iw = rot[i] * model.joints[i].body.inertia_com * rot[i].transpose();
+                let iw = rot[i] * p.joints[i].inertia_com * rot[i].transpose();
                 let w = xd_b_r[k];
                 -(iw * xdd_b_r[k] + w.cross(&(iw * w)))
             } else {
@@ -268,93 +404,114 @@ pub fn eq18_terminal_torques(
 
 /// (25): `[Y_1; Y_c] = P^-1 (Y_b' - E Y_e)` with `Y_b'` the branch through variables whose
 /// branch-1 entry (the unknown base force) is moved to the left. Returns `(Y_1, Y_c)`.
-pub fn eq25_cut_set(
+pub fn eq25_cut_set<T: GraphScalar>(
     p_hat_inv: &DMatrix<f64>,
     e: &DMatrix<f64>,
-    y_b: &[Vector3<f64>],
-    y_e: &[Vector3<f64>],
-    extra: Option<&[Vector3<f64>]>,
-) -> (Vector3<f64>, Vec<Vector3<f64>>) {
-    let mut rhs = stack(y_b) - kron3(e) * stack(y_e);
+    y_b: &[Vector3<T>],
+    y_e: &[Vector3<T>],
+    extra: Option<&[Vector3<T>]>,
+) -> (Vector3<T>, Vec<Vector3<T>>) {
+    let e_y = apply(e, y_e);
+    let mut rhs: Vec<Vector3<T>> = y_b.iter().zip(&e_y).map(|(b, e)| b - e).collect();
     if let Some(x) = extra {
-        rhs -= stack(x);
+        for (r, x) in rhs.iter_mut().zip(x) {
+            *r -= x;
+        }
     }
-    rhs.fixed_rows_mut::<3>(0).fill(0.0);
-    let u = unstack(&(kron3(p_hat_inv) * rhs));
+    rhs[0] = Vector3::zeros();
+    let u = apply(p_hat_inv, &rhs);
     (u[0], u[1..].to_vec())
 }
 
 /// (19): the moments of the G_p chord through variables about the mass centres,
 /// `rho_k x Y_c,k^p`, which enter the G_r cut-set at the mass-centre vertices through `P*`.
-pub fn eq19_connection_moments(rho: &[Vector3<f64>], y_c_p: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+pub fn eq19_connection_moments<T: GraphScalar>(
+    rho: &[Vector3<T>],
+    y_c_p: &[Vector3<T>],
+) -> Vec<Vector3<T>> {
     rho.iter().zip(y_c_p).map(|(r, y)| r.cross(y)).collect()
 }
 
 /// (27): `[Y_1^r; Y_c^r] = P^-1 (Y_b^r' - E Y_e^r - P* (rho x Y_c^p))`.
-pub fn eq27_cut_set_torques(
+pub fn eq27_cut_set_torques<T: GraphScalar>(
     p_hat_inv: &DMatrix<f64>,
     e: &DMatrix<f64>,
     p_star: &DMatrix<f64>,
-    y_b_r: &[Vector3<f64>],
-    y_e_r: &[Vector3<f64>],
-    connection: &[Vector3<f64>],
-) -> (Vector3<f64>, Vec<Vector3<f64>>) {
+    y_b_r: &[Vector3<T>],
+    y_e_r: &[Vector3<T>],
+    connection: &[Vector3<T>],
+) -> (Vector3<T>, Vec<Vector3<T>>) {
     let extra = apply(p_star, connection);
     eq25_cut_set(p_hat_inv, e, y_b_r, y_e_r, Some(&extra))
 }
 
+/// External loads on the mass centres, world frame: a force and a couple per link.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Load<T> {
+    pub force: Vector3<T>,
+    pub couple: Vector3<T>,
+}
+
+fn loads(f_ext: Option<&[ExternalWrench]>) -> Option<Vec<Load<f64>>> {
+    f_ext.map(|f| {
+        f.iter()
+            .map(|w| Load {
+                force: w.force,
+                couple: w.couple,
+            })
+            .collect()
+    })
+}
+
 /// Steps 1-7 of section 2.2.4 for one state: all variables of both graphs.
-fn solve_graph(
-    m: &Matrices,
-    model: &Model,
-    q: &[f64],
-    qd: &[f64],
-    qdd: &[f64],
-    f_ext: Option<&[ExternalWrench]>,
-) -> GraphVariables {
-    let n = model.nv();
-    let (rot, axes) = link_orientations(model, q);
+pub fn solve_graph<T: GraphScalar>(
+    p: &Parameters<T>,
+    x: &[Coordinate<T>],
+    qd: &[T],
+    qdd: &[T],
+    f_ext: Option<&[Load<T>]>,
+) -> GraphVariables<T> {
+    let n = p.nv();
+    let m = Matrices::new(n);
+    let revolute = |i: usize| p.joints[i].kind == JointKind::Revolute;
+    let (rot, axes) = link_orientations(p, x);
     // positions
-    let (base, x_c_p) = eq9_chord_vectors(model, q, &rot);
+    let (base, x_c_p) = eq9_chord_vectors(p, x, &rot);
     let x_b_p = eq28_30_branch_across(&m.p_hat_inv_t, base, &x_c_p);
     // velocities: G_r first (31)-(32), (30); then G_p through the connection (20), (28)
-    let xd_c_r = eq31_32_joint_rates(model, &axes, qd);
+    let xd_c_r = eq31_32_joint_rates(p, &axes, qd);
     let xd_b_r = eq28_30_branch_across(&m.p_hat_inv_t, Vector3::zeros(), &xd_c_r);
-    let (slide0, slide) = sliding(model, &axes, qd);
+    let (slide0, slide) = sliding(p, &axes, qd);
     let xd_c_p = eq20_connection_rates(&m.p_star_t, &x_c_p, &xd_b_r, &slide);
     let xd_b_p = eq28_30_branch_across(&m.p_hat_inv_t, slide0, &xd_c_p);
     // accelerations: the time derivatives of the same relations. The axis of joint i is fixed in
     // link i-1, whose angular velocity is that of the contact vertex C_{i-1,i}.
-    let mut xdd_c_r = eq31_32_joint_rates(model, &axes, qdd);
-    for i in 0..n {
-        if model.joints[i].kind == JointKind::Revolute {
-            xdd_c_r[2 * i] -= xd_b_r[2 * i].cross(&axes[i]) * qd[i];
-        }
+    let mut xdd_c_r = eq31_32_joint_rates(p, &axes, qdd);
+    for i in (0..n).filter(|&i| revolute(i)) {
+        xdd_c_r[2 * i] -= xd_b_r[2 * i].cross(&axes[i]) * qd[i];
     }
     let xdd_b_r = eq28_30_branch_across(&m.p_hat_inv_t, Vector3::zeros(), &xdd_c_r);
-    let (slide_d0, mut slide_d) = sliding(model, &axes, qdd);
-    for i in 1..n {
-        if model.joints[i].kind == JointKind::Prismatic {
-            slide_d[2 * i - 1] += xd_b_r[2 * i].cross(&axes[i]) * qd[i];
-        }
+    let (slide_d0, mut slide_d) = sliding(p, &axes, qdd);
+    for i in (1..n).filter(|&i| !revolute(i)) {
+        slide_d[2 * i - 1] += xd_b_r[2 * i].cross(&axes[i]) * qd[i];
     }
     let w_tail = apply(&m.p_star_t, &xd_b_r);
-    let xdd_c_p: Vec<Vector3<f64>> = eq20_connection_rates(&m.p_star_t, &x_c_p, &xdd_b_r, &slide_d)
+    let xdd_c_p: Vec<Vector3<T>> = eq20_connection_rates(&m.p_star_t, &x_c_p, &xdd_b_r, &slide_d)
         .iter()
         .enumerate()
         .map(|(k, a)| a + w_tail[k].cross(&xd_c_p[k]))
         .collect();
     let xdd_b_p = eq28_30_branch_across(&m.p_hat_inv_t, slide_d0, &xdd_c_p);
     // terminal equations and external chords
-    let y_b_p = eq17_terminal_forces(model, &xdd_b_p);
-    let y_b_r = eq18_terminal_torques(model, &rot, &xd_b_r, &xdd_b_r);
-    let y_e_p: Vec<Vector3<f64>> = (0..n)
+    let y_b_p = eq17_terminal_forces(p, &xdd_b_p);
+    let y_b_r = eq18_terminal_torques(p, &rot, &xd_b_r, &xdd_b_r);
+    let y_e_p: Vec<Vector3<T>> = (0..n)
         .map(|i| {
-            model.gravity * model.joints[i].body.mass
-                + f_ext.map_or(Vector3::zeros(), |f| f[i].force)
+            let g = p.gravity * p.joints[i].mass;
+            f_ext.map_or(g, |f| g + f[i].force)
         })
         .collect();
-    let y_e_r: Vec<Vector3<f64>> = (0..n)
+    let y_e_r: Vec<Vector3<T>> = (0..n)
         .map(|i| f_ext.map_or(Vector3::zeros(), |f| f[i].couple))
         .collect();
     // cut-set equations
@@ -388,21 +545,32 @@ fn solve_graph(
     }
 }
 
+/// The reaction at one contact point `C_{i-1,i}`: force and moment exerted on link i by link
+/// i-1, in joint frame i (see [`crate::joint_reactions`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reaction<T> {
+    pub force: Vector3<T>,
+    pub moment: Vector3<T>,
+}
+
 /// (32) applied to the through variables, step 7: drive torques are the projections of the
 /// reactions at `C_{i-1,i}` on the joint axes; the reactions themselves in joint frames.
-fn drive_and_reactions(model: &Model, v: &GraphVariables) -> (DVector<f64>, Vec<Wrench>) {
-    let n = model.nv();
-    let mut tau = DVector::zeros(n);
+pub fn drive_and_reactions<T: GraphScalar>(
+    p: &Parameters<T>,
+    v: &GraphVariables<T>,
+) -> (Vec<T>, Vec<Reaction<T>>) {
+    let n = p.nv();
+    let mut tau = Vec::with_capacity(n);
     let mut reactions = Vec::with_capacity(n);
     for i in 0..n {
         let force = -v.y_c_p[2 * i];
         let moment = -v.y_c_r[2 * i];
-        tau[i] = match model.joints[i].kind {
+        tau.push(match p.joints[i].kind {
             JointKind::Revolute => v.axis[i].dot(&moment),
             JointKind::Prismatic => v.axis[i].dot(&force),
-        };
+        });
         let rt = v.rotation[i].transpose();
-        reactions.push(Wrench {
+        reactions.push(Reaction {
             force: rt * force,
             moment: rt * moment,
         });
@@ -432,68 +600,87 @@ pub fn inverse_dynamics(
     f_ext: Option<&[ExternalWrench]>,
 ) -> Result<ReferenceSolution> {
     check_len(model, &[("q", q), ("qd", qd), ("qdd", qdd)])?;
-    let m = Matrices::new(model.nv());
-    let variables = solve_graph(&m, model, q, qd, qdd, f_ext);
-    let (tau, reactions) = drive_and_reactions(model, &variables);
+    let p = Parameters::of(model);
+    let variables = solve_graph(&p, &coordinates(q), qd, qdd, loads(f_ext).as_deref());
+    let (tau, reactions) = drive_and_reactions(&p, &variables);
     Ok(ReferenceSolution {
-        tau,
-        reactions,
+        tau: DVector::from_vec(tau),
+        reactions: reactions
+            .into_iter()
+            .map(|r| Wrench {
+                force: r.force,
+                moment: r.moment,
+            })
+            .collect(),
         variables,
     })
 }
 
 /// (33), left side: `A = (S P^-1) I (S P^-1)^T + (S P^-1 P* x diag X_c^p) P^-1 m P^-T (...)^T`,
 /// formed as `J_w^T I J_w + J_v^T m J_v` with the Jacobians of the branch across rates,
-/// `J_w = P^-T [0; S]` and `J_v = -P^-T [sigma_1; -diag(rho x) P*^T J_w + Sigma]`.
+/// `J_w = P^-T [0; S]` and `J_v = -P^-T [sigma_1; -diag(rho x) P*^T J_w + Sigma]`, column by
+/// column (one column per joint).
+pub fn eq33_mass_matrix_of<T: GraphScalar>(p: &Parameters<T>, x: &[Coordinate<T>]) -> DMatrix<T> {
+    let n = p.nv();
+    let m = Matrices::new(n);
+    let (rot, axes) = link_orientations(p, x);
+    let (_, rho) = eq9_chord_vectors(p, x, &rot);
+    let nb = 2 * n;
+    let columns: Vec<(Stacked<T>, Stacked<T>)> = (0..n)
+        .map(|i| {
+            // [0; S] and the sliding matrix Sigma: block entries indexed like the columns of P^
+            let mut s = vec![Vector3::zeros(); nb];
+            let mut sigma = vec![Vector3::zeros(); nb];
+            match p.joints[i].kind {
+                JointKind::Revolute => s[2 * i + 1] = axes[i],
+                JointKind::Prismatic => sigma[if i == 0 { 0 } else { 2 * i }] = axes[i],
+            }
+            let j_w = apply(&m.p_hat_inv_t, &s);
+            let w_tail = apply(&m.p_star_t, &j_w);
+            let mut v = sigma;
+            for (k, (r, w)) in rho.iter().zip(&w_tail).enumerate() {
+                v[k + 1] -= r.cross(w);
+            }
+            let j_v = apply(&m.p_hat_inv_t, &v).into_iter().map(|x| -x).collect();
+            (j_w, j_v)
+        })
+        .collect();
+    let inertia: Vec<Matrix3<T>> = (0..n)
+        .map(|b| rot[b] * p.joints[b].inertia_com * rot[b].transpose())
+        .collect();
+    DMatrix::from_fn(n, n, |i, j| {
+        let (w_i, v_i) = &columns[i];
+        let (w_j, v_j) = &columns[j];
+        (0..n).fold(T::zero(), |a, b| {
+            let k = 2 * b + 1;
+            a + w_i[k].dot(&(inertia[b] * w_j[k])) + v_i[k].dot(&v_j[k]) * p.joints[b].mass
+        })
+    })
+}
+
+/// (33) for a numeric model.
 pub fn eq33_mass_matrix(model: &Model, q: &[f64]) -> Result<DMatrix<f64>> {
     check_len(model, &[("q", q)])?;
-    let n = model.nv();
-    let m = Matrices::new(n);
-    let (rot, axes) = link_orientations(model, q);
-    let (_, rho) = eq9_chord_vectors(model, q, &rot);
-    let nb = 2 * n;
-    // [0; S] and the sliding matrix Sigma, block rows indexed like the columns of P^
-    let mut s = DMatrix::zeros(3 * nb, n);
-    let mut sigma = DMatrix::zeros(3 * nb, n);
-    for i in 0..n {
-        match model.joints[i].kind {
-            JointKind::Revolute => s
-                .fixed_view_mut::<3, 1>(3 * (2 * i + 1), i)
-                .copy_from(&axes[i]),
-            JointKind::Prismatic => {
-                let row = if i == 0 { 0 } else { 3 * (2 * i) };
-                sigma.fixed_view_mut::<3, 1>(row, i).copy_from(&axes[i]);
-            }
-        }
-    }
-    let kinv_t = kron3(&m.p_hat_inv_t);
-    let j_w = &kinv_t * &s;
-    let w_tail = kron3(&m.p_star_t) * &j_w;
-    let mut rho_x = DMatrix::zeros(3 * nb, 3 * (nb - 1));
-    for (k, r) in rho.iter().enumerate() {
-        rho_x
-            .fixed_view_mut::<3, 3>(3 * (k + 1), 3 * k)
-            .copy_from(&(-r.cross_matrix()));
-    }
-    let j_v = -(&kinv_t * (&rho_x * w_tail + sigma));
-    let mut inertia = DMatrix::zeros(3 * nb, 3 * nb);
-    let mut mass = DMatrix::zeros(3 * nb, 3 * nb);
-    for i in 0..n {
-        let b = &model.joints[i].body;
-        let k = 3 * (2 * i + 1);
-        inertia
-            .fixed_view_mut::<3, 3>(k, k)
-            .copy_from(&(rot[i] * b.inertia_com * rot[i].transpose()));
-        mass.fixed_view_mut::<3, 3>(k, k)
-            .copy_from(&(Matrix3::identity() * b.mass));
-    }
-    Ok(j_w.transpose() * inertia * &j_w + j_v.transpose() * mass * &j_v)
+    Ok(eq33_mass_matrix_of(&Parameters::of(model), &coordinates(q)))
 }
 
 /// (33), right side (35): `B = T - h(q, q')`, the terms of the procedure without second
 /// derivatives moved to the right. (36)-(41) regroup these same terms; as printed they are not
 /// consistent (e.g. `B_1` changes sign between section 2.2.4 and 3.2.1, `Z_2` lacks a `diag`), so
 /// the reference forms them by running steps 1-7 with `q'' = 0`.
+pub fn eq35_right_hand_side_of<T: GraphScalar>(
+    p: &Parameters<T>,
+    x: &[Coordinate<T>],
+    qd: &[T],
+    tau: &[T],
+    f_ext: Option<&[Load<T>]>,
+) -> Vec<T> {
+    let zeros = vec![T::zero(); p.nv()];
+    let (h, _) = drive_and_reactions(p, &solve_graph(p, x, qd, &zeros, f_ext));
+    tau.iter().zip(h).map(|(&t, h)| t - h).collect()
+}
+
+/// (35) for a numeric model.
 pub fn eq35_right_hand_side(
     model: &Model,
     q: &[f64],
@@ -502,9 +689,14 @@ pub fn eq35_right_hand_side(
     f_ext: Option<&[ExternalWrench]>,
 ) -> Result<DVector<f64>> {
     check_len(model, &[("q", q), ("qd", qd), ("tau", tau)])?;
-    let zeros = vec![0.0; model.nv()];
-    let h = inverse_dynamics(model, q, qd, &zeros, f_ext)?.tau;
-    Ok(DVector::from_column_slice(tau) - h)
+    let b = eq35_right_hand_side_of(
+        &Parameters::of(model),
+        &coordinates(q),
+        qd,
+        tau,
+        loads(f_ext).as_deref(),
+    );
+    Ok(DVector::from_vec(b))
 }
 
 /// Forward dynamics `q'' = A^-1 B` (Cholesky of the reference `A`).
