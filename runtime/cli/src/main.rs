@@ -22,6 +22,8 @@ enum Command {
     Graph(commands::graph::Args),
     /// Evaluate the dynamics of a model at given states (JSON in, JSON out), for checks from outside.
     Dynamics(commands::dynamics::Args),
+    /// The equations of motion in closed form (text, LaTeX, or generated Rust / C).
+    ClosedForm(commands::closed_form::Args),
     /// The paper's experiment (section 3): the 3-DoF arm moves its gripper from A to B in 2 s.
     CaseStudy(commands::case_study::Args),
     /// Run the daemon set (bridge, torque process, planner) from a set file, or the embedded
@@ -54,6 +56,7 @@ fn main() -> anyhow::Result<()> {
         Command::Graph(a) => commands::graph::run(a),
         Command::Dynamics(a) => commands::dynamics::run(a),
         Command::CaseStudy(a) => commands::case_study::run(a),
+        Command::ClosedForm(a) => commands::closed_form::run(a),
         Command::Up(a) => commands::daemon::up(a),
         Command::Bridge(a) => commands::daemon::bridge(a),
         Command::Torque(a) => commands::daemon::torque(a),

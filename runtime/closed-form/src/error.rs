@@ -1,0 +1,20 @@
+/// Errors of the closed-form derivation and its printers.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(
+        "model `{model}` has {n} joints; the symbolic path takes at most {limit} \
+         (its expression graph grows as n^3, its expanded polynomials exponentially)"
+    )]
+    TooManyJoints {
+        model: String,
+        n: usize,
+        limit: usize,
+    },
+    #[error(
+        "the expanded form of {element} has more than {limit} terms: print the model as \
+         generated code (--format rust or c), which keeps the shared subexpressions"
+    )]
+    ExpansionTooLarge { element: String, limit: usize },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

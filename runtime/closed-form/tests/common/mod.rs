@@ -1,0 +1,61 @@
+//! The models whose generated code is checked in (`tests/generated/*.rs`), how each was made,
+//! and the comparison with the numeric core.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use tellegen_closed_form::codegen::{Language, generate};
+use tellegen_closed_form::{Options, ParamClass, derive};
+use tellegen_dynamics::{Model, Validation, load_model};
+
+/// `(module, model file, symbolic parameters)`.
+pub const CHECKED_IN: [(&str, &str, bool); 4] = [
+    ("paper_arm", "paper-arm.toml", false),
+    ("puma560", "puma560.toml", false),
+    ("scara", "scara.toml", false),
+    ("paper_arm_symbolic", "paper-arm.toml", true),
+];
+
+pub fn model(file: &str) -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models")
+        .join(file);
+    load_model(
+        &path,
+        Validation {
+            allow_degenerate_bodies: true,
+        },
+    )
+    .unwrap()
+}
+
+pub fn options(symbolic: bool) -> Options {
+    Options {
+        symbolic: if symbolic {
+            ParamClass::ALL.to_vec()
+        } else {
+            Vec::new()
+        },
+    }
+}
+
+pub fn source(file: &str, symbolic: bool, lang: Language, prefix: &str) -> String {
+    let cf = derive(&model(file), &options(symbolic)).unwrap();
+    generate(&cf, lang, prefix)
+}
+
+pub fn generated_path(module: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/generated")
+        .join(format!("{module}.rs"))
+}
+
+/// Largest difference relative to the largest magnitude of `b` (at least 1).
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
