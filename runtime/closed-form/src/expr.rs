@@ -152,11 +152,16 @@ impl Arena {
         } else {
             (a, b)
         };
-        if let (Some(c), Node::Mul(l, r)) = (self.constant_of(a), self.nodes[b as usize])
-            && let Some(d) = self.constant_of(l)
-        {
-            let cd = self.number(c * d);
-            return self.mul(cd, r);
+        if let (Some(c), Node::Mul(l, r)) = (self.constant_of(a), self.nodes[b as usize]) {
+            let inner = match (self.constant_of(l), self.constant_of(r)) {
+                (Some(d), _) => Some((d, r)),
+                (_, Some(d)) => Some((d, l)),
+                _ => None,
+            };
+            if let Some((d, x)) = inner {
+                let cd = self.number(c * d);
+                return self.mul(cd, x);
+            }
         }
         let (a, b) = if a <= b { (a, b) } else { (b, a) };
         self.intern(Node::Mul(a, b))
