@@ -13,10 +13,11 @@ use crate::error::{Error, Result};
 use crate::expr::{Arena, Expr, with_arena};
 use crate::symbols::{ParamClass, Symbol, Symbols};
 
-/// Longest chain the symbolic path takes. A 12-joint chain derives in about a second
-/// (BENCHMARKS.md); the limit keeps a mistaken input (a 60-joint test chain) from running for
-/// minutes and filling memory.
-pub const MAX_DOF: usize = 12;
+/// Longest chain the symbolic path takes. A 30-joint chain derives in about 0.15 s, but its
+/// `A` alone is some 90 000 shared operations (BENCHMARKS.md), and the work grows as n^3:
+/// beyond this the generated code stops being a sensible artefact, and the limit keeps a
+/// mistaken input from filling memory.
+pub const MAX_DOF: usize = 30;
 
 /// Numbers smaller than this (placement rotations of `+-90 deg` DH twists, the `1e-17` left by
 /// `cos(pi/2)`) are taken as exact zeros, and entries this close to `+-1` as `+-1`: the model

@@ -172,7 +172,7 @@ impl<'a> Expander<'a> {
                 }
                 Node::Mul(a, b) => {
                     let (pa, pb) = (&self.memo[&a], &self.memo[&b]);
-                    if pa.len().saturating_mul(pb.len()) > self.limit.saturating_mul(16) {
+                    if pa.len().saturating_mul(pb.len()) > self.limit.saturating_mul(4) {
                         return None;
                     }
                     let mut p = Poly::default();

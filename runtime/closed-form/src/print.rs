@@ -20,7 +20,7 @@ pub enum Notation {
 }
 
 /// Most terms an element (or a step on the way to it) may have in the printed form.
-pub const TERM_LIMIT: usize = 20_000;
+pub const TERM_LIMIT: usize = 5_000;
 
 /// A number with up to 6 significant digits.
 pub fn number(x: f64) -> String {

@@ -211,3 +211,29 @@ fn symbolic_paper_arm_is_the_papers_corrected_closed_form() {
         assert!(e < 1e-12, "B {e:e}: {b:?} vs {expected:?}");
     }
 }
+
+#[test]
+fn too_long_a_chain_is_refused_with_the_limit() {
+    let chain = tellegen_dynamics::sample::random_chain(tellegen_closed_form::MAX_DOF + 1, 0.0, 1);
+    let err = tellegen_closed_form::derive(&chain, &tellegen_closed_form::Options::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(&format!("at most {}", tellegen_closed_form::MAX_DOF)),
+        "{err}"
+    );
+}
+
+#[test]
+fn too_large_an_expansion_is_refused_not_printed() {
+    // a random 6-joint chain has no zero to fold: its expanded torques exceed the printer's
+    // limit, and the printer says so instead of running on
+    let chain = tellegen_dynamics::sample::random_chain(6, 0.0, 3);
+    let cf =
+        tellegen_closed_form::derive(&chain, &tellegen_closed_form::Options::default()).unwrap();
+    let err =
+        tellegen_closed_form::print::print(&cf, tellegen_closed_form::print::Notation::Text, false)
+            .unwrap_err()
+            .to_string();
+    assert!(err.contains("--format rust or c"), "{err}");
+}
