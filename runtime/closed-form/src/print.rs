@@ -11,6 +11,7 @@ use crate::derive::ClosedForm;
 use crate::error::{Error, Result};
 use crate::expr::AtomId;
 use crate::poly::{Expander, Monomial, Poly};
+use crate::symbols::Symbol;
 
 /// Output notation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -151,6 +152,95 @@ impl Printer<'_> {
         if s.is_empty() { "0".into() } else { s }
     }
 
+    /// The state monomials as printed factors, with the paper's angle sums: `k r cq_i cq_j - k r
+    /// sq_i sq_j` is written `k r c_ij` and `k r (sq_i cq_j + cq_i sq_j)` is `k r s_ij`, where
+    /// both terms are present with those coefficients (pairs of joints, taken greedily).
+    fn angle_sums(&self, states: Vec<(Monomial, Poly)>) -> Vec<(Vec<String>, Poly)> {
+        let symbols = &self.cf.symbols;
+        let mut cos = BTreeMap::new();
+        let mut sin = BTreeMap::new();
+        for (a, s) in symbols.iter() {
+            match s {
+                Symbol::Cos { joint } => {
+                    cos.insert(*joint, a);
+                }
+                Symbol::Sin { joint } => {
+                    sin.insert(*joint, a);
+                }
+                _ => {}
+            }
+        }
+        let index: BTreeMap<Monomial, usize> = states
+            .iter()
+            .enumerate()
+            .map(|(k, (m, _))| (m.clone(), k))
+            .collect();
+        let negated = |p: &Poly| Poly(p.0.iter().map(|(m, c)| (m.clone(), -c)).collect());
+        let mut used = vec![false; states.len()];
+        let mut out = Vec::new();
+        let sum = |kind: &str, i: usize, j: usize| match self.notation {
+            Notation::Text => format!("{kind}{}{}", i + 1, j + 1),
+            Notation::Latex => format!("{kind}_{{{}{}}}", i + 1, j + 1),
+        };
+        for (k, (m, coef)) in states.iter().enumerate() {
+            if used[k] {
+                continue;
+            }
+            let mut found = None;
+            'pairs: for (&i, &ci) in &cos {
+                for (&j, &cj) in cos.range(i + 1..) {
+                    let (si, sj) = (sin[&i], sin[&j]);
+                    let exp = |a| m.0.iter().find(|(x, _)| *x == a).map_or(0, |(_, e)| *e);
+                    let rest = |drop: [AtomId; 2]| {
+                        Monomial(
+                            m.0.iter()
+                                .filter(|(x, _)| !drop.contains(x))
+                                .copied()
+                                .collect(),
+                        )
+                    };
+                    let with = |r: &Monomial, add: [AtomId; 2]| {
+                        let mut v = r.0.clone();
+                        v.extend(add.map(|a| (a, 1)));
+                        v.sort_unstable();
+                        Monomial(v)
+                    };
+                    // (this term, its partner, partner's coefficient, the sum's name)
+                    let candidates = [
+                        ([ci, cj], [si, sj], negated(coef), "c"),
+                        ([si, cj], [ci, sj], coef.clone(), "s"),
+                        ([ci, sj], [si, cj], coef.clone(), "s"),
+                    ];
+                    for (this, other, want, kind) in candidates {
+                        if this.iter().any(|&a| exp(a) != 1) || other.iter().any(|&a| exp(a) != 0) {
+                            continue;
+                        }
+                        let r = rest(this);
+                        if let Some(&p) = index.get(&with(&r, other))
+                            && !used[p]
+                            && p != k
+                            && states[p].1 == want
+                        {
+                            found = Some((p, r, sum(kind, i, j)));
+                            break 'pairs;
+                        }
+                    }
+                }
+            }
+            used[k] = true;
+            match found {
+                Some((p, r, name)) => {
+                    used[p] = true;
+                    let mut f = self.monomial(&r);
+                    f.push(name);
+                    out.push((f, coef.clone()));
+                }
+                None => out.push((self.monomial(m), coef.clone())),
+            }
+        }
+        out
+    }
+
     /// An element: state monomials with their (parameter) coefficients.
     fn element(&self, p: &Poly) -> String {
         let symbols = &self.cf.symbols;
@@ -163,9 +253,8 @@ impl Printer<'_> {
         let mut states: Vec<(Monomial, Poly)> = by_state.into_iter().collect();
         states.sort_by(|a, b| (a.0.degree(), &a.0).cmp(&(b.0.degree(), &b.0)));
         let mut terms: Vec<(f64, Vec<String>)> = Vec::new();
-        for (state, coef) in &states {
-            let inner = self.parameter_terms(coef);
-            let sf = self.monomial(state);
+        for (sf, coef) in self.angle_sums(states) {
+            let inner = self.parameter_terms(&coef);
             if inner.len() == 1 {
                 let (c, mut f) = inner.into_iter().next().expect("one term");
                 f.extend(sf);

@@ -23,6 +23,41 @@ macro_rules! generated {
 }
 generated!(paper_arm, puma560, scara, paper_arm_symbolic);
 
+/// The printed closed form of the paper arm (the docs quote these files).
+#[test]
+fn checked_in_printed_forms_are_what_the_printer_makes() {
+    use tellegen_closed_form::print::{Notation, print};
+    let bless = std::env::var_os("TELLEGEN_BLESS").is_some();
+    for (file, symbolic, notation, out) in [
+        ("paper-arm.toml", false, Notation::Text, "paper_arm.txt"),
+        (
+            "paper-arm.toml",
+            true,
+            Notation::Text,
+            "paper_arm_symbolic.txt",
+        ),
+        (
+            "paper-arm.toml",
+            true,
+            Notation::Latex,
+            "paper_arm_symbolic.tex",
+        ),
+    ] {
+        let cf = tellegen_closed_form::derive(&model(file), &common::options(symbolic)).unwrap();
+        let now = print(&cf, notation, true).unwrap();
+        let path = generated_path("x").with_file_name(out);
+        if bless {
+            std::fs::write(&path, &now).unwrap();
+        }
+        let kept = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            kept == now,
+            "{} is stale: rerun with TELLEGEN_BLESS=1",
+            path.display()
+        );
+    }
+}
+
 #[test]
 fn checked_in_code_is_what_the_generator_makes() {
     let bless = std::env::var_os("TELLEGEN_BLESS").is_some();
