@@ -113,8 +113,52 @@ impl Arena {
             }
             _ => {}
         }
+        // like terms: c x + d x = (c + d) x
+        let (ca, xa) = self.scaled(a);
+        let (cb, xb) = self.scaled(b);
+        if xa == xb {
+            let c = self.number(ca + cb);
+            return self.mul(c, xa);
+        }
+        // and with the constant inside a product: (c x) y + (d y) x = (c + d) (x y)
+        if let (Some((ca, xa, ya)), Some((cb, xb, yb))) = (self.product(a), self.product(b))
+            && (xa, ya) == (xb, yb)
+        {
+            let p = self.mul(xa, ya);
+            let c = self.number(ca + cb);
+            return self.mul(c, p);
+        }
         let (a, b) = if a <= b { (a, b) } else { (b, a) };
         self.intern(Node::Add(a, b))
+    }
+
+    /// `id` as `c x y` (factors ordered) where a constant sits anywhere in a product of two.
+    fn product(&self, id: u32) -> Option<(f64, u32, u32)> {
+        let (c, x) = self.scaled(id);
+        let Node::Mul(l, r) = self.nodes[x as usize] else {
+            return None;
+        };
+        let (cl, l) = self.scaled(l);
+        let (cr, r) = self.scaled(r);
+        let (l, r) = if l <= r { (l, r) } else { (r, l) };
+        Some((c * cl * cr, l, r))
+    }
+
+    /// `id` as `c x` with a constant `c`: `x` itself is `1 x`, `-x` is `-1 x`.
+    fn scaled(&self, id: u32) -> (f64, u32) {
+        let (sign, x) = match self.nodes[id as usize] {
+            Node::Neg(x) => (-1.0, x),
+            _ => (1.0, id),
+        };
+        if let Node::Mul(l, r) = self.nodes[x as usize] {
+            if let Some(c) = self.constant_of(l) {
+                return (sign * c, r);
+            }
+            if let Some(c) = self.constant_of(r) {
+                return (sign * c, l);
+            }
+        }
+        (sign, x)
     }
 
     fn mul(&mut self, a: u32, b: u32) -> u32 {
@@ -308,8 +352,11 @@ mod tests {
             assert_eq!(Expr::constant(-2.0) * x, -(two * x));
             assert_eq!((-x) + (-y), -(x + y));
             assert_eq!(two + three, Expr::constant(5.0));
+            assert_eq!(two * x - x, x, "like terms collect");
+            assert_eq!(x + x, two * x);
+            assert_eq!(three * y - two * y, y);
         });
         // x, y, 2, 3, 6, -2, 5 and the few composite nodes: sharing keeps it small
-        assert!(arena.nodes().len() < 20, "{}", arena.nodes().len());
+        assert!(arena.nodes().len() < 30, "{}", arena.nodes().len());
     }
 }

@@ -365,6 +365,20 @@ pub fn eq20_connection_rates<T: GraphScalar>(
         .collect()
 }
 
+/// `R I R^T` of a symmetric `I`: the upper triangle, mirrored (the two triangles are the same
+/// numbers, and for symbols the same expressions).
+fn world_inertia<T: GraphScalar>(r: &Matrix3<T>, i: &Matrix3<T>) -> Matrix3<T> {
+    let ri = r * i;
+    let mut w = Matrix3::zeros();
+    for a in 0..3 {
+        for b in a..3 {
+            w[(a, b)] = ri.row(a).dot(&r.row(b));
+            w[(b, a)] = w[(a, b)];
+        }
+    }
+    w
+}
+
 /// (17): `M_T X''_b^p = -Y_b^p`, masses on the mass-centre vertices, zero on contact points.
 pub fn eq17_terminal_forces<T: GraphScalar>(
     p: &Parameters<T>,
@@ -392,7 +406,7 @@ pub fn eq18_terminal_torques<T: GraphScalar>(
         .map(|k| {
             if k % 2 == 1 {
                 let i = k / 2;
-                let iw = rot[i] * p.joints[i].inertia_com * rot[i].transpose();
+                let iw = world_inertia(&rot[i], &p.joints[i].inertia_com);
                 let w = xd_b_r[k];
                 -(iw * xdd_b_r[k] + w.cross(&(iw * w)))
             } else {
@@ -646,7 +660,7 @@ pub fn eq33_mass_matrix_of<T: GraphScalar>(p: &Parameters<T>, x: &[Coordinate<T>
         })
         .collect();
     let inertia: Vec<Matrix3<T>> = (0..n)
-        .map(|b| rot[b] * p.joints[b].inertia_com * rot[b].transpose())
+        .map(|b| world_inertia(&rot[b], &p.joints[b].inertia_com))
         .collect();
     DMatrix::from_fn(n, n, |i, j| {
         let (w_i, v_i) = &columns[i];

@@ -5,7 +5,7 @@
 pub const DOF: usize = 3;
 
 /// Inverse dynamics: the drive torques (forces) `T = A(q) q'' + h(q, q')`.
-/// 47 multiplications, 35 additions, 0 negations.
+/// 40 multiplications, 30 additions, 0 negations.
 pub fn inverse_dynamics(q: &[f64; 3], qd: &[f64; 3], qdd: &[f64; 3]) -> [f64; 3] {
     let cq2 = q[1].cos();
     let sq2 = q[1].sin();
@@ -19,29 +19,28 @@ pub fn inverse_dynamics(q: &[f64; 3], qd: &[f64; 3], qdd: &[f64; 3]) -> [f64; 3]
     let ddq3 = qdd[2];
     let v45 = cq2 * 0.05;
     let v46 = sq2 * 0.05;
-    let v51 = (cq2 * 0.1 - v45);
-    let v52 = (sq2 * 0.1 - v46);
-    let v53 = 0.05 * (cq2 * cq3 - sq2 * sq3);
-    let v54 = 0.05 * (sq2 * cq3 + cq2 * sq3);
-    let v65 = (dq1 + dq2);
-    let v66 = (dq3 + v65);
-    let v91 = (ddq1 + ddq2);
-    let v92 = (ddq3 + v91);
-    let v93 = ddq1 * 0.075;
-    let v106 = dq1 * dq1 * 0.075;
-    let v129 = ((v46 * v91 + v65 * v45 * v65) + (v106 + v106));
-    let v132 = ((v93 + v93) - (v65 * v46 * v65 - v45 * v91));
-    let v150 = 0.17 * ((v54 * v92 + v66 * v53 * v66) + ((v52 * v91 + v65 * v51 * v65) + v129));
-    let v151 = 0.17 * (((v51 * v91 - v65 * v52 * v65) + v132) - (v66 * v54 * v66 - v53 * v92));
-    let v212 = (0.13 * v132 + v151);
-    let v272 = (0.0229 * v92 + (v53 * v151 + v54 * v150));
-    let v277 = ((0.0139 * v91 + ((v45 * v212 + v46 * (0.13 * v129 + v150)) + (v51 * v151 + v52 * v150))) + v272);
-    let v279 = ((ddq1 * 0.0481 + (0.075 * (ddq1 * 0.0135 + v212) + 0.075 * v212)) + v277);
-    [v279, v277, v272]
+    let v51 = 0.05 * (cq2 * cq3 - sq2 * sq3);
+    let v52 = 0.05 * (sq2 * cq3 + cq2 * sq3);
+    let v62 = (dq1 + dq2);
+    let v63 = (dq3 + v62);
+    let v86 = (ddq1 + ddq2);
+    let v87 = (ddq3 + v86);
+    let v92 = v45 * v86;
+    let v102 = v62 * v46 * v62;
+    let v103 = (v46 * v86 + v62 * v45 * v62);
+    let v116 = (v103 + 2.0 * dq1 * dq1 * 0.075);
+    let v119 = (ddq1 * 0.15 - (v102 - v92));
+    let v137 = 0.17 * ((v52 * v87 + v63 * v51 * v63) + (v103 + v116));
+    let v138 = 0.17 * (((v92 - v102) + v119) - (v63 * v52 * v63 - v51 * v87));
+    let v199 = (0.13 * v119 + v138);
+    let v260 = (0.0229 * v87 + (v51 * v138 + v52 * v137));
+    let v265 = ((0.0139 * v86 + ((v45 * v199 + v46 * (0.13 * v116 + v137)) + (v45 * v138 + v46 * v137))) + v260);
+    let v267 = ((ddq1 * 0.0481 + (0.075 * (ddq1 * 0.0135 + v199) + 0.075 * v199)) + v265);
+    [v267, v265, v260]
 }
 
 /// The mass matrix `A(q)`, row-major.
-/// 32 multiplications, 32 additions, 0 negations.
+/// 32 multiplications, 28 additions, 0 negations.
 pub fn mass_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
     let cq2 = q[1].cos();
     let sq2 = q[1].sin();
@@ -49,27 +48,26 @@ pub fn mass_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
     let sq3 = q[2].sin();
     let v45 = cq2 * 0.05;
     let v46 = sq2 * 0.05;
-    let v51 = (cq2 * 0.1 - v45);
-    let v53 = 0.05 * (cq2 * cq3 - sq2 * sq3);
-    let v54 = 0.05 * (sq2 * cq3 + cq2 * sq3);
-    let v61 = (v54 + (v46 + (sq2 * 0.1 - v46)));
-    let v324 = ((-0.15) - v45);
-    let v326 = ((v324 - v51) - v53);
-    let v334 = (v53 + (v45 + v51));
-    let v340 = v46 * v46;
-    let v348 = v61 * v61;
-    let v354 = ((0.0229 + (0.0630125 + 0.13 * (v340 + v324 * v324))) + 0.17 * (v348 + v326 * v326));
-    let v365 = ((0.0229 + (0.0139 + 0.13 * (v340 - v45 * v324))) + 0.17 * (v348 - v326 * v334));
-    let v366 = v54 * v61;
-    let v372 = (0.0229 + 0.17 * (v366 - v53 * v326));
-    let v381 = ((0.0229 + (0.0139 + 0.13 * (v340 + v45 * v45))) + 0.17 * (v348 + v334 * v334));
-    let v385 = (0.0229 + 0.17 * (v366 + v53 * v334));
-    let v391 = (0.0229 + 0.17 * (v54 * v54 + v53 * v53));
-    [[v354, v365, v372], [v365, v381, v385], [v372, v385, v391]]
+    let v51 = 0.05 * (cq2 * cq3 - sq2 * sq3);
+    let v52 = 0.05 * (sq2 * cq3 + cq2 * sq3);
+    let v58 = (sq2 * 0.1 + v52);
+    let v309 = ((-0.15) - v45);
+    let v311 = ((v309 - v45) - v51);
+    let v318 = (cq2 * 0.1 + v51);
+    let v324 = v46 * v46;
+    let v332 = v58 * v58;
+    let v338 = ((0.0229 + (0.0630125 + 0.13 * (v324 + v309 * v309))) + 0.17 * (v332 + v311 * v311));
+    let v349 = ((0.0229 + (0.0139 + 0.13 * (v324 - v45 * v309))) + 0.17 * (v332 - v311 * v318));
+    let v350 = v52 * v58;
+    let v356 = (0.0229 + 0.17 * (v350 - v51 * v311));
+    let v365 = ((0.0229 + (0.0139 + 0.13 * (v324 + v45 * v45))) + 0.17 * (v332 + v318 * v318));
+    let v369 = (0.0229 + 0.17 * (v350 + v51 * v318));
+    let v375 = (0.0229 + 0.17 * (v52 * v52 + v51 * v51));
+    [[v338, v349, v356], [v349, v365, v369], [v356, v369, v375]]
 }
 
 /// The right-hand side `B(q, q', T) = T - h(q, q')` of `A q'' = B`.
-/// 35 multiplications, 24 additions, 0 negations.
+/// 31 multiplications, 19 additions, 0 negations.
 pub fn rhs(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3]) -> [f64; 3] {
     let cq2 = q[1].cos();
     let sq2 = q[1].sin();
@@ -83,29 +81,26 @@ pub fn rhs(q: &[f64; 3], qd: &[f64; 3], tau: &[f64; 3]) -> [f64; 3] {
     let t3 = tau[2];
     let v45 = cq2 * 0.05;
     let v46 = sq2 * 0.05;
-    let v51 = (cq2 * 0.1 - v45);
-    let v52 = (sq2 * 0.1 - v46);
-    let v53 = 0.05 * (cq2 * cq3 - sq2 * sq3);
-    let v54 = 0.05 * (sq2 * cq3 + cq2 * sq3);
-    let v65 = (dq1 + dq2);
-    let v66 = (dq3 + v65);
-    let v106 = dq1 * dq1 * 0.075;
-    let v110 = v65 * v46 * v65;
-    let v392 = (v65 * v45 * v65 + (v106 + v106));
-    let v406 = 0.17 * (v66 * v53 * v66 + (v65 * v51 * v65 + v392));
-    let v407 = 0.17 * (v66 * v54 * v66 + (v110 + v65 * v52 * v65));
-    let v414 = (0.13 * v110 + v407);
-    let v418 = 0.075 * v414;
-    let v434 = (v54 * v406 - v53 * v407);
-    let v440 = (v434 + ((v46 * (0.13 * v392 + v406) - v45 * v414) + (v52 * v406 - v51 * v407)));
-    let v467 = (t1 + ((v418 + v418) - v440));
-    let v468 = (t2 - v440);
-    let v469 = (t3 - v434);
-    [v467, v468, v469]
+    let v51 = 0.05 * (cq2 * cq3 - sq2 * sq3);
+    let v52 = 0.05 * (sq2 * cq3 + cq2 * sq3);
+    let v62 = (dq1 + dq2);
+    let v63 = (dq3 + v62);
+    let v100 = v62 * v45 * v62;
+    let v102 = v62 * v46 * v62;
+    let v376 = (v100 + 2.0 * dq1 * dq1 * 0.075);
+    let v389 = 0.17 * (v63 * v51 * v63 + (v100 + v376));
+    let v390 = 0.17 * (v63 * v52 * v63 + 2.0 * v102);
+    let v397 = (0.13 * v102 + v390);
+    let v417 = (v52 * v389 - v51 * v390);
+    let v423 = (v417 + ((v46 * (0.13 * v376 + v389) - v45 * v397) + (v46 * v389 - v45 * v390)));
+    let v450 = (t1 + (0.15 * v397 - v423));
+    let v451 = (t2 - v423);
+    let v452 = (t3 - v417);
+    [v450, v451, v452]
 }
 
 /// Joint reactions at `C_{i-1,i}` on link i, joint frame i: `[fx, fy, fz, nx, ny, nz]` per joint.
-/// 70 multiplications, 49 additions, 4 negations.
+/// 59 multiplications, 41 additions, 4 negations.
 pub fn reactions(q: &[f64; 3], qd: &[f64; 3], qdd: &[f64; 3]) -> [[f64; 6]; 3] {
     let cq2 = q[1].cos();
     let sq2 = q[1].sin();
@@ -121,40 +116,39 @@ pub fn reactions(q: &[f64; 3], qd: &[f64; 3], qdd: &[f64; 3]) -> [[f64; 6]; 3] {
     let v40 = (sq2 * cq3 + cq2 * sq3);
     let v45 = cq2 * 0.05;
     let v46 = sq2 * 0.05;
-    let v51 = (cq2 * 0.1 - v45);
-    let v52 = (sq2 * 0.1 - v46);
-    let v53 = 0.05 * v38;
-    let v54 = 0.05 * v40;
-    let v65 = (dq1 + dq2);
-    let v66 = (dq3 + v65);
-    let v91 = (ddq1 + ddq2);
-    let v92 = (ddq3 + v91);
-    let v93 = ddq1 * 0.075;
-    let v106 = dq1 * dq1 * 0.075;
-    let v129 = ((v46 * v91 + v65 * v45 * v65) + (v106 + v106));
-    let v132 = ((v93 + v93) - (v65 * v46 * v65 - v45 * v91));
-    let v150 = 0.17 * ((v54 * v92 + v66 * v53 * v66) + ((v52 * v91 + v65 * v51 * v65) + v129));
-    let v151 = 0.17 * (((v51 * v91 - v65 * v52 * v65) + v132) - (v66 * v54 * v66 - v53 * v92));
-    let v210 = (0.13 * v129 + v150);
-    let v212 = (0.13 * v132 + v151);
-    let v215 = (0.18 * v106 + v210);
-    let v217 = (ddq1 * 0.0135 + v212);
-    let v248 = v40 * 0.08338500000000001;
-    let v250 = v38 * 0.08338500000000001;
-    let v272 = (0.0229 * v92 + (v53 * v151 + v54 * v150));
-    let v274 = (v248 + (sq2 * 0.14715000000000003 + v52 * 1.6677000000000002));
-    let v275 = (v250 + (cq2 * 0.14715000000000003 + v51 * 1.6677000000000002));
-    let v277 = ((0.0139 * v91 + ((v45 * v212 + v46 * v210) + (v51 * v151 + v52 * v150))) + v272);
-    let v279 = ((ddq1 * 0.0481 + (0.075 * v217 + 0.075 * v212)) + v277);
-    let v282 = (0.573885 + v275);
-    let v290 = (sq2 * v212 - cq2 * v210);
-    let v292 = (sq2 * v210 + cq2 * v212);
-    let v298 = (cq2 * v274 - sq2 * v275);
-    let v301 = (sq2 * v274 + cq2 * v275);
-    let v308 = (v40 * v151 - v38 * v150);
-    let v310 = (v40 * v150 + v38 * v151);
-    let v316 = (v38 * v248 - v40 * v250);
-    let v319 = (v40 * v248 + v38 * v250);
-    [[-v215, v217, 4.7088, v274, -v282, v279], [v290, v292, 2.9430000000000005, v298, -v301, v277], [v308, v310, 1.6677000000000002, v316, -v319, v272]]
+    let v51 = 0.05 * v38;
+    let v52 = 0.05 * v40;
+    let v62 = (dq1 + dq2);
+    let v63 = (dq3 + v62);
+    let v86 = (ddq1 + ddq2);
+    let v87 = (ddq3 + v86);
+    let v92 = v45 * v86;
+    let v98 = dq1 * dq1 * 0.075;
+    let v102 = v62 * v46 * v62;
+    let v103 = (v46 * v86 + v62 * v45 * v62);
+    let v116 = (v103 + 2.0 * v98);
+    let v119 = (ddq1 * 0.15 - (v102 - v92));
+    let v137 = 0.17 * ((v52 * v87 + v63 * v51 * v63) + (v103 + v116));
+    let v138 = 0.17 * (((v92 - v102) + v119) - (v63 * v52 * v63 - v51 * v87));
+    let v197 = (0.13 * v116 + v137);
+    let v199 = (0.13 * v119 + v138);
+    let v202 = (0.18 * v98 + v197);
+    let v204 = (ddq1 * 0.0135 + v199);
+    let v235 = v40 * 0.08338500000000001;
+    let v237 = v38 * 0.08338500000000001;
+    let v260 = (0.0229 * v87 + (v51 * v138 + v52 * v137));
+    let v262 = (v235 + sq2 * 0.23053500000000005);
+    let v263 = (v237 + cq2 * 0.23053500000000005);
+    let v265 = ((0.0139 * v86 + ((v45 * v199 + v46 * v197) + (v45 * v138 + v46 * v137))) + v260);
+    let v267 = ((ddq1 * 0.0481 + (0.075 * v204 + 0.075 * v199)) + v265);
+    let v270 = (0.573885 + v263);
+    let v278 = (sq2 * v199 - cq2 * v197);
+    let v280 = (sq2 * v197 + cq2 * v199);
+    let v286 = (cq2 * v262 - sq2 * v263);
+    let v289 = (sq2 * v262 + cq2 * v263);
+    let v296 = (v40 * v138 - v38 * v137);
+    let v298 = (v40 * v137 + v38 * v138);
+    let v306 = (v40 * v235 + v38 * v237);
+    [[-v202, v204, 4.7088, v262, -v270, v267], [v278, v280, 2.9430000000000005, v286, -v289, v265], [v296, v298, 1.6677000000000002, 0.0, -v306, v260]]
 }
 
