@@ -1,5 +1,5 @@
-//! The `tellegen` command from outside: `dynamics` against the reference vectors, `graph`, and
-//! `case-study`, plus bad input.
+//! The `tellegen` command from outside: `dynamics` against the reference vectors, `graph`,
+//! `closed-form` and `case-study`, plus bad input.
 
 use serde_json::{Value, json};
 use tellegen_e2e::{Binary, describe, root};
@@ -152,6 +152,41 @@ fn graph_command_prints_figure8_and_writes_dot() {
     std::fs::remove_file(dot).unwrap();
     let out = run(&["graph", "--joints", "0"]);
     assert!(!out.status.success());
+}
+
+#[test]
+fn closed_form_command_prints_the_paper_arm_and_refuses_bad_options() {
+    let out = run_ok(&["closed-form", "--symbolic-params"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    // the paper's a33 as corrected: d3^2 M3 + I3
+    assert!(text.contains("a33 = (Izz3 + m3 cx3^2)"), "{text}");
+    assert!(text.contains("c23"), "angle sums in the paper's notation: {text}");
+    let out = run_ok(&["closed-form", "--format", "c", "--prefix", "arm_"]);
+    let c = String::from_utf8_lossy(&out.stdout);
+    assert!(c.contains("void arm_inverse_dynamics("), "{c}");
+    let out = run(&["closed-form", "--symbolic-params=mass,lengths"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("`lengths` is not a parameter class"), "{err}");
+    // a 31-joint chain: the limit, not a hang
+    let joints: Vec<Value> = (0..31i64)
+        .map(|i| {
+            json!({
+                "name": format!("j{i}"), "type": "revolute", "axis": [0.0, 0.0, 1.0],
+                "parent": i - 1, "limits": {"lower": -3.0, "upper": 3.0},
+                "placement": {"rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                              "translation": [0.1, 0.0, 0.0]},
+                "body": {"mass": 1.0, "com": [0.05, 0.0, 0.0],
+                         "inertia_com": [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]]}
+            })
+        })
+        .collect();
+    let file = std::env::temp_dir().join(format!("tellegen-cf-{}.json", std::process::id()));
+    std::fs::write(&file, json!({ "joints": joints }).to_string()).unwrap();
+    let out = run(&["closed-form", "--model", file.to_str().unwrap()]);
+    std::fs::remove_file(&file).unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("at most 30"), "{err}");
 }
 
 #[test]
