@@ -160,7 +160,10 @@ fn closed_form_command_prints_the_paper_arm_and_refuses_bad_options() {
     let text = String::from_utf8_lossy(&out.stdout);
     // the paper's a33 as corrected: d3^2 M3 + I3
     assert!(text.contains("a33 = (Izz3 + m3 cx3^2)"), "{text}");
-    assert!(text.contains("c23"), "angle sums in the paper's notation: {text}");
+    assert!(
+        text.contains("c23"),
+        "angle sums in the paper's notation: {text}"
+    );
     let out = run_ok(&["closed-form", "--format", "c", "--prefix", "arm_"]);
     let c = String::from_utf8_lossy(&out.stdout);
     assert!(c.contains("void arm_inverse_dynamics("), "{c}");

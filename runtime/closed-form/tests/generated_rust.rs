@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{CHECKED_IN, generated_path, model, rel_err, source};
+use common::{CHECKED_IN, golden, model, rel_err, source};
 use tellegen_closed_form::codegen::Language;
 use tellegen_dynamics::paper3r::{self, ArmParameters};
 use tellegen_dynamics::sample::random_state;
@@ -27,7 +27,6 @@ generated!(paper_arm, puma560, scara, paper_arm_symbolic);
 #[test]
 fn checked_in_printed_forms_are_what_the_printer_makes() {
     use tellegen_closed_form::print::{Notation, print};
-    let bless = std::env::var_os("TELLEGEN_BLESS").is_some();
     for (file, symbolic, notation, out) in [
         ("paper-arm.toml", false, Notation::Text, "paper_arm.txt"),
         (
@@ -44,34 +43,16 @@ fn checked_in_printed_forms_are_what_the_printer_makes() {
         ),
     ] {
         let cf = tellegen_closed_form::derive(&model(file), &common::options(symbolic)).unwrap();
-        let now = print(&cf, notation, true).unwrap();
-        let path = generated_path("x").with_file_name(out);
-        if bless {
-            std::fs::write(&path, &now).unwrap();
-        }
-        let kept = std::fs::read_to_string(&path).unwrap_or_default();
-        assert!(
-            kept == now,
-            "{} is stale: rerun with TELLEGEN_BLESS=1",
-            path.display()
-        );
+        golden(out, &print(&cf, notation, true).unwrap());
     }
 }
 
 #[test]
 fn checked_in_code_is_what_the_generator_makes() {
-    let bless = std::env::var_os("TELLEGEN_BLESS").is_some();
     for (module, file, symbolic) in CHECKED_IN {
-        let path = generated_path(module);
-        let now = source(file, symbolic, Language::Rust, "");
-        if bless {
-            std::fs::write(&path, &now).unwrap();
-        }
-        let kept = std::fs::read_to_string(&path).unwrap_or_default();
-        assert!(
-            kept == now,
-            "{} is stale: rerun with TELLEGEN_BLESS=1",
-            path.display()
+        golden(
+            &format!("{module}.rs"),
+            &source(file, symbolic, Language::Rust, ""),
         );
     }
 }

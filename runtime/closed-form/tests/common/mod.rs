@@ -44,10 +44,25 @@ pub fn source(file: &str, symbolic: bool, lang: Language, prefix: &str) -> Strin
     generate(&cf, lang, prefix)
 }
 
-pub fn generated_path(module: &str) -> PathBuf {
+/// A checked-in file of `tests/generated/`.
+pub fn generated_path(file: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/generated")
-        .join(format!("{module}.rs"))
+        .join(file)
+}
+
+/// Fails unless the checked-in `file` holds `now`; with `TELLEGEN_BLESS` set, writes it first.
+pub fn golden(file: &str, now: &str) {
+    let path = generated_path(file);
+    if std::env::var_os("TELLEGEN_BLESS").is_some() {
+        std::fs::write(&path, now).unwrap();
+    }
+    let kept = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        kept == now,
+        "{} is stale: rerun with TELLEGEN_BLESS=1",
+        path.display()
+    );
 }
 
 /// Largest difference relative to the largest magnitude of `b` (at least 1).
