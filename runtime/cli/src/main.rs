@@ -1,7 +1,6 @@
 //! `tellegen`: the one user-facing command. Each subcommand is a thin layer over library calls.
 
 mod commands;
-mod plot;
 
 use clap::{Parser, Subcommand};
 
@@ -39,6 +38,12 @@ enum Command {
     Move(commands::daemon::MoveArgs),
     /// Engage (or `--release`) the e-stop of a running set: the bridge brakes.
     Estop(commands::daemon::EStopArgs),
+    /// Record a running set's messages to an MCAP file (JSON with JSON schemas), read-only.
+    Record(commands::monitor::RecordArgs),
+    /// Republish a recording at real or scaled speed (commands left out unless asked).
+    Replay(commands::monitor::ReplayArgs),
+    /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
+    Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
 }
@@ -64,5 +69,8 @@ fn main() -> anyhow::Result<()> {
         Command::Move(a) => commands::daemon::move_(a),
         Command::Estop(a) => commands::daemon::estop(a),
         Command::SimBus(a) => commands::sim_bus::run(a),
+        Command::Record(a) => commands::monitor::record(a),
+        Command::Replay(a) => commands::monitor::replay(a),
+        Command::Plot(a) => commands::monitor::plot(a),
     }
 }

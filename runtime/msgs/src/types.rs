@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::Message;
 
 /// Which process sent a message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum Source {
     Planner,
     Torque,
@@ -17,7 +17,7 @@ pub enum Source {
 }
 
 /// Header of every message.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Header {
     /// Robot id (the `<robot>` of the key expressions).
     pub robot: String,
@@ -31,7 +31,7 @@ pub struct Header {
 }
 
 /// Measured joint state (bridge -> torque process, monitors).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct JointState {
     pub header: Header,
     /// Time of the measurement [ns] (bus clock of the bridge).
@@ -41,7 +41,7 @@ pub struct JointState {
 }
 
 /// Desired motion at time `t_ns` (planner -> torque process / bridge in position mode).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Setpoint {
     pub header: Header,
     /// Task the setpoint belongs to.
@@ -54,7 +54,7 @@ pub struct Setpoint {
 }
 
 /// How a torque command was formed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum ControlMode {
     /// `T = A(q)(q''_d + Kp e + Kd e') + h(q, q')`.
     ComputedTorque,
@@ -65,7 +65,7 @@ pub enum ControlMode {
 }
 
 /// Drive torques / forces (torque process -> bridge).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TorqueCommand {
     pub header: Header,
     pub mode: ControlMode,
@@ -76,7 +76,7 @@ pub struct TorqueCommand {
 
 /// Joint reactions: per joint `[fx, fy, fz, nx, ny, nz]`, the wrench from link i-1 onto link i in
 /// joint frame i, moment about its origin (`tellegen_dynamics::joint_reactions`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct JointReactions {
     pub header: Header,
     pub state_seq: u64,
@@ -84,7 +84,7 @@ pub struct JointReactions {
 }
 
 /// Health of one servo (bridge -> monitors).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ServoStatus {
     pub header: Header,
     pub servo_id: u8,
@@ -102,7 +102,7 @@ pub struct ServoStatus {
 }
 
 /// A task for the planner.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum Task {
     /// Move the gripper to `(x, y)` [m] in the plane of motion in `duration_s`.
     MoveTo { x: f64, y: f64, duration_s: f64 },
@@ -116,7 +116,7 @@ pub enum Task {
 }
 
 /// A task request (CLI / monitor -> planner queryable).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TaskRequest {
     pub header: Header,
     pub id: u64,
@@ -124,7 +124,7 @@ pub struct TaskRequest {
 }
 
 /// State of a task.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum TaskState {
     Accepted {
         duration_s: f64,
@@ -143,7 +143,7 @@ pub enum TaskState {
 }
 
 /// Task status (planner -> requester, monitors).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TaskStatus {
     pub header: Header,
     pub id: u64,
@@ -151,7 +151,7 @@ pub struct TaskStatus {
 }
 
 /// Liveness and loop statistics of a process.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Heartbeat {
     pub header: Header,
     pub rate_hz: f64,
@@ -161,7 +161,7 @@ pub struct Heartbeat {
 }
 
 /// Emergency stop: every actuating process goes to its safe state while `engaged`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EStop {
     pub header: Header,
     pub engaged: bool,

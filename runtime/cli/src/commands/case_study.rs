@@ -18,7 +18,7 @@ use tellegen_dynamics::{Data, Model, Wrench, joint_reactions, power_balance};
 use tellegen_planner::ik::{Planar3R, Resolution, resolve_point_to_point};
 use tellegen_planner::profile::{JointLimits, Trapezoid};
 
-use crate::plot::{Panel, figure};
+use tellegen_dashboards::figure::{Panel, figure};
 
 /// The paper's reported peak torques [N m] and their time [s] (section 3.2.2).
 pub const PAPER_PEAKS: [f64; 3] = [0.4367, 0.0490, 0.0846];

@@ -35,7 +35,7 @@ impl Conn {
 
     /// For a command-line client of a running set: the set and a Zenoh-only transport that
     /// connects to it.
-    fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
+    pub(crate) fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
         let set = self.set()?;
         let mut transport = self.transport(&set);
         transport.local = Local::Zenoh;

@@ -5,6 +5,7 @@ pub mod closed_form;
 pub mod daemon;
 pub mod dynamics;
 pub mod graph;
+pub mod monitor;
 pub mod sim_bus;
 
 use std::path::PathBuf;

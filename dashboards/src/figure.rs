@@ -3,11 +3,12 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 /// One panel: title, y-axis label and `(name, points)` series.
+#[derive(Debug)]
 pub struct Panel<'a> {
     pub title: &'a str,
     pub y_label: &'a str,
@@ -29,10 +30,10 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    root.fill(&WHITE).map_err(|e| Error::Plot(e.to_string()))?;
     let root = root
         .titled(title, ("sans-serif", 22))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(|e| Error::Plot(e.to_string()))?;
     let areas = root.split_evenly((panels.len(), 1));
     for (area, panel) in areas.iter().zip(panels) {
         let pts = panel.series.iter().flat_map(|(_, p)| p.iter());
@@ -50,13 +51,13 @@ where
             .x_label_area_size(35)
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(|e| Error::Plot(e.to_string()))?;
         chart
             .configure_mesh()
             .x_desc("t [s]")
             .y_desc(panel.y_label)
             .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(|e| Error::Plot(e.to_string()))?;
         for (k, (name, points)) in panel.series.iter().enumerate() {
             let color = COLORS[k % COLORS.len()];
             chart
@@ -64,7 +65,7 @@ where
                     points.iter().copied(),
                     color.stroke_width(2),
                 ))
-                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .map_err(|e| Error::Plot(e.to_string()))?
                 .label(name.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -75,9 +76,9 @@ where
             .border_style(BLACK)
             .background_style(WHITE.mix(0.8))
             .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(|e| Error::Plot(e.to_string()))?;
     }
-    root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    root.present().map_err(|e| Error::Plot(e.to_string()))?;
     Ok(())
 }
 
@@ -86,17 +87,20 @@ pub fn figure(stem: &Path, title: &str, panels: &[Panel]) -> Result<()> {
     let size = (1000, 360 * panels.len() as u32);
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
+    fn named(path: &Path) -> impl FnOnce(Error) -> Error + '_ {
+        move |e| Error::Plot(format!("writing {}: {e}", path.display()))
+    }
     draw(
         &BitMapBackend::new(&png, size).into_drawing_area(),
         title,
         panels,
     )
-    .with_context(|| format!("writing {}", png.display()))?;
+    .map_err(named(&png))?;
     draw(
         &SVGBackend::new(&svg, size).into_drawing_area(),
         title,
         panels,
     )
-    .with_context(|| format!("writing {}", svg.display()))?;
+    .map_err(named(&svg))?;
     Ok(())
 }

@@ -1,0 +1,85 @@
+//! The runtime's wire payloads as JSON with a JSON schema per message type: how recordings
+//! store them (MCAP `json` messages, `jsonschema` schemas, readable by any MCAP tool) and how a
+//! client without the Rust types can read them. One table, [`KINDS`], lists every message type.
+
+use serde_json::Value;
+use tellegen_msgs::{
+    DecodeError, EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint,
+    TaskRequest, TaskStatus, TorqueCommand, decode, encode, peek_kind,
+};
+
+/// One message type of the wire format.
+#[derive(Debug)]
+pub struct Kind {
+    /// The kind byte of the wire prefix.
+    pub kind: u8,
+    /// The type name (`JointState`); MCAP schema names are `tellegen.<name>`.
+    pub name: &'static str,
+    schema: fn() -> Value,
+    to_json: fn(&[u8]) -> Result<Value, DecodeError>,
+    from_json: fn(Value) -> serde_json::Result<Vec<u8>>,
+}
+
+impl Kind {
+    /// The JSON schema of the message type (draft 2020-12, from the Rust type).
+    pub fn schema(&self) -> Value {
+        (self.schema)()
+    }
+
+    /// A wire payload of this type as JSON.
+    pub fn to_json(&self, payload: &[u8]) -> Result<Value, DecodeError> {
+        (self.to_json)(payload)
+    }
+
+    /// JSON of this type as a wire payload.
+    pub fn from_json(&self, value: Value) -> serde_json::Result<Vec<u8>> {
+        (self.from_json)(value)
+    }
+
+    pub fn schema_name(&self) -> String {
+        format!("tellegen.{}", self.name)
+    }
+}
+
+macro_rules! kinds {
+    ($($t:ty),* $(,)?) => {
+        /// Every message type of the wire format.
+        pub const KINDS: &[Kind] = &[$(Kind {
+            kind: <$t as Message>::KIND,
+            name: <$t as Message>::NAME,
+            schema: || serde_json::to_value(schemars::schema_for!($t)).expect("a schema is JSON"),
+            to_json: |b| {
+                decode::<$t>(b).map(|m| serde_json::to_value(m).expect("a message is JSON"))
+            },
+            from_json: |v| serde_json::from_value::<$t>(v).map(|m| encode(&m)),
+        }),*];
+    };
+}
+
+kinds!(
+    JointState,
+    Setpoint,
+    TorqueCommand,
+    JointReactions,
+    ServoStatus,
+    TaskRequest,
+    TaskStatus,
+    Heartbeat,
+    EStop,
+);
+
+/// The message type of a wire payload (its version checked).
+pub fn kind_of(payload: &[u8]) -> Result<&'static Kind, DecodeError> {
+    let k = peek_kind(payload)?;
+    KINDS.iter().find(|x| x.kind == k).ok_or(DecodeError::Kind {
+        got: k,
+        expected: 0,
+        name: "any known message",
+    })
+}
+
+/// The type of a schema name (`tellegen.JointState`).
+pub fn kind_named(schema_name: &str) -> Option<&'static Kind> {
+    let name = schema_name.strip_prefix("tellegen.")?;
+    KINDS.iter().find(|k| k.name == name)
+}

@@ -1,0 +1,26 @@
+use std::path::PathBuf;
+
+/// Errors of the monitoring tools.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: writing MCAP: {source}")]
+    Write {
+        path: PathBuf,
+        source: mcap::McapError,
+    },
+    #[error("{path}: not an MCAP file (no MCAP magic at byte 0)")]
+    NotMcap { path: PathBuf },
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error(transparent)]
+    Transport(#[from] tellegen_transport::Error),
+    #[error("plot: {0}")]
+    Plot(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

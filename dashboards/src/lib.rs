@@ -1,0 +1,18 @@
+//! # tellegen-dashboards
+//!
+//! Monitoring of a running set from this or another machine, over Zenoh, read-only:
+//!
+//! * [`codec`]: every message type as JSON with its JSON schema;
+//! * [`recording`]: MCAP recordings (write, and read with damage located by byte offset);
+//! * [`record`]: the recorder (`tellegen record`), [`replay`] (`tellegen replay`) and [`plots`]
+//!   (`tellegen plot`), with [`figure`] drawing PNG and SVG.
+
+pub mod codec;
+pub mod error;
+pub mod figure;
+pub mod plots;
+pub mod record;
+pub mod recording;
+pub mod replay;
+
+pub use error::{Error, Result};

@@ -1,0 +1,144 @@
+//! `tellegen record`, `replay`, `plot`: MCAP recordings of a running set, read-only.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use tellegen_dashboards::{plots, record, recording, replay};
+use tellegen_msgs::keys;
+
+use super::daemon::{Conn, serve};
+
+#[derive(clap::Args, Debug)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Output file.
+    #[arg(long, short = 'o', value_name = "FILE")]
+    output: PathBuf,
+    /// Key expressions to record (default: every monitoring key of the set's robot and its
+    /// torque commands).
+    keys: Vec<String>,
+    /// Longest time a message waits in memory before it is in the file [ms].
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(10..=60_000))]
+    flush_ms: u64,
+}
+
+pub fn record(a: RecordArgs) -> Result<()> {
+    let (set, transport) = a.conn.remote()?;
+    let keys = if a.keys.is_empty() {
+        let mut k = keys::monitor_wildcards(Some(&set.robot));
+        k.push(keys::torque_command(&set.robot).as_str().to_owned());
+        k
+    } else {
+        a.keys
+    };
+    let config = record::RecordConfig {
+        zenoh: transport.zenoh,
+        keys: keys.clone(),
+        output: a.output.clone(),
+        flush_every: Duration::from_millis(a.flush_ms),
+    };
+    let report = serve(|stop| async move {
+        let ready = || {
+            println!(
+                "recording {} to {} (Ctrl-C to stop)",
+                keys.join(" "),
+                a.output.display()
+            )
+        };
+        Ok(record::run(config, ready, stop).await?)
+    })?;
+    println!(
+        "wrote {} messages ({} kept raw: they did not decode)",
+        report.written, report.raw
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// The recording.
+    input: PathBuf,
+    /// Speed factor (2 = twice as fast).
+    #[arg(long, default_value_t = 1.0, conflicts_with = "fast")]
+    speed: f64,
+    /// As fast as possible.
+    #[arg(long)]
+    fast: bool,
+    /// Also republish torque commands and e-stops (never next to a live arm).
+    #[arg(long)]
+    allow_commands: bool,
+}
+
+pub fn replay(a: ReplayArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.speed.is_finite() && a.speed > 0.0,
+        "--speed {}: must be a positive number",
+        a.speed
+    );
+    let (_, transport) = a.conn.remote()?;
+    let config = replay::ReplayConfig {
+        zenoh: transport.zenoh,
+        input: a.input.clone(),
+        speed: if a.fast { f64::INFINITY } else { a.speed },
+        allow_commands: a.allow_commands,
+    };
+    let report = serve(|stop| async move {
+        let mut last = 0;
+        let progress = |done: u64, total: u64| {
+            let pct = done * 100 / total.max(1);
+            if pct >= last + 10 {
+                last = pct;
+                eprintln!("replay: {pct} % ({done} of {total})");
+            }
+        };
+        Ok(replay::run(config, progress, stop).await?)
+    })?;
+    println!(
+        "published {} messages, left out {} command messages",
+        report.published, report.skipped_commands
+    );
+    if let Some(d) = report.damage {
+        eprintln!("{}: damaged: {d}", a.input.display());
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// The recording.
+    input: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "out/plots")]
+    out: PathBuf,
+    /// Robot id (default: every robot in the recording).
+    #[arg(long)]
+    robot: Option<String>,
+}
+
+pub fn plot(a: PlotArgs) -> Result<()> {
+    let rec = recording::read(&a.input)?;
+    if let Some(d) = &rec.damage {
+        eprintln!("{}: damaged: {d}", a.input.display());
+    }
+    let robots = match a.robot {
+        Some(r) => vec![r],
+        None => plots::robots(&rec),
+    };
+    anyhow::ensure!(
+        !robots.is_empty(),
+        "{}: no messages to plot",
+        a.input.display()
+    );
+    for robot in robots {
+        let written = plots::write(&rec, &robot, &a.out)
+            .with_context(|| format!("plotting robot {robot}"))?;
+        for stem in written {
+            println!("wrote {}.png and .svg", stem.display());
+        }
+    }
+    Ok(())
+}
