@@ -2,7 +2,7 @@
 //! undecodable payloads are kept raw, and a file cut at any byte or corrupted inside a chunk
 //! reads up to the damage, which is located by byte offset (nothing panics).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use tellegen_dashboards::codec::KINDS;
@@ -24,7 +24,7 @@ fn temp(name: &str) -> PathBuf {
 }
 
 /// 3 chunks of 10 joint states and 10 torque commands, one garbage payload; finished.
-fn sample(path: &PathBuf) -> Vec<Vec<u8>> {
+fn sample(path: &Path) -> Vec<Vec<u8>> {
     let mut w = RecordWriter::create(path, Duration::from_secs(3600)).unwrap();
     let mut payloads = Vec::new();
     for chunk in 0..3u64 {
