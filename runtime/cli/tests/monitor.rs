@@ -1,0 +1,172 @@
+//! Recording a running set: `tellegen record` joins the case-study set read-only and writes an
+//! MCAP file, which an independent reader (the Python `mcap` package) reads; `tellegen plot`
+//! draws it; a recorder killed with SIGKILL mid-motion leaves a file that reads up to its last
+//! flushed chunk, with the damage located.
+
+use std::time::Duration;
+
+use tellegen_dashboards::recording::read;
+use tellegen_e2e::{Binary, root};
+
+fn tellegen() -> Binary {
+    Binary::new(env!("CARGO_BIN_EXE_tellegen"))
+}
+
+fn signal(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+#[test]
+fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
+    let tmp = std::env::temp_dir().join(format!("tellegen-record-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let set = tmp.join("set.toml");
+    // its own robot id: iceoryx2 services are host-wide
+    std::fs::write(
+        &set,
+        "robot = \"e2e-record\"\ntransport = \"zenoh\"\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n",
+    )
+    .unwrap();
+    let set = set.to_str().unwrap();
+    let mut up = tellegen().spawn(&["up", "--once", "--config", set]);
+    let line = up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("joining the set: --connect")
+    });
+    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
+    let file = tmp.join("run.mcap");
+    let killed = tmp.join("killed.mcap");
+    let record = |out: &std::path::Path, flush: &str| {
+        let mut r = tellegen().spawn(&[
+            "record",
+            "--config",
+            set,
+            "--connect",
+            &endpoint,
+            "-o",
+            out.to_str().unwrap(),
+            "--flush-ms",
+            flush,
+        ]);
+        r.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+        r
+    };
+    let mut whole = record(&file, "200");
+    let mut victim = record(&killed, "100");
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(victim.pid(), "-KILL");
+    let (status, log) = up.finish(Duration::from_secs(60));
+    assert!(
+        status.success() && log.contains("task 1: Completed"),
+        "{log}"
+    );
+    signal(whole.pid(), "-INT");
+    let (status, rec_log) = whole.finish(Duration::from_secs(20));
+    assert!(status.success(), "{rec_log}");
+    victim.finish(Duration::from_secs(5));
+
+    // our reader: complete, every kind of monitoring message, and torque commands
+    let rec = read(&file).unwrap();
+    assert_eq!(rec.damage, None);
+    let count = |schema: &str| rec.messages.iter().filter(|m| m.schema == schema).count();
+    for (schema, at_least) in [
+        ("tellegen.JointState", 500),
+        ("tellegen.Setpoint", 500),
+        ("tellegen.TorqueCommand", 500),
+        ("tellegen.JointReactions", 100),
+        ("tellegen.Heartbeat", 3),
+        ("tellegen.ServoStatus", 3),
+        ("tellegen.TaskStatus", 1),
+    ] {
+        assert!(
+            count(schema) >= at_least,
+            "{schema}: {} in {rec_log}",
+            count(schema)
+        );
+    }
+    assert!(rec.messages.iter().all(|m| m.payload().is_some()));
+
+    // an independent reader
+    let out = std::process::Command::new("python3")
+        .arg(root().join("dashboards/tests/read_mcap.py"))
+        .arg(&file)
+        .output()
+        .expect("python3 (CI installs the `mcap` package)");
+    assert!(
+        out.status.success(),
+        "python mcap reader: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        py["counts"]["tellegen.JointState"],
+        count("tellegen.JointState")
+    );
+    assert_eq!(py["summary_messages"], rec.messages.len());
+    assert_eq!(
+        py["encodings"]["tellegen.TorqueCommand"],
+        serde_json::json!(["jsonschema", "json"])
+    );
+    assert_eq!(
+        py["first"]["tellegen.JointState"]["q"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+
+    // the killed recorder's file: what it flushed, and where it stops
+    let cut = read(&killed).unwrap();
+    let damage = cut
+        .damage
+        .clone()
+        .expect("a killed recorder leaves no footer");
+    assert!(damage.offset <= damage.len, "{damage}");
+    let states = cut
+        .messages
+        .iter()
+        .filter(|m| m.schema == "tellegen.JointState")
+        .count();
+    assert!(states > 100, "{states} joint states before {damage}");
+
+    // plots
+    let plots = tmp.join("plots");
+    let out = tellegen().run_ok(&[
+        "plot",
+        file.to_str().unwrap(),
+        "--out",
+        plots.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for stem in [
+        "e2e-record-motion",
+        "e2e-record-torques",
+        "e2e-record-reactions",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = plots.join(format!("{stem}.{ext}"));
+            assert!(
+                std::fs::metadata(&f).is_ok_and(|m| m.len() > 1000),
+                "{}: {text}",
+                f.display()
+            );
+        }
+    }
+    // a damaged file plots what it has and says where it stops
+    let out = tellegen().run_ok(&[
+        "plot",
+        killed.to_str().unwrap(),
+        "--out",
+        plots.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("damaged:") && err.contains("at byte"), "{err}");
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
