@@ -5,7 +5,9 @@
 //! * [`codec`]: every message type as JSON with its JSON schema;
 //! * [`recording`]: MCAP recordings (write, and read with damage located by byte offset);
 //! * [`record`]: the recorder (`tellegen record`), [`replay`] (`tellegen replay`) and [`plots`]
-//!   (`tellegen plot`), with [`figure`] drawing PNG and SVG.
+//!   (`tellegen plot`), with [`figure`] drawing PNG and SVG;
+//! * [`view`]: the latest state of every robot from its messages, drawn by [`top`]
+//!   (`tellegen top`).
 
 pub mod codec;
 pub mod error;
@@ -14,5 +16,7 @@ pub mod plots;
 pub mod record;
 pub mod recording;
 pub mod replay;
+pub mod top;
+pub mod view;
 
 pub use error::{Error, Result};

@@ -42,6 +42,8 @@ enum Command {
     Record(commands::monitor::RecordArgs),
     /// Republish a recording at real or scaled speed (commands left out unless asked).
     Replay(commands::monitor::ReplayArgs),
+    /// The terminal monitor: processes, task, joints, torques, reactions and servos of a running set.
+    Top(commands::monitor::TopArgs),
     /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
     Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
@@ -72,5 +74,6 @@ fn main() -> anyhow::Result<()> {
         Command::Record(a) => commands::monitor::record(a),
         Command::Replay(a) => commands::monitor::replay(a),
         Command::Plot(a) => commands::monitor::plot(a),
+        Command::Top(a) => commands::monitor::top(a),
     }
 }

@@ -1,7 +1,8 @@
-//! Recording a running set: `tellegen record` joins the case-study set read-only and writes an
-//! MCAP file, which an independent reader (the Python `mcap` package) reads; `tellegen plot`
-//! draws it; a recorder killed with SIGKILL mid-motion leaves a file that reads up to its last
-//! flushed chunk, with the damage located.
+//! Monitoring a running set: `tellegen top --once` shows its processes and joints while the
+//! arm moves; `tellegen record` joins the case-study set read-only and writes an MCAP file, which
+//! an independent reader (the Python `mcap` package) reads; `tellegen plot` draws it; a recorder
+//! killed with SIGKILL mid-motion leaves a file that reads up to its last flushed chunk, with
+//! the damage located.
 
 use std::time::Duration;
 
@@ -60,7 +61,28 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     up.wait_for(Duration::from_secs(30), |l| {
         l.contains("all 3 processes live")
     });
-    std::thread::sleep(Duration::from_millis(1500));
+    // the terminal monitor, one frame as text, while the arm moves
+    let out = tellegen().run_ok(&[
+        "top",
+        "--config",
+        set,
+        "--connect",
+        &endpoint,
+        "--once",
+        "1.0",
+        "--height",
+        "14",
+    ]);
+    let frame = String::from_utf8_lossy(&out.stdout);
+    assert!(frame.contains("e2e-record  live"), "{frame}");
+    for process in ["bridge-0", "planner-0", "torque-0"] {
+        assert!(frame.contains(process), "{process} in {frame}");
+    }
+    assert!(
+        frame.contains("T cmd") && frame.contains("id 3 on"),
+        "{frame}"
+    );
+    std::thread::sleep(Duration::from_millis(500));
     signal(victim.pid(), "-KILL");
     let (status, log) = up.finish(Duration::from_secs(60));
     assert!(

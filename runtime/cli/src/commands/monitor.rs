@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use tellegen_dashboards::{plots, record, recording, replay};
+use tellegen_dashboards::{plots, record, recording, replay, top};
 use tellegen_msgs::keys;
 
 use super::daemon::{Conn, serve};
@@ -139,6 +139,53 @@ pub fn plot(a: PlotArgs) -> Result<()> {
         for stem in written {
             println!("wrote {}.png and .svg", stem.display());
         }
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TopArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Every robot on the network, not only the set's.
+    #[arg(long)]
+    all_robots: bool,
+    /// Watch this many seconds, print one frame as text and exit (no terminal needed).
+    #[arg(long, value_name = "SECONDS")]
+    once: Option<f64>,
+    /// Size of the `--once` frame.
+    #[arg(long, default_value_t = 140)]
+    width: u16,
+    #[arg(long, default_value_t = 30)]
+    height: u16,
+}
+
+pub fn top(a: TopArgs) -> Result<()> {
+    let (set, transport) = a.conn.remote()?;
+    let robot = (!a.all_robots).then_some(&set.robot);
+    let mut keys = keys::monitor_wildcards(robot);
+    // commanded torques are shown, never sent
+    keys.push(match robot {
+        Some(r) => keys::torque_command(r).as_str().to_owned(),
+        None => format!("{}/*/cmd/torque", keys::ROOT),
+    });
+    let config = top::TopConfig {
+        zenoh: transport.zenoh,
+        keys,
+        refresh: Duration::from_millis(200),
+    };
+    match a.once {
+        Some(s) => {
+            anyhow::ensure!(
+                s.is_finite() && s > 0.0,
+                "--once {s}: must be a positive number of seconds"
+            );
+            let frame = serve(|_| async move {
+                Ok(top::once(config, Duration::from_secs_f64(s), a.width, a.height).await?)
+            })?;
+            print!("{frame}");
+        }
+        None => serve(|stop| async move { Ok(top::run(config, stop).await?) })?,
     }
     Ok(())
 }

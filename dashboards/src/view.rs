@@ -1,0 +1,120 @@
+//! What a monitor knows about the running sets: the latest message of each kind per robot,
+//! servo by servo and process by process, fed with raw payloads. Pure state, no IO: the terminal
+//! monitor draws it, and tests feed it directly.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use tellegen_msgs::{
+    Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint, TaskStatus,
+    TorqueCommand, decode, keys, peek_kind,
+};
+
+/// A process whose last heartbeat is older than this counts as lost.
+pub const LOST_AFTER: Duration = Duration::from_secs(3);
+
+/// One process's last heartbeat.
+#[derive(Debug, Clone)]
+pub struct Process {
+    pub heartbeat: Heartbeat,
+    pub received: Instant,
+}
+
+/// Everything known about one robot.
+#[derive(Debug, Clone, Default)]
+pub struct Robot {
+    pub joints: Option<JointState>,
+    pub setpoint: Option<Setpoint>,
+    pub command: Option<TorqueCommand>,
+    pub reactions: Option<JointReactions>,
+    pub servos: BTreeMap<u8, ServoStatus>,
+    /// By `source-instance` (`bridge-0`).
+    pub processes: BTreeMap<String, Process>,
+    pub task: Option<TaskStatus>,
+    /// Messages taken, and when the last one came.
+    pub messages: u64,
+    pub last: Option<Instant>,
+}
+
+/// All robots seen, by id.
+#[derive(Debug, Clone, Default)]
+pub struct View {
+    pub robots: BTreeMap<String, Robot>,
+    /// Payloads that did not decode (another wire version, garbage).
+    pub undecodable: u64,
+}
+
+impl View {
+    /// Takes one payload received at `now`.
+    pub fn update(&mut self, payload: &[u8], now: Instant) {
+        if self.take(payload, now).is_none() {
+            self.undecodable += 1;
+        }
+    }
+
+    fn take(&mut self, payload: &[u8], now: Instant) -> Option<()> {
+        fn robot<'a, T: Message>(v: &'a mut View, m: &T, now: Instant) -> &'a mut Robot {
+            let r = v.robots.entry(m.header().robot.clone()).or_default();
+            r.messages += 1;
+            r.last = Some(now);
+            r
+        }
+        match peek_kind(payload).ok()? {
+            JointState::KIND => {
+                let m: JointState = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.joints = Some(m);
+            }
+            Setpoint::KIND => {
+                let m: Setpoint = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.setpoint = Some(m);
+            }
+            TorqueCommand::KIND => {
+                let m: TorqueCommand = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.command = Some(m);
+            }
+            JointReactions::KIND => {
+                let m: JointReactions = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.reactions = Some(m);
+            }
+            ServoStatus::KIND => {
+                let m: ServoStatus = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.servos.insert(m.servo_id, m);
+            }
+            TaskStatus::KIND => {
+                let m: TaskStatus = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.task = Some(m);
+            }
+            Heartbeat::KIND => {
+                let m: Heartbeat = decode(payload).ok()?;
+                let name = format!(
+                    "{}-{}",
+                    keys::source_name(m.header.source),
+                    m.header.instance
+                );
+                let r = robot(self, &m, now);
+                r.processes.insert(
+                    name,
+                    Process {
+                        heartbeat: m,
+                        received: now,
+                    },
+                );
+            }
+            // task requests and e-stops are commands: a monitor does not subscribe to them
+            _ => return None,
+        }
+        Some(())
+    }
+}
+
+impl Process {
+    pub fn lost(&self, now: Instant) -> bool {
+        now.saturating_duration_since(self.received) > LOST_AFTER
+    }
+}
