@@ -41,6 +41,15 @@ fn per_joint(name: &str, s: &[(f64, Vec<f64>)]) -> Vec<(String, Vec<(f64, f64)>)
         .collect()
 }
 
+/// A panel with one series per joint.
+fn panel<'a>(title: &'a str, y_label: &'a str, name: &str, s: &[(f64, Vec<f64>)]) -> Panel<'a> {
+    Panel {
+        title,
+        y_label,
+        series: per_joint(name, s),
+    }
+}
+
 /// The robots that appear in a recording.
 pub fn robots(rec: &Recording) -> Vec<String> {
     let mut r: Vec<String> = rec
@@ -105,63 +114,27 @@ pub fn write(rec: &Recording, robot: &str, dir: &Path) -> Result<Vec<PathBuf>> {
             "motion",
             "joint motion: measured and planned",
             vec![
-                Panel {
-                    title: "q (measured)",
-                    y_label: "rad | m",
-                    series: per_joint("q", &state_q),
-                },
-                Panel {
-                    title: "q (planned)",
-                    y_label: "rad | m",
-                    series: per_joint("q", &set_q),
-                },
-                Panel {
-                    title: "q' (measured)",
-                    y_label: "rad/s | m/s",
-                    series: per_joint("q'", &state_qd),
-                },
-                Panel {
-                    title: "q' (planned)",
-                    y_label: "rad/s | m/s",
-                    series: per_joint("q'", &set_qd),
-                },
-                Panel {
-                    title: "q'' (planned)",
-                    y_label: "rad/s^2 | m/s^2",
-                    series: per_joint("q''", &set_qdd),
-                },
+                panel("q (measured)", "rad | m", "q", &state_q),
+                panel("q (planned)", "rad | m", "q", &set_q),
+                panel("q' (measured)", "rad/s | m/s", "q'", &state_qd),
+                panel("q' (planned)", "rad/s | m/s", "q'", &set_qd),
+                panel("q'' (planned)", "rad/s^2 | m/s^2", "q''", &set_qdd),
             ],
         ),
         (
             "torques",
             "drive torques and tracking error",
             vec![
-                Panel {
-                    title: "T (commanded)",
-                    y_label: "N m | N",
-                    series: per_joint("T", &tau),
-                },
-                Panel {
-                    title: "tracking error q_planned - q",
-                    y_label: "rad | m",
-                    series: per_joint("e", &error),
-                },
+                panel("T (commanded)", "N m | N", "T", &tau),
+                panel("tracking error q_planned - q", "rad | m", "e", &error),
             ],
         ),
         (
             "reactions",
             "joint reactions (on link i at C_{i-1,i})",
             vec![
-                Panel {
-                    title: "|F|",
-                    y_label: "N",
-                    series: per_joint("|F|", &force),
-                },
-                Panel {
-                    title: "|N| about the joint-frame origin",
-                    y_label: "N m",
-                    series: per_joint("|N|", &moment),
-                },
+                panel("|F|", "N", "|F|", &force),
+                panel("|N| about the joint-frame origin", "N m", "|N|", &moment),
             ],
         ),
     ];
