@@ -6,12 +6,14 @@
 //! * [`recording`]: MCAP recordings (write, and read with damage located by byte offset);
 //! * [`record`]: the recorder (`tellegen record`), [`replay`] (`tellegen replay`) and [`plots`]
 //!   (`tellegen plot`), with [`figure`] drawing PNG and SVG;
+//! * [`mirror`]: the monitoring topics as JSON under `tellegen-json/...` (`tellegen mirror`);
 //! * [`view`]: the latest state of every robot from its messages, drawn by [`top`]
 //!   (`tellegen top`).
 
 pub mod codec;
 pub mod error;
 pub mod figure;
+pub mod mirror;
 pub mod plots;
 pub mod record;
 pub mod recording;

@@ -44,6 +44,8 @@ enum Command {
     Replay(commands::monitor::ReplayArgs),
     /// The terminal monitor: processes, task, joints, torques, reactions and servos of a running set.
     Top(commands::monitor::TopArgs),
+    /// The monitoring topics as JSON under `tellegen-json/...`, rate-limited, for other clients.
+    Mirror(commands::monitor::MirrorArgs),
     /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
     Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
@@ -75,5 +77,6 @@ fn main() -> anyhow::Result<()> {
         Command::Replay(a) => commands::monitor::replay(a),
         Command::Plot(a) => commands::monitor::plot(a),
         Command::Top(a) => commands::monitor::top(a),
+        Command::Mirror(a) => commands::monitor::mirror(a),
     }
 }

@@ -1,8 +1,9 @@
 //! Monitoring a running set: `tellegen top --once` shows its processes and joints while the
-//! arm moves; `tellegen record` joins the case-study set read-only and writes an MCAP file, which
-//! an independent reader (the Python `mcap` package) reads; `tellegen plot` draws it; a recorder
-//! killed with SIGKILL mid-motion leaves a file that reads up to its last flushed chunk, with
-//! the damage located.
+//! arm moves; `tellegen mirror` republishes the topics as JSON at its rate limit; `tellegen
+//! record` joins the case-study set read-only and writes an MCAP file, which an independent
+//! reader (the Python `mcap` package) reads; `tellegen plot` draws it; a recorder killed with
+//! SIGKILL mid-motion leaves a file that reads up to its last flushed chunk, with the damage
+//! located.
 
 use std::time::Duration;
 
@@ -58,6 +59,30 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     };
     let mut whole = record(&file, "200");
     let mut victim = record(&killed, "100");
+    // the JSON mirror at 20 Hz per key, and a recorder of what it publishes
+    let mut mirror = tellegen().spawn(&[
+        "mirror",
+        "--config",
+        set,
+        "--connect",
+        &endpoint,
+        "--rate",
+        "20",
+    ]);
+    mirror.wait_for(Duration::from_secs(20), |l| l.starts_with("mirroring "));
+    let mirrored = tmp.join("mirror.mcap");
+    let mut json_rec = tellegen().spawn(&[
+        "record",
+        "--config",
+        set,
+        "--connect",
+        &endpoint,
+        "-o",
+        mirrored.to_str().unwrap(),
+        "tellegen-json/**",
+    ]);
+    json_rec.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+    let mirror_start = std::time::Instant::now();
     up.wait_for(Duration::from_secs(30), |l| {
         l.contains("all 3 processes live")
     });
@@ -90,6 +115,35 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         "{log}"
     );
     signal(whole.pid(), "-INT");
+    signal(json_rec.pid(), "-INT");
+    let mirror_secs = mirror_start.elapsed().as_secs_f64();
+    signal(mirror.pid(), "-INT");
+    let (status, mirror_log) = mirror.finish(Duration::from_secs(20));
+    assert!(status.success(), "{mirror_log}");
+    json_rec.finish(Duration::from_secs(20));
+    let json = read(&mirrored).unwrap();
+    let states: Vec<serde_json::Value> = json
+        .messages
+        .iter()
+        .filter(|m| m.topic == "tellegen-json/e2e-record/state/joints")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    let topics: std::collections::BTreeSet<&str> =
+        json.messages.iter().map(|m| m.topic.as_str()).collect();
+    assert!(
+        states.len() >= 10,
+        "{} mirrored states ({} messages on {topics:?}, damage {:?}): {mirror_log}",
+        states.len(),
+        json.messages.len(),
+        json.damage
+    );
+    assert!(
+        (states.len() as f64) <= 20.0 * mirror_secs + 5.0,
+        "{} mirrored states in {mirror_secs:.1} s at 20 Hz",
+        states.len()
+    );
+    assert_eq!(states[0]["q"].as_array().unwrap().len(), 3);
+    assert!(json.messages.iter().all(|m| !m.topic.contains("/cmd/")));
     let (status, rec_log) = whole.finish(Duration::from_secs(20));
     assert!(status.success(), "{rec_log}");
     victim.finish(Duration::from_secs(5));

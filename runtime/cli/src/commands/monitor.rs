@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use tellegen_dashboards::{plots, record, recording, replay, top};
+use tellegen_dashboards::{mirror, plots, record, recording, replay, top};
 use tellegen_msgs::keys;
 
 use super::daemon::{Conn, serve};
@@ -187,5 +187,49 @@ pub fn top(a: TopArgs) -> Result<()> {
         }
         None => serve(|stop| async move { Ok(top::run(config, stop).await?) })?,
     }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MirrorArgs {
+    #[command(flatten)]
+    conn: Conn,
+    /// Most messages per second and key.
+    #[arg(long, default_value_t = 10.0)]
+    rate: f64,
+}
+
+pub fn mirror(a: MirrorArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.rate.is_finite() && a.rate > 0.0,
+        "--rate {}: must be a positive number",
+        a.rate
+    );
+    let (set, mut transport) = a.conn.remote()?;
+    // Zenoh peers do not forward for each other: clients reach the mirror directly, so it
+    // listens (loopback, an ephemeral port, unless --listen says otherwise)
+    if transport.zenoh.listen.is_empty() {
+        transport.zenoh.listen = vec!["tcp/127.0.0.1:0".into()];
+    }
+    let config = mirror::MirrorConfig {
+        zenoh: transport.zenoh,
+        keys: keys::monitor_wildcards(Some(&set.robot)),
+        rate_hz: a.rate,
+    };
+    let robot = set.robot.clone();
+    let report = serve(|stop| async move {
+        let ready = || {
+            println!(
+                "mirroring tellegen/{robot}/... as JSON on {}/{robot}/... at most {} Hz per key",
+                mirror::JSON_ROOT,
+                a.rate
+            )
+        };
+        Ok(mirror::run(config, ready, stop).await?)
+    })?;
+    println!(
+        "mirrored {}, skipped {} by the rate limit, {} did not decode",
+        report.mirrored, report.skipped, report.undecodable
+    );
     Ok(())
 }
