@@ -13,6 +13,7 @@
 pub mod codec;
 pub mod error;
 pub mod figure;
+pub mod listen;
 pub mod mirror;
 pub mod plots;
 pub mod record;

@@ -13,6 +13,7 @@ use tellegen_transport::ZenohConfig;
 
 use crate::codec::kind_of;
 use crate::error::{Error, Result};
+use crate::listen::listen;
 
 /// The root of the mirrored keys.
 pub const JSON_ROOT: &str = "tellegen-json";
@@ -48,27 +49,7 @@ pub async fn run(
     ready: impl FnOnce(),
     shutdown: impl Future<Output = ()>,
 ) -> Result<MirrorReport> {
-    let session = zenoh::open(config.zenoh.to_zenoh()?)
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(String, Vec<u8>)>();
-    let mut subs = Vec::new();
-    for key in &config.keys {
-        let tx = tx.clone();
-        subs.push(
-            session
-                .declare_subscriber(key.as_str())
-                .callback(move |s| {
-                    let _ = tx.send((
-                        s.key_expr().as_str().to_owned(),
-                        s.payload().to_bytes().into_owned(),
-                    ));
-                })
-                .await
-                .map_err(|e| Error::Zenoh(format!("subscribing to {key}: {e}")))?,
-        );
-    }
-    drop(tx);
+    let mut listener = listen(&config.zenoh, &config.keys).await?;
     ready();
     let min_gap = Duration::from_secs_f64(1.0 / config.rate_hz);
     let mut last: HashMap<String, Instant> = HashMap::new();
@@ -76,7 +57,7 @@ pub async fn run(
     tokio::pin!(shutdown);
     loop {
         let (topic, payload) = tokio::select! {
-            m = rx.recv() => match m { Some(m) => m, None => break },
+            m = listener.rx.recv() => match m { Some(m) => (m.topic, m.payload), None => break },
             () = &mut shutdown => break,
         };
         let now = Instant::now();
@@ -95,17 +76,14 @@ pub async fn run(
             continue;
         };
         last.insert(topic, now);
-        session
+        listener
+            .session
             .put(key.as_str(), serde_json::to_vec(&json).expect("JSON"))
             .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
             .await
             .map_err(|e| Error::Zenoh(format!("publishing on {key}: {e}")))?;
         report.mirrored += 1;
     }
-    drop(subs);
-    session
-        .close()
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
+    listener.close().await?;
     Ok(report)
 }

@@ -3,11 +3,12 @@
 
 use std::future::Future;
 use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use tellegen_transport::ZenohConfig;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::listen::listen;
 use crate::recording::RecordWriter;
 
 #[derive(Debug, Clone)]
@@ -28,12 +29,6 @@ pub struct RecordReport {
     pub raw: u64,
 }
 
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
 /// Records until `shutdown`; `ready` is called once every subscriber is declared.
 pub async fn run(
     config: RecordConfig,
@@ -41,57 +36,29 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<RecordReport> {
     let mut writer = RecordWriter::create(&config.output, config.flush_every)?;
-    let session = zenoh::open(config.zenoh.to_zenoh()?)
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
-    // unbounded: the recorder keeps up or grows, it does not drop
-    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(String, u64, Vec<u8>)>();
-    let mut subscribers = Vec::new();
-    for key in &config.keys {
-        let tx = tx.clone();
-        let sub = session
-            .declare_subscriber(key.as_str())
-            .callback(move |sample| {
-                let _ = tx.send((
-                    sample.key_expr().as_str().to_owned(),
-                    now_ns(),
-                    sample.payload().to_bytes().into_owned(),
-                ));
-            })
-            .await
-            .map_err(|e| Error::Zenoh(format!("subscribing to {key}: {e}")))?;
-        subscribers.push(sub);
-    }
-    drop(tx);
+    let mut listener = listen(&config.zenoh, &config.keys).await?;
     ready();
     let mut tick = tokio::time::interval(config.flush_every);
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
-            m = rx.recv() => match m {
-                Some((topic, t, payload)) => writer.write(&topic, t, &payload)?,
+            m = listener.rx.recv() => match m {
+                Some(m) => writer.write(&m.topic, m.unix_ns, &m.payload)?,
                 None => break,
             },
             _ = tick.tick() => writer.flush()?,
             () = &mut shutdown => break,
         }
     }
-    for sub in subscribers {
-        sub.undeclare()
-            .await
-            .map_err(|e| Error::Zenoh(e.to_string()))?;
-    }
-    while let Ok((topic, t, payload)) = rx.try_recv() {
-        writer.write(&topic, t, &payload)?;
+    listener.unsubscribe().await?;
+    while let Ok(m) = listener.rx.try_recv() {
+        writer.write(&m.topic, m.unix_ns, &m.payload)?;
     }
     let report = RecordReport {
         written: writer.written,
         raw: writer.raw,
     };
     writer.finish()?;
-    session
-        .close()
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
+    listener.close().await?;
     Ok(report)
 }

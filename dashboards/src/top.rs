@@ -5,7 +5,6 @@
 //! (no terminal needed).
 
 use std::future::Future;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use ratatui::Terminal;
@@ -16,6 +15,7 @@ use ratatui::widgets::{Block, Borders, Paragraph, Row, Table};
 use tellegen_transport::ZenohConfig;
 
 use crate::error::{Error, Result};
+use crate::listen::{Listener, listen};
 use crate::view::{Robot, View};
 
 #[derive(Debug, Clone)]
@@ -189,51 +189,28 @@ pub fn text(view: &View, now: Instant, width: u16, height: u16) -> String {
     out
 }
 
-async fn watch(
-    config: &TopConfig,
-    view: Arc<Mutex<View>>,
-) -> Result<(zenoh::Session, Vec<zenoh::pubsub::Subscriber<()>>)> {
-    let session = zenoh::open(config.zenoh.to_zenoh()?)
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
-    let mut subs = Vec::new();
-    for key in &config.keys {
-        let view = view.clone();
-        subs.push(
-            session
-                .declare_subscriber(key.as_str())
-                .callback(move |s| {
-                    let bytes = s.payload().to_bytes();
-                    view.lock()
-                        .unwrap_or_else(|p| p.into_inner())
-                        .update(&bytes, Instant::now());
-                })
-                .await
-                .map_err(|e| Error::Zenoh(format!("subscribing to {key}: {e}")))?,
-        );
+/// Takes everything queued into the view.
+fn drain(listener: &mut Listener, view: &mut View) {
+    while let Ok(m) = listener.rx.try_recv() {
+        view.update(&m.payload, m.at);
     }
-    Ok((session, subs))
 }
 
 /// Watches for `for_` and returns one frame as text.
 pub async fn once(config: TopConfig, for_: Duration, width: u16, height: u16) -> Result<String> {
-    let view = Arc::new(Mutex::new(View::default()));
-    let (session, subs) = watch(&config, view.clone()).await?;
+    let mut listener = listen(&config.zenoh, &config.keys).await?;
     tokio::time::sleep(for_).await;
-    drop(subs);
-    session
-        .close()
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
-    let v = view.lock().unwrap_or_else(|p| p.into_inner()).clone();
-    Ok(text(&v, Instant::now(), width, height))
+    let mut view = View::default();
+    drain(&mut listener, &mut view);
+    listener.close().await?;
+    Ok(text(&view, Instant::now(), width, height))
 }
 
 /// The interactive monitor, until `q`, Ctrl-C or `shutdown`.
 pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Result<()> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyModifiers};
-    let view = Arc::new(Mutex::new(View::default()));
-    let (session, subs) = watch(&config, view.clone()).await?;
+    let mut listener = listen(&config.zenoh, &config.keys).await?;
+    let mut view = View::default();
     let io = |e: std::io::Error| Error::Io {
         path: "terminal".into(),
         source: e,
@@ -241,8 +218,8 @@ pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Resul
     let mut terminal = ratatui::try_init().map_err(io)?;
     tokio::pin!(shutdown);
     let result = loop {
-        let v = view.lock().unwrap_or_else(|p| p.into_inner()).clone();
-        if let Err(e) = terminal.draw(|f| draw(f, &v, Instant::now())) {
+        drain(&mut listener, &mut view);
+        if let Err(e) = terminal.draw(|f| draw(f, &view, Instant::now())) {
             break Err(io(e));
         }
         tokio::select! {
@@ -266,10 +243,6 @@ pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Resul
         }
     };
     ratatui::restore();
-    drop(subs);
-    session
-        .close()
-        .await
-        .map_err(|e| Error::Zenoh(e.to_string()))?;
+    listener.close().await?;
     result
 }

@@ -1,0 +1,85 @@
+//! The one way the monitoring tools receive: a Zenoh session subscribed to key expressions,
+//! every sample queued (unbounded: a tool keeps up or grows, it does not drop) with its key and
+//! receive time.
+
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use tellegen_transport::ZenohConfig;
+use tokio::sync::mpsc::UnboundedReceiver;
+
+use crate::error::{Error, Result};
+
+/// One received sample.
+#[derive(Debug, Clone)]
+pub struct Incoming {
+    pub topic: String,
+    /// Receive time, ns since the Unix epoch (recordings) and as an instant (staleness).
+    pub unix_ns: u64,
+    pub at: Instant,
+    pub payload: Vec<u8>,
+}
+
+/// An open session with its subscribers and their queue.
+pub struct Listener {
+    pub session: zenoh::Session,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    pub rx: UnboundedReceiver<Incoming>,
+}
+
+impl std::fmt::Debug for Listener {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Listener({} subscribers)", self.subscribers.len())
+    }
+}
+
+/// Opens a session and subscribes to `keys`.
+pub async fn listen(zenoh: &ZenohConfig, keys: &[String]) -> Result<Listener> {
+    let session = zenoh::open(zenoh.to_zenoh()?)
+        .await
+        .map_err(|e| Error::Zenoh(e.to_string()))?;
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let mut subscribers = Vec::new();
+    for key in keys {
+        let tx = tx.clone();
+        let sub = session
+            .declare_subscriber(key.as_str())
+            .callback(move |sample| {
+                let _ = tx.send(Incoming {
+                    topic: sample.key_expr().as_str().to_owned(),
+                    unix_ns: SystemTime::now()
+                        .duration_since(UNIX_EPOCH)
+                        .map_or(0, |d| d.as_nanos() as u64),
+                    at: Instant::now(),
+                    payload: sample.payload().to_bytes().into_owned(),
+                });
+            })
+            .await
+            .map_err(|e| Error::Zenoh(format!("subscribing to {key}: {e}")))?;
+        subscribers.push(sub);
+    }
+    Ok(Listener {
+        session,
+        subscribers,
+        rx,
+    })
+}
+
+impl Listener {
+    /// Stops the subscriptions; what is queued stays in `rx`.
+    pub async fn unsubscribe(&mut self) -> Result<()> {
+        for sub in self.subscribers.drain(..) {
+            sub.undeclare()
+                .await
+                .map_err(|e| Error::Zenoh(e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    pub async fn close(mut self) -> Result<()> {
+        self.unsubscribe().await?;
+        self.session
+            .close()
+            .await
+            .map_err(|e| Error::Zenoh(e.to_string()))
+    }
+}
