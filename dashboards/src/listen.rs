@@ -8,6 +8,7 @@ use tellegen_transport::ZenohConfig;
 use tokio::sync::mpsc::UnboundedReceiver;
 
 use crate::error::{Error, Result};
+use crate::view::View;
 
 /// One received sample.
 #[derive(Debug, Clone)]
@@ -19,10 +20,20 @@ pub struct Incoming {
     pub payload: Vec<u8>,
 }
 
+/// A liveliness token that appeared (`alive`) or went (its process ended or its session was
+/// lost).
+#[derive(Debug, Clone)]
+pub struct Token {
+    pub key: String,
+    pub alive: bool,
+    pub at: Instant,
+}
+
 /// An open session with its subscribers and their queue.
 pub struct Listener {
     pub session: zenoh::Session,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    tokens: Vec<zenoh::pubsub::Subscriber<()>>,
     pub rx: UnboundedReceiver<Incoming>,
 }
 
@@ -60,14 +71,41 @@ pub async fn listen(zenoh: &ZenohConfig, keys: &[String]) -> Result<Listener> {
     Ok(Listener {
         session,
         subscribers,
+        tokens: Vec::new(),
         rx,
     })
 }
 
 impl Listener {
+    /// Watches the liveliness tokens under `key`, those already declared first.
+    pub async fn liveliness(&mut self, key: &str) -> Result<UnboundedReceiver<Token>> {
+        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+        let sub = self
+            .session
+            .liveliness()
+            .declare_subscriber(key)
+            .history(true)
+            .callback(move |sample| {
+                let _ = tx.send(Token {
+                    key: sample.key_expr().as_str().to_owned(),
+                    alive: sample.kind() == zenoh::sample::SampleKind::Put,
+                    at: Instant::now(),
+                });
+            })
+            .await
+            .map_err(|e| Error::Zenoh(format!("watching liveliness {key}: {e}")))?;
+        self.tokens.push(sub);
+        Ok(rx)
+    }
+
     /// Stops the subscriptions; what is queued stays in `rx`.
     pub async fn unsubscribe(&mut self) -> Result<()> {
         for sub in self.subscribers.drain(..) {
+            sub.undeclare()
+                .await
+                .map_err(|e| Error::Zenoh(e.to_string()))?;
+        }
+        for sub in self.tokens.drain(..) {
             sub.undeclare()
                 .await
                 .map_err(|e| Error::Zenoh(e.to_string()))?;
@@ -81,5 +119,31 @@ impl Listener {
             .close()
             .await
             .map_err(|e| Error::Zenoh(e.to_string()))
+    }
+}
+
+/// What a live view is fed from: the monitoring topics and the processes' liveliness tokens.
+#[derive(Debug)]
+pub struct Feed {
+    pub listener: Listener,
+    tokens: UnboundedReceiver<Token>,
+}
+
+impl Feed {
+    /// Subscribes to `keys` and watches the liveliness tokens under `tokens`.
+    pub async fn open(zenoh: &ZenohConfig, keys: &[String], tokens: &str) -> Result<Feed> {
+        let mut listener = listen(zenoh, keys).await?;
+        let tokens = listener.liveliness(tokens).await?;
+        Ok(Feed { listener, tokens })
+    }
+
+    /// Takes everything queued into `view`.
+    pub fn drain(&mut self, view: &mut View) {
+        while let Ok(t) = self.tokens.try_recv() {
+            view.token(&t.key, t.alive);
+        }
+        while let Ok(m) = self.listener.rx.try_recv() {
+            view.update(&m.payload, m.at);
+        }
     }
 }

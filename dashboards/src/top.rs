@@ -15,7 +15,7 @@ use ratatui::widgets::{Block, Borders, Paragraph, Row, Table};
 use tellegen_transport::ZenohConfig;
 
 use crate::error::{Error, Result};
-use crate::listen::{Listener, listen};
+use crate::listen::Feed;
 use crate::view::{Robot, View};
 
 #[derive(Debug, Clone)]
@@ -23,6 +23,8 @@ pub struct TopConfig {
     pub zenoh: ZenohConfig,
     /// Key expressions to watch (a monitor's: no command keys).
     pub keys: Vec<String>,
+    /// Liveliness keys of the processes to show.
+    pub tokens: String,
     pub refresh: Duration,
 }
 
@@ -131,12 +133,15 @@ pub fn draw(frame: &mut ratatui::Frame, view: &View, now: Instant) {
             .iter()
             .map(|(name, p)| {
                 let lost = p.lost(now);
+                let beat = |f: &dyn Fn(&tellegen_msgs::Heartbeat) -> String| {
+                    p.heartbeat.as_ref().map_or("-".into(), f)
+                };
                 Row::new(vec![
                     name.clone(),
                     if lost { "LOST".into() } else { "alive".into() },
-                    format!("{:.0} Hz", p.heartbeat.rate_hz),
-                    format!("{} overruns", p.heartbeat.overruns),
-                    format!("p99 {:.0} us", p.heartbeat.loop_p99_us),
+                    beat(&|h| format!("{:.0} Hz", h.rate_hz)),
+                    beat(&|h| format!("{} overruns", h.overruns)),
+                    beat(&|h| format!("p99 {:.0} us", h.loop_p99_us)),
                 ])
                 .style(if lost {
                     Style::default().fg(Color::Red)
@@ -189,27 +194,20 @@ pub fn text(view: &View, now: Instant, width: u16, height: u16) -> String {
     out
 }
 
-/// Takes everything queued into the view.
-fn drain(listener: &mut Listener, view: &mut View) {
-    while let Ok(m) = listener.rx.try_recv() {
-        view.update(&m.payload, m.at);
-    }
-}
-
 /// Watches for `for_` and returns one frame as text.
 pub async fn once(config: TopConfig, for_: Duration, width: u16, height: u16) -> Result<String> {
-    let mut listener = listen(&config.zenoh, &config.keys).await?;
+    let mut feed = Feed::open(&config.zenoh, &config.keys, &config.tokens).await?;
     tokio::time::sleep(for_).await;
     let mut view = View::default();
-    drain(&mut listener, &mut view);
-    listener.close().await?;
+    feed.drain(&mut view);
+    feed.listener.close().await?;
     Ok(text(&view, Instant::now(), width, height))
 }
 
 /// The interactive monitor, until `q`, Ctrl-C or `shutdown`.
 pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Result<()> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyModifiers};
-    let mut listener = listen(&config.zenoh, &config.keys).await?;
+    let mut feed = Feed::open(&config.zenoh, &config.keys, &config.tokens).await?;
     let mut view = View::default();
     let io = |e: std::io::Error| Error::Io {
         path: "terminal".into(),
@@ -218,7 +216,7 @@ pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Resul
     let mut terminal = ratatui::try_init().map_err(io)?;
     tokio::pin!(shutdown);
     let result = loop {
-        drain(&mut listener, &mut view);
+        feed.drain(&mut view);
         if let Err(e) = terminal.draw(|f| draw(f, &view, Instant::now())) {
             break Err(io(e));
         }
@@ -243,6 +241,6 @@ pub async fn run(config: TopConfig, shutdown: impl Future<Output = ()>) -> Resul
         }
     };
     ratatui::restore();
-    listener.close().await?;
+    feed.listener.close().await?;
     result
 }

@@ -13,11 +13,15 @@ use tellegen_msgs::{
 /// A process whose last heartbeat is older than this counts as lost.
 pub const LOST_AFTER: Duration = Duration::from_secs(3);
 
-/// One process's last heartbeat.
-#[derive(Debug, Clone)]
+/// One process: its liveliness token and its last heartbeat.
+#[derive(Debug, Clone, Default)]
 pub struct Process {
-    pub heartbeat: Heartbeat,
-    pub received: Instant,
+    pub heartbeat: Option<Heartbeat>,
+    /// When the last heartbeat came.
+    pub received: Option<Instant>,
+    /// Its liveliness token: declared (`Some(true)`), gone (`Some(false)`: the process ended or
+    /// its session was lost), or not seen.
+    pub token: Option<bool>,
 }
 
 /// Everything known about one robot.
@@ -98,13 +102,9 @@ impl View {
                     m.header.instance
                 );
                 let r = robot(self, &m, now);
-                r.processes.insert(
-                    name,
-                    Process {
-                        heartbeat: m,
-                        received: now,
-                    },
-                );
+                let p = r.processes.entry(name).or_default();
+                p.heartbeat = Some(m);
+                p.received = Some(now);
             }
             // task requests and e-stops are commands: a monitor does not subscribe to them
             _ => return None,
@@ -113,8 +113,33 @@ impl View {
     }
 }
 
+impl View {
+    /// Takes a liveliness token (`tellegen/<robot>/ctl/alive/<source>/<instance>`) that appeared
+    /// or went. A process shows from its token on, before its first heartbeat.
+    pub fn token(&mut self, key: &str, alive: bool) {
+        let Some((robot, source, instance)) = keys::parse_alive(key) else {
+            self.undecodable += 1;
+            return;
+        };
+        let r = self.robots.entry(robot.to_owned()).or_default();
+        r.processes
+            .entry(format!("{source}-{instance}"))
+            .or_default()
+            .token = Some(alive);
+    }
+}
+
 impl Process {
+    /// Its token went, or its heartbeats stopped for [`LOST_AFTER`] (a process alive but stalled),
+    /// or neither a token nor a heartbeat was ever seen.
     pub fn lost(&self, now: Instant) -> bool {
-        now.saturating_duration_since(self.received) > LOST_AFTER
+        let stale = self
+            .received
+            .is_some_and(|t| now.saturating_duration_since(t) > LOST_AFTER);
+        match self.token {
+            Some(false) => true,
+            Some(true) => stale,
+            None => stale || self.received.is_none(),
+        }
     }
 }

@@ -61,3 +61,37 @@ fn the_frame_shows_joints_processes_and_what_is_lost() {
     let empty = text(&View::default(), t0, 60, 5);
     assert!(empty.contains("waiting for a set"), "{empty}");
 }
+
+#[test]
+fn processes_show_from_their_liveliness_tokens() {
+    let t0 = Instant::now();
+    let mut v = View::default();
+    v.token("tellegen/arm7/ctl/alive/bridge/0", true);
+    v.token("tellegen/arm7/ctl/alive/planner/0", true);
+    v.token("tellegen/arm7/ctl/not-a-token", true);
+    assert_eq!(v.undecodable, 1);
+    let r = &v.robots["arm7"];
+    // declared, no heartbeat yet: alive
+    assert!(!r.processes["bridge-0"].lost(t0));
+    let frame = text(&v, t0, 100, 8);
+    assert!(frame.contains("bridge-0") && frame.contains("alive"), "{frame}");
+    assert!(!frame.contains("LOST"), "{frame}");
+    // a heartbeat, then silence with the token still there: a stalled process
+    v.update(
+        &encode(&Heartbeat {
+            header: header(Source::Bridge),
+            rate_hz: 500.0,
+            overruns: 0,
+            loop_p99_us: 40.0,
+        }),
+        t0,
+    );
+    let bridge = &v.robots["arm7"].processes["bridge-0"];
+    assert!(!bridge.lost(t0 + Duration::from_secs(2)));
+    assert!(bridge.lost(t0 + Duration::from_secs(4)));
+    // the token goes: lost at once
+    v.token("tellegen/arm7/ctl/alive/planner/0", false);
+    assert!(v.robots["arm7"].processes["planner-0"].lost(t0));
+    let frame = text(&v, t0, 100, 8);
+    assert!(frame.contains("planner-0    LOST"), "{frame}");
+}

@@ -243,6 +243,31 @@ pub fn estop(r: &RobotId) -> Key<EStop> {
     Key::new(r, Plane::Ctl, "estop")
 }
 
+/// `tellegen/<robot>/ctl/alive/<source>/<instance>`: the liveliness token each process declares
+/// while its session is open (a Zenoh liveliness key, no payload).
+pub fn alive(r: &RobotId, s: Source, instance: u16) -> String {
+    format!(
+        "{ROOT}/{r}/{}/alive/{}/{instance}",
+        Plane::Ctl.as_str(),
+        source_name(s)
+    )
+}
+
+/// Every liveliness token of one robot or (`None`) of all of them.
+pub fn alive_wildcard(robot: Option<&RobotId>) -> String {
+    let r = robot.map_or("*", RobotId::as_str);
+    format!("{ROOT}/{r}/{}/alive/**", Plane::Ctl.as_str())
+}
+
+/// A liveliness key taken apart: `(robot, source name, instance)`.
+pub fn parse_alive(key: &str) -> Option<(&str, &str, u16)> {
+    let rest = key.strip_prefix(ROOT)?.strip_prefix('/')?;
+    let (robot, rest) = rest.split_once('/')?;
+    let rest = rest.strip_prefix(Plane::Ctl.as_str())?.strip_prefix("/alive/")?;
+    let (source, instance) = rest.split_once('/')?;
+    Some((robot, source, instance.parse().ok()?))
+}
+
 /// Lower-case name of a source, as used in keys.
 pub fn source_name(s: Source) -> &'static str {
     match s {

@@ -25,6 +25,19 @@ fn keys_have_the_documented_shape() {
     );
     assert_eq!(keys::estop(&r).as_str(), "tellegen/arm1/ctl/estop");
     assert_eq!(keys::torque_command(&r).plane(), Plane::Cmd);
+    let alive = keys::alive(&r, Source::Bridge, 2);
+    assert_eq!(alive, "tellegen/arm1/ctl/alive/bridge/2");
+    assert_eq!(keys::parse_alive(&alive), Some(("arm1", "bridge", 2)));
+    assert!(matches(&keys::alive_wildcard(Some(&r)), &alive));
+    assert!(matches(&keys::alive_wildcard(None), &alive));
+    for bad in [
+        "tellegen/arm1/ctl/alive/bridge",
+        "tellegen/arm1/ctl/alive/bridge/x",
+        "tellegen/arm1/ctl/heartbeat/bridge/0",
+        "other/arm1/ctl/alive/bridge/0",
+    ] {
+        assert_eq!(keys::parse_alive(bad), None, "{bad}");
+    }
 }
 
 /// Zenoh-style matching of `*` (one chunk) and `**` (any number of chunks), enough for the test.

@@ -70,15 +70,6 @@ impl std::fmt::Debug for Node {
     }
 }
 
-/// The liveliness key of a process.
-pub fn alive_key(robot: &RobotId, source: Source, instance: u16) -> String {
-    format!(
-        "{}/{robot}/ctl/alive/{}/{instance}",
-        keys::ROOT,
-        keys::source_name(source)
-    )
-}
-
 impl Node {
     /// Open the session (after removing stale shared memory of crashed processes, when iceoryx2
     /// is in use) and declare the liveliness token.
@@ -100,7 +91,7 @@ impl Node {
             .map_err(Error::zenoh)?;
         let token = session
             .liveliness()
-            .declare_token(alive_key(&robot, source, instance))
+            .declare_token(keys::alive(&robot, source, instance))
             .await
             .map_err(Error::zenoh)?;
         Ok(Node {
@@ -299,7 +290,7 @@ impl Node {
 
     /// Watch the liveliness of every process of this robot.
     pub async fn watchdog(&self) -> Result<Watchdog> {
-        let key = format!("{}/{}/ctl/alive/**", keys::ROOT, self.stamp.robot);
+        let key = keys::alive_wildcard(Some(&self.stamp.robot));
         let inner = self
             .session
             .liveliness()

@@ -172,6 +172,7 @@ pub fn top(a: TopArgs) -> Result<()> {
     let config = top::TopConfig {
         zenoh: transport.zenoh,
         keys,
+        tokens: keys::alive_wildcard(robot),
         refresh: Duration::from_millis(200),
     };
     match a.once {
