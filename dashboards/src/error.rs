@@ -19,6 +19,11 @@ pub enum Error {
     Zenoh(String),
     #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
+    #[error("http://{addr}: {source}")]
+    Http {
+        addr: std::net::SocketAddr,
+        source: std::io::Error,
+    },
     #[error("plot: {0}")]
     Plot(String),
 }

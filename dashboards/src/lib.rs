@@ -13,6 +13,7 @@
 pub mod codec;
 pub mod error;
 pub mod figure;
+pub mod frame;
 pub mod listen;
 pub mod mirror;
 pub mod plots;
@@ -21,5 +22,6 @@ pub mod recording;
 pub mod replay;
 pub mod top;
 pub mod view;
+pub mod web;
 
 pub use error::{Error, Result};

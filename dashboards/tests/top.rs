@@ -74,7 +74,10 @@ fn processes_show_from_their_liveliness_tokens() {
     // declared, no heartbeat yet: alive
     assert!(!r.processes["bridge-0"].lost(t0));
     let frame = text(&v, t0, 100, 8);
-    assert!(frame.contains("bridge-0") && frame.contains("alive"), "{frame}");
+    assert!(
+        frame.contains("bridge-0") && frame.contains("alive"),
+        "{frame}"
+    );
     assert!(!frame.contains("LOST"), "{frame}");
     // a heartbeat, then silence with the token still there: a stalled process
     v.update(

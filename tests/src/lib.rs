@@ -120,6 +120,14 @@ impl Running {
         );
     }
 
+    /// Every line written so far (for failure messages that name several processes).
+    pub fn log_so_far(&mut self) -> String {
+        while let Ok(l) = self.lines.try_recv() {
+            self.log.push(l);
+        }
+        format!("command: {}\n{}", self.args.join(" "), self.log.join("\n"))
+    }
+
     /// The process id (to signal it).
     pub fn pid(&self) -> u32 {
         self.child.id()
@@ -177,4 +185,35 @@ impl Drop for Running {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// Sends `sig` (`-INT`, `-KILL`, ...) to `pid`.
+pub fn signal(pid: u32, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .expect("running kill")
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+/// A fresh directory under the system's temporary one, for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("tellegen-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("creating a temporary directory");
+    dir
+}
+
+/// A set file in `dir` for the paper's case study (A to B in 2 s) on Zenoh under its own robot
+/// id (iceoryx2 services are host-wide, so concurrent tests must not share one); returns its path.
+pub fn case_study_set(dir: &Path, robot: &str) -> String {
+    let path = dir.join("set.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "robot = \"{robot}\"\ntransport = \"zenoh\"\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n"
+        ),
+    )
+    .expect("writing the set file");
+    path.to_str().expect("a UTF-8 path").to_owned()
 }

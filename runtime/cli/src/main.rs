@@ -46,6 +46,9 @@ enum Command {
     Top(commands::monitor::TopArgs),
     /// The monitoring topics as JSON under `tellegen-json/...`, rate-limited, for other clients.
     Mirror(commands::monitor::MirrorArgs),
+    /// The live web dashboard of a running set (plots, the arm, servo and process status),
+    /// read-only.
+    Dashboard(commands::monitor::DashboardArgs),
     /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
     Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
@@ -78,5 +81,6 @@ fn main() -> anyhow::Result<()> {
         Command::Plot(a) => commands::monitor::plot(a),
         Command::Top(a) => commands::monitor::top(a),
         Command::Mirror(a) => commands::monitor::mirror(a),
+        Command::Dashboard(a) => commands::monitor::dashboard(a),
     }
 }

@@ -8,33 +8,17 @@
 use std::time::Duration;
 
 use tellegen_dashboards::recording::read;
-use tellegen_e2e::{Binary, root};
+use tellegen_e2e::{Binary, case_study_set, root, signal, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
 }
 
-fn signal(pid: u32, sig: &str) {
-    let ok = std::process::Command::new("kill")
-        .args([sig, &pid.to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill {sig} {pid}");
-}
-
 #[test]
 fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
-    let tmp = std::env::temp_dir().join(format!("tellegen-record-{}", std::process::id()));
-    std::fs::create_dir_all(&tmp).unwrap();
-    let set = tmp.join("set.toml");
-    // its own robot id: iceoryx2 services are host-wide
-    std::fs::write(
-        &set,
-        "robot = \"e2e-record\"\ntransport = \"zenoh\"\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n",
-    )
-    .unwrap();
-    let set = set.to_str().unwrap();
+    let tmp = temp_dir("record");
+    let set = case_study_set(&tmp, "e2e-record");
+    let set = set.as_str();
     let mut up = tellegen().spawn(&["up", "--once", "--config", set]);
     let line = up.wait_for(Duration::from_secs(30), |l| {
         l.contains("joining the set: --connect")

@@ -263,7 +263,9 @@ pub fn alive_wildcard(robot: Option<&RobotId>) -> String {
 pub fn parse_alive(key: &str) -> Option<(&str, &str, u16)> {
     let rest = key.strip_prefix(ROOT)?.strip_prefix('/')?;
     let (robot, rest) = rest.split_once('/')?;
-    let rest = rest.strip_prefix(Plane::Ctl.as_str())?.strip_prefix("/alive/")?;
+    let rest = rest
+        .strip_prefix(Plane::Ctl.as_str())?
+        .strip_prefix("/alive/")?;
     let (source, instance) = rest.split_once('/')?;
     Some((robot, source, instance.parse().ok()?))
 }

@@ -11,18 +11,44 @@ use tellegen_msgs::{EStop, Source, Task, TaskRequest, TaskState, TaskStatus, key
 use tellegen_planner::ik::Planar3R;
 use tellegen_transport::{Local, Node, TransportConfig};
 
-/// Connection flags shared by every process (zenoh examples style).
+/// How a client finds a running set: its set file and the endpoints to connect to.
 #[derive(clap::Args, Debug, Clone)]
-pub struct Conn {
+pub struct Remote {
     /// Set file (TOML; see configs/sim.toml). Default: the embedded simulated set.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub listen: Vec<String>,
     /// Zenoh endpoint to connect to (repeatable), added to the set file's.
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+}
+
+impl Remote {
+    fn set(&self) -> Result<SetConfig> {
+        Ok(SetConfig::load_or_sim(self.config.as_deref())?)
+    }
+
+    /// For a command-line client of a running set: the set and a Zenoh-only transport that
+    /// connects to it.
+    pub(crate) fn client(&self) -> Result<(SetConfig, TransportConfig)> {
+        let set = self.set()?;
+        let mut transport = set.transport.clone();
+        transport.zenoh.connect.extend(self.connect.iter().cloned());
+        transport.local = Local::Zenoh;
+        if transport.zenoh.connect.is_empty() {
+            bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
+        }
+        Ok((set, transport))
+    }
+}
+
+/// Connection flags shared by every process (zenoh examples style).
+#[derive(clap::Args, Debug, Clone)]
+pub struct Conn {
+    #[command(flatten)]
+    pub remote: Remote,
+    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
     /// Control-loop transport: zenoh, iceoryx2 or auto (overrides the set file).
     #[arg(long, value_name = "TRANSPORT")]
     pub transport: Option<Local>,
@@ -30,17 +56,14 @@ pub struct Conn {
 
 impl Conn {
     fn set(&self) -> Result<SetConfig> {
-        Ok(SetConfig::load_or_sim(self.config.as_deref())?)
+        self.remote.set()
     }
 
-    /// For a command-line client of a running set: the set and a Zenoh-only transport that
-    /// connects to it.
+    /// A client of a running set ([`Remote::client`]) that also listens where `--listen` says.
     pub(crate) fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
-        let set = self.set()?;
-        let mut transport = self.transport(&set);
-        transport.local = Local::Zenoh;
-        if transport.zenoh.connect.is_empty() {
-            bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
+        let (set, mut transport) = self.remote.client()?;
+        if !self.listen.is_empty() {
+            transport.zenoh.listen = self.listen.clone();
         }
         Ok((set, transport))
     }
@@ -51,7 +74,7 @@ impl Conn {
         if !self.listen.is_empty() {
             t.zenoh.listen = self.listen.clone();
         }
-        t.zenoh.connect.extend(self.connect.iter().cloned());
+        t.zenoh.connect.extend(self.remote.connect.iter().cloned());
         if let Some(l) = self.transport {
             t.local = l;
         }
@@ -154,7 +177,7 @@ pub fn up(a: UpArgs) -> Result<()> {
     set.transport = a.conn.transport(&set);
     let exe = std::env::current_exe().context("locating the tellegen executable")?;
     // the children read the same file; the flags that changed the set are passed on
-    let config_path = a.conn.config.clone();
+    let config_path = a.conn.remote.config.clone();
     let on_servos = !set.servo_ids().is_empty();
     let goal_mm = set.task.as_ref().map(|t| t.to);
     let model = set.model.clone();

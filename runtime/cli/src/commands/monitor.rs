@@ -4,10 +4,21 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use tellegen_dashboards::{mirror, plots, record, recording, replay, top};
+use tellegen_dashboards::{mirror, plots, record, recording, replay, top, web};
 use tellegen_msgs::keys;
 
-use super::daemon::{Conn, serve};
+use super::daemon::{Conn, Remote, serve};
+
+/// What the monitors subscribe to: the monitoring keys of one robot (or all) and its torque
+/// commands, which they show and never send.
+fn watched(robot: Option<&keys::RobotId>) -> Vec<String> {
+    let mut k = keys::monitor_wildcards(robot);
+    k.push(match robot {
+        Some(r) => keys::torque_command(r).as_str().to_owned(),
+        None => format!("{}/*/cmd/torque", keys::ROOT),
+    });
+    k
+}
 
 #[derive(clap::Args, Debug)]
 pub struct RecordArgs {
@@ -27,9 +38,7 @@ pub struct RecordArgs {
 pub fn record(a: RecordArgs) -> Result<()> {
     let (set, transport) = a.conn.remote()?;
     let keys = if a.keys.is_empty() {
-        let mut k = keys::monitor_wildcards(Some(&set.robot));
-        k.push(keys::torque_command(&set.robot).as_str().to_owned());
-        k
+        watched(Some(&set.robot))
     } else {
         a.keys
     };
@@ -163,15 +172,9 @@ pub struct TopArgs {
 pub fn top(a: TopArgs) -> Result<()> {
     let (set, transport) = a.conn.remote()?;
     let robot = (!a.all_robots).then_some(&set.robot);
-    let mut keys = keys::monitor_wildcards(robot);
-    // commanded torques are shown, never sent
-    keys.push(match robot {
-        Some(r) => keys::torque_command(r).as_str().to_owned(),
-        None => format!("{}/*/cmd/torque", keys::ROOT),
-    });
     let config = top::TopConfig {
         zenoh: transport.zenoh,
-        keys,
+        keys: watched(robot),
         tokens: keys::alive_wildcard(robot),
         refresh: Duration::from_millis(200),
     };
@@ -231,6 +234,45 @@ pub fn mirror(a: MirrorArgs) -> Result<()> {
     println!(
         "mirrored {}, skipped {} by the rate limit, {} did not decode",
         report.mirrored, report.skipped, report.undecodable
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct DashboardArgs {
+    #[command(flatten)]
+    remote: Remote,
+    /// Address of the web server (loopback by default; `0.0.0.0:8080` serves the network).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: std::net::SocketAddr,
+    /// Frames per second pushed to each browser.
+    #[arg(long, default_value_t = 20.0)]
+    rate: f64,
+}
+
+pub fn dashboard(a: DashboardArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.rate.is_finite() && (0.5..=100.0).contains(&a.rate),
+        "--rate {}: must be between 0.5 and 100 frames per second",
+        a.rate
+    );
+    let (set, transport) = a.remote.client()?;
+    let robot = set.robot.clone();
+    let config = web::DashboardConfig {
+        zenoh: transport.zenoh,
+        keys: watched(Some(&robot)),
+        tokens: keys::alive_wildcard(Some(&robot)),
+        model: set.model,
+        http: a.listen,
+        rate_hz: a.rate,
+    };
+    let report = serve(|stop| async move {
+        let ready = |addr| println!("dashboard of {robot} on http://{addr}/ (Ctrl-C to stop)");
+        Ok(web::run(config, ready, stop).await?)
+    })?;
+    println!(
+        "dashboard: {} frames, {} browser streams",
+        report.frames, report.clients
     );
     Ok(())
 }
