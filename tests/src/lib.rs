@@ -217,3 +217,11 @@ pub fn case_study_set(dir: &Path, robot: &str) -> String {
     .expect("writing the set file");
     path.to_str().expect("a UTF-8 path").to_owned()
 }
+
+/// A loopback TCP port that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("binding a loopback port")
+        .port()
+}

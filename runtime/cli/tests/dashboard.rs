@@ -15,21 +15,13 @@ use std::time::{Duration, Instant};
 
 use fantoccini::{Client, ClientBuilder};
 use serde_json::{Value, json};
-use tellegen_e2e::{Binary, Running, case_study_set, root, signal, temp_dir};
+use tellegen_e2e::{Binary, Running, case_study_set, free_port, root, signal, temp_dir};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// What the page shows, read in one script.

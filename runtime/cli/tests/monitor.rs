@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use tellegen_dashboards::recording::read;
-use tellegen_e2e::{Binary, case_study_set, root, signal, temp_dir};
+use tellegen_e2e::{Binary, case_study_set, free_port, root, signal, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -228,5 +228,72 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("damaged:") && err.contains("at byte"), "{err}");
+
+    // replay at 4x into a network of its own, to a recorder: every monitoring message arrives,
+    // no command, and not sooner than the scaled time
+    let replay_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut replay = tellegen().spawn(&[
+        "replay",
+        file.to_str().unwrap(),
+        "--config",
+        set,
+        "--listen",
+        &replay_ep,
+        "--speed",
+        "4",
+        "--wait",
+        "20",
+    ]);
+    let replayed = tmp.join("replayed.mcap");
+    let mut recorder = tellegen().spawn(&[
+        "record",
+        "--config",
+        set,
+        "--connect",
+        &replay_ep,
+        "-o",
+        replayed.to_str().unwrap(),
+    ]);
+    recorder.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+    let (status, replay_log) = replay.finish(Duration::from_secs(60));
+    assert!(status.success(), "{replay_log}");
+    let commands = count("tellegen.TorqueCommand");
+    assert!(
+        replay_log.contains(&format!(
+            "published {} messages, left out {commands} command messages, 0 did not encode",
+            rec.messages.len() - commands
+        )),
+        "{replay_log}"
+    );
+    assert!(
+        !replay_log.contains("no subscriber matched"),
+        "{replay_log}"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    signal(recorder.pid(), "-INT");
+    let (status, log) = recorder.finish(Duration::from_secs(20));
+    assert!(status.success(), "{log}");
+    let again = read(&replayed).unwrap();
+    let again_count = |schema: &str| again.messages.iter().filter(|m| m.schema == schema).count();
+    for schema in [
+        "tellegen.JointState",
+        "tellegen.Setpoint",
+        "tellegen.JointReactions",
+        "tellegen.ServoStatus",
+    ] {
+        assert_eq!(again_count(schema), count(schema), "{schema}: {log}");
+    }
+    assert_eq!(again_count("tellegen.TorqueCommand"), 0);
+    let span = |r: &tellegen_dashboards::recording::Recording| {
+        let t =
+            |m: Option<&tellegen_dashboards::recording::Recorded>| m.map_or(0, |m| m.log_time_ns);
+        (t(r.messages.last()) - t(r.messages.first())) as f64 * 1e-9
+    };
+    assert!(
+        span(&again) >= span(&rec) / 4.0 * 0.95,
+        "replayed in {:.2} s, recorded over {:.2} s",
+        span(&again),
+        span(&rec)
+    );
     std::fs::remove_dir_all(&tmp).unwrap();
 }

@@ -30,11 +30,20 @@ impl Remote {
     /// For a command-line client of a running set: the set and a Zenoh-only transport that
     /// connects to it.
     pub(crate) fn client(&self) -> Result<(SetConfig, TransportConfig)> {
+        self.client_listening(&[])
+    }
+
+    /// [`Remote::client`], also listening on `listen` (then `--connect` may be left out: others
+    /// connect to it).
+    fn client_listening(&self, listen: &[String]) -> Result<(SetConfig, TransportConfig)> {
         let set = self.set()?;
         let mut transport = set.transport.clone();
         transport.zenoh.connect.extend(self.connect.iter().cloned());
+        if !listen.is_empty() {
+            transport.zenoh.listen = listen.to_vec();
+        }
         transport.local = Local::Zenoh;
-        if transport.zenoh.connect.is_empty() {
+        if transport.zenoh.connect.is_empty() && transport.zenoh.listen.is_empty() {
             bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
         }
         Ok((set, transport))
@@ -61,11 +70,7 @@ impl Conn {
 
     /// A client of a running set ([`Remote::client`]) that also listens where `--listen` says.
     pub(crate) fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
-        let (set, mut transport) = self.remote.client()?;
-        if !self.listen.is_empty() {
-            transport.zenoh.listen = self.listen.clone();
-        }
-        Ok((set, transport))
+        self.remote.client_listening(&self.listen)
     }
 
     /// The set's transport with the flags applied.

@@ -80,6 +80,9 @@ pub struct ReplayArgs {
     /// Also republish torque commands and e-stops (never next to a live arm).
     #[arg(long)]
     allow_commands: bool,
+    /// Longest wait for a subscriber before the clock starts [s].
+    #[arg(long, default_value_t = 5.0)]
+    wait: f64,
 }
 
 pub fn replay(a: ReplayArgs) -> Result<()> {
@@ -88,27 +91,41 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         "--speed {}: must be a positive number",
         a.speed
     );
+    anyhow::ensure!(
+        a.wait.is_finite() && a.wait >= 0.0,
+        "--wait {}: must be a number of seconds",
+        a.wait
+    );
     let (_, transport) = a.conn.remote()?;
     let config = replay::ReplayConfig {
         zenoh: transport.zenoh,
         input: a.input.clone(),
         speed: if a.fast { f64::INFINITY } else { a.speed },
         allow_commands: a.allow_commands,
+        wait_for_subscriber: Duration::from_secs_f64(a.wait),
     };
+    // drawn on a terminal only (hidden when stderr is a pipe or a file)
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template(
+            "replay {bar:40} {pos}/{len} messages, {elapsed} ({eta} left)",
+        )
+        .expect("a valid template"),
+    );
+    let shown = bar.clone();
     let report = serve(|stop| async move {
-        let mut last = 0;
         let progress = |done: u64, total: u64| {
-            let pct = done * 100 / total.max(1);
-            if pct >= last + 10 {
-                last = pct;
-                eprintln!("replay: {pct} % ({done} of {total})");
-            }
+            shown.set_length(total);
+            shown.set_position(done);
         };
         Ok(replay::run(config, progress, stop).await?)
     })?;
+    bar.finish_and_clear();
+    if !report.matched {
+        eprintln!("replay: no subscriber matched within {} s", a.wait);
+    }
     println!(
-        "published {} messages, left out {} command messages",
-        report.published, report.skipped_commands
+        "published {} messages, left out {} command messages, {} did not encode",
+        report.published, report.skipped_commands, report.unencodable
     );
     if let Some(d) = report.damage {
         eprintln!("{}: damaged: {d}", a.input.display());
