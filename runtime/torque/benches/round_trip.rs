@@ -82,7 +82,15 @@ async fn measure(bridge: &Node, cycles: usize) -> (Vec<f64>, Vec<f64>) {
             .unwrap();
         let (mut raw, mut control) = (Vec::with_capacity(cycles), Vec::with_capacity(cycles));
         let warmup = 500;
-        for i in 0..2 * cycles + warmup {
+        let total = 2 * cycles + warmup;
+        // on a terminal only (hidden when the output is a pipe)
+        let bar = indicatif::ProgressBar::new(total as u64).with_style(
+            indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} round trips")
+                .unwrap(),
+        );
+        bar.set_message(format!("{bridge:?}"));
+        for i in 0..total {
+            bar.inc(1);
             let seq = state.next_seq();
             let msg = JointState {
                 header: bridge.header(seq),
@@ -104,6 +112,7 @@ async fn measure(bridge: &Node, cycles: usize) -> (Vec<f64>, Vec<f64>) {
                 if seq % 2 == 1 { &mut control } else { &mut raw }.push(us);
             }
         }
+        bar.finish_and_clear();
         (raw, control)
     }
 }
