@@ -167,7 +167,8 @@ pub struct ServoSettings {
     pub tracker_theta: f64,
     /// Cycles between two voltage/temperature reads of each servo.
     pub status_every: u32,
-    /// Consecutive failed position reads after which a servo counts as lost.
+    /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
+    /// counts as lost.
     pub lost_after: u32,
 }
 
@@ -180,7 +181,9 @@ impl ServoSettings {
             clear_errors: false,
             tracker_theta: 0.9,
             status_every: 50,
-            lost_after: 3,
+            // 20 ms at 500 Hz; on a bus losing one reply in five, ten in a row happen once in
+            // 10^7 reads
+            lost_after: 10,
         }
     }
 }
@@ -374,9 +377,10 @@ impl<P: Port> Servos<P> {
             let j = self.settings.joints[k];
             self.since_read[k] += dt;
             let before = self.client.stats().frame_errors;
+            // one attempt: a lost reading is made up by the tracker's prediction
             let read = self
                 .client
-                .read(j.id, Memory::Ram, &reg::CALIBRATED_POSITION);
+                .without_retries(|c| c.read(j.id, Memory::Ram, &reg::CALIBRATED_POSITION));
             self.servos[k].frame_errors += (self.client.stats().frame_errors - before) as u32;
             match read {
                 Ok((counts, status)) => {
@@ -419,7 +423,7 @@ impl<P: Port> Servos<P> {
             addr: reg::VOLTAGE.ram.unwrap_or(54),
             len: 2,
         };
-        match self.client.transact(id, &request) {
+        match self.client.without_retries(|c| c.transact(id, &request)) {
             Ok(Some(ack)) => {
                 if let Some([v, t]) = ack.read.as_ref().map(|r| r.bytes.as_slice()) {
                     self.servos[k].voltage_raw = *v;
@@ -506,6 +510,10 @@ enum Target<'a> {
 
 impl<P: Port> Actuators for Servos<P> {
     fn cycle(&mut self, actuation: Actuation, dt: f64) -> Result<Reading> {
+        // the safe state first: its write does not wait behind the reads
+        if actuation == Actuation::Safe {
+            self.safe()?;
+        }
         let fault = self.read_states(dt)?;
         if self
             .cycles
@@ -515,7 +523,8 @@ impl<P: Port> Actuators for Servos<P> {
         }
         self.cycles += 1;
         match (&fault, actuation) {
-            (Some(_), _) | (None, Actuation::Safe) => self.safe()?,
+            (Some(_), _) => self.safe()?,
+            (None, Actuation::Safe) => {}
             (None, Actuation::Torque(tau)) => self.jog(Target::Torque(tau), dt)?,
             (None, Actuation::Position { q, qd }) => self.jog(Target::Position { q, qd }, dt)?,
         }

@@ -140,6 +140,15 @@ impl<P: Port> Client<P> {
         &self.config
     }
 
+    /// `f` with one attempt per transaction (no retries): for the cyclic reads, where a lost
+    /// reply costs one reading and a retry would cost the cycle.
+    pub fn without_retries<T>(&mut self, f: impl FnOnce(&mut Self) -> T) -> T {
+        let retries = std::mem::replace(&mut self.config.retries, 0);
+        let r = f(self);
+        self.config.retries = retries;
+        r
+    }
+
     /// Send `request` to `id`; wait for its ACK if the ACK policy gives one, resending on
     /// timeout up to `retries` times.
     pub fn transact(&mut self, id: u8, request: &Request) -> Result<Option<Ack>, BusError> {

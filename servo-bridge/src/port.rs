@@ -117,12 +117,15 @@ pub struct SimPort {
 }
 
 impl SimPort {
-    pub fn new(bus: SimBus, pacing: Pacing) -> SimPort {
-        SimPort {
-            bus,
-            pacing,
-            epoch: Instant::now(),
+    pub fn new(mut bus: SimBus, pacing: Pacing) -> SimPort {
+        let epoch = Instant::now();
+        if pacing == Pacing::WallClock {
+            let unix = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64);
+            bus.set_epoch_unix_ns(unix);
         }
+        SimPort { bus, pacing, epoch }
     }
 
     pub fn bus(&self) -> &SimBus {

@@ -6,7 +6,8 @@
 //! Safe state ([`Actuators`] decides what it means on its bus: brake or torque off): without a
 //! valid command newer than `command_timeout`, with a command that is out of range, while the
 //! e-stop is engaged, while a servo reports a fault, and on shutdown. The decision is taken in
-//! the actuator thread every cycle, so its delay is bounded by one cycle; entering it is logged
+//! the actuator thread every cycle, so its delay is bounded by one cycle, and a command going
+//! stale between two cycles wakes the thread at its deadline; entering it is logged
 //! with the reason and timed ([`BridgeStats::max_safe_latency_us`]: the longest delay from a
 //! command going stale to the safe state being commanded). A command's age counts from the
 //! cycle that first takes it.
@@ -377,6 +378,10 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     Ok(stats)
 }
 
+/// Past a command's stale deadline when the loop wakes for it (sleeps end a little late, never
+/// early, but `now > deadline` must hold).
+const STALE_SLACK: Duration = Duration::from_micros(20);
+
 /// The actuator thread: every period, decide, actuate, measure, hand the reading over. Returns
 /// when told to stop or when the async side is gone; the actuators are left in the safe state
 /// (their `Drop`).
@@ -396,7 +401,21 @@ fn actuator_loop(
     let mut fault: Option<String> = None;
     let mut last = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        clock.wait();
+        // a command that goes stale before the next cycle wakes the loop at that moment: the
+        // safe state does not wait for the grid
+        let stale_at = inputs
+            .command
+            .as_ref()
+            .map(|(_, _, t)| *t + timeout)
+            .filter(|at| safe.is_none() && *at < clock.next());
+        match stale_at {
+            Some(at) => {
+                std::thread::sleep(at.saturating_duration_since(Instant::now()) + STALE_SLACK)
+            }
+            None => {
+                clock.wait();
+            }
+        }
         let now = Instant::now();
         let dt = now.duration_since(last).as_secs_f64();
         last = now;

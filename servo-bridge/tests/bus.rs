@@ -665,3 +665,75 @@ fn a_fault_set_in_the_bus_url_releases_torque_and_the_bridge_reports_it_and_goes
         "{e}"
     );
 }
+
+#[test]
+fn the_bus_records_when_each_servo_leaves_torque_on_in_its_own_time() {
+    let mut c = lockstep(SimBusConfig::default());
+    let on = u16::from(reg::torque::ON);
+    c.write(1, Memory::Ram, &reg::TORQUE_CONTROL, on).unwrap();
+    c.write(3, Memory::Ram, &reg::TORQUE_CONTROL, on).unwrap();
+    c.wait(0.01);
+    assert_eq!(c.port().bus().releases().count(), 0);
+    // the host brakes servo 1: recorded when the request's last byte arrived
+    let before = c.port().now();
+    c.write(
+        1,
+        Memory::Ram,
+        &reg::TORQUE_CONTROL,
+        u16::from(reg::torque::BRAKE),
+    )
+    .unwrap();
+    // the request's wire time
+    let after = before + 12.0 * c.port().byte_time();
+    // servo 3's torque policy releases it on an overload
+    c.wait(0.005);
+    let injected = c.port().now();
+    c.port_mut()
+        .bus_mut()
+        .servo_mut(3)
+        .unwrap()
+        .inject(Fault::Overload);
+    c.wait(0.005);
+    let r: Vec<_> = c.port().bus().releases().copied().collect();
+    assert_eq!(r.len(), 2, "{r:?}");
+    assert_eq!((r[0].id, r[0].to), (1, reg::torque::BRAKE));
+    assert!(
+        before < r[0].at_s && r[0].at_s <= after,
+        "{r:?} in {before}..{after}"
+    );
+    // lockstep: no wall clock, no Unix time
+    assert_eq!(r[0].unix_ns, None);
+    assert_eq!((r[1].id, r[1].to), (3, reg::torque::FREE));
+    // within the physics step after the injection
+    assert!(
+        r[1].at_s > injected && r[1].at_s <= injected + 0.0011,
+        "{r:?}"
+    );
+}
+
+#[test]
+fn paced_by_the_wall_clock_releases_carry_their_unix_time() {
+    let unix = |t: std::time::SystemTime| {
+        t.duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64
+    };
+    let start = unix(std::time::SystemTime::now());
+    let mut c = Client::new(
+        SimPort::new(bus(SimBusConfig::default()), Pacing::WallClock),
+        ClientConfig::default(),
+    );
+    let on = u16::from(reg::torque::ON);
+    c.write(2, Memory::Ram, &reg::TORQUE_CONTROL, on).unwrap();
+    c.wait(0.003);
+    c.write(2, Memory::Ram, &reg::TORQUE_CONTROL, 0).unwrap();
+    c.wait(0.003);
+    let end = unix(std::time::SystemTime::now());
+    let r: Vec<_> = c.port().bus().releases().copied().collect();
+    assert_eq!(r.len(), 1, "{r:?}");
+    let ns = r[0].unix_ns.expect("a Unix time");
+    assert!(start <= ns && ns <= end, "{start} <= {ns} <= {end}");
+    // bus time and Unix time agree (the bus runs ahead of the wall clock by at most a packet)
+    assert!(
+        (ns - start) as f64 * 1e-9 - r[0].at_s < 0.001,
+        "{r:?} from {start}"
+    );
+}

@@ -187,14 +187,18 @@ impl Drop for Running {
     }
 }
 
-/// Sends `sig` (`-INT`, `-KILL`, ...) to `pid`.
+/// Sends `sig` (`-INT`, `-TERM`, `-KILL` or `-9`) to `pid`, by the system call itself (no
+/// `kill` process to wait for: a test times what follows from this instant).
 pub fn signal(pid: u32, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &pid.to_string()])
-        .status()
-        .expect("running kill")
-        .success();
-    assert!(ok, "kill {sig} {pid}");
+    use nix::sys::signal::Signal;
+    let signal = match sig {
+        "-INT" => Signal::SIGINT,
+        "-TERM" => Signal::SIGTERM,
+        "-KILL" | "-9" => Signal::SIGKILL,
+        other => panic!("signal {other}: use -INT, -TERM, -KILL or -9"),
+    };
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).expect("a pid"));
+    nix::sys::signal::kill(pid, signal).unwrap_or_else(|e| panic!("kill {sig} {pid}: {e}"));
 }
 
 /// A fresh directory under the system's temporary one, for one test.

@@ -7,7 +7,41 @@
 
 use std::time::Duration;
 
-use tellegen_e2e::Binary;
+use tellegen_e2e::{Binary, signal};
+
+/// The bound on the time from a lost torque process to every servo braked: 3 control periods
+/// of 2 ms.
+const SAFE_WITHIN_MS: f64 = 6.0;
+
+fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+/// From the bridge's log of the simulated bus (`sim bus: servo N torque brake at bus time T s
+/// (unix_ns X)`): per servo, the first time its torque went off after `since_ns`, in ms after it.
+fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
+    let mut first = std::collections::BTreeMap::new();
+    for l in log.lines().filter(|l| l.contains("sim bus: servo ")) {
+        let id = l
+            .split("sim bus: servo ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|v| v.parse::<u8>().ok());
+        let ns = l
+            .split("unix_ns ")
+            .nth(1)
+            .and_then(|r| r.trim_end_matches(')').trim().parse::<u64>().ok());
+        if let (Some(id), Some(ns)) = (id, ns)
+            && ns >= since_ns
+        {
+            first.entry(id).or_insert((ns - since_ns) as f64 * 1e-6);
+        }
+    }
+    first.into_iter().collect()
+}
 
 /// The sets run one at a time: four control loops at 1 kHz on two cores would measure the
 /// machine, not the set.
@@ -129,27 +163,180 @@ fn the_case_study_runs_in_position_mode_on_the_servos_own_controllers() {
     assert!(miss < 6.5, "{end}");
 }
 
-#[test]
-fn a_killed_torque_process_is_restarted_and_the_task_completes() {
-    let _one = one_set();
-    let robot = "e2e-restart";
-    let file = set_file(robot, &case_study_set(robot, "auto"));
+/// `up --once` on `file`, until the task runs; returns it with the pid of `role`'s process (to
+/// be killed mid-motion).
+fn kill_mid_motion(file: &std::path::Path, role: &str) -> (tellegen_e2e::Running, u32) {
     let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let quoted = format!("\"{role}\"");
     let started = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("started") && l.contains("\"torque\"")
+        l.contains("started") && l.contains(&quoted)
     });
-    let pid: i32 = started
+    let pid: u32 = started
         .rsplit("pid=")
         .next()
         .and_then(|p| p.trim().parse().ok())
         .unwrap_or_else(|| up.fail(&format!("no pid in `{started}`")));
     up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
     std::thread::sleep(Duration::from_millis(300)); // mid-motion
-    let killed = std::process::Command::new("kill")
-        .args(["-9", &pid.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    (up, pid)
+}
+
+#[test]
+fn a_killed_planner_leaves_the_arm_held_and_its_restart_continues_the_task() {
+    let _one = one_set();
+    let robot = "e2e-planner-kill";
+    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let (mut up, pid) = kill_mid_motion(&file, "planner");
+    signal(pid, "-9");
+    let (status, log) = up.finish(Duration::from_secs(60));
+    if !status.success() {
+        up.fail(&format!("up --once exited with {status}"));
+    }
+    assert!(
+        log.contains("no setpoint for") && log.contains("holding the measured pose"),
+        "{log}"
+    );
+    assert!(log.contains("[up] restarting planner (1 of 3)"), "{log}");
+    assert!(log.contains("[up] task 2 (task 1 again"), "{log}");
+    assert!(log.contains("task 2: Completed"), "{log}");
+    // held, not run away: the tracking error against the last setpoint stays small
+    let max_error = tracking_error(&log);
+    println!("planner killed mid-motion: tracking error max {max_error} rad");
+    assert!(max_error < 0.05, "{log}");
+    let (miss, end) = gripper_miss(&log);
+    assert!(miss < 6.5, "{end}");
+}
+
+#[test]
+fn a_lost_bridge_stops_the_torque_commands_until_it_is_back() {
+    let _one = one_set();
+    let robot = "e2e-bridge-kill";
+    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let (mut up, pid) = kill_mid_motion(&file, "bridge");
+    signal(pid, "-9");
+    // the restarted bridge's simulated arm starts again at the set's pose, mid-task: how the
+    // task ends is not the point here
+    let (_, log) = up.finish(Duration::from_secs(60));
+    assert!(log.contains("[up] restarting bridge (1 of 3)"), "{log}");
+    let noticed = log
+        .lines()
+        .find(|l| l.contains("not commanding: no joint state for"))
+        .unwrap_or_else(|| panic!("the torque process did not stop commanding: {log}"));
+    println!("bridge killed mid-motion: {noticed}");
+    assert!(log.contains("joint state fresh again: commanding"), "{log}");
+}
+
+/// The case-study set on the bus `url`.
+fn on_bus(robot: &str, url: &str) -> String {
+    format!(
+        "{}[bridge]\nbus = \"{url}\"\n",
+        case_study_set(robot, "auto")
+    )
+}
+
+/// `up`'s largest tracking error [rad].
+fn tracking_error(log: &str) -> f64 {
+    log.lines()
+        .find_map(|l| l.strip_prefix("up: tracking error max "))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no tracking report in {log}"))
+}
+
+/// The sum over the servos of `up`'s `servo N bus errors: C checksum, T timeouts` lines.
+fn bus_errors(log: &str) -> (u64, u64, usize) {
+    let mut sum = (0, 0, 0);
+    for l in log.lines().filter(|l| l.contains(" bus errors: ")) {
+        let mut n = l
+            .split(" bus errors: ")
+            .nth(1)
+            .unwrap_or_default()
+            .split_whitespace()
+            .filter_map(|w| w.trim_end_matches(',').parse::<u64>().ok());
+        sum.0 += n.next().unwrap_or(0);
+        sum.1 += n.next().unwrap_or(0);
+        sum.2 += 1;
+    }
+    sum
+}
+
+#[test]
+fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() {
+    let _one = one_set();
+    let robot = "e2e-bad-bus";
+    let body = on_bus(robot, "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=11");
+    let log = run_once(robot, &body);
+    assert!(log.contains("task 1: Completed"), "{log}");
+    let (checksum, timeouts, servos) = bus_errors(&log);
+    println!("1 % corrupt + 1 % dropped: {checksum} checksum errors, {timeouts} timeouts");
+    assert_eq!(servos, 3, "{log}");
+    assert!(checksum > 0 && timeouts > 0, "{log}");
+    let max_error = tracking_error(&log);
+    println!("1 % corrupt + 1 % dropped: tracking error max {max_error} rad");
+    assert!(max_error < BAD_BUS_TRACKING_RAD, "{log}");
+    let (miss, end) = gripper_miss(&log);
+    assert!(miss < 6.5, "{end}");
+}
+
+/// The tracking tolerance on the corrupting bus [rad].
+const BAD_BUS_TRACKING_RAD: f64 = 0.05;
+
+#[test]
+fn an_overloaded_servo_releases_its_torque_and_the_set_stops_safe() {
+    let _one = one_set();
+    let robot = "e2e-overload";
+    let body = on_bus(robot, "sim://?baud=666666&fault=2:overload@1.5");
+    let file = set_file(robot, &body);
+    let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    assert!(!status.success(), "the task cannot complete: {log}");
+    assert!(
+        log.contains("actuators to the safe state: actuator fault"),
+        "{log}"
+    );
+    assert!(log.contains("servo 2 reported status error"), "{log}");
+    assert!(log.contains("the task did not complete"), "{log}");
+    // on the bus's clock: servo 2 released by its torque policy, then the others braked
+    let releases: Vec<(u8, &str, f64)> = log
+        .lines()
+        .filter_map(|l| {
+            let r = l.split("sim bus: servo ").nth(1)?;
+            let mut w = r.split_whitespace();
+            let id = w.next()?.parse().ok()?;
+            let what = w.nth(1)?;
+            let t = r
+                .split("bus time ")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()?;
+            Some((id, what, t))
+        })
+        .collect();
+    let (_, _, released) = *releases
+        .iter()
+        .find(|(id, what, t)| *id == 2 && *what == "free" && *t >= 1.5)
+        .unwrap_or_else(|| panic!("servo 2 not released by its policy: {log}"));
+    for other in [1, 3] {
+        let (_, _, braked) = *releases
+            .iter()
+            .find(|(id, what, t)| *id == other && *what == "brake" && *t >= released)
+            .unwrap_or_else(|| panic!("servo {other} not braked after the fault: {log}"));
+        let ms = (braked - released) * 1e3;
+        println!("overload of servo 2: servo {other} braked {ms:.2} ms later (bus clock)");
+        assert!(ms <= SAFE_WITHIN_MS, "{log}");
+    }
+}
+
+#[test]
+fn a_killed_torque_process_is_restarted_and_the_task_completes() {
+    let _one = one_set();
+    let robot = "e2e-restart";
+    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let (mut up, pid) = kill_mid_motion(&file, "torque");
+    let kill_ns = unix_ns();
+    signal(pid, "-9");
     let (status, log) = up.finish(Duration::from_secs(60));
     if !status.success() {
         up.fail(&format!("up --once exited with {status}"));
@@ -159,6 +346,16 @@ fn a_killed_torque_process_is_restarted_and_the_task_completes() {
         log.contains("actuators to the safe state: commands stopped"),
         "{log}"
     );
+    // every servo braked, timed by the simulated bus's clock from the kill
+    let safe_ms = fault_to_safe_ms(&log, kill_ns);
+    println!("fault-to-safe after kill -9 of the torque process [ms]: {safe_ms:?}");
+    assert_eq!(safe_ms.len(), 3, "{log}");
+    for (id, ms) in &safe_ms {
+        assert!(
+            *ms <= SAFE_WITHIN_MS,
+            "servo {id} braked {ms:.2} ms after the kill (bound {SAFE_WITHIN_MS} ms): {log}"
+        );
+    }
     assert!(log.contains("task 1: Completed"), "{log}");
     assert!(
         log.contains("restarts bridge 0 torque 1 planner 0"),

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use tellegen_e2e::Binary;
+use tellegen_e2e::{Binary, signal};
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{counts_from_rad, rad_from_counts};
 use tellegen_herkulex::{BROADCAST, Jog, Request, Set, StatusDetail};
@@ -67,11 +67,7 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
         "{status:?}"
     );
     assert_eq!(c.stats().failures, 0, "{:?}", c.stats());
-    let killed = std::process::Command::new("kill")
-        .args(["-TERM", &sim.pid().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    signal(sim.pid(), "-TERM");
     let (status, log) = sim.finish(Duration::from_secs(10));
     assert!(status.success(), "{log}");
     assert!(

@@ -148,7 +148,7 @@ impl Default for BridgeSection {
             mode: ModeSetting::Torque,
             rate_hz: 500.0,
             physics_hz: 1000.0,
-            command_timeout_ms: 6.0,
+            command_timeout_ms: 3.0,
             brake_damping: 0.5,
             safe_state: SafeSetting::Brake,
             clear_errors: false,
@@ -180,11 +180,24 @@ pub enum RestartPolicy {
     Always,
 }
 
+/// What the launcher does with the set's task when the planner was restarted in its middle (the
+/// new planner knows no task; the torque process holds the pose meanwhile).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TaskAfterRestart {
+    /// Send the task again: the planner plans from the measured pose to the same goal.
+    #[default]
+    Continue,
+    /// Report the task aborted (`up --once` then fails).
+    Abort,
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RestartSection {
     pub policy: RestartPolicy,
     pub max_restarts: u32,
+    pub task: TaskAfterRestart,
 }
 
 impl Default for RestartSection {
@@ -192,6 +205,7 @@ impl Default for RestartSection {
         RestartSection {
             policy: RestartPolicy::OnFailure,
             max_restarts: 3,
+            task: TaskAfterRestart::Continue,
         }
     }
 }

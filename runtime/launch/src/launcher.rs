@@ -20,7 +20,7 @@ use tellegen_transport::{
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
 
-use crate::config::{RestartPolicy, SetConfig};
+use crate::config::{RestartPolicy, SetConfig, TaskAfterRestart, TaskSection};
 use crate::{Error, Result};
 
 /// A process of the set, in start order.
@@ -89,6 +89,9 @@ pub struct Tracking {
     /// Servos that reported a status error during the task: `(id, status error byte)`, first
     /// report of each.
     pub servo_errors: Vec<(u8, u8)>,
+    /// The bus's error counters by servo, from its latest status: `(id, checksum errors,
+    /// timeouts)`.
+    pub bus_errors: Vec<(u8, u32, u32)>,
 }
 
 struct Running {
@@ -230,15 +233,10 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
             tracing::info!(role = role.name(), "live");
         }
         eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
-        let task_id = match &set.task {
+        let mut task_id = match &set.task {
             Some(t) => {
                 monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
-                let req = TaskRequest {
-                    header: node.header(0),
-                    id: 1,
-                    task: Task::MoveTo { x: t.to[0] * 1e-3, y: t.to[1] * 1e-3, duration_s: t.time_s },
-                };
-                let reply: TaskStatus = node.request(&keys::task(&set.robot), &req, Duration::from_secs(5)).await?;
+                let reply = submit(&node, set, t, 1, Duration::from_secs(5)).await?;
                 eprintln!("[up] task 1 (gripper to {:?} mm in {} s): {:?}", t.to, t.time_s, reply.state);
                 if matches!(reply.state, TaskState::Rejected { .. }) {
                     outcome.task = Some(reply.state);
@@ -270,6 +268,34 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                     outcome.restarts[i] += 1;
                     eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
                     running.push(spawn(&launch, role, &hub, exit_tx.clone())?);
+                    // a new planner knows no task: the set's task goes on or ends per policy
+                    if let (Role::Planner, Some(t), Some(id), None) = (role, &set.task, task_id, &outcome.task) {
+                        match set.restart.task {
+                            TaskAfterRestart::Continue => {
+                                watchdog.wait_alive("planner/0", launch.ready_timeout).await?;
+                                let next = id + 1;
+                                let reply = submit(&node, set, t, next, launch.ready_timeout).await?;
+                                eprintln!("[up] task {next} (task {id} again, from the measured pose, after the planner restarted): {:?}", reply.state);
+                                task_id = Some(next);
+                                if let Some(m) = monitor.as_mut() {
+                                    m.task = next;
+                                }
+                                if matches!(reply.state, TaskState::Rejected { .. }) {
+                                    outcome.task = Some(reply.state);
+                                    if launch.once { return Ok(()); }
+                                }
+                            }
+                            TaskAfterRestart::Abort => {
+                                let state = TaskState::Aborted { reason: format!("the planner was restarted during task {id}") };
+                                eprintln!("[up] task {id}: {state:?}");
+                                outcome.task = Some(state);
+                                if let Some(m) = monitor.take() {
+                                    outcome.tracking = m.tracking;
+                                }
+                                if launch.once { return Ok(()); }
+                            }
+                        }
+                    }
                 }
                 ev = watchdog.next() => {
                     if let PeerEvent::Lost(k) = ev? {
@@ -307,6 +333,26 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     }
     node.close().await?;
     result.map(|()| outcome)
+}
+
+/// Sends the set's task to the planner under `id`; its first status.
+async fn submit(
+    node: &Node,
+    set: &SetConfig,
+    t: &TaskSection,
+    id: u64,
+    timeout: Duration,
+) -> Result<TaskStatus> {
+    let req = TaskRequest {
+        header: node.header(0),
+        id,
+        task: Task::MoveTo {
+            x: t.to[0] * 1e-3,
+            y: t.to[1] * 1e-3,
+            duration_s: t.time_s,
+        },
+    };
+    Ok(node.request(&keys::task(&set.robot), &req, timeout).await?)
 }
 
 /// The launcher's record of one task's motion, from the set's own messages.
@@ -365,6 +411,12 @@ impl Monitor {
                         let errors = &mut m.tracking.servo_errors;
                         if st.status_error != 0 && !errors.iter().any(|(id, _)| *id == st.servo_id) {
                             errors.push((st.servo_id, st.status_error));
+                        }
+                        let counters = (st.servo_id, st.checksum_errors, st.timeouts);
+                        let bus = &mut m.tracking.bus_errors;
+                        match bus.iter_mut().find(|(id, ..)| *id == st.servo_id) {
+                            Some(c) => *c = counters,
+                            None => bus.push(counters),
                         }
                     }
                 }

@@ -7,9 +7,10 @@
 //!   inverse-dynamics call at the commanded acceleration `q''_d + Kp e + Kd e'`;
 //! * feedforward: `T = A(q_d) q''_d + h(q_d, q'_d)`.
 //!
-//! Without a setpoint it holds the first measured pose. Without a joint state newer than
-//! `stale_after` it publishes nothing (the bridge's own command timeout then puts the servos in
-//! their safe state) and says why, once per episode.
+//! Without a setpoint it holds the first measured pose; when setpoints stop for `stale_after`
+//! (the planner is lost) it holds the pose measured then, and follows them again when they
+//! return. Without a joint state newer than `stale_after` it publishes nothing (the bridge's own
+//! command timeout then puts the servos in their safe state) and says why, once per episode.
 
 mod control;
 mod process;

@@ -27,7 +27,8 @@ pub struct TorqueConfig {
     pub rate_hz: f64,
     pub mode: ControlMode,
     pub gains: Gains,
-    /// No joint state newer than this: stop commanding.
+    /// No joint state newer than this: stop commanding. No setpoint newer than this: hold the
+    /// pose measured then.
     pub stale_after: Duration,
     /// Run the loop thread under `SCHED_FIFO` (a warning, not an error, where not permitted).
     pub realtime: bool,
@@ -159,9 +160,13 @@ fn control_loop(
     let mut stats = LoopStats::default();
     let mut work = Vec::with_capacity(1 << 16);
     let mut jitter = Vec::with_capacity(1 << 16);
-    let (mut state, mut setpoint): (Option<(JointState, Instant)>, Option<Setpoint>) = (None, None);
+    let mut state: Option<(JointState, Instant)> = None;
+    let mut setpoint: Option<(Setpoint, Instant)> = None;
+    // the pose held without a fresh setpoint: the one measured when they stopped (or before the
+    // first)
     let mut hold: Option<Vec<f64>> = None;
     let mut stale_reported = false;
+    let mut planner_lost = false;
     let zeros = vec![0.0; n];
     let mut last_tick = Instant::now();
     while !stop.load(Ordering::Relaxed) {
@@ -190,7 +195,7 @@ fn control_loop(
         }
         while let Some(sp) = ports.setpoints.try_recv() {
             if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n {
-                setpoint = Some(sp);
+                setpoint = Some((sp, start));
             } else {
                 stats.rejected += 1;
                 tracing::warn!(
@@ -223,10 +228,35 @@ fn control_loop(
             tracing::info!("joint state fresh again: commanding");
             stale_reported = false;
         }
-        let hold_q = hold.get_or_insert_with(|| s.q.clone());
-        let (q_d, qd_d, qdd_d, mode) = match &setpoint {
-            Some(sp) => (&sp.q, &sp.qd, &sp.qdd, config.mode),
-            None => (&*hold_q, &zeros, &zeros, ControlMode::Hold),
+        let planned = setpoint
+            .as_ref()
+            .filter(|(_, t)| start.duration_since(*t) <= config.stale_after);
+        match (planned, &setpoint) {
+            (None, Some((_, t))) if !planner_lost => {
+                tracing::warn!(
+                    "no setpoint for {:.1} ms (limit {:.1} ms): holding the measured pose",
+                    start.duration_since(*t).as_secs_f64() * 1e3,
+                    config.stale_after.as_secs_f64() * 1e3
+                );
+                planner_lost = true;
+            }
+            (Some(_), _) if planner_lost => {
+                tracing::info!("setpoints again: following them");
+                planner_lost = false;
+            }
+            _ => {}
+        }
+        let (q_d, qd_d, qdd_d, mode) = match planned {
+            Some((sp, _)) => {
+                hold = None;
+                (&sp.q, &sp.qd, &sp.qdd, config.mode)
+            }
+            None => (
+                &*hold.get_or_insert_with(|| s.q.clone()),
+                &zeros,
+                &zeros,
+                ControlMode::Hold,
+            ),
         };
         let tau = controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?.to_vec();
         let state_seq = s.header.seq;

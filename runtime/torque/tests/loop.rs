@@ -13,7 +13,7 @@ fn paper_arm() -> tellegen_dynamics::Model {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn commands_follow_the_control_law_and_stop_on_stale_state() {
+async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stale_state() {
     let robot = RobotId::new("arm1").unwrap();
     let hub = free_tcp_endpoint().unwrap();
     let bridge = Node::open(
@@ -61,20 +61,24 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
         qd: vec![0.1; 3],
         qdd: vec![1.0, -0.5, 0.2],
     };
-    // publish state (and the setpoint) at 500 Hz until a computed-torque command comes back
+    // a joint state, then 2 ms
+    let put_state = || async {
+        state_pub
+            .put(&JointState {
+                header: bridge.header(state_pub.next_seq()),
+                measured_ns: 0,
+                q: q.clone(),
+                qd: qd.clone(),
+            })
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    };
+    // state (and the setpoint) at 500 Hz until a computed-torque command comes back
     let got = tokio::time::timeout(Duration::from_secs(10), async {
         loop {
-            state_pub
-                .put(&JointState {
-                    header: bridge.header(state_pub.next_seq()),
-                    measured_ns: 0,
-                    q: q.clone(),
-                    qd: qd.clone(),
-                })
-                .await
-                .unwrap();
+            put_state().await;
             sp_pub.put(&sp).await.unwrap();
-            tokio::time::sleep(Duration::from_millis(2)).await;
             if let Some(c) = cmds.try_recv()
                 && c.mode == ControlMode::ComputedTorque
             {
@@ -89,6 +93,40 @@ async fn commands_follow_the_control_law_and_stop_on_stale_state() {
     for (a, b) in got.tau.iter().zip(want) {
         assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", got.tau);
     }
+    // the setpoints stop (the planner is lost), the states go on: the process holds the pose
+    // measured then, and follows the setpoints again when they return
+    let held = tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            put_state().await;
+            if let Some(c) = cmds.try_recv()
+                && c.mode == ControlMode::Hold
+            {
+                return c;
+            }
+        }
+    })
+    .await
+    .expect("a hold command once the setpoints stopped");
+    let want = reference
+        .command(&q, &qd, &q, &[0.0; 3], &[0.0; 3])
+        .unwrap();
+    for (a, b) in held.tau.iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", held.tau);
+    }
+    tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            put_state().await;
+            sp_pub.put(&sp).await.unwrap();
+            if cmds
+                .try_recv()
+                .is_some_and(|c| c.mode == ControlMode::ComputedTorque)
+            {
+                return;
+            }
+        }
+    })
+    .await
+    .expect("following the setpoints again");
     // stop the state stream: commands must cease within stale_after plus two periods
     let last_state = Instant::now();
     let mut last_cmd = last_state;

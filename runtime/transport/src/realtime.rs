@@ -48,6 +48,11 @@ impl Deadlines {
         deadline
     }
 
+    /// The next deadline [`Deadlines::wait`] will sleep until.
+    pub fn next(&self) -> Instant {
+        self.next
+    }
+
     /// Deadlines skipped because the loop was more than a period late.
     pub fn missed(&self) -> u64 {
         self.missed

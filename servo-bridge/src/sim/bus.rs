@@ -11,12 +11,18 @@
 //! Bad-bus knobs: each byte (both directions) is corrupted with probability `corrupt`, each ACK
 //! is dropped with probability `drop`; faults appear at set times (`faults`) or are injected per
 //! servo ([`SimBus::servo_mut`]).
+//!
+//! The bus is also the instrument for safety timing: every time a servo's torque goes off (brake
+//! or free: written by the host, or released by its torque policy) the bus records and logs it in
+//! its own time ([`Release`]), and, paced by the wall clock, as a Unix time, so that a test can
+//! measure how long after a fault elsewhere (a process killed) the arm was safe.
 
 use std::collections::VecDeque;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use tellegen_dynamics::Model;
+use tellegen_herkulex::registers::torque;
 use tellegen_herkulex::{BROADCAST, Decoder, FrameError, Request, StatusDetail};
 
 use super::servo::{Drive, Fault, SimServo};
@@ -110,6 +116,21 @@ pub struct SimBusStats {
     pub frame_errors: u64,
 }
 
+/// A servo's torque went off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Release {
+    pub id: u8,
+    /// Bus time [s].
+    pub at_s: f64,
+    /// The same as ns since the Unix epoch, when the bus is paced by the wall clock.
+    pub unix_ns: Option<u64>,
+    /// What torque control went to: [`torque::BRAKE`] or [`torque::FREE`].
+    pub to: u8,
+}
+
+/// Releases kept ([`SimBus::releases`]); older ones are dropped (they stay in the log).
+pub const RELEASES_KEPT: usize = 256;
+
 /// The simulated bus.
 #[derive(Debug)]
 pub struct SimBus {
@@ -132,6 +153,11 @@ pub struct SimBus {
     tau: Vec<f64>,
     rng: StdRng,
     stats: SimBusStats,
+    /// Per servo: torque was on at the last look.
+    torque_on: Vec<bool>,
+    releases: VecDeque<Release>,
+    /// Unix time of bus time 0 [ns], when paced by the wall clock.
+    epoch_unix_ns: Option<u64>,
 }
 
 impl SimBus {
@@ -197,7 +223,55 @@ impl SimBus {
             drives: vec![Drive::Free; n],
             tau: vec![0.0; n],
             stats: SimBusStats::default(),
+            torque_on: vec![false; n],
+            releases: VecDeque::new(),
+            epoch_unix_ns: None,
         })
+    }
+
+    /// Bus time 0 is this Unix time [ns] (the port paces the bus by the wall clock).
+    pub fn set_epoch_unix_ns(&mut self, ns: u64) {
+        self.epoch_unix_ns = Some(ns);
+    }
+
+    /// The latest times a servo's torque went off, oldest first (at most [`RELEASES_KEPT`]).
+    pub fn releases(&self) -> impl Iterator<Item = &Release> {
+        self.releases.iter()
+    }
+
+    /// Records the servos whose torque went off by time `t`.
+    fn note_torque(&mut self, t: f64) {
+        for (k, servo) in self.servos.iter().enumerate() {
+            let control = servo.ram_value(&tellegen_herkulex::registers::TORQUE_CONTROL) as u8;
+            let on = control == torque::ON;
+            if self.torque_on[k] && !on {
+                let r = Release {
+                    id: servo.id(),
+                    at_s: t,
+                    unix_ns: self.epoch_unix_ns.map(|e| e + (t * 1e9) as u64),
+                    to: control,
+                };
+                let what = if control == torque::BRAKE {
+                    "brake"
+                } else {
+                    "free"
+                };
+                match r.unix_ns {
+                    Some(ns) => tracing::warn!(
+                        "sim bus: servo {} torque {what} at bus time {t:.6} s (unix_ns {ns})",
+                        r.id
+                    ),
+                    None => {
+                        tracing::warn!("sim bus: servo {} torque {what} at bus time {t:.6} s", r.id)
+                    }
+                }
+                if self.releases.len() == RELEASES_KEPT {
+                    self.releases.pop_front();
+                }
+                self.releases.push_back(r);
+            }
+            self.torque_on[k] = on;
+        }
     }
 
     /// Bus time [s].
@@ -327,6 +401,8 @@ impl SimBus {
                 break;
             }
             self.physics_step(grid, h)?;
+            // a torque policy releases torque in the step
+            self.note_torque(step_end);
             grid = step_end;
         }
         self.now = self.now.max(t);
@@ -398,6 +474,7 @@ impl SimBus {
                     };
                     self.stats.requests += 1;
                     self.dispatch(t, packet.id, &request);
+                    self.note_torque(t);
                 }
                 Err(e) => {
                     self.stats.frame_errors += 1;

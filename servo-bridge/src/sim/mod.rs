@@ -5,6 +5,6 @@ mod bus;
 mod pty;
 mod servo;
 
-pub use bus::{SimBus, SimBusConfig, SimBusStats};
+pub use bus::{RELEASES_KEPT, Release, SimBus, SimBusConfig, SimBusStats};
 pub use pty::{PtyBus, describe};
 pub use servo::{AMBIENT_TEMPERATURE_RAW, Drive, Fault, GAIN_SCALE, SUPPLY_RAW, SimServo};

@@ -233,6 +233,9 @@ pub fn up(a: UpArgs) -> Result<()> {
             );
         }
         if on_servos {
+            for (id, checksum, timeouts) in &t.bus_errors {
+                println!("up: servo {id} bus errors: {checksum} checksum, {timeouts} timeouts");
+            }
             if t.servo_errors.is_empty() {
                 println!("up: servo status errors: none");
             } else {
