@@ -15,6 +15,11 @@ pub enum Error {
     },
     #[error("{path}: not an MCAP file (no MCAP magic at byte 0)")]
     NotMcap { path: PathBuf },
+    #[error("{path}: no message to replay{}", damage.as_ref().map(|d| format!(" (damaged: {d})")).unwrap_or_default())]
+    NothingToReplay {
+        path: PathBuf,
+        damage: Option<String>,
+    },
     #[error("zenoh: {0}")]
     Zenoh(String),
     #[error(transparent)]

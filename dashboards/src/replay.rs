@@ -55,6 +55,12 @@ pub async fn run(
 ) -> Result<ReplayReport> {
     let zenoh = |e: zenoh::Error| Error::Zenoh(e.to_string());
     let recording = read(&config.input)?;
+    if recording.messages.is_empty() {
+        return Err(Error::NothingToReplay {
+            path: config.input.clone(),
+            damage: recording.damage.as_ref().map(ToString::to_string),
+        });
+    }
     let session = zenoh::open(config.zenoh.to_zenoh()?).await.map_err(zenoh)?;
     let mut publishers = HashMap::new();
     for m in &recording.messages {

@@ -182,24 +182,29 @@ fn control_loop(
         last_tick = start;
         stats.cycles += 1;
         while let Some(s) = ports.states.try_recv() {
-            if s.q.len() == n && s.qd.len() == n {
+            if s.q.len() == n && s.qd.len() == n && s.q.iter().chain(&s.qd).all(|x| x.is_finite()) {
                 state = Some((s, start));
             } else {
                 stats.rejected += 1;
                 tracing::warn!(
-                    "joint state with {} / {} values for {n} joints dropped",
+                    "joint state with {} / {} values for {n} joints (or not finite) dropped",
                     s.q.len(),
                     s.qd.len()
                 );
             }
         }
         while let Some(sp) = ports.setpoints.try_recv() {
-            if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n {
+            let finite =
+                sp.q.iter()
+                    .chain(&sp.qd)
+                    .chain(&sp.qdd)
+                    .all(|x| x.is_finite());
+            if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n && finite {
                 setpoint = Some((sp, start));
             } else {
                 stats.rejected += 1;
                 tracing::warn!(
-                    "setpoint with {} joints dropped, the model has {n}",
+                    "setpoint with {} joints (or not finite) dropped, the model has {n}",
                     sp.q.len()
                 );
             }

@@ -1,0 +1,290 @@
+//! The bad-input catalogue, at the edges a user or a network reaches:
+//! * command lines and files (model, set, recording) given to `tellegen`: each gets its clear
+//!   error, naming what is wrong, and a failure status; none panics;
+//! * garbage on the wire of a running set (another wire version, another kind, cut off, the
+//!   wrong joint count, not finite, absurd values) on the joint-state, setpoint, torque-command
+//!   and e-stop keys: the set keeps running, counts what it refused, and its next task completes.
+//!
+//! The parsers' and decoders' own catalogues and properties are in `runtime/dynamics/tests/`
+//! (`bad_models.rs`, `parsers_never_panic.rs`), `runtime/msgs/tests/fuzz.rs` and
+//! `servo-bridge/herkulex/tests/protocol.rs`; bad set files in `daemon.rs`.
+
+use std::time::Duration;
+
+use tellegen_e2e::{Binary, case_study_set, free_port, signal, temp_dir};
+use tellegen_msgs::{Header, JointState, Setpoint, Source, TorqueCommand, encode};
+
+fn tellegen() -> Binary {
+    Binary::new(env!("CARGO_BIN_EXE_tellegen"))
+}
+
+#[test]
+fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
+    let tmp = temp_dir("bad-input");
+    let not_toml = tmp.join("model.toml");
+    std::fs::write(
+        &not_toml,
+        "convention = \"modified\"\n[[links]]\ntype = \"twisty\"\n",
+    )
+    .unwrap();
+    let not_mcap = tmp.join("run.mcap");
+    std::fs::write(&not_mcap, b"\x89MCAP0\r\nshort").unwrap();
+    let (not_toml, not_mcap) = (not_toml.to_str().unwrap(), not_mcap.to_str().unwrap());
+    let ep = "tcp/127.0.0.1:1";
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["frobnicate"],
+            vec!["unrecognized subcommand", "frobnicate"],
+        ),
+        (
+            vec!["move", "--to", "1", "--connect", ep],
+            vec!["--to", "expected 2"],
+        ),
+        (
+            vec!["move", "--to", "1,x", "--connect", ep],
+            vec!["--to", "`x` is not a number"],
+        ),
+        (
+            vec!["move", "--to", "1,2", "--in", "fast", "--connect", ep],
+            vec!["--in", "`fast` is not a duration"],
+        ),
+        (
+            vec!["move", "--to", "1,2"],
+            vec!["--connect ENDPOINT is required"],
+        ),
+        (
+            vec!["dashboard", "--rate", "0", "--connect", ep],
+            vec!["--rate 0", "between 0.5 and 100"],
+        ),
+        (
+            vec!["dashboard", "--listen", "nowhere", "--connect", ep],
+            vec!["--listen", "nowhere"],
+        ),
+        (
+            vec!["mirror", "--rate", "nan", "--connect", ep],
+            vec!["--rate NaN"],
+        ),
+        (vec!["record", "--connect", ep], vec!["--output"]),
+        (
+            vec!["record", "-o", "/tmp/x.mcap", "--connect", "udp/1.2.3.4:5"],
+            vec!["udp/1.2.3.4:5", "not built in"],
+        ),
+        (
+            vec!["up", "--ready-timeout", "x"],
+            vec!["--ready-timeout", "'x'"],
+        ),
+        (
+            vec!["up", "--config", "/nonexistent.toml"],
+            vec!["/nonexistent.toml"],
+        ),
+        (
+            vec!["plot", "/nonexistent.mcap"],
+            vec!["/nonexistent.mcap", "No such file"],
+        ),
+        (
+            vec!["plot", "README.md"],
+            vec!["README.md", "not an MCAP file"],
+        ),
+        (vec!["plot", not_mcap], vec!["run.mcap"]),
+        (
+            vec!["replay", not_mcap, "--listen", ep],
+            vec!["run.mcap", "no message to replay", "cut off at byte 8"],
+        ),
+        (
+            vec!["closed-form", "--model", not_toml],
+            vec!["model.toml", "twisty"],
+        ),
+        (
+            vec!["closed-form", "--format", "pdf"],
+            vec!["--format", "pdf", "possible values"],
+        ),
+        (
+            vec!["dynamics", "--model", not_toml, "--states", "x.json"],
+            vec!["model.toml"],
+        ),
+    ];
+    for (args, fragments) in cases {
+        let out = tellegen().run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        for f in &fragments {
+            assert!(err.contains(f), "{args:?}: `{f}` not in: {err}");
+        }
+    }
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
+
+fn header(robot: &str) -> Header {
+    Header {
+        robot: robot.into(),
+        source: Source::Cli,
+        instance: 9,
+        seq: 0,
+        stamp_ns: 0,
+    }
+}
+
+#[test]
+fn garbage_on_the_wire_leaves_a_running_set_running() {
+    let tmp = temp_dir("garbage");
+    let robot = "e2e-garbage";
+    let set = case_study_set(&tmp, robot);
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // no --once: the set runs on after its task, as on a real cell
+    let mut up = tellegen().spawn(&["up", "--config", &set, "--listen", &endpoint]);
+    up.wait_for(Duration::from_secs(30), |l| l.contains("task 1: Completed"));
+
+    let state = JointState {
+        header: header(robot),
+        measured_ns: 0,
+        q: vec![0.1, 0.2, 0.3],
+        qd: vec![0.0; 3],
+    };
+    let setpoint = Setpoint {
+        header: header(robot),
+        task: 99,
+        t_ns: 0,
+        q: vec![0.1, 0.2, 0.3],
+        qd: vec![0.0; 3],
+        qdd: vec![0.0; 3],
+    };
+    let command = TorqueCommand {
+        header: header(robot),
+        mode: tellegen_msgs::ControlMode::ComputedTorque,
+        state_seq: 0,
+        tau: vec![0.0; 3],
+    };
+    let mut wrong_version = encode(&state);
+    wrong_version[0] = 0x7f;
+    let mut cut = encode(&command);
+    cut.truncate(cut.len() - 5);
+    let garbage: Vec<(String, Vec<u8>)> = [
+        ("state/joints", Vec::new()),
+        ("state/joints", b"\xff\xff\xff\xff\xff".to_vec()),
+        ("state/joints", wrong_version),
+        ("state/joints", encode(&setpoint)), // another kind on the key
+        (
+            "state/joints",
+            encode(&JointState {
+                q: vec![0.1, 0.2],
+                qd: vec![0.0; 2],
+                ..state.clone()
+            }),
+        ),
+        (
+            "state/joints",
+            encode(&JointState {
+                q: vec![f64::NAN, 0.2, 0.3],
+                ..state.clone()
+            }),
+        ),
+        (
+            "setpoint",
+            encode(&Setpoint {
+                qdd: vec![f64::INFINITY, 0.0, 0.0],
+                ..setpoint.clone()
+            }),
+        ),
+        ("cmd/torque", cut),
+        (
+            "cmd/torque",
+            encode(&TorqueCommand {
+                tau: vec![f64::NAN; 3],
+                ..command.clone()
+            }),
+        ),
+        (
+            "cmd/torque",
+            encode(&TorqueCommand {
+                tau: vec![1e9; 3],
+                ..command.clone()
+            }),
+        ),
+        (
+            "cmd/torque",
+            encode(&TorqueCommand {
+                tau: vec![0.0; 7],
+                ..command
+            }),
+        ),
+        ("ctl/estop", b"\x02\x00\x09garbage".to_vec()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (format!("tellegen/{robot}/{k}"), v))
+    .collect();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let mut config = zenoh::Config::default();
+        config
+            .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+            .unwrap();
+        config
+            .insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
+        let session = zenoh::open(config).await.unwrap();
+        // 0.5 s of it, every kind 50 times
+        for _ in 0..50 {
+            for (key, payload) in &garbage {
+                session.put(key.as_str(), payload.clone()).await.unwrap();
+            }
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        session.close().await.unwrap();
+    });
+    // still running: the next task completes
+    let out = tellegen().run(&[
+        "move",
+        "--config",
+        &set,
+        "--connect",
+        &endpoint,
+        "--to",
+        "233,-172",
+        "--in",
+        "2s",
+        "--wait",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains("Completed"),
+        "{text}\n{}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        up.log_so_far()
+    );
+    signal(up.pid(), "-INT");
+    let (status, log) = up.finish(Duration::from_secs(30));
+    assert!(status.success(), "{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    assert!(
+        log.contains("restarts bridge 0 torque 0 planner 0"),
+        "{log}"
+    );
+    // what was refused, said where it was refused
+    for refused in [
+        "actuators to the safe state: command refused",
+        "joint state with 2 / 2 values for 3 joints (or not finite) dropped",
+        "joint state with 3 / 3 values for 3 joints (or not finite) dropped",
+        "setpoint with 3 joints (or not finite) dropped",
+    ] {
+        assert!(log.contains(refused), "`{refused}` not in {log}");
+    }
+    let bridge = log
+        .lines()
+        .find(|l| l.contains("[bridge] bridge: "))
+        .unwrap_or_else(|| panic!("no bridge report in {log}"));
+    let refused: u64 = bridge
+        .split(" refused")
+        .next()
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no refused count in {bridge}"));
+    println!("garbage on the wire: {bridge}");
+    assert!(refused > 0, "{bridge}");
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
