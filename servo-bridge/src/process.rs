@@ -9,8 +9,8 @@
 //! the actuator thread every cycle, so its delay is bounded by one cycle, and a command going
 //! stale between two cycles wakes the thread at its deadline; entering it is logged
 //! with the reason and timed ([`BridgeStats::max_safe_latency_us`]: the longest delay from a
-//! command going stale to the safe state being commanded). A command's age counts from the
-//! cycle that first takes it.
+//! command going stale to the safe state being commanded). A command's age counts from its
+//! arrival, as the transport's receiving thread saw it.
 
 use std::future::Future;
 use std::sync::Arc;
@@ -197,7 +197,7 @@ struct Inputs {
 }
 
 impl Inputs {
-    /// A command checked by `verdict`: held from `now` on, or refused (dropping the one held).
+    /// A command checked by `verdict`, arrived at `now`: held, or refused (dropping the one held).
     fn offer(
         &mut self,
         verdict: std::result::Result<(), String>,
@@ -266,17 +266,19 @@ struct Ports {
 
 impl Ports {
     /// Everything queued since the last cycle, checked against the model, into `inputs`.
-    fn take(&self, model: &Model, mode: Mode, inputs: &mut Inputs, now: Instant) {
-        while let Some(c) = self.commands.try_recv() {
+    /// Takes what is queued; a command's age counts from its arrival in the transport's
+    /// receiving thread, not from this cycle.
+    fn take(&self, model: &Model, mode: Mode, inputs: &mut Inputs) {
+        while let Some((c, at)) = self.commands.try_recv_arrived() {
             if mode == Mode::Torque {
                 let verdict = validate_torque(model, &c);
-                inputs.offer(verdict, c.tau, Vec::new(), now);
+                inputs.offer(verdict, c.tau, Vec::new(), at);
             }
         }
-        while let Some(s) = self.setpoints.try_recv() {
+        while let Some((s, at)) = self.setpoints.try_recv_arrived() {
             if mode == Mode::Position {
                 let verdict = validate_setpoint(model, &s);
-                inputs.offer(verdict, s.q, s.qd, now);
+                inputs.offer(verdict, s.q, s.qd, at);
             }
         }
         while let Some(e) = self.estops.try_recv() {
@@ -421,7 +423,7 @@ fn actuator_loop(
         last = now;
         stats.cycles += 1;
         stats.overruns = clock.missed();
-        ports.take(&config.model, mode, &mut inputs, now);
+        ports.take(&config.model, mode, &mut inputs);
         stats.rejected = inputs.rejected;
         let stale_since = inputs
             .command

@@ -172,6 +172,7 @@ impl LocalNode {
                                 match tx.try_send(Incoming {
                                     bytes,
                                     path: Path::Local,
+                                    at: std::time::Instant::now(),
                                 }) {
                                     Ok(()) => {}
                                     Err(flume::TrySendError::Full(_)) => on_full(),

@@ -204,6 +204,7 @@ impl Node {
                     if let Err(flume::TrySendError::Full(_)) = tx.try_send(Incoming {
                         bytes,
                         path: Path::Zenoh,
+                        at: std::time::Instant::now(),
                     }) {
                         c.dropped.fetch_add(1, Ordering::Relaxed);
                     }
@@ -406,6 +407,8 @@ pub(crate) enum Path {
 pub(crate) struct Incoming {
     pub bytes: Vec<u8>,
     pub path: Path,
+    /// When the receiving thread (Zenoh's callback, the iceoryx2 listener) had it.
+    pub at: std::time::Instant,
 }
 
 #[derive(Debug, Default)]
@@ -491,9 +494,17 @@ impl<T: Message> Subscriber<T> {
 
     /// A valid message if one is queued.
     pub fn try_recv(&self) -> Option<T> {
+        self.try_recv_arrived().map(|(m, _)| m)
+    }
+
+    /// A valid message if one is queued, with the moment it arrived (taken by the receiving
+    /// thread, before any queueing here): for ages that must not depend on when the queue is
+    /// read.
+    pub fn try_recv_arrived(&self) -> Option<(T, std::time::Instant)> {
         while let Ok(incoming) = self.rx.try_recv() {
+            let at = incoming.at;
             if let Some(m) = self.accept(incoming) {
-                return Some(m);
+                return Some((m, at));
             }
         }
         None
