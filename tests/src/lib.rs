@@ -208,17 +208,19 @@ pub fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// A set file in `dir` for the paper's case study (A to B in 2 s) on Zenoh under its own robot
-/// id (iceoryx2 services are host-wide, so concurrent tests must not share one); returns its path.
+/// The set file text of the paper's case study (A to B in 2 s) for `robot` on `transport`
+/// (`zenoh`, `iceoryx2`, `auto`). Concurrent tests need robot ids of their own: iceoryx2 services
+/// are host-wide.
+pub fn case_study_toml(robot: &str, transport: &str) -> String {
+    format!(
+        "robot = \"{robot}\"\ntransport = \"{transport}\"\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n"
+    )
+}
+
+/// [`case_study_toml`] on Zenoh, written to `dir`; returns its path.
 pub fn case_study_set(dir: &Path, robot: &str) -> String {
     let path = dir.join("set.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "robot = \"{robot}\"\ntransport = \"zenoh\"\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n"
-        ),
-    )
-    .expect("writing the set file");
+    std::fs::write(&path, case_study_toml(robot, "zenoh")).expect("writing the set file");
     path.to_str().expect("a UTF-8 path").to_owned()
 }
 

@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use tellegen_e2e::{Binary, signal};
+use tellegen_e2e::{Binary, case_study_toml, signal};
 
 /// The bound on the time from a lost torque process to every servo braked: 3 control periods
 /// of 2 ms.
@@ -20,24 +20,50 @@ fn unix_ns() -> u64 {
         .as_nanos() as u64
 }
 
-/// From the bridge's log of the simulated bus (`sim bus: servo N torque brake at bus time T s
-/// (unix_ns X)`): per servo, the first time its torque went off after `since_ns`, in ms after it.
+/// A servo's torque going off, from the bridge's log of the simulated bus (`sim bus: servo N
+/// torque brake at bus time T s (unix_ns X)`).
+struct Release<'a> {
+    id: u8,
+    /// `brake` or `free`.
+    to: &'a str,
+    bus_s: f64,
+    unix_ns: Option<u64>,
+}
+
+fn releases(log: &str) -> Vec<Release<'_>> {
+    log.lines()
+        .filter_map(|l| {
+            let r = l.split("sim bus: servo ").nth(1)?;
+            let mut w = r.split_whitespace();
+            let id = w.next()?.parse().ok()?;
+            let to = w.nth(1)?;
+            let bus_s = r
+                .split("bus time ")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()?;
+            let unix_ns = r
+                .split("unix_ns ")
+                .nth(1)
+                .and_then(|v| v.trim_end_matches(')').trim().parse().ok());
+            Some(Release {
+                id,
+                to,
+                bus_s,
+                unix_ns,
+            })
+        })
+        .collect()
+}
+
+/// Per servo, the first time its torque went off after `since_ns` (Unix), in ms after it.
 fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
     let mut first = std::collections::BTreeMap::new();
-    for l in log.lines().filter(|l| l.contains("sim bus: servo ")) {
-        let id = l
-            .split("sim bus: servo ")
-            .nth(1)
-            .and_then(|r| r.split_whitespace().next())
-            .and_then(|v| v.parse::<u8>().ok());
-        let ns = l
-            .split("unix_ns ")
-            .nth(1)
-            .and_then(|r| r.trim_end_matches(')').trim().parse::<u64>().ok());
-        if let (Some(id), Some(ns)) = (id, ns)
-            && ns >= since_ns
-        {
-            first.entry(id).or_insert((ns - since_ns) as f64 * 1e-6);
+    for r in releases(log) {
+        if let Some(ns) = r.unix_ns.filter(|ns| *ns >= since_ns) {
+            first.entry(r.id).or_insert((ns - since_ns) as f64 * 1e-6);
         }
     }
     first.into_iter().collect()
@@ -60,18 +86,6 @@ fn set_file(name: &str, body: &str) -> std::path::PathBuf {
     let p = std::env::temp_dir().join(format!("tellegen-{}-{name}.toml", std::process::id()));
     std::fs::write(&p, body).unwrap();
     p
-}
-
-fn case_study_set(robot: &str, transport: &str) -> String {
-    format!(
-        r#"robot = "{robot}"
-transport = "{transport}"
-[task]
-start = [233.0, -172.0]
-to = [269.0, 155.0]
-time_s = 2.0
-"#
-    )
 }
 
 /// `up --once` on the set `body` (the caller holds the one-set lock); its whole output.
@@ -102,7 +116,7 @@ fn gripper_miss(log: &str) -> (f64, &str) {
 
 fn up_once(robot: &str, transport: &str) -> String {
     let _one = one_set();
-    let log = run_once(robot, &case_study_set(robot, transport));
+    let log = run_once(robot, &case_study_toml(robot, transport));
     assert!(log.contains("[up] all 3 processes live"), "{log}");
     assert!(log.contains("task 1: Completed"), "{log}");
     assert!(
@@ -152,7 +166,7 @@ fn the_case_study_runs_in_position_mode_on_the_servos_own_controllers() {
     let _one = one_set();
     let robot = "e2e-position";
     let body =
-        case_study_set(robot, "auto").replace("[task]", "[bridge]\nmode = \"position\"\n[task]");
+        case_study_toml(robot, "auto").replace("[task]", "[bridge]\nmode = \"position\"\n[task]");
     let log = run_once(robot, &body);
     assert!(log.contains("mode=Position"), "{log}");
     assert!(log.contains("task 1: Completed"), "{log}");
@@ -185,7 +199,7 @@ fn kill_mid_motion(file: &std::path::Path, role: &str) -> (tellegen_e2e::Running
 fn a_killed_planner_leaves_the_arm_held_and_its_restart_continues_the_task() {
     let _one = one_set();
     let robot = "e2e-planner-kill";
-    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let file = set_file(robot, &case_study_toml(robot, "auto"));
     let (mut up, pid) = kill_mid_motion(&file, "planner");
     signal(pid, "-9");
     let (status, log) = up.finish(Duration::from_secs(60));
@@ -211,7 +225,7 @@ fn a_killed_planner_leaves_the_arm_held_and_its_restart_continues_the_task() {
 fn a_lost_bridge_stops_the_torque_commands_until_it_is_back() {
     let _one = one_set();
     let robot = "e2e-bridge-kill";
-    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let file = set_file(robot, &case_study_toml(robot, "auto"));
     let (mut up, pid) = kill_mid_motion(&file, "bridge");
     signal(pid, "-9");
     // the restarted bridge's simulated arm starts again at the set's pose, mid-task: how the
@@ -230,7 +244,7 @@ fn a_lost_bridge_stops_the_torque_commands_until_it_is_back() {
 fn on_bus(robot: &str, url: &str) -> String {
     format!(
         "{}[bridge]\nbus = \"{url}\"\n",
-        case_study_set(robot, "auto")
+        case_study_toml(robot, "auto")
     )
 }
 
@@ -297,32 +311,18 @@ fn an_overloaded_servo_releases_its_torque_and_the_set_stops_safe() {
     assert!(log.contains("servo 2 reported status error"), "{log}");
     assert!(log.contains("the task did not complete"), "{log}");
     // on the bus's clock: servo 2 released by its torque policy, then the others braked
-    let releases: Vec<(u8, &str, f64)> = log
-        .lines()
-        .filter_map(|l| {
-            let r = l.split("sim bus: servo ").nth(1)?;
-            let mut w = r.split_whitespace();
-            let id = w.next()?.parse().ok()?;
-            let what = w.nth(1)?;
-            let t = r
-                .split("bus time ")
-                .nth(1)?
-                .split_whitespace()
-                .next()?
-                .parse()
-                .ok()?;
-            Some((id, what, t))
-        })
-        .collect();
-    let (_, _, released) = *releases
+    let releases = releases(&log);
+    let released = releases
         .iter()
-        .find(|(id, what, t)| *id == 2 && *what == "free" && *t >= 1.5)
-        .unwrap_or_else(|| panic!("servo 2 not released by its policy: {log}"));
+        .find(|r| r.id == 2 && r.to == "free" && r.bus_s >= 1.5)
+        .unwrap_or_else(|| panic!("servo 2 not released by its policy: {log}"))
+        .bus_s;
     for other in [1, 3] {
-        let (_, _, braked) = *releases
+        let braked = releases
             .iter()
-            .find(|(id, what, t)| *id == other && *what == "brake" && *t >= released)
-            .unwrap_or_else(|| panic!("servo {other} not braked after the fault: {log}"));
+            .find(|r| r.id == other && r.to == "brake" && r.bus_s >= released)
+            .unwrap_or_else(|| panic!("servo {other} not braked after the fault: {log}"))
+            .bus_s;
         let ms = (braked - released) * 1e3;
         println!("overload of servo 2: servo {other} braked {ms:.2} ms later (bus clock)");
         assert!(ms <= SAFE_WITHIN_MS, "{log}");
@@ -333,7 +333,7 @@ fn an_overloaded_servo_releases_its_torque_and_the_set_stops_safe() {
 fn a_killed_torque_process_is_restarted_and_the_task_completes() {
     let _one = one_set();
     let robot = "e2e-restart";
-    let file = set_file(robot, &case_study_set(robot, "auto"));
+    let file = set_file(robot, &case_study_toml(robot, "auto"));
     let (mut up, pid) = kill_mid_motion(&file, "torque");
     let kill_ns = unix_ns();
     signal(pid, "-9");

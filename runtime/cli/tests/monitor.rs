@@ -26,23 +26,17 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     let endpoint = line.rsplit(' ').next().unwrap().to_owned();
     let file = tmp.join("run.mcap");
     let killed = tmp.join("killed.mcap");
-    let record = |out: &std::path::Path, flush: &str| {
-        let mut r = tellegen().spawn(&[
-            "record",
-            "--config",
-            set,
-            "--connect",
-            &endpoint,
-            "-o",
-            out.to_str().unwrap(),
-            "--flush-ms",
-            flush,
-        ]);
+    // a recorder connected to `ep`, writing `out`, with `more` arguments, once it records
+    let record = |ep: &str, out: &std::path::Path, more: &[&str]| {
+        let mut args = vec!["record", "--config", set, "--connect", ep, "-o"];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(more);
+        let mut r = tellegen().spawn(&args);
         r.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
         r
     };
-    let mut whole = record(&file, "200");
-    let mut victim = record(&killed, "100");
+    let mut whole = record(&endpoint, &file, &["--flush-ms", "200"]);
+    let mut victim = record(&endpoint, &killed, &["--flush-ms", "100"]);
     // the JSON mirror at 20 Hz per key, and a recorder of what it publishes
     let mut mirror = tellegen().spawn(&[
         "mirror",
@@ -55,17 +49,7 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     ]);
     mirror.wait_for(Duration::from_secs(20), |l| l.starts_with("mirroring "));
     let mirrored = tmp.join("mirror.mcap");
-    let mut json_rec = tellegen().spawn(&[
-        "record",
-        "--config",
-        set,
-        "--connect",
-        &endpoint,
-        "-o",
-        mirrored.to_str().unwrap(),
-        "tellegen-json/**",
-    ]);
-    json_rec.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+    let mut json_rec = record(&endpoint, &mirrored, &["tellegen-json/**"]);
     let mirror_start = std::time::Instant::now();
     up.wait_for(Duration::from_secs(30), |l| {
         l.contains("all 3 processes live")
@@ -245,16 +229,7 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         "20",
     ]);
     let replayed = tmp.join("replayed.mcap");
-    let mut recorder = tellegen().spawn(&[
-        "record",
-        "--config",
-        set,
-        "--connect",
-        &replay_ep,
-        "-o",
-        replayed.to_str().unwrap(),
-    ]);
-    recorder.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+    let mut recorder = record(&replay_ep, &replayed, &[]);
     let (status, replay_log) = replay.finish(Duration::from_secs(60));
     assert!(status.success(), "{replay_log}");
     let commands = count("tellegen.TorqueCommand");
