@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use tellegen_dashboards::recording::read;
-use tellegen_e2e::{Binary, case_study_set, free_port, root, signal, temp_dir};
+use tellegen_e2e::{Binary, case_study_toml, free_port, root, signal, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -17,8 +17,14 @@ fn tellegen() -> Binary {
 #[test]
 fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     let tmp = temp_dir("record");
-    let set = case_study_set(&tmp, "e2e-record");
-    let set = set.as_str();
+    // the case-study path in 6 s instead of 2: three recorders and the mirror join before the
+    // terminal monitor takes its frame, and on a loaded 2-core CI machine that took longer than
+    // the 2 s motion once (the frame showed the servos off and the task completed)
+    let text = case_study_toml("e2e-record", "zenoh").replace("time_s = 2.0", "time_s = 6.0");
+    assert!(text.contains("time_s = 6.0"), "{text}");
+    let set = tmp.join("set.toml");
+    std::fs::write(&set, text).unwrap();
+    let set = set.to_str().unwrap();
     let mut up = tellegen().spawn(&["up", "--once", "--config", set]);
     let line = up.wait_for(Duration::from_secs(30), |l| {
         l.contains("joining the set: --connect")
