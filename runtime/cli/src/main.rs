@@ -53,16 +53,41 @@ enum Command {
     Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
+    /// A cell's certificates for TLS links: an authority and one certificate per identity.
+    Certs(commands::certs::Args),
+}
+
+/// Whether the set file on the command line (`--config FILE`) runs Zenoh's access control: only
+/// then is the refusal log installed (it reads one Zenoh event per message received).
+fn access_controlled() -> bool {
+    let args: Vec<String> = std::env::args().collect();
+    let file = args
+        .windows(2)
+        .find(|w| w[0] == "--config")
+        .map(|w| w[1].clone())
+        .or_else(|| {
+            args.iter()
+                .find_map(|a| a.strip_prefix("--config=").map(str::to_owned))
+        });
+    file.is_some_and(|f| {
+        tellegen_launch::SetConfig::load(std::path::Path::new(&f))
+            .is_ok_and(|s| s.transport.zenoh.access_control.is_some())
+    })
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into()),
+    use tracing_subscriber::prelude::*;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into());
+    tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+                .with_filter(filter),
         )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        // what the access control refuses, which Zenoh reports at TRACE only
+        .with(access_controlled().then(tellegen_transport::access_log::refusals))
         .init();
     match Cli::parse().command {
         Command::Graph(a) => commands::graph::run(a),
@@ -76,6 +101,7 @@ fn main() -> anyhow::Result<()> {
         Command::Move(a) => commands::daemon::move_(a),
         Command::Estop(a) => commands::daemon::estop(a),
         Command::SimBus(a) => commands::sim_bus::run(a),
+        Command::Certs(a) => commands::certs::run(a),
         Command::Record(a) => commands::monitor::record(a),
         Command::Replay(a) => commands::monitor::replay(a),
         Command::Plot(a) => commands::monitor::plot(a),

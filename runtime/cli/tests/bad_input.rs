@@ -31,6 +31,7 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
     std::fs::write(&not_mcap, b"\x89MCAP0\r\nshort").unwrap();
     let (not_toml, not_mcap) = (not_toml.to_str().unwrap(), not_mcap.to_str().unwrap());
     let ep = "tcp/127.0.0.1:1";
+    let tmp_str = tmp.to_str().unwrap();
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
         (
             vec!["frobnicate"],
@@ -93,6 +94,14 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
         (
             vec!["closed-form", "--model", not_toml],
             vec!["model.toml", "twisty"],
+        ),
+        (
+            vec!["certs", "--out", tmp_str, "Bad/Id"],
+            vec!["identity `Bad/Id`", "a-z, 0-9"],
+        ),
+        (
+            vec!["certs", "--out", tmp_str, "--host", ""],
+            vec!["host ``", "not a host name"],
         ),
         (
             vec!["closed-form", "--format", "pdf"],

@@ -403,6 +403,31 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
             vec!["zenoh", "udp/1.2.3.4:5"],
         ),
         (
+            "tls-endpoint-without-tls",
+            "robot = \"a\"\n[zenoh]\nconnect = [\"tls/127.0.0.1:5\"]\n",
+            vec!["zenoh", "tls/127.0.0.1:5", "needs `[zenoh.tls]`"],
+        ),
+        (
+            "plain-endpoint-with-tls",
+            "robot = \"a\"\n[zenoh]\nlisten = [\"tcp/127.0.0.1:5\"]\n[zenoh.tls]\ndir = \"pki\"\n",
+            vec!["zenoh", "tcp/127.0.0.1:5", "the set's links are TLS"],
+        ),
+        (
+            "tls-no-certificates",
+            "robot = \"a\"\n[zenoh.tls]\ndir = \"no-such-pki\"\n",
+            vec!["zenoh.tls", "no-such-pki/ca.pem", "tellegen certs --out"],
+        ),
+        (
+            "access-control-missing",
+            "robot = \"a\"\n[zenoh]\naccess_control = \"no-such-acl.json5\"\n",
+            vec!["access control file", "no-such-acl.json5"],
+        ),
+        (
+            "access-control-not-json5",
+            "robot = \"a\"\n[zenoh]\naccess_control = \"bad-acl.json5\"\n",
+            vec!["access control file", "bad-acl.json5"],
+        ),
+        (
             "bus-scheme",
             "robot = \"a\"\n[bridge]\nbus = \"can://0\"\n",
             vec!["bridge.bus", "unknown scheme \"can\""],
@@ -444,6 +469,8 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
         ),
     ] {
         let file = set_file(name, body);
+        // the access-control file beside it that is not JSON5
+        std::fs::write(file.with_file_name("bad-acl.json5"), "{ access_control: [").unwrap();
         let out = tellegen().run(&["up", "--config", file.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{name}: accepted");

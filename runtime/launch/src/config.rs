@@ -361,14 +361,15 @@ impl SetConfig {
         if let Some(t) = &f.task {
             range("task.time_s", t.time_s, 1e-3, 3600.0)?;
         }
+        let mut zenoh = f.zenoh;
+        if let Some(d) = dir {
+            zenoh.resolve_paths(d);
+        }
+        zenoh.check().map_err(|e| err("zenoh", e.to_string()))?;
         let transport = TransportConfig {
             local: f.transport,
-            zenoh: f.zenoh,
+            zenoh,
         };
-        transport
-            .zenoh
-            .to_zenoh()
-            .map_err(|e| err("zenoh", e.to_string()))?;
         let n = model.nv();
         let joints = match &f.bridge.servo {
             None => ServoSettings::direct(n).joints,

@@ -15,7 +15,7 @@ use tellegen_msgs::{
     TorqueCommand, keys,
 };
 use tellegen_transport::{
-    Local, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_tcp_endpoint,
+    Local, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_endpoint_like,
 };
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
@@ -121,7 +121,9 @@ pub fn bind_to_launcher() -> Result<()> {
 }
 
 fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> Result<Running> {
-    let listen = free_tcp_endpoint().map_err(|e| Error::Launch(format!("no free port: {e}")))?;
+    // in the hub's protocol: a secured set's processes listen on TLS too
+    let listen =
+        free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
     let mut cmd = tokio::process::Command::new(&launch.exe);
     cmd.arg(role.name());
     if let Some(p) = &launch.config_path {
@@ -184,10 +186,17 @@ fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> R
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
     // the children connect to the launcher's session: the set's `zenoh.listen` if given, else a
-    // free loopback port
+    // free loopback port (tls when the set's links are)
     let hub = match set.transport.zenoh.listen.first() {
         Some(ep) => ep.clone(),
-        None => free_tcp_endpoint().map_err(|e| Error::Launch(format!("no free port: {e}")))?,
+        None => {
+            let like = if set.transport.zenoh.tls.is_some() {
+                "tls/"
+            } else {
+                "tcp/"
+            };
+            free_endpoint_like(like).map_err(|e| Error::Launch(format!("no free port: {e}")))?
+        }
     };
     eprintln!("[up] joining the set: --connect {hub}");
     let node = Node::open(

@@ -1,5 +1,7 @@
 //! Connection settings shared by every process (the launcher's TOML and the CLI flags map here).
 
+use std::path::{Path, PathBuf};
+
 use serde::Deserialize;
 
 use crate::{Error, Result};
@@ -82,7 +84,7 @@ impl TransportConfig {
     }
 }
 
-/// Where a session listens and what it connects to.
+/// Where a session listens and what it connects to, and how it proves who it is.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ZenohConfig {
@@ -97,6 +99,54 @@ pub struct ZenohConfig {
     /// Multicast scouting (off unless asked: tests and servers stay on loopback).
     #[serde(default)]
     pub multicast_scouting: bool,
+    /// TLS links, each process presenting the certificate of its identity (`[zenoh.tls]`).
+    #[serde(default)]
+    pub tls: Option<TlsConfig>,
+    /// A Zenoh access-control file: JSON5, one key `access_control` holding Zenoh's ACL object
+    /// (rules, subjects, policies), enforced by every process of the set on what it receives and
+    /// sends. With TLS its subjects can be certificate common names, i.e. identities.
+    #[serde(default)]
+    pub access_control: Option<PathBuf>,
+    /// The identity this process presents: the certificate `<tls.dir>/<identity>.pem`. Not read
+    /// from the set file: each process sets it (by default its role, see `Node::open`).
+    #[serde(skip)]
+    pub identity: Option<String>,
+}
+
+/// `[zenoh.tls]`: the cell's certificates (`tellegen certs` makes them).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlsConfig {
+    /// Directory of PEM files: `ca.pem`, the cell's certificate authority, and for each identity
+    /// `<identity>.pem` (its certificate, common name = the identity) and `<identity>.key`.
+    pub dir: PathBuf,
+    /// Mutual TLS: a listener also checks the certificate of whoever connects (default true; the
+    /// access control needs it to know who a connecting process is).
+    #[serde(default = "yes")]
+    pub mutual: bool,
+    /// Check that a listener's certificate names the host it was reached at (default true; the
+    /// certificates must then carry the hosts' names or addresses, `tellegen certs --host`).
+    #[serde(default = "yes")]
+    pub verify_name: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl TlsConfig {
+    /// The files of `identity`: (certificate, private key).
+    pub fn identity_files(&self, identity: &str) -> (PathBuf, PathBuf) {
+        (
+            self.dir.join(format!("{identity}.pem")),
+            self.dir.join(format!("{identity}.key")),
+        )
+    }
+
+    /// The certificate authority's certificate.
+    pub fn ca_file(&self) -> PathBuf {
+        self.dir.join("ca.pem")
+    }
 }
 
 impl ZenohConfig {
@@ -106,24 +156,46 @@ impl ZenohConfig {
             mode: Mode::Peer,
             connect: connect.to_vec(),
             listen: vec![listen.to_owned()],
-            multicast_scouting: false,
+            ..ZenohConfig::default()
         }
     }
 
-    /// The zenoh configuration.
+    /// The same, presenting `identity` (when the links are TLS).
+    pub fn with_identity(mut self, identity: &str) -> Self {
+        self.identity = Some(identity.to_owned());
+        self
+    }
+
+    /// Relative paths (`tls.dir`, `access_control`) made relative to `dir`, the set file's.
+    pub fn resolve_paths(&mut self, dir: &Path) {
+        if let Some(t) = &mut self.tls {
+            t.dir = dir.join(&t.dir);
+        }
+        if let Some(a) = &mut self.access_control {
+            *a = dir.join(&*a);
+        }
+    }
+
+    /// Check what can be checked without knowing the process: endpoints, the certificate
+    /// authority and the access-control file (a set file is checked so when it is read).
+    pub fn check(&self) -> Result<()> {
+        self.build(false).map(drop)
+    }
+
+    /// The zenoh configuration of this process.
     pub fn to_zenoh(&self) -> Result<zenoh::Config> {
+        self.build(true)
+    }
+
+    fn build(&self, for_process: bool) -> Result<zenoh::Config> {
         for e in self.connect.iter().chain(&self.listen) {
-            check_endpoint(e)?;
+            check_endpoint(e, self.tls.is_some())?;
         }
         let mut c = zenoh::Config::default();
         let mode = match self.mode {
             Mode::Peer => "peer",
             Mode::Client => "client",
             Mode::Router => "router",
-        };
-        let set = |c: &mut zenoh::Config, key: &str, value: serde_json::Value| {
-            c.insert_json5(key, &value.to_string())
-                .map_err(|e| Error::Config(format!("{key}: {e}")))
         };
         set(&mut c, "mode", serde_json::json!(mode))?;
         set(&mut c, "connect/endpoints", serde_json::json!(self.connect))?;
@@ -133,26 +205,108 @@ impl ZenohConfig {
             "scouting/multicast/enabled",
             serde_json::json!(self.multicast_scouting),
         )?;
+        if let Some(file) = &self.access_control {
+            set(&mut c, "access_control", read_access_control(file)?)?;
+        }
+        if let Some(tls) = &self.tls {
+            let readable = |what: &str, f: &Path| {
+                std::fs::File::open(f).map(drop).map_err(|e| {
+                    Error::Config(format!(
+                        "zenoh.tls: {what} `{}`: {e} (`tellegen certs --out {}` makes a cell's certificates)",
+                        f.display(),
+                        tls.dir.display()
+                    ))
+                })
+            };
+            let ca = tls.ca_file();
+            readable("the certificate authority", &ca)?;
+            let identity = match (&self.identity, for_process) {
+                (Some(i), _) => {
+                    crate::pki::check_identity(i)?;
+                    i.as_str()
+                }
+                (None, false) => return Ok(c),
+                (None, true) => {
+                    return Err(Error::Config(
+                        "zenoh.tls: no identity given for this process".into(),
+                    ));
+                }
+            };
+            let (cert, key) = tls.identity_files(identity);
+            readable(&format!("the certificate of identity `{identity}`"), &cert)?;
+            readable(&format!("the private key of identity `{identity}`"), &key)?;
+            let path = |f: &Path| serde_json::json!(f.to_string_lossy());
+            let base = "transport/link/tls";
+            set(&mut c, &format!("{base}/root_ca_certificate"), path(&ca))?;
+            for side in ["listen", "connect"] {
+                set(&mut c, &format!("{base}/{side}_certificate"), path(&cert))?;
+                set(&mut c, &format!("{base}/{side}_private_key"), path(&key))?;
+            }
+            set(
+                &mut c,
+                &format!("{base}/enable_mtls"),
+                serde_json::json!(tls.mutual),
+            )?;
+            set(
+                &mut c,
+                &format!("{base}/verify_name_on_connect"),
+                serde_json::json!(tls.verify_name),
+            )?;
+        }
         Ok(c)
     }
 }
 
-/// Endpoints this build can use: `tcp/<host>:<port>` and `unixsock-stream/<path>`.
-fn check_endpoint(e: &str) -> Result<()> {
+fn set(c: &mut zenoh::Config, key: &str, value: serde_json::Value) -> Result<()> {
+    c.insert_json5(key, &value.to_string())
+        .map_err(|e| Error::Config(format!("{key}: {e}")))
+}
+
+/// The `access_control` object of an access-control file.
+fn read_access_control(file: &Path) -> Result<serde_json::Value> {
+    let bad =
+        |why: String| Error::Config(format!("access control file `{}`: {why}", file.display()));
+    let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
+    let value: serde_json::Value = json5::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    match value {
+        serde_json::Value::Object(mut top) => {
+            let acl = top
+                .remove("access_control")
+                .ok_or_else(|| bad("no `access_control` object".into()))?;
+            if let Some(other) = top.keys().next() {
+                return Err(bad(format!(
+                    "`{other}`: only `access_control` is read from this file"
+                )));
+            }
+            Ok(acl)
+        }
+        _ => Err(bad(
+            "expected an object with the key `access_control`".into()
+        )),
+    }
+}
+
+/// Endpoints this build can use: `tcp/<host>:<port>`, `tls/<host>:<port>` and
+/// `unixsock-stream/<path>`; with TLS configured, `tls/` only (a secured set has no plain links).
+fn check_endpoint(e: &str, tls: bool) -> Result<()> {
     let bad = |why: &str| Err(Error::Config(format!("endpoint `{e}`: {why}")));
     e.parse::<zenoh::config::EndPoint>()
         .map_err(|err| Error::Config(format!("endpoint `{e}`: {err}")))?;
     let (proto, addr) = e.split_once('/').unwrap_or((e, ""));
     let addr = addr.split('#').next().unwrap_or_default();
     match proto {
-        "tcp" => match addr.rsplit_once(':') {
+        "tcp" | "unixsock-stream" if tls => {
+            bad("the set's links are TLS (`[zenoh.tls]`): expected tls/<host>:<port>")
+        }
+        "tls" if !tls => bad("a tls/ endpoint needs `[zenoh.tls]` (the cell's certificates)"),
+        "tcp" | "tls" => match addr.rsplit_once(':') {
             Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok() => Ok(()),
-            _ => bad("expected tcp/<host>:<port>"),
+            _ => bad(&format!("expected {proto}/<host>:<port>")),
         },
         "unixsock-stream" if !addr.is_empty() => Ok(()),
         "unixsock-stream" => bad("expected unixsock-stream/<path>"),
         other => bad(&format!(
-            "protocol `{other}` is not built in (tcp, unixsock-stream)"
+            "protocol `{other}` is not built in (tcp, tls, unixsock-stream)"
         )),
     }
 }
@@ -161,6 +315,17 @@ fn check_endpoint(e: &str) -> Result<()> {
 /// such endpoints to the processes they start; Zenoh's own ephemeral ports cannot be read back
 /// without its unstable API).
 pub fn free_tcp_endpoint() -> std::io::Result<String> {
+    free_endpoint_like("tcp/")
+}
+
+/// The same in the protocol of `like` (`tls/...` gives a tls endpoint, anything else tcp): a
+/// secured set's processes listen on TLS like its hub.
+pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
+    let proto = if like.starts_with("tls/") {
+        "tls"
+    } else {
+        "tcp"
+    };
     let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+    Ok(format!("{proto}/127.0.0.1:{}", l.local_addr()?.port()))
 }

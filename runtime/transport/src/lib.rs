@@ -6,15 +6,20 @@
 //! payload type of their [`Key<T>`]; payloads that do not decode are counted and dropped, never a
 //! panic. Every node announces itself with a liveliness token on
 //! `tellegen/<robot>/ctl/alive/<source>/<instance>`; a [`Watchdog`] reports peers appearing and
-//! vanishing.
+//! vanishing. On TLS links each process presents the certificate of its identity ([`pki`]), which
+//! the set's Zenoh access control names; [`access_log`] logs what it refuses.
 
+pub mod access_log;
 mod config;
 mod local;
 mod node;
+pub mod pki;
 pub mod realtime;
 mod ticker;
 
-pub use config::{Local, Mode, TransportConfig, ZenohConfig, free_tcp_endpoint};
+pub use config::{
+    Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
+};
 pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
 pub use node::{
     Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber, SubscriberStats, Watchdog,
@@ -28,6 +33,8 @@ pub use ticker::Ticker;
 pub enum Error {
     #[error("zenoh configuration: {0}")]
     Config(String),
+    #[error("certificates: {0}")]
+    Certificates(String),
     #[error("zenoh: {0}")]
     Zenoh(String),
     #[error("iceoryx2: {0}")]

@@ -86,9 +86,12 @@ impl Node {
                 Some((mode, LocalNode::open(&name)?))
             }
         };
-        let session = zenoh::open(config.zenoh.to_zenoh()?)
-            .await
-            .map_err(Error::zenoh)?;
+        // on TLS links a process presents its role's certificate unless told otherwise
+        let mut zenoh = config.zenoh.clone();
+        zenoh
+            .identity
+            .get_or_insert_with(|| keys::source_name(source).to_owned());
+        let session = zenoh::open(zenoh.to_zenoh()?).await.map_err(Error::zenoh)?;
         let token = session
             .liveliness()
             .declare_token(keys::alive(&robot, source, instance))

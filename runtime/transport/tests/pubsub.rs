@@ -385,7 +385,7 @@ async fn clients_meet_through_a_router() {
             mode,
             connect,
             listen,
-            multicast_scouting: false,
+            ..ZenohConfig::default()
         },
     };
     // the router is a session of its own (what `zenohd` would be), the processes are clients

@@ -20,6 +20,11 @@ pub struct Remote {
     /// Zenoh endpoint to connect to (repeatable), added to the set file's.
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
+    /// The identity presented on the set's TLS links, i.e. the certificate `<tls.dir>/NAME.pem`
+    /// (default: the command's role: bridge, torque, planner, launcher, monitor, mirror, replay
+    /// or cli).
+    #[arg(long, value_name = "NAME")]
+    pub identity: Option<String>,
 }
 
 impl Remote {
@@ -27,20 +32,28 @@ impl Remote {
         Ok(SetConfig::load_or_sim(self.config.as_deref())?)
     }
 
-    /// For a command-line client of a running set: the set and a Zenoh-only transport that
-    /// connects to it.
-    pub(crate) fn client(&self) -> Result<(SetConfig, TransportConfig)> {
-        self.client_listening(&[])
+    /// For a command-line client of a running set in `role` (its default identity): the set
+    /// and a Zenoh-only transport that connects to it.
+    pub(crate) fn client(&self, role: &str) -> Result<(SetConfig, TransportConfig)> {
+        self.client_listening(&[], role)
     }
 
     /// [`Remote::client`], also listening on `listen` (then `--connect` may be left out: others
     /// connect to it).
-    fn client_listening(&self, listen: &[String]) -> Result<(SetConfig, TransportConfig)> {
+    fn client_listening(
+        &self,
+        listen: &[String],
+        role: &str,
+    ) -> Result<(SetConfig, TransportConfig)> {
         let set = self.set()?;
         let mut transport = set.transport.clone();
-        transport.zenoh.connect.extend(self.connect.iter().cloned());
-        if !listen.is_empty() {
-            transport.zenoh.listen = listen.to_vec();
+        transport.zenoh.identity = Some(self.identity.as_deref().unwrap_or(role).to_owned());
+        // where the set file has the set listen, a client connects (unless told where)
+        let set_listen = std::mem::replace(&mut transport.zenoh.listen, listen.to_vec());
+        if self.connect.is_empty() {
+            transport.zenoh.connect.extend(set_listen);
+        } else {
+            transport.zenoh.connect.extend(self.connect.iter().cloned());
         }
         transport.local = Local::Zenoh;
         if transport.zenoh.connect.is_empty() && transport.zenoh.listen.is_empty() {
@@ -68,9 +81,10 @@ impl Conn {
         self.remote.set()
     }
 
-    /// A client of a running set ([`Remote::client`]) that also listens where `--listen` says.
-    pub(crate) fn remote(&self) -> Result<(SetConfig, TransportConfig)> {
-        self.remote.client_listening(&self.listen)
+    /// A client of a running set in `role` ([`Remote::client`]) that also listens where
+    /// `--listen` says.
+    pub(crate) fn remote(&self, role: &str) -> Result<(SetConfig, TransportConfig)> {
+        self.remote.client_listening(&self.listen, role)
     }
 
     /// The set's transport with the flags applied.
@@ -80,6 +94,8 @@ impl Conn {
             t.zenoh.listen = self.listen.clone();
         }
         t.zenoh.connect.extend(self.remote.connect.iter().cloned());
+        // else the process's role (`Node::open`)
+        t.zenoh.identity = self.remote.identity.clone();
         if let Some(l) = self.transport {
             t.local = l;
         }
@@ -297,7 +313,7 @@ fn parse_duration(s: &str) -> Result<f64, String> {
 }
 
 pub fn move_(a: MoveArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote()?;
+    let (set, transport) = a.conn.remote("cli")?;
     let task = match (a.to, a.point, a.joints) {
         (Some([x, y]), None, None) => Task::MoveTo {
             x: x * 1e-3,
@@ -386,7 +402,7 @@ pub struct EStopArgs {
 
 /// Engage (or release) the e-stop: the bridge brakes until it is released.
 pub fn estop(a: EStopArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote()?;
+    let (set, transport) = a.conn.remote("cli")?;
     let robot = set.robot.clone();
     serve(|_stop| async move {
         let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod case_study;
+pub mod certs;
 pub mod closed_form;
 pub mod daemon;
 pub mod dynamics;

@@ -36,7 +36,7 @@ pub struct RecordArgs {
 }
 
 pub fn record(a: RecordArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote()?;
+    let (set, transport) = a.conn.remote("monitor")?;
     let keys = if a.keys.is_empty() {
         watched(Some(&set.robot))
     } else {
@@ -96,7 +96,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         "--wait {}: must be a number of seconds",
         a.wait
     );
-    let (_, transport) = a.conn.remote()?;
+    let (_, transport) = a.conn.remote("replay")?;
     let config = replay::ReplayConfig {
         zenoh: transport.zenoh,
         input: a.input.clone(),
@@ -187,7 +187,7 @@ pub struct TopArgs {
 }
 
 pub fn top(a: TopArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote()?;
+    let (set, transport) = a.conn.remote("monitor")?;
     let robot = (!a.all_robots).then_some(&set.robot);
     let config = top::TopConfig {
         zenoh: transport.zenoh,
@@ -226,7 +226,7 @@ pub fn mirror(a: MirrorArgs) -> Result<()> {
         "--rate {}: must be a positive number",
         a.rate
     );
-    let (set, mut transport) = a.conn.remote()?;
+    let (set, mut transport) = a.conn.remote("mirror")?;
     // Zenoh peers do not forward for each other: clients reach the mirror directly, so it
     // listens (loopback, an ephemeral port, unless --listen says otherwise)
     if transport.zenoh.listen.is_empty() {
@@ -273,7 +273,7 @@ pub fn dashboard(a: DashboardArgs) -> Result<()> {
         "--rate {}: must be between 0.5 and 100 frames per second",
         a.rate
     );
-    let (set, transport) = a.remote.client()?;
+    let (set, transport) = a.remote.client("monitor")?;
     let robot = set.robot.clone();
     let config = web::DashboardConfig {
         zenoh: transport.zenoh,
