@@ -10,6 +10,10 @@ use tellegen_transport::{
 
 const WAIT: Duration = Duration::from_secs(10);
 
+/// Held by the tests that open iceoryx2 nodes: opening one removes the stale shared memory of
+/// dead processes host-wide, which would race the test that checks that removal.
+static SHARED_MEMORY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 async fn pair() -> (Node, Node) {
     pair_with("arm1", Local::Zenoh).await
 }
@@ -274,6 +278,7 @@ async fn stream_joint_states(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn control_loop_topics_go_over_shared_memory() {
+    let _shm = SHARED_MEMORY.lock().await;
     let (bridge, torque) = pair_with("shm-only", Local::Iceoryx2).await;
     let (got, stats) = stream_joint_states(&bridge, &torque, 200).await;
     let seqs: Vec<u64> = got.iter().map(|m| m.measured_ns).collect();
@@ -316,6 +321,7 @@ async fn control_loop_topics_go_over_shared_memory() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn auto_takes_the_first_copy_and_drops_the_second() {
+    let _shm = SHARED_MEMORY.lock().await;
     let (bridge, torque) = pair_with("shm-auto", Local::Auto).await;
     let (got, stats) = stream_joint_states(&bridge, &torque, 200).await;
     assert_eq!(got.len(), 200);
@@ -355,6 +361,7 @@ async fn child_holding_shared_memory() {
 #[test]
 fn stale_shared_memory_of_a_killed_process_is_removed() {
     use std::io::BufRead;
+    let _shm = SHARED_MEMORY.blocking_lock();
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "child_holding_shared_memory", "--nocapture"])
         .env("TELLEGEN_TEST_CHILD_ROBOT", "shm-stale")
