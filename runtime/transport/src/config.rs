@@ -137,15 +137,12 @@ fn yes() -> bool {
 impl TlsConfig {
     /// The files of `identity`: (certificate, private key).
     pub fn identity_files(&self, identity: &str) -> (PathBuf, PathBuf) {
-        (
-            self.dir.join(format!("{identity}.pem")),
-            self.dir.join(format!("{identity}.key")),
-        )
+        crate::pki::identity_files(&self.dir, identity)
     }
 
     /// The certificate authority's certificate.
     pub fn ca_file(&self) -> PathBuf {
-        self.dir.join("ca.pem")
+        crate::pki::authority_files(&self.dir).0
     }
 }
 

@@ -69,7 +69,7 @@ pub fn issue(dir: &Path, identities: &[String], hosts: &[String], days: u32) -> 
     }
     for i in identities {
         check_identity(i)?;
-        let pem = dir.join(format!("{i}.pem"));
+        let (pem, _) = identity_files(dir, i);
         if pem.exists() {
             return Err(fail(&pem, &"exists (remove it to issue it again)"));
         }
@@ -77,7 +77,7 @@ pub fn issue(dir: &Path, identities: &[String], hosts: &[String], days: u32) -> 
     std::fs::create_dir_all(dir).map_err(|e| fail(dir, &e))?;
     let now = time::OffsetDateTime::now_utc();
     let until = now + time::Duration::days(i64::from(days));
-    let (ca_pem, ca_key) = (dir.join("ca.pem"), dir.join("ca.key"));
+    let (ca_pem, ca_key) = authority_files(dir);
     let new_authority = !ca_pem.exists();
     let issuer = if new_authority {
         let key = KeyPair::generate().map_err(|e| fail(&ca_key, &e))?;
@@ -101,7 +101,7 @@ pub fn issue(dir: &Path, identities: &[String], hosts: &[String], days: u32) -> 
     };
     let mut certificates = Vec::new();
     for i in identities {
-        let (pem, key_file) = (dir.join(format!("{i}.pem")), dir.join(format!("{i}.key")));
+        let (pem, key_file) = identity_files(dir, i);
         let mut params = CertificateParams::new(hosts.to_vec()).map_err(|e| fail(&pem, &e))?;
         params.distinguished_name = name(i);
         params.key_usages = vec![
@@ -126,6 +126,19 @@ pub fn issue(dir: &Path, identities: &[String], hosts: &[String], days: u32) -> 
         new_authority,
         certificates,
     })
+}
+
+/// The files of `identity` in a cell's directory: (certificate, private key).
+pub fn identity_files(dir: &Path, identity: &str) -> (PathBuf, PathBuf) {
+    (
+        dir.join(format!("{identity}.pem")),
+        dir.join(format!("{identity}.key")),
+    )
+}
+
+/// The authority's files in a cell's directory: (certificate, private key).
+pub fn authority_files(dir: &Path) -> (PathBuf, PathBuf) {
+    (dir.join("ca.pem"), dir.join("ca.key"))
 }
 
 fn name(common_name: &str) -> DistinguishedName {
