@@ -2,6 +2,8 @@
 //! so the binary comes from the same `cargo test` build) and on failure prints the command, its
 //! exit status and everything it wrote.
 
+pub mod hosts;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -24,6 +26,11 @@ impl Binary {
         Binary {
             path: PathBuf::from(path),
         }
+    }
+
+    /// Its path, as given.
+    pub fn path(&self) -> &str {
+        self.path.to_str().expect("a UTF-8 path")
     }
 
     /// Run with `args` from the repository root (any exit status).
@@ -58,7 +65,7 @@ pub fn describe(args: &[&str], out: &Output) -> String {
 /// dropped. [`Running::fail`] panics with everything it wrote.
 #[derive(Debug)]
 pub struct Running {
-    args: Vec<String>,
+    what: String,
     child: std::process::Child,
     lines: std::sync::mpsc::Receiver<String>,
     log: Vec<String>,
@@ -67,15 +74,23 @@ pub struct Running {
 impl Binary {
     /// Start with `args` from the repository root.
     pub fn spawn(&self, args: &[&str]) -> Running {
+        let mut c = Command::new(&self.path);
+        c.args(args);
+        Running::start(c, &args.join(" "))
+    }
+}
+
+impl Running {
+    /// Start `cmd` from the repository root, collecting its lines; `what` names it in failures.
+    pub fn start(mut cmd: Command, what: &str) -> Running {
         use std::io::BufRead;
-        let mut child = Command::new(&self.path)
-            .args(args)
+        let mut child = cmd
             .current_dir(root())
             .stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()
-            .unwrap_or_else(|e| panic!("spawning {}: {e}", self.path.display()));
+            .unwrap_or_else(|e| panic!("spawning {what}: {e}"));
         let (tx, lines) = std::sync::mpsc::channel();
         let out: Vec<Box<dyn std::io::Read + Send>> = vec![
             Box::new(child.stdout.take().expect("piped stdout")),
@@ -95,7 +110,7 @@ impl Binary {
             });
         }
         Running {
-            args: args.iter().map(|s| s.to_string()).collect(),
+            what: what.to_owned(),
             child,
             lines,
             log: Vec::new(),
@@ -115,7 +130,7 @@ impl Running {
         }
         panic!(
             "{why}\ncommand: {}\n--- output ---\n{}",
-            self.args.join(" "),
+            self.what,
             self.log.join("\n")
         );
     }
@@ -125,7 +140,7 @@ impl Running {
         while let Ok(l) = self.lines.try_recv() {
             self.log.push(l);
         }
-        format!("command: {}\n{}", self.args.join(" "), self.log.join("\n"))
+        format!("command: {}\n{}", self.what, self.log.join("\n"))
     }
 
     /// The process id (to signal it).
@@ -156,6 +171,16 @@ impl Running {
 
     /// Wait up to `timeout` for the exit; returns the status and every line.
     pub fn finish(&mut self, timeout: std::time::Duration) -> (std::process::ExitStatus, String) {
+        self.try_finish(timeout)
+            .unwrap_or_else(|| self.fail(&format!("did not exit within {timeout:?}")))
+    }
+
+    /// [`Running::finish`], or `None` if it has not exited within `timeout` (it runs on; the
+    /// caller can show other processes' logs before failing).
+    pub fn try_finish(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> Option<(std::process::ExitStatus, String)> {
         let deadline = std::time::Instant::now() + timeout;
         loop {
             while let Ok(l) = self.lines.try_recv() {
@@ -169,12 +194,12 @@ impl Running {
                     {
                         self.log.push(l);
                     }
-                    return (status, self.log.join("\n"));
+                    return Some((status, self.log.join("\n")));
                 }
                 Ok(None) if std::time::Instant::now() < deadline => {
                     std::thread::sleep(std::time::Duration::from_millis(20));
                 }
-                _ => self.fail(&format!("did not exit within {timeout:?}")),
+                _ => return None,
             }
         }
     }
@@ -230,4 +255,63 @@ pub fn free_port() -> u16 {
         .and_then(|l| l.local_addr())
         .expect("binding a loopback port")
         .port()
+}
+
+/// Nanoseconds since the Unix epoch (the simulated bus logs its events on this clock too).
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+/// A servo's torque going off, from the bridge's log of the simulated bus (`sim bus: servo N
+/// torque brake at bus time T s (unix_ns X)`).
+#[derive(Debug)]
+pub struct Release<'a> {
+    pub id: u8,
+    /// `brake` or `free`.
+    pub to: &'a str,
+    pub bus_s: f64,
+    pub unix_ns: Option<u64>,
+}
+
+/// Every torque release the simulated bus logged in `log`, in order.
+pub fn releases(log: &str) -> Vec<Release<'_>> {
+    log.lines()
+        .filter_map(|l| {
+            let r = l.split("sim bus: servo ").nth(1)?;
+            let mut w = r.split_whitespace();
+            let id = w.next()?.parse().ok()?;
+            let to = w.nth(1)?;
+            let bus_s = r
+                .split("bus time ")
+                .nth(1)?
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()?;
+            let unix_ns = r
+                .split("unix_ns ")
+                .nth(1)
+                .and_then(|v| v.trim_end_matches(')').trim().parse().ok());
+            Some(Release {
+                id,
+                to,
+                bus_s,
+                unix_ns,
+            })
+        })
+        .collect()
+}
+
+/// Per servo, the first time its torque went off after `since_ns` (Unix), in ms after it.
+pub fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
+    let mut first = std::collections::BTreeMap::new();
+    for r in releases(log) {
+        if let Some(ns) = r.unix_ns.filter(|ns| *ns >= since_ns) {
+            first.entry(r.id).or_insert((ns - since_ns) as f64 * 1e-6);
+        }
+    }
+    first.into_iter().collect()
 }

@@ -53,6 +53,9 @@ enum Command {
     Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
+    /// A Zenoh router joining the hosts of a set (peers and clients connect to it by their set
+    /// file's `[zenoh] connect`).
+    Router(commands::router::Args),
     /// A cell's certificates for TLS links: an authority and one certificate per identity.
     Certs(commands::certs::Args),
 }
@@ -102,6 +105,7 @@ fn main() -> anyhow::Result<()> {
         Command::Estop(a) => commands::daemon::estop(a),
         Command::SimBus(a) => commands::sim_bus::run(a),
         Command::Certs(a) => commands::certs::run(a),
+        Command::Router(a) => commands::router::run(a),
         Command::Record(a) => commands::monitor::record(a),
         Command::Replay(a) => commands::monitor::replay(a),
         Command::Plot(a) => commands::monitor::plot(a),

@@ -7,67 +7,11 @@
 
 use std::time::Duration;
 
-use tellegen_e2e::{Binary, case_study_toml, signal};
+use tellegen_e2e::{Binary, case_study_toml, fault_to_safe_ms, releases, signal, unix_ns};
 
 /// The bound on the time from a lost torque process to every servo braked: 3 control periods
 /// of 2 ms.
 const SAFE_WITHIN_MS: f64 = 6.0;
-
-fn unix_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos() as u64
-}
-
-/// A servo's torque going off, from the bridge's log of the simulated bus (`sim bus: servo N
-/// torque brake at bus time T s (unix_ns X)`).
-struct Release<'a> {
-    id: u8,
-    /// `brake` or `free`.
-    to: &'a str,
-    bus_s: f64,
-    unix_ns: Option<u64>,
-}
-
-fn releases(log: &str) -> Vec<Release<'_>> {
-    log.lines()
-        .filter_map(|l| {
-            let r = l.split("sim bus: servo ").nth(1)?;
-            let mut w = r.split_whitespace();
-            let id = w.next()?.parse().ok()?;
-            let to = w.nth(1)?;
-            let bus_s = r
-                .split("bus time ")
-                .nth(1)?
-                .split_whitespace()
-                .next()?
-                .parse()
-                .ok()?;
-            let unix_ns = r
-                .split("unix_ns ")
-                .nth(1)
-                .and_then(|v| v.trim_end_matches(')').trim().parse().ok());
-            Some(Release {
-                id,
-                to,
-                bus_s,
-                unix_ns,
-            })
-        })
-        .collect()
-}
-
-/// Per servo, the first time its torque went off after `since_ns` (Unix), in ms after it.
-fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
-    let mut first = std::collections::BTreeMap::new();
-    for r in releases(log) {
-        if let Some(ns) = r.unix_ns.filter(|ns| *ns >= since_ns) {
-            first.entry(r.id).or_insert((ns - since_ns) as f64 * 1e-6);
-        }
-    }
-    first.into_iter().collect()
-}
 
 /// The sets run one at a time: four control loops at 1 kHz on two cores would measure the
 /// machine, not the set.
@@ -279,8 +223,28 @@ fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() 
     let _one = one_set();
     let robot = "e2e-bad-bus";
     let body = on_bus(robot, "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=11");
-    let log = run_once(robot, &body);
-    assert!(log.contains("task 1: Completed"), "{log}");
+    // The bound is on what the bus does to the loop. On the development VM the host sometimes
+    // wakes the SCHED_FIFO loops milliseconds late with the guest half idle (period jitter p99
+    // 1.9-2.9 ms against 0.13 ms; the bridge then brakes on late commands 15-33 times a run and
+    // the error reaches 0.08-0.6 rad): such a run measures the machine, so it is run again, at
+    // most three times in all, and said so.
+    let mut attempts = 0;
+    let log = loop {
+        attempts += 1;
+        let log = run_once(robot, &body);
+        assert!(log.contains("task 1: Completed"), "{log}");
+        let p99 = torque_jitter_p99_us(&log);
+        if p99 <= LOOP_ON_TIME_P99_US {
+            break log;
+        }
+        println!(
+            "run {attempts}: the torque loop's period jitter p99 was {p99} us: the host was late, not the bus"
+        );
+        assert!(
+            attempts < 3,
+            "the host ran the loops late in 3 runs out of 3:\n{log}"
+        );
+    };
     let (checksum, timeouts, servos) = bus_errors(&log);
     println!("1 % corrupt + 1 % dropped: {checksum} checksum errors, {timeouts} timeouts");
     assert_eq!(servos, 3, "{log}");
@@ -294,6 +258,20 @@ fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() 
 
 /// The tracking tolerance on the corrupting bus [rad].
 const BAD_BUS_TRACKING_RAD: f64 = 0.05;
+
+/// A torque loop on time: period jitter p99 within half a period [us].
+const LOOP_ON_TIME_P99_US: f64 = 1000.0;
+
+/// The torque process's period jitter p99 [us], from its final report.
+fn torque_jitter_p99_us(log: &str) -> f64 {
+    log.lines()
+        .find(|l| l.contains("torque: ") && l.contains("period jitter"))
+        .and_then(|l| l.split("period jitter p50 ").nth(1))
+        .and_then(|r| r.split(" p99 ").nth(1))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no torque loop report in {log}"))
+}
 
 #[test]
 fn an_overloaded_servo_releases_its_torque_and_the_set_stops_safe() {

@@ -2,6 +2,10 @@
 //! one executable, wait until each is live (its liveliness token, never a sleep), stream their
 //! logs with a `[role]` prefix, restart a crashed process per policy, submit the set's task, and
 //! stop everything (planner first, bridge last) on shutdown.
+//!
+//! On a set spread over hosts each host's launcher starts its part ([`Launch::roles`]) and waits
+//! for the others' processes to be live too; the launcher that runs the planner submits the task
+//! and every launcher follows it.
 
 use std::future::Future;
 use std::path::PathBuf;
@@ -15,7 +19,7 @@ use tellegen_msgs::{
     TorqueCommand, keys,
 };
 use tellegen_transport::{
-    Local, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_endpoint_like,
+    Local, Mode, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_endpoint_like,
 };
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
@@ -33,6 +37,11 @@ pub enum Role {
 
 impl Role {
     pub const ALL: [Role; 3] = [Role::Bridge, Role::Torque, Role::Planner];
+
+    /// The role named `name` (`bridge`, `torque`, `planner`).
+    pub fn from_name(name: &str) -> Option<Role> {
+        Role::ALL.into_iter().find(|r| r.name() == name)
+    }
 
     /// The subcommand that runs it, also its log prefix.
     pub fn name(&self) -> &'static str {
@@ -52,6 +61,9 @@ pub struct Launch {
     pub config_path: Option<PathBuf>,
     /// The `tellegen` executable the children run.
     pub exe: PathBuf,
+    /// The processes this launcher starts (all of [`Role::ALL`] on one host); the others run on
+    /// other hosts and are waited for.
+    pub roles: Vec<Role>,
     /// Stop after the task's final status (the quick start and the tests).
     pub once: bool,
     /// How long each process may take to become live.
@@ -120,20 +132,31 @@ pub fn bind_to_launcher() -> Result<()> {
     Ok(())
 }
 
-fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> Result<Running> {
-    // in the hub's protocol: a secured set's processes listen on TLS too
-    let listen =
-        free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
+/// Start `role`; as a peer it listens like the `hub` (the launcher's session) and connects to it,
+/// as a client (`hub` None) it reaches the set's routers only.
+fn spawn(
+    launch: &Launch,
+    role: Role,
+    hub: Option<&str>,
+    exits: mpsc::Sender<Exit>,
+) -> Result<Running> {
     let mut cmd = tokio::process::Command::new(&launch.exe);
     cmd.arg(role.name());
     if let Some(p) = &launch.config_path {
         cmd.arg("--config").arg(p);
     }
+    // the set's robot, which `up --robot` may have set in place of the file's
+    cmd.args(["--robot", launch.set.robot.as_str()]);
     if let Some(l) = launch.transport_override {
         cmd.args(["--transport", l.as_str()]);
     }
-    cmd.args(["--listen", &listen, "--connect", hub])
-        .env(LAUNCHER_PID_ENV, std::process::id().to_string())
+    if let Some(hub) = hub {
+        // in the hub's protocol and at its address: a secured set's processes listen on TLS too
+        let listen =
+            free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
+        cmd.args(["--listen", &listen, "--connect", hub]);
+    }
+    cmd.env(LAUNCHER_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -185,27 +208,38 @@ fn spawn(launch: &Launch, role: Role, hub: &str, exits: mpsc::Sender<Exit>) -> R
 /// Run the set until `shutdown` (or, with `once`, until the task ends).
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
-    // the children connect to the launcher's session: the set's `zenoh.listen` if given, else a
-    // free loopback port (tls when the set's links are)
-    let hub = match set.transport.zenoh.listen.first() {
-        Some(ep) => ep.clone(),
-        None => {
-            let like = if set.transport.zenoh.tls.is_some() {
-                "tls/"
-            } else {
-                "tcp/"
-            };
-            free_endpoint_like(like).map_err(|e| Error::Launch(format!("no free port: {e}")))?
+    // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,
+    // else a free loopback port (tls when the set's links are); clients: to the set's routers
+    let zenoh = &set.transport.zenoh;
+    let hub = match (zenoh.mode, zenoh.listen.first()) {
+        (Mode::Client, _) => None,
+        (_, Some(ep)) => Some(ep.clone()),
+        (_, None) => {
+            let like = if zenoh.tls.is_some() { "tls/" } else { "tcp/" };
+            Some(
+                free_endpoint_like(like)
+                    .map_err(|e| Error::Launch(format!("no free port: {e}")))?,
+            )
         }
     };
-    eprintln!("[up] joining the set: --connect {hub}");
+    match &hub {
+        Some(hub) => eprintln!("[up] joining the set: --connect {hub}"),
+        None => eprintln!(
+            "[up] joining the set through the routers {:?}",
+            zenoh.connect
+        ),
+    }
     let node = Node::open(
         &TransportConfig {
             local: Local::Zenoh,
             zenoh: ZenohConfig {
-                listen: vec![hub.clone()],
-                mode: tellegen_transport::Mode::Peer,
-                ..set.transport.zenoh.clone()
+                listen: hub.iter().cloned().collect(),
+                mode: if hub.is_some() {
+                    Mode::Peer
+                } else {
+                    Mode::Client
+                },
+                ..zenoh.clone()
             },
         },
         set.robot.clone(),
@@ -229,8 +263,15 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     };
     tokio::pin!(shutdown);
     let result = async {
-        for role in Role::ALL {
-            running.push(spawn(&launch, role, &hub, exit_tx.clone())?);
+        // ours in start order, then the other hosts'
+        let remote = Role::ALL.into_iter().filter(|r| !launch.roles.contains(r));
+        for role in Role::ALL.into_iter().filter(|r| launch.roles.contains(r)).chain(remote) {
+            let local = launch.roles.contains(&role);
+            if local {
+                running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone())?);
+            } else {
+                eprintln!("[up] waiting for the {} of another host", role.name());
+            }
             let suffix = format!("{}/0", role.name());
             tokio::select! {
                 r = watchdog.wait_alive(&suffix, launch.ready_timeout) => r?,
@@ -239,10 +280,16 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                 }
                 _ = &mut shutdown => return Ok(()),
             }
-            tracing::info!(role = role.name(), "live");
+            tracing::info!(role = role.name(), local, "live");
         }
         eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
+        let submits = launch.roles.contains(&Role::Planner);
         let mut task_id = match &set.task {
+            Some(_) if !submits => {
+                // the planner's launcher submits it as task 1
+                monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
+                Some(1)
+            }
             Some(t) => {
                 monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
                 let reply = submit(&node, set, t, 1, Duration::from_secs(5)).await?;
@@ -276,7 +323,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                     }
                     outcome.restarts[i] += 1;
                     eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
-                    running.push(spawn(&launch, role, &hub, exit_tx.clone())?);
+                    running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone())?);
                     // a new planner knows no task: the set's task goes on or ends per policy
                     if let (Role::Planner, Some(t), Some(id), None) = (role, &set.task, task_id, &outcome.task) {
                         match set.restart.task {
@@ -314,6 +361,13 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                 r = Monitor::next(&mut monitor) => r?,
                 st = statuses.recv() => {
                     let st = st?;
+                    // another host's launcher sent the task again (its planner was restarted)
+                    if !submits && task_id.is_some_and(|id| st.id > id) && outcome.task.is_none() {
+                        task_id = Some(st.id);
+                        if let Some(m) = monitor.as_mut() {
+                            m.task = st.id;
+                        }
+                    }
                     if Some(st.id) != task_id { continue; }
                     match &st.state {
                         TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {

@@ -188,6 +188,19 @@ impl ZenohConfig {
         for e in self.connect.iter().chain(&self.listen) {
             check_endpoint(e, self.tls.is_some())?;
         }
+        if self.mode == Mode::Client {
+            if !self.listen.is_empty() {
+                return Err(Error::Config(format!(
+                    "mode = \"client\" does not listen (it reaches routers only): remove listen = {:?}",
+                    self.listen
+                )));
+            }
+            if self.connect.is_empty() {
+                return Err(Error::Config(
+                    "mode = \"client\" needs a router to connect to (`connect`)".into(),
+                ));
+            }
+        }
         let mut c = zenoh::Config::default();
         let mode = match self.mode {
             Mode::Peer => "peer",
@@ -315,14 +328,19 @@ pub fn free_tcp_endpoint() -> std::io::Result<String> {
     free_endpoint_like("tcp/")
 }
 
-/// The same in the protocol of `like` (`tls/...` gives a tls endpoint, anything else tcp): a
-/// secured set's processes listen on TLS like its hub.
+/// The same in the protocol of `like` (`tls/...` gives a tls endpoint, anything else tcp) and on
+/// its host (loopback if it names none): a launcher's processes listen like its hub, on TLS in a
+/// secured set and at the host's address where the hub is reachable from other hosts.
 pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
-    let proto = if like.starts_with("tls/") {
-        "tls"
-    } else {
-        "tcp"
-    };
-    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-    Ok(format!("{proto}/127.0.0.1:{}", l.local_addr()?.port()))
+    let (proto, addr) = like.split_once('/').unwrap_or((like, ""));
+    let proto = if proto == "tls" { "tls" } else { "tcp" };
+    let host = addr
+        .split('#')
+        .next()
+        .and_then(|a| a.rsplit_once(':'))
+        .map(|(h, _)| h)
+        .filter(|h| !h.is_empty())
+        .unwrap_or("127.0.0.1");
+    let l = std::net::TcpListener::bind(format!("{host}:0"))?;
+    Ok(format!("{proto}/{host}:{}", l.local_addr()?.port()))
 }

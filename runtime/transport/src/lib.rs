@@ -15,6 +15,7 @@ mod local;
 mod node;
 pub mod pki;
 pub mod realtime;
+pub mod router;
 mod ticker;
 
 pub use config::{

@@ -160,9 +160,10 @@ impl Node {
             .await
             .map_err(Error::zenoh)?;
         Ok(Publisher {
-            inner,
+            inner: Arc::new(inner),
             local,
             seq: AtomicU64::new(0),
+            loop_tx: std::sync::OnceLock::new(),
             _t: PhantomData,
         })
     }
@@ -302,7 +303,10 @@ impl Node {
             .history(true)
             .await
             .map_err(Error::zenoh)?;
-        Ok(Watchdog { inner })
+        Ok(Watchdog {
+            inner,
+            alive: Mutex::new(std::collections::BTreeSet::new()),
+        })
     }
 
     /// Close the session (the liveliness token goes with it).
@@ -340,10 +344,58 @@ impl std::fmt::Debug for Watchdog {
 
 /// Publishes messages of type `T` on one key; numbers them.
 pub struct Publisher<T> {
-    inner: zenoh::pubsub::Publisher<'static>,
+    inner: Arc<zenoh::pubsub::Publisher<'static>>,
     local: Option<LocalPublisher>,
     seq: AtomicU64,
+    /// The Zenoh copies of [`Publisher::put_now`], on their way to the sender thread.
+    loop_tx: std::sync::OnceLock<LoopSender>,
     _t: PhantomData<fn(T)>,
+}
+
+/// Messages a control loop may queue for Zenoh before further ones are dropped (and counted).
+const LOOP_QUEUE: usize = 256;
+
+/// A control loop's hand-off to Zenoh: a put can wait on Zenoh's locks and queues (0.5-1.3 ms
+/// was seen on a loaded two-core machine, with the loop's next cycle late for it), so a loop
+/// thread only queues the bytes and a thread at normal priority puts them.
+struct LoopSender {
+    tx: flume::Sender<Vec<u8>>,
+    dropped: AtomicU64,
+}
+
+impl LoopSender {
+    fn start(publisher: Arc<zenoh::pubsub::Publisher<'static>>) -> std::io::Result<LoopSender> {
+        let (tx, rx) = flume::bounded::<Vec<u8>>(LOOP_QUEUE);
+        let key = publisher.key_expr().to_string();
+        std::thread::Builder::new()
+            .name("zenoh-put".into())
+            .spawn(move || {
+                // started from a loop thread, it would inherit SCHED_FIFO
+                crate::realtime::demote_current_thread();
+                // ends when the publisher (the only sender) is dropped
+                while let Ok(bytes) = rx.recv() {
+                    if let Err(e) = publisher.put(bytes).wait() {
+                        tracing::warn!("zenoh put on {key}: {e}");
+                    }
+                }
+            })?;
+        Ok(LoopSender {
+            tx,
+            dropped: AtomicU64::new(0),
+        })
+    }
+
+    fn send(&self, bytes: Vec<u8>, key: &str) {
+        if self.tx.try_send(bytes).is_err() {
+            let n = self.dropped.fetch_add(1, Ordering::Relaxed) + 1;
+            if n == 1 || n.is_multiple_of(1000) {
+                tracing::warn!(
+                    "{key}: Zenoh falls behind this loop: {n} message(s) not published on Zenoh \
+                     (shared-memory subscribers still got them)"
+                );
+            }
+        }
+    }
 }
 
 impl<T: Message> Publisher<T> {
@@ -382,11 +434,21 @@ impl<T: Message> Publisher<T> {
         self.inner.put(bytes).await.map_err(Error::zenoh)
     }
 
-    /// [`Publisher::put`] from a thread outside the async runtime (a control loop): returns once
-    /// the message is handed to both transports, without an async hop.
+    /// [`Publisher::put`] from a control loop's thread, never waiting on Zenoh: the message is
+    /// in shared memory (if in use) on return, and queued for this publisher's Zenoh sender
+    /// thread (started on the first call). What the queue cannot take is counted and logged.
     pub fn put_now(&self, msg: &T) -> Result<()> {
         let bytes = self.encode_and_send_local(msg)?;
-        self.inner.put(bytes).wait().map_err(Error::zenoh)
+        let sender = match self.loop_tx.get() {
+            Some(s) => s,
+            None => {
+                let s = LoopSender::start(self.inner.clone())
+                    .map_err(|e| Error::Zenoh(format!("starting a zenoh-put thread: {e}")))?;
+                self.loop_tx.get_or_init(|| s)
+            }
+        };
+        sender.send(bytes, self.inner.key_expr().as_str());
+        Ok(())
     }
 
     fn encode_and_send_local(&self, msg: &T) -> Result<Vec<u8>> {
@@ -625,11 +687,24 @@ pub enum PeerEvent {
 /// Liveliness events of the robot's processes.
 pub struct Watchdog {
     inner: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    /// The liveliness keys alive as of the events taken so far.
+    alive: Mutex<std::collections::BTreeSet<String>>,
 }
 
 impl Watchdog {
-    /// Wait until a process whose liveliness key ends with `suffix` (e.g. `torque/0`) is alive.
+    /// Wait until a process whose liveliness key ends with `suffix` (e.g. `torque/0`) is alive,
+    /// or return at once if an event already taken said so (waits for several processes may
+    /// come in any order).
     pub async fn wait_alive(&self, suffix: &str, timeout: std::time::Duration) -> Result<()> {
+        let known = self
+            .alive
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .any(|k| k.ends_with(suffix));
+        if known {
+            return Ok(());
+        }
         let wait = async {
             loop {
                 if let PeerEvent::Alive(k) = self.next().await?
@@ -653,9 +728,16 @@ impl Watchdog {
             key: "liveliness".into(),
         })?;
         let key = s.key_expr().to_string();
+        let mut alive = self.alive.lock().unwrap_or_else(|p| p.into_inner());
         Ok(match s.kind() {
-            SampleKind::Put => PeerEvent::Alive(key),
-            SampleKind::Delete => PeerEvent::Lost(key),
+            SampleKind::Put => {
+                alive.insert(key.clone());
+                PeerEvent::Alive(key)
+            }
+            SampleKind::Delete => {
+                alive.remove(&key);
+                PeerEvent::Lost(key)
+            }
         })
     }
 }

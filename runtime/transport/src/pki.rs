@@ -14,8 +14,8 @@ use rcgen::{
 use crate::{Error, Result};
 
 /// The identities of a set and its tools: each process presents the one of its role.
-pub const ROLES: [&str; 8] = [
-    "launcher", "bridge", "torque", "planner", "monitor", "mirror", "replay", "cli",
+pub const ROLES: [&str; 9] = [
+    "launcher", "bridge", "torque", "planner", "monitor", "mirror", "replay", "cli", "router",
 ];
 
 /// What [`issue`] wrote.

@@ -9,7 +9,8 @@
 use std::time::{Duration, Instant};
 
 use thread_priority::{
-    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    NormalThreadSchedulePolicy, RealtimeThreadSchedulePolicy, ThreadPriority,
+    ThreadPriorityOsValue, ThreadPriorityValue, ThreadSchedulePolicy,
     set_thread_priority_and_policy, thread_native_id,
 };
 
@@ -76,6 +77,17 @@ pub fn promote_current_thread(priority: u8) -> Result<(), String> {
         ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
     )
     .map_err(|e| format!("SCHED_FIFO at priority {priority}: {e:?}"))
+}
+
+/// Put the calling thread back under the normal scheduler (a thread started by a loop thread
+/// inherits its `SCHED_FIFO`); a failure is logged.
+pub fn demote_current_thread() {
+    // static priority 0 and nice 0: what a thread starts with
+    let normal = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other);
+    let priority = ThreadPriority::Os(ThreadPriorityOsValue::default());
+    if let Err(e) = set_thread_priority_and_policy(thread_native_id(), priority, normal) {
+        tracing::warn!("cannot return a thread to normal scheduling: {e:?}");
+    }
 }
 
 /// Sleep to deadlines to the microsecond on this thread (Linux timer slack 1 ns instead of

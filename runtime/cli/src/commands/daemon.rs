@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use tellegen_launch::{Launch, SetConfig};
+use tellegen_launch::{Launch, Role, SetConfig};
 use tellegen_msgs::{EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_planner::ik::Planar3R;
-use tellegen_transport::{Local, Node, TransportConfig};
+use tellegen_transport::{Local, Node, RobotId, TransportConfig, free_endpoint_like};
 
 /// How a client finds a running set: its set file and the endpoints to connect to.
 #[derive(clap::Args, Debug, Clone)]
@@ -25,11 +25,39 @@ pub struct Remote {
     /// or cli).
     #[arg(long, value_name = "NAME")]
     pub identity: Option<String>,
+    /// The robot, in place of the set file's `robot` (one set file for several arms); the
+    /// planner takes it more than once and drives each of them.
+    #[arg(long = "robot", value_name = "ID", value_parser = parse_robot)]
+    pub robots: Vec<RobotId>,
+}
+
+fn parse_robot(s: &str) -> Result<RobotId, String> {
+    RobotId::new(s).map_err(|e| e.to_string())
 }
 
 impl Remote {
+    /// The set, for its one robot.
     fn set(&self) -> Result<SetConfig> {
-        Ok(SetConfig::load_or_sim(self.config.as_deref())?)
+        match self.sets()?.as_slice() {
+            [one] => Ok(one.clone()),
+            _ => bail!("--robot given more than once: only the planner drives several robots"),
+        }
+    }
+
+    /// The set once per robot of `--robot` (the set file's own robot without it).
+    fn sets(&self) -> Result<Vec<SetConfig>> {
+        let set = SetConfig::load_or_sim(self.config.as_deref())?;
+        if self.robots.is_empty() {
+            return Ok(vec![set]);
+        }
+        Ok(self
+            .robots
+            .iter()
+            .map(|r| SetConfig {
+                robot: r.clone(),
+                ..set.clone()
+            })
+            .collect())
     }
 
     /// For a command-line client of a running set in `role` (its default identity): the set
@@ -171,11 +199,54 @@ pub fn torque(a: ProcessArgs) -> Result<()> {
     Ok(())
 }
 
+/// One planner per robot of `--robot`, in this one process, stopped together.
 pub fn planner(a: ProcessArgs) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
-    let set = a.conn.set()?;
-    let config = set.planner_config(a.conn.transport(&set));
-    serve(|stop| async { Ok(tellegen_planner::process::run(config, stop).await?) })
+    let mut configs = Vec::new();
+    for (i, set) in a.conn.remote.sets()?.iter().enumerate() {
+        let mut transport = a.conn.transport(set);
+        // one session per robot, and an endpoint takes one listener: the first listens where
+        // told, the others on free ports like it (peers find them by gossip)
+        if i > 0 {
+            transport.zenoh.listen = transport
+                .zenoh
+                .listen
+                .iter()
+                .map(|l| free_endpoint_like(l))
+                .collect::<std::io::Result<_>>()
+                .context("finding a free port to listen on")?;
+        }
+        configs.push(set.planner_config(transport));
+    }
+    serve(|stop| async move {
+        let (stopping, stopped) = tokio::sync::watch::channel(false);
+        let mut planners = tokio::task::JoinSet::new();
+        for config in configs {
+            let mut stopped = stopped.clone();
+            planners.spawn(tellegen_planner::process::run(config, async move {
+                let _ = stopped.wait_for(|s| *s).await;
+            }));
+        }
+        tokio::pin!(stop);
+        loop {
+            tokio::select! {
+                _ = &mut stop, if !*stopping.borrow() => {
+                    let _ = stopping.send(true);
+                }
+                done = planners.join_next() => match done {
+                    None => return Ok(()),
+                    // one planner failing stops the others
+                    Some(r) => {
+                        if let Err(e) = r.context("a planner task panicked")? {
+                            let _ = stopping.send(true);
+                            while planners.join_next().await.is_some() {}
+                            return Err(e.into());
+                        }
+                    }
+                },
+            }
+        }
+    })
 }
 
 #[derive(clap::Args, Debug)]
@@ -191,6 +262,14 @@ pub struct UpArgs {
     /// Seconds each process may take to become live.
     #[arg(long, default_value_t = 30.0)]
     ready_timeout: f64,
+    /// Start only these processes (comma-separated: bridge, torque, planner) and wait for the
+    /// others to be live on other hosts: one launcher per host of a set spread over hosts.
+    #[arg(long, value_delimiter = ',', value_parser = parse_role, value_name = "ROLES")]
+    only: Vec<Role>,
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    Role::from_name(s).ok_or_else(|| format!("unknown process `{s}` (bridge, torque or planner)"))
 }
 
 pub fn up(a: UpArgs) -> Result<()> {
@@ -206,6 +285,11 @@ pub fn up(a: UpArgs) -> Result<()> {
         set,
         config_path,
         exe,
+        roles: if a.only.is_empty() {
+            Role::ALL.to_vec()
+        } else {
+            a.only
+        },
         once: a.once,
         ready_timeout: Duration::from_secs_f64(a.ready_timeout),
         transport_override: a.conn.transport,
@@ -373,15 +457,8 @@ pub fn move_(a: MoveArgs) -> Result<()> {
         }
         node.close().await?;
         match last {
-            TaskState::Rejected {
-                reason,
-                minimum_time_s,
-            } => bail!(
-                "task rejected: {reason}{}",
-                minimum_time_s.map_or(String::new(), |t| format!(
-                    " (minimum feasible time {t:.3} s)"
-                ))
-            ),
+            // the planner's reason names the minimum feasible time where there is one
+            TaskState::Rejected { reason, .. } => bail!("task rejected: {reason}"),
             TaskState::Aborted { reason } => bail!("task aborted: {reason}"),
             _ => Ok(()),
         }

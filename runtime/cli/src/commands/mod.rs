@@ -7,6 +7,7 @@ pub mod daemon;
 pub mod dynamics;
 pub mod graph;
 pub mod monitor;
+pub mod router;
 pub mod sim_bus;
 
 use std::path::PathBuf;
