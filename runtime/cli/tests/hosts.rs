@@ -3,7 +3,7 @@
 //! the planner) and a monitor computer, on a private subnet through a switch ([`Hosts`]). Each
 //! host's launcher starts its part of the set (`up --only`); every process finds the others by
 //! its set file's `[zenoh] connect` (the router) alone. Skipped, with the reason, where
-//! namespaces cannot be made.
+//! namespaces cannot be made, unless `TELLEGEN_REQUIRE_NAMESPACES` is set (CI).
 
 use std::time::Duration;
 
@@ -21,6 +21,9 @@ static ONE_SET: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn cell(tag: &str) -> Option<Hosts> {
     match Hosts::create(tag, &["arm", "control", "monitor"]) {
         Ok(h) => Some(h),
+        Err(e) if std::env::var_os("TELLEGEN_REQUIRE_NAMESPACES").is_some() => {
+            panic!("network namespaces cannot be made here ({e}), and CI requires them")
+        }
         Err(e) => {
             eprintln!("SKIPPED: network namespaces cannot be made here ({e})");
             None
