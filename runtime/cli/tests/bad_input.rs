@@ -104,6 +104,19 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
             vec!["host ``", "not a host name"],
         ),
         (
+            vec!["up", "--only", "bridge,bogus"],
+            vec!["--only", "unknown process `bogus`"],
+        ),
+        (
+            vec!["planner", "--robot", "arm/1"],
+            vec!["--robot", "arm/1"],
+        ),
+        (
+            vec!["top", "--robot", "a1", "--robot", "a2", "--once", "1"],
+            vec!["--robot given more than once", "only the planner"],
+        ),
+        (vec!["router"], vec!["needs an endpoint to listen on"]),
+        (
             vec!["closed-form", "--format", "pdf"],
             vec!["--format", "pdf", "possible values"],
         ),
