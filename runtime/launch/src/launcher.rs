@@ -284,24 +284,20 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         }
         eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
         let submits = launch.roles.contains(&Role::Planner);
-        let mut task_id = match &set.task {
-            Some(_) if !submits => {
-                // the planner's launcher submits it as task 1
-                monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
-                Some(1)
-            }
-            Some(t) => {
-                monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
+        // the set's task is task 1, submitted by the planner's launcher, followed by every one
+        let mut task_id = None;
+        if let Some(t) = &set.task {
+            monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
+            task_id = Some(1);
+            if submits {
                 let reply = submit(&node, set, t, 1, Duration::from_secs(5)).await?;
                 eprintln!("[up] task 1 (gripper to {:?} mm in {} s): {:?}", t.to, t.time_s, reply.state);
                 if matches!(reply.state, TaskState::Rejected { .. }) {
                     outcome.task = Some(reply.state);
                     if launch.once { return Ok(()); }
                 }
-                Some(1)
             }
-            None => None,
-        };
+        }
         loop {
             tokio::select! {
                 _ = &mut shutdown => return Ok(()),

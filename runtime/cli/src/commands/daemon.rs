@@ -38,8 +38,9 @@ fn parse_robot(s: &str) -> Result<RobotId, String> {
 impl Remote {
     /// The set, for its one robot.
     fn set(&self) -> Result<SetConfig> {
-        match self.sets()?.as_slice() {
-            [one] => Ok(one.clone()),
+        let mut sets = self.sets()?;
+        match sets.pop() {
+            Some(one) if sets.is_empty() => Ok(one),
             _ => bail!("--robot given more than once: only the planner drives several robots"),
         }
     }
