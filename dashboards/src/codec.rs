@@ -4,8 +4,8 @@
 
 use serde_json::Value;
 use tellegen_msgs::{
-    DecodeError, EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint,
-    TaskRequest, TaskStatus, TorqueCommand, decode, encode, peek_kind,
+    ActuatorState, DecodeError, EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus,
+    Setpoint, TaskRequest, TaskStatus, TorqueCommand, decode, encode, peek_kind,
 };
 
 /// One message type of the wire format.
@@ -66,6 +66,7 @@ kinds!(
     TaskStatus,
     Heartbeat,
     EStop,
+    ActuatorState,
 );
 
 /// The message type of a wire payload (its version checked).

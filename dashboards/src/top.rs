@@ -104,8 +104,15 @@ pub fn draw(frame: &mut ratatui::Frame, view: &View, now: Instant) {
         let task = r.task.as_ref().map_or("no task".into(), |t| {
             format!("task {}: {:?}", t.id, t.state)
         });
+        let actuators = match &r.actuators {
+            None => String::new(),
+            Some(a) => match &a.safe {
+                None => "  actuators following commands".into(),
+                Some(why) => format!("  actuators SAFE: {why}"),
+            },
+        };
         let title = format!(
-            " {id}  {}  {} messages  {task} ",
+            " {id}  {}  {} messages  {task}{actuators} ",
             if connected {
                 "live".to_string()
             } else {

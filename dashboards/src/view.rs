@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use tellegen_msgs::{
-    Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint, TaskStatus,
-    TorqueCommand, decode, keys, peek_kind,
+    ActuatorState, Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint,
+    TaskStatus, TorqueCommand, decode, keys, peek_kind,
 };
 
 /// A process whose last heartbeat is older than this counts as lost.
@@ -32,6 +32,8 @@ pub struct Robot {
     pub command: Option<TorqueCommand>,
     pub reactions: Option<JointReactions>,
     pub servos: BTreeMap<u8, ServoStatus>,
+    /// What the bridge's actuators do (following commands, or safe and why).
+    pub actuators: Option<ActuatorState>,
     /// By `source-instance` (`bridge-0`).
     pub processes: BTreeMap<String, Process>,
     pub task: Option<TaskStatus>,
@@ -88,6 +90,11 @@ impl View {
                 let m: ServoStatus = decode(payload).ok()?;
                 let r = robot(self, &m, now);
                 r.servos.insert(m.servo_id, m);
+            }
+            ActuatorState::KIND => {
+                let m: ActuatorState = decode(payload).ok()?;
+                let r = robot(self, &m, now);
+                r.actuators = Some(m);
             }
             TaskStatus::KIND => {
                 let m: TaskStatus = decode(payload).ok()?;

@@ -4,7 +4,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use tellegen_msgs::{
-    EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint, TaskRequest,
+    ActuatorState, EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus, Setpoint, TaskRequest,
     TaskStatus, TorqueCommand, decode, encode,
 };
 
@@ -25,5 +25,6 @@ fuzz_target!(|data: &[u8]| {
     round_trip::<TaskRequest>(data);
     round_trip::<TaskStatus>(data);
     round_trip::<Heartbeat>(data);
+    round_trip::<ActuatorState>(data);
     round_trip::<EStop>(data);
 });

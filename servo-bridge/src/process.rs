@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use tellegen_dynamics::Model;
 use tellegen_herkulex::units::volts_from_raw;
 use tellegen_msgs::{
-    EStop, Heartbeat, JointState, ServoStatus, Setpoint, Source, TorqueCommand, keys,
+    ActuatorState, EStop, Heartbeat, JointState, ServoStatus, Setpoint, Source, TorqueCommand, keys,
 };
 use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
@@ -261,8 +261,14 @@ struct Ports {
     setpoints: Subscriber<Setpoint>,
     estops: Subscriber<EStop>,
     state: Publisher<JointState>,
+    /// What the actuators do, on change and every [`ACTUATOR_STATE_EVERY`].
+    actuator_state: Publisher<ActuatorState>,
     stamp: Stamp,
 }
+
+/// How often the actuator state is published when nothing changes (a tool that engaged the
+/// e-stop waits for it as confirmation).
+const ACTUATOR_STATE_EVERY: Duration = Duration::from_millis(100);
 
 impl Ports {
     /// Everything queued since the last cycle, checked against the model, into `inputs`.
@@ -307,6 +313,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         setpoints: node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?,
         estops: node.subscriber::<EStop>(&keys::estop(&robot)).await?,
         state: node.publisher(&keys::joint_state(&robot)).await?,
+        actuator_state: node.publisher(&keys::actuator_state(&robot)).await?,
         stamp: node.stamp(),
     };
     let heartbeat_pub = node
@@ -402,6 +409,7 @@ fn actuator_loop(
     let mut safe: Option<Safe> = Some(Safe::NoCommand);
     let mut fault: Option<String> = None;
     let mut last = Instant::now();
+    let mut state_published = last;
     while !stop.load(Ordering::Relaxed) {
         // a command that goes stale before the next cycle wakes the loop at that moment: the
         // safe state does not wait for the grid
@@ -443,7 +451,8 @@ fn actuator_loop(
             (None, None, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
             (None, None, None, Some(_)) => None,
         };
-        if wanted != safe {
+        let changed = wanted != safe;
+        if changed {
             match &wanted {
                 Some(why) => {
                     stats.safe_entries += 1;
@@ -456,6 +465,14 @@ fn actuator_loop(
                 None => tracing::info!("actuators following commands"),
             }
             safe = wanted;
+        }
+        if changed || now.duration_since(state_published) >= ACTUATOR_STATE_EVERY {
+            state_published = now;
+            ports.actuator_state.put_now(&ActuatorState {
+                header: ports.stamp.header(ports.actuator_state.next_seq()),
+                safe: safe.as_ref().map(ToString::to_string),
+                estop: inputs.estop.clone(),
+            })?;
         }
         let actuation = match (&safe, &inputs.command, mode) {
             (None, Some((c, _, _)), Mode::Torque) => Actuation::Torque(c),

@@ -176,6 +176,25 @@ impl Hosts {
         }
     }
 
+    /// A relay on `host`'s address from UDP port `listen` to its port `target`, adding
+    /// `impairment` in both directions: a link to the target dialled at `listen` is impaired
+    /// (see [`crate::impair`]).
+    pub fn impaired_link(
+        &self,
+        host: &str,
+        listen: u16,
+        target: u16,
+        impairment: crate::impair::Impairment,
+    ) -> crate::impair::Impaired {
+        let at = |port: u16| std::net::SocketAddr::from((self.ip(host), port));
+        crate::impair::Impaired::start(&self.ns(host), at(listen), at(target), impairment)
+            .unwrap_or_else(|e| panic!("an impaired link on {host}: {e}"))
+    }
+
+    fn ip(&self, host: &str) -> std::net::Ipv4Addr {
+        self.addr(host).parse().expect("an IPv4 address")
+    }
+
     /// `cmd` on `host`, in the host's network namespace and with its own shared memory.
     fn command(&self, host: &str, exe: &str) -> Command {
         let mut c = Command::new("ip");

@@ -3,6 +3,7 @@
 //! exit status and everything it wrote.
 
 pub mod hosts;
+pub mod impair;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

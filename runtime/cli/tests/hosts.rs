@@ -5,10 +5,12 @@
 //! its set file's `[zenoh] connect` (the router) alone. Skipped, with the reason, where
 //! namespaces cannot be made, unless `TELLEGEN_REQUIRE_NAMESPACES` is set (CI).
 
+use std::path::Path;
+
 use std::time::Duration;
 
 use tellegen_e2e::hosts::Hosts;
-use tellegen_e2e::{Binary, Running, temp_dir};
+use tellegen_e2e::{Binary, Running, root, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -31,27 +33,60 @@ fn cell(tag: &str) -> Option<Hosts> {
     }
 }
 
+/// The bridge's `command_timeout_ms` across hosts, as in `configs/cell.toml`. The one-host 3 ms
+/// braked the arm 280-560 times in a 2 s case study across these hosts (commands 3-5 ms apart
+/// when the 2-core machine runs three hosts' processes and a router).
+const COMMAND_TIMEOUT_MS: f64 = 8.0;
+
+/// How the hosts' links are made.
+#[derive(Clone, Copy)]
+enum Links {
+    /// Plain TCP.
+    Tcp,
+    /// QUIC with mutual TLS and the shipped access control, certificates made by `tellegen
+    /// certs` for the router's address.
+    Secured,
+}
+
 /// The router's endpoint on the control host.
-fn router_endpoint(hosts: &Hosts) -> String {
-    format!("tcp/{}:7447", hosts.addr("control"))
+fn router_endpoint(hosts: &Hosts, links: Links) -> String {
+    let proto = match links {
+        Links::Tcp => "tcp",
+        Links::Secured => "quic",
+    };
+    format!("{proto}/{}:7447", hosts.addr("control"))
 }
 
 /// The case-study set of `robot`, its processes clients of the router on the control host;
-/// written to `dir`.
-fn set_file(dir: &std::path::Path, hosts: &Hosts, robot: &str) -> String {
-    let body = format!(
-        "robot = \"{robot}\"\ntransport = \"auto\"\n[zenoh]\nmode = \"client\"\nconnect = [\"{}\"]\n\
-         [task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n",
-        router_endpoint(hosts)
+/// written to `dir` (with the cell's certificates and access control when secured).
+fn set_file(dir: &Path, hosts: &Hosts, robot: &str, links: Links) -> String {
+    let mut body = format!(
+        "robot = \"{robot}\"\ntransport = \"auto\"\n[zenoh]\nmode = \"client\"\nconnect = [\"{}\"]\n",
+        router_endpoint(hosts, links)
     );
+    if let Links::Secured = links {
+        let pki = dir.join("pki");
+        let host = hosts.addr("control");
+        tellegen().run_ok(&["certs", "--out", pki.to_str().unwrap(), "--host", &host]);
+        let acl = "access-control.json5";
+        std::fs::copy(root().join("configs").join(acl), dir.join(acl)).unwrap();
+        body.push_str(&format!(
+            "access_control = \"{acl}\"\n[zenoh.tls]\ndir = \"pki\"\n"
+        ));
+    }
+    // the bridge's command timeout of a cell across hosts (configs/cell.toml)
+    body.push_str(&format!(
+        "[bridge]\ncommand_timeout_ms = {COMMAND_TIMEOUT_MS}\n"
+    ));
+    body.push_str("[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n");
     let path = dir.join("set.toml");
     std::fs::write(&path, body).unwrap();
     path.to_str().unwrap().to_owned()
 }
 
 /// The router on the control host, listening.
-fn router(hosts: &Hosts, set: &str) -> Running {
-    let listen = router_endpoint(hosts);
+fn router(hosts: &Hosts, set: &str, links: Links) -> Running {
+    let listen = router_endpoint(hosts, links);
     let mut r = hosts.spawn(
         "control",
         &tellegen(),
@@ -63,6 +98,22 @@ fn router(hosts: &Hosts, set: &str) -> Running {
     r
 }
 
+/// The launchers of the control host (torque process and planner) and the arm host (bridge),
+/// each stopping when the task ends; `arm_set` is the arm host's set file.
+fn launchers(hosts: &Hosts, set: &str, arm_set: &str) -> (Running, Running) {
+    let up = |host: &str, set: &str, only: &str| {
+        hosts.spawn(
+            host,
+            &tellegen(),
+            &["up", "--once", "--config", set, "--only", only],
+        )
+    };
+    (
+        up("control", set, "torque,planner"),
+        up("arm", arm_set, "bridge"),
+    )
+}
+
 /// Every process's log, for a failure message.
 fn logs(all: &mut [&mut Running]) -> String {
     all.iter_mut()
@@ -71,24 +122,17 @@ fn logs(all: &mut [&mut Running]) -> String {
         .join("\n\n")
 }
 
-/// The monitor host records everything, through the router. (Over TLS links the same set
-/// crashed in 2 runs of 5, in Zenoh's TLS link: see docs/deployment.md.)
+/// Secured over QUIC: the monitor host records everything, through the router, and its e-stop
+/// is refused by the router, which logs it. (Over Zenoh's TLS links the same set crashed in 2
+/// runs of 5: see docs/deployment.md.)
 #[test]
-fn the_case_study_runs_across_three_hosts_through_a_router() {
+fn the_case_study_runs_across_three_hosts_through_a_router_and_the_monitor_cannot_command() {
     let _one = ONE_SET.lock().unwrap_or_else(|p| p.into_inner());
     let Some(hosts) = cell("cs") else { return };
     let dir = temp_dir("hosts-cs");
-    let set = set_file(&dir, &hosts, "e2e-hosts");
-    let mut router = router(&hosts, &set);
-    let up = |host: &str, only: &str| {
-        hosts.spawn(
-            host,
-            &tellegen(),
-            &["up", "--once", "--config", &set, "--only", only],
-        )
-    };
-    let mut control = up("control", "torque,planner");
-    let mut arm = up("arm", "bridge");
+    let set = set_file(&dir, &hosts, "e2e-hosts", Links::Secured);
+    let mut router = router(&hosts, &set, Links::Secured);
+    let (mut control, mut arm) = launchers(&hosts, &set, &set);
     let file = dir.join("run.mcap");
     let mut recorder = hosts.spawn(
         "monitor",
@@ -96,6 +140,26 @@ fn the_case_study_runs_across_three_hosts_through_a_router() {
         &["record", "--config", &set, "-o", file.to_str().unwrap()],
     );
     recorder.wait_for(Duration::from_secs(20), |l| l.starts_with("recording "));
+    // mid-motion, the monitor host engages the e-stop under its own identity
+    control.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
+    let estop = hosts.run(
+        "monitor",
+        &tellegen(),
+        &[
+            "estop",
+            "--config",
+            &set,
+            "--identity",
+            "monitor",
+            "--reason",
+            "not mine to give",
+        ],
+    );
+    let err = String::from_utf8_lossy(&estop.stderr);
+    assert!(
+        !estop.status.success() && err.contains("the e-stop was sent but not engaged"),
+        "{err}"
+    );
     let ended = control
         .try_finish(Duration::from_secs(60))
         .zip(arm.try_finish(Duration::from_secs(20)));
@@ -105,9 +169,28 @@ fn the_case_study_runs_across_three_hosts_through_a_router() {
         let all = logs(&mut [&mut control, &mut arm, &mut router, &mut recorder]);
         panic!("the set failed:\n{all}");
     };
+    // refused where it entered: at the router, on the monitor's link, which names its
+    // certificate (had it been delivered, the arm would have braked and the task not completed)
+    tellegen_e2e::signal(router.pid(), "-INT");
+    let (_, router_log) = router.finish(Duration::from_secs(20));
+    let refusal = router_log
+        .lines()
+        .find(|l| l.contains("access control refused") && l.contains("e2e-hosts/ctl/estop"))
+        .unwrap_or_else(|| panic!("no refusal logged by the router:\n{router_log}"));
+    assert!(refusal.contains("CertCommonName(monitor)"), "{refusal}");
+    println!("router: {refusal}");
+    assert!(
+        !control_log.contains("not mine to give") && !arm_log.contains("not mine to give"),
+        "the e-stop was delivered"
+    );
     for line in arm_log.lines().filter(|l| l.starts_with("up: ")) {
         println!("arm host: {line}");
     }
+    let run = Run::of(&control_log, &arm_log);
+    println!(
+        "{}; tracking error {:.4} rad\n  {}\n  {}",
+        run.task, run.tracking_error_rad, run.torque, run.bridge
+    );
     for log in [&control_log, &arm_log] {
         assert!(log.contains("[up] all 3 processes live"), "{log}");
         assert!(log.contains("task 1: Completed"), "{log}");
@@ -146,17 +229,132 @@ fn the_case_study_runs_across_three_hosts_through_a_router() {
     }
 }
 
-/// The bound of the bridge on the time from the last command to every servo braked: 3 control
-/// periods of 2 ms (its `command_timeout_ms` is 3 ms, see RELIABILITY.md).
-const SAFE_WITHIN_MS: f64 = 6.0;
+/// The figures of one run, from the processes' final reports.
+#[derive(Debug)]
+struct Run {
+    /// The control host's launcher: `[up] task 1: <state>`.
+    task: String,
+    /// The arm host's launcher: joint states against the setpoints it receives.
+    tracking_error_rad: f64,
+    /// The torque process's loop report.
+    torque: String,
+    /// The bridge's report: safe-state entries and the longest stale-to-brake delay.
+    bridge: String,
+    safe_entries: u64,
+    stale_to_brake_us: f64,
+}
+
+impl Run {
+    fn of(control_log: &str, arm_log: &str) -> Run {
+        let line = |log: &str, has: &str| {
+            log.lines()
+                .find(|l| l.contains(has))
+                .unwrap_or_else(|| panic!("no `{has}` in:\n{log}"))
+                .to_owned()
+        };
+        let number_after = |l: &str, after: &str| -> f64 {
+            l.split(after)
+                .nth(1)
+                .and_then(|r| r.split([' ', ')']).next()?.parse().ok())
+                .unwrap_or_else(|| panic!("no number after `{after}` in {l}"))
+        };
+        let bridge = line(arm_log, "] bridge: ");
+        Run {
+            task: line(control_log, "[up] task 1: "),
+            tracking_error_rad: number_after(&line(arm_log, "up: tracking error max "), "max "),
+            torque: line(control_log, "period jitter"),
+            safe_entries: number_after(&bridge, "refused, ") as u64,
+            stale_to_brake_us: number_after(&bridge, "stale-to-brake "),
+            bridge,
+        }
+    }
+}
+
+/// The arm computer's link to the router impaired: a relay on the control host
+/// ([`Hosts::impaired_link`], a user-space stand-in for `tc netem`, which this machine's kernel
+/// lacks) adds a one-way delay and drops datagrams at random, both ways, on the arm host's QUIC
+/// link. The control and monitor hosts reach the router directly. Asserted: the relay did what
+/// it was asked, the task ends (completed, or aborted if it did not settle), and whenever the
+/// commands stopped the bridge braked within its bound. Reported: the tracking error and the
+/// loops' timing.
+#[test]
+fn the_case_study_over_an_impaired_link_between_arm_and_control() {
+    use tellegen_e2e::impair::Impairment;
+    let _one = ONE_SET.lock().unwrap_or_else(|p| p.into_inner());
+    let Some(hosts) = cell("imp") else { return };
+    for (i, (delay_ms, loss)) in [(0.0, 0.0), (2.0, 0.0), (2.0, 0.01)]
+        .into_iter()
+        .enumerate()
+    {
+        let dir = temp_dir(&format!("hosts-imp{i}"));
+        let robot = format!("e2e-imp{i}");
+        let set = set_file(&dir, &hosts, &robot, Links::Secured);
+        // the arm host dials the relay, on the router's host
+        let arm_set = dir.join("arm.toml");
+        let via_relay = std::fs::read_to_string(&set)
+            .unwrap()
+            .replace(":7447", ":7450");
+        std::fs::write(&arm_set, via_relay).unwrap();
+        let link = hosts.impaired_link(
+            "control",
+            7450,
+            7447,
+            Impairment {
+                delay: Duration::from_secs_f64(delay_ms * 1e-3),
+                loss,
+                seed: i as u64,
+            },
+        );
+        let mut router = router(&hosts, &set, Links::Secured);
+        let (mut control, mut arm) = launchers(&hosts, &set, arm_set.to_str().unwrap());
+        let ended = control
+            .try_finish(Duration::from_secs(60))
+            .zip(arm.try_finish(Duration::from_secs(20)));
+        let Some(((_, control_log), (_, arm_log))) = ended else {
+            let all = logs(&mut [&mut control, &mut arm, &mut router]);
+            panic!("{delay_ms} ms, loss {loss}: the set did not end:\n{all}");
+        };
+        let relay = link.stats();
+        let run = Run::of(&control_log, &arm_log);
+        println!(
+            "one-way delay {delay_ms} ms, loss {loss}: {}; tracking error {:.4} rad\n  {}\n  {}\n  relay: {relay:?}",
+            run.task, run.tracking_error_rad, run.torque, run.bridge
+        );
+        let all = || format!("{control_log}\n\n{arm_log}");
+        for d in [relay.to_target, relay.to_dialler] {
+            let dropped = d.dropped as f64 / (d.passed + d.dropped).max(1) as f64;
+            assert!(d.passed > 1000, "{relay:?}");
+            assert!(
+                (dropped - loss).abs() <= 0.5 * loss + 0.001,
+                "dropped {dropped} for {loss}: {relay:?}"
+            );
+        }
+        assert!(
+            run.task.ends_with("Completed") || run.task.ends_with("Aborted"),
+            "{delay_ms} ms, loss {loss}: {run:?}\n{}",
+            all()
+        );
+        assert!(run.safe_entries >= 1, "{run:?}"); // at least the end of the run
+        assert!(
+            run.stale_to_brake_us <= 3000.0,
+            "{delay_ms} ms, loss {loss}: braked {} us after the commands went stale\n{}",
+            run.stale_to_brake_us,
+            all()
+        );
+    }
+}
+
+/// The bound of the bridge on the time from the last command to every servo braked: its command
+/// timeout and 1.5 control periods of 2 ms, as on one host (3 + 3 ms, see RELIABILITY.md).
+const SAFE_WITHIN_MS: f64 = COMMAND_TIMEOUT_MS + 3.0;
 
 #[test]
 fn cutting_the_arm_computers_link_mid_motion_brakes_the_servos_and_the_set_recovers() {
     let _one = ONE_SET.lock().unwrap_or_else(|p| p.into_inner());
     let Some(hosts) = cell("cut") else { return };
     let dir = temp_dir("hosts-cut");
-    let set = set_file(&dir, &hosts, "e2e-hosts-cut");
-    let mut router = router(&hosts, &set);
+    let set = set_file(&dir, &hosts, "e2e-hosts-cut", Links::Tcp);
+    let mut router = router(&hosts, &set, Links::Tcp);
     let up = |host: &str, only: &str| {
         hosts.spawn(host, &tellegen(), &["up", "--config", &set, "--only", only])
     };

@@ -133,6 +133,7 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         ("tellegen.JointReactions", 100),
         ("tellegen.Heartbeat", 3),
         ("tellegen.ServoStatus", 3),
+        ("tellegen.ActuatorState", 10),
         ("tellegen.TaskStatus", 1),
     ] {
         assert!(

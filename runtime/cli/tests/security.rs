@@ -1,18 +1,20 @@
-//! The shipped secured set (`configs/secure.toml`: mutual TLS, `configs/access-control.json5`),
-//! certificates made by `tellegen certs` in the test: the case study completes over `tls/127.0.0.1`; a monitor
+//! The shipped secured set (`configs/secure.toml`: QUIC with mutual TLS 1.3,
+//! `configs/access-control.json5`), certificates made by `tellegen certs` in the test: the case
+//! study completes over `quic/127.0.0.1` (Zenoh's `tls/` link is covered in process, by
+//! `runtime/transport/tests/security.rs`, as it can abort a process under load); a monitor
 //! watches it; an e-stop sent under the monitor's identity is refused by the bridge and logged
 //! (had it been delivered, the arm would have braked and the task would not have completed).
 
 use std::time::Duration;
 
-use tellegen_e2e::{Binary, free_port, root, temp_dir};
+use tellegen_e2e::{Binary, root, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
 }
 
 #[test]
-fn the_set_runs_over_mutual_tls_and_a_monitor_cannot_command_it() {
+fn the_set_runs_over_mutual_tls_on_quic_and_a_monitor_cannot_command_it() {
     let tmp = temp_dir("security");
     let pki = tmp.join("pki");
     let pki_str = pki.to_str().unwrap();
@@ -37,7 +39,9 @@ fn the_set_runs_over_mutual_tls_and_a_monitor_cannot_command_it() {
     let slower = set.replace("time_s = 2.0", "time_s = 5.0");
     assert_ne!(set, slower);
     std::fs::write(&file, slower).unwrap();
-    let hub = format!("tls/127.0.0.1:{}", free_port());
+    let udp = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let hub = format!("quic/127.0.0.1:{}", udp.local_addr().unwrap().port());
+    drop(udp);
     let config = file.to_str().unwrap();
     let mut up = tellegen().spawn(&["up", "--once", "--config", config, "--listen", &hub]);
     let line = up.wait_for(Duration::from_secs(30), |l| {
@@ -65,8 +69,9 @@ fn the_set_runs_over_mutual_tls_and_a_monitor_cannot_command_it() {
         frame.contains("arm1  live") && frame.contains("torque-0"),
         "{frame}"
     );
-    // the monitor engages the e-stop: published, and refused where it arrives
-    tellegen().run_ok(&[
+    // the monitor engages the e-stop: published, refused where it arrives, and the command
+    // says so (the bridge never reports it engaged)
+    let refused = tellegen().run(&[
         "estop",
         "--config",
         config,
@@ -77,6 +82,11 @@ fn the_set_runs_over_mutual_tls_and_a_monitor_cannot_command_it() {
         "--reason",
         "not mine to give",
     ]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && err.contains("the e-stop was sent but not engaged"),
+        "{err}"
+    );
     let (status, log) = up.finish(Duration::from_secs(60));
     assert!(
         status.success() && log.contains("task 1: Completed"),

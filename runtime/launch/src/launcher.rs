@@ -151,7 +151,7 @@ fn spawn(
         cmd.args(["--transport", l.as_str()]);
     }
     if let Some(hub) = hub {
-        // in the hub's protocol and at its address: a secured set's processes listen on TLS too
+        // in the hub's protocol and at its address: a secured set's processes listen secured too
         let listen =
             free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
         cmd.args(["--listen", &listen, "--connect", hub]);
@@ -209,13 +209,14 @@ fn spawn(
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
     // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,
-    // else a free loopback port (tls when the set's links are); clients: to the set's routers
+    // else a free loopback port (quic when the set's links are secured); clients: to the set's routers
     let zenoh = &set.transport.zenoh;
     let hub = match (zenoh.mode, zenoh.listen.first()) {
         (Mode::Client, _) => None,
         (_, Some(ep)) => Some(ep.clone()),
         (_, None) => {
-            let like = if zenoh.tls.is_some() { "tls/" } else { "tcp/" };
+            // secured: QUIC, not Zenoh's TLS link (see `check_endpoint`)
+            let like = if zenoh.tls.is_some() { "quic/" } else { "tcp/" };
             Some(
                 free_endpoint_like(like)
                     .map_err(|e| Error::Launch(format!("no free port: {e}")))?,

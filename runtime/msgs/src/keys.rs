@@ -9,8 +9,8 @@ use std::fmt;
 use std::marker::PhantomData;
 
 use crate::types::{
-    EStop, Heartbeat, JointReactions, JointState, ServoStatus, Setpoint, Source, TaskRequest,
-    TaskStatus, TorqueCommand,
+    ActuatorState, EStop, Heartbeat, JointReactions, JointState, ServoStatus, Setpoint, Source,
+    TaskRequest, TaskStatus, TorqueCommand,
 };
 
 /// The root of every key.
@@ -201,6 +201,11 @@ impl<T> fmt::Display for Key<T> {
 /// `tellegen/<robot>/state/joints`
 pub fn joint_state(r: &RobotId) -> Key<JointState> {
     Key::new(r, Plane::State, "joints")
+}
+
+/// `tellegen/<robot>/state/actuators`
+pub fn actuator_state(r: &RobotId) -> Key<ActuatorState> {
+    Key::new(r, Plane::State, "actuators")
 }
 
 /// `tellegen/<robot>/setpoint`

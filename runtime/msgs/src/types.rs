@@ -168,6 +168,18 @@ pub struct EStop {
     pub reason: String,
 }
 
+/// What the bridge's actuators do: follow commands, or hold the safe state (brake or torque off)
+/// and why. Published on every change and every 100 ms, so that an operator's tool can confirm
+/// that its e-stop took effect.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct ActuatorState {
+    pub header: Header,
+    /// `None` while following commands; else why the actuators are held safe.
+    pub safe: Option<String>,
+    /// The e-stop's reason while it is engaged.
+    pub estop: Option<String>,
+}
+
 macro_rules! messages {
     ($($ty:ident = $kind:literal),* $(,)?) => {
         $(impl Message for $ty {
@@ -190,4 +202,5 @@ messages! {
     TaskStatus = 7,
     Heartbeat = 8,
     EStop = 9,
+    ActuatorState = 10,
 }

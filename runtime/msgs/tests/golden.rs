@@ -66,6 +66,16 @@ fn every_type_has_a_pinned_encoding() {
             "02 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
         ),
         (
+            10,
+            encode(&ActuatorState {
+                header: h.clone(),
+                safe: Some("x".into()),
+                estop: None,
+            }),
+            // safe: Some (1), "x" | estop: None (0)
+            "02 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
+        ),
+        (
             7,
             encode(&TaskStatus {
                 header: h.clone(),

@@ -296,8 +296,10 @@ fn read_access_control(file: &Path) -> Result<serde_json::Value> {
     }
 }
 
-/// Endpoints this build can use: `tcp/<host>:<port>`, `tls/<host>:<port>` and
-/// `unixsock-stream/<path>`; with TLS configured, `tls/` only (a secured set has no plain links).
+/// Endpoints this build can use: `tcp/<host>:<port>`, `unixsock-stream/<path>` and, with
+/// `[zenoh.tls]`, `quic/<host>:<port>` or `tls/<host>:<port>` only (a secured set has no plain
+/// links). QUIC is the secured link to use: Zenoh 1.10's TLS link reads and writes one rustls
+/// stream from two threads at once (zenoh #2557) and was seen to abort a process under load.
 fn check_endpoint(e: &str, tls: bool) -> Result<()> {
     let bad = |why: &str| Err(Error::Config(format!("endpoint `{e}`: {why}")));
     e.parse::<zenoh::config::EndPoint>()
@@ -305,18 +307,20 @@ fn check_endpoint(e: &str, tls: bool) -> Result<()> {
     let (proto, addr) = e.split_once('/').unwrap_or((e, ""));
     let addr = addr.split('#').next().unwrap_or_default();
     match proto {
-        "tcp" | "unixsock-stream" if tls => {
-            bad("the set's links are TLS (`[zenoh.tls]`): expected tls/<host>:<port>")
-        }
-        "tls" if !tls => bad("a tls/ endpoint needs `[zenoh.tls]` (the cell's certificates)"),
-        "tcp" | "tls" => match addr.rsplit_once(':') {
+        "tcp" | "unixsock-stream" if tls => bad(
+            "the set's links are secured (`[zenoh.tls]`): expected quic/<host>:<port> or tls/<host>:<port>",
+        ),
+        "tls" | "quic" if !tls => bad(&format!(
+            "a {proto}/ endpoint needs `[zenoh.tls]` (the cell's certificates)"
+        )),
+        "tcp" | "tls" | "quic" => match addr.rsplit_once(':') {
             Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok() => Ok(()),
             _ => bad(&format!("expected {proto}/<host>:<port>")),
         },
         "unixsock-stream" if !addr.is_empty() => Ok(()),
         "unixsock-stream" => bad("expected unixsock-stream/<path>"),
         other => bad(&format!(
-            "protocol `{other}` is not built in (tcp, tls, unixsock-stream)"
+            "protocol `{other}` is not built in (tcp, quic, tls, unixsock-stream)"
         )),
     }
 }
@@ -328,12 +332,12 @@ pub fn free_tcp_endpoint() -> std::io::Result<String> {
     free_endpoint_like("tcp/")
 }
 
-/// The same in the protocol of `like` (`tls/...` gives a tls endpoint, anything else tcp) and on
-/// its host (loopback if it names none): a launcher's processes listen like its hub, on TLS in a
-/// secured set and at the host's address where the hub is reachable from other hosts.
+/// The same in the protocol of `like` (`quic/...` and `tls/...` give their own, anything else
+/// tcp; a quic port is a free UDP port) and on its host (loopback if it names none): a
+/// launcher's processes listen like its hub, secured in a secured set and at the host's address
+/// where the hub is reachable from other hosts.
 pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
     let (proto, addr) = like.split_once('/').unwrap_or((like, ""));
-    let proto = if proto == "tls" { "tls" } else { "tcp" };
     let host = addr
         .split('#')
         .next()
@@ -341,6 +345,11 @@ pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
         .map(|(h, _)| h)
         .filter(|h| !h.is_empty())
         .unwrap_or("127.0.0.1");
-    let l = std::net::TcpListener::bind(format!("{host}:0"))?;
-    Ok(format!("{proto}/{host}:{}", l.local_addr()?.port()))
+    let at = format!("{host}:0");
+    let (proto, port) = match proto {
+        "quic" => ("quic", std::net::UdpSocket::bind(at)?.local_addr()?.port()),
+        "tls" => ("tls", std::net::TcpListener::bind(at)?.local_addr()?.port()),
+        _ => ("tcp", std::net::TcpListener::bind(at)?.local_addr()?.port()),
+    };
+    Ok(format!("{proto}/{host}:{port}"))
 }

@@ -324,11 +324,18 @@ async fn auto_takes_the_first_copy_and_drops_the_second() {
     let _shm = SHARED_MEMORY.lock().await;
     let (bridge, torque) = pair_with("shm-auto", Local::Auto).await;
     let (got, stats) = stream_joint_states(&bridge, &torque, 200).await;
-    assert_eq!(got.len(), 200);
+    let seqs: Vec<u64> = got.iter().map(|m| m.measured_ns).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "each message once, in order: {seqs:?}"
+    );
     assert_eq!(stats.via_local + stats.via_zenoh, 200, "{stats:?}");
-    assert_eq!(
-        stats.duplicates, 200,
-        "every message arrived twice: {stats:?}"
+    // Control-loop topics are best effort on both paths (Zenoh drops under congestion rather
+    // than delay the loop), so a second copy can be missing: a CI run under load lost 10 of 200
+    // Zenoh copies. What must hold is that second copies that do arrive are dropped here.
+    assert!(
+        stats.duplicates > 0 && stats.duplicates <= 200,
+        "second copies dropped: {stats:?}"
     );
     // both paths deliver; which copy wins a race is the scheduler's business (on an idle machine
     // shared memory wins about 19 in 20, under load less), so only that both take part is asserted

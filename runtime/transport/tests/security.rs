@@ -1,4 +1,5 @@
-//! Mutual TLS and the shipped access control, in one process on loopback: a bridge that enforces
+//! Mutual TLS (over QUIC and over TLS links) and the shipped access control, in one process on
+//! loopback: a bridge that enforces
 //! `configs/access-control.json5` takes torque commands from the torque process and refuses, and
 //! logs, those of a monitor (whose own session has no access control, as an intruder's would
 //! not), while the monitor still receives what it may watch; a process whose certificate another
@@ -77,13 +78,15 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for Captured {
         } else if target == access_log::ZENOH_ACL_TARGET
             && t.0.contains("Using cached result")
             && t.0
-                .contains("is unauthorized to Put (ingress) on tellegen/acl/cmd/torque")
+                .contains("is unauthorized to Put (ingress) on tellegen/")
+            && t.0.contains("/cmd/torque")
         {
             *self.zenoh_refused.lock().unwrap() += 1;
         }
     }
 }
 
+/// Over both secured links: QUIC (the one to use) and TLS (see `check_endpoint` on why not).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn only_the_torque_process_commands_the_bridge_and_refusals_are_logged() {
     let log = Captured::default();
@@ -93,18 +96,27 @@ async fn only_the_torque_process_commands_the_bridge_and_refusals_are_logged() {
             .with(log.clone()),
     )
     .unwrap();
-    let cell = fresh_dir("cell");
+    for link in ["quic", "tls"] {
+        *log.lines.lock().unwrap() = Vec::new();
+        *log.zenoh_refused.lock().unwrap() = 0;
+        commands_refused_over(link, &log).await;
+    }
+}
+
+async fn commands_refused_over(link: &str, log: &Captured) {
+    let like = format!("{link}/");
+    let cell = fresh_dir(&format!("cell-{link}"));
     let ids: Vec<String> = ["bridge", "torque", "monitor"].map(String::from).to_vec();
     let hosts = ["127.0.0.1".to_owned()];
     pki::issue(&cell, &ids, &hosts, 1).unwrap();
     // a certificate of the right name from another authority, in a process that trusts the
     // cell's authority: mutual TLS refuses it
-    let stranger = fresh_dir("stranger");
+    let stranger = fresh_dir(&format!("stranger-{link}"));
     pki::issue(&stranger, &["torque".to_owned()], &hosts, 1).unwrap();
     std::fs::copy(cell.join("ca.pem"), stranger.join("ca.pem")).unwrap();
 
-    let robot = RobotId::new("acl").unwrap();
-    let hub = free_endpoint_like("tls/").unwrap();
+    let robot = RobotId::new(&format!("acl-{link}")).unwrap();
+    let hub = free_endpoint_like(&like).unwrap();
     let bridge = Node::open(
         &tls(&cell, "bridge", &hub, &[], true),
         robot.clone(),
@@ -117,7 +129,7 @@ async fn only_the_torque_process_commands_the_bridge_and_refusals_are_logged() {
         tls(
             dir,
             id,
-            &free_endpoint_like("tls/").unwrap(),
+            &free_endpoint_like(&like).unwrap(),
             std::slice::from_ref(&hub),
             acl,
         )
@@ -220,7 +232,7 @@ async fn only_the_torque_process_commands_the_bridge_and_refusals_are_logged() {
     let zenoh_refused = *log.zenoh_refused.lock().unwrap();
     let refusals: Vec<&String> = lines
         .iter()
-        .filter(|l| l.contains("Put (ingress) on tellegen/acl/cmd/torque"))
+        .filter(|l| l.contains(&format!("Put (ingress) on tellegen/{robot}/cmd/torque")))
         .collect();
     assert!(
         !refusals.is_empty()
@@ -246,7 +258,7 @@ async fn only_the_torque_process_commands_the_bridge_and_refusals_are_logged() {
         refusals.len()
     );
     eprintln!(
-        "delivered of 200: torque {from_torque}, monitor {from_monitor}, stranger {from_stranger}; \
+        "{link}: delivered of 200: torque {from_torque}, monitor {from_monitor}, stranger {from_stranger}; \
          the monitor watched {states}; refused {zenoh_refused}, logged in {} lines",
         refusals.len()
     );

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use tellegen_launch::{Launch, Role, SetConfig};
-use tellegen_msgs::{EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_msgs::{ActuatorState, EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_planner::ik::Planar3R;
 use tellegen_transport::{Local, Node, RobotId, TransportConfig, free_endpoint_like};
 
@@ -478,27 +478,60 @@ pub struct EStopArgs {
     reason: String,
 }
 
-/// Engage (or release) the e-stop: the bridge brakes until it is released.
+/// How long `estop` waits for the bridge to report the e-stop in effect before it fails.
+const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
+/// How often it sends the e-stop again meanwhile: an e-stop is a state, so a repeat is harmless,
+/// and a message put just before a session closes can be lost (Zenoh's QUIC link drops what it
+/// has not sent when it closes).
+const ESTOP_REPEAT: Duration = Duration::from_millis(100);
+
+/// Engage (or release) the e-stop: the bridge brakes until it is released. Succeeds only once
+/// the bridge's actuator state shows it, so an e-stop that was refused (the access control) or
+/// lost is an error, not a silent success.
 pub fn estop(a: EStopArgs) -> Result<()> {
     let (set, transport) = a.conn.remote("cli")?;
     let robot = set.robot.clone();
+    let what = if a.release { "released" } else { "engaged" };
     serve(|_stop| async move {
         let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
+        let states = node.subscriber(&keys::actuator_state(&robot)).await?;
         let publisher = node.publisher(&keys::estop(&robot)).await?;
         publisher.wait_subscribed(Duration::from_secs(10)).await?;
-        publisher
-            .put(&EStop {
-                header: node.header(publisher.next_seq()),
-                engaged: !a.release,
-                reason: a.reason.clone(),
-            })
-            .await?;
-        println!(
-            "e-stop {} ({})",
-            if a.release { "released" } else { "engaged" },
-            a.reason
-        );
+        let wanted = (!a.release).then(|| a.reason.clone());
+        let deadline = tokio::time::Instant::now() + ESTOP_CONFIRM;
+        let mut last = None;
+        let confirmed = 'sending: loop {
+            publisher
+                .put(&EStop {
+                    header: node.header(publisher.next_seq()),
+                    engaged: !a.release,
+                    reason: a.reason.clone(),
+                })
+                .await?;
+            let next = (tokio::time::Instant::now() + ESTOP_REPEAT).min(deadline);
+            while let Ok(state) = tokio::time::timeout_at(next, states.recv()).await {
+                let state: ActuatorState = state?;
+                if state.estop == wanted {
+                    break 'sending Some(state);
+                }
+                last = Some(state);
+            }
+            if tokio::time::Instant::now() >= deadline {
+                break None;
+            }
+        };
         node.close().await?;
-        Ok(())
+        match confirmed {
+            Some(s) => {
+                let doing = s.safe.as_deref().unwrap_or("following commands");
+                println!("e-stop {what} ({}): the bridge reports {doing}", a.reason);
+                Ok(())
+            }
+            None => bail!(
+                "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within {:?}                  (last actuator state: {}). The set's access control may refuse this identity                  (`--identity`), or the bridge is not running",
+                ESTOP_CONFIRM,
+                last.map_or("none received".to_owned(), |s| format!("{s:?}"))
+            ),
+        }
     })
 }
