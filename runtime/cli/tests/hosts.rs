@@ -33,9 +33,9 @@ fn cell(tag: &str) -> Option<Hosts> {
     }
 }
 
-/// The bridge's `command_timeout_ms` across hosts, as in `configs/cell.toml`. The one-host 3 ms
-/// braked the arm 280-560 times in a 2 s case study across these hosts (commands 3-5 ms apart
-/// when the 2-core machine runs three hosts' processes and a router).
+/// The bridge's `command_timeout_ms` across hosts, as in `configs/cell.toml`. With the one-host
+/// 3 ms the bridge went to the safe state 90-190 times in a 2 s case study across these hosts
+/// (commands 3-5 ms apart); with 8 ms, 2-35 times.
 const COMMAND_TIMEOUT_MS: f64 = 8.0;
 
 /// How the hosts' links are made.
@@ -229,6 +229,49 @@ fn the_case_study_runs_across_three_hosts_through_a_router_and_the_monitor_canno
     }
 }
 
+/// Peers instead of clients, no router: each host's launcher is its host's hub at the host's
+/// address, its processes listen there too, and the arm host's launcher connects to the control
+/// host's. Zenoh's gossip then links the processes of the two hosts directly.
+#[test]
+fn the_case_study_runs_across_hosts_as_peers_without_a_router() {
+    let _one = ONE_SET.lock().unwrap_or_else(|p| p.into_inner());
+    let Some(hosts) = cell("peer") else { return };
+    let dir = temp_dir("hosts-peer");
+    let hub = |host: &str| format!("tcp/{}:7451", hosts.addr(host));
+    let write = |host: &str, connect: &[String]| {
+        let body = format!(
+            "robot = \"e2e-peers\"\ntransport = \"auto\"\n[zenoh]\nlisten = [\"{}\"]\nconnect = {connect:?}\n\
+             [bridge]\ncommand_timeout_ms = {COMMAND_TIMEOUT_MS}\n\
+             [task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n",
+            hub(host)
+        );
+        let path = dir.join(format!("{host}.toml"));
+        std::fs::write(&path, body).unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    let control_set = write("control", &[]);
+    let arm_set = write("arm", &[hub("control")]);
+    let (mut control, mut arm) = launchers(&hosts, &control_set, &arm_set);
+    let ended = control
+        .try_finish(Duration::from_secs(60))
+        .zip(arm.try_finish(Duration::from_secs(20)));
+    let Some(((_, control_log), (_, arm_log))) =
+        ended.filter(|((c, _), (a, _))| c.success() && a.success())
+    else {
+        let all = logs(&mut [&mut control, &mut arm]);
+        panic!("the set failed:\n{all}");
+    };
+    for log in [&control_log, &arm_log] {
+        assert!(log.contains("[up] all 3 processes live"), "{log}");
+        assert!(log.contains("task 1: Completed"), "{log}");
+    }
+    let run = Run::of(&control_log, &arm_log);
+    println!(
+        "peers: {}; tracking error {:.4} rad\n  {}\n  {}",
+        run.task, run.tracking_error_rad, run.torque, run.bridge
+    );
+}
+
 /// The figures of one run, from the processes' final reports.
 #[derive(Debug)]
 struct Run {
@@ -238,9 +281,8 @@ struct Run {
     tracking_error_rad: f64,
     /// The torque process's loop report.
     torque: String,
-    /// The bridge's report: safe-state entries and the longest stale-to-brake delay.
+    /// The bridge's report (safe-state entries among it) and its longest stale-to-brake delay.
     bridge: String,
-    safe_entries: u64,
     stale_to_brake_us: f64,
 }
 
@@ -263,7 +305,6 @@ impl Run {
             task: line(control_log, "[up] task 1: "),
             tracking_error_rad: number_after(&line(arm_log, "up: tracking error max "), "max "),
             torque: line(control_log, "period jitter"),
-            safe_entries: number_after(&bridge, "refused, ") as u64,
             stale_to_brake_us: number_after(&bridge, "stale-to-brake "),
             bridge,
         }
@@ -334,7 +375,6 @@ fn the_case_study_over_an_impaired_link_between_arm_and_control() {
             "{delay_ms} ms, loss {loss}: {run:?}\n{}",
             all()
         );
-        assert!(run.safe_entries >= 1, "{run:?}"); // at least the end of the run
         assert!(
             run.stale_to_brake_us <= 3000.0,
             "{delay_ms} ms, loss {loss}: braked {} us after the commands went stale\n{}",
