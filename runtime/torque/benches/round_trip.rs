@@ -355,7 +355,8 @@ mod hosts {
                     },
                 )
             });
-            let (answer_z, measure_z, mut router) = if case.router {
+            // the router lives to the end of the case
+            let (answer_z, measure_z, _router) = if case.router {
                 let z = with_tls(json!({"listen": [at(&control, 7447)]}));
                 let mut r = hosts.spawn("control", &me, &["--router", &z.to_string()]);
                 r.wait_for(Duration::from_secs(20), |l| l == "ROUTER READY");
@@ -397,9 +398,6 @@ mod hosts {
                 "{:<28} raw ping-pong {:.1} / {:.1}, control {:.1} / {:.1}",
                 case.name, v[0], v[1], v[2], v[3]
             );
-            if let Some(r) = router.as_mut() {
-                let _ = r.log_so_far();
-            }
         }
         let _ = std::fs::remove_dir_all(&pki);
     }
