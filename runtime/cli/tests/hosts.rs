@@ -114,6 +114,28 @@ fn launchers(hosts: &Hosts, set: &str, arm_set: &str) -> (Running, Running) {
     )
 }
 
+/// The logs of the control and arm hosts' launchers once both have ended successfully; else a
+/// panic with theirs and `others`' logs.
+fn both_succeed(
+    control: &mut Running,
+    arm: &mut Running,
+    others: &mut [&mut Running],
+) -> (String, String) {
+    let ended = control
+        .try_finish(Duration::from_secs(60))
+        .zip(arm.try_finish(Duration::from_secs(20)));
+    match ended {
+        Some(((c, control_log), (a, arm_log))) if c.success() && a.success() => {
+            (control_log, arm_log)
+        }
+        _ => {
+            let mut all = vec![control.log_so_far(), arm.log_so_far()];
+            all.extend(others.iter_mut().map(|r| r.log_so_far()));
+            panic!("the set failed:\n{}", all.join("\n\n"));
+        }
+    }
+}
+
 /// Every process's log, for a failure message.
 fn logs(all: &mut [&mut Running]) -> String {
     all.iter_mut()
@@ -160,15 +182,8 @@ fn the_case_study_runs_across_three_hosts_through_a_router_and_the_monitor_canno
         !estop.status.success() && err.contains("the e-stop was sent but not engaged"),
         "{err}"
     );
-    let ended = control
-        .try_finish(Duration::from_secs(60))
-        .zip(arm.try_finish(Duration::from_secs(20)));
-    let Some(((_, control_log), (_, arm_log))) =
-        ended.filter(|((c, _), (a, _))| c.success() && a.success())
-    else {
-        let all = logs(&mut [&mut control, &mut arm, &mut router, &mut recorder]);
-        panic!("the set failed:\n{all}");
-    };
+    let (control_log, arm_log) =
+        both_succeed(&mut control, &mut arm, &mut [&mut router, &mut recorder]);
     // refused where it entered: at the router, on the monitor's link, which names its
     // certificate (had it been delivered, the arm would have braked and the task not completed)
     tellegen_e2e::signal(router.pid(), "-INT");
@@ -252,15 +267,7 @@ fn the_case_study_runs_across_hosts_as_peers_without_a_router() {
     let control_set = write("control", &[]);
     let arm_set = write("arm", &[hub("control")]);
     let (mut control, mut arm) = launchers(&hosts, &control_set, &arm_set);
-    let ended = control
-        .try_finish(Duration::from_secs(60))
-        .zip(arm.try_finish(Duration::from_secs(20)));
-    let Some(((_, control_log), (_, arm_log))) =
-        ended.filter(|((c, _), (a, _))| c.success() && a.success())
-    else {
-        let all = logs(&mut [&mut control, &mut arm]);
-        panic!("the set failed:\n{all}");
-    };
+    let (control_log, arm_log) = both_succeed(&mut control, &mut arm, &mut []);
     for log in [&control_log, &arm_log] {
         assert!(log.contains("[up] all 3 processes live"), "{log}");
         assert!(log.contains("task 1: Completed"), "{log}");
@@ -305,17 +312,15 @@ impl Run {
                 .unwrap_or_else(|| panic!("no number after `{after}` in {l}"))
         };
         let bridge = line(arm_log, "] bridge: ");
+        let torque = line(control_log, "period jitter");
         Run {
             task: line(control_log, "[up] task 1: "),
             tracking_error_rad: number_after(&line(arm_log, "up: tracking error max "), "max "),
             torque_jitter_p99_us: number_after(
-                line(control_log, "period jitter")
-                    .split("period jitter")
-                    .nth(1)
-                    .unwrap_or_default(),
+                torque.split("period jitter").nth(1).unwrap_or_default(),
                 "p99 ",
             ),
-            torque: line(control_log, "period jitter"),
+            torque,
             stale_to_brake_us: number_after(&bridge, "stale-to-brake "),
             bridge,
         }
