@@ -8,7 +8,8 @@
 //! it exists, the minimum feasible time. While a task runs, setpoints go out at `rate_hz`; after
 //! it, the final setpoint keeps going out (the torque process holds it). A task is reported
 //! `Completed` only when the measured joints reach the goal within `settle_tolerance`, `Aborted`
-//! if they do not within `settle_timeout` after the planned end.
+//! if they do not within `settle_timeout` after the planned end. The last task's final status
+//! goes out again every second, so that a monitor that joins later learns how it ended.
 
 use std::future::Future;
 use std::time::{Duration, Instant};
@@ -55,7 +56,8 @@ struct Active {
     id: u64,
     plan: Trapezoid,
     started: Instant,
-    done: bool,
+    /// How the task ended, once it has.
+    ended: Option<TaskState>,
 }
 
 /// Plan `task` from the measured `q`.
@@ -153,12 +155,12 @@ pub async fn run(
                     Some(q) => match plan_task(&config.model, q, &task) {
                         Ok(plan) => {
                             let duration_s = plan.duration;
-                            if let Some(old) = active.take().filter(|a| !a.done) {
+                            if let Some(old) = active.take().filter(|a| a.ended.is_none()) {
                                 let s = TaskStatus { header: node.header(status_pub.next_seq()), id: old.id, state: TaskState::Aborted { reason: format!("superseded by task {id}") } };
                                 status_pub.put(&s).await?;
                             }
                             tracing::info!(id, ?task, duration_s, "task accepted");
-                            active = Some(Active { id, plan, started: Instant::now(), done: false });
+                            active = Some(Active { id, plan, started: Instant::now(), ended: None });
                             TaskState::Accepted { duration_s }
                         }
                         Err(e) => {
@@ -174,6 +176,10 @@ pub async fn run(
                 ticks += 1;
                 if ticks.is_multiple_of((config.rate_hz.round() as u64).max(1)) {
                     heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: config.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
+                    // once a second, how the last task ended: for monitors that join later
+                    if let Some(a) = &active && let Some(state) = &a.ended {
+                        status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state: state.clone() }).await?;
+                    }
                 }
                 while let Some(s) = states.try_recv() {
                     if s.q.len() == n {
@@ -185,7 +191,7 @@ pub async fn run(
                 let sp = a.plan.sample(t);
                 let goal = a.plan.sample(a.plan.duration).q;
                 setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
-                if a.done {
+                if a.ended.is_some() {
                     continue;
                 }
                 let state = if t < a.plan.duration {
@@ -201,7 +207,9 @@ pub async fn run(
                     }
                 };
                 if let Some(state) = state {
-                    a.done = !matches!(state, TaskState::Running { .. });
+                    if !matches!(state, TaskState::Running { .. }) {
+                        a.ended = Some(state.clone());
+                    }
                     status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state }).await?;
                 }
             }

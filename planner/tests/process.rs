@@ -196,6 +196,16 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         matches!(end, TaskState::Aborted { ref reason } if reason.contains("did not settle")),
         "{end:?}"
     );
+    // a monitor that subscribes after the end still learns how the last task ended
+    let late = bridge
+        .subscriber::<TaskStatus>(&keys::task_status(&robot))
+        .await
+        .unwrap();
+    let repeated = tokio::time::timeout(Duration::from_secs(3), late.recv())
+        .await
+        .expect("the final status repeated within a second or so")
+        .unwrap();
+    assert_eq!((repeated.id, repeated.state), (4, end));
     stop_tx.send(()).unwrap();
     planner.await.unwrap().unwrap();
     bridge.close().await.unwrap();

@@ -193,9 +193,6 @@ impl Port for SimPort {
             if now >= deadline {
                 return Ok(0);
             }
-            // nothing changes on the wire before the next byte arrives somewhere; paced by the
-            // wall clock, the bytes of a reply are handed over together when the burst ends
-            // (one wake-up per reply, as a UART with an idle-line timeout does)
             // Nothing changes on the wire before the next byte arrives somewhere. A request still
             // on its way is taken by the servos at once (bus time runs ahead of the wall clock by
             // at most its wire time), and a reply is handed over as one burst when its last

@@ -305,7 +305,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         Source::Bridge,
         config.instance,
     )
-    .await?;
+    .await?
+    .with_realtime_readers(config.realtime);
     let ports = Ports {
         commands: node
             .subscriber::<TorqueCommand>(&keys::torque_command(&robot))

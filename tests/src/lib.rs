@@ -243,10 +243,10 @@ pub fn case_study_toml(robot: &str, transport: &str) -> String {
     )
 }
 
-/// [`case_study_toml`] on Zenoh, written to `dir`; returns its path.
+/// [`case_study_toml`] on the default transport (`auto`), written to `dir`; returns its path.
 pub fn case_study_set(dir: &Path, robot: &str) -> String {
     let path = dir.join("set.toml");
-    std::fs::write(&path, case_study_toml(robot, "zenoh")).expect("writing the set file");
+    std::fs::write(&path, case_study_toml(robot, "auto")).expect("writing the set file");
     path.to_str().expect("a UTF-8 path").to_owned()
 }
 

@@ -227,20 +227,25 @@ fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() 
     // wakes the SCHED_FIFO loops milliseconds late with the guest half idle (period jitter p99
     // 1.9-2.9 ms against 0.13 ms; the bridge then brakes on late commands 15-33 times a run and
     // the error reaches 0.08-0.6 rad): such a run measures the machine, so it is run again, at
-    // most three times in all, and said so. The host was once late for three runs in a row (2 of
-    // 6 tries on 2026-12-16): then the tracking bound is not checked, and the test says so;
-    // everything else is.
+    // most three times in all, and said so. A run is the bus's when the torque loop kept its
+    // period and the bridge braked on late commands at most LATE_COMMANDS_ON_TIME times during
+    // the task: a lost or corrupted reply costs the bus cycle time, never the command stream, so
+    // a late command is the host's (CI once had a run with jitter p99 within the bound at 0.059
+    // rad). The host was once late for three runs in a row (2 of 6 tries on 2026-12-16): then
+    // the tracking bound is not checked, and the test says so; everything else is.
     let mut attempts = 0;
     let (log, on_time) = loop {
         attempts += 1;
         let log = run_once(robot, &body);
         assert!(log.contains("task 1: Completed"), "{log}");
         let p99 = torque_jitter_p99_us(&log);
-        if p99 <= LOOP_ON_TIME_P99_US {
+        let late = late_commands(&log);
+        if p99 <= LOOP_ON_TIME_P99_US && late <= LATE_COMMANDS_ON_TIME {
             break (log, true);
         }
         println!(
-            "run {attempts}: the torque loop's period jitter p99 was {p99} us: the host was late, not the bus"
+            "run {attempts}: the torque loop's period jitter p99 was {p99} us and the bridge braked \
+             on late commands {late} times: the host was late, not the bus"
         );
         if attempts == 3 {
             break (log, false);
@@ -269,6 +274,20 @@ const BAD_BUS_TRACKING_RAD: f64 = 0.05;
 
 /// A torque loop on time: period jitter p99 within half a period [us].
 const LOOP_ON_TIME_P99_US: f64 = 1000.0;
+
+/// Late commands (the bridge braking on them) in a run on time: the idle development VM wakes a
+/// loop a millisecond late now and then, and had 0-2 during the task in each of 8 runs on a
+/// good bus (2026-12-17).
+const LATE_COMMANDS_ON_TIME: usize = 2;
+
+/// How often the bridge went to the safe state on late commands during the set's task (its
+/// entry when the torque process stops at the end is not one).
+fn late_commands(log: &str) -> usize {
+    log.lines()
+        .take_while(|l| !l.contains("[up] task 1: "))
+        .filter(|l| l.contains("actuators to the safe state: commands stopped"))
+        .count()
+}
 
 /// The torque process's period jitter p99 [us], from its final report.
 fn torque_jitter_p99_us(log: &str) -> f64 {

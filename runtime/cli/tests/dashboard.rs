@@ -70,7 +70,8 @@ impl Page {
             .expect("reading the page")
     }
 
-    /// Polls the page until `pred` holds; panics with the last state and every log otherwise.
+    /// Polls the page until `pred` holds; panics with every log and then the last state (at the
+    /// end, where a truncated CI log still shows it) otherwise.
     fn wait(
         &self,
         procs: &mut Procs,
@@ -86,7 +87,7 @@ impl Page {
             }
             if Instant::now() > deadline {
                 panic!(
-                    "the page did not show {what} within {timeout:?}; it shows\n{s:#}\n{}",
+                    "{}\n---\nthe page shows\n{s:#}\nthe page did not show {what} within {timeout:?}",
                     procs.logs()
                 );
             }

@@ -365,7 +365,8 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                             m.task = st.id;
                         }
                     }
-                    if Some(st.id) != task_id { continue; }
+                    // the planner repeats a final status every second: the first one counts
+                    if Some(st.id) != task_id || outcome.task.is_some() { continue; }
                     match &st.state {
                         TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {
                             eprintln!("[up] task {}: {:?}", st.id, st.state);

@@ -94,7 +94,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         Source::Torque,
         config.instance,
     )
-    .await?;
+    .await?
+    .with_realtime_readers(config.realtime);
     let ports = Ports {
         states: node
             .subscriber::<JointState>(&keys::joint_state(&robot))

@@ -32,6 +32,8 @@ fn err(what: &str, e: impl std::fmt::Debug) -> Error {
 #[derive(Clone)]
 pub(crate) struct LocalNode {
     node: Arc<iceoryx2::node::Node<Svc>>,
+    /// `SCHED_FIFO` priority of the reader threads started from now on (`None`: normal).
+    reader_priority: Option<u8>,
 }
 
 impl std::fmt::Debug for LocalNode {
@@ -81,7 +83,14 @@ impl LocalNode {
             .map_err(|e| err("creating the iceoryx2 node", e))?;
         Ok(LocalNode {
             node: Arc::new(node),
+            reader_priority: None,
         })
+    }
+
+    /// Start reader threads under `SCHED_FIFO` at `priority` from now on: in a process whose
+    /// control loop runs real-time, a sample for the loop must not wait behind normal threads.
+    pub fn set_reader_priority(&mut self, priority: Option<u8>) {
+        self.reader_priority = priority;
     }
 
     fn service_name(name: &str) -> Result<ServiceName> {
@@ -159,10 +168,17 @@ impl LocalNode {
         let stop_thread = stop.clone();
         let node = self.node.clone();
         let key = name.to_owned();
+        let priority = self.reader_priority;
         std::thread::Builder::new()
             .name(format!("iox2 {name}"))
             .spawn(move || {
                 let _node = node; // the ports need their node alive
+                if let Some(p) = priority
+                    && let Err(e) = crate::realtime::promote_current_thread(p)
+                {
+                    // the loop that wanted it has said so already, once
+                    tracing::debug!(key = %key, "iceoryx2 reader at normal priority: {e}");
+                }
                 while !stop_thread.load(Ordering::Relaxed) {
                     loop {
                         match subscriber.receive() {

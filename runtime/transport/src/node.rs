@@ -110,6 +110,17 @@ impl Node {
         })
     }
 
+    /// Deliver the iceoryx2 samples of the subscribers made from now on at the control loops'
+    /// real-time priority ([`crate::realtime::LOOP_PRIORITY`]), when `realtime`: for the
+    /// processes whose loops run real-time. Without it a loop on time can still read a command a
+    /// scheduler slice late, behind the machine's normal threads (a browser, a build).
+    pub fn with_realtime_readers(mut self, realtime: bool) -> Node {
+        if let Some((_, local)) = &mut self.local {
+            local.set_reader_priority(realtime.then_some(crate::realtime::LOOP_PRIORITY));
+        }
+        self
+    }
+
     pub fn robot(&self) -> &RobotId {
         &self.stamp.robot
     }
