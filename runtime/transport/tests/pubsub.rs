@@ -319,6 +319,82 @@ async fn control_loop_topics_go_over_shared_memory() {
     assert!(sub.stats().via_zenoh >= 1 && sub.stats().via_local == 0);
 }
 
+/// This process's iceoryx2 reader threads (named `iox2 <service>`): tid, scheduling policy
+/// (0 normal, 1 `SCHED_FIFO`) and real-time priority, from `/proc/self/task/*/stat`.
+fn iox2_readers() -> Vec<(u32, u32, u32)> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue; // the thread has ended
+        };
+        // `tid (comm) state ...`: comm may hold spaces, the fields after it do not
+        let Some((head, rest)) = stat.rsplit_once(") ") else {
+            continue;
+        };
+        if !head.contains("(iox2 ") {
+            continue;
+        }
+        // fields 40 (rt_priority) and 41 (policy), counted from 1; `rest` starts at field 3
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        let tid = entry.file_name().to_string_lossy().parse().unwrap();
+        found.push((
+            tid,
+            fields[41 - 3].parse().unwrap(),
+            fields[40 - 3].parse().unwrap(),
+        ));
+    }
+    found
+}
+
+/// The reader thread that appears, within a second, beside those in `before`, once it has set
+/// its scheduling (it does so first thing, so a second look at a new thread sees its policy).
+async fn new_reader(before: &[(u32, u32, u32)]) -> (u32, u32, u32) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(1);
+    loop {
+        let new: Vec<_> = iox2_readers()
+            .into_iter()
+            .filter(|r| !before.iter().any(|b| b.0 == r.0))
+            .collect();
+        if let [r] = new[..] {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            return iox2_readers().into_iter().find(|x| x.0 == r.0).unwrap();
+        }
+        assert!(std::time::Instant::now() < deadline, "new readers: {new:?}");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_readers_of_a_real_time_node_run_under_sched_fifo() {
+    use tellegen_transport::realtime::{LOOP_PRIORITY, promote_current_thread};
+    let _shm = SHARED_MEMORY.lock().await;
+    let permitted = std::thread::spawn(|| promote_current_thread(LOOP_PRIORITY).is_ok())
+        .join()
+        .unwrap();
+    let (bridge, torque) = pair_with("rt-readers", Local::Iceoryx2).await;
+    let torque = torque.with_realtime_readers(true);
+    let before = iox2_readers();
+    let _states = torque
+        .subscriber::<JointState>(&keys::joint_state(torque.robot()))
+        .await
+        .unwrap();
+    let (_, policy, priority) = new_reader(&before).await;
+    if permitted {
+        assert_eq!((policy, priority), (1, u32::from(LOOP_PRIORITY)));
+    } else {
+        // without CAP_SYS_NICE the reader runs on at normal priority (and says so at debug)
+        println!("NOT CHECKED: SCHED_FIFO is not permitted here");
+        assert_eq!(policy, 0);
+    }
+    // a node that did not ask for it keeps its readers at normal priority
+    let before = iox2_readers();
+    let _commands = bridge
+        .subscriber::<TorqueCommand>(&keys::torque_command(bridge.robot()))
+        .await
+        .unwrap();
+    assert_eq!(new_reader(&before).await.1, 0);
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn auto_takes_the_first_copy_and_drops_the_second() {
     let _shm = SHARED_MEMORY.lock().await;
