@@ -2,7 +2,7 @@
 
 mod commands;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(
@@ -60,26 +60,23 @@ enum Command {
     Certs(commands::certs::Args),
 }
 
-/// Whether the set file on the command line (`--config FILE`) runs Zenoh's access control: only
-/// then is the refusal log installed (it reads one Zenoh event per message received).
-fn access_controlled() -> bool {
-    let args: Vec<String> = std::env::args().collect();
-    let file = args
-        .windows(2)
-        .find(|w| w[0] == "--config")
-        .map(|w| w[1].clone())
-        .or_else(|| {
-            args.iter()
-                .find_map(|a| a.strip_prefix("--config=").map(str::to_owned))
-        });
-    file.is_some_and(|f| {
-        tellegen_launch::SetConfig::load(std::path::Path::new(&f))
-            .is_ok_and(|s| s.transport.zenoh.access_control.is_some())
-    })
+/// Whether the subcommand's set file (its `--config`, as clap parsed it) runs Zenoh's access
+/// control: only then is the refusal log installed (it reads one Zenoh event per message
+/// received). A set file that does not load is the subcommand's to report.
+fn access_controlled(matches: &clap::ArgMatches) -> bool {
+    matches
+        .subcommand()
+        .and_then(|(_, m)| m.try_get_one::<std::path::PathBuf>("config").ok().flatten())
+        .is_some_and(|f| {
+            tellegen_launch::SetConfig::load(f)
+                .is_ok_and(|s| s.transport.zenoh.access_control.is_some())
+        })
 }
 
 fn main() -> anyhow::Result<()> {
     use tracing_subscriber::prelude::*;
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into());
     tracing_subscriber::registry()
@@ -90,9 +87,9 @@ fn main() -> anyhow::Result<()> {
                 .with_filter(filter),
         )
         // what the access control refuses, which Zenoh reports at TRACE only
-        .with(access_controlled().then(tellegen_transport::access_log::refusals))
+        .with(access_controlled(&matches).then(tellegen_transport::access_log::refusals))
         .init();
-    match Cli::parse().command {
+    match cli.command {
         Command::Graph(a) => commands::graph::run(a),
         Command::Dynamics(a) => commands::dynamics::run(a),
         Command::CaseStudy(a) => commands::case_study::run(a),
