@@ -276,8 +276,8 @@ const BAD_BUS_TRACKING_RAD: f64 = 0.05;
 const LOOP_ON_TIME_P99_US: f64 = 1000.0;
 
 /// Late commands (the bridge braking on them) in a run on time: the idle development VM wakes a
-/// loop a millisecond late now and then, and had 0-2 during the task in each of 8 runs on a
-/// good bus (2026-12-17).
+/// loop a millisecond late now and then, and had 0-2 during the task in each of 8 runs on this
+/// corrupting bus (0-1 on the clean bus; 2026-12-17).
 const LATE_COMMANDS_ON_TIME: usize = 2;
 
 /// How often the bridge went to the safe state on late commands during the set's task (its
