@@ -6,14 +6,11 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use tellegen_drive::JointServo;
 use tellegen_dynamics::{Validation, load_model};
-use tellegen_servo_bridge::actuators::{
-    Actuation, Actuators, ServoSettings, Servos, default_margin,
-};
-use tellegen_servo_bridge::client::{Client, ClientConfig};
-use tellegen_servo_bridge::motor::JointServo;
-use tellegen_servo_bridge::port::{Pacing, SimPort};
-use tellegen_servo_bridge::sim::{SimBus, SimBusConfig};
+use tellegen_port::{Client, ClientConfig};
+use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoSettings, Servos};
+use tellegen_sim_bus::{Pacing, SimBus, SimBusConfig, SimPort};
 
 fn main() {
     let model = load_model(
@@ -36,10 +33,7 @@ fn main() {
         let bus = SimBus::new(model.clone(), joints, &[0.0; 3], config).unwrap();
         let client = Client::new(
             SimPort::new(bus, Pacing::WallClock),
-            ClientConfig {
-                margin: default_margin(baud),
-                ..ClientConfig::default()
-            },
+            ClientConfig::at_baud(baud),
         );
         let mut servos = Servos::start(client, ServoSettings::direct(3), model.clone()).unwrap();
         let tau = [0.0; 3];

@@ -2,17 +2,15 @@
 //! (real or simulated: the [`Port`] decides). Each cycle applies one [`Actuation`] and returns one
 //! [`Reading`].
 
-use std::time::Duration;
-
 use tellegen_dynamics::{Data, Model, forward_dynamics};
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts};
 use tellegen_herkulex::{BROADCAST, Jog, Request, Set, Status, StatusError};
 
-use crate::client::{BusError, Client};
-use crate::motor::{JointServo, Motor};
-use crate::port::Port;
-use crate::{ArmSim, Error, Result};
+use tellegen_drive::{ArmSim, JointServo, Motor};
+use tellegen_port::{BusError, Client, Port};
+
+use crate::{Error, Result};
 
 /// What to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -165,6 +163,11 @@ pub struct ServoSettings {
     pub clear_errors: bool,
     /// Discount of the velocity tracker per cycle (0..1; larger = smoother, slower).
     pub tracker_theta: f64,
+    /// The divisor the servo firmware applies to its position controller's gains, `PWM = (Kp e +
+    /// Kd e' + FF1 v) / scale`: position mode sets the velocity feedforward FF1 from it. Not in
+    /// the HerkuleX manual; 16 is the simulated servos' controller model, unverified on a real
+    /// DRS-0101 (calibrate it there).
+    pub position_gain_scale: f64,
     /// Cycles between two voltage/temperature reads of each servo.
     pub status_every: u32,
     /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
@@ -180,6 +183,7 @@ impl ServoSettings {
             safe_state: SafeState::Brake,
             clear_errors: false,
             tracker_theta: 0.9,
+            position_gain_scale: 16.0,
             status_every: 50,
             // 20 ms at 500 Hz; on a bus losing one reply in five, ten in a row happen once in
             // 10^7 reads
@@ -442,12 +446,12 @@ impl<P: Port> Servos<P> {
     }
 
     /// Position mode: linear playtime profiles (Acceleration Ratio 0) and the servos' velocity
-    /// feedforward (Position Feedforward 1st Gain, RAM) set from the motor model, so that a profile moving at `v` counts per tick gets the duty
-    /// the back-EMF of that speed takes (`PWM = FF1 v / 16`, see [`crate::sim`]'s controller
-    /// model; to calibrate on a real servo).
+    /// feedforward (Position Feedforward 1st Gain, RAM) set from the motor model, so that a
+    /// profile moving at `v` counts per tick gets the duty the back-EMF of that speed takes
+    /// (`PWM = FF1 v / scale`, [`ServoSettings::position_gain_scale`]).
     fn position_feedforward(&mut self) -> Result<()> {
         let speed_per_count_tick = tellegen_herkulex::units::RAD_PER_COUNT / TICK_S;
-        let ff1 = (crate::sim::GAIN_SCALE
+        let ff1 = (self.settings.position_gain_scale
             * f64::from(tellegen_herkulex::units::MAX_PWM)
             * speed_per_count_tick
             / self.settings.motor.no_load_speed)
@@ -547,10 +551,4 @@ impl<P: Port> Drop for Servos<P> {
             tracing::error!("could not put the servos in the safe state on exit: {e}");
         }
     }
-}
-
-/// Per-cycle wait before giving up on a reply, for a bus at `baud`, in addition to the wire time.
-pub fn default_margin(baud: u32) -> Duration {
-    // two byte times and the simulated reply delay, at least 1 ms
-    Duration::from_secs_f64((20.0 / f64::from(baud) + 200e-6).max(1e-3))
 }

@@ -1,26 +1,28 @@
-//! The bus behind the bridge, chosen by a URL alone:
+//! The bus behind the bridge, chosen by a URL alone ([`Bus`]), and opened for an arm by one
+//! function ([`open_bus`]) for the bridge, `tellegen sim-bus --pty`, the lockstep run and the
+//! tests alike:
 //!
 //! - `ideal`: the simulated arm with ideal torque actuators (no motor, gearbox or protocol);
-//! - `sim://?baud=115200&corrupt=0.01&drop=0.01&latency_us=0&reply_delay_us=25&seed=1&ids=1,2,3`:
-//!   the byte-level simulated HerkuleX bus ([`crate::sim`]), every parameter optional (`ids`,
-//!   if given, must be the servo ids the bridge maps to the joints, in joint order; `fault=2:overload@1.5`,
-//!   repeatable: servo 2 overloads 1.5 s after power-up);
+//! - `sim://?baud=115200&corrupt=0.01&...`: the byte-level simulated HerkuleX bus
+//!   ([`tellegen_sim_bus`], its query keys: [`SimBusConfig::from_query`]);
 //! - `serial:///dev/ttyUSB0?baud=115200`: a real HerkuleX bus on a serial port.
 
 use std::str::FromStr;
 
-use crate::sim::SimBusConfig;
+use tellegen_drive::JointServo;
+use tellegen_dynamics::Model;
+use tellegen_port::SerialPort;
+use tellegen_sim_bus::{SimBus, SimBusConfig};
+
+use crate::Result;
+use crate::actuators::IdealArm;
 
 /// Which bus, with its settings.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Bus {
     #[default]
     Ideal,
-    Sim {
-        config: SimBusConfig,
-        /// Servo ids named in the URL (`ids=`), checked against the joint mapping.
-        ids: Option<Vec<u8>>,
-    },
+    Sim(SimBusConfig),
     Serial {
         path: String,
         baud: u32,
@@ -28,13 +30,12 @@ pub enum Bus {
 }
 
 impl Bus {
-    /// A `sim://` URL that names its servos (`ids=`) must name the joints' servos, in joint order.
-    pub fn check_ids(&self, mapped: &[u8]) -> Result<(), String> {
+    /// The baud rate of a servo bus (none for the ideal arm).
+    pub fn baud(&self) -> Option<u32> {
         match self {
-            Bus::Sim { ids: Some(ids), .. } if ids.as_slice() != mapped => Err(format!(
-                "the bus URL names servos {ids:?}, the joints are mapped to {mapped:?}"
-            )),
-            _ => Ok(()),
+            Bus::Ideal => None,
+            Bus::Sim(config) => Some(config.baud),
+            Bus::Serial { baud, .. } => Some(*baud),
         }
     }
 }
@@ -43,7 +44,7 @@ impl std::fmt::Display for Bus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Bus::Ideal => f.write_str("ideal"),
-            Bus::Sim { config, .. } => write!(f, "sim://?baud={}", config.baud),
+            Bus::Sim(config) => write!(f, "sim://?baud={}", config.baud),
             Bus::Serial { path, baud } => write!(f, "serial://{path}?baud={baud}"),
         }
     }
@@ -69,83 +70,10 @@ impl FromStr for Bus {
             return Ok(Bus::Ideal);
         }
         let url = url::Url::parse(s).map_err(|e| fail(format!("not a URL: {e}")))?;
-        let number = |key: &str, v: &str| -> Result<f64, BusUrlError> {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| fail(format!("{key}={v:?} is not a number")))
-        };
-        let baud = |v: &str| -> Result<u32, BusUrlError> {
-            v.parse::<u32>()
-                .map_err(|_| fail(format!("baud={v:?} is not a baud rate")))
-        };
         match url.scheme() {
-            "sim" => {
-                let mut config = SimBusConfig::default();
-                let mut ids = None;
-                for (k, v) in url.query_pairs() {
-                    match &*k {
-                        "baud" => config.baud = baud(&v)?,
-                        "corrupt" => config.corrupt = number(&k, &v)?,
-                        "drop" => config.drop = number(&k, &v)?,
-                        "latency_us" => config.extra_latency = number(&k, &v)? * 1e-6,
-                        "reply_delay_us" => config.reply_delay = number(&k, &v)? * 1e-6,
-                        "seed" => {
-                            config.seed = v
-                                .parse()
-                                .map_err(|_| fail(format!("seed={v:?} is not an integer")))?
-                        }
-                        "fault" => {
-                            // ID:KIND@SECONDS, e.g. 2:overload@1.5
-                            let bad = || {
-                                fail(format!(
-                                    "fault={v:?}: expected ID:KIND@SECONDS, e.g. 2:overload@1.5 (kinds: overload, overheat, voltage, driver)"
-                                ))
-                            };
-                            let (id, rest) = v.split_once(':').ok_or_else(bad)?;
-                            let (kind, at) = rest.split_once('@').ok_or_else(bad)?;
-                            let id = id
-                                .trim()
-                                .parse::<u8>()
-                                .ok()
-                                .filter(|id| *id <= 253)
-                                .ok_or_else(bad)?;
-                            let kind = kind.parse().map_err(|e: String| fail(e))?;
-                            let at = at
-                                .trim()
-                                .parse::<f64>()
-                                .ok()
-                                .filter(|t| t.is_finite() && *t >= 0.0)
-                                .ok_or_else(bad)?;
-                            config.faults.push((id, kind, at));
-                        }
-                        "ids" => {
-                            ids = Some(
-                                v.split(',')
-                                    .map(|x| {
-                                        x.trim()
-                                            .parse::<u8>()
-                                            .ok()
-                                            .filter(|id| *id <= 253)
-                                            .ok_or_else(|| {
-                                                fail(format!(
-                                                    "ids: {x:?} is not a servo id 0..=253"
-                                                ))
-                                            })
-                                    })
-                                    .collect::<Result<Vec<_>, _>>()?,
-                            )
-                        }
-                        _ => {
-                            return Err(fail(format!(
-                                "unknown parameter {k:?} (baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault; the physics rate is bridge.physics_hz)"
-                            )));
-                        }
-                    }
-                }
-                config.check().map_err(|e| fail(e.to_string()))?;
-                Ok(Bus::Sim { config, ids })
-            }
+            "sim" => SimBusConfig::from_query(url.query_pairs())
+                .map(Bus::Sim)
+                .map_err(fail),
             "serial" => {
                 let path = url.path().to_string();
                 if path.is_empty() || path == "/" {
@@ -154,7 +82,11 @@ impl FromStr for Bus {
                 let mut rate = 115_200;
                 for (k, v) in url.query_pairs() {
                     match &*k {
-                        "baud" => rate = baud(&v)?,
+                        "baud" => {
+                            rate = v
+                                .parse::<u32>()
+                                .map_err(|_| fail(format!("baud={v:?} is not a baud rate")))?
+                        }
                         _ => return Err(fail(format!("unknown parameter {k:?} (baud)"))),
                     }
                 }
@@ -170,4 +102,56 @@ impl FromStr for Bus {
             ))),
         }
     }
+}
+
+/// The arm a bus drives.
+#[derive(Debug, Clone, Copy)]
+pub struct BusArm<'a> {
+    pub model: &'a Model,
+    /// Joint i is driven by `joints[i]` (servo buses).
+    pub joints: &'a [JointServo],
+    /// Initial pose of a simulated arm [rad or m].
+    pub q0: &'a [f64],
+    /// Integration rate of a simulated arm [Hz].
+    pub physics_hz: f64,
+    /// Brake damping of the ideal arm's safe state [N m s/rad or N s/m].
+    pub brake_damping: f64,
+}
+
+/// An opened bus, before anyone drives it.
+#[derive(Debug)]
+pub enum OpenBus {
+    Ideal(Box<IdealArm>),
+    /// The simulated bus, powered up with the arm at rest at its initial pose; the caller picks
+    /// its clock ([`tellegen_sim_bus::SimPort`]) or serves it on a pseudo-terminal.
+    Sim(Box<SimBus>),
+    Serial(SerialPort),
+}
+
+/// Open `bus` for `arm`: the simulated arm, the simulated servos on their wire (physics at
+/// `arm.physics_hz`), or the serial port.
+pub fn open_bus(bus: &Bus, arm: &BusArm) -> Result<OpenBus> {
+    Ok(match bus {
+        Bus::Ideal => OpenBus::Ideal(Box::new(IdealArm::new(
+            arm.model.clone(),
+            arm.q0,
+            arm.physics_hz,
+            arm.brake_damping,
+        )?)),
+        Bus::Sim(config) => {
+            let config = SimBusConfig {
+                physics_hz: arm.physics_hz,
+                ..config.clone()
+            };
+            OpenBus::Sim(Box::new(SimBus::new(
+                arm.model.clone(),
+                arm.joints.to_vec(),
+                arm.q0,
+                config,
+            )?))
+        }
+        Bus::Serial { path, baud } => {
+            OpenBus::Serial(SerialPort::open(path, *baud).map_err(tellegen_port::BusError::Io)?)
+        }
+    })
 }

@@ -1,22 +1,18 @@
 //! # tellegen-servo-bridge
 //!
-//! The bridge between the runtime and the arm's actuators: it publishes the measured joint state
-//! and applies the torque process's commands, falling back to a safe state (brake) on stale or
-//! invalid commands and on e-stop. The bus behind it is chosen by configuration ([`Bus`]); today
-//! that is the simulated arm with ideal torque actuators ([`ArmSim`], the dynamics core's forward
-//! dynamics), the HerkuleX DRS-0101 buses (real serial, byte-level simulation) come next.
+//! The bridge between the runtime and the arm's actuators, the last process before the servos:
+//! it publishes the measured joint state and applies the torque process's commands (or the
+//! planner's setpoints), falling back to a safe state (brake or torque off) on stale or invalid
+//! commands, on faults and on e-stop. The bus behind it is chosen by a URL ([`Bus`], opened by
+//! [`open_bus`]): the simulated arm with ideal torque actuators, the simulated HerkuleX bus
+//! ([`tellegen_sim_bus`]) or a real one on a serial port ([`tellegen_port`]); what it drives is
+//! behind one trait ([`actuators::Actuators`]).
 
 pub mod actuators;
-mod arm;
 pub mod bus;
-pub mod client;
-pub mod motor;
-pub mod port;
 mod process;
-pub mod sim;
 
-pub use arm::ArmSim;
-pub use bus::Bus;
+pub use bus::{Bus, BusArm, OpenBus, open_bus};
 pub use process::{BridgeConfig, BridgeStats, Mode, run};
 
 /// Errors of the bridge.
@@ -27,9 +23,13 @@ pub enum Error {
     #[error(transparent)]
     Dynamics(#[from] tellegen_dynamics::Error),
     #[error(transparent)]
+    Drive(#[from] tellegen_drive::Error),
+    #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
     #[error(transparent)]
-    Bus(#[from] client::BusError),
+    Bus(#[from] tellegen_port::BusError),
+    #[error(transparent)]
+    SimBus(#[from] tellegen_sim_bus::Error),
     #[error(transparent)]
     Encode(#[from] tellegen_herkulex::EncodeError),
     #[error("{0}")]

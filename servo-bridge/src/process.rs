@@ -24,14 +24,11 @@ use tellegen_msgs::{
 };
 use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
-use crate::actuators::{
-    Actuation, Actuators, IdealArm, ServoReading, ServoSettings, Servos, default_margin,
-};
-use crate::bus::Bus;
-use crate::client::{Client, ClientConfig};
-use crate::motor::JointServo;
-use crate::port::{Pacing, SerialPort, SimPort};
-use crate::sim::SimBus;
+use tellegen_port::{Client, ClientConfig};
+use tellegen_sim_bus::{Pacing, SimPort};
+
+use crate::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
+use crate::bus::{Bus, BusArm, OpenBus, open_bus};
 use crate::{Error, Result};
 
 /// What the bridge follows.
@@ -95,7 +92,9 @@ impl BridgeConfig {
             )));
         }
         let mapped: Vec<u8> = self.servos.joints.iter().map(|j| j.id).collect();
-        self.bus.check_ids(&mapped).map_err(Error::Config)?;
+        if let Bus::Sim(sim) = &self.bus {
+            sim.check_ids(&mapped)?;
+        }
         if self.bus == Bus::Ideal && self.mode == Mode::Position {
             return Err(Error::Config(
                 "position mode needs servos (a sim:// or serial:// bus)".into(),
@@ -106,37 +105,24 @@ impl BridgeConfig {
 
     /// Open the bus and take over its actuators.
     fn actuators(&self) -> Result<Box<dyn Actuators>> {
-        let joints: Vec<JointServo> = self.servos.joints.clone();
-        let client_config = |baud| ClientConfig {
-            margin: default_margin(baud),
-            ..ClientConfig::default()
+        let arm = BusArm {
+            model: &self.model,
+            joints: &self.servos.joints,
+            q0: &self.q0,
+            physics_hz: self.physics_hz,
+            brake_damping: self.brake_damping,
         };
-        Ok(match &self.bus {
-            Bus::Ideal => Box::new(IdealArm::new(
-                self.model.clone(),
-                &self.q0,
-                self.physics_hz,
-                self.brake_damping,
-            )?),
-            Bus::Sim { config, .. } => {
-                let mut config = config.clone();
-                config.physics_hz = self.physics_hz;
-                let baud = config.baud;
-                let bus = SimBus::new(self.model.clone(), joints, &self.q0, config)?;
-                let port = SimPort::new(bus, Pacing::WallClock);
-                Box::new(Servos::start(
-                    Client::new(port, client_config(baud)),
-                    self.servos.clone(),
-                    self.model.clone(),
-                )?)
+        let (settings, model) = (self.servos.clone(), self.model.clone());
+        Ok(match open_bus(&self.bus, &arm)? {
+            OpenBus::Ideal(arm) => arm,
+            OpenBus::Sim(bus) => {
+                let client = ClientConfig::at_baud(bus.config().baud);
+                let port = SimPort::new(*bus, Pacing::WallClock);
+                Box::new(Servos::start(Client::new(port, client), settings, model)?)
             }
-            Bus::Serial { path, baud } => {
-                let port = SerialPort::open(path, *baud).map_err(crate::client::BusError::Io)?;
-                Box::new(Servos::start(
-                    Client::new(port, client_config(*baud)),
-                    self.servos.clone(),
-                    self.model.clone(),
-                )?)
+            OpenBus::Serial(port) => {
+                let client = ClientConfig::at_baud(port.baud());
+                Box::new(Servos::start(Client::new(port, client), settings, model)?)
             }
         })
     }

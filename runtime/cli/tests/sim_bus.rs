@@ -8,8 +8,7 @@ use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{counts_from_rad, rad_from_counts};
 use tellegen_herkulex::{BROADCAST, Jog, Request, Set, StatusDetail};
 use tellegen_launch::SetConfig;
-use tellegen_servo_bridge::client::{BusError, Client, ClientConfig};
-use tellegen_servo_bridge::port::SerialPort;
+use tellegen_port::{BusError, Client, ClientConfig, SerialPort};
 
 #[test]
 fn a_serial_client_drives_the_simulated_servos_through_a_pty() {

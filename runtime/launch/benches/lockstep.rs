@@ -22,11 +22,11 @@ fn main() {
     walls.sort_by(f64::total_cmp);
     let median = walls[walls.len() / 2];
     println!(
-        "lockstep case study ({} s simulated, bridge {} Hz, {} baud, physics {} Hz): median {:.2} ms wall, min {:.2} ms, {:.0}x real time",
+        "lockstep case study ({} s simulated, bridge {} Hz, bus {}, physics {} Hz): median {:.2} ms wall, min {:.2} ms, {:.0}x real time",
         task.time_s,
         config.rate_hz,
-        config.bus.baud,
-        config.bus.physics_hz,
+        config.bus,
+        config.physics_hz,
         median * 1e3,
         walls[0] * 1e3,
         task.time_s / median

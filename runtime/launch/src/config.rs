@@ -9,13 +9,13 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use serde::Deserialize;
+use tellegen_drive::JointServo;
 use tellegen_dynamics::{Model, Validation, load_model};
 use tellegen_msgs::{ControlMode, RobotId};
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
 use tellegen_planner::process::PlannerConfig;
 use tellegen_planner::profile::JointLimits;
 use tellegen_servo_bridge::actuators::{SafeState, ServoSettings};
-use tellegen_servo_bridge::motor::JointServo;
 use tellegen_servo_bridge::{BridgeConfig, Bus, Mode};
 use tellegen_torque::{Gains, TorqueConfig};
 use tellegen_transport::{Local, TransportConfig, ZenohConfig};
@@ -413,7 +413,10 @@ impl SetConfig {
             }
         };
         let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
-        bus.check_ids(&mapped).map_err(|m| err("bridge.bus", m))?;
+        if let Bus::Sim(sim) = &bus {
+            sim.check_ids(&mapped)
+                .map_err(|e| err("bridge.bus", e.to_string()))?;
+        }
         if bus == Bus::Ideal && f.bridge.mode == ModeSetting::Position {
             return Err(err(
                 "bridge.mode",

@@ -8,11 +8,10 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::ControlMode;
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
 use tellegen_planner::profile::{JointLimits, Trapezoid};
-use tellegen_servo_bridge::Bus;
+use tellegen_port::{Client, ClientConfig, Port};
 use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
-use tellegen_servo_bridge::client::{Client, ClientConfig};
-use tellegen_servo_bridge::port::{Pacing, Port, SimPort};
-use tellegen_servo_bridge::sim::{SimBus, SimBusConfig, SimBusStats};
+use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
+use tellegen_sim_bus::{Pacing, SimBusStats, SimPort};
 use tellegen_torque::{Controller, Gains};
 
 use crate::{Error, Result, SetConfig};
@@ -25,7 +24,10 @@ pub struct LockstepConfig {
     pub plan: Trapezoid,
     /// Time simulated after the plan ends [s].
     pub settle: f64,
-    pub bus: SimBusConfig,
+    /// A simulated bus (`sim://`).
+    pub bus: Bus,
+    /// Integration rate of the simulated arm [Hz].
+    pub physics_hz: f64,
     pub servos: ServoSettings,
     /// Bridge cycle rate [Hz].
     pub rate_hz: f64,
@@ -40,13 +42,9 @@ impl LockstepConfig {
     /// gain, computed torque; `settle` seconds simulated after the motion.
     pub fn of_set(set: &SetConfig, settle: f64) -> Result<LockstepConfig> {
         let fail = |m: String| Error::Launch(format!("lockstep run of {}: {m}", set.source));
-        let Bus::Sim {
-            config: mut bus, ..
-        } = set.bus.clone()
-        else {
+        if !matches!(set.bus, Bus::Sim(_)) {
             return Err(fail(format!("needs a simulated bus, not {}", set.bus)));
-        };
-        bus.physics_hz = set.bridge.physics_hz;
+        }
         let task = set.task.as_ref().ok_or_else(|| fail("no [task]".into()))?;
         let start = task
             .start
@@ -72,7 +70,8 @@ impl LockstepConfig {
             model,
             plan,
             settle,
-            bus,
+            bus: set.bus.clone(),
+            physics_hz: set.bridge.physics_hz,
             rate_hz: set.bridge.rate_hz,
             omega: set.torque.omega,
             mode: ControlMode::ComputedTorque,
@@ -116,20 +115,18 @@ pub struct LockstepRun {
 pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
     let fail = |e: &dyn std::fmt::Display| Error::Launch(format!("lockstep run: {e}"));
     let n = config.model.nv();
-    let bus = SimBus::new(
-        config.model.clone(),
-        config.servos.joints.clone(),
-        &config.plan.start,
-        config.bus.clone(),
-    )
-    .map_err(|e| fail(&e))?;
-    let client = Client::new(
-        SimPort::new(bus, Pacing::Lockstep),
-        ClientConfig {
-            margin: tellegen_servo_bridge::actuators::default_margin(config.bus.baud),
-            ..ClientConfig::default()
-        },
-    );
+    let arm = BusArm {
+        model: &config.model,
+        joints: &config.servos.joints,
+        q0: &config.plan.start,
+        physics_hz: config.physics_hz,
+        brake_damping: 0.0,
+    };
+    let OpenBus::Sim(bus) = open_bus(&config.bus, &arm).map_err(|e| fail(&e))? else {
+        return Err(fail(&format!("needs a simulated bus, not {}", config.bus)));
+    };
+    let client_config = ClientConfig::at_baud(bus.config().baud);
+    let client = Client::new(SimPort::new(*bus, Pacing::Lockstep), client_config);
     let mut servos =
         Servos::start(client, config.servos.clone(), config.model.clone()).map_err(|e| fail(&e))?;
     let mut controller = Controller::new(

@@ -8,8 +8,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use tellegen_launch::SetConfig;
-use tellegen_servo_bridge::Bus;
-use tellegen_servo_bridge::sim::{PtyBus, SimBus, describe};
+use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
+use tellegen_sim_bus::{PtyBus, describe};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -33,15 +33,22 @@ pub fn run(a: Args) -> Result<()> {
         Some(url) => url.parse::<Bus>()?,
         None => set.bus.clone(),
     };
-    let mapped: Vec<u8> = set.joints.iter().map(|j| j.id).collect();
-    bus.check_ids(&mapped).map_err(anyhow::Error::msg)?;
-    let Bus::Sim { mut config, .. } = bus else {
+    let arm = BusArm {
+        model: &set.model,
+        joints: &set.joints,
+        q0: &set.q0,
+        physics_hz: set.bridge.physics_hz,
+        brake_damping: set.bridge.brake_damping,
+    };
+    let Bus::Sim(config) = &bus else {
         bail!("sim-bus serves a simulated bus (sim://...), not {bus}");
     };
-    config.physics_hz = set.bridge.physics_hz;
     let baud = config.baud;
-    let sim = SimBus::new(set.model.clone(), set.joints.clone(), &set.q0, config)?;
-    let pty = PtyBus::serve(sim).context("opening a pseudo-terminal")?;
+    let OpenBus::Sim(sim) = open_bus(&bus, &arm)? else {
+        unreachable!("a sim:// bus opens as the simulated bus")
+    };
+    let mapped: Vec<u8> = set.joints.iter().map(|j| j.id).collect();
+    let pty = PtyBus::serve(*sim).context("opening a pseudo-terminal")?;
     println!(
         "sim-bus: {} servos (ids {mapped:?}) at {baud} baud on {}",
         mapped.len(),

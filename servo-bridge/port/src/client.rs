@@ -6,7 +6,7 @@ use std::time::Duration;
 use tellegen_herkulex::registers::{Memory, Register};
 use tellegen_herkulex::{Ack, Command, Decoder, Request, Status};
 
-use crate::port::Port;
+use crate::Port;
 
 /// Errors of bus transactions.
 #[derive(Debug, thiserror::Error)]
@@ -64,6 +64,17 @@ pub struct ClientConfig {
     pub retries: u32,
     /// The servos' ACK policy (RAM 1), which decides which requests get an ACK.
     pub ack_policy: u8,
+}
+
+impl ClientConfig {
+    /// The default waits for a bus at `baud`: beyond the wire time, two byte times and a
+    /// reply delay (200 us, a servo's turnaround with room), at least 1 ms per attempt.
+    pub fn at_baud(baud: u32) -> ClientConfig {
+        ClientConfig {
+            margin: Duration::from_secs_f64((20.0 / f64::from(baud) + 200e-6).max(1e-3)),
+            ..ClientConfig::default()
+        }
+    }
 }
 
 impl Default for ClientConfig {

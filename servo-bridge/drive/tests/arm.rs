@@ -1,9 +1,9 @@
 //! The simulated arm against physics: free motion keeps its energy, the brake only dissipates,
 //! and a constant torque from rest gives `q'' = A^-1 (T - h)` at the first instant.
 
+use tellegen_drive::ArmSim;
 use tellegen_dynamics::sample::random_chain;
 use tellegen_dynamics::{Data, forward_dynamics, kinetic_energy, potential_energy};
-use tellegen_servo_bridge::ArmSim;
 
 fn energy(arm: &ArmSim) -> f64 {
     let mut d = Data::new(arm.model());

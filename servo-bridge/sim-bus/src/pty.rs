@@ -1,9 +1,9 @@
-//! The simulated bus behind a pseudo-terminal: any serial client (this crate's [`SerialPort`],
+//! The simulated bus behind a pseudo-terminal: any serial client ([`SerialPort`],
 //! another HerkuleX library, a terminal) opens [`PtyBus::path`] and talks to the emulated
 //! servos. Bus time follows the wall clock; the pty itself passes bytes instantly and the bus adds
 //! the wire time of its baud rate.
 //!
-//! [`SerialPort`]: crate::port::SerialPort
+//! [`SerialPort`]: tellegen_port::SerialPort
 
 use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use serialport::{SerialPort as _, TTYPort};
 
-use super::{SimBus, SimBusStats};
+use crate::{SimBus, SimBusStats};
 
 /// Longest the server sleeps between looks at the pty [s].
 const POLL_S: f64 = 0.5e-3;

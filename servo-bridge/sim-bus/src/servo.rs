@@ -13,7 +13,7 @@
 //! `PWM = (Kp e + Kd e' + FF1 v_d) / 16` with `e` the trajectory error in counts, `e'` its rate in
 //! counts per tick and `v_d` the trajectory speed in counts per tick, the dead zone applied to `e`,
 //! the result limited by Max PWM and raised to Min PWM (the step response with the default gains
-//! is measured in `tests/sim.rs`). The playtime profile is trapezoidal: accelerate over the
+//! is measured in `tests/bus.rs`). The playtime profile is trapezoidal: accelerate over the
 //! Acceleration Ratio (%) of the playtime, at most Max Acceleration Time.
 
 use tellegen_herkulex::registers::{self as reg, Access, EEP_TO_RAM, Memory, Register, torque};
@@ -22,9 +22,11 @@ use tellegen_herkulex::{
     Ack, Goal, Jog, ReadReply, Request, Set, Status, StatusDetail, StatusError,
 };
 
-use crate::motor::Motor;
+use tellegen_drive::Motor;
 
-/// Divisor of the position controller's gains (see the module docs).
+/// Divisor of the simulated position controller's gains (see the module docs): this model's
+/// guess at the firmware, which the manual does not give. The bridge has its own setting for it
+/// (`bridge.position_gain_scale`), to calibrate on a real servo.
 pub const GAIN_SCALE: f64 = 16.0;
 
 /// A fault the simulator can force on a servo, as if the condition were physically present.

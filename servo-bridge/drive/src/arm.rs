@@ -25,15 +25,13 @@ impl ArmSim {
     pub fn new(model: Model, q0: &[f64]) -> Result<Self> {
         let n = model.nv();
         if q0.len() != n {
-            return Err(Error::Config(format!(
-                "initial pose has {} joint values, the model {n} joints",
+            return Err(Error::Pose(format!(
+                "{} joint values, the model has {n} joints",
                 q0.len()
             )));
         }
         if let Some(x) = q0.iter().find(|x| !x.is_finite()) {
-            return Err(Error::Config(format!(
-                "initial pose value {x} is not finite"
-            )));
+            return Err(Error::Pose(format!("{x} is not finite")));
         }
         let data = Data::new(&model);
         Ok(ArmSim {

@@ -6,7 +6,7 @@
 //! The servos' drives act on the arm, whose motion the dynamics core integrates (RK4 on forward
 //! dynamics) on a fixed grid of `1 / physics_hz`; a request is handled with the shaft state of the
 //! latest grid point, while wire timing is exact. Who advances the time is the port's business
-//! ([`crate::port`]): in lockstep as fast as the host goes, or paced by the wall clock.
+//! ([`crate::SimPort`]): in lockstep as fast as the host goes, or paced by the wall clock.
 //!
 //! Bad-bus knobs: each byte (both directions) is corrupted with probability `corrupt`, each ACK
 //! is dropped with probability `drop`; faults appear at set times (`faults`) or are injected per
@@ -22,12 +22,14 @@ use std::collections::VecDeque;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use tellegen_dynamics::Model;
+use tellegen_herkulex::packet::MAX_ID;
 use tellegen_herkulex::registers::torque;
 use tellegen_herkulex::{BROADCAST, Decoder, FrameError, Request, StatusDetail};
 
-use super::servo::{Drive, Fault, SimServo};
-use crate::motor::{JointServo, Motor};
-use crate::{ArmSim, Error, Result};
+use tellegen_drive::{ArmSim, JointServo, Motor};
+
+use crate::servo::{Drive, Fault, SimServo};
+use crate::{Error, Result};
 
 /// Settings of the simulated bus.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +53,9 @@ pub struct SimBusConfig {
     pub motor: Motor,
     /// Faults that appear on their own: `(servo id, fault, bus time [s])`.
     pub faults: Vec<(u8, Fault, f64)>,
+    /// The servo ids on the bus, if named (`ids=`): they must be the joints' servos, in joint
+    /// order. Without it the bus holds the servos the joints are mapped to.
+    pub ids: Option<Vec<u8>>,
 }
 
 impl Default for SimBusConfig {
@@ -65,16 +70,103 @@ impl Default for SimBusConfig {
             seed: 1,
             motor: Motor::DRS_0101,
             faults: Vec::new(),
+            ids: None,
         }
     }
 }
 
+/// The keys of a `sim://` URL's query, for messages.
+const QUERY_KEYS: &str = "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault";
+
 impl SimBusConfig {
+    /// The settings a `sim://` URL's query gives, e.g. `baud=115200&corrupt=0.01&drop=0.01&
+    /// latency_us=0&reply_delay_us=25&seed=1&ids=1,2,3&fault=2:overload@1.5` (every key optional,
+    /// `fault` repeatable: servo 2 overloads 1.5 s after power-up); the rest are the defaults.
+    /// The error names the key and the value that is wrong.
+    pub fn from_query<K: AsRef<str>, V: AsRef<str>>(
+        pairs: impl IntoIterator<Item = (K, V)>,
+    ) -> std::result::Result<SimBusConfig, String> {
+        let mut config = SimBusConfig::default();
+        let number = |key: &str, v: &str| -> std::result::Result<f64, String> {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("{key}={v:?} is not a number"))
+        };
+        let servo_id = |v: &str| v.trim().parse::<u8>().ok().filter(|id| *id <= MAX_ID);
+        for (k, v) in pairs {
+            let (k, v) = (k.as_ref(), v.as_ref());
+            match k {
+                "baud" => {
+                    config.baud = v
+                        .parse()
+                        .map_err(|_| format!("baud={v:?} is not a baud rate"))?
+                }
+                "corrupt" => config.corrupt = number(k, v)?,
+                "drop" => config.drop = number(k, v)?,
+                "latency_us" => config.extra_latency = number(k, v)? * 1e-6,
+                "reply_delay_us" => config.reply_delay = number(k, v)? * 1e-6,
+                "seed" => {
+                    config.seed = v
+                        .parse()
+                        .map_err(|_| format!("seed={v:?} is not an integer"))?
+                }
+                "fault" => {
+                    // ID:KIND@SECONDS, e.g. 2:overload@1.5
+                    let bad = || {
+                        format!(
+                            "fault={v:?}: expected ID:KIND@SECONDS, e.g. 2:overload@1.5 (kinds: overload, overheat, voltage, driver)"
+                        )
+                    };
+                    let (id, rest) = v.split_once(':').ok_or_else(bad)?;
+                    let (kind, at) = rest.split_once('@').ok_or_else(bad)?;
+                    let id = servo_id(id).ok_or_else(bad)?;
+                    let kind = kind.parse()?;
+                    let at = at
+                        .trim()
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|t| t.is_finite() && *t >= 0.0)
+                        .ok_or_else(bad)?;
+                    config.faults.push((id, kind, at));
+                }
+                "ids" => {
+                    config.ids = Some(
+                        v.split(',')
+                            .map(|x| {
+                                servo_id(x)
+                                    .ok_or_else(|| format!("ids: {x:?} is not a servo id 0..=253"))
+                            })
+                            .collect::<std::result::Result<_, _>>()?,
+                    )
+                }
+                _ => {
+                    return Err(format!(
+                        "unknown parameter {k:?} ({QUERY_KEYS}; the physics rate is bridge.physics_hz)"
+                    ));
+                }
+            }
+        }
+        config.check().map_err(|e| match e {
+            Error::Config(m) => m,
+            other => other.to_string(),
+        })?;
+        Ok(config)
+    }
+
+    /// A bus that names its servos (`ids`) must name `mapped`, the joints' servos in joint order.
+    pub fn check_ids(&self, mapped: &[u8]) -> Result<()> {
+        match &self.ids {
+            Some(ids) if ids.as_slice() != mapped => Err(Error::Config(format!(
+                "the bus URL names servos {ids:?}, the joints are mapped to {mapped:?}"
+            ))),
+            _ => Ok(()),
+        }
+    }
+
     pub fn check(&self) -> Result<()> {
         let bad = |what: &str, v: f64, range: &str| {
-            Err(Error::Config(format!(
-                "sim bus {what} = {v}: must be {range}"
-            )))
+            Err(Error::Config(format!("{what} = {v}: must be {range}")))
         };
         if !(1200..=4_000_000).contains(&self.baud) {
             return bad("baud", f64::from(self.baud), "within 1200..=4000000");
@@ -170,6 +262,8 @@ impl SimBus {
         config: SimBusConfig,
     ) -> Result<SimBus> {
         config.check()?;
+        let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
+        config.check_ids(&mapped)?;
         if joints.len() != model.nv() {
             return Err(Error::Config(format!(
                 "{} servos for a model of {} joints",
@@ -178,7 +272,7 @@ impl SimBus {
             )));
         }
         for (i, j) in joints.iter().enumerate() {
-            if j.id > tellegen_herkulex::packet::MAX_ID {
+            if j.id > MAX_ID {
                 return Err(Error::Config(format!(
                     "joint {i}: servo id {} is not 0..=253",
                     j.id
@@ -197,7 +291,7 @@ impl SimBus {
             .find(|(id, ..)| !joints.iter().any(|j| j.id == *id))
         {
             return Err(Error::Config(format!(
-                "sim bus fault {fault:?} for servo {id}, which is not on the bus"
+                "fault {fault:?} for servo {id}, which is not on the bus"
             )));
         }
         let arm = ArmSim::new(model, q0)?;
@@ -429,7 +523,7 @@ impl SimBus {
         let tau = std::mem::take(&mut self.tau);
         let r = self.arm.step(&tau, h);
         self.tau = tau;
-        r
+        Ok(r?)
     }
 
     /// One host byte reaches the servos at time `t`.

@@ -1,0 +1,199 @@
+//! The bridge's servo cycle ([`Servos`]) on the simulated bus in lockstep: start-up checks, the
+//! safe state, per-servo counters, a fault set in the bus URL.
+
+use std::path::Path;
+
+use tellegen_drive::JointServo;
+use tellegen_dynamics::{Model, Validation, load_model};
+use tellegen_herkulex::registers::{self as reg, Memory};
+use tellegen_port::{Client, ClientConfig, Port};
+use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoSettings, Servos};
+use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
+use tellegen_sim_bus::{Fault, Pacing, SimBus, SimBusConfig, SimPort};
+
+fn paper_arm() -> Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml");
+    load_model(&path, Validation::default()).unwrap()
+}
+
+/// The simulated bus as the bridge opens it: servos `joints` driving the paper arm at rest at 0.
+fn open(config: SimBusConfig, joints: &[JointServo]) -> tellegen_servo_bridge::Result<SimBus> {
+    let model = paper_arm();
+    let arm = BusArm {
+        model: &model,
+        joints,
+        q0: &[0.0; 3],
+        physics_hz: config.physics_hz,
+        brake_damping: 0.0,
+    };
+    match open_bus(&Bus::Sim(config), &arm)? {
+        OpenBus::Sim(bus) => Ok(*bus),
+        other => panic!("a sim:// bus opened as {other:?}"),
+    }
+}
+
+/// Servos 1, 2, 3 driving joints 1, 2, 3 directly.
+fn bus(config: SimBusConfig) -> SimBus {
+    open(config, &ServoSettings::direct(3).joints).unwrap()
+}
+
+fn start(
+    bus: SimBus,
+    settings: ServoSettings,
+) -> Result<Servos<SimPort>, tellegen_servo_bridge::Error> {
+    let client = Client::new(SimPort::new(bus, Pacing::Lockstep), ClientConfig::default());
+    Servos::start(client, settings, paper_arm())
+}
+
+#[test]
+fn start_up_refuses_standing_errors_unless_told_and_leaves_the_servos_braked() {
+    let mut b = bus(SimBusConfig::default());
+    b.servo_mut(2).unwrap().inject(Fault::DriverFault);
+    b.advance_to(0.01).unwrap();
+    b.servo_mut(2).unwrap().clear_fault(Fault::DriverFault);
+    let e = start(b, ServoSettings::direct(3)).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("servo 2: status error DRIVER_FAULT at start-up"),
+        "{e}"
+    );
+    let mut b = bus(SimBusConfig::default());
+    b.servo_mut(2).unwrap().inject(Fault::DriverFault);
+    b.advance_to(0.01).unwrap();
+    b.servo_mut(2).unwrap().clear_fault(Fault::DriverFault);
+    let told = ServoSettings {
+        clear_errors: true,
+        ..ServoSettings::direct(3)
+    };
+    let mut s = start(b, told).unwrap();
+    let c = s.client_mut();
+    let t = c.port().now() + 0.002;
+    c.port_mut().idle_until(t).unwrap();
+    for id in 1..=3 {
+        assert!(c.stat(id).unwrap().error.is_empty());
+        assert_eq!(
+            c.read(id, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
+            u16::from(reg::torque::BRAKE)
+        );
+    }
+}
+
+#[test]
+fn start_up_refuses_joint_limits_beyond_the_servo_range_and_a_wrong_ack_policy() {
+    // a gear of 2 maps the joints' +-pi/2 to +-pi at the servo: beyond its 21..=1002 counts
+    let geared: Vec<JointServo> = (1..=3)
+        .map(|id| JointServo {
+            gear: 2.0,
+            ..JointServo::direct(id)
+        })
+        .collect();
+    let b = open(SimBusConfig::default(), &geared).unwrap();
+    let e = start(
+        b,
+        ServoSettings {
+            joints: geared,
+            ..ServoSettings::direct(3)
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("reach beyond the servo's position limits 21..=1002"),
+        "{e}"
+    );
+    let mut c = Client::new(
+        SimPort::new(bus(SimBusConfig::default()), Pacing::Lockstep),
+        ClientConfig::default(),
+    );
+    c.write(3, Memory::Ram, &reg::ACK_POLICY, 2).unwrap();
+    let e = start(c.into_port().into_bus(), ServoSettings::direct(3)).unwrap_err();
+    assert!(e.to_string().contains("servo 3: ACK policy 2"), "{e}");
+}
+
+#[test]
+fn per_servo_frame_errors_and_failures_are_counted_in_the_readings() {
+    let b = bus(SimBusConfig {
+        corrupt: 0.02,
+        seed: 7,
+        ..SimBusConfig::default()
+    });
+    let mut s = start(
+        b,
+        ServoSettings {
+            lost_after: 1000,
+            ..ServoSettings::direct(3)
+        },
+    )
+    .unwrap();
+    let (f0, lost0) = (s.client().stats().frame_errors, s.client().stats().failures);
+    let mut last = None;
+    for _ in 0..500 {
+        last = Some(s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3).unwrap());
+    }
+    let r = last.unwrap();
+    let frame: u32 = r.servos.iter().map(|x| x.frame_errors).sum();
+    let failures: u32 = r.servos.iter().map(|x| x.failures).sum();
+    // the position reads' share of the client's count (status reads see some too)
+    let total = s.client().stats().frame_errors - f0;
+    assert!(
+        frame > 0 && u64::from(frame) <= total,
+        "{frame} of {total}: {:?}",
+        r.servos
+    );
+    assert_eq!(
+        u64::from(failures),
+        s.client().stats().failures - lost0,
+        "{:?}",
+        s.client().stats()
+    );
+}
+
+#[test]
+fn a_fault_set_in_the_bus_url_releases_torque_and_the_bridge_reports_it_and_goes_safe() {
+    let Bus::Sim(config) = "sim://?baud=666666&fault=2:overload@0.05"
+        .parse::<Bus>()
+        .unwrap()
+    else {
+        panic!("a sim bus")
+    };
+    assert_eq!(config.faults, [(2, Fault::Overload, 0.05)]);
+    let mut s = start(bus(config), ServoSettings::direct(3)).unwrap();
+    let mut first_fault = None;
+    for k in 0..100 {
+        let r = s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3).unwrap();
+        if let (None, Some(f)) = (&first_fault, r.fault) {
+            first_fault = Some((k, f));
+        }
+    }
+    let (k, why) = first_fault.expect("the fault was reported");
+    assert!(why.contains("servo 2: OVERLOAD: torque released"), "{why}");
+    let t = s.client().port().bus().now();
+    println!("fault at 0.05 s reported at cycle {k} (bus time now {t:.3} s): {why}");
+    let c = s.client_mut();
+    assert_eq!(
+        c.read(2, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
+        u16::from(reg::torque::FREE)
+    );
+    for id in [1, 3] {
+        assert_eq!(
+            c.read(id, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
+            u16::from(reg::torque::BRAKE)
+        );
+    }
+    for (url, needle) in [
+        ("sim://?fault=2:melt@1", "unknown fault \"melt\""),
+        ("sim://?fault=2@1", "expected ID:KIND@SECONDS"),
+        ("sim://?fault=2:overload@-1", "expected ID:KIND@SECONDS"),
+    ] {
+        let e = url.parse::<Bus>().unwrap_err();
+        assert!(e.to_string().contains(needle), "{url}: {e}");
+    }
+    let Bus::Sim(config) = "sim://?fault=9:overheat@1".parse::<Bus>().unwrap() else {
+        panic!("a sim bus")
+    };
+    let e = open(config, &ServoSettings::direct(3).joints).unwrap_err();
+    assert!(
+        e.to_string().contains("servo 9, which is not on the bus"),
+        "{e}"
+    );
+}
