@@ -17,6 +17,9 @@ pub mod dls;
 pub mod ik;
 pub mod process;
 pub mod profile;
+mod settings;
+
+pub use settings::PlannerSettings;
 
 /// Errors of planning: every variant says why and, where it exists, what would work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -20,10 +20,10 @@ use tellegen_msgs::{
 };
 use tellegen_transport::{Node, RobotId, TransportConfig};
 
-use crate::PlanError;
 use crate::dls::{DlsOptions, solve_position};
 use crate::ik::{Planar3R, resolve_goal};
 use crate::profile::{JointLimits, Trapezoid};
+use crate::{PlanError, PlannerSettings};
 
 /// Everything the planner process needs.
 #[derive(Debug, Clone)]
@@ -31,12 +31,8 @@ pub struct PlannerConfig {
     pub robot: RobotId,
     pub instance: u16,
     pub model: Model,
-    /// Setpoint rate [Hz].
-    pub rate_hz: f64,
-    /// Largest joint error at which a task counts as completed [rad or m].
-    pub settle_tolerance: f64,
-    /// How long after the planned end the joints may take to settle.
-    pub settle_timeout: Duration,
+    /// The set file's `[planner]`.
+    pub settings: PlannerSettings,
     pub transport: TransportConfig,
 }
 
@@ -45,6 +41,8 @@ pub struct PlannerConfig {
 pub enum ProcessError {
     #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
+    #[error(transparent)]
+    Setting(#[from] tellegen_transport::setting::Invalid),
     #[error("invalid configuration: {0}")]
     Config(String),
 }
@@ -99,18 +97,8 @@ pub async fn run(
     config: PlannerConfig,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), ProcessError> {
-    if !(config.rate_hz.is_finite() && (1.0..=10_000.0).contains(&config.rate_hz)) {
-        return Err(ProcessError::Config(format!(
-            "rate_hz = {}: must be within 1..=10000",
-            config.rate_hz
-        )));
-    }
-    if !(config.settle_tolerance.is_finite() && config.settle_tolerance > 0.0) {
-        return Err(ProcessError::Config(format!(
-            "settle_tolerance = {}: must be positive",
-            config.settle_tolerance
-        )));
-    }
+    config.settings.validate(&config.model)?;
+    let settings = &config.settings;
     let robot = config.robot.clone();
     let n = config.model.nv();
     let node = Node::open(
@@ -131,7 +119,7 @@ pub async fn run(
     let heartbeat_pub = node
         .publisher(&keys::heartbeat(&robot, Source::Planner))
         .await?;
-    let mut ticker = tellegen_transport::Ticker::new(Duration::from_secs_f64(1.0 / config.rate_hz))
+    let mut ticker = tellegen_transport::Ticker::new(settings.period())
         .map_err(|e| ProcessError::Config(format!("cannot start the ticker thread: {e}")))?;
     let mut measured: Option<Vec<f64>> = None;
     let mut active: Option<Active> = None;
@@ -174,8 +162,8 @@ pub async fn run(
             }
             _ = ticker.tick() => {
                 ticks += 1;
-                if ticks.is_multiple_of((config.rate_hz.round() as u64).max(1)) {
-                    heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: config.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
+                if ticks.is_multiple_of((settings.rate_hz.round() as u64).max(1)) {
+                    heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: settings.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
                     // once a second, how the last task ended: for monitors that join later
                     if let Some(a) = &active && let Some(state) = &a.ended {
                         status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state: state.clone() }).await?;
@@ -198,10 +186,10 @@ pub async fn run(
                     ticks.is_multiple_of(10).then(|| TaskState::Running { progress: t / a.plan.duration })
                 } else {
                     let err = measured.as_ref().map_or(f64::INFINITY, |q| q.iter().zip(&goal).map(|(x, g)| (x - g).abs()).fold(0.0, f64::max));
-                    if err <= config.settle_tolerance {
+                    if err <= settings.settle_tolerance {
                         Some(TaskState::Completed)
-                    } else if t > a.plan.duration + config.settle_timeout.as_secs_f64() {
-                        Some(TaskState::Aborted { reason: format!("joints did not settle within {:?} of the planned end (error {err:.4})", config.settle_timeout) })
+                    } else if t > a.plan.duration + settings.settle_timeout_s {
+                        Some(TaskState::Aborted { reason: format!("joints did not settle within {:?} of the planned end (error {err:.4})", settings.settle_timeout()) })
                     } else {
                         None
                     }

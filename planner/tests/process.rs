@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{JointState, Setpoint, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_planner::PlannerSettings;
 use tellegen_planner::process::{PlannerConfig, run};
 use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
@@ -32,9 +33,11 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         robot: robot.clone(),
         instance: 0,
         model,
-        rate_hz: 200.0,
-        settle_tolerance: 1e-6,
-        settle_timeout: Duration::from_millis(500),
+        settings: PlannerSettings {
+            rate_hz: 200.0,
+            settle_tolerance: 1e-6,
+            settle_timeout_s: 0.5,
+        },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();

@@ -2,7 +2,10 @@
 //! (real or simulated: the [`Port`] decides). Each cycle applies one [`Actuation`] and returns one
 //! [`Reading`].
 
+use std::time::Duration;
+
 use tellegen_dynamics::{Data, Model, forward_dynamics};
+use tellegen_herkulex::packet::OVERHEAD;
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts};
 use tellegen_herkulex::{BROADCAST, Jog, Request, Set, Status, StatusError};
@@ -10,7 +13,7 @@ use tellegen_herkulex::{BROADCAST, Jog, Request, Set, Status, StatusError};
 use tellegen_drive::{ArmSim, JointServo, Motor};
 use tellegen_port::{BusError, Client, Port};
 
-use crate::{Error, Result};
+use crate::{BridgeSettings, Error, Result};
 
 /// What to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,8 +26,9 @@ pub enum Actuation<'a> {
     Safe,
 }
 
-/// The safe state of the servos.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// The safe state of the servos (`bridge.safe_state`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum SafeState {
     /// Windings shorted: the joints are damped to rest.
     #[default]
@@ -152,44 +156,65 @@ impl Tracker {
     }
 }
 
-/// How servos on a HerkuleX bus are driven.
+/// How servos on a HerkuleX bus are driven: the set file's keys ([`BridgeSettings`], whose docs
+/// they carry) and what the bridge fixes itself.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoSettings {
     pub joints: Vec<JointServo>,
     pub motor: Motor,
     pub safe_state: SafeState,
-    /// Clear standing status errors at start-up (otherwise a servo with an error refuses the
-    /// start).
     pub clear_errors: bool,
-    /// Discount of the velocity tracker per cycle (0..1; larger = smoother, slower).
-    pub tracker_theta: f64,
-    /// The divisor the servo firmware applies to its position controller's gains, `PWM = (Kp e +
-    /// Kd e' + FF1 v) / scale`: position mode sets the velocity feedforward FF1 from it. Not in
-    /// the HerkuleX manual; 16 is the simulated servos' controller model, unverified on a real
-    /// DRS-0101 (calibrate it there).
+    pub velocity_filter: f64,
     pub position_gain_scale: f64,
-    /// Cycles between two voltage/temperature reads of each servo.
+    /// Cycles between two voltage/temperature reads, one servo at a time (round robin).
     pub status_every: u32,
     /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
     /// counts as lost.
     pub lost_after: u32,
 }
 
+/// [`ServoSettings::status_every`] of the bridge.
+pub const STATUS_EVERY: u32 = 50;
+/// [`ServoSettings::lost_after`] of the bridge: 20 ms at 500 Hz; on a bus losing one reply in
+/// five, ten in a row happen once in 10^7 reads.
+pub const LOST_AFTER: u32 = 10;
+
 impl ServoSettings {
-    pub fn direct(n: usize) -> ServoSettings {
+    /// The servos of `settings` for a model of `n` joints.
+    pub fn new(settings: &BridgeSettings, n: usize) -> ServoSettings {
         ServoSettings {
-            joints: (1..=n as u8).map(JointServo::direct).collect(),
+            joints: settings.joints(n),
             motor: Motor::DRS_0101,
-            safe_state: SafeState::Brake,
-            clear_errors: false,
-            tracker_theta: 0.9,
-            position_gain_scale: 16.0,
-            status_every: 50,
-            // 20 ms at 500 Hz; on a bus losing one reply in five, ten in a row happen once in
-            // 10^7 reads
-            lost_after: 10,
+            safe_state: settings.safe_state,
+            clear_errors: settings.clear_errors,
+            velocity_filter: settings.velocity_filter,
+            position_gain_scale: settings.position_gain_scale,
+            status_every: STATUS_EVERY,
+            lost_after: LOST_AFTER,
         }
     }
+
+    /// Servos 1..=n driving joints 1..=n directly, with the set file's defaults.
+    pub fn direct(n: usize) -> ServoSettings {
+        ServoSettings::new(&BridgeSettings::default(), n)
+    }
+}
+
+/// The wire time of the bridge's longest cycle with `n` servos at `baud` (8N1, 10 bit times per
+/// byte): a position read of each servo (request and ACK), the S_JOG, and the round-robin
+/// condition read. The servos' reply delays come on top (the manual gives none).
+pub fn worst_cycle_wire_time(baud: u32, n: usize) -> Duration {
+    let read = |len: u8| {
+        let request = Request::Read {
+            memory: Memory::Ram,
+            addr: 0,
+            len,
+        };
+        OVERHEAD + 2 + request.ack_len()
+    };
+    let jog = OVERHEAD + 1 + 4 * n;
+    let bytes = n * read(reg::CALIBRATED_POSITION.size) + jog + read(2);
+    Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(baud))
 }
 
 /// Rounds of the client's retries a start-up transaction gets.
@@ -301,7 +326,7 @@ impl<P: Port> Servos<P> {
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
             let q = j.joint_angle(rad_from_counts(counts));
-            s.trackers.push(Tracker::new(q, s.settings.tracker_theta));
+            s.trackers.push(Tracker::new(q, s.settings.velocity_filter));
             s.servos.push(ServoReading {
                 id,
                 status,

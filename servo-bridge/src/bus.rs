@@ -50,6 +50,14 @@ impl std::fmt::Display for Bus {
     }
 }
 
+impl<'de> serde::Deserialize<'de> for Bus {
+    /// From its URL (a set file's `bridge.bus`).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Bus, D::Error> {
+        let url = String::deserialize(d)?;
+        url.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// A bus URL that cannot be used, with the part that is wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("bus {url:?}: {message}")]

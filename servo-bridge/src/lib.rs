@@ -11,13 +11,17 @@
 pub mod actuators;
 pub mod bus;
 mod process;
+mod settings;
 
 pub use bus::{Bus, BusArm, OpenBus, open_bus};
-pub use process::{BridgeConfig, BridgeStats, Mode, run};
+pub use process::{BridgeConfig, BridgeStats, run};
+pub use settings::{BridgeSettings, Mode};
 
 /// Errors of the bridge.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    #[error(transparent)]
+    Setting(#[from] tellegen_transport::setting::Invalid),
     #[error("invalid configuration: {0}")]
     Config(String),
     #[error(transparent)]

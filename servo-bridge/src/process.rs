@@ -27,19 +27,11 @@ use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber,
 use tellegen_port::{Client, ClientConfig};
 use tellegen_sim_bus::{Pacing, SimPort};
 
+use tellegen_transport::setting::Invalid;
+
 use crate::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
 use crate::bus::{Bus, BusArm, OpenBus, open_bus};
-use crate::{Error, Result};
-
-/// What the bridge follows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Mode {
-    /// Torque commands of the torque process (through the motor model on a servo bus).
-    #[default]
-    Torque,
-    /// The planner's setpoints as goal positions (servo buses only).
-    Position,
-}
+use crate::{BridgeSettings, Error, Mode, Result};
 
 /// Everything the bridge needs.
 #[derive(Debug, Clone)]
@@ -47,73 +39,40 @@ pub struct BridgeConfig {
     pub robot: RobotId,
     pub instance: u16,
     pub model: Model,
-    pub bus: Bus,
-    pub mode: Mode,
-    /// Joint <-> servo mapping and servo handling (servo buses).
-    pub servos: ServoSettings,
-    /// Initial pose of a simulated arm [rad or m].
+    /// The set file's `[bridge]`.
+    pub settings: BridgeSettings,
+    /// Initial pose of a simulated arm [rad or m]: `bridge.q0`, or as the set resolved it.
     pub q0: Vec<f64>,
-    /// Cycle rate [Hz].
-    pub rate_hz: f64,
-    /// Integration rate of a simulated arm [Hz] (at least 1000).
-    pub physics_hz: f64,
-    /// A command older than this puts the actuators in the safe state.
-    pub command_timeout: Duration,
-    /// Brake damping `b` of the ideal arm's safe state [N m s/rad or N s/m].
-    pub brake_damping: f64,
-    /// Run the actuator thread under `SCHED_FIFO` (a warning, not an error, where not permitted).
-    pub realtime: bool,
     pub transport: TransportConfig,
 }
 
 impl BridgeConfig {
-    fn check(&self) -> Result<()> {
-        let range = |name: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(Error::Config(format!(
-                    "{name} = {v}: must be within {lo}..={hi}"
-                )))
-            }
-        };
-        range("rate_hz", self.rate_hz, 1.0, 10_000.0)?;
-        range("physics_hz", self.physics_hz, 1000.0, 100_000.0)?;
-        range("brake_damping", self.brake_damping, 0.0, 1e6)?;
-        range("tracker_theta", self.servos.tracker_theta, 0.0, 0.999)?;
-        if self.command_timeout.is_zero() {
-            return Err(Error::Config("command_timeout must be positive".into()));
-        }
-        if self.bus != Bus::Ideal && self.servos.joints.len() != self.model.nv() {
-            return Err(Error::Config(format!(
-                "{} servos mapped for a model of {} joints",
-                self.servos.joints.len(),
-                self.model.nv()
-            )));
-        }
-        let mapped: Vec<u8> = self.servos.joints.iter().map(|j| j.id).collect();
-        if let Bus::Sim(sim) = &self.bus {
-            sim.check_ids(&mapped)?;
-        }
-        if self.bus == Bus::Ideal && self.mode == Mode::Position {
-            return Err(Error::Config(
-                "position mode needs servos (a sim:// or serial:// bus)".into(),
-            ));
+    fn validate(&self) -> Result<()> {
+        self.settings.validate(&self.model)?;
+        let n = self.model.nv();
+        if self.q0.len() != n {
+            return Err(Invalid::new(
+                "bridge.q0",
+                format!("{} values for the model's {n} joints", self.q0.len()),
+            )
+            .into());
         }
         Ok(())
     }
 
     /// Open the bus and take over its actuators.
     fn actuators(&self) -> Result<Box<dyn Actuators>> {
+        let b = &self.settings;
+        let settings = ServoSettings::new(b, self.model.nv());
         let arm = BusArm {
             model: &self.model,
-            joints: &self.servos.joints,
+            joints: &settings.joints,
             q0: &self.q0,
-            physics_hz: self.physics_hz,
-            brake_damping: self.brake_damping,
+            physics_hz: b.physics_hz,
+            brake_damping: b.brake_damping,
         };
-        let (settings, model) = (self.servos.clone(), self.model.clone());
-        Ok(match open_bus(&self.bus, &arm)? {
+        let model = self.model.clone();
+        Ok(match open_bus(&b.bus, &arm)? {
             OpenBus::Ideal(arm) => arm,
             OpenBus::Sim(bus) => {
                 let client = ClientConfig::at_baud(bus.config().baud);
@@ -281,7 +240,7 @@ impl Ports {
 
 /// Run the bridge until `shutdown` completes.
 pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Result<BridgeStats> {
-    config.check()?;
+    config.validate()?;
     // the bus first: a bridge announces itself live only once it holds its actuators
     let actuators = config.actuators()?;
     let robot = config.robot.clone();
@@ -292,7 +251,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?
-    .with_realtime_readers(config.realtime);
+    .with_realtime_readers(config.settings.realtime);
     let ports = Ports {
         commands: node
             .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
@@ -307,8 +266,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         .publisher(&keys::heartbeat(&robot, Source::Bridge))
         .await?;
     let mut status_pubs = Vec::new();
-    if config.bus != Bus::Ideal {
-        for j in &config.servos.joints {
+    if config.settings.bus != Bus::Ideal {
+        for j in &config.settings.joints(config.model.nv()) {
             status_pubs.push(node.publisher(&keys::servo_status(&robot, j.id)).await?);
         }
     }
@@ -322,9 +281,10 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             .spawn(move || actuator_loop(actuators, &config, &ports, &tx, &stop))
             .map_err(|e| Error::Config(format!("cannot start the actuator thread: {e}")))?
     };
-    tracing::info!(robot = %robot, rate_hz = config.rate_hz, bus = %config.bus, mode = ?config.mode, "bridge running");
-    let status_every = u64::from(config.servos.status_every.max(1));
-    let heartbeat_every = (config.rate_hz.round() as u64).max(1);
+    let b = &config.settings;
+    tracing::info!(robot = %robot, rate_hz = b.rate_hz, bus = %b.bus, mode = ?b.mode, "bridge running");
+    let status_every = u64::from(crate::actuators::STATUS_EVERY);
+    let heartbeat_every = (b.rate_hz.round() as u64).max(1);
     let mut published = 0u64;
     tokio::pin!(shutdown);
     loop {
@@ -354,7 +314,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
                     heartbeat_pub
                         .put(&Heartbeat {
                             header: node.header(heartbeat_pub.next_seq()),
-                            rate_hz: config.rate_hz,
+                            rate_hz: b.rate_hz,
                             overruns: 0,
                             loop_p99_us: 0.0,
                         })
@@ -388,9 +348,10 @@ fn actuator_loop(
     tx: &tokio::sync::mpsc::Sender<Vec<ServoReading>>,
     stop: &AtomicBool,
 ) -> Result<BridgeStats> {
-    tellegen_transport::realtime::promote_or_warn(config.realtime, "bridge actuator loop");
-    let (timeout, mode) = (config.command_timeout, config.mode);
-    let mut clock = Deadlines::new(Duration::from_secs_f64(1.0 / config.rate_hz));
+    let b = &config.settings;
+    tellegen_transport::realtime::promote_or_warn(b.realtime, "bridge actuator loop");
+    let (timeout, mode) = (b.command_timeout(), b.mode);
+    let mut clock = Deadlines::new(b.period());
     let mut stats = BridgeStats::default();
     let mut inputs = Inputs::default();
     let mut safe: Option<Safe> = Some(Safe::NoCommand);

@@ -2,7 +2,10 @@
 
 mod commands;
 
+use std::path::Path;
+
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+use tellegen_launch::SetConfig;
 
 #[derive(Parser)]
 #[command(
@@ -17,6 +20,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    #[command(flatten)]
+    Offline(Offline),
+    #[command(flatten)]
+    Set(SetCommand),
+}
+
+/// The subcommands that need no set file.
+#[derive(Subcommand)]
+enum Offline {
     /// Print the energy graph's incidence table (Figure 8) and write it as Graphviz DOT.
     Graph(commands::graph::Args),
     /// Evaluate the dynamics of a model at given states (JSON in, JSON out), for checks from outside.
@@ -25,6 +37,16 @@ enum Command {
     ClosedForm(commands::closed_form::Args),
     /// The paper's experiment (section 3): the 3-DoF arm moves its gripper from A to B in 2 s.
     CaseStudy(commands::case_study::Args),
+    /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
+    Plot(commands::monitor::PlotArgs),
+    /// A cell's certificates for TLS links: an authority and one certificate per identity.
+    Certs(commands::certs::Args),
+}
+
+/// The subcommands of a set: each reads its set file (`--config`, default: the embedded
+/// simulated set) once, before anything else.
+#[derive(Subcommand)]
+enum SetCommand {
     /// Run the daemon set (bridge, torque process, planner) from a set file, or the embedded
     /// simulated set performing the case study (`--sim`).
     Up(commands::daemon::UpArgs),
@@ -49,34 +71,72 @@ enum Command {
     /// The live web dashboard of a running set (plots, the arm, servo and process status),
     /// read-only.
     Dashboard(commands::monitor::DashboardArgs),
-    /// Plots of a recording (q, q', q'', torques, tracking error, reactions) as PNG and SVG.
-    Plot(commands::monitor::PlotArgs),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
     /// A Zenoh router joining the hosts of a set (peers and clients connect to it by their set
     /// file's `[zenoh] connect`).
     Router(commands::router::Args),
-    /// A cell's certificates for TLS links: an authority and one certificate per identity.
-    Certs(commands::certs::Args),
 }
 
-/// Whether the subcommand's set file (its `--config`, as clap parsed it) runs Zenoh's access
-/// control: only then is the refusal log installed (it reads one Zenoh event per message
-/// received). A set file that does not load is the subcommand's to report.
-fn access_controlled(matches: &clap::ArgMatches) -> bool {
-    matches
-        .subcommand()
-        .and_then(|(_, m)| m.try_get_one::<std::path::PathBuf>("config").ok().flatten())
-        .is_some_and(|f| {
-            tellegen_launch::SetConfig::load(f)
-                .is_ok_and(|s| s.transport.zenoh.access_control.is_some())
-        })
+impl SetCommand {
+    /// `--config`, if given.
+    fn config(&self) -> Option<&Path> {
+        match self {
+            SetCommand::Up(a) => a.conn.config(),
+            SetCommand::Bridge(a) | SetCommand::Torque(a) | SetCommand::Planner(a) => {
+                a.conn.config()
+            }
+            SetCommand::Move(a) => a.conn.config(),
+            SetCommand::Estop(a) => a.conn.config(),
+            SetCommand::Record(a) => a.conn.config(),
+            SetCommand::Replay(a) => a.conn.config(),
+            SetCommand::Top(a) => a.conn.config(),
+            SetCommand::Mirror(a) => a.conn.config(),
+            SetCommand::Dashboard(a) => a.remote.config.as_deref(),
+            SetCommand::SimBus(a) => a.config.as_deref(),
+            SetCommand::Router(a) => a.config.as_deref(),
+        }
+    }
+
+    fn run(self, set: SetConfig) -> anyhow::Result<()> {
+        use commands::{daemon, monitor};
+        match self {
+            SetCommand::Up(a) => daemon::up(a, set),
+            SetCommand::Bridge(a) => daemon::bridge(a, set),
+            SetCommand::Torque(a) => daemon::torque(a, set),
+            SetCommand::Planner(a) => daemon::planner(a, set),
+            SetCommand::Move(a) => daemon::move_(a, set),
+            SetCommand::Estop(a) => daemon::estop(a, set),
+            SetCommand::Record(a) => monitor::record(a, set),
+            SetCommand::Replay(a) => monitor::replay(a, set),
+            SetCommand::Top(a) => monitor::top(a, set),
+            SetCommand::Mirror(a) => monitor::mirror(a, set),
+            SetCommand::Dashboard(a) => monitor::dashboard(a, set),
+            SetCommand::SimBus(a) => commands::sim_bus::run(a, set),
+            SetCommand::Router(a) => commands::router::run(a, set),
+        }
+    }
 }
 
-fn main() -> anyhow::Result<()> {
+impl Offline {
+    fn run(self) -> anyhow::Result<()> {
+        use commands::*;
+        match self {
+            Offline::Graph(a) => graph::run(a),
+            Offline::Dynamics(a) => dynamics::run(a),
+            Offline::ClosedForm(a) => closed_form::run(a),
+            Offline::CaseStudy(a) => case_study::run(a),
+            Offline::Plot(a) => monitor::plot(a),
+            Offline::Certs(a) => certs::run(a),
+        }
+    }
+}
+
+/// Log to stderr; with `access_controlled` (the set runs Zenoh's access control) also what the
+/// access control refuses, which Zenoh reports at TRACE only (the layer reads one Zenoh event per
+/// message received, so it is installed only where it has something to report).
+fn logging(access_controlled: bool) {
     use tracing_subscriber::prelude::*;
-    let matches = Cli::command().get_matches();
-    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into());
     tracing_subscriber::registry()
@@ -86,28 +146,23 @@ fn main() -> anyhow::Result<()> {
                 .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
                 .with_filter(filter),
         )
-        // what the access control refuses, which Zenoh reports at TRACE only
-        .with(access_controlled(&matches).then(tellegen_transport::access_log::refusals))
+        .with(access_controlled.then(tellegen_transport::access_log::refusals))
         .init();
+}
+
+fn main() -> anyhow::Result<()> {
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     match cli.command {
-        Command::Graph(a) => commands::graph::run(a),
-        Command::Dynamics(a) => commands::dynamics::run(a),
-        Command::CaseStudy(a) => commands::case_study::run(a),
-        Command::ClosedForm(a) => commands::closed_form::run(a),
-        Command::Up(a) => commands::daemon::up(a),
-        Command::Bridge(a) => commands::daemon::bridge(a),
-        Command::Torque(a) => commands::daemon::torque(a),
-        Command::Planner(a) => commands::daemon::planner(a),
-        Command::Move(a) => commands::daemon::move_(a),
-        Command::Estop(a) => commands::daemon::estop(a),
-        Command::SimBus(a) => commands::sim_bus::run(a),
-        Command::Certs(a) => commands::certs::run(a),
-        Command::Router(a) => commands::router::run(a),
-        Command::Record(a) => commands::monitor::record(a),
-        Command::Replay(a) => commands::monitor::replay(a),
-        Command::Plot(a) => commands::monitor::plot(a),
-        Command::Top(a) => commands::monitor::top(a),
-        Command::Mirror(a) => commands::monitor::mirror(a),
-        Command::Dashboard(a) => commands::monitor::dashboard(a),
+        Command::Offline(c) => {
+            logging(false);
+            c.run()
+        }
+        Command::Set(c) => {
+            // the one parse of the set file in this process
+            let set = SetConfig::load_or_sim(c.config())?;
+            logging(set.transport.zenoh.access_control.is_some());
+            c.run(set)
+        }
     }
 }

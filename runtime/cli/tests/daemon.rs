@@ -478,6 +478,20 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
             vec!["bridge.servo[2].id", "2 is used twice"],
         ),
         (
+            "bus-rate",
+            "robot = \"a\"\n[bridge]\nbus = \"serial:///dev/ttyUSB0?baud=115200\"\n",
+            vec![
+                "bridge.rate_hz",
+                "500 Hz is more than the bus carries",
+                "at most 106 Hz",
+            ],
+        ),
+        (
+            "timeout-bus-cycle",
+            "robot = \"a\"\n[bridge]\nbus = \"serial:///dev/ttyUSB0?baud=115200\"\nrate_hz = 100\n",
+            vec!["bridge.command_timeout_ms", "shorter than one bus cycle"],
+        ),
+        (
             "position-ideal",
             "robot = \"a\"\n[bridge]\nbus = \"ideal\"\nmode = \"position\"\n",
             vec!["bridge.mode", "position mode needs servos"],

@@ -33,9 +33,10 @@ fn cell(tag: &str) -> Option<Hosts> {
     }
 }
 
-/// The bridge's `command_timeout_ms` across hosts, as in `configs/cell.toml`. With the one-host
-/// 3 ms the bridge went to the safe state 90-190 times in a 2 s case study across these hosts
-/// (commands 3-5 ms apart); with 8 ms, 2-35 times.
+/// The bridge's `command_timeout_ms` across hosts on the simulated bus at 666 666 baud and 500 Hz.
+/// With the one-host 3 ms the bridge went to the safe state 90-190 times in a 2 s case study
+/// across these hosts (commands 3-5 ms apart); with 8 ms, 2-35 times. (`configs/cell.toml`, on a
+/// real bus at 115 200 baud and 100 Hz, needs 12 ms: its bus cycle is 9.4 ms.)
 const COMMAND_TIMEOUT_MS: f64 = 8.0;
 
 /// How the hosts' links are made.
@@ -74,7 +75,7 @@ fn set_file(dir: &Path, hosts: &Hosts, robot: &str, links: Links) -> String {
             "access_control = \"{acl}\"\n[zenoh.tls]\ndir = \"pki\"\n"
         ));
     }
-    // the bridge's command timeout of a cell across hosts (configs/cell.toml)
+    // the bridge's command timeout of a cell across hosts
     body.push_str(&format!(
         "[bridge]\ncommand_timeout_ms = {COMMAND_TIMEOUT_MS}\n"
     ));

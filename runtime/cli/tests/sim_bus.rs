@@ -29,7 +29,7 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
     );
     // the servos stand at the set's initial pose (the case study's start)
     let set = SetConfig::sim().unwrap();
-    for (j, q0) in set.joints.iter().zip(&set.q0) {
+    for (j, q0) in set.joints().iter().zip(&set.q0) {
         let (counts, status) = c
             .read(j.id, Memory::Ram, &reg::CALIBRATED_POSITION)
             .unwrap();

@@ -31,6 +31,9 @@ pub enum Error {
         value: String,
         reason: String,
     },
+    /// `builtin:NAME` names no model built in.
+    #[error("unknown built-in model `{name}` (built in: {known})")]
+    UnknownBuiltin { name: String, known: String },
     /// The file extension does not name a supported format.
     #[error("{path}: unknown model format (expected .toml, .urdf or .json)")]
     UnknownFormat { path: PathBuf },

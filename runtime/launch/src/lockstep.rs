@@ -5,14 +5,13 @@
 //! tests and offline studies of the control loop on the servos.
 
 use tellegen_dynamics::Model;
-use tellegen_msgs::ControlMode;
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
 use tellegen_planner::profile::{JointLimits, Trapezoid};
 use tellegen_port::{Client, ClientConfig, Port};
 use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
 use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
 use tellegen_sim_bus::{Pacing, SimBusStats, SimPort};
-use tellegen_torque::{Controller, Gains};
+use tellegen_torque::{ControlLaw, Controller, Gains};
 
 use crate::{Error, Result, SetConfig};
 
@@ -33,7 +32,7 @@ pub struct LockstepConfig {
     pub rate_hz: f64,
     /// Closed-loop natural frequency of the computed-torque law [rad/s].
     pub omega: f64,
-    pub mode: ControlMode,
+    pub law: ControlLaw,
 }
 
 impl LockstepConfig {
@@ -42,8 +41,11 @@ impl LockstepConfig {
     /// gain, computed torque; `settle` seconds simulated after the motion.
     pub fn of_set(set: &SetConfig, settle: f64) -> Result<LockstepConfig> {
         let fail = |m: String| Error::Launch(format!("lockstep run of {}: {m}", set.source));
-        if !matches!(set.bus, Bus::Sim(_)) {
-            return Err(fail(format!("needs a simulated bus, not {}", set.bus)));
+        if !matches!(set.bridge.bus, Bus::Sim(_)) {
+            return Err(fail(format!(
+                "needs a simulated bus, not {}",
+                set.bridge.bus
+            )));
         }
         let task = set.task.as_ref().ok_or_else(|| fail("no [task]".into()))?;
         let start = task
@@ -63,18 +65,15 @@ impl LockstepConfig {
         let plan = Trapezoid::plan(&r.start, &r.goal, task.time_s, &limits)
             .map_err(|e| fail(e.to_string()))?;
         Ok(LockstepConfig {
-            servos: ServoSettings {
-                joints: set.joints.clone(),
-                ..ServoSettings::direct(model.nv())
-            },
+            servos: ServoSettings::new(&set.bridge, model.nv()),
             model,
             plan,
             settle,
-            bus: set.bus.clone(),
+            bus: set.bridge.bus.clone(),
             physics_hz: set.bridge.physics_hz,
             rate_hz: set.bridge.rate_hz,
             omega: set.torque.omega,
-            mode: ControlMode::ComputedTorque,
+            law: ControlLaw::ComputedTorque,
         })
     }
 }
@@ -132,7 +131,7 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
     let mut controller = Controller::new(
         config.model.clone(),
         Gains::critically_damped(n, config.omega),
-        config.mode,
+        config.law,
     )
     .map_err(|e| fail(&e))?;
     let period = 1.0 / config.rate_hz;

@@ -1,8 +1,11 @@
-//! The shipped set files parse, and say what their comments say.
+//! The shipped set files parse and say what their comments say; the defaults are stated once (in
+//! each section's `Default`) and `configs/sim.toml` documents exactly them; settings that only make
+//! sense together are refused together, naming the key.
 
 use std::path::Path;
 
 use tellegen_launch::SetConfig;
+use tellegen_servo_bridge::Bus;
 use tellegen_transport::Mode;
 
 fn shipped(name: &str) -> SetConfig {
@@ -12,21 +15,85 @@ fn shipped(name: &str) -> SetConfig {
     SetConfig::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
+fn parse(text: &str) -> Result<SetConfig, String> {
+    SetConfig::parse(text, "test.toml", None).map_err(|e| e.to_string())
+}
+
 #[test]
-fn the_three_host_cell_is_a_set_of_router_clients() {
+fn the_three_host_cell_is_a_set_of_router_clients_at_a_rate_its_bus_carries() {
     let cell = shipped("cell.toml");
     assert_eq!(cell.robot.as_str(), "arm1");
     assert_eq!(cell.transport.zenoh.mode, Mode::Client);
     assert_eq!(cell.transport.zenoh.connect, ["tcp/192.168.1.20:7447"]);
     assert!(cell.transport.zenoh.listen.is_empty());
-    assert_eq!(cell.bridge.command_timeout_ms, 8.0);
+    assert!(matches!(cell.bridge.bus, Bus::Serial { baud: 115_200, .. }));
+    assert_eq!(cell.bridge.rate_hz, 100.0);
+    assert_eq!(cell.bridge.command_timeout_ms, 12.0);
+    // its bus cycle, which the timeout covers
+    let cycle = cell.bridge.bus_cycle(3).unwrap().as_secs_f64();
+    assert!((cycle - 108.0 * 10.0 / 115_200.0).abs() < 1e-9, "{cycle}");
 }
 
 #[test]
-fn the_simulated_set_is_the_embedded_default() {
+fn a_set_of_only_a_robot_is_what_sim_toml_documents_but_its_task() {
     let file = shipped("sim.toml");
+    let bare = parse("robot = \"arm1\"\n").unwrap();
+    assert_eq!(bare.robot, file.robot);
+    assert_eq!(bare.model, file.model);
+    assert_eq!(bare.transport, file.transport);
+    assert_eq!(bare.torque, file.torque);
+    assert_eq!(bare.planner, file.planner);
+    assert_eq!(bare.bridge, file.bridge);
+    assert_eq!(bare.restart, file.restart);
+    assert!(bare.task.is_none() && file.task.is_some());
+    // and the embedded set is the shipped file
     let builtin = SetConfig::sim().unwrap();
-    assert_eq!(file.robot, builtin.robot);
-    assert_eq!(file.transport, builtin.transport);
-    assert_eq!(file.bridge, builtin.bridge);
+    assert_eq!(builtin.bridge, file.bridge);
+    assert_eq!(builtin.task, file.task);
+    assert_eq!(builtin.q0, file.q0);
+}
+
+#[test]
+fn settings_that_only_make_sense_together_are_refused_by_key() {
+    for (body, key, needles) in [
+        // the case the old parser took: 500 Hz on a 115 200 baud bus, 3 ms
+        (
+            "[bridge]\nbus = \"serial:///dev/ttyUSB0?baud=115200\"\n",
+            "bridge.rate_hz",
+            vec![
+                "500 Hz is more than the bus carries",
+                "9.38 ms",
+                "at most 106 Hz",
+            ],
+        ),
+        (
+            "[bridge]\nbus = \"sim://?baud=115200\"\nrate_hz = 100\n",
+            "bridge.command_timeout_ms",
+            vec!["3 ms is shorter than one bus cycle", "9.38 ms"],
+        ),
+        (
+            "[bridge]\ncommand_timeout_ms = 2\n",
+            "bridge.command_timeout_ms",
+            vec!["not longer than one torque period", "2.00 ms"],
+        ),
+        (
+            "[planner]\nrate_hz = 200\n[bridge]\nmode = \"position\"\n",
+            "bridge.command_timeout_ms",
+            vec!["one planner period", "5.00 ms"],
+        ),
+        (
+            "[torque]\nstale_after_ms = 5\n[bridge]\nbus = \"ideal\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
+            "torque.stale_after_ms",
+            vec!["not longer than one bridge cycle", "10.00 ms"],
+        ),
+    ] {
+        let e = parse(&format!("robot = \"a\"\n{body}")).unwrap_err();
+        assert!(e.contains(&format!("`{key}`")), "{body}: {e}");
+        for n in needles {
+            assert!(e.contains(n), "{body}: `{n}` missing from {e}");
+        }
+    }
+    // what the bus carries is accepted
+    parse("robot = \"a\"\n[bridge]\nbus = \"sim://?baud=115200\"\nrate_hz = 100\ncommand_timeout_ms = 10\n")
+        .unwrap();
 }

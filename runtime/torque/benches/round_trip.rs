@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ControlMode, JointReactions, JointState, TorqueCommand, keys};
-use tellegen_torque::{Controller, Gains};
+use tellegen_torque::{ControlLaw, Controller, Gains};
 use tellegen_transport::{
     Local, Node, RobotId, Source, TransportConfig, ZenohConfig, free_tcp_endpoint, router,
 };
@@ -37,7 +37,7 @@ async fn answer(node: &Node) {
     )
     .unwrap();
     let gains = Gains::critically_damped(3, 30.0);
-    let mut controller = Controller::new(model, gains, ControlMode::ComputedTorque).unwrap();
+    let mut controller = Controller::new(model, gains, ControlLaw::ComputedTorque).unwrap();
     let states = node
         .subscriber::<JointState>(&keys::joint_state(&robot))
         .await

@@ -1,9 +1,7 @@
 //! The control law, free of IO.
 
+use crate::{ControlLaw, Error, Result};
 use tellegen_dynamics::{Data, Model, joint_reactions};
-use tellegen_msgs::ControlMode;
-
-use crate::{Error, Result};
 
 /// Diagonal PD gains of the computed-torque law [1/s^2, 1/s].
 #[derive(Debug, Clone, PartialEq)]
@@ -28,17 +26,17 @@ pub struct Controller {
     model: Model,
     data: Data,
     gains: Gains,
-    mode: ControlMode,
+    law: ControlLaw,
     accel: Vec<f64>,
     tau: Vec<f64>,
     reactions: Vec<[f64; 6]>,
 }
 
 impl Controller {
-    pub fn new(model: Model, gains: Gains, mode: ControlMode) -> Result<Self> {
+    pub fn new(model: Model, gains: Gains, law: ControlLaw) -> Result<Self> {
         let n = model.nv();
         if gains.kp.len() != n || gains.kd.len() != n {
-            return Err(Error::Config(format!(
+            return Err(Error::Gains(format!(
                 "gains for {} / {} joints, the model has {n}",
                 gains.kp.len(),
                 gains.kd.len()
@@ -50,7 +48,7 @@ impl Controller {
             .chain(&gains.kd)
             .find(|g| !(g.is_finite() && **g >= 0.0))
         {
-            return Err(Error::Config(format!(
+            return Err(Error::Gains(format!(
                 "gain {g} must be finite and non-negative"
             )));
         }
@@ -59,7 +57,7 @@ impl Controller {
             model,
             data,
             gains,
-            mode,
+            law,
             accel: vec![0.0; n],
             tau: vec![0.0; n],
             reactions: vec![[0.0; 6]; n],
@@ -70,8 +68,8 @@ impl Controller {
         &self.model
     }
 
-    pub fn mode(&self) -> ControlMode {
-        self.mode
+    pub fn law(&self) -> ControlLaw {
+        self.law
     }
 
     /// Torques for the measured `(q, qd)` and the desired `(q_d, qd_d, qdd_d)`; the joint reactions
@@ -84,12 +82,12 @@ impl Controller {
         qd_d: &[f64],
         qdd_d: &[f64],
     ) -> Result<&[f64]> {
-        let (pq, pqd) = match self.mode {
-            ControlMode::Feedforward => {
+        let (pq, pqd) = match self.law {
+            ControlLaw::Feedforward => {
                 self.accel.copy_from_slice(qdd_d);
                 (q_d, qd_d)
             }
-            ControlMode::ComputedTorque | ControlMode::Hold => {
+            ControlLaw::ComputedTorque => {
                 for i in 0..self.model.nv() {
                     self.accel[i] = qdd_d[i]
                         + self.gains.kp[i] * (q_d[i] - q[i])

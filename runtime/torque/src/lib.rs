@@ -14,9 +14,11 @@
 
 mod control;
 mod process;
+mod settings;
 
 pub use control::{Controller, Gains};
 pub use process::{LoopStats, TorqueConfig, run};
+pub use settings::{ControlLaw, TorqueSettings};
 
 /// Errors of the torque process.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +27,10 @@ pub enum Error {
     Dynamics(#[from] tellegen_dynamics::Error),
     #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
+    #[error(transparent)]
+    Setting(#[from] tellegen_transport::setting::Invalid),
+    #[error("gains: {0}")]
+    Gains(String),
     #[error("invalid configuration: {0}")]
     Config(String),
 }

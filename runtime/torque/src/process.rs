@@ -7,7 +7,7 @@
 use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
@@ -15,7 +15,7 @@ use tellegen_msgs::{
 };
 use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
 
-use crate::{Controller, Error, Gains, Result};
+use crate::{Controller, Error, Result, TorqueSettings};
 
 /// Everything the torque process needs.
 #[derive(Debug, Clone)]
@@ -24,35 +24,9 @@ pub struct TorqueConfig {
     pub instance: u16,
     /// A validated model (loading refuses invalid files, so the process never starts with one).
     pub model: Model,
-    pub rate_hz: f64,
-    pub mode: ControlMode,
-    pub gains: Gains,
-    /// No joint state newer than this: stop commanding. No setpoint newer than this: hold the
-    /// pose measured then.
-    pub stale_after: Duration,
-    /// Run the loop thread under `SCHED_FIFO` (a warning, not an error, where not permitted).
-    pub realtime: bool,
+    /// The set file's `[torque]`.
+    pub settings: TorqueSettings,
     pub transport: TransportConfig,
-}
-
-impl TorqueConfig {
-    fn check(&self) -> Result<()> {
-        if !(self.rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.rate_hz)) {
-            return Err(Error::Config(format!(
-                "rate_hz = {}: must be within 1..=10000",
-                self.rate_hz
-            )));
-        }
-        if self.stale_after.is_zero() {
-            return Err(Error::Config("stale_after must be positive".into()));
-        }
-        if self.mode == ControlMode::Hold {
-            return Err(Error::Config(
-                "mode must be computed-torque or feedforward".into(),
-            ));
-        }
-        Ok(())
-    }
 }
 
 /// What the loop did (returned at shutdown, and summarised in the heartbeats).
@@ -85,8 +59,9 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// Run the torque process until `shutdown` completes.
 pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Result<LoopStats> {
-    config.check()?;
-    let controller = Controller::new(config.model.clone(), config.gains.clone(), config.mode)?;
+    let t = &config.settings;
+    t.validate(&config.model)?;
+    let controller = Controller::new(config.model.clone(), t.gains(config.model.nv()), t.mode)?;
     let robot = config.robot.clone();
     let node = Node::open(
         &config.transport,
@@ -95,7 +70,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?
-    .with_realtime_readers(config.realtime);
+    .with_realtime_readers(config.settings.realtime);
     let ports = Ports {
         states: node
             .subscriber::<JointState>(&keys::joint_state(&robot))
@@ -108,7 +83,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             .await?,
         stamp: node.stamp(),
     };
-    tracing::info!(robot = %robot, rate_hz = config.rate_hz, mode = ?config.mode, "torque process running");
+    tracing::info!(robot = %robot, rate_hz = config.settings.rate_hz, mode = ?config.settings.mode, "torque process running");
     let stop = Arc::new(AtomicBool::new(false));
     let (done_tx, done_rx) = tokio::sync::oneshot::channel();
     let thread = {
@@ -154,9 +129,11 @@ fn control_loop(
     ports: &Ports,
     stop: &AtomicBool,
 ) -> Result<LoopStats> {
-    tellegen_transport::realtime::promote_or_warn(config.realtime, "torque loop");
+    let settings = &config.settings;
+    tellegen_transport::realtime::promote_or_warn(settings.realtime, "torque loop");
     let n = config.model.nv();
-    let period = Duration::from_secs_f64(1.0 / config.rate_hz);
+    let period = settings.period();
+    let stale_after = settings.stale_after();
     let mut clock = Deadlines::new(period);
     let mut stats = LoopStats::default();
     let mut work = Vec::with_capacity(1 << 16);
@@ -212,7 +189,7 @@ fn control_loop(
         }
         let fresh = state
             .as_ref()
-            .filter(|(_, t)| start.duration_since(*t) <= config.stale_after);
+            .filter(|(_, t)| start.duration_since(*t) <= stale_after);
         let Some((s, _)) = fresh else {
             stats.stale_cycles += 1;
             if !stale_reported {
@@ -221,7 +198,7 @@ fn control_loop(
                     Some((_, t)) => format!(
                         "no joint state for {:.1} ms (limit {:.1} ms)",
                         start.duration_since(*t).as_secs_f64() * 1e3,
-                        config.stale_after.as_secs_f64() * 1e3
+                        stale_after.as_secs_f64() * 1e3
                     ),
                 };
                 tracing::warn!("not commanding: {why}");
@@ -236,13 +213,13 @@ fn control_loop(
         }
         let planned = setpoint
             .as_ref()
-            .filter(|(_, t)| start.duration_since(*t) <= config.stale_after);
+            .filter(|(_, t)| start.duration_since(*t) <= stale_after);
         match (planned, &setpoint) {
             (None, Some((_, t))) if !planner_lost => {
                 tracing::warn!(
                     "no setpoint for {:.1} ms (limit {:.1} ms): holding the measured pose",
                     start.duration_since(*t).as_secs_f64() * 1e3,
-                    config.stale_after.as_secs_f64() * 1e3
+                    stale_after.as_secs_f64() * 1e3
                 );
                 planner_lost = true;
             }
@@ -255,7 +232,7 @@ fn control_loop(
         let (q_d, qd_d, qdd_d, mode) = match planned {
             Some((sp, _)) => {
                 hold = None;
-                (&sp.q, &sp.qd, &sp.qdd, config.mode)
+                (&sp.q, &sp.qd, &sp.qdd, settings.mode.into())
             }
             None => (
                 &*hold.get_or_insert_with(|| s.q.clone()),
@@ -285,15 +262,15 @@ fn control_loop(
         work.push(us);
         if stats
             .cycles
-            .is_multiple_of((config.rate_hz.round() as u64).max(1))
+            .is_multiple_of((settings.rate_hz.round() as u64).max(1))
         {
             // the last second's cycles only: sorting the whole run would stall the loop
-            let from = work.len().saturating_sub(config.rate_hz.round() as usize);
+            let from = work.len().saturating_sub(settings.rate_hz.round() as usize);
             let mut sorted = work[from..].to_vec();
             sorted.sort_by(f64::total_cmp);
             ports.heartbeat.put_now(&Heartbeat {
                 header: ports.stamp.header(ports.heartbeat.next_seq()),
-                rate_hz: config.rate_hz,
+                rate_hz: settings.rate_hz,
                 overruns: stats.overruns,
                 loop_p99_us: percentile(&sorted, 0.99),
             })?;

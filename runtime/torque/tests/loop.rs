@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ControlMode, JointState, Setpoint, TorqueCommand, keys};
-use tellegen_torque::{Controller, Gains, TorqueConfig, run};
+use tellegen_torque::{ControlLaw, Controller, Gains, TorqueConfig, TorqueSettings, run};
 use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 fn paper_arm() -> tellegen_dynamics::Model {
@@ -30,11 +30,13 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
         robot: robot.clone(),
         instance: 0,
         model: paper_arm(),
-        rate_hz: 200.0,
-        mode: ControlMode::ComputedTorque,
-        gains: gains.clone(),
-        stale_after: stale,
-        realtime: false,
+        settings: TorqueSettings {
+            rate_hz: 200.0,
+            mode: ControlLaw::ComputedTorque,
+            omega: 20.0,
+            stale_after_ms: stale.as_secs_f64() * 1e3,
+            realtime: false,
+        },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -88,7 +90,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     })
     .await
     .expect("a torque command");
-    let mut reference = Controller::new(paper_arm(), gains, ControlMode::ComputedTorque).unwrap();
+    let mut reference = Controller::new(paper_arm(), gains, ControlLaw::ComputedTorque).unwrap();
     let want = reference.command(&q, &qd, &sp.q, &sp.qd, &sp.qdd).unwrap();
     for (a, b) in got.tau.iter().zip(want) {
         assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", got.tau);
@@ -151,45 +153,32 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_configurations_are_refused() {
     let robot = RobotId::new("arm1").unwrap();
-    let base = TorqueConfig {
+    let config = TorqueConfig {
         robot,
         instance: 0,
         model: paper_arm(),
-        rate_hz: 500.0,
-        mode: ControlMode::ComputedTorque,
-        gains: Gains::critically_damped(3, 20.0),
-        stale_after: Duration::from_millis(6),
-        realtime: false,
+        settings: TorqueSettings {
+            rate_hz: 0.0,
+            realtime: false,
+            ..TorqueSettings::default()
+        },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
     };
-    let mut c = base.clone();
-    c.rate_hz = 0.0;
-    assert!(
-        run(c, async {})
-            .await
-            .unwrap_err()
-            .to_string()
-            .contains("rate_hz = 0")
-    );
-    let mut c = base.clone();
-    c.gains = Gains {
-        kp: vec![1.0; 2],
-        kd: vec![1.0; 3],
-    };
-    assert!(
-        run(c, async {})
-            .await
-            .unwrap_err()
-            .to_string()
-            .contains("2 / 3 joints")
-    );
-    let mut c = base;
-    c.gains.kd[1] = f64::NAN;
-    assert!(
-        run(c, async {})
-            .await
-            .unwrap_err()
-            .to_string()
-            .contains("NaN")
-    );
+    let e = run(config, async {}).await.unwrap_err().to_string();
+    assert!(e.contains("`torque.rate_hz`: 0 is out of range"), "{e}");
+    let law = ControlLaw::ComputedTorque;
+    let e = Controller::new(
+        paper_arm(),
+        Gains {
+            kp: vec![1.0; 2],
+            kd: vec![1.0; 3],
+        },
+        law,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("2 / 3 joints"), "{e}");
+    let mut gains = Gains::critically_damped(3, 20.0);
+    gains.kd[1] = f64::NAN;
+    let e = Controller::new(paper_arm(), gains, law).unwrap_err();
+    assert!(e.to_string().contains("NaN"), "{e}");
 }

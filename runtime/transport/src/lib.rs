@@ -16,6 +16,7 @@ mod node;
 pub mod pki;
 pub mod realtime;
 pub mod router;
+pub mod setting;
 mod ticker;
 
 pub use config::{

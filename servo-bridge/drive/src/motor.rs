@@ -50,17 +50,30 @@ impl Motor {
 }
 
 /// How joint `i` of the model is driven: which servo, in which sense, from which zero, through
-/// which extra gear.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// which extra gear (a set file's `[[bridge.servo]]` table; every key but `id` defaults to the
+/// servo driving the joint directly, 0 at its centre).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JointServo {
     /// Servo id on the bus (0..=253).
     pub id: u8,
     /// +1 or -1: the servo's positive sense along the joint's.
+    #[serde(default = "one")]
     pub direction: f64,
     /// Calibrated position at joint coordinate 0 [counts].
+    #[serde(default = "centre")]
     pub zero_counts: f64,
     /// Servo revolutions per joint revolution (1 = the servo horn is the joint).
+    #[serde(default = "one")]
     pub gear: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn centre() -> f64 {
+    f64::from(tellegen_herkulex::units::CENTRE_COUNTS)
 }
 
 impl JointServo {
@@ -68,10 +81,31 @@ impl JointServo {
     pub fn direct(id: u8) -> JointServo {
         JointServo {
             id,
-            direction: 1.0,
-            zero_counts: f64::from(tellegen_herkulex::units::CENTRE_COUNTS),
-            gear: 1.0,
+            direction: one(),
+            zero_counts: centre(),
+            gear: one(),
         }
+    }
+
+    /// What is wrong with this mapping, if anything: `(key, message)`.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if self.id > tellegen_herkulex::packet::MAX_ID {
+            return Err(("id", format!("{} is not a servo id 0..=253", self.id)));
+        }
+        if self.direction != 1.0 && self.direction != -1.0 {
+            return Err(("direction", format!("{} is not 1 or -1", self.direction)));
+        }
+        let max = f64::from(tellegen_herkulex::units::MAX_COUNTS);
+        if !(self.zero_counts.is_finite() && (0.0..=max).contains(&self.zero_counts)) {
+            return Err((
+                "zero_counts",
+                format!("{} is out of range 0..={max}", self.zero_counts),
+            ));
+        }
+        if !(self.gear.is_finite() && self.gear.abs() >= 1e-3) {
+            return Err(("gear", format!("{} is not a gear ratio", self.gear)));
+        }
+        Ok(())
     }
 
     /// Servo shaft angle from the centre [rad] of joint coordinate `q`.

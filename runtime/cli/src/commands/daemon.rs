@@ -1,6 +1,7 @@
 //! The daemon set's subcommands: `up` (the launcher), `bridge`, `torque`, `planner` (one process
-//! each), and `move` (a task from the command line). All read the same set file
-//! (`--config`, default: the embedded simulated set) and share the connection flags.
+//! each), `move` (a task from the command line) and `estop`. All read the same set file
+//! (`--config`, default: the embedded simulated set; `main` parses it once) and share the
+//! connection flags.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -36,9 +37,9 @@ fn parse_robot(s: &str) -> Result<RobotId, String> {
 }
 
 impl Remote {
-    /// The set, for its one robot.
-    fn set(&self) -> Result<SetConfig> {
-        let mut sets = self.sets()?;
+    /// The set, for its one robot (`--robot` in place of the file's).
+    fn one(&self, set: SetConfig) -> Result<SetConfig> {
+        let mut sets = self.sets(set);
         match sets.pop() {
             Some(one) if sets.is_empty() => Ok(one),
             _ => bail!("--robot given more than once: only the planner drives several robots"),
@@ -46,35 +47,38 @@ impl Remote {
     }
 
     /// The set once per robot of `--robot` (the set file's own robot without it).
-    fn sets(&self) -> Result<Vec<SetConfig>> {
-        let set = SetConfig::load_or_sim(self.config.as_deref())?;
+    fn sets(&self, set: SetConfig) -> Vec<SetConfig> {
         if self.robots.is_empty() {
-            return Ok(vec![set]);
+            return vec![set];
         }
-        Ok(self
-            .robots
+        self.robots
             .iter()
             .map(|r| SetConfig {
                 robot: r.clone(),
                 ..set.clone()
             })
-            .collect())
+            .collect()
     }
 
     /// For a command-line client of a running set in `role` (its default identity): the set
     /// and a Zenoh-only transport that connects to it.
-    pub(crate) fn client(&self, role: &str) -> Result<(SetConfig, TransportConfig)> {
-        self.client_listening(&[], role)
+    pub(crate) fn client(
+        &self,
+        set: SetConfig,
+        role: &str,
+    ) -> Result<(SetConfig, TransportConfig)> {
+        self.client_listening(set, &[], role)
     }
 
     /// [`Remote::client`], also listening on `listen` (then `--connect` may be left out: others
     /// connect to it).
     fn client_listening(
         &self,
+        set: SetConfig,
         listen: &[String],
         role: &str,
     ) -> Result<(SetConfig, TransportConfig)> {
-        let set = self.set()?;
+        let set = self.one(set)?;
         let mut transport = set.transport.clone();
         transport.zenoh.identity = Some(self.identity.as_deref().unwrap_or(role).to_owned());
         // where the set file has the set listen, a client connects (unless told where)
@@ -106,14 +110,19 @@ pub struct Conn {
 }
 
 impl Conn {
-    fn set(&self) -> Result<SetConfig> {
-        self.remote.set()
+    /// The set file given, if any (`main` reads it).
+    pub(crate) fn config(&self) -> Option<&std::path::Path> {
+        self.remote.config.as_deref()
     }
 
     /// A client of a running set in `role` ([`Remote::client`]) that also listens where
     /// `--listen` says.
-    pub(crate) fn remote(&self, role: &str) -> Result<(SetConfig, TransportConfig)> {
-        self.remote.client_listening(&self.listen, role)
+    pub(crate) fn remote(
+        &self,
+        set: SetConfig,
+        role: &str,
+    ) -> Result<(SetConfig, TransportConfig)> {
+        self.remote.client_listening(set, &self.listen, role)
     }
 
     /// The set's transport with the flags applied.
@@ -159,12 +168,12 @@ where
 #[derive(clap::Args, Debug)]
 pub struct ProcessArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
 }
 
-pub fn bridge(a: ProcessArgs) -> Result<()> {
+pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
-    let set = a.conn.set()?;
+    let set = a.conn.remote.one(set)?;
     let config = set.bridge_config(a.conn.transport(&set));
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
     println!(
@@ -179,9 +188,9 @@ pub fn bridge(a: ProcessArgs) -> Result<()> {
     Ok(())
 }
 
-pub fn torque(a: ProcessArgs) -> Result<()> {
+pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
-    let set = a.conn.set()?;
+    let set = a.conn.remote.one(set)?;
     let config = set.torque_config(a.conn.transport(&set));
     let s = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
     println!(
@@ -201,10 +210,10 @@ pub fn torque(a: ProcessArgs) -> Result<()> {
 }
 
 /// One planner per robot of `--robot`, in this one process, stopped together.
-pub fn planner(a: ProcessArgs) -> Result<()> {
+pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let mut configs = Vec::new();
-    for (i, set) in a.conn.remote.sets()?.iter().enumerate() {
+    for (i, set) in a.conn.remote.sets(set).iter().enumerate() {
         let mut transport = a.conn.transport(set);
         // one session per robot, and an endpoint takes one listener: the first listens where
         // told, the others on free ports like it (peers find them by gossip)
@@ -253,7 +262,7 @@ pub fn planner(a: ProcessArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct UpArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Use the embedded simulated set (the default when no --config is given).
     #[arg(long, conflicts_with = "config")]
     sim: bool,
@@ -273,8 +282,8 @@ fn parse_role(s: &str) -> Result<Role, String> {
     Role::from_name(s).ok_or_else(|| format!("unknown process `{s}` (bridge, torque or planner)"))
 }
 
-pub fn up(a: UpArgs) -> Result<()> {
-    let mut set = a.conn.set()?;
+pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
+    let mut set = a.conn.remote.one(set)?;
     set.transport = a.conn.transport(&set);
     let exe = std::env::current_exe().context("locating the tellegen executable")?;
     // the children read the same file; the flags that changed the set are passed on
@@ -358,7 +367,7 @@ pub fn up(a: UpArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct MoveArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Gripper goal `x,y` in mm (plane of motion).
     #[arg(long, value_parser = super::parse_list::<2>, allow_hyphen_values = true, conflicts_with = "joints")]
     to: Option<[f64; 2]>,
@@ -397,8 +406,8 @@ fn parse_duration(s: &str) -> Result<f64, String> {
     Ok(v * scale)
 }
 
-pub fn move_(a: MoveArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote("cli")?;
+pub fn move_(a: MoveArgs, set: SetConfig) -> Result<()> {
+    let (set, transport) = a.conn.remote(set, "cli")?;
     let task = match (a.to, a.point, a.joints) {
         (Some([x, y]), None, None) => Task::MoveTo {
             x: x * 1e-3,
@@ -469,7 +478,7 @@ pub fn move_(a: MoveArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct EStopArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Release the e-stop instead of engaging it.
     #[arg(long)]
     release: bool,
@@ -488,8 +497,8 @@ const ESTOP_REPEAT: Duration = Duration::from_millis(100);
 /// Engage (or release) the e-stop: the bridge brakes until it is released. Succeeds only once
 /// the bridge's actuator state shows it, so an e-stop that was refused (the access control) or
 /// lost is an error, not a silent success.
-pub fn estop(a: EStopArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote("cli")?;
+pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
+    let (set, transport) = a.conn.remote(set, "cli")?;
     let robot = set.robot.clone();
     let what = if a.release { "released" } else { "engaged" };
     serve(|_stop| async move {

@@ -27,9 +27,6 @@ pub struct ModelArgs {
     pub allow_degenerate_bodies: bool,
 }
 
-/// The paper's arm, embedded so that the commands work from any directory.
-pub const PAPER_ARM_TOML: &str = include_str!("../../../../models/paper-arm.toml");
-
 impl ModelArgs {
     pub fn validation(&self) -> Validation {
         Validation {
@@ -42,9 +39,8 @@ impl ModelArgs {
         match &self.model {
             Some(p) => load_model(p, self.validation())
                 .with_context(|| format!("loading model {}", p.display())),
-            None => Ok(tellegen_dynamics::load::dh::from_str(
-                PAPER_ARM_TOML,
-                "models/paper-arm.toml (built in)",
+            None => Ok(tellegen_dynamics::load::builtin(
+                "paper-arm",
                 self.validation(),
             )?),
         }

@@ -7,6 +7,8 @@ use anyhow::{Context, Result};
 use tellegen_dashboards::{mirror, plots, record, recording, replay, top, web};
 use tellegen_msgs::keys;
 
+use tellegen_launch::SetConfig;
+
 use super::daemon::{Conn, Remote, serve};
 
 /// What the monitors subscribe to: the monitoring keys of one robot (or all) and its torque
@@ -23,7 +25,7 @@ fn watched(robot: Option<&keys::RobotId>) -> Vec<String> {
 #[derive(clap::Args, Debug)]
 pub struct RecordArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Output file.
     #[arg(long, short = 'o', value_name = "FILE")]
     output: PathBuf,
@@ -35,8 +37,8 @@ pub struct RecordArgs {
     flush_ms: u64,
 }
 
-pub fn record(a: RecordArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote("monitor")?;
+pub fn record(a: RecordArgs, set: SetConfig) -> Result<()> {
+    let (set, transport) = a.conn.remote(set, "monitor")?;
     let keys = if a.keys.is_empty() {
         watched(Some(&set.robot))
     } else {
@@ -68,7 +70,7 @@ pub fn record(a: RecordArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct ReplayArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// The recording.
     input: PathBuf,
     /// Speed factor (2 = twice as fast).
@@ -85,7 +87,7 @@ pub struct ReplayArgs {
     wait: f64,
 }
 
-pub fn replay(a: ReplayArgs) -> Result<()> {
+pub fn replay(a: ReplayArgs, set: SetConfig) -> Result<()> {
     anyhow::ensure!(
         a.speed.is_finite() && a.speed > 0.0,
         "--speed {}: must be a positive number",
@@ -96,7 +98,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         "--wait {}: must be a number of seconds",
         a.wait
     );
-    let (_, transport) = a.conn.remote("replay")?;
+    let (_, transport) = a.conn.remote(set, "replay")?;
     let config = replay::ReplayConfig {
         zenoh: transport.zenoh,
         input: a.input.clone(),
@@ -172,7 +174,7 @@ pub fn plot(a: PlotArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct TopArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Every robot on the network, not only the set's.
     #[arg(long)]
     all_robots: bool,
@@ -186,8 +188,8 @@ pub struct TopArgs {
     height: u16,
 }
 
-pub fn top(a: TopArgs) -> Result<()> {
-    let (set, transport) = a.conn.remote("monitor")?;
+pub fn top(a: TopArgs, set: SetConfig) -> Result<()> {
+    let (set, transport) = a.conn.remote(set, "monitor")?;
     let robot = (!a.all_robots).then_some(&set.robot);
     let config = top::TopConfig {
         zenoh: transport.zenoh,
@@ -214,19 +216,19 @@ pub fn top(a: TopArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct MirrorArgs {
     #[command(flatten)]
-    conn: Conn,
+    pub(crate) conn: Conn,
     /// Most messages per second and key.
     #[arg(long, default_value_t = 10.0)]
     rate: f64,
 }
 
-pub fn mirror(a: MirrorArgs) -> Result<()> {
+pub fn mirror(a: MirrorArgs, set: SetConfig) -> Result<()> {
     anyhow::ensure!(
         a.rate.is_finite() && a.rate > 0.0,
         "--rate {}: must be a positive number",
         a.rate
     );
-    let (set, mut transport) = a.conn.remote("mirror")?;
+    let (set, mut transport) = a.conn.remote(set, "mirror")?;
     // Zenoh peers do not forward for each other: clients reach the mirror directly, so it
     // listens (loopback, an ephemeral port, unless --listen says otherwise)
     if transport.zenoh.listen.is_empty() {
@@ -258,7 +260,7 @@ pub fn mirror(a: MirrorArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct DashboardArgs {
     #[command(flatten)]
-    remote: Remote,
+    pub(crate) remote: Remote,
     /// Address of the web server (loopback by default; `0.0.0.0:8080` serves the network).
     #[arg(long, default_value = "127.0.0.1:8080")]
     listen: std::net::SocketAddr,
@@ -267,13 +269,13 @@ pub struct DashboardArgs {
     rate: f64,
 }
 
-pub fn dashboard(a: DashboardArgs) -> Result<()> {
+pub fn dashboard(a: DashboardArgs, set: SetConfig) -> Result<()> {
     anyhow::ensure!(
         a.rate.is_finite() && (0.5..=100.0).contains(&a.rate),
         "--rate {}: must be between 0.5 and 100 frames per second",
         a.rate
     );
-    let (set, transport) = a.remote.client("monitor")?;
+    let (set, transport) = a.remote.client(set, "monitor")?;
     let robot = set.robot.clone();
     let config = web::DashboardConfig {
         zenoh: transport.zenoh,

@@ -13,7 +13,7 @@ pub struct Args {
     /// Set file (TOML): its [zenoh] tls, access_control and listen. Default: the embedded
     /// simulated set.
     #[arg(long, value_name = "FILE")]
-    config: Option<std::path::PathBuf>,
+    pub(crate) config: Option<std::path::PathBuf>,
     /// Endpoint to listen on (repeatable), e.g. tcp/192.168.1.20:7447; replaces the set file's.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
@@ -25,8 +25,7 @@ pub struct Args {
     identity: Option<String>,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    let set = SetConfig::load_or_sim(a.config.as_deref())?;
+pub fn run(a: Args, set: SetConfig) -> Result<()> {
     let mut zenoh = set.transport.zenoh;
     if !a.listen.is_empty() {
         zenoh.listen = a.listen;

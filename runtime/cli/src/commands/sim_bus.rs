@@ -18,24 +18,24 @@ pub struct Args {
     pty: bool,
     /// Set file (model, `[[bridge.servo]]` mapping, initial pose); default: the built-in set.
     #[arg(long)]
-    config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// The simulated bus, instead of the set's `bridge.bus`: `sim://?baud=115200&corrupt=0.01`.
     #[arg(long)]
     bus: Option<String>,
 }
 
-pub fn run(a: Args) -> Result<()> {
+pub fn run(a: Args, set: SetConfig) -> Result<()> {
     if !a.pty {
         bail!("sim-bus: say how to expose the bus: --pty");
     }
-    let set = SetConfig::load_or_sim(a.config.as_deref())?;
     let bus = match &a.bus {
         Some(url) => url.parse::<Bus>()?,
-        None => set.bus.clone(),
+        None => set.bridge.bus.clone(),
     };
+    let joints = set.joints();
     let arm = BusArm {
         model: &set.model,
-        joints: &set.joints,
+        joints: &joints,
         q0: &set.q0,
         physics_hz: set.bridge.physics_hz,
         brake_damping: set.bridge.brake_damping,
@@ -47,7 +47,7 @@ pub fn run(a: Args) -> Result<()> {
     let OpenBus::Sim(sim) = open_bus(&bus, &arm)? else {
         unreachable!("a sim:// bus opens as the simulated bus")
     };
-    let mapped: Vec<u8> = set.joints.iter().map(|j| j.id).collect();
+    let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
     let pty = PtyBus::serve(*sim).context("opening a pseudo-terminal")?;
     println!(
         "sim-bus: {} servos (ids {mapped:?}) at {baud} baud on {}",

@@ -17,6 +17,25 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use crate::error::{Error, Result};
 use crate::model::{Model, Validation};
 
+/// The models built into the crate, so that a program works from any directory: `(name, where
+/// it comes from, DH table)`.
+const BUILTIN: [(&str, &str, &str); 1] = [(
+    "paper-arm",
+    "models/paper-arm.toml (built in)",
+    include_str!("../../../../models/paper-arm.toml"),
+)];
+
+/// The built-in model `name`: `paper-arm`, the paper's 3-DoF arm (Table 1).
+pub fn builtin(name: &str, validation: Validation) -> Result<Model> {
+    match BUILTIN.iter().find(|(n, ..)| *n == name) {
+        Some((_, source, text)) => dh::from_str(text, source, validation),
+        None => Err(Error::UnknownBuiltin {
+            name: name.to_owned(),
+            known: BUILTIN.map(|(n, ..)| n).join(", "),
+        }),
+    }
+}
+
 /// Load a model file, choosing the format by extension.
 pub fn load_model(path: &Path, validation: Validation) -> Result<Model> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {

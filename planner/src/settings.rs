@@ -1,0 +1,53 @@
+//! The `[planner]` section of a set file: the planner process's settings, their defaults (stated
+//! once, here; `configs/sim.toml` documents them and a test holds the two equal) and their checks.
+
+use std::time::Duration;
+
+use serde::Deserialize;
+use tellegen_dynamics::Model;
+use tellegen_transport::setting::{Invalid, in_range};
+
+/// `[planner]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSettings {
+    /// Setpoint rate [Hz].
+    pub rate_hz: f64,
+    /// Largest joint error at which a task counts as completed [rad or m].
+    pub settle_tolerance: f64,
+    /// How long after the planned end the joints may take to settle [s].
+    pub settle_timeout_s: f64,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings {
+            rate_hz: 500.0,
+            settle_tolerance: 0.01,
+            settle_timeout_s: 2.0,
+        }
+    }
+}
+
+impl PlannerSettings {
+    /// Every key within its range.
+    pub fn validate(&self, _model: &Model) -> Result<(), Invalid> {
+        in_range("planner.rate_hz", self.rate_hz, 1.0, 10_000.0)?;
+        in_range("planner.settle_tolerance", self.settle_tolerance, 1e-9, 1.0)?;
+        in_range(
+            "planner.settle_timeout_s",
+            self.settle_timeout_s,
+            0.0,
+            3600.0,
+        )
+    }
+
+    /// One setpoint period.
+    pub fn period(&self) -> Duration {
+        Duration::from_secs_f64(1.0 / self.rate_hz)
+    }
+
+    pub fn settle_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.settle_timeout_s)
+    }
+}

@@ -1,0 +1,185 @@
+//! The `[bridge]` section of a set file: the bridge's settings, their defaults (stated once,
+//! here; `configs/sim.toml` documents them and a test holds the two equal) and their checks,
+//! those of keys that only make sense together (the rate against the bus, the servos against
+//! the model) included.
+
+use std::time::Duration;
+
+use serde::Deserialize;
+use tellegen_drive::JointServo;
+use tellegen_dynamics::Model;
+use tellegen_sim_bus::SimBusConfig;
+use tellegen_transport::setting::{Invalid, in_range};
+
+use crate::actuators::{SafeState, worst_cycle_wire_time};
+use crate::bus::Bus;
+
+/// What the bridge follows (`bridge.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Torque commands of the torque process (through the motor model on a servo bus).
+    #[default]
+    Torque,
+    /// The planner's setpoints as goal positions (servo buses only).
+    Position,
+}
+
+/// `[bridge]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeSettings {
+    /// The bus, by URL ([`Bus`]).
+    pub bus: Bus,
+    pub mode: Mode,
+    /// Cycle rate [Hz]: on a servo bus one cycle reads every servo's position and writes one
+    /// S_JOG, so the bus's baud rate bounds it ([`BridgeSettings::validate`]).
+    pub rate_hz: f64,
+    /// Integration rate of a simulated arm and its servo drives [Hz].
+    pub physics_hz: f64,
+    /// A command older than this [ms] from its arrival puts the actuators in the safe state.
+    pub command_timeout_ms: f64,
+    /// Brake damping `b` of the ideal arm's safe state `T = -b q'` [N m s/rad or N s/m].
+    pub brake_damping: f64,
+    pub safe_state: SafeState,
+    /// Clear standing servo status errors at start-up (otherwise a servo with one refuses the
+    /// start).
+    pub clear_errors: bool,
+    /// Discount per cycle of the alpha-beta velocity tracker on a servo bus (0..1: larger is
+    /// smoother and slower).
+    pub velocity_filter: f64,
+    /// The divisor the servo firmware applies to its position controller's gains, `PWM = (Kp e +
+    /// Kd e' + FF1 v) / scale`: position mode writes the velocity feedforward FF1 from it. Not in
+    /// the HerkuleX manual: 16 is the simulated servos' controller model, unverified on a real
+    /// DRS-0101 (a calibration: measure it there).
+    pub position_gain_scale: f64,
+    /// Joint i is driven by `servo[i]` (`[[bridge.servo]]`); without it servo i+1 drives joint i
+    /// directly.
+    pub servo: Option<Vec<JointServo>>,
+    /// The initial pose of a simulated arm [rad or m]; without it the set's task start decides.
+    pub q0: Option<Vec<f64>>,
+    /// Run the actuator thread under `SCHED_FIFO` where permitted (else a warning).
+    pub realtime: bool,
+}
+
+impl Default for BridgeSettings {
+    fn default() -> Self {
+        BridgeSettings {
+            bus: Bus::Sim(SimBusConfig {
+                baud: 666_666,
+                ..SimBusConfig::default()
+            }),
+            mode: Mode::Torque,
+            rate_hz: 500.0,
+            physics_hz: 1000.0,
+            command_timeout_ms: 3.0,
+            brake_damping: 0.5,
+            safe_state: SafeState::Brake,
+            clear_errors: false,
+            velocity_filter: 0.9,
+            position_gain_scale: 16.0,
+            servo: None,
+            q0: None,
+            realtime: true,
+        }
+    }
+}
+
+impl BridgeSettings {
+    /// Joint i is driven by `joints(n)[i]`: the `[[bridge.servo]]` tables, or servos 1..=n
+    /// directly.
+    pub fn joints(&self, n: usize) -> Vec<JointServo> {
+        match &self.servo {
+            Some(servos) => servos.clone(),
+            None => (1..=n as u8).map(JointServo::direct).collect(),
+        }
+    }
+
+    pub fn period(&self) -> Duration {
+        Duration::from_secs_f64(1.0 / self.rate_hz)
+    }
+
+    pub fn command_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.command_timeout_ms * 1e-3)
+    }
+
+    /// The wire time of the bridge's longest cycle on its bus (none on the ideal bus): while it
+    /// lasts the bridge cannot look at its commands.
+    pub fn bus_cycle(&self, n: usize) -> Option<Duration> {
+        self.bus.baud().map(|baud| worst_cycle_wire_time(baud, n))
+    }
+
+    /// Every key within its range, the servos mapped one per joint of `model`, and the rate one
+    /// the bus can carry.
+    pub fn validate(&self, model: &Model) -> Result<(), Invalid> {
+        let n = model.nv();
+        in_range("bridge.rate_hz", self.rate_hz, 1.0, 10_000.0)?;
+        in_range("bridge.physics_hz", self.physics_hz, 1000.0, 100_000.0)?;
+        in_range(
+            "bridge.command_timeout_ms",
+            self.command_timeout_ms,
+            0.1,
+            10_000.0,
+        )?;
+        in_range("bridge.brake_damping", self.brake_damping, 0.0, 1e6)?;
+        in_range("bridge.velocity_filter", self.velocity_filter, 0.0, 0.999)?;
+        in_range(
+            "bridge.position_gain_scale",
+            self.position_gain_scale,
+            1e-3,
+            1e6,
+        )?;
+        if let Some(servos) = &self.servo {
+            if servos.len() != n {
+                return Err(Invalid::new(
+                    "bridge.servo",
+                    format!("{} servos for the model's {n} joints", servos.len()),
+                ));
+            }
+            for (i, s) in servos.iter().enumerate() {
+                let key = |k: &str| format!("bridge.servo[{i}].{k}");
+                s.check().map_err(|(k, m)| Invalid::new(key(k), m))?;
+                if servos[..i].iter().any(|o| o.id == s.id) {
+                    return Err(Invalid::new(key("id"), format!("{} is used twice", s.id)));
+                }
+            }
+        }
+        if let Bus::Sim(sim) = &self.bus {
+            let mapped: Vec<u8> = self.joints(n).iter().map(|j| j.id).collect();
+            sim.check_ids(&mapped)
+                .map_err(|e| Invalid::new("bridge.bus", e.to_string()))?;
+        }
+        if self.bus == Bus::Ideal && self.mode == Mode::Position {
+            return Err(Invalid::new(
+                "bridge.mode",
+                "position mode needs servos (a sim:// or serial:// bus)",
+            ));
+        }
+        if let Some(q0) = &self.q0 {
+            if q0.len() != n {
+                return Err(Invalid::new(
+                    "bridge.q0",
+                    format!("{} values for the model's {n} joints", q0.len()),
+                ));
+            }
+            if let Some(x) = q0.iter().find(|x| !x.is_finite()) {
+                return Err(Invalid::new("bridge.q0", format!("{x} is not finite")));
+            }
+        }
+        if let (Some(cycle), Some(baud)) = (self.bus_cycle(n), self.bus.baud())
+            && self.period() < cycle
+        {
+            return Err(Invalid::new(
+                "bridge.rate_hz",
+                format!(
+                    "{} Hz is more than the bus carries: at {baud} baud the longest cycle of {n} servos \
+                     takes {:.2} ms on the wire, so at most {:.0} Hz",
+                    self.rate_hz,
+                    cycle.as_secs_f64() * 1e3,
+                    (1.0 / cycle.as_secs_f64()).floor()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
