@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use tellegen_drive::JointServo;
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_port::{Client, ClientConfig};
-use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoSettings, Servos};
+use tellegen_servo_bridge::actuators::{Actuation, Actuators, Reading, ServoSettings, Servos};
 use tellegen_sim_bus::{Pacing, SimBus, SimBusConfig, SimPort};
 
 fn main() {
@@ -37,9 +37,12 @@ fn main() {
         );
         let mut servos = Servos::start(client, ServoSettings::direct(3), model.clone()).unwrap();
         let tau = [0.0; 3];
+        let mut reading = Reading::default();
         // warm up, then count cycles for 3 s
         for _ in 0..50 {
-            servos.cycle(Actuation::Torque(&tau), 1e-3).unwrap();
+            servos
+                .cycle(Actuation::Torque(&tau), 1e-3, &mut reading)
+                .unwrap();
         }
         let before = servos.client().port().bus().stats();
         let t0 = Instant::now();
@@ -47,7 +50,9 @@ fn main() {
         let mut times = Vec::new();
         while t0.elapsed() < Duration::from_secs(3) {
             let t = Instant::now();
-            servos.cycle(Actuation::Torque(&tau), 1e-3).unwrap();
+            servos
+                .cycle(Actuation::Torque(&tau), 1e-3, &mut reading)
+                .unwrap();
             times.push(t.elapsed().as_secs_f64());
             cycles += 1;
         }

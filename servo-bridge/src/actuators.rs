@@ -1,6 +1,6 @@
 //! What the bridge drives, behind one trait: the ideal-actuator arm, or servos on a HerkuleX bus
-//! (real or simulated: the [`Port`] decides). Each cycle applies one [`Actuation`] and returns one
-//! [`Reading`].
+//! (real or simulated: the [`Port`] decides). Each cycle applies one [`Actuation`] and writes one
+//! [`Reading`], in place: a cycle does not allocate.
 
 use std::time::Duration;
 
@@ -8,7 +8,7 @@ use tellegen_dynamics::{Data, Model, forward_dynamics};
 use tellegen_herkulex::packet::OVERHEAD;
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts};
-use tellegen_herkulex::{BROADCAST, Jog, Request, Set, Status, StatusError};
+use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
 use tellegen_drive::{ArmSim, JointServo, Motor};
 use tellegen_port::{BusError, Client, Port};
@@ -52,6 +52,34 @@ pub struct ServoReading {
     pub torque_on: bool,
 }
 
+/// Why servos cannot follow commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// A servo's torque policy released its torque on these status errors.
+    Released { id: u8, error: StatusError },
+    /// A servo did not answer this many position reads in a row.
+    Lost { id: u8, misses: u32 },
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Released { id, error } => {
+                write!(
+                    f,
+                    "servo {id}: {error}: torque released by its torque policy"
+                )
+            }
+            Fault::Lost { id, misses } => {
+                write!(
+                    f,
+                    "servo {id}: no reply to {misses} position reads in a row"
+                )
+            }
+        }
+    }
+}
+
 /// What one cycle measured.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Reading {
@@ -61,15 +89,36 @@ pub struct Reading {
     pub qd: Vec<f64>,
     /// Per-servo condition (empty for the ideal arm).
     pub servos: Vec<ServoReading>,
-    /// Why the actuators cannot follow commands, if they cannot (a servo released torque on an
-    /// error, a servo stopped answering).
-    pub fault: Option<String>,
+    /// Why the actuators cannot follow commands, if they cannot.
+    pub fault: Option<Fault>,
+}
+
+impl Reading {
+    /// Room for `n` joints and `servos` servos, so that cycles write into it without allocating.
+    pub fn with_capacity(n: usize, servos: usize) -> Reading {
+        Reading {
+            q: Vec::with_capacity(n),
+            qd: Vec::with_capacity(n),
+            servos: Vec::with_capacity(servos),
+            fault: None,
+        }
+    }
+
+    fn set_state(&mut self, q: impl Iterator<Item = f64>, qd: impl Iterator<Item = f64>) {
+        self.q.clear();
+        self.q.extend(q);
+        self.qd.clear();
+        self.qd.extend(qd);
+    }
 }
 
 /// The actuators behind the bridge.
 pub trait Actuators: Send + std::fmt::Debug {
-    /// Apply `actuation` for the next `dt` seconds and measure.
-    fn cycle(&mut self, actuation: Actuation, dt: f64) -> Result<Reading>;
+    /// Apply `actuation` for the next `dt` seconds and measure into `reading`.
+    fn cycle(&mut self, actuation: Actuation, dt: f64, reading: &mut Reading) -> Result<()>;
+
+    /// How many servos a [`Reading`] reports (none for the ideal arm).
+    fn servos(&self) -> usize;
 }
 
 /// The simulated arm driven by ideal torque actuators; the brake is `T = -b q'`.
@@ -91,10 +140,10 @@ impl IdealArm {
 }
 
 impl Actuators for IdealArm {
-    fn cycle(&mut self, actuation: Actuation, dt: f64) -> Result<Reading> {
+    fn cycle(&mut self, actuation: Actuation, dt: f64, reading: &mut Reading) -> Result<()> {
         let b = self.brake_damping;
         let tau = match actuation {
-            Actuation::Torque(tau) => Some(tau.to_vec()),
+            Actuation::Torque(tau) => Some(tau),
             Actuation::Safe => None,
             Actuation::Position { .. } => {
                 return Err(Error::Config(
@@ -103,16 +152,22 @@ impl Actuators for IdealArm {
             }
         };
         self.arm
-            .advance(dt.min(0.1), self.max_step, |_, qd| match &tau {
-                Some(t) => t.clone(),
-                None => qd.iter().map(|v| -b * v).collect(),
+            .advance(dt.min(0.1), self.max_step, |_, qd, out| match tau {
+                Some(t) => out.copy_from_slice(t),
+                None => {
+                    for (o, v) in out.iter_mut().zip(qd) {
+                        *o = -b * v;
+                    }
+                }
             })?;
-        Ok(Reading {
-            q: self.arm.q().to_vec(),
-            qd: self.arm.qd().to_vec(),
-            servos: Vec::new(),
-            fault: None,
-        })
+        reading.set_state(self.arm.q().iter().copied(), self.arm.qd().iter().copied());
+        reading.servos.clear();
+        reading.fault = None;
+        Ok(())
+    }
+
+    fn servos(&self) -> usize {
+        0
     }
 }
 
@@ -246,6 +301,9 @@ pub struct Servos<P: Port> {
     data: Data,
     /// Joint torques the drives apply until the next jog [N m or N] (as the motor model has it).
     applied: Vec<f64>,
+    /// The tracked state, for the forward dynamics.
+    q: Vec<f64>,
+    qd: Vec<f64>,
     qdd: Vec<f64>,
 }
 
@@ -259,6 +317,8 @@ impl<P: Port> Servos<P> {
             data: Data::new(&model),
             model,
             applied: vec![0.0; n],
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
             qdd: vec![0.0; n],
             trackers: Vec::new(),
             servos: Vec::new(),
@@ -361,11 +421,7 @@ impl<P: Port> Servos<P> {
     }
 
     fn broadcast_torque(&mut self, value: u8) -> Result<()> {
-        let r = Request::Write {
-            memory: Memory::Ram,
-            addr: reg::TORQUE_CONTROL.ram.unwrap_or(52),
-            bytes: vec![value],
-        };
+        let r = Request::write(Memory::Ram, reg::TORQUE_CONTROL.ram.unwrap_or(52), &[value])?;
         self.client.transact(BROADCAST, &r)?;
         Ok(())
     }
@@ -392,14 +448,16 @@ impl<P: Port> Servos<P> {
 
     /// The joint accelerations the applied torques give at the tracked state.
     fn predicted_acceleration(&mut self) -> Result<()> {
-        let q: Vec<f64> = self.trackers.iter().map(|t| t.q).collect();
-        let qd: Vec<f64> = self.trackers.iter().map(|t| t.qd).collect();
-        let qdd = forward_dynamics(&self.model, &mut self.data, &q, &qd, &self.applied, None)?;
+        for ((q, qd), t) in self.q.iter_mut().zip(&mut self.qd).zip(&self.trackers) {
+            (*q, *qd) = (t.q, t.qd);
+        }
+        let (q, qd) = (&self.q, &self.qd);
+        let qdd = forward_dynamics(&self.model, &mut self.data, q, qd, &self.applied, None)?;
         self.qdd.copy_from_slice(qdd.as_slice());
         Ok(())
     }
 
-    fn read_states(&mut self, dt: f64) -> Result<Option<String>> {
+    fn read_states(&mut self, dt: f64) -> Result<Option<Fault>> {
         self.predicted_acceleration()?;
         let mut fault = None;
         for k in 0..self.settings.joints.len() {
@@ -420,21 +478,20 @@ impl<P: Port> Servos<P> {
                     self.servos[k].status = status;
                     let released = status.error.bits() & self.torque_policy[k];
                     if released != 0 && fault.is_none() {
-                        fault = Some(format!(
-                            "servo {}: {}: torque released by its torque policy",
-                            j.id,
-                            StatusError::from_bits_truncate(released)
-                        ));
+                        fault = Some(Fault::Released {
+                            id: j.id,
+                            error: StatusError::from_bits_truncate(released),
+                        });
                     }
                 }
                 Err(BusError::NoReply { .. }) => {
                     self.misses[k] += 1;
                     self.servos[k].failures += 1;
                     if self.misses[k] >= self.settings.lost_after && fault.is_none() {
-                        fault = Some(format!(
-                            "servo {}: no reply to {} position reads in a row",
-                            j.id, self.misses[k]
-                        ));
+                        fault = Some(Fault::Lost {
+                            id: j.id,
+                            misses: self.misses[k],
+                        });
                     }
                 }
                 Err(e) => return Err(e.into()),
@@ -503,10 +560,10 @@ impl<P: Port> Servos<P> {
             self.torque_on = true;
         }
         let max_pwm = tellegen_herkulex::units::MAX_PWM;
-        let mut jogs = Vec::with_capacity(self.settings.joints.len());
+        let mut jogs = Jogs::new();
         let mut playtime = 0;
         for (k, j) in self.settings.joints.iter().enumerate() {
-            jogs.push(match target {
+            let jog = match target {
                 Target::Torque(tau) => {
                     let omega = j.servo_speed(self.trackers[k].qd);
                     let motor = self.settings.motor;
@@ -523,7 +580,13 @@ impl<P: Port> Servos<P> {
                     let ahead = q[k] + qd[k] * f64::from(playtime) * TICK_S;
                     Jog::position(j.id, counts_from_rad(j.servo_angle(ahead))?, Set::GREEN)?
                 }
-            });
+            };
+            jogs.try_push(jog).map_err(|_| {
+                Error::Servo(format!(
+                    "{} servos do not fit one S_JOG",
+                    self.settings.joints.len()
+                ))
+            })?;
         }
         self.client
             .transact(BROADCAST, &Request::SJog { playtime, jogs })?;
@@ -538,7 +601,7 @@ enum Target<'a> {
 }
 
 impl<P: Port> Actuators for Servos<P> {
-    fn cycle(&mut self, actuation: Actuation, dt: f64) -> Result<Reading> {
+    fn cycle(&mut self, actuation: Actuation, dt: f64, reading: &mut Reading) -> Result<()> {
         // the safe state first: its write does not wait behind the reads
         if actuation == Actuation::Safe {
             self.safe()?;
@@ -560,12 +623,18 @@ impl<P: Port> Actuators for Servos<P> {
         for (s, policy) in self.servos.iter_mut().zip(&self.torque_policy) {
             s.torque_on = self.torque_on && s.status.error.bits() & policy == 0;
         }
-        Ok(Reading {
-            q: self.trackers.iter().map(|t| t.q).collect(),
-            qd: self.trackers.iter().map(|t| t.qd).collect(),
-            servos: self.servos.clone(),
-            fault,
-        })
+        reading.set_state(
+            self.trackers.iter().map(|t| t.q),
+            self.trackers.iter().map(|t| t.qd),
+        );
+        reading.servos.clear();
+        reading.servos.extend_from_slice(&self.servos);
+        reading.fault = fault;
+        Ok(())
+    }
+
+    fn servos(&self) -> usize {
+        self.servos.len()
     }
 }
 

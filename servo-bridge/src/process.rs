@@ -1,7 +1,9 @@
-//! `run(config, shutdown)`: the bridge. An actuator thread (real-time priority if allowed) owns
-//! the bus and runs the cycle at `rate_hz`: take the queued commands, setpoints and e-stops,
-//! decide, actuate, measure, publish the joint state, all without an async hop. The async side
-//! publishes the servo status and heartbeats from what the thread hands it.
+//! `run(config, shutdown)`: the bridge. Its loop is a [`Cycle`] on the transport's loop runner
+//! ([`LoopHandle`]): an actuator thread (real-time priority if allowed) owns the bus and runs the
+//! cycle at `rate_hz`: take the queued commands, setpoints and e-stops, decide, actuate, measure,
+//! publish the joint state, the actuator state, the servos' status and the heartbeat, all without
+//! an async hop and, once it runs, without allocating (the messages are made at the start and
+//! decoded and encoded in place). The async side only waits for shutdown.
 //!
 //! Safe state ([`Actuators`] decides what it means on its bus: brake or torque off): without a
 //! valid command newer than `command_timeout`, with a command that is out of range, while the
@@ -12,9 +14,8 @@
 //! command going stale to the safe state being commanded). A command's age counts from its
 //! arrival, as the transport's receiving thread saw it.
 
+use std::fmt::Write as _;
 use std::future::Future;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
@@ -22,14 +23,15 @@ use tellegen_herkulex::units::volts_from_raw;
 use tellegen_msgs::{
     ActuatorState, EStop, Heartbeat, JointState, ServoStatus, Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
-
 use tellegen_port::{Client, ClientConfig};
 use tellegen_sim_bus::{Pacing, SimPort};
-
 use tellegen_transport::setting::Invalid;
+use tellegen_transport::{
+    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Stamp, Subscriber, Tick,
+    TransportConfig, Wake,
+};
 
-use crate::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
+use crate::actuators::{Actuation, Actuators, Fault, Reading, STATUS_EVERY, ServoSettings, Servos};
 use crate::bus::{Bus, BusArm, OpenBus, open_bus};
 use crate::{BridgeSettings, Error, Mode, Result};
 
@@ -90,7 +92,6 @@ impl BridgeConfig {
 /// What the loop did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BridgeStats {
-    pub cycles: u64,
     /// Cycles that followed a valid command.
     pub commands: u64,
     /// Commands refused (wrong size, not finite, beyond a limit).
@@ -99,105 +100,216 @@ pub struct BridgeStats {
     pub safe_entries: u64,
     /// Longest delay from a command going stale to the safe state being commanded [us].
     pub max_safe_latency_us: f64,
-    /// Cycle deadlines lost because a cycle started more than one period late.
-    pub overruns: u64,
-    /// Longest cycle (measure + actuate) [us].
-    pub max_cycle_us: f64,
-    /// Readings the async side could not take in time (no servo status published for them).
-    pub unpublished: u64,
+    /// The loop's cycles, overruns and timing (a cycle: decide, actuate, measure, publish).
+    pub timing: LoopTiming,
+}
+
+impl std::fmt::Display for BridgeStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = &self.timing;
+        write!(
+            f,
+            "{} cycles, {} commands applied, {} refused, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
+            t.cycles,
+            self.commands,
+            self.rejected,
+            self.safe_entries,
+            self.max_safe_latency_us,
+            t.overruns,
+            t
+        )
+    }
 }
 
 /// Why the actuators are in the safe state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Safe {
     NoCommand,
     Stale,
-    Rejected(String),
-    EStop(String),
-    Fault(String),
+    /// A command was refused (why: [`Inputs::refused`]).
+    Rejected,
+    /// The e-stop is engaged (why: [`Inputs::estop_reason`]).
+    EStop,
+    Fault(Fault),
 }
 
-impl std::fmt::Display for Safe {
+/// [`Safe`] with its reason, written where it is shown (the log, the actuator state) without a
+/// string of its own.
+struct Why<'a>(Safe, &'a Inputs);
+
+impl std::fmt::Display for Why<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
+        match self.0 {
             Safe::NoCommand => f.write_str("no command received yet"),
             Safe::Stale => f.write_str("commands stopped"),
-            Safe::Rejected(why) => write!(f, "command refused: {why}"),
-            Safe::EStop(why) => write!(f, "e-stop engaged: {why}"),
-            Safe::Fault(why) => write!(f, "actuator fault: {why}"),
+            Safe::Rejected => write!(f, "command refused: {}", self.1.refused),
+            Safe::EStop => write!(f, "e-stop engaged: {}", self.1.estop_reason),
+            Safe::Fault(fault) => write!(f, "actuator fault: {fault}"),
         }
     }
 }
 
-/// What the actuator thread has taken from its subscribers.
-#[derive(Debug, Default)]
-struct Inputs {
-    /// The newest valid command and when it arrived: torques, or positions and their rates.
-    command: Option<(Vec<f64>, Vec<f64>, Instant)>,
-    /// A command refused since the last cycle.
-    refused: Option<String>,
-    /// Commands refused in all.
-    rejected: u64,
-    estop: Option<String>,
-}
+/// Room for a reason (a refusal, an e-stop's) before its string has to grow.
+const REASON_ROOM: usize = 256;
 
-impl Inputs {
-    /// A command checked by `verdict`, arrived at `now`: held, or refused (dropping the one held).
-    fn offer(
-        &mut self,
-        verdict: std::result::Result<(), String>,
-        values: Vec<f64>,
-        rates: Vec<f64>,
-        now: Instant,
-    ) {
-        match verdict {
-            Ok(()) => self.command = Some((values, rates, now)),
-            Err(why) => {
-                self.command = None;
-                self.refused = Some(why);
-                self.rejected += 1;
+/// Put `text` in `slot` in `slot`'s buffer or `spare`'s, and a `None` back in `spare`'s: an
+/// optional string of a preallocated message changes without allocating.
+fn write_text(slot: &mut Option<String>, spare: &mut String, text: Option<impl std::fmt::Display>) {
+    match text {
+        Some(t) => {
+            let mut s = slot.take().unwrap_or_else(|| std::mem::take(spare));
+            s.clear();
+            let _ = write!(s, "{t}");
+            *slot = Some(s);
+        }
+        None => {
+            if let Some(s) = slot.take() {
+                *spare = s;
             }
         }
     }
 }
 
-/// Check a torque command against the model: `n` finite torques within the effort limits.
-fn validate_torque(model: &Model, c: &TorqueCommand) -> std::result::Result<(), String> {
-    check_joint_values(model, &c.tau, "torque", |j| {
-        j.limits.effort.map(|e| (-e, e))
-    })
+/// What the actuator thread has taken from its subscribers, in messages made at the start.
+#[derive(Debug)]
+struct Inputs {
+    /// Decoded into, and kept only when valid.
+    command: TorqueCommand,
+    setpoint: Setpoint,
+    estop_msg: EStop,
+    /// The newest valid command: torques, or positions and their rates.
+    values: Vec<f64>,
+    rates: Vec<f64>,
+    /// When the newest valid command arrived (`None`: none held).
+    arrived: Option<Instant>,
+    /// Why the last refused command was refused, and whether one was refused since the last
+    /// cycle.
+    refused: String,
+    refused_now: bool,
+    /// Commands refused in all.
+    rejected: u64,
+    /// The e-stop is engaged, for this reason.
+    estop: bool,
+    estop_reason: String,
 }
 
-/// Check a setpoint against the model: `n` finite positions within the joint limits.
-fn validate_setpoint(model: &Model, s: &Setpoint) -> std::result::Result<(), String> {
-    check_joint_values(model, &s.q, "position", |j| {
-        Some((j.limits.lower, j.limits.upper))
-    })
+impl Inputs {
+    fn new(stamp: &Stamp, n: usize) -> Inputs {
+        Inputs {
+            command: TorqueCommand {
+                header: stamp.header(0),
+                mode: tellegen_msgs::ControlMode::Hold,
+                state_seq: 0,
+                tau: Vec::with_capacity(n),
+            },
+            setpoint: Setpoint {
+                header: stamp.header(0),
+                task: 0,
+                t_ns: 0,
+                q: Vec::with_capacity(n),
+                qd: Vec::with_capacity(n),
+                qdd: Vec::with_capacity(n),
+            },
+            estop_msg: EStop {
+                header: stamp.header(0),
+                engaged: false,
+                reason: String::with_capacity(REASON_ROOM),
+            },
+            values: vec![0.0; n],
+            rates: vec![0.0; n],
+            arrived: None,
+            refused: String::with_capacity(REASON_ROOM),
+            refused_now: false,
+            rejected: 0,
+            estop: false,
+            estop_reason: String::with_capacity(REASON_ROOM),
+        }
+    }
+
+    /// A command that arrived `at`, valid or not (then [`Inputs::refused`] says why): held (its
+    /// `values` and `rates` copied), or refused (dropping the one held).
+    fn offer(&mut self, valid: bool, values: &[f64], rates: Option<&[f64]>, at: Instant) {
+        if valid {
+            self.values.copy_from_slice(values);
+            if let Some(r) = rates {
+                self.rates.copy_from_slice(r);
+            }
+            self.arrived = Some(at);
+        } else {
+            self.arrived = None;
+            self.refused_now = true;
+            self.rejected += 1;
+        }
+    }
+
+    /// Everything queued since the last cycle, checked against the model. A command's age counts
+    /// from its arrival in the transport's receiving thread, not from this cycle.
+    fn take(&mut self, ports: &Ports, model: &Model, mode: Mode) {
+        while let Some(at) = ports.commands.try_recv_into(&mut self.command) {
+            if mode == Mode::Torque {
+                let c = &self.command;
+                let valid = check_joint_values(model, &c.tau, "torque", &mut self.refused, |j| {
+                    j.limits.effort.map(|e| (-e, e))
+                });
+                let tau = std::mem::take(&mut self.command.tau);
+                self.offer(valid, &tau, None, at);
+                self.command.tau = tau;
+            }
+        }
+        while let Some(at) = ports.setpoints.try_recv_into(&mut self.setpoint) {
+            if mode == Mode::Position {
+                let s = &self.setpoint;
+                let valid =
+                    check_joint_values(model, &s.q, "position", &mut self.refused, |j| {
+                        Some((j.limits.lower, j.limits.upper))
+                    }) && check_joint_values(model, &s.qd, "velocity", &mut self.refused, |_| None);
+                let (q, qd) = (
+                    std::mem::take(&mut self.setpoint.q),
+                    std::mem::take(&mut self.setpoint.qd),
+                );
+                self.offer(valid, &q, Some(&qd), at);
+                (self.setpoint.q, self.setpoint.qd) = (q, qd);
+            }
+        }
+        while ports.estops.try_recv_into(&mut self.estop_msg).is_some() {
+            let e = &self.estop_msg;
+            self.estop = e.engaged;
+            if e.engaged && self.estop_reason != e.reason {
+                self.estop_reason.clear();
+                self.estop_reason.push_str(&e.reason);
+            }
+        }
+    }
 }
 
+/// Whether `v` holds one finite value per joint of `model`, within the joint's `limits` (a
+/// torque command: the effort limits; a setpoint: the position limits); if not, why, in `why`.
 fn check_joint_values(
     model: &Model,
     v: &[f64],
     what: &str,
+    why: &mut String,
     limits: impl Fn(&tellegen_dynamics::Joint) -> Option<(f64, f64)>,
-) -> std::result::Result<(), String> {
+) -> bool {
+    why.clear();
     let n = model.nv();
     if v.len() != n {
-        return Err(format!("{} {what} values for {n} joints", v.len()));
+        let _ = write!(why, "{} {what} values for {n} joints", v.len());
+        return false;
     }
     for (i, (x, j)) in v.iter().zip(&model.joints).enumerate() {
         if !x.is_finite() {
-            return Err(format!("joint {i}: {what} {x} is not finite"));
+            let _ = write!(why, "joint {i}: {what} {x} is not finite");
+            return false;
         }
         if let Some((lo, hi)) = limits(j)
             && !(lo..=hi).contains(x)
         {
-            return Err(format!(
-                "joint {i}: {what} {x} outside the limits {lo}..={hi}"
-            ));
+            let _ = write!(why, "joint {i}: {what} {x} outside the limits {lo}..={hi}");
+            return false;
         }
     }
-    Ok(())
+    true
 }
 
 /// What the actuator thread reads and writes.
@@ -205,9 +317,12 @@ struct Ports {
     commands: Subscriber<TorqueCommand>,
     setpoints: Subscriber<Setpoint>,
     estops: Subscriber<EStop>,
-    state: Publisher<JointState>,
+    state: LoopPublisher<JointState>,
     /// What the actuators do, on change and every [`ACTUATOR_STATE_EVERY`].
-    actuator_state: Publisher<ActuatorState>,
+    actuator_state: LoopPublisher<ActuatorState>,
+    /// One per servo, every [`STATUS_EVERY`] cycles (none on the ideal bus).
+    status: Vec<LoopPublisher<ServoStatus>>,
+    heartbeat: LoopPublisher<Heartbeat>,
     stamp: Stamp,
 }
 
@@ -215,28 +330,9 @@ struct Ports {
 /// e-stop waits for it as confirmation).
 const ACTUATOR_STATE_EVERY: Duration = Duration::from_millis(100);
 
-impl Ports {
-    /// Everything queued since the last cycle, checked against the model, into `inputs`.
-    /// Takes what is queued; a command's age counts from its arrival in the transport's
-    /// receiving thread, not from this cycle.
-    fn take(&self, model: &Model, mode: Mode, inputs: &mut Inputs) {
-        while let Some((c, at)) = self.commands.try_recv_arrived() {
-            if mode == Mode::Torque {
-                let verdict = validate_torque(model, &c);
-                inputs.offer(verdict, c.tau, Vec::new(), at);
-            }
-        }
-        while let Some((s, at)) = self.setpoints.try_recv_arrived() {
-            if mode == Mode::Position {
-                let verdict = validate_setpoint(model, &s);
-                inputs.offer(verdict, s.q, s.qd, at);
-            }
-        }
-        while let Some(e) = self.estops.try_recv() {
-            inputs.estop = e.engaged.then_some(e.reason);
-        }
-    }
-}
+/// Past a command's stale deadline when the loop wakes for it (sleeps end a little late, never
+/// early, but `now > deadline` must hold).
+const STALE_SLACK: Duration = Duration::from_micros(20);
 
 /// Run the bridge until `shutdown` completes.
 pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Result<BridgeStats> {
@@ -244,6 +340,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     // the bus first: a bridge announces itself live only once it holds its actuators
     let actuators = config.actuators()?;
     let robot = config.robot.clone();
+    let b = &config.settings;
     let node = Node::open(
         &config.transport,
         robot.clone(),
@@ -251,205 +348,237 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?
-    .with_realtime_readers(config.settings.realtime);
+    .with_realtime_readers(b.realtime);
+    let stamp = node.stamp();
+    let mut status = Vec::new();
+    let mut statuses = Vec::new();
+    if b.bus != Bus::Ideal {
+        for j in &b.joints(config.model.nv()) {
+            status.push(
+                node.loop_publisher(&keys::servo_status(&robot, j.id))
+                    .await?,
+            );
+            statuses.push(ServoStatus {
+                header: stamp.header(0),
+                servo_id: j.id,
+                temperature_raw: 0,
+                voltage_v: 0.0,
+                status_error: 0,
+                status_detail: 0,
+                checksum_errors: 0,
+                timeouts: 0,
+                torque_on: false,
+            });
+        }
+    }
     let ports = Ports {
-        commands: node
-            .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
+        commands: node.subscriber(&keys::torque_command(&robot)).await?,
+        setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
+        estops: node.subscriber(&keys::estop(&robot)).await?,
+        state: node.loop_publisher(&keys::joint_state(&robot)).await?,
+        actuator_state: node.loop_publisher(&keys::actuator_state(&robot)).await?,
+        status,
+        heartbeat: node
+            .loop_publisher(&keys::heartbeat(&robot, Source::Bridge))
             .await?,
-        setpoints: node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?,
-        estops: node.subscriber::<EStop>(&keys::estop(&robot)).await?,
-        state: node.publisher(&keys::joint_state(&robot)).await?,
-        actuator_state: node.publisher(&keys::actuator_state(&robot)).await?,
-        stamp: node.stamp(),
+        stamp: stamp.clone(),
     };
-    let heartbeat_pub = node
-        .publisher(&keys::heartbeat(&robot, Source::Bridge))
-        .await?;
-    let mut status_pubs = Vec::new();
-    if config.settings.bus != Bus::Ideal {
-        for j in &config.settings.joints(config.model.nv()) {
-            status_pubs.push(node.publisher(&keys::servo_status(&robot, j.id)).await?);
-        }
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<Vec<ServoReading>>(64);
-    let thread = {
-        let stop = stop.clone();
-        let config = config.clone();
-        std::thread::Builder::new()
-            .name("bridge-actuators".into())
-            .spawn(move || actuator_loop(actuators, &config, &ports, &tx, &stop))
-            .map_err(|e| Error::Config(format!("cannot start the actuator thread: {e}")))?
+    let n = config.model.nv();
+    let body = BridgeLoop {
+        reading: Reading::with_capacity(n, actuators.servos()),
+        actuators,
+        model: config.model.clone(),
+        mode: b.mode,
+        timeout: b.command_timeout(),
+        inputs: Inputs::new(&stamp, n),
+        joint_state: JointState {
+            header: stamp.header(0),
+            measured_ns: 0,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+        },
+        actuator_state: ActuatorState {
+            header: stamp.header(0),
+            safe: None,
+            estop: None,
+        },
+        spare: [
+            String::with_capacity(REASON_ROOM),
+            String::with_capacity(REASON_ROOM),
+        ],
+        statuses,
+        beat: Heartbeat {
+            header: stamp.header(0),
+            rate_hz: b.rate_hz,
+            overruns: 0,
+            loop_p99_us: 0.0,
+        },
+        ports,
+        safe: Some(Safe::NoCommand),
+        fault: None,
+        state_published: None,
+        stats: BridgeStats::default(),
     };
-    let b = &config.settings;
     tracing::info!(robot = %robot, rate_hz = b.rate_hz, bus = %b.bus, mode = ?b.mode, "bridge running");
-    let status_every = u64::from(crate::actuators::STATUS_EVERY);
-    let heartbeat_every = (b.rate_hz.round() as u64).max(1);
-    let mut published = 0u64;
-    tokio::pin!(shutdown);
-    loop {
-        tokio::select! {
-            _ = &mut shutdown => break,
-            m = rx.recv() => {
-                // none: the actuator thread ended (an error, reported by the join below)
-                let Some(servos) = m else { break };
-                published += 1;
-                if published.is_multiple_of(status_every) {
-                    for (p, s) in status_pubs.iter().zip(&servos) {
-                        p.put(&ServoStatus {
-                            header: node.header(p.next_seq()),
-                            servo_id: s.id,
-                            temperature_raw: s.temperature_raw,
-                            voltage_v: volts_from_raw(s.voltage_raw),
-                            status_error: s.status.error.bits(),
-                            status_detail: s.status.detail.bits(),
-                            checksum_errors: s.frame_errors,
-                            timeouts: s.failures,
-                            torque_on: s.torque_on,
-                        })
-                        .await?;
-                    }
-                }
-                if published.is_multiple_of(heartbeat_every) {
-                    heartbeat_pub
-                        .put(&Heartbeat {
-                            header: node.header(heartbeat_pub.next_seq()),
-                            rate_hz: b.rate_hz,
-                            overruns: 0,
-                            loop_p99_us: 0.0,
-                        })
-                        .await?;
-                }
-            }
-        }
-    }
-    stop.store(true, Ordering::Relaxed);
-    drop(rx);
-    let stats = tokio::task::spawn_blocking(move || thread.join())
-        .await
-        .map_err(|e| Error::Config(format!("actuator thread: {e}")))?
-        .map_err(|_| Error::Config("actuator thread panicked".into()))??;
-    tracing::info!(?stats, "bridge stopped");
+    let spec = LoopSpec {
+        name: "bridge-actuators".into(),
+        period: b.period(),
+        realtime: b.realtime,
+    };
+    let (stats, _) = LoopHandle::run_until(spec, body, shutdown).await?;
+    tracing::info!(%stats, "bridge stopped");
     node.close().await?;
     Ok(stats)
 }
 
-/// Past a command's stale deadline when the loop wakes for it (sleeps end a little late, never
-/// early, but `now > deadline` must hold).
-const STALE_SLACK: Duration = Duration::from_micros(20);
+/// The actuator loop: the actuators, the ports, and every message it reads or writes, made once.
+struct BridgeLoop {
+    actuators: Box<dyn Actuators>,
+    model: Model,
+    mode: Mode,
+    timeout: Duration,
+    ports: Ports,
+    inputs: Inputs,
+    reading: Reading,
+    joint_state: JointState,
+    actuator_state: ActuatorState,
+    /// The buffers of the actuator state's strings while they are `None`.
+    spare: [String; 2],
+    statuses: Vec<ServoStatus>,
+    beat: Heartbeat,
+    /// Why the actuators are safe (`None`: following commands).
+    safe: Option<Safe>,
+    fault: Option<Fault>,
+    state_published: Option<Instant>,
+    stats: BridgeStats,
+}
 
-/// The actuator thread: every period, decide, actuate, measure, hand the reading over. Returns
-/// when told to stop or when the async side is gone; the actuators are left in the safe state
-/// (their `Drop`).
-fn actuator_loop(
-    mut actuators: Box<dyn Actuators>,
-    config: &BridgeConfig,
-    ports: &Ports,
-    tx: &tokio::sync::mpsc::Sender<Vec<ServoReading>>,
-    stop: &AtomicBool,
-) -> Result<BridgeStats> {
-    let b = &config.settings;
-    tellegen_transport::realtime::promote_or_warn(b.realtime, "bridge actuator loop");
-    let (timeout, mode) = (b.command_timeout(), b.mode);
-    let mut clock = Deadlines::new(b.period());
-    let mut stats = BridgeStats::default();
-    let mut inputs = Inputs::default();
-    let mut safe: Option<Safe> = Some(Safe::NoCommand);
-    let mut fault: Option<String> = None;
-    let mut last = Instant::now();
-    let mut state_published = last;
-    while !stop.load(Ordering::Relaxed) {
-        // a command that goes stale before the next cycle wakes the loop at that moment: the
-        // safe state does not wait for the grid
-        let stale_at = inputs
-            .command
-            .as_ref()
-            .map(|(_, _, t)| *t + timeout)
-            .filter(|at| safe.is_none() && *at < clock.next());
-        match stale_at {
-            Some(at) => {
-                std::thread::sleep(at.saturating_duration_since(Instant::now()) + STALE_SLACK)
-            }
-            None => {
-                clock.wait();
+impl BridgeLoop {
+    /// The actuator state, on change (the reasons written anew) and every
+    /// [`ACTUATOR_STATE_EVERY`] (as it was).
+    fn publish_actuator_state(&mut self, now: Instant, changed: bool) -> Result<()> {
+        let due = self
+            .state_published
+            .is_none_or(|t| now.duration_since(t) >= ACTUATOR_STATE_EVERY);
+        if !(changed || due) {
+            return Ok(());
+        }
+        if changed || self.state_published.is_none() {
+            let (state, spare, i) = (&mut self.actuator_state, &mut self.spare, &self.inputs);
+            write_text(&mut state.safe, &mut spare[0], self.safe.map(|s| Why(s, i)));
+            let estop = i.estop.then_some(&i.estop_reason);
+            write_text(&mut state.estop, &mut spare[1], estop);
+        }
+        self.state_published = Some(now);
+        self.ports.actuator_state.put_now(&mut self.actuator_state);
+        Ok(())
+    }
+
+    /// Every [`STATUS_EVERY`] cycles each servo's status; once a second the heartbeat.
+    fn publish_status(&mut self, tick: &Tick) -> Result<()> {
+        let p = &mut self.ports;
+        if tick.index.is_multiple_of(u64::from(STATUS_EVERY)) {
+            for ((publisher, msg), s) in p
+                .status
+                .iter_mut()
+                .zip(&mut self.statuses)
+                .zip(&self.reading.servos)
+            {
+                msg.temperature_raw = s.temperature_raw;
+                msg.voltage_v = volts_from_raw(s.voltage_raw);
+                msg.status_error = s.status.error.bits();
+                msg.status_detail = s.status.detail.bits();
+                msg.checksum_errors = s.frame_errors;
+                msg.timeouts = s.failures;
+                msg.torque_on = s.torque_on;
+                publisher.put_now(msg);
             }
         }
-        let now = Instant::now();
-        let dt = now.duration_since(last).as_secs_f64();
-        last = now;
-        stats.cycles += 1;
-        stats.overruns = clock.missed();
-        ports.take(&config.model, mode, &mut inputs);
-        stats.rejected = inputs.rejected;
-        let stale_since = inputs
-            .command
-            .as_ref()
-            .map(|(_, _, t)| *t + timeout)
-            .filter(|deadline| now > *deadline);
-        let wanted = match (
-            &inputs.estop,
-            inputs.refused.take(),
-            &fault,
-            &inputs.command,
-        ) {
-            (Some(why), ..) => Some(Safe::EStop(why.clone())),
-            (None, Some(why), ..) => Some(Safe::Rejected(why)),
-            (None, None, Some(f), _) => Some(Safe::Fault(f.clone())),
-            (None, None, None, None) => Some(safe.clone().unwrap_or(Safe::Stale)),
-            (None, None, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
-            (None, None, None, Some(_)) => None,
+        if tick.second_completed {
+            self.beat.overruns = tick.overruns();
+            self.beat.loop_p99_us = tick.last_second().work.p99_us;
+            p.heartbeat.put_now(&mut self.beat);
+        }
+        Ok(())
+    }
+}
+
+impl Cycle for BridgeLoop {
+    type Error = Error;
+    type Report = BridgeStats;
+
+    /// Decide, actuate, measure, publish.
+    fn cycle(&mut self, tick: &Tick) -> Result<Wake> {
+        let now = tick.now;
+        self.inputs.take(&self.ports, &self.model, self.mode);
+        self.stats.rejected = self.inputs.rejected;
+        let deadline = self.inputs.arrived.map(|t| t + self.timeout);
+        let stale_since = deadline.filter(|d| now > *d);
+        let refused = std::mem::take(&mut self.inputs.refused_now);
+        let wanted = match (self.inputs.estop, refused, &self.fault, self.inputs.arrived) {
+            (true, ..) => Some(Safe::EStop),
+            (false, true, ..) => Some(Safe::Rejected),
+            (false, false, Some(f), _) => Some(Safe::Fault(*f)),
+            (false, false, None, None) => Some(self.safe.unwrap_or(Safe::Stale)),
+            (false, false, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
+            (false, false, None, Some(_)) => None,
         };
-        let changed = wanted != safe;
+        let changed = wanted != self.safe;
         if changed {
-            match &wanted {
+            self.safe = wanted;
+            match wanted {
                 Some(why) => {
-                    stats.safe_entries += 1;
-                    if let Some(deadline) = stale_since {
-                        let late = now.duration_since(deadline).as_secs_f64() * 1e6;
-                        stats.max_safe_latency_us = stats.max_safe_latency_us.max(late);
+                    self.stats.safe_entries += 1;
+                    if let Some(d) = stale_since {
+                        let late = now.duration_since(d).as_secs_f64() * 1e6;
+                        self.stats.max_safe_latency_us = self.stats.max_safe_latency_us.max(late);
                     }
-                    tracing::warn!("actuators to the safe state: {why}");
+                    tracing::warn!("actuators to the safe state: {}", Why(why, &self.inputs));
                 }
                 None => tracing::info!("actuators following commands"),
             }
-            safe = wanted;
         }
-        if changed || now.duration_since(state_published) >= ACTUATOR_STATE_EVERY {
-            state_published = now;
-            ports.actuator_state.put_now(&ActuatorState {
-                header: ports.stamp.header(ports.actuator_state.next_seq()),
-                safe: safe.as_ref().map(ToString::to_string),
-                estop: inputs.estop.clone(),
-            })?;
-        }
-        let actuation = match (&safe, &inputs.command, mode) {
-            (None, Some((c, _, _)), Mode::Torque) => Actuation::Torque(c),
-            (None, Some((q, qd, _)), Mode::Position) => Actuation::Position { q, qd },
+        self.publish_actuator_state(now, changed)?;
+        let i = &self.inputs;
+        let actuation = match (self.safe, i.arrived, self.mode) {
+            (None, Some(_), Mode::Torque) => Actuation::Torque(&i.values),
+            (None, Some(_), Mode::Position) => Actuation::Position {
+                q: &i.values,
+                qd: &i.rates,
+            },
             _ => Actuation::Safe,
         };
         if actuation != Actuation::Safe {
-            stats.commands += 1;
+            self.stats.commands += 1;
         }
-        let reading = actuators.cycle(actuation, dt)?;
-        stats.max_cycle_us = stats.max_cycle_us.max(now.elapsed().as_secs_f64() * 1e6);
-        if reading.fault != fault {
-            if let Some(f) = &reading.fault {
+        let dt = tick.since_last.as_secs_f64();
+        self.actuators.cycle(actuation, dt, &mut self.reading)?;
+        if self.reading.fault != self.fault {
+            if let Some(f) = &self.reading.fault {
                 tracing::error!("{f}");
             }
-            fault = reading.fault.clone();
+            self.fault = self.reading.fault;
         }
-        ports.state.put_now(&JointState {
-            header: ports.stamp.header(ports.state.next_seq()),
-            measured_ns: ports.stamp.now_ns(),
-            q: reading.q,
-            qd: reading.qd,
-        })?;
-        // never wait on the async side: a reading it cannot take is counted, not queued
-        match tx.try_send(reading.servos) {
-            Ok(()) => {}
-            Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => stats.unpublished += 1,
-            Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => break,
+        let p = &mut self.ports;
+        let js = &mut self.joint_state;
+        js.measured_ns = p.stamp.now_ns();
+        js.q.copy_from_slice(&self.reading.q);
+        js.qd.copy_from_slice(&self.reading.qd);
+        p.state.put_now(js);
+        self.publish_status(tick)?;
+        // a command that goes stale before the next cycle wakes the loop at that moment: the
+        // safe state does not wait for the grid
+        Ok(match (self.safe, deadline) {
+            (None, Some(d)) => Wake::At(d + STALE_SLACK),
+            _ => Wake::Grid,
+        })
+    }
+
+    /// The actuators go with the loop: their `Drop` leaves them in the safe state.
+    fn finish(self, timing: &LoopTiming) -> BridgeStats {
+        BridgeStats {
+            timing: *timing,
+            ..self.stats
         }
     }
-    Ok(stats)
 }

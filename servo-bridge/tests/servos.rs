@@ -7,7 +7,7 @@ use tellegen_drive::JointServo;
 use tellegen_dynamics::{Model, Validation, load_model};
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_port::{Client, ClientConfig, Port};
-use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoSettings, Servos};
+use tellegen_servo_bridge::actuators::{Actuation, Actuators, Reading, ServoSettings, Servos};
 use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
 use tellegen_sim_bus::{Fault, Pacing, SimBus, SimBusConfig, SimPort};
 
@@ -126,11 +126,10 @@ fn per_servo_frame_errors_and_failures_are_counted_in_the_readings() {
     )
     .unwrap();
     let (f0, lost0) = (s.client().stats().frame_errors, s.client().stats().failures);
-    let mut last = None;
+    let mut r = Reading::default();
     for _ in 0..500 {
-        last = Some(s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3).unwrap());
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
     }
-    let r = last.unwrap();
     let frame: u32 = r.servos.iter().map(|x| x.frame_errors).sum();
     let failures: u32 = r.servos.iter().map(|x| x.failures).sum();
     // the position reads' share of the client's count (status reads see some too)
@@ -159,10 +158,11 @@ fn a_fault_set_in_the_bus_url_releases_torque_and_the_bridge_reports_it_and_goes
     assert_eq!(config.faults, [(2, Fault::Overload, 0.05)]);
     let mut s = start(bus(config), ServoSettings::direct(3)).unwrap();
     let mut first_fault = None;
+    let mut r = Reading::default();
     for k in 0..100 {
-        let r = s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3).unwrap();
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         if let (None, Some(f)) = (&first_fault, r.fault) {
-            first_fault = Some((k, f));
+            first_fault = Some((k, f.to_string()));
         }
     }
     let (k, why) = first_fault.expect("the fault was reported");

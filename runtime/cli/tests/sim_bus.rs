@@ -50,10 +50,7 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
     let goal = counts_from_rad(set.q0[0] + 0.3).unwrap();
     c.transact(
         BROADCAST,
-        &Request::SJog {
-            playtime: 40,
-            jogs: vec![Jog::position(1, goal, Set::GREEN).unwrap()],
-        },
+        &Request::s_jog(40, &[Jog::position(1, goal, Set::GREEN).unwrap()]).unwrap(),
     )
     .unwrap();
     std::thread::sleep(Duration::from_millis(1500));

@@ -8,7 +8,9 @@ use tellegen_dynamics::Model;
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
 use tellegen_planner::profile::{JointLimits, Trapezoid};
 use tellegen_port::{Client, ClientConfig, Port};
-use tellegen_servo_bridge::actuators::{Actuation, Actuators, ServoReading, ServoSettings, Servos};
+use tellegen_servo_bridge::actuators::{
+    Actuation, Actuators, Reading, ServoReading, ServoSettings, Servos,
+};
 use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
 use tellegen_sim_bus::{Pacing, SimBusStats, SimPort};
 use tellegen_torque::{ControlLaw, Controller, Gains};
@@ -142,6 +144,7 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
     let mut max_error = 0.0f64;
     let mut last_servos = Vec::new();
     let mut k = 0u64;
+    let mut reading = Reading::default();
     loop {
         let t = k as f64 * period;
         if t > end {
@@ -152,8 +155,8 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
             .port_mut()
             .idle_until(t0 + t)
             .map_err(|e| fail(&e))?;
-        let reading = servos
-            .cycle(Actuation::Torque(&tau), period)
+        servos
+            .cycle(Actuation::Torque(&tau), period, &mut reading)
             .map_err(|e| fail(&e))?;
         if let Some(f) = &reading.fault {
             return Err(fail(f));
@@ -172,9 +175,9 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
         samples.push(Sample {
             t,
             q_d: sp.q,
-            q: reading.q,
+            q: reading.q.clone(),
             q_true,
-            qd: reading.qd,
+            qd: reading.qd.clone(),
             qd_true: bus.arm().qd().to_vec(),
             tau: tau.clone(),
             tau_applied: bus.joint_torques().to_vec(),

@@ -32,6 +32,7 @@ pub trait Message: serde::Serialize + serde::de::DeserializeOwned {
     const NAME: &'static str;
     /// The message header.
     fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
 }
 
 /// Why a payload could not be decoded.
@@ -56,10 +57,17 @@ pub enum DecodeError {
 /// Encode a message: prefix then postcard body.
 pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
     let mut out = Vec::with_capacity(64);
+    encode_into(msg, &mut out);
+    out
+}
+
+/// [`encode`] into `out`, replacing what it held: no allocation once `out` has the room (a
+/// control loop reuses one buffer).
+pub fn encode_into<T: Message>(msg: &T, out: &mut Vec<u8>) {
+    out.clear();
     out.extend_from_slice(&WIRE_VERSION.to_le_bytes());
     out.push(T::KIND);
-    postcard::to_io(msg, &mut out).expect("writing to a Vec cannot fail");
-    out
+    postcard::to_io(msg, &mut *out).expect("writing to a Vec cannot fail");
 }
 
 /// The kind byte of a payload, after checking the version (for dispatch before [`decode`]).
@@ -76,6 +84,23 @@ pub fn peek_kind(bytes: &[u8]) -> Result<u8, DecodeError> {
 
 /// Decode a message of type `T`; the whole payload must be consumed.
 pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let (msg, rest) =
+        postcard::take_from_bytes::<T>(body::<T>(bytes)?).map_err(|e| malformed::<T>(&e))?;
+    finished::<T>(rest)?;
+    Ok(msg)
+}
+
+/// [`decode`] into `msg`, reusing its vectors' and strings' capacity: no allocation when they
+/// have the room (a control loop decodes into one preallocated message). On an error `msg` holds
+/// a partly decoded message: decode into a scratch message and keep it only on success.
+pub fn decode_into<T: Message>(bytes: &[u8], msg: &mut T) -> Result<(), DecodeError> {
+    let mut de = postcard::Deserializer::from_bytes(body::<T>(bytes)?);
+    T::deserialize_in_place(&mut de, msg).map_err(|e| malformed::<T>(&e))?;
+    finished::<T>(de.finalize().map_err(|e| malformed::<T>(&e))?)
+}
+
+/// The body of a payload of kind `T`, after its prefix.
+fn body<T: Message>(bytes: &[u8]) -> Result<&[u8], DecodeError> {
     let kind = peek_kind(bytes)?;
     if kind != T::KIND {
         return Err(DecodeError::Kind {
@@ -84,16 +109,23 @@ pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, DecodeError> {
             name: T::NAME,
         });
     }
-    let (msg, rest) =
-        postcard::take_from_bytes::<T>(&bytes[PREFIX_LEN..]).map_err(|e| DecodeError::Body {
-            name: T::NAME,
-            reason: e.to_string(),
-        })?;
-    if !rest.is_empty() {
-        return Err(DecodeError::Trailing {
+    Ok(&bytes[PREFIX_LEN..])
+}
+
+fn malformed<T: Message>(e: &postcard::Error) -> DecodeError {
+    DecodeError::Body {
+        name: T::NAME,
+        reason: e.to_string(),
+    }
+}
+
+fn finished<T: Message>(rest: &[u8]) -> Result<(), DecodeError> {
+    if rest.is_empty() {
+        Ok(())
+    } else {
+        Err(DecodeError::Trailing {
             count: rest.len(),
             name: T::NAME,
-        });
+        })
     }
-    Ok(msg)
 }

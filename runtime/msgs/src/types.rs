@@ -188,6 +188,9 @@ macro_rules! messages {
             fn header(&self) -> &Header {
                 &self.header
             }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
         })*
     };
 }

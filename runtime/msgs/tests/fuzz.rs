@@ -41,3 +41,30 @@ proptest! {
         prop_assert!(decode::<TorqueCommand>(&b[..cut]).is_err());
     }
 }
+
+proptest! {
+    /// Decoding in place gives what decoding gives, into the message's own buffers when they
+    /// have the room (no allocation: the vectors keep their storage), and refuses what `decode`
+    /// refuses.
+    #[test]
+    fn decode_into_is_decode_in_the_same_buffers(
+        h in arb_header(),
+        first in proptest::collection::vec(-1e3f64..1e3, 0..12),
+        second in proptest::collection::vec(-1e3f64..1e3, 0..12),
+        bytes in proptest::collection::vec(any::<u8>(), 0..80),
+    ) {
+        let msg = |q: &[f64], h: Header| JointState { header: h, measured_ns: 7, q: q.to_vec(), qd: q.iter().map(|x| 2.0 * x).collect() };
+        let mut place = JointState { header: h.clone(), measured_ns: 0, q: Vec::with_capacity(12), qd: Vec::with_capacity(12) };
+        place.header.robot.reserve(8);
+        let (q_at, qd_at, robot_at) = (place.q.as_ptr(), place.qd.as_ptr(), place.header.robot.as_ptr());
+        for q in [&first, &second] {
+            let m = msg(q, h.clone());
+            decode_into(&encode(&m), &mut place).unwrap();
+            prop_assert_eq!(&place, &m);
+            prop_assert_eq!(place.q.as_ptr(), q_at);
+            prop_assert_eq!(place.qd.as_ptr(), qd_at);
+            prop_assert_eq!(place.header.robot.as_ptr(), robot_at);
+        }
+        prop_assert_eq!(decode_into(&bytes, &mut place).is_ok(), decode::<JointState>(&bytes).is_ok());
+    }
+}

@@ -31,8 +31,16 @@ pub enum Error {
     Setting(#[from] tellegen_transport::setting::Invalid),
     #[error("gains: {0}")]
     Gains(String),
-    #[error("invalid configuration: {0}")]
-    Config(String),
+    /// The loop's thread could not start or panicked.
+    #[error(transparent)]
+    Loop(Box<tellegen_transport::LoopError<Error>>),
+}
+
+impl From<tellegen_transport::LoopError<Error>> for Error {
+    /// The body's own error as it is; the runner's (start, panic) as [`Error::Loop`].
+    fn from(e: tellegen_transport::LoopError<Error>) -> Error {
+        e.into_body_error(|e| Error::Loop(Box::new(e)))
+    }
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

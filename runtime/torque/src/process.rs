@@ -1,19 +1,22 @@
 //! `run(config, shutdown)`: the periodic loop over the transport.
 //!
-//! The loop runs on its own thread (real-time priority if allowed), not in an async task: it
-//! sleeps to absolute deadlines, takes the queued joint states and setpoints without waiting and
-//! publishes straight from the thread. The async side only opens the node and waits for shutdown.
+//! The loop is a [`Cycle`] on the transport's loop runner ([`LoopHandle`]): its own thread
+//! (real-time priority if allowed), absolute deadlines, timing in bounded memory. Each cycle
+//! takes the queued joint states and setpoints without waiting, decoding them into messages made
+//! at the start, and publishes from preallocated messages: nothing is allocated once it runs. The
+//! async side only opens the node and waits for shutdown.
 
 use std::future::Future;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
     ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::{Deadlines, Node, Publisher, RobotId, Stamp, Subscriber, TransportConfig};
+use tellegen_transport::{
+    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Subscriber, Tick,
+    TransportConfig, Wake,
+};
 
 use crate::{Controller, Error, Result, TorqueSettings};
 
@@ -29,39 +32,34 @@ pub struct TorqueConfig {
     pub transport: TransportConfig,
 }
 
-/// What the loop did (returned at shutdown, and summarised in the heartbeats).
+/// What the loop did (returned at shutdown; its timing is summarised in the heartbeats).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoopStats {
-    pub cycles: u64,
     pub commands: u64,
-    /// Cycles whose work exceeded the period, or ticks that were late by more than a period.
-    pub overruns: u64,
     /// Cycles without a fresh joint state.
     pub stale_cycles: u64,
-    /// Messages dropped for the wrong number of joints.
+    /// Messages dropped for the wrong number of joints or values that are not finite.
     pub rejected: u64,
-    /// Work time per cycle [us]: median, 99th percentile, maximum.
-    pub work_p50_us: f64,
-    pub work_p99_us: f64,
-    pub work_max_us: f64,
-    /// Deviation of the tick-to-tick interval from the period [us]: median, 99th percentile, max.
-    pub jitter_p50_us: f64,
-    pub jitter_p99_us: f64,
-    pub jitter_max_us: f64,
+    pub timing: LoopTiming,
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
+impl std::fmt::Display for LoopStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = &self.timing;
+        write!(
+            f,
+            "{} cycles, {} commands, {} stale cycles, {} overruns, {}",
+            t.cycles, self.commands, self.stale_cycles, t.overruns, t
+        )
     }
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
 /// Run the torque process until `shutdown` completes.
 pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Result<LoopStats> {
     let t = &config.settings;
     t.validate(&config.model)?;
-    let controller = Controller::new(config.model.clone(), t.gains(config.model.nv()), t.mode)?;
+    let n = config.model.nv();
+    let controller = Controller::new(config.model.clone(), t.gains(n), t.mode)?;
     let robot = config.robot.clone();
     let node = Node::open(
         &config.transport,
@@ -70,219 +68,258 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         config.instance,
     )
     .await?
-    .with_realtime_readers(config.settings.realtime);
-    let ports = Ports {
-        states: node
-            .subscriber::<JointState>(&keys::joint_state(&robot))
-            .await?,
-        setpoints: node.subscriber::<Setpoint>(&keys::setpoint(&robot)).await?,
-        torque: node.publisher(&keys::torque_command(&robot)).await?,
-        reactions: node.publisher(&keys::reactions(&robot)).await?,
+    .with_realtime_readers(t.realtime);
+    let stamp = node.stamp();
+    let body = TorqueLoop {
+        states: node.subscriber(&keys::joint_state(&robot)).await?,
+        setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
+        torque: node.loop_publisher(&keys::torque_command(&robot)).await?,
+        reactions: node.loop_publisher(&keys::reactions(&robot)).await?,
         heartbeat: node
-            .publisher(&keys::heartbeat(&robot, Source::Torque))
+            .loop_publisher(&keys::heartbeat(&robot, Source::Torque))
             .await?,
-        stamp: node.stamp(),
+        settings: t.clone(),
+        controller,
+        state: Received::new(JointState {
+            header: stamp.header(0),
+            measured_ns: 0,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+        }),
+        setpoint: Received::new(Setpoint {
+            header: stamp.header(0),
+            task: 0,
+            t_ns: 0,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            qdd: vec![0.0; n],
+        }),
+        hold: vec![0.0; n],
+        holding: false,
+        zeros: vec![0.0; n],
+        command: TorqueCommand {
+            header: stamp.header(0),
+            mode: ControlMode::Hold,
+            state_seq: 0,
+            tau: vec![0.0; n],
+        },
+        wrenches: JointReactions {
+            header: stamp.header(0),
+            state_seq: 0,
+            wrenches: vec![[0.0; 6]; n],
+        },
+        beat: Heartbeat {
+            header: stamp.header(0),
+            rate_hz: t.rate_hz,
+            overruns: 0,
+            loop_p99_us: 0.0,
+        },
+        stats: LoopStats::default(),
+        stale_reported: false,
+        planner_lost: false,
     };
-    tracing::info!(robot = %robot, rate_hz = config.settings.rate_hz, mode = ?config.settings.mode, "torque process running");
-    let stop = Arc::new(AtomicBool::new(false));
-    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
-    let thread = {
-        let stop = stop.clone();
-        std::thread::Builder::new()
-            .name("torque-loop".into())
-            .spawn(move || {
-                let r = control_loop(&config, controller, &ports, &stop);
-                let _ = done_tx.send(());
-                r
-            })
-            .map_err(|e| Error::Config(format!("cannot start the loop thread: {e}")))?
+    tracing::info!(robot = %robot, rate_hz = t.rate_hz, mode = ?t.mode, "torque process running");
+    let spec = LoopSpec {
+        name: "torque-loop".into(),
+        period: t.period(),
+        realtime: t.realtime,
     };
-    tokio::select! {
-        _ = shutdown => {}
-        // the loop ended on its own: an error
-        _ = done_rx => {}
-    }
-    stop.store(true, Ordering::Relaxed);
-    let stats = tokio::task::spawn_blocking(move || thread.join())
-        .await
-        .map_err(|e| Error::Config(format!("loop thread: {e}")))?
-        .map_err(|_| Error::Config("the loop thread panicked".into()))??;
-    tracing::info!(?stats, "torque process stopped");
+    let (stats, _) = LoopHandle::run_until(spec, body, shutdown).await?;
+    tracing::info!(%stats, "torque process stopped");
     node.close().await?;
     Ok(stats)
 }
 
-/// What the loop thread reads and writes.
-struct Ports {
-    states: Subscriber<JointState>,
-    setpoints: Subscriber<Setpoint>,
-    torque: Publisher<TorqueCommand>,
-    reactions: Publisher<JointReactions>,
-    heartbeat: Publisher<Heartbeat>,
-    stamp: Stamp,
+/// A message taken from a subscriber: the newest valid one, when the loop took it, and a scratch
+/// message of the same shape to decode the next into (kept only when valid).
+struct Received<T> {
+    msg: T,
+    scratch: T,
+    at: Option<Instant>,
 }
 
-/// The periodic loop, until `stop`.
-fn control_loop(
-    config: &TorqueConfig,
-    mut controller: Controller,
-    ports: &Ports,
-    stop: &AtomicBool,
-) -> Result<LoopStats> {
-    let settings = &config.settings;
-    tellegen_transport::realtime::promote_or_warn(settings.realtime, "torque loop");
-    let n = config.model.nv();
-    let period = settings.period();
-    let stale_after = settings.stale_after();
-    let mut clock = Deadlines::new(period);
-    let mut stats = LoopStats::default();
-    let mut work = Vec::with_capacity(1 << 16);
-    let mut jitter = Vec::with_capacity(1 << 16);
-    let mut state: Option<(JointState, Instant)> = None;
-    let mut setpoint: Option<(Setpoint, Instant)> = None;
-    // the pose held without a fresh setpoint: the one measured when they stopped (or before the
-    // first)
-    let mut hold: Option<Vec<f64>> = None;
-    let mut stale_reported = false;
-    let mut planner_lost = false;
-    let zeros = vec![0.0; n];
-    let mut last_tick = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        clock.wait();
-        let start = Instant::now();
-        let interval_s = start.duration_since(last_tick).as_secs_f64();
-        if stats.cycles > 0 {
-            jitter.push((interval_s - period.as_secs_f64()).abs() * 1e6);
+impl<T: Clone> Received<T> {
+    fn new(msg: T) -> Self {
+        Received {
+            scratch: msg.clone(),
+            msg,
+            at: None,
         }
-        if interval_s > 2.0 * period.as_secs_f64() {
-            stats.overruns += 1;
-        }
-        last_tick = start;
-        stats.cycles += 1;
-        while let Some(s) = ports.states.try_recv() {
-            if s.q.len() == n && s.qd.len() == n && s.q.iter().chain(&s.qd).all(|x| x.is_finite()) {
-                state = Some((s, start));
+    }
+
+    /// The message, if one was taken no longer ago than `limit` before `now`.
+    fn fresh(&self, now: Instant, limit: std::time::Duration) -> Option<&T> {
+        self.at
+            .filter(|t| now.duration_since(*t) <= limit)
+            .map(|_| &self.msg)
+    }
+}
+
+impl<T: tellegen_msgs::Message> Received<T> {
+    /// Take every queued message, keeping the newest that `valid` accepts at `now`; the others
+    /// are counted in `rejected` and handed to `refused` (to say why).
+    fn take(
+        &mut self,
+        from: &Subscriber<T>,
+        now: Instant,
+        valid: impl Fn(&T) -> bool,
+        rejected: &mut u64,
+        refused: impl Fn(&T),
+    ) {
+        while from.try_recv_into(&mut self.scratch).is_some() {
+            if valid(&self.scratch) {
+                std::mem::swap(&mut self.msg, &mut self.scratch);
+                self.at = Some(now);
             } else {
-                stats.rejected += 1;
+                *rejected += 1;
+                refused(&self.scratch);
+            }
+        }
+    }
+}
+
+/// The torque loop: its ports, its controller and every message it reads or writes, made once.
+struct TorqueLoop {
+    states: Subscriber<JointState>,
+    setpoints: Subscriber<Setpoint>,
+    torque: LoopPublisher<TorqueCommand>,
+    reactions: LoopPublisher<JointReactions>,
+    heartbeat: LoopPublisher<Heartbeat>,
+    settings: TorqueSettings,
+    controller: Controller,
+    state: Received<JointState>,
+    setpoint: Received<Setpoint>,
+    /// The pose held without a fresh setpoint: the one measured when they stopped (or before the
+    /// first), while `holding`.
+    hold: Vec<f64>,
+    holding: bool,
+    zeros: Vec<f64>,
+    command: TorqueCommand,
+    wrenches: JointReactions,
+    beat: Heartbeat,
+    stats: LoopStats,
+    stale_reported: bool,
+    planner_lost: bool,
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl Cycle for TorqueLoop {
+    type Error = Error;
+    type Report = LoopStats;
+
+    fn cycle(&mut self, tick: &Tick) -> Result<Wake> {
+        let start = tick.now;
+        let n = self.zeros.len();
+        let stale_after = self.settings.stale_after();
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        let rejected = &mut self.stats.rejected;
+        let ok_state =
+            |s: &JointState| s.q.len() == n && s.qd.len() == n && finite(&s.q) && finite(&s.qd);
+        self.state
+            .take(&self.states, start, ok_state, rejected, |s| {
                 tracing::warn!(
                     "joint state with {} / {} values for {n} joints (or not finite) dropped",
                     s.q.len(),
                     s.qd.len()
-                );
-            }
-        }
-        while let Some(sp) = ports.setpoints.try_recv() {
-            let finite =
-                sp.q.iter()
-                    .chain(&sp.qd)
-                    .chain(&sp.qdd)
-                    .all(|x| x.is_finite());
-            if sp.q.len() == n && sp.qd.len() == n && sp.qdd.len() == n && finite {
-                setpoint = Some((sp, start));
-            } else {
-                stats.rejected += 1;
+                )
+            });
+        let ok_setpoint = |s: &Setpoint| {
+            s.q.len() == n
+                && s.qd.len() == n
+                && s.qdd.len() == n
+                && finite(&s.q)
+                && finite(&s.qd)
+                && finite(&s.qdd)
+        };
+        self.setpoint
+            .take(&self.setpoints, start, ok_setpoint, rejected, |s| {
                 tracing::warn!(
                     "setpoint with {} joints (or not finite) dropped, the model has {n}",
-                    sp.q.len()
-                );
-            }
-        }
-        let fresh = state
-            .as_ref()
-            .filter(|(_, t)| start.duration_since(*t) <= stale_after);
-        let Some((s, _)) = fresh else {
-            stats.stale_cycles += 1;
-            if !stale_reported {
-                let why = match &state {
-                    None => "no joint state received yet".to_owned(),
-                    Some((_, t)) => format!(
-                        "no joint state for {:.1} ms (limit {:.1} ms)",
-                        start.duration_since(*t).as_secs_f64() * 1e3,
-                        stale_after.as_secs_f64() * 1e3
+                    s.q.len()
+                )
+            });
+        let Some(s) = self.state.fresh(start, stale_after) else {
+            self.stats.stale_cycles += 1;
+            if !self.stale_reported {
+                match self.state.at {
+                    None => tracing::warn!("not commanding: no joint state received yet"),
+                    Some(t) => tracing::warn!(
+                        "not commanding: no joint state for {:.1} ms (limit {:.1} ms)",
+                        ms(start.duration_since(t)),
+                        ms(stale_after)
                     ),
-                };
-                tracing::warn!("not commanding: {why}");
-                stale_reported = true;
+                }
+                self.stale_reported = true;
             }
-            hold = None;
-            continue;
+            self.holding = false;
+            return self.beat(tick);
         };
-        if stale_reported {
+        if self.stale_reported {
             tracing::info!("joint state fresh again: commanding");
-            stale_reported = false;
+            self.stale_reported = false;
         }
-        let planned = setpoint
-            .as_ref()
-            .filter(|(_, t)| start.duration_since(*t) <= stale_after);
-        match (planned, &setpoint) {
-            (None, Some((_, t))) if !planner_lost => {
+        let planned = self.setpoint.fresh(start, stale_after);
+        match (planned, self.setpoint.at) {
+            (None, Some(t)) if !self.planner_lost => {
                 tracing::warn!(
                     "no setpoint for {:.1} ms (limit {:.1} ms): holding the measured pose",
-                    start.duration_since(*t).as_secs_f64() * 1e3,
-                    stale_after.as_secs_f64() * 1e3
+                    ms(start.duration_since(t)),
+                    ms(stale_after)
                 );
-                planner_lost = true;
+                self.planner_lost = true;
             }
-            (Some(_), _) if planner_lost => {
+            (Some(_), _) if self.planner_lost => {
                 tracing::info!("setpoints again: following them");
-                planner_lost = false;
+                self.planner_lost = false;
             }
             _ => {}
         }
         let (q_d, qd_d, qdd_d, mode) = match planned {
-            Some((sp, _)) => {
-                hold = None;
-                (&sp.q, &sp.qd, &sp.qdd, settings.mode.into())
+            Some(sp) => {
+                self.holding = false;
+                (&sp.q, &sp.qd, &sp.qdd, self.settings.mode.into())
             }
-            None => (
-                &*hold.get_or_insert_with(|| s.q.clone()),
-                &zeros,
-                &zeros,
-                ControlMode::Hold,
-            ),
+            None => {
+                if !self.holding {
+                    self.hold.copy_from_slice(&s.q);
+                    self.holding = true;
+                }
+                (&self.hold, &self.zeros, &self.zeros, ControlMode::Hold)
+            }
         };
-        let tau = controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?.to_vec();
-        let state_seq = s.header.seq;
-        ports.torque.put_now(&TorqueCommand {
-            header: ports.stamp.header(ports.torque.next_seq()),
-            mode,
-            state_seq,
-            tau,
-        })?;
-        ports.reactions.put_now(&JointReactions {
-            header: ports.stamp.header(ports.reactions.next_seq()),
-            state_seq,
-            wrenches: controller.reactions().to_vec(),
-        })?;
-        stats.commands += 1;
-        let us = start.elapsed().as_secs_f64() * 1e6;
-        if us > period.as_secs_f64() * 1e6 {
-            stats.overruns += 1;
-        }
-        work.push(us);
-        if stats
-            .cycles
-            .is_multiple_of((settings.rate_hz.round() as u64).max(1))
-        {
-            // the last second's cycles only: sorting the whole run would stall the loop
-            let from = work.len().saturating_sub(settings.rate_hz.round() as usize);
-            let mut sorted = work[from..].to_vec();
-            sorted.sort_by(f64::total_cmp);
-            ports.heartbeat.put_now(&Heartbeat {
-                header: ports.stamp.header(ports.heartbeat.next_seq()),
-                rate_hz: settings.rate_hz,
-                overruns: stats.overruns,
-                loop_p99_us: percentile(&sorted, 0.99),
-            })?;
+        let tau = self.controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?;
+        self.command.tau.copy_from_slice(tau);
+        self.command.mode = mode;
+        self.command.state_seq = s.header.seq;
+        self.torque.put_now(&mut self.command);
+        self.wrenches
+            .wrenches
+            .copy_from_slice(self.controller.reactions());
+        self.wrenches.state_seq = s.header.seq;
+        self.reactions.put_now(&mut self.wrenches);
+        self.stats.commands += 1;
+        self.beat(tick)
+    }
+
+    fn finish(self, timing: &LoopTiming) -> LoopStats {
+        LoopStats {
+            timing: *timing,
+            ..self.stats
         }
     }
-    work.sort_by(f64::total_cmp);
-    stats.work_p50_us = percentile(&work, 0.5);
-    stats.work_p99_us = percentile(&work, 0.99);
-    stats.work_max_us = work.last().copied().unwrap_or(0.0);
-    jitter.sort_by(f64::total_cmp);
-    stats.jitter_p50_us = percentile(&jitter, 0.5);
-    stats.jitter_p99_us = percentile(&jitter, 0.99);
-    stats.jitter_max_us = jitter.last().copied().unwrap_or(0.0);
-    Ok(stats)
+}
+
+impl TorqueLoop {
+    /// Once a second, the heartbeat: the overruns so far and the last second's work p99.
+    fn beat(&mut self, tick: &Tick) -> Result<Wake> {
+        if tick.second_completed {
+            self.beat.overruns = tick.overruns();
+            self.beat.loop_p99_us = tick.last_second().work.p99_us;
+            self.heartbeat.put_now(&mut self.beat);
+        }
+        Ok(Wake::Grid)
+    }
 }

@@ -8,9 +8,15 @@
 //! `tellegen/<robot>/ctl/alive/<source>/<instance>`; a [`Watchdog`] reports peers appearing and
 //! vanishing. On TLS links each process presents the certificate of its identity ([`pki`]), which
 //! the set's Zenoh access control names; [`access_log`] logs what it refuses.
+//!
+//! Control loops run on [`control_loop`]'s runner ([`LoopHandle`], a [`Cycle`] per loop: its own
+//! thread, deadlines, timing in bounded memory) and talk through [`Subscriber::try_recv_into`]
+//! and [`LoopPublisher::put_now`], which neither wait nor allocate. [`setting`] holds what the set
+//! file's sections share: the error naming a key.
 
 pub mod access_log;
 mod config;
+pub mod control_loop;
 mod local;
 mod node;
 pub mod pki;
@@ -22,9 +28,11 @@ mod ticker;
 pub use config::{
     Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
 };
+pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
 pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
 pub use node::{
-    Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber, SubscriberStats, Watchdog,
+    LoopPublisher, Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber,
+    SubscriberStats, Watchdog,
 };
 pub use realtime::Deadlines;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 
-use crate::node::{Incoming, Path};
+use crate::node::{Buffers, Incoming, Path, filled};
 use crate::{Error, Result};
 
 /// The thread-safe flavour: publishers live inside tokio tasks.
@@ -87,10 +87,16 @@ impl LocalNode {
         })
     }
 
-    /// Start reader threads under `SCHED_FIFO` at `priority` from now on: in a process whose
-    /// control loop runs real-time, a sample for the loop must not wait behind normal threads.
+    /// Start reader threads (and the senders of loop publishers) under `SCHED_FIFO` at
+    /// `priority` from now on: in a process whose control loop runs real-time, a sample for the
+    /// loop must not wait behind normal threads.
     pub fn set_reader_priority(&mut self, priority: Option<u8>) {
         self.reader_priority = priority;
+    }
+
+    /// The priority of [`LocalNode::set_reader_priority`].
+    pub fn reader_priority(&self) -> Option<u8> {
+        self.reader_priority
     }
 
     fn service_name(name: &str) -> Result<ServiceName> {
@@ -147,11 +153,13 @@ impl LocalNode {
         })
     }
 
-    /// Start a reader thread that forwards every sample of `name` into `tx`.
+    /// Start a reader thread that forwards every sample of `name` into `tx`, in buffers taken
+    /// from `spare`.
     pub fn subscribe(
         &self,
         name: &str,
         tx: flume::Sender<Incoming>,
+        spare: Buffers,
         on_full: impl Fn() + Send + 'static,
     ) -> Result<LocalSubscription> {
         let subscriber = self
@@ -183,7 +191,7 @@ impl LocalNode {
                     loop {
                         match subscriber.receive() {
                             Ok(Some(sample)) => {
-                                let bytes = sample.payload().to_vec();
+                                let bytes = filled(&spare, sample.payload());
                                 drop(sample);
                                 match tx.try_send(Incoming {
                                     bytes,

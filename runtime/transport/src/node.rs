@@ -7,13 +7,17 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use tellegen_msgs::{Header, Key, Message, RobotId, Source, decode, encode, keys};
+use crossbeam_queue::ArrayQueue;
+use tellegen_msgs::{
+    Header, Key, Message, RobotId, Source, decode, decode_into, encode, encode_into, keys,
+};
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::sample::{Sample, SampleKind};
 
 use crate::local::{LocalNode, LocalPublisher, LocalSubscription};
 use crate::{Error, Local, Result, TransportConfig};
+use tellegen_msgs::DecodeError;
 
 /// Messages a subscriber queues before it counts further arrivals as dropped.
 const SUBSCRIBER_QUEUE: usize = 256;
@@ -55,6 +59,27 @@ impl Stamp {
             stamp_ns: self.now_ns(),
         }
     }
+
+    /// Make `header` (one of [`Stamp::header`]'s) the header of the next message with sequence
+    /// number `seq`, in place: a loop's preallocated message is stamped without allocating.
+    pub fn restamp(&self, header: &mut Header, seq: u64) {
+        header.seq = seq;
+        header.stamp_ns = self.now_ns();
+    }
+}
+
+/// Encoded messages' buffers, handed back by whoever consumed them to whoever fills the next:
+/// the transport's threads and a control loop pass the same few buffers round instead of
+/// allocating one per message.
+pub(crate) type Buffers = Arc<ArrayQueue<Vec<u8>>>;
+
+/// A buffer from `pool` (a new one only while the pool is empty: at start, or after a burst)
+/// holding `bytes`.
+pub(crate) fn filled(pool: &Buffers, bytes: &[u8]) -> Vec<u8> {
+    let mut buf = pool.pop().unwrap_or_default();
+    buf.clear();
+    buf.extend_from_slice(bytes);
+    buf
 }
 
 impl std::fmt::Debug for Node {
@@ -174,8 +199,40 @@ impl Node {
             inner: Arc::new(inner),
             local,
             seq: AtomicU64::new(0),
-            loop_tx: std::sync::OnceLock::new(),
             _t: PhantomData,
+        })
+    }
+
+    /// A publisher for a control loop's thread ([`LoopPublisher::put_now`]): the topics of
+    /// [`Node::publisher`], each transport's put on a sender thread of its own, started here, so
+    /// that a put neither waits on a transport nor allocates.
+    pub async fn loop_publisher<T: Message>(&self, key: &Key<T>) -> Result<LoopPublisher<T>> {
+        let mut publisher = self.publisher(key).await?;
+        let spawn = |e: std::io::Error| Error::Zenoh(format!("starting a sender thread: {e}"));
+        let local = match publisher.local.take() {
+            Some(l) => {
+                // at the loop's priority: the shared-memory copy is the loop's own path
+                let priority = self.local.as_ref().and_then(|(_, n)| n.reader_priority());
+                let what = format!("{key}: shared memory");
+                Some(
+                    Handoff::start("iox2-send", what, priority, move |b| l.send(b))
+                        .map_err(spawn)?,
+                )
+            }
+            None => None,
+        };
+        let inner = publisher.inner.clone();
+        let what = format!("{key}: Zenoh");
+        let zenoh = Handoff::start("zenoh-put", what, None, move |b| {
+            inner.put(b).wait().map_err(Error::zenoh)
+        })
+        .map_err(spawn)?;
+        Ok(LoopPublisher {
+            publisher,
+            local,
+            zenoh,
+            stamp: self.stamp(),
+            scratch: Vec::new(),
         })
     }
 
@@ -200,10 +257,11 @@ impl Node {
     ) -> Result<Subscriber<T>> {
         let (tx, rx) = flume::bounded(SUBSCRIBER_QUEUE);
         let counters = Arc::new(Counters::default());
+        let spare: Buffers = Arc::new(ArrayQueue::new(SUBSCRIBER_QUEUE));
         let local_sub = match &local {
             Some((n, service)) => {
                 let c = counters.clone();
-                Some(n.subscribe(service, tx.clone(), move || {
+                Some(n.subscribe(service, tx.clone(), spare.clone(), move || {
                     c.dropped.fetch_add(1, Ordering::Relaxed);
                 })?)
             }
@@ -211,11 +269,12 @@ impl Node {
         };
         let zenoh_sub = if zenoh {
             let c = counters.clone();
+            let pool = spare.clone();
             let sub = self
                 .session
                 .declare_subscriber(key.to_owned())
                 .callback(move |sample: Sample| {
-                    let bytes = sample.payload().to_bytes().into_owned();
+                    let bytes = filled(&pool, &sample.payload().to_bytes());
                     if let Err(flume::TrySendError::Full(_)) = tx.try_send(Incoming {
                         bytes,
                         path: Path::Zenoh,
@@ -233,6 +292,7 @@ impl Node {
         let dedupe = (zenoh && local.is_some()).then(|| Mutex::new(VecDeque::new()));
         Ok(Subscriber {
             rx,
+            spare,
             _zenoh: zenoh_sub,
             _local: local_sub,
             dedupe,
@@ -358,54 +418,141 @@ pub struct Publisher<T> {
     inner: Arc<zenoh::pubsub::Publisher<'static>>,
     local: Option<LocalPublisher>,
     seq: AtomicU64,
-    /// The Zenoh copies of [`Publisher::put_now`], on their way to the sender thread.
-    loop_tx: std::sync::OnceLock<LoopSender>,
     _t: PhantomData<fn(T)>,
 }
 
-/// Messages a control loop may queue for Zenoh before further ones are dropped (and counted).
-const LOOP_QUEUE: usize = 256;
-
-/// A control loop's hand-off to Zenoh: a put can wait on Zenoh's locks and queues (0.5-1.3 ms
-/// was seen on a loaded two-core machine, with the loop's next cycle late for it), so a loop
-/// thread only queues the bytes and a thread at normal priority puts them.
-struct LoopSender {
-    tx: flume::Sender<Vec<u8>>,
-    dropped: AtomicU64,
+/// A [`Publisher`] for a control loop's thread ([`Node::loop_publisher`]).
+pub struct LoopPublisher<T> {
+    publisher: Publisher<T>,
+    /// The shared-memory copy's sender (control-loop topics, unless Zenoh only).
+    local: Option<Handoff>,
+    zenoh: Handoff,
+    stamp: Stamp,
+    /// The message being put, encoded.
+    scratch: Vec<u8>,
 }
 
-impl LoopSender {
-    fn start(publisher: Arc<zenoh::pubsub::Publisher<'static>>) -> std::io::Result<LoopSender> {
-        let (tx, rx) = flume::bounded::<Vec<u8>>(LOOP_QUEUE);
-        let key = publisher.key_expr().to_string();
+impl<T> std::fmt::Debug for LoopPublisher<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Loop{:?}", self.publisher)
+    }
+}
+
+/// Messages a control loop may have on their way to one transport before further ones are
+/// dropped (and counted): 128 ms at 500 Hz. Also the number of buffers that carry them.
+const LOOP_QUEUE: usize = 64;
+
+/// A control loop's hand-off to a transport: a sender thread that puts a copy of each encoded
+/// message, then hands its buffer back. The loop thread touches neither transport: a Zenoh put
+/// can wait on Zenoh's locks and queues (0.5-1.3 ms was seen on a loaded two-core machine, with
+/// the loop's next cycle late for it), and iceoryx2 0.10 allocates a shared-state block for
+/// every sample it loans (eclipse-iceoryx/iceoryx2#101) and maps a subscriber's memory on the
+/// sending thread when one connects. The buffers are made with the first message
+/// ([`LOOP_QUEUE`] of them, each with room for twice its size) and the queue (`std`'s bounded
+/// channel) has its slots from the start: handing over allocates nothing; when every buffer is on
+/// its way the copy is dropped and counted, as when the queue is full.
+struct Handoff {
+    tx: std::sync::mpsc::SyncSender<Vec<u8>>,
+    /// Buffers the sender thread is done with (none made yet while `made` is false).
+    spare: Buffers,
+    made: bool,
+    dropped: u64,
+    /// The key and the transport, for messages.
+    what: String,
+}
+
+impl Handoff {
+    /// A thread named `name` at `priority` (`SCHED_FIFO`; `None`: normal) calling `put` on each
+    /// message handed over; its failures are logged (the first, then every 1000th).
+    fn start(
+        name: &str,
+        what: String,
+        priority: Option<u8>,
+        mut put: impl FnMut(&[u8]) -> Result<()> + Send + 'static,
+    ) -> std::io::Result<Handoff> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<u8>>(LOOP_QUEUE);
+        let spare: Buffers = Arc::new(ArrayQueue::new(LOOP_QUEUE));
+        let back = spare.clone();
+        let thread_what = what.clone();
         std::thread::Builder::new()
-            .name("zenoh-put".into())
+            .name(name.into())
             .spawn(move || {
-                // started from a loop thread, it would inherit SCHED_FIFO
-                crate::realtime::demote_current_thread();
-                // ends when the publisher (the only sender) is dropped
-                while let Ok(bytes) = rx.recv() {
-                    if let Err(e) = publisher.put(bytes).wait() {
-                        tracing::warn!("zenoh put on {key}: {e}");
+                match priority {
+                    Some(p) => {
+                        if let Err(e) = crate::realtime::promote_current_thread(p) {
+                            tracing::debug!("{thread_what}: sender at normal priority: {e}");
+                        }
                     }
+                    // started from a loop thread, it would inherit SCHED_FIFO
+                    None => crate::realtime::demote_current_thread(),
+                }
+                let mut failed = 0u64;
+                // ends when the loop publisher (the only sender) is dropped
+                while let Ok(bytes) = rx.recv() {
+                    if let Err(e) = put(&bytes) {
+                        failed += 1;
+                        if failed == 1 || failed.is_multiple_of(1000) {
+                            tracing::warn!("{thread_what}: put failed ({failed} in all): {e}");
+                        }
+                    }
+                    let _ = back.push(bytes);
                 }
             })?;
-        Ok(LoopSender {
+        Ok(Handoff {
             tx,
-            dropped: AtomicU64::new(0),
+            spare,
+            made: false,
+            dropped: 0,
+            what,
         })
     }
 
-    fn send(&self, bytes: Vec<u8>, key: &str) {
-        if self.tx.try_send(bytes).is_err() {
-            let n = self.dropped.fetch_add(1, Ordering::Relaxed) + 1;
-            if n == 1 || n.is_multiple_of(1000) {
+    /// Hand a copy of `bytes` over.
+    fn send(&mut self, bytes: &[u8]) {
+        if !self.made {
+            self.made = true;
+            for _ in 0..LOOP_QUEUE {
+                let _ = self
+                    .spare
+                    .push(Vec::with_capacity(2 * bytes.len().max(128)));
+            }
+        }
+        let queued = match self.spare.pop() {
+            Some(mut buf) => {
+                buf.clear();
+                buf.extend_from_slice(bytes);
+                self.tx.try_send(buf).is_ok()
+            }
+            None => false,
+        };
+        if !queued {
+            self.dropped += 1;
+            if self.dropped == 1 || self.dropped.is_multiple_of(1000) {
                 tracing::warn!(
-                    "{key}: Zenoh falls behind this loop: {n} message(s) not published on Zenoh \
-                     (shared-memory subscribers still got them)"
+                    "{}: the transport falls behind this loop: {} message(s) not published",
+                    self.what,
+                    self.dropped
                 );
             }
         }
+    }
+}
+
+impl<T: Message> LoopPublisher<T> {
+    /// [`Publisher::put`] from a control loop's thread, never waiting on a transport and, from
+    /// the second message on, not allocating (the first sizes the buffers): `msg` (one of the
+    /// loop's preallocated messages, its header from [`Stamp::header`]) is stamped in place with
+    /// this publisher's next sequence number and the node's clock, encoded, and handed to the
+    /// sender threads of shared memory (if in use) and of Zenoh. What cannot be handed over is
+    /// counted and logged, as are the transports' failures: a put never fails the loop.
+    pub fn put_now(&mut self, msg: &mut T) {
+        self.stamp
+            .restamp(msg.header_mut(), self.publisher.next_seq());
+        encode_into(msg, &mut self.scratch);
+        if let Some(local) = &mut self.local {
+            local.send(&self.scratch);
+        }
+        self.zenoh.send(&self.scratch);
     }
 }
 
@@ -443,23 +590,6 @@ impl<T: Message> Publisher<T> {
     pub async fn put(&self, msg: &T) -> Result<()> {
         let bytes = self.encode_and_send_local(msg)?;
         self.inner.put(bytes).await.map_err(Error::zenoh)
-    }
-
-    /// [`Publisher::put`] from a control loop's thread, never waiting on Zenoh: the message is
-    /// in shared memory (if in use) on return, and queued for this publisher's Zenoh sender
-    /// thread (started on the first call). What the queue cannot take is counted and logged.
-    pub fn put_now(&self, msg: &T) -> Result<()> {
-        let bytes = self.encode_and_send_local(msg)?;
-        let sender = match self.loop_tx.get() {
-            Some(s) => s,
-            None => {
-                let s = LoopSender::start(self.inner.clone())
-                    .map_err(|e| Error::Zenoh(format!("starting a zenoh-put thread: {e}")))?;
-                self.loop_tx.get_or_init(|| s)
-            }
-        };
-        sender.send(bytes, self.inner.key_expr().as_str());
-        Ok(())
     }
 
     fn encode_and_send_local(&self, msg: &T) -> Result<Vec<u8>> {
@@ -514,6 +644,8 @@ pub struct SubscriberStats {
 /// Receives messages of type `T`; payloads that do not decode are logged, counted and skipped.
 pub struct Subscriber<T> {
     rx: flume::Receiver<Incoming>,
+    /// Buffers of messages taken, back to the receiving threads.
+    spare: Buffers,
     _zenoh: Option<zenoh::pubsub::Subscriber<()>>,
     _local: Option<LocalSubscription>,
     /// Hashes of the latest payloads, when a message can arrive twice (mode `auto`).
@@ -524,22 +656,33 @@ pub struct Subscriber<T> {
 }
 
 impl<T: Message> Subscriber<T> {
-    fn accept(&self, incoming: Incoming) -> Option<T> {
-        if let Some(window) = &self.dedupe {
-            let mut h = std::hash::DefaultHasher::new();
-            incoming.bytes.hash(&mut h);
-            let h = h.finish();
-            let mut w = window.lock().unwrap_or_else(|p| p.into_inner());
-            if w.contains(&h) {
-                self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
-                return None;
-            }
-            if w.len() == DEDUPE_WINDOW {
-                w.pop_front();
-            }
-            w.push_back(h);
+    /// Whether `incoming` is the second copy of a message (mode `auto`).
+    fn duplicate(&self, incoming: &Incoming) -> bool {
+        let Some(window) = &self.dedupe else {
+            return false;
+        };
+        let mut h = std::hash::DefaultHasher::new();
+        incoming.bytes.hash(&mut h);
+        let h = h.finish();
+        let mut w = window.lock().unwrap_or_else(|p| p.into_inner());
+        if w.contains(&h) {
+            self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
+            return true;
         }
-        match decode::<T>(&incoming.bytes) {
+        if w.len() == DEDUPE_WINDOW {
+            w.pop_front();
+        }
+        w.push_back(h);
+        false
+    }
+
+    /// Count a decoded message or a refused payload; the buffer goes back to the pool.
+    fn taken<R>(
+        &self,
+        incoming: Incoming,
+        decoded: std::result::Result<R, DecodeError>,
+    ) -> Option<R> {
+        let r = match decoded {
             Ok(m) => {
                 let c = match incoming.path {
                     Path::Zenoh => &self.counters.via_zenoh,
@@ -553,7 +696,18 @@ impl<T: Message> Subscriber<T> {
                 tracing::warn!(key = %self.key, path = ?incoming.path, "dropped a payload that is not a {}: {e}", T::NAME);
                 None
             }
+        };
+        let _ = self.spare.push(incoming.bytes);
+        r
+    }
+
+    fn accept(&self, incoming: Incoming) -> Option<T> {
+        if self.duplicate(&incoming) {
+            let _ = self.spare.push(incoming.bytes);
+            return None;
         }
+        let decoded = decode::<T>(&incoming.bytes);
+        self.taken(incoming, decoded)
     }
 
     /// The next valid message.
@@ -570,17 +724,29 @@ impl<T: Message> Subscriber<T> {
 
     /// A valid message if one is queued.
     pub fn try_recv(&self) -> Option<T> {
-        self.try_recv_arrived().map(|(m, _)| m)
+        while let Ok(incoming) = self.rx.try_recv() {
+            if let Some(m) = self.accept(incoming) {
+                return Some(m);
+            }
+        }
+        None
     }
 
-    /// A valid message if one is queued, with the moment it arrived (taken by the receiving
-    /// thread, before any queueing here): for ages that must not depend on when the queue is
-    /// read.
-    pub fn try_recv_arrived(&self) -> Option<(T, std::time::Instant)> {
+    /// The next valid queued message decoded into `scratch`, reusing its capacity (no allocation
+    /// when it has the room), with the moment it arrived (taken by the receiving thread, before
+    /// any queueing here: for ages that must not depend on when the queue is read). `None` when
+    /// nothing valid is queued; after a refused payload `scratch` may hold a partly decoded
+    /// message, so a loop keeps what it holds elsewhere and copies a message only on `Some`.
+    pub fn try_recv_into(&self, scratch: &mut T) -> Option<std::time::Instant> {
         while let Ok(incoming) = self.rx.try_recv() {
+            if self.duplicate(&incoming) {
+                let _ = self.spare.push(incoming.bytes);
+                continue;
+            }
             let at = incoming.at;
-            if let Some(m) = self.accept(incoming) {
-                return Some((m, at));
+            let decoded = decode_into(&incoming.bytes, scratch);
+            if self.taken(incoming, decoded).is_some() {
+                return Some(at);
             }
         }
         None

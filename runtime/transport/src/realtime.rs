@@ -1,10 +1,11 @@
 //! The clock and scheduling of control-loop threads.
 //!
-//! A control loop runs on its own OS thread, not in an async task: it sleeps to absolute
-//! deadlines ([`Deadlines`], `start + k T`, so the error does not accumulate), takes what its
-//! subscribers have queued without waiting ([`crate::Subscriber::try_recv`]) and publishes with
-//! [`crate::Publisher::put_now`]. [`promote_current_thread`] then gives that thread a real-time
-//! priority, so that the transports' own threads cannot delay its wake-up.
+//! A control loop runs on its own OS thread, not in an async task ([`crate::control_loop`]): it
+//! sleeps to absolute deadlines ([`Deadlines`], `start + k T`, so the error does not accumulate),
+//! takes what its subscribers have queued without waiting ([`crate::Subscriber::try_recv_into`])
+//! and publishes with [`crate::LoopPublisher::put_now`]. [`promote_current_thread`] then gives
+//! that thread a real-time priority, so that the transports' own threads cannot delay its
+//! wake-up.
 
 use std::time::{Duration, Instant};
 

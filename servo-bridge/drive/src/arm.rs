@@ -18,6 +18,8 @@ pub struct ArmSim {
     t: f64,
     /// RK4 stage buffers: the four accelerations, then positions and velocities of stages 2..4.
     scratch: [Vec<f64>; 10],
+    /// The drive torques of the step [`ArmSim::advance`] is taking.
+    tau: Vec<f64>,
 }
 
 impl ArmSim {
@@ -41,6 +43,7 @@ impl ArmSim {
             qd: vec![0.0; n],
             t: 0.0,
             scratch: std::array::from_fn(|_| vec![0.0; n]),
+            tau: vec![0.0; n],
         })
     }
 
@@ -101,23 +104,31 @@ impl ArmSim {
         Ok(())
     }
 
-    /// Advance by `duration` in steps no longer than `max_step`, re-evaluating `tau(q, q')` before
-    /// each step (a torque law such as the brake acts on the current velocity).
+    /// Advance by `duration` in steps no longer than `max_step`, re-evaluating the drive torques
+    /// before each step: `tau(q, q', out)` writes them into `out` (a torque law such as the brake
+    /// acts on the current velocity). No allocation.
     pub fn advance(
         &mut self,
         duration: f64,
         max_step: f64,
-        mut tau: impl FnMut(&[f64], &[f64]) -> Vec<f64>,
+        mut tau: impl FnMut(&[f64], &[f64], &mut [f64]),
     ) -> Result<()> {
         if duration <= 0.0 {
             return Ok(());
         }
         let steps = (duration / max_step).ceil().max(1.0) as usize;
         let dt = duration / steps as f64;
+        // (taken out of `self` for the step; an empty Vec in its place does not allocate)
+        let mut t = std::mem::take(&mut self.tau);
+        let mut r = Ok(());
         for _ in 0..steps {
-            let t = tau(&self.q, &self.qd);
-            self.step(&t, dt)?;
+            tau(&self.q, &self.qd, &mut t);
+            r = self.step(&t, dt);
+            if r.is_err() {
+                break;
+            }
         }
-        Ok(())
+        self.tau = t;
+        r
     }
 }

@@ -18,7 +18,7 @@ fn free_motion_keeps_energy_and_the_brake_dissipates_it() {
         let q0: Vec<f64> = (0..n).map(|i| 0.3 * i as f64 - 0.2).collect();
         let mut arm = ArmSim::new(model, &q0).unwrap();
         let e0 = energy(&arm);
-        arm.advance(2.0, 1e-3, |_, _| vec![0.0; n]).unwrap();
+        arm.advance(2.0, 1e-3, |_, _, tau| tau.fill(0.0)).unwrap();
         let drift = (energy(&arm) - e0).abs() / e0.abs().max(1e-3);
         assert!(drift < 1e-6, "n={n}: energy drift {drift:e}");
         assert!((arm.t() - 2.0).abs() < 1e-12);
@@ -29,8 +29,12 @@ fn free_motion_keeps_energy_and_the_brake_dissipates_it() {
         );
         let mut last = energy(&arm);
         for _ in 0..200 {
-            arm.advance(0.01, 1e-3, |_, qd| qd.iter().map(|v| -5.0 * v).collect())
-                .unwrap();
+            arm.advance(0.01, 1e-3, |_, qd, tau| {
+                for (t, v) in tau.iter_mut().zip(qd) {
+                    *t = -5.0 * v;
+                }
+            })
+            .unwrap();
             let e = energy(&arm);
             assert!(
                 e <= last + 1e-9,

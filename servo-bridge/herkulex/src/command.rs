@@ -1,10 +1,11 @@
 //! Typed requests and ACKs, both directions: the host encodes requests and decodes ACKs, a
 //! device (the simulator) decodes requests and encodes ACKs.
 
+use arrayvec::ArrayVec;
 use bitflags::bitflags;
 
 use crate::error::{EncodeError, ParseError};
-use crate::packet::{Command, Kind, MAX_DATA, MAX_ID, Packet};
+use crate::packet::{Command, Data, Kind, MAX_DATA, MAX_ID, OVERHEAD, Packet};
 use crate::registers::Memory;
 use crate::status::Status;
 use crate::units::{MAX_COUNTS, MAX_PWM};
@@ -124,23 +125,34 @@ fn check_id(id: u8) -> Result<(), EncodeError> {
     }
 }
 
-/// A request, as the host sends it and a servo receives it.
+/// Register bytes a write carries: the packet's data less address and length.
+pub type WriteBytes = ArrayVec<u8, { MAX_DATA - 2 }>;
+/// The entries of an S_JOG: 4 bytes each after the playtime.
+pub type Jogs = ArrayVec<Jog, { (MAX_DATA - 1) / 4 }>;
+/// The entries of an I_JOG: 5 bytes each.
+pub type TimedJogs = ArrayVec<TimedJog, { MAX_DATA / 5 }>;
+/// Register bytes a read ACK carries: the packet's data less address, length and status.
+pub type RegisterBytes = ArrayVec<u8, { MAX_DATA - 4 }>;
+
+/// A request, as the host sends it and a servo receives it. Every variant holds its data in
+/// place, within what one packet carries: a request is built, encoded and decoded without
+/// allocating.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Request {
     Write {
         memory: Memory,
         addr: u8,
-        bytes: Vec<u8>,
+        bytes: WriteBytes,
     },
     Read {
         memory: Memory,
         addr: u8,
         len: u8,
     },
-    IJog(Vec<TimedJog>),
+    IJog(TimedJogs),
     SJog {
         playtime: u8,
-        jogs: Vec<Jog>,
+        jogs: Jogs,
     },
     Stat,
     Rollback {
@@ -150,7 +162,37 @@ pub enum Request {
     Reboot,
 }
 
+fn too_long(len: usize) -> EncodeError {
+    EncodeError::TooLong {
+        len: OVERHEAD + len,
+    }
+}
+
 impl Request {
+    /// Write `bytes` at `addr` of `memory` (at most what one packet carries).
+    pub fn write(memory: Memory, addr: u8, bytes: &[u8]) -> Result<Request, EncodeError> {
+        Ok(Request::Write {
+            memory,
+            addr,
+            bytes: WriteBytes::try_from(bytes).map_err(|_| too_long(2 + bytes.len()))?,
+        })
+    }
+
+    /// An S_JOG of `jogs` sharing `playtime` (at most what one packet carries).
+    pub fn s_jog(playtime: u8, jogs: &[Jog]) -> Result<Request, EncodeError> {
+        Ok(Request::SJog {
+            playtime,
+            jogs: Jogs::try_from(jogs).map_err(|_| too_long(1 + 4 * jogs.len()))?,
+        })
+    }
+
+    /// An I_JOG of `jogs`, each with its own playtime (at most what one packet carries).
+    pub fn i_jog(jogs: &[TimedJog]) -> Result<Request, EncodeError> {
+        Ok(Request::IJog(
+            TimedJogs::try_from(jogs).map_err(|_| too_long(5 * jogs.len()))?,
+        ))
+    }
+
     pub fn command(&self) -> Command {
         match self {
             Request::Write {
@@ -203,46 +245,43 @@ impl Request {
         if id > MAX_ID && id != crate::packet::BROADCAST {
             return Err(EncodeError::Id { id });
         }
-        let data = match self {
+        // every variant's capacity fits one packet's data
+        let mut d = Data::new();
+        let mut put = |bytes: &[u8]| {
+            d.try_extend_from_slice(bytes)
+                .map_err(|_| too_long(MAX_DATA + bytes.len()))
+        };
+        match self {
             Request::Write { addr, bytes, .. } => {
-                let len = u8::try_from(bytes.len()).map_err(|_| EncodeError::TooLong {
-                    len: bytes.len() + 9,
-                })?;
-                let mut d = vec![*addr, len];
-                d.extend_from_slice(bytes);
-                d
+                put(&[*addr, bytes.len() as u8])?;
+                put(bytes)?;
             }
-            Request::Read { addr, len, .. } => vec![*addr, *len],
+            Request::Read { addr, len, .. } => put(&[*addr, *len])?,
             Request::IJog(jogs) => {
-                let mut d = Vec::with_capacity(5 * jogs.len());
                 for j in jogs {
                     check_id(j.jog.id)?;
                     let [lo, hi] = j.jog.value.to_le_bytes();
-                    d.extend_from_slice(&[lo, hi, j.jog.set.bits(), j.jog.id, j.playtime]);
+                    put(&[lo, hi, j.jog.set.bits(), j.jog.id, j.playtime])?;
                 }
-                d
             }
             Request::SJog { playtime, jogs } => {
-                let mut d = Vec::with_capacity(1 + 4 * jogs.len());
-                d.push(*playtime);
+                put(&[*playtime])?;
                 for j in jogs {
                     check_id(j.id)?;
                     let [lo, hi] = j.value.to_le_bytes();
-                    d.extend_from_slice(&[lo, hi, j.set.bits(), j.id]);
+                    put(&[lo, hi, j.set.bits(), j.id])?;
                 }
-                d
             }
-            Request::Stat | Request::Reboot => Vec::new(),
+            Request::Stat | Request::Reboot => {}
             Request::Rollback { keep_id, keep_baud } => {
-                vec![u8::from(*keep_id), u8::from(*keep_baud)]
+                put(&[u8::from(*keep_id), u8::from(*keep_baud)])?
             }
-        };
-        if data.len() > MAX_DATA {
-            return Err(EncodeError::TooLong {
-                len: data.len() + crate::packet::OVERHEAD,
-            });
         }
-        Ok(Packet::new(id, Kind::Request(self.command()), data))
+        Ok(Packet {
+            id,
+            kind: Kind::Request(self.command()),
+            data: d,
+        })
     }
 
     /// Device side: the request a packet carries.
@@ -278,7 +317,8 @@ impl Request {
                 Ok(Request::Write {
                     memory,
                     addr: *addr,
-                    bytes: bytes.to_vec(),
+                    bytes: WriteBytes::try_from(bytes)
+                        .map_err(|_| length("at most one packet of registers"))?,
                 })
             }
             Command::EepRead | Command::RamRead => match d.as_slice() {
@@ -293,16 +333,15 @@ impl Request {
                 if d.is_empty() || !d.len().is_multiple_of(5) {
                     return Err(length("a positive multiple of 5"));
                 }
-                d.chunks_exact(5)
-                    .enumerate()
-                    .map(|(index, c)| {
-                        Ok(TimedJog {
-                            jog: parse_jog(command, index, c[0], c[1], c[2], c[3])?,
-                            playtime: c[4],
-                        })
+                let mut jogs = TimedJogs::new();
+                for (index, c) in d.chunks_exact(5).enumerate() {
+                    jogs.try_push(TimedJog {
+                        jog: parse_jog(command, index, c[0], c[1], c[2], c[3])?,
+                        playtime: c[4],
                     })
-                    .collect::<Result<_, _>>()
-                    .map(Request::IJog)
+                    .map_err(|_| length("at most one packet of entries"))?;
+                }
+                Ok(Request::IJog(jogs))
             }
             Command::SJog => {
                 let [playtime, entries @ ..] = d.as_slice() else {
@@ -311,11 +350,11 @@ impl Request {
                 if entries.is_empty() || !entries.len().is_multiple_of(4) {
                     return Err(length("1 + a positive multiple of 4"));
                 }
-                let jogs = entries
-                    .chunks_exact(4)
-                    .enumerate()
-                    .map(|(index, c)| parse_jog(command, index, c[0], c[1], c[2], c[3]))
-                    .collect::<Result<_, _>>()?;
+                let mut jogs = Jogs::new();
+                for (index, c) in entries.chunks_exact(4).enumerate() {
+                    jogs.try_push(parse_jog(command, index, c[0], c[1], c[2], c[3])?)
+                        .map_err(|_| length("at most one packet of entries"))?;
+                }
                 Ok(Request::SJog {
                     playtime: *playtime,
                     jogs,
@@ -364,7 +403,7 @@ fn parse_jog(
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReadReply {
     pub addr: u8,
-    pub bytes: Vec<u8>,
+    pub bytes: RegisterBytes,
 }
 
 /// An ACK, as a servo sends it and the host receives it.
@@ -382,21 +421,22 @@ pub struct Ack {
 impl Ack {
     pub fn to_packet(&self) -> Result<Packet, EncodeError> {
         check_id(self.id)?;
-        let mut data = Vec::with_capacity(4 + self.read.as_ref().map_or(0, |r| r.bytes.len()));
+        // a read's capacity leaves room for its address, length and the two status bytes
+        let mut data = Data::new();
+        let mut put = |bytes: &[u8]| {
+            data.try_extend_from_slice(bytes)
+                .map_err(|_| too_long(MAX_DATA + bytes.len()))
+        };
         if let Some(r) = &self.read {
-            let len = u8::try_from(r.bytes.len()).map_err(|_| EncodeError::TooLong {
-                len: r.bytes.len() + 11,
-            })?;
-            data.extend_from_slice(&[r.addr, len]);
-            data.extend_from_slice(&r.bytes);
+            put(&[r.addr, r.bytes.len() as u8])?;
+            put(&r.bytes)?;
         }
-        data.extend_from_slice(&self.status.to_bytes());
-        if data.len() > MAX_DATA {
-            return Err(EncodeError::TooLong {
-                len: data.len() + crate::packet::OVERHEAD,
-            });
-        }
-        Ok(Packet::new(self.id, Kind::Ack(self.command), data))
+        put(&self.status.to_bytes())?;
+        Ok(Packet {
+            id: self.id,
+            kind: Kind::Ack(self.command),
+            data,
+        })
     }
 
     /// Host side: the ACK a packet carries.
@@ -425,13 +465,12 @@ impl Ack {
                     });
                 }
                 let (bytes, status) = rest.split_at(rest.len() - 2);
-                (
-                    Some(ReadReply {
-                        addr: *addr,
-                        bytes: bytes.to_vec(),
-                    }),
-                    status,
-                )
+                let bytes = RegisterBytes::try_from(bytes).map_err(|_| ParseError::Length {
+                    command,
+                    len: d.len(),
+                    expected: "at most one packet of registers",
+                })?;
+                (Some(ReadReply { addr: *addr, bytes }), status)
             }
             _ => {
                 if d.len() != 2 {

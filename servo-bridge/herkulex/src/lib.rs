@@ -7,7 +7,8 @@
 //! - [`packet`]: framing, checksums, the streaming [`Decoder`] (any chunking, resynchronises after
 //!   garbage, reports defects as values).
 //! - [`command`]: [`Request`] and [`Ack`], encoded by the host and decoded by a device, and the
-//!   other way round (the simulated servos use the device side).
+//!   other way round (the simulated servos use the device side). Packets, requests and ACKs hold
+//!   their bytes in place ([`ArrayVec`], within the 223 bytes of a packet): nothing allocates.
 //! - [`registers`]: the EEP and RAM map with addresses, sizes, access and defaults.
 //! - [`status`]: the status error and detail flags.
 //! - [`units`]: counts <-> rad, differential position <-> rad/s, PWM duty, playtime, voltage, baud.
@@ -32,7 +33,10 @@ pub mod registers;
 pub mod status;
 pub mod units;
 
-pub use command::{Ack, Goal, Jog, ReadReply, Request, Set, TimedJog};
+pub use arrayvec::ArrayVec;
+pub use command::{
+    Ack, Goal, Jog, Jogs, ReadReply, RegisterBytes, Request, Set, TimedJog, TimedJogs, WriteBytes,
+};
 pub use error::{EncodeError, FrameError, ParseError};
 pub use packet::{BROADCAST, Command, Decoder, Kind, Packet};
 pub use status::{Status, StatusDetail, StatusError};

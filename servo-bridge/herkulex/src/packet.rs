@@ -10,6 +10,8 @@
 //! byte 7..   data
 //! ```
 
+use arrayvec::ArrayVec;
+
 use crate::error::{EncodeError, FrameError};
 
 /// The two header bytes of every packet.
@@ -97,13 +99,16 @@ impl Kind {
     }
 }
 
+/// A packet's data bytes: at most [`MAX_DATA`], held in place (no allocation).
+pub type Data = ArrayVec<u8, MAX_DATA>;
+
 /// One framed packet: request or ACK, id, data (the checksums are implied).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Packet {
     /// pID: the addressed servo, [`BROADCAST`], or in an ACK the answering servo.
     pub id: u8,
     pub kind: Kind,
-    pub data: Vec<u8>,
+    pub data: Data,
 }
 
 /// `(checksum1, checksum2)` of a packet.
@@ -114,8 +119,12 @@ pub fn checksums(size: u8, id: u8, cmd: u8, data: &[u8]) -> (u8, u8) {
 }
 
 impl Packet {
-    pub fn new(id: u8, kind: Kind, data: Vec<u8>) -> Packet {
-        Packet { id, kind, data }
+    /// A packet of `data`, which must fit ([`MAX_DATA`] bytes).
+    pub fn new(id: u8, kind: Kind, data: &[u8]) -> Result<Packet, EncodeError> {
+        let data = Data::try_from(data).map_err(|_| EncodeError::TooLong {
+            len: OVERHEAD + data.len(),
+        })?;
+        Ok(Packet { id, kind, data })
     }
 
     /// Bytes on the wire.
@@ -123,13 +132,8 @@ impl Packet {
         OVERHEAD + self.data.len()
     }
 
-    /// Append the packet's bytes to `out`.
+    /// Append the packet's bytes to `out` (no allocation once `out` has the room).
     pub fn encode(&self, out: &mut Vec<u8>) -> Result<(), EncodeError> {
-        if self.data.len() > MAX_DATA {
-            return Err(EncodeError::TooLong {
-                len: self.wire_len(),
-            });
-        }
         if self.id == 0xFF {
             return Err(EncodeError::Id { id: self.id });
         }
@@ -161,6 +165,9 @@ impl Packet {
 ///
 /// A truncated packet at the end of a stream waits for more bytes; a transport that gives up on
 /// a transaction calls [`Decoder::discard`] so the partial packet cannot swallow the next reply.
+///
+/// The buffer grows to the longest stretch of pending bytes and is reused: a stream that is read
+/// as it arrives decodes without allocating.
 #[derive(Debug, Default, Clone)]
 pub struct Decoder {
     buf: Vec<u8>,
@@ -243,11 +250,12 @@ impl Decoder {
             self.start += 1;
             return Err(FrameError::Command { id, cmd });
         };
-        let packet = Packet {
-            id,
-            kind,
-            data: data.to_vec(),
+        // size <= MAX_PACKET: the data fits
+        let Ok(data) = Data::try_from(data) else {
+            self.start += 1;
+            return Err(FrameError::Size { size: size as u8 });
         };
+        let packet = Packet { id, kind, data };
         self.start += size;
         Ok(Some(packet))
     }

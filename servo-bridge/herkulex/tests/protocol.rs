@@ -54,7 +54,7 @@ fn vectors_of_protocol_md() {
         Request::Write {
             memory: Memory::Ram,
             addr: registers::TORQUE_CONTROL.ram.unwrap(),
-            bytes: vec![registers::torque::ON],
+            bytes: [registers::torque::ON].into_iter().collect(),
         },
         "FF FF 0A FD 03 A0 5E 34 01 60",
     );
@@ -63,7 +63,7 @@ fn vectors_of_protocol_md() {
         Request::Write {
             memory: Memory::Ram,
             addr: registers::LED_CONTROL.ram.unwrap(),
-            bytes: vec![0x01],
+            bytes: [0x01].into_iter().collect(),
         },
         "FF FF 0A FD 03 C0 3E 35 01 01",
     );
@@ -82,7 +82,7 @@ fn vectors_of_protocol_md() {
             command: Command::RamRead,
             read: Some(ReadReply {
                 addr: 58,
-                bytes: vec![0x1F, 0x62],
+                bytes: [0x1F, 0x62].into_iter().collect(),
             }),
             status: OK_IN_POSITION,
         },
@@ -103,7 +103,7 @@ fn vectors_of_protocol_md() {
             command: Command::RamRead,
             read: Some(ReadReply {
                 addr: 53,
-                bytes: vec![0x01],
+                bytes: [0x01].into_iter().collect(),
             }),
             status: OK_IN_POSITION,
         },
@@ -112,14 +112,14 @@ fn vectors_of_protocol_md() {
     let jog = Jog::position(0xFD, 512, Set::GREEN).unwrap();
     request_vector(
         0xFD,
-        Request::IJog(vec![TimedJog { jog, playtime: 60 }]),
+        Request::IJog([TimedJog { jog, playtime: 60 }].into_iter().collect()),
         "FF FF 0C FD 05 32 CC 00 02 04 FD 3C",
     );
     request_vector(
         0xFD,
         Request::SJog {
             playtime: 60,
-            jogs: vec![jog],
+            jogs: [jog].into_iter().collect(),
         },
         "FF FF 0C FD 06 30 CE 3C 00 02 04 FD",
     );
@@ -144,7 +144,7 @@ fn ack_policy_and_broadcast() {
     let write = Request::Write {
         memory: Memory::Ram,
         addr: 53,
-        bytes: vec![1],
+        bytes: [1].into_iter().collect(),
     };
     for (policy, reads, writes) in [(0, false, false), (1, true, false), (2, true, true)] {
         assert_eq!(read.answered(1, policy), reads, "policy {policy}");
@@ -173,30 +173,30 @@ fn jog_goals_and_limits() {
     assert!(Jog::pwm(3, -1024, Set::empty()).is_err());
     assert!(Jog::position(0xFE, 0, Set::empty()).is_err());
     assert_eq!((Set::GREEN | Set::RED).led_control(), 0x05);
-    // the largest multi-servo packets: 43 I_JOG entries, 53 S_JOG entries
+    // the largest multi-servo packets: 43 I_JOG entries, 53 S_JOG entries; a request that would
+    // not fit one packet cannot be made
     let timed = |n: usize| {
-        Request::IJog(
-            (0..n)
-                .map(|i| TimedJog {
-                    jog: Jog::position(i as u8, 512, Set::empty()).unwrap(),
-                    playtime: 1,
-                })
-                .collect(),
-        )
+        let jogs: Vec<TimedJog> = (0..n)
+            .map(|i| TimedJog {
+                jog: Jog::position(i as u8, 512, Set::empty()).unwrap(),
+                playtime: 1,
+            })
+            .collect();
+        Request::i_jog(&jogs)
     };
-    assert_eq!(timed(43).to_packet(BROADCAST).unwrap().wire_len(), 222);
-    assert!(matches!(
-        timed(44).to_packet(BROADCAST),
-        Err(EncodeError::TooLong { len: 227 })
-    ));
-    let s = |n: usize| Request::SJog {
-        playtime: 1,
-        jogs: (0..n)
+    assert_eq!(
+        timed(43).unwrap().to_packet(BROADCAST).unwrap().wire_len(),
+        222
+    );
+    assert!(matches!(timed(44), Err(EncodeError::TooLong { len: 227 })));
+    let s = |n: usize| {
+        let jogs: Vec<Jog> = (0..n)
             .map(|i| Jog::position(i as u8, 512, Set::empty()).unwrap())
-            .collect(),
+            .collect();
+        Request::s_jog(1, &jogs)
     };
-    assert_eq!(s(53).to_packet(BROADCAST).unwrap().wire_len(), 220);
-    assert!(s(54).to_packet(BROADCAST).is_err());
+    assert_eq!(s(53).unwrap().to_packet(BROADCAST).unwrap().wire_len(), 220);
+    assert!(s(54).is_err());
 }
 
 #[test]
@@ -230,7 +230,7 @@ fn malformed_packets_are_values_not_panics() {
     assert_eq!(d.decode(), Err(FrameError::Command { id: 1, cmd: 0x0A }));
     d.discard();
     // well framed, wrong data for the command
-    let p = |kind, data: &[u8]| Packet::new(1, kind, data.to_vec());
+    let p = |kind, data: &[u8]| Packet::new(1, kind, data).unwrap();
     let rq = |c| Kind::Request(c);
     assert!(matches!(
         Request::from_packet(&p(rq(Command::RamWrite), &[53, 2, 1])),
@@ -344,7 +344,10 @@ fn checksum_misses_bit_0() {
     let mut wire = hex("FF FF 0C FD 44 C2 3C 35 01 01 00 42");
     wire[9] ^= 0x01;
     let p = decode_all(&wire);
-    assert_eq!(Ack::from_packet(&p[0]).unwrap().read.unwrap().bytes, [0x00]);
+    assert_eq!(
+        Ack::from_packet(&p[0]).unwrap().read.unwrap().bytes[..],
+        [0x00]
+    );
 }
 
 // ---- property tests ----
@@ -368,11 +371,7 @@ fn request() -> impl Strategy<Value = Request> {
             any::<u8>(),
             prop::collection::vec(any::<u8>(), 0..40)
         )
-            .prop_map(|(memory, addr, bytes)| Request::Write {
-                memory,
-                addr,
-                bytes
-            }),
+            .prop_map(|(memory, addr, bytes)| Request::write(memory, addr, &bytes).unwrap()),
         (memory(), any::<u8>(), any::<u8>()).prop_map(|(memory, addr, len)| Request::Read {
             memory,
             addr,
@@ -384,7 +383,7 @@ fn request() -> impl Strategy<Value = Request> {
                 .collect()
         )),
         (any::<u8>(), prop::collection::vec(jog(), 1..10))
-            .prop_map(|(playtime, jogs)| Request::SJog { playtime, jogs }),
+            .prop_map(|(playtime, jogs)| Request::s_jog(playtime, &jogs).unwrap()),
         Just(Request::Stat),
         Just(Request::Reboot),
         (any::<bool>(), any::<bool>())
@@ -404,8 +403,10 @@ fn ack() -> impl Strategy<Value = Ack> {
         .prop_map(|(id, command, addr, bytes, e, d)| Ack {
             id,
             command,
-            read: matches!(command, Command::EepRead | Command::RamRead)
-                .then_some(ReadReply { addr, bytes }),
+            read: matches!(command, Command::EepRead | Command::RamRead).then(|| ReadReply {
+                addr,
+                bytes: bytes.into_iter().collect(),
+            }),
             status: Status::from_bytes(e, d),
         })
 }
@@ -481,7 +482,7 @@ proptest! {
     ) {
         // packets whose data hold no 0xFF, so no false header appears inside them
         let sent: Vec<Packet> = (0..n)
-            .map(|i| Request::Write { memory: Memory::Ram, addr: 53, bytes: vec![i as u8; i + 1] }
+            .map(|i| Request::Write { memory: Memory::Ram, addr: 53, bytes: std::iter::repeat_n(i as u8, i + 1).collect() }
                 .to_packet(i as u8).unwrap())
             .collect();
         let k = victim.index(n);

@@ -106,13 +106,17 @@ pub struct ClientStats {
     pub stale_bytes: u64,
 }
 
-/// A HerkuleX host on a port.
+/// A HerkuleX host on a port. Its buffers are reused: a transaction does not allocate once they
+/// have grown to a packet's size.
 #[derive(Debug)]
 pub struct Client<P: Port> {
     port: P,
     config: ClientConfig,
     decoder: Decoder,
+    /// Bytes read from the port, on their way to the decoder.
     buf: Vec<u8>,
+    /// The request being sent.
+    tx: Vec<u8>,
     stats: ClientStats,
     /// When the bytes written so far will have left the host's transmitter (port clock) [s].
     tx_done: f64,
@@ -125,6 +129,7 @@ impl<P: Port> Client<P> {
             config,
             decoder: Decoder::new(),
             buf: Vec::with_capacity(256),
+            tx: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
             stats: ClientStats::default(),
             tx_done: 0.0,
         }
@@ -163,13 +168,28 @@ impl<P: Port> Client<P> {
     /// Send `request` to `id`; wait for its ACK if the ACK policy gives one, resending on
     /// timeout up to `retries` times.
     pub fn transact(&mut self, id: u8, request: &Request) -> Result<Option<Ack>, BusError> {
-        let bytes = request.to_packet(id)?.to_bytes()?;
+        let mut bytes = std::mem::take(&mut self.tx);
+        bytes.clear();
+        let r = match request.to_packet(id).and_then(|p| p.encode(&mut bytes)) {
+            Ok(()) => self.transact_bytes(id, request, &bytes),
+            Err(e) => Err(e.into()),
+        };
+        self.tx = bytes;
+        r
+    }
+
+    fn transact_bytes(
+        &mut self,
+        id: u8,
+        request: &Request,
+        bytes: &[u8],
+    ) -> Result<Option<Ack>, BusError> {
         self.stats.requests += 1;
         // HerkuleX ACKs carry no sequence number: a late reply to an earlier request must not
         // pass for the answer to this one
         self.discard_input()?;
         if !request.answered(id, self.config.ack_policy) {
-            self.send(&bytes)?;
+            self.send(bytes)?;
             return Ok(None);
         }
         let attempts = self.config.retries + 1;
@@ -178,7 +198,7 @@ impl<P: Port> Client<P> {
                 self.stats.retries += 1;
             }
             // the wait starts when the request has left, behind what was written before it
-            let sent = self.send(&bytes)?;
+            let sent = self.send(bytes)?;
             let timeout = sent - self.port.now()
                 + request.ack_len() as f64 * self.port.byte_time()
                 + self.config.margin.as_secs_f64();
@@ -292,15 +312,8 @@ impl<P: Port> Client<P> {
             register: r.name,
             memory,
         })?;
-        let bytes = value.to_le_bytes()[..usize::from(r.size)].to_vec();
-        let ack = self.transact(
-            id,
-            &Request::Write {
-                memory,
-                addr,
-                bytes,
-            },
-        )?;
+        let request = Request::write(memory, addr, &value.to_le_bytes()[..usize::from(r.size)])?;
+        let ack = self.transact(id, &request)?;
         Ok(ack.map(|a| a.status))
     }
 

@@ -250,6 +250,8 @@ pub struct SimBus {
     releases: VecDeque<Release>,
     /// Unix time of bus time 0 [ns], when paced by the wall clock.
     epoch_unix_ns: Option<u64>,
+    /// The ACK being sent (reused: handling a request does not allocate).
+    ack: Vec<u8>,
 }
 
 impl SimBus {
@@ -318,8 +320,9 @@ impl SimBus {
             tau: vec![0.0; n],
             stats: SimBusStats::default(),
             torque_on: vec![false; n],
-            releases: VecDeque::new(),
+            releases: VecDeque::with_capacity(RELEASES_KEPT),
             epoch_unix_ns: None,
+            ack: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
         })
     }
 
@@ -599,36 +602,32 @@ impl SimBus {
 
     fn dispatch(&mut self, t: f64, pid: u8, request: &Request) {
         let jog = matches!(request, Request::IJog(_) | Request::SJog { .. });
-        let mut acks = Vec::new();
-        for (k, servo) in self.servos.iter_mut().enumerate() {
+        for k in 0..self.servos.len() {
+            let servo = &mut self.servos[k];
             if !(jog || pid == BROADCAST || pid == servo.id()) {
                 continue;
             }
             let theta = self.joints[k].servo_angle(self.arm.q()[k]);
-            if let Some(ack) = servo.handle(pid, request, t, theta) {
-                acks.push(ack);
-            }
-        }
-        for ack in acks {
+            let Some(ack) = servo.handle(pid, request, t, theta) else {
+                continue;
+            };
             if self.config.drop > 0.0 && self.rng.random_bool(self.config.drop) {
                 self.stats.dropped += 1;
                 continue;
             }
             // a servo reads at most its 74-byte RAM, so every ACK fits a packet
-            let bytes = match ack.to_packet().and_then(|p| p.to_bytes()) {
-                Ok(bytes) => bytes,
-                Err(e) => {
-                    tracing::error!(id = ack.id, "simulated servo cannot encode its ACK: {e}");
-                    continue;
-                }
-            };
+            self.ack.clear();
+            if let Err(e) = ack.to_packet().and_then(|p| p.encode(&mut self.ack)) {
+                tracing::error!(id = ack.id, "simulated servo cannot encode its ACK: {e}");
+                continue;
+            }
             self.stats.acks += 1;
             let bt = self.byte_time();
             let mut ta =
                 (t + self.config.reply_delay + self.config.extra_latency).max(self.servo_tx_free);
-            for b in bytes {
+            for i in 0..self.ack.len() {
                 ta += bt;
-                let b = self.garble(b);
+                let b = self.garble(self.ack[i]);
                 self.to_host.push_back((ta, b));
             }
             self.servo_tx_free = ta;

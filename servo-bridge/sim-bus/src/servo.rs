@@ -19,7 +19,7 @@
 use tellegen_herkulex::registers::{self as reg, Access, EEP_TO_RAM, Memory, Register, torque};
 use tellegen_herkulex::units::{MAX_COUNTS, RAD_PER_COUNT, TICK_S, differential_from_rad_per_s};
 use tellegen_herkulex::{
-    Ack, Goal, Jog, ReadReply, Request, Set, Status, StatusDetail, StatusError,
+    Ack, Goal, Jog, ReadReply, RegisterBytes, Request, Set, Status, StatusDetail, StatusError,
 };
 
 use tellegen_drive::Motor;
@@ -260,18 +260,17 @@ impl SimServo {
             Request::Read { memory, addr, len } => {
                 let m = self.memory(*memory);
                 let (a, n) = (usize::from(*addr), usize::from(*len));
-                if a + n <= m.len() {
-                    read = Some(ReadReply {
-                        addr: *addr,
-                        bytes: m[a..a + n].to_vec(),
-                    });
-                } else {
+                // a memory is smaller than one packet's registers: what is in range fits
+                let bytes = m
+                    .get(a..a + n)
+                    .and_then(|b| RegisterBytes::try_from(b).ok());
+                if bytes.is_none() {
                     self.flag(StatusError::INVALID_PACKET, StatusDetail::REGISTER_RANGE);
-                    read = Some(ReadReply {
-                        addr: *addr,
-                        bytes: Vec::new(),
-                    });
                 }
+                read = Some(ReadReply {
+                    addr: *addr,
+                    bytes: bytes.unwrap_or_default(),
+                });
             }
             Request::Write {
                 memory,

@@ -81,10 +81,7 @@ where
     let goal = CENTRE_COUNTS + 100;
     c.transact(
         BROADCAST,
-        &Request::SJog {
-            playtime: 50,
-            jogs: vec![Jog::position(1, goal, Set::GREEN).unwrap()],
-        },
+        &Request::s_jog(50, &[Jog::position(1, goal, Set::GREEN).unwrap()]).unwrap(),
     )
     .unwrap();
     c.wait(1.5);
@@ -122,7 +119,7 @@ where
         )
         .unwrap()
         .unwrap();
-    assert_eq!(ack.read.unwrap().bytes, Vec::<u8>::new());
+    assert!(ack.read.unwrap().bytes.is_empty());
     assert!(ack.status.detail.contains(StatusDetail::REGISTER_RANGE));
     assert_eq!(c.stats().failures, 0);
 }
@@ -181,10 +178,11 @@ fn position_mode_step_response_with_the_default_gains() {
     let goal = CENTRE_COUNTS + 50;
     c.transact(
         BROADCAST,
-        &Request::IJog(vec![tellegen_herkulex::TimedJog {
+        &Request::i_jog(&[tellegen_herkulex::TimedJog {
             jog: Jog::position(3, goal, Set::empty()).unwrap(),
             playtime: 0,
-        }]),
+        }])
+        .unwrap(),
     )
     .unwrap();
     let t0 = c.port().now();
@@ -218,14 +216,15 @@ fn continuous_rotation_reaches_the_motor_model_speed() {
     // joint 1 spins at half duty, joints 2 and 3 hold their position
     c.transact(
         BROADCAST,
-        &Request::SJog {
-            playtime: 0,
-            jogs: vec![
+        &Request::s_jog(
+            0,
+            &[
                 Jog::pwm(1, 512, Set::BLUE).unwrap(),
                 Jog::position(2, CENTRE_COUNTS, Set::empty()).unwrap(),
                 Jog::position(3, CENTRE_COUNTS, Set::empty()).unwrap(),
             ],
-        },
+        )
+        .unwrap(),
     )
     .unwrap();
     c.wait(5.0);
@@ -297,10 +296,7 @@ fn goals_beyond_the_position_limits_are_clamped_and_flagged() {
     let mut c = lockstep(SimBusConfig::default());
     c.transact(
         BROADCAST,
-        &Request::SJog {
-            playtime: 10,
-            jogs: vec![Jog::position(1, 1010, Set::empty()).unwrap()],
-        },
+        &Request::s_jog(10, &[Jog::position(1, 1010, Set::empty()).unwrap()]).unwrap(),
     )
     .unwrap();
     c.wait(0.002);

@@ -176,15 +176,7 @@ pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
     let set = a.conn.remote.one(set)?;
     let config = set.bridge_config(a.conn.transport(&set));
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
-    println!(
-        "bridge: {} cycles, {} commands applied, {} refused, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns",
-        stats.cycles,
-        stats.commands,
-        stats.rejected,
-        stats.safe_entries,
-        stats.max_safe_latency_us,
-        stats.overruns
-    );
+    println!("bridge: {stats}");
     Ok(())
 }
 
@@ -192,20 +184,8 @@ pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
     let config = set.torque_config(a.conn.transport(&set));
-    let s = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
-    println!(
-        "torque: {} cycles, {} commands, {} stale cycles, {} overruns, work p50 {:.1} us p99 {:.1} us max {:.1} us, period jitter p50 {:.1} us p99 {:.1} us max {:.1} us",
-        s.cycles,
-        s.commands,
-        s.stale_cycles,
-        s.overruns,
-        s.work_p50_us,
-        s.work_p99_us,
-        s.work_max_us,
-        s.jitter_p50_us,
-        s.jitter_p99_us,
-        s.jitter_max_us
-    );
+    let stats = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
+    println!("torque: {stats}");
     Ok(())
 }
 

@@ -1,0 +1,174 @@
+//! Nothing allocates in a control loop once it runs: the torque process's loop and the bridge's
+//! actuator loop (the simulated servo bus included, which runs on that thread), in one process on
+//! loopback, as `configs/sim.toml` sets them up, following a 14 s task. A counting allocator
+//! counts what those two threads allocate from cycle 1 000 to cycle 6 000 (2 s to 12 s at
+//! 500 Hz), on the Zenoh transport and on iceoryx2 shared memory.
+
+use std::time::Duration;
+
+use tellegen_alloc_count::{
+    CountingAllocator, Slot, is_active, this_thread, threads_named, unwatch, watch,
+};
+use tellegen_launch::SetConfig;
+use tellegen_msgs::{JointState, Task, TaskRequest, TaskState, TaskStatus, TorqueCommand, keys};
+use tellegen_transport::{Local, Node, Source, TransportConfig, free_tcp_endpoint};
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+const FROM: u64 = 1_000;
+const TO: u64 = 6_000;
+const WAIT: Duration = Duration::from_secs(30);
+
+#[test]
+fn the_control_loops_allocate_nothing_from_cycle_1000_to_6000() {
+    // the instrument works: installed, and it counts a watched thread's allocation
+    assert!(is_active(), "the counting allocator is not installed");
+    let me = watch(this_thread()).expect("a free slot");
+    drop(std::hint::black_box(vec![1u8; 64]));
+    assert!(
+        me.count() >= 1,
+        "an allocation of a watched thread was not counted"
+    );
+    unwatch(me);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    for local in [Local::Zenoh, Local::Iceoryx2] {
+        let (torque, bridge) = rt.block_on(case(local));
+        println!(
+            "{}: allocations from cycle {FROM} to {TO}: torque loop {torque}, bridge actuator loop {bridge}",
+            local.as_str()
+        );
+        assert_eq!(torque, 0, "{}: the torque loop allocated", local.as_str());
+        assert_eq!(bridge, 0, "{}: the bridge's loop allocated", local.as_str());
+    }
+}
+
+/// The one thread of this process named `prefix`, watched (once it runs: a process is live
+/// before its loop's thread starts).
+async fn watch_thread(prefix: &str) -> Slot {
+    let deadline = tokio::time::Instant::now() + WAIT;
+    loop {
+        match threads_named(prefix).as_slice() {
+            [tid] => return watch(*tid).expect("a free slot"),
+            [] if tokio::time::Instant::now() < deadline => {
+                tokio::time::sleep(Duration::from_millis(10)).await
+            }
+            tids => panic!("threads named {prefix}: {tids:?}"),
+        }
+    }
+}
+
+/// The set's bridge, torque process and planner on `local`, a task that lasts past cycle
+/// 6 000; the allocations of the two loop threads between cycles 1 000 and 6 000.
+async fn case(local: Local) -> (u64, u64) {
+    let set = SetConfig::sim().unwrap();
+    let robot = set.robot.clone();
+    let hub = free_tcp_endpoint().unwrap();
+    let peer = |local: Local| {
+        TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub))
+            .with_local(local)
+    };
+    let monitor = Node::open(
+        &TransportConfig::peer(&hub, &[]),
+        robot.clone(),
+        Source::Monitor,
+        0,
+    )
+    .await
+    .unwrap();
+    let watchdog = monitor.watchdog().await.unwrap();
+    let states = monitor
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let commands = monitor
+        .subscriber::<TorqueCommand>(&keys::torque_command(&robot))
+        .await
+        .unwrap();
+    let statuses = monitor
+        .subscriber::<TaskStatus>(&keys::task_status(&robot))
+        .await
+        .unwrap();
+    let (stop_tx, stop) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+    let bridge = tokio::spawn(tellegen_servo_bridge::run(
+        set.bridge_config(peer(local)),
+        stopped(stop.clone()),
+    ));
+    watchdog.wait_alive("bridge/0", WAIT).await.unwrap();
+    let torque = tokio::spawn(tellegen_torque::run(
+        set.torque_config(peer(local)),
+        stopped(stop.clone()),
+    ));
+    let planner = tokio::spawn(tellegen_planner::process::run(
+        set.planner_config(peer(local)),
+        stopped(stop.clone()),
+    ));
+    for who in ["torque/0", "planner/0"] {
+        watchdog.wait_alive(who, WAIT).await.unwrap();
+    }
+    let to = set.task.as_ref().unwrap().to;
+    let request = TaskRequest {
+        header: monitor.header(0),
+        id: 1,
+        task: Task::MoveTo {
+            x: to[0] * 1e-3,
+            y: to[1] * 1e-3,
+            duration_s: 14.0,
+        },
+    };
+    let reply: TaskStatus = monitor
+        .request(&keys::task(&robot), &request, WAIT)
+        .await
+        .unwrap();
+    assert!(
+        matches!(reply.state, TaskState::Accepted { .. }),
+        "{reply:?}"
+    );
+    let torque_loop = watch_thread("torque-loop").await;
+    let bridge_loop = watch_thread("bridge-actuat").await;
+    // the window: both loops past cycle FROM, then past TO (each publishes once per cycle)
+    let mut at = [None, None];
+    let (mut state_seq, mut command_seq) = (0, 0);
+    tokio::time::timeout(Duration::from_secs(60), async {
+        while at[1].is_none() {
+            tokio::select! {
+                s = states.recv() => state_seq = s.unwrap().header.seq,
+                c = commands.recv() => command_seq = c.unwrap().header.seq,
+            }
+            let cycle = state_seq.min(command_seq);
+            if at[0].is_none() && cycle >= FROM {
+                at[0] = Some((torque_loop.count(), bridge_loop.count()));
+            }
+            if at[0].is_some() && cycle >= TO {
+                at[1] = Some((torque_loop.count(), bridge_loop.count()));
+            }
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("the loops did not reach cycle {TO}: {state_seq} / {command_seq}"));
+    let (from, to) = (at[0].unwrap(), at[1].unwrap());
+    unwatch(torque_loop);
+    unwatch(bridge_loop);
+    // the task was still running: the loops were following it, not holding a pose
+    while let Some(s) = statuses.try_recv() {
+        assert!(
+            matches!(s.state, TaskState::Running { .. }),
+            "the task ended inside the window: {s:?}"
+        );
+    }
+    stop_tx.send(true).unwrap();
+    planner.await.unwrap().unwrap();
+    let torque = torque.await.unwrap().unwrap();
+    let bridge = bridge.await.unwrap().unwrap();
+    println!("{}: torque {torque}", local.as_str());
+    println!("{}: bridge {bridge}", local.as_str());
+    monitor.close().await.unwrap();
+    (to.0 - from.0, to.1 - from.1)
+}
