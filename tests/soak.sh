@@ -4,12 +4,13 @@
 # --wait`), recording each process's RSS at the start (after the first task) and at the end, the
 # tasks sent and completed, and the bridge's safe-state entries and report at shutdown.
 #
-#   tests/soak.sh [DURATION_S] [OUT_DIR]      (a release build: cargo build --release -p tellegen)
+#   tests/soak.sh [DURATION_S] [OUT_DIR]      (a release build: cargo build --release -p tellegen;
+#                                             TELLEGEN=path runs another binary)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 duration=${1:-3600}
 out=${2:-target/soak}
-exe=target/release/tellegen
+exe=${TELLEGEN:-target/release/tellegen}
 mkdir -p "$out"
 log="$out/up.log"
 rss="$out/rss.tsv"

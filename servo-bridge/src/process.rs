@@ -25,6 +25,7 @@ use tellegen_msgs::{
 };
 use tellegen_port::{Client, ClientConfig};
 use tellegen_sim_bus::{Pacing, SimPort};
+use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
     Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Stamp, Subscriber, Tick,
@@ -423,9 +424,12 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     let spec = LoopSpec {
         name: "bridge-actuators".into(),
         period: b.period(),
-        realtime: b.realtime,
+        priority: b.realtime.then_some(LOOP_PRIORITY),
     };
-    let (stats, _) = LoopHandle::run_until(spec, body, shutdown).await?;
+    // the body's own error as it is, the runner's (start, panic) as `Error::Loop`
+    let (stats, _) = LoopHandle::run_until(spec, body, shutdown)
+        .await
+        .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "bridge stopped");
     node.close().await?;
     Ok(stats)

@@ -30,6 +30,11 @@ fn the_control_loops_allocate_nothing_from_cycle_1000_to_6000() {
         me.count() >= 1,
         "an allocation of a watched thread was not counted"
     );
+    let first = me.first().expect("the first allocation's backtrace");
+    assert!(
+        first.contains("the_control_loops_allocate_nothing"),
+        "the backtrace does not name the allocating function:\n{first}"
+    );
     unwatch(me);
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -37,23 +42,32 @@ fn the_control_loops_allocate_nothing_from_cycle_1000_to_6000() {
         .build()
         .unwrap();
     for local in [Local::Zenoh, Local::Iceoryx2] {
-        let (torque, bridge) = rt.block_on(case(local));
+        let [torque, bridge] = rt.block_on(case(local));
         println!(
-            "{}: allocations from cycle {FROM} to {TO}: torque loop {torque}, bridge actuator loop {bridge}",
-            local.as_str()
+            "{}: allocations from cycle {FROM} to {TO}: torque loop {}, bridge actuator loop {}",
+            local.as_str(),
+            torque.0,
+            bridge.0
         );
-        assert_eq!(torque, 0, "{}: the torque loop allocated", local.as_str());
-        assert_eq!(bridge, 0, "{}: the bridge's loop allocated", local.as_str());
+        for ((count, first), what) in [(torque, "the torque loop"), (bridge, "the bridge's loop")] {
+            assert_eq!(
+                count,
+                0,
+                "{}: {what} allocated; the first allocation:\n{}",
+                local.as_str(),
+                first.unwrap_or_default()
+            );
+        }
     }
 }
 
-/// The one thread of this process named `prefix`, watched (once it runs: a process is live
+/// The id of the one thread of this process named `prefix` (once it runs: a process is live
 /// before its loop's thread starts).
-async fn watch_thread(prefix: &str) -> Slot {
+async fn find_thread(prefix: &str) -> i32 {
     let deadline = tokio::time::Instant::now() + WAIT;
     loop {
         match threads_named(prefix).as_slice() {
-            [tid] => return watch(*tid).expect("a free slot"),
+            [tid] => return *tid,
             [] if tokio::time::Instant::now() < deadline => {
                 tokio::time::sleep(Duration::from_millis(10)).await
             }
@@ -63,8 +77,9 @@ async fn watch_thread(prefix: &str) -> Slot {
 }
 
 /// The set's bridge, torque process and planner on `local`, a task that lasts past cycle
-/// 6 000; the allocations of the two loop threads between cycles 1 000 and 6 000.
-async fn case(local: Local) -> (u64, u64) {
+/// 6 000; the allocations of the two loop threads between cycles 1 000 and 6 000, each with the
+/// backtrace of its first.
+async fn case(local: Local) -> [(u64, Option<String>); 2] {
     let set = SetConfig::sim().unwrap();
     let robot = set.robot.clone();
     let hub = free_tcp_endpoint().unwrap();
@@ -131,31 +146,36 @@ async fn case(local: Local) -> (u64, u64) {
         matches!(reply.state, TaskState::Accepted { .. }),
         "{reply:?}"
     );
-    let torque_loop = watch_thread("torque-loop").await;
-    let bridge_loop = watch_thread("bridge-actuat").await;
-    // the window: both loops past cycle FROM, then past TO (each publishes once per cycle)
-    let mut at = [None, None];
+    let threads = [
+        find_thread("torque-loop").await,
+        find_thread("bridge-actuat").await,
+    ];
+    // the window: watched once both loops are past cycle FROM, read once past TO (each
+    // publishes once per cycle)
+    let mut watched: Option<[Slot; 2]> = None;
     let (mut state_seq, mut command_seq) = (0, 0);
-    tokio::time::timeout(Duration::from_secs(60), async {
-        while at[1].is_none() {
+    let slots = tokio::time::timeout(Duration::from_secs(60), async {
+        loop {
             tokio::select! {
                 s = states.recv() => state_seq = s.unwrap().header.seq,
                 c = commands.recv() => command_seq = c.unwrap().header.seq,
             }
             let cycle = state_seq.min(command_seq);
-            if at[0].is_none() && cycle >= FROM {
-                at[0] = Some((torque_loop.count(), bridge_loop.count()));
-            }
-            if at[0].is_some() && cycle >= TO {
-                at[1] = Some((torque_loop.count(), bridge_loop.count()));
+            match watched {
+                None if cycle >= FROM => {
+                    watched = Some(threads.map(|t| watch(t).expect("a free slot")))
+                }
+                Some(slots) if cycle >= TO => return slots,
+                _ => {}
             }
         }
     })
     .await
     .unwrap_or_else(|_| panic!("the loops did not reach cycle {TO}: {state_seq} / {command_seq}"));
-    let (from, to) = (at[0].unwrap(), at[1].unwrap());
-    unwatch(torque_loop);
-    unwatch(bridge_loop);
+    let counted = slots.map(|s| (s.count(), s.first()));
+    for s in slots {
+        unwatch(s);
+    }
     // the task was still running: the loops were following it, not holding a pose
     while let Some(s) = statuses.try_recv() {
         assert!(
@@ -170,5 +190,5 @@ async fn case(local: Local) -> (u64, u64) {
     println!("{}: torque {torque}", local.as_str());
     println!("{}: bridge {bridge}", local.as_str());
     monitor.close().await.unwrap();
-    (to.0 - from.0, to.1 - from.1)
+    counted
 }

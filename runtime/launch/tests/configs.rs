@@ -82,6 +82,11 @@ fn settings_that_only_make_sense_together_are_refused_by_key() {
             vec!["one planner period", "5.00 ms"],
         ),
         (
+            "[bridge]\nposition_gain_scale = 0\n",
+            "bridge.position_gain_scale",
+            vec!["0 is out of range 0.001..=1000000"],
+        ),
+        (
             "[torque]\nstale_after_ms = 5\n[bridge]\nbus = \"ideal\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
             "torque.stale_after_ms",
             vec!["not longer than one bridge cycle", "10.00 ms"],

@@ -36,11 +36,4 @@ pub enum Error {
     Loop(Box<tellegen_transport::LoopError<Error>>),
 }
 
-impl From<tellegen_transport::LoopError<Error>> for Error {
-    /// The body's own error as it is; the runner's (start, panic) as [`Error::Loop`].
-    fn from(e: tellegen_transport::LoopError<Error>) -> Error {
-        e.into_body_error(|e| Error::Loop(Box::new(e)))
-    }
-}
-
 pub type Result<T, E = Error> = std::result::Result<T, E>;

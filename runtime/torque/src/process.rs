@@ -13,6 +13,7 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::{
     ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
 };
+use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
     Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Subscriber, Tick,
     TransportConfig, Wake,
@@ -122,9 +123,12 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     let spec = LoopSpec {
         name: "torque-loop".into(),
         period: t.period(),
-        realtime: t.realtime,
+        priority: t.realtime.then_some(LOOP_PRIORITY),
     };
-    let (stats, _) = LoopHandle::run_until(spec, body, shutdown).await?;
+    // the body's own error as it is, the runner's (start, panic) as `Error::Loop`
+    let (stats, _) = LoopHandle::run_until(spec, body, shutdown)
+        .await
+        .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "torque process stopped");
     node.close().await?;
     Ok(stats)

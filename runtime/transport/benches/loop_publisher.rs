@@ -73,7 +73,8 @@ async fn case(local: Local, put: Put, n: usize) -> Vec<f64> {
         0,
     )
     .await
-    .unwrap();
+    .unwrap()
+    .with_realtime_readers(true);
     let sub = sub_node
         .subscriber::<JointState>(&keys::joint_state(&robot))
         .await

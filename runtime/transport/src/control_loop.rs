@@ -1,5 +1,5 @@
-//! The one way a control loop runs: on its own OS thread (named, under `SCHED_FIFO` where
-//! permitted), waking at absolute deadlines ([`Deadlines`]) or earlier when its body asks, timed
+//! The one way a control loop runs: on its own OS thread (named, under `SCHED_FIFO` at its
+//! priority where permitted), waking at absolute deadlines ([`Deadlines`]) or earlier when its body asks, timed
 //! in bounded memory, stopped and joined by its handle, its panic a typed error.
 //!
 //! A loop is a [`Cycle`]: one call per wake-up, no IO wait of its own beyond what the cycle does
@@ -28,9 +28,9 @@ pub struct LoopSpec {
     pub name: String,
     /// The grid of deadlines.
     pub period: Duration,
-    /// Run under `SCHED_FIFO` at [`crate::realtime::LOOP_PRIORITY`] where permitted (a warning,
-    /// not an error, where not).
-    pub realtime: bool,
+    /// `SCHED_FIFO` at this priority where permitted (a warning, not an error, where not; the
+    /// loops use [`crate::realtime::LOOP_PRIORITY`]); `None`: the normal scheduler.
+    pub priority: Option<u8>,
 }
 
 /// When a cycle wants the next one.
@@ -355,7 +355,7 @@ impl<C: Cycle> LoopHandle<C> {
 
 /// The loop's thread: wake, call the body, time it, until told to stop or the body fails.
 fn run<C: Cycle>(spec: &LoopSpec, mut body: C, stop: &AtomicBool) -> Joined<C> {
-    promote_or_warn(spec.realtime, &spec.name);
+    promote_or_warn(spec.priority, &spec.name);
     let mut clock = Deadlines::new(spec.period);
     let mut timing = Timing::new(spec.period);
     let mut wake = Wake::Grid;

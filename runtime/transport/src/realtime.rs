@@ -99,15 +99,15 @@ pub fn precise_sleeps() {
     }
 }
 
-/// [`promote_current_thread`] if `wanted`, with a warning (not an error) when the system refuses:
-/// the loop then runs at normal priority.
-pub fn promote_or_warn(wanted: bool, what: &str) {
-    if !wanted {
+/// [`promote_current_thread`] to `priority` if one is given, with a warning (not an error) when
+/// the system refuses: the loop then runs at normal priority. Precise sleeps either way.
+pub fn promote_or_warn(priority: Option<u8>, what: &str) {
+    let Some(p) = priority else {
         precise_sleeps();
         return;
-    }
-    match promote_current_thread(LOOP_PRIORITY) {
-        Ok(()) => tracing::info!("{what}: real-time scheduling (SCHED_FIFO {LOOP_PRIORITY})"),
+    };
+    match promote_current_thread(p) {
+        Ok(()) => tracing::info!("{what}: real-time scheduling (SCHED_FIFO {p})"),
         Err(e) => tracing::warn!("{what}: running without real-time scheduling: {e}"),
     }
 }

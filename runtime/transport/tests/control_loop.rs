@@ -64,7 +64,7 @@ fn spec() -> LoopSpec {
     LoopSpec {
         name: "test-loop".into(),
         period: Duration::from_millis(2),
-        realtime: false,
+        priority: None,
     }
 }
 

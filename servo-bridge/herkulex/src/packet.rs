@@ -166,8 +166,8 @@ impl Packet {
 /// A truncated packet at the end of a stream waits for more bytes; a transport that gives up on
 /// a transaction calls [`Decoder::discard`] so the partial packet cannot swallow the next reply.
 ///
-/// The buffer grows to the longest stretch of pending bytes and is reused: a stream that is read
-/// as it arrives decodes without allocating.
+/// The buffer is reused, and grows only past its longest stretch of pending bytes: made
+/// [`Decoder::with_room`] for a reader's chunks, it never grows.
 #[derive(Debug, Default, Clone)]
 pub struct Decoder {
     buf: Vec<u8>,
@@ -177,6 +177,17 @@ pub struct Decoder {
 impl Decoder {
     pub fn new() -> Decoder {
         Decoder::default()
+    }
+
+    /// A decoder whose buffer never grows for a reader that pushes at most `chunk` bytes at a
+    /// time and decodes until `Ok(None)` before each push: what is pending then is shorter than
+    /// a packet, and [`Decoder::push`] moves it to the front once the consumed bytes before it
+    /// are at least as many, so the buffer holds under two packets and a chunk.
+    pub fn with_room(chunk: usize) -> Decoder {
+        Decoder {
+            buf: Vec::with_capacity(2 * MAX_PACKET + chunk),
+            start: 0,
+        }
     }
 
     /// Append received bytes.
@@ -258,5 +269,44 @@ impl Decoder {
         let packet = Packet { id, kind, data };
         self.start += size;
         Ok(Some(packet))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Long packets, headers cut short and garbage, read in chunks of up to `chunk` bytes
+        /// and decoded until `Ok(None)` after each: the buffer of `with_room(chunk)` never
+        /// grows.
+        #[test]
+        fn with_room_never_grows(
+            parts in prop::collection::vec(
+                prop_oneof![
+                    (0..=MAX_DATA).prop_map(|n| {
+                        Packet::new(3, Kind::Ack(Command::RamRead), &vec![0x5A; n])
+                            .unwrap()
+                            .to_bytes()
+                            .unwrap()
+                    }),
+                    // a header and a size with the packet cut off
+                    (OVERHEAD as u8..=MAX_PACKET as u8).prop_map(|n| vec![0xFF, 0xFF, n, 3]),
+                    prop::collection::vec(any::<u8>(), 0..300),
+                ],
+                1..40,
+            ),
+            chunk in 1usize..=256,
+        ) {
+            let wire: Vec<u8> = parts.concat();
+            let mut d = Decoder::with_room(chunk);
+            let room = d.buf.capacity();
+            for bytes in wire.chunks(chunk) {
+                d.push(bytes);
+                while !matches!(d.decode(), Ok(None)) {}
+                prop_assert_eq!(d.buf.capacity(), room);
+            }
+        }
     }
 }

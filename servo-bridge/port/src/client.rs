@@ -106,8 +106,8 @@ pub struct ClientStats {
     pub stale_bytes: u64,
 }
 
-/// A HerkuleX host on a port. Its buffers are reused: a transaction does not allocate once they
-/// have grown to a packet's size.
+/// A HerkuleX host on a port. Its buffers are made at their full size: a transaction does not
+/// allocate.
 #[derive(Debug)]
 pub struct Client<P: Port> {
     port: P,
@@ -127,8 +127,8 @@ impl<P: Port> Client<P> {
         Client {
             port,
             config,
-            decoder: Decoder::new(),
-            buf: Vec::with_capacity(256),
+            decoder: Decoder::with_room(crate::READ_CHUNK),
+            buf: Vec::with_capacity(crate::READ_CHUNK),
             tx: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
             stats: ClientStats::default(),
             tx_done: 0.0,

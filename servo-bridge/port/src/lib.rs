@@ -12,12 +12,16 @@ pub mod client;
 
 pub use client::{BusError, Client, ClientConfig, ClientStats};
 
+/// The most bytes one [`Port::read`] appends.
+pub const READ_CHUNK: usize = 256;
+
 /// A byte pipe to a bus.
 pub trait Port: Send + std::fmt::Debug {
     /// Write every byte (returns once the driver has taken them).
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()>;
-    /// Append the bytes that arrive within `timeout` (at least one, if any arrives) to `buf`;
-    /// returns how many, 0 when none arrived in time.
+    /// Append the bytes that arrive within `timeout` (at least one, if any arrives, and at most
+    /// [`READ_CHUNK`]: a reader's buffer of that capacity never grows) to `buf`; returns how
+    /// many, 0 when none arrived in time.
     fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> io::Result<usize>;
     /// Drop received bytes not yet read; returns how many.
     fn clear_input(&mut self) -> io::Result<usize>;
@@ -74,7 +78,7 @@ impl Port for SerialPort {
         self.port
             .set_timeout(timeout.max(Duration::from_micros(1)))
             .map_err(io::Error::other)?;
-        let mut chunk = [0u8; 256];
+        let mut chunk = [0u8; READ_CHUNK];
         match io::Read::read(&mut self.port, &mut chunk) {
             Ok(0) => Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,

@@ -223,6 +223,11 @@ pub struct Release {
 /// Releases kept ([`SimBus::releases`]); older ones are dropped (they stay in the log).
 pub const RELEASES_KEPT: usize = 256;
 
+/// Bytes each direction of the wire holds in flight before its queue grows: a host writing more
+/// than this without the bus time passing (many cycles' requests at once) makes it grow once;
+/// the bridge's cycles stay far below (a cycle's requests and ACKs are some 100 bytes).
+const WIRE_ROOM: usize = 4096;
+
 /// The simulated bus.
 #[derive(Debug)]
 pub struct SimBus {
@@ -310,11 +315,12 @@ impl SimBus {
             joints,
             arm,
             now: 0.0,
-            to_servos: VecDeque::new(),
-            to_host: VecDeque::new(),
+            to_servos: VecDeque::with_capacity(WIRE_ROOM),
+            to_host: VecDeque::with_capacity(WIRE_ROOM),
             host_tx_free: 0.0,
             servo_tx_free: 0.0,
-            decoder: Decoder::new(),
+            // the servos' decoder takes the bytes one by one as they arrive
+            decoder: Decoder::with_room(1),
             partial_since: None,
             drives: vec![Drive::Free; n],
             tau: vec![0.0; n],
@@ -464,15 +470,28 @@ impl SimBus {
         self.to_servos.back().map(|(t, _)| *t)
     }
 
-    /// Move the ACK bytes that have arrived by now into `out`; returns how many.
-    pub fn receive(&mut self, out: &mut Vec<u8>) -> usize {
+    /// Move the ACK bytes that have arrived by now into `out`, at most `max` of them (the rest
+    /// stay queued, as in a UART's FIFO); returns how many.
+    pub fn receive(&mut self, out: &mut Vec<u8>, max: usize) -> usize {
+        self.take_arrived(max, |b| out.push(b))
+    }
+
+    /// Drop the ACK bytes that have arrived by now, unread (a host clearing its input); returns
+    /// how many.
+    pub fn discard_arrived(&mut self) -> usize {
+        self.take_arrived(usize::MAX, |_| {})
+    }
+
+    /// Take up to `max` of the ACK bytes that have arrived by now, each to `each`; returns how
+    /// many.
+    fn take_arrived(&mut self, max: usize, mut each: impl FnMut(u8)) -> usize {
         let mut n = 0;
         while let Some(&(t, b)) = self.to_host.front() {
-            if t > self.now {
+            if t > self.now || n == max {
                 break;
             }
             self.to_host.pop_front();
-            out.push(b);
+            each(b);
             n += 1;
         }
         self.stats.bytes_to_host += n as u64;

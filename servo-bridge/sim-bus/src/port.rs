@@ -5,7 +5,7 @@
 use std::io;
 use std::time::{Duration, Instant};
 
-use tellegen_port::Port;
+use tellegen_port::{Port, READ_CHUNK};
 
 use crate::SimBus;
 
@@ -98,7 +98,7 @@ impl Port for SimPort {
         let deadline = start + timeout.as_secs_f64();
         self.catch_up(start)?;
         loop {
-            let n = self.bus.receive(buf);
+            let n = self.bus.receive(buf, READ_CHUNK);
             if n > 0 {
                 return Ok(n);
             }
@@ -125,8 +125,7 @@ impl Port for SimPort {
     }
 
     fn clear_input(&mut self) -> io::Result<usize> {
-        let mut sink = Vec::new();
-        Ok(self.bus.receive(&mut sink))
+        Ok(self.bus.discard_arrived())
     }
 
     fn byte_time(&self) -> f64 {

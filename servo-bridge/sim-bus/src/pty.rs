@@ -105,7 +105,7 @@ fn serve(
         let now = epoch.elapsed().as_secs_f64();
         bus.advance_to(now).map_err(io::Error::other)?;
         out.clear();
-        if bus.receive(&mut out) > 0 {
+        if bus.receive(&mut out, usize::MAX) > 0 {
             master.write_all(&out)?;
         }
         let wait = bus

@@ -6,23 +6,32 @@
 //! Allocations and reallocations count; frees do not.
 //!
 //! A thread learns its id on its first allocation (a `gettid` kept in a thread-local): nothing in
-//! the allocator allocates, takes a lock, or asks `std::thread` who it is.
+//! the allocator allocates, takes a lock, or asks `std::thread` who it is, but for the first
+//! allocation of a watched thread, whose backtrace it keeps ([`Slot::first`]) so that a failing
+//! test says where the loop allocated.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::backtrace::Backtrace;
 use std::cell::Cell;
-use std::sync::atomic::{AtomicI32, AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 
 /// Threads that can be watched at once.
 pub const SLOTS: usize = 8;
 
 static WATCHED: [AtomicI32; SLOTS] = [const { AtomicI32::new(0) }; SLOTS];
 static COUNTS: [AtomicU64; SLOTS] = [const { AtomicU64::new(0) }; SLOTS];
+/// Whether a slot's first allocation has been seen, and its backtrace.
+static SEEN: [AtomicBool; SLOTS] = [const { AtomicBool::new(false) }; SLOTS];
+static FIRST: [Mutex<Option<String>>; SLOTS] = [const { Mutex::new(None) }; SLOTS];
 /// Every allocation of every thread: shows the allocator is installed.
 static TOTAL: AtomicU64 = AtomicU64::new(0);
 
 thread_local! {
     /// This thread's id, once known (0: not yet).
     static TID: Cell<i32> = const { Cell::new(0) };
+    /// This thread is taking a backtrace: its allocations are the instrument's own.
+    static CAPTURING: Cell<bool> = const { Cell::new(false) };
 }
 
 /// The system allocator, counting the allocations of watched threads.
@@ -40,9 +49,21 @@ fn note() {
     }) else {
         return;
     };
-    for (w, c) in WATCHED.iter().zip(&COUNTS) {
+    if CAPTURING.try_with(Cell::get).unwrap_or(true) {
+        return;
+    }
+    for (i, w) in WATCHED.iter().enumerate() {
         if w.load(Ordering::Relaxed) == tid {
-            c.fetch_add(1, Ordering::Relaxed);
+            COUNTS[i].fetch_add(1, Ordering::Relaxed);
+            // not while panicking: the panic hook holds the backtrace lock
+            if !SEEN[i].swap(true, Ordering::Relaxed) && !std::thread::panicking() {
+                CAPTURING.set(true);
+                let trace = Backtrace::force_capture().to_string();
+                if let Ok(mut first) = FIRST[i].lock() {
+                    *first = Some(trace);
+                }
+                CAPTURING.set(false);
+            }
         }
     }
 }
@@ -90,15 +111,26 @@ impl Slot {
     pub fn count(self) -> u64 {
         COUNTS[self.0].load(Ordering::Relaxed)
     }
+
+    /// The backtrace of the thread's first allocation since it was watched, if it made one.
+    pub fn first(self) -> Option<String> {
+        FIRST[self.0].lock().ok()?.clone()
+    }
 }
 
 /// Count the allocations of the thread `tid` from now on; `None` when every slot is taken.
 pub fn watch(tid: i32) -> Option<Slot> {
     for (i, w) in WATCHED.iter().enumerate() {
-        if w.compare_exchange(0, tid, Ordering::Relaxed, Ordering::Relaxed)
+        // claimed with an id no thread has, cleared, then given the thread's id
+        if w.compare_exchange(0, -1, Ordering::Relaxed, Ordering::Relaxed)
             .is_ok()
         {
             COUNTS[i].store(0, Ordering::Relaxed);
+            if let Ok(mut first) = FIRST[i].lock() {
+                *first = None;
+            }
+            SEEN[i].store(false, Ordering::Relaxed);
+            w.store(tid, Ordering::Release);
             return Some(Slot(i));
         }
     }
