@@ -1,6 +1,6 @@
 //! The one way a control loop runs: on its own OS thread (named, under `SCHED_FIFO` at its
-//! priority where permitted), waking at absolute deadlines ([`Deadlines`]) or earlier when its body asks, timed
-//! in bounded memory, stopped and joined by its handle, its panic a typed error.
+//! priority where permitted), waking at absolute deadlines ([`Deadlines`]) or earlier when its
+//! body asks, timed in bounded memory, stopped and joined by its handle, its panic a typed error.
 //!
 //! A loop is a [`Cycle`]: one call per wake-up, no IO wait of its own beyond what the cycle does
 //! (a bus transaction), nothing allocated once it runs. [`LoopHandle::spawn`] starts it;

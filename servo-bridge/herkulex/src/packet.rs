@@ -166,8 +166,8 @@ impl Packet {
 /// A truncated packet at the end of a stream waits for more bytes; a transport that gives up on
 /// a transaction calls [`Decoder::discard`] so the partial packet cannot swallow the next reply.
 ///
-/// The buffer is reused, and grows only past its longest stretch of pending bytes: made
-/// [`Decoder::with_room`] for a reader's chunks, it never grows.
+/// The buffer is reused: it grows only when more bytes are pending than ever before, and one made
+/// by [`Decoder::with_room`] for a reader's chunks never grows.
 #[derive(Debug, Default, Clone)]
 pub struct Decoder {
     buf: Vec<u8>,
