@@ -66,6 +66,9 @@ pub struct Tick<'a> {
     pub since_last: Duration,
     /// Cycles before this one.
     pub index: u64,
+    /// Woken at the grid's deadline; `false` for an early wake-up the body asked for
+    /// ([`Wake::At`]) and the loop took.
+    pub on_grid: bool,
     /// A second of timing completed at this wake-up ([`Tick::last_second`] is new): once a second,
     /// for a heartbeat.
     pub second_completed: bool,
@@ -386,6 +389,7 @@ fn run<C: Cycle>(spec: &LoopSpec, mut body: C, stop: &AtomicBool) -> Joined<C> {
             now,
             since_last: last.map_or(spec.period, |(t, _)| now.duration_since(t)),
             index: timing.cycles,
+            on_grid,
             second_completed,
             timing: &timing,
         };

@@ -11,6 +11,7 @@ struct Failed(u64);
 
 /// Works `work` per cycle, asks to wake half a period early every `early_every` cycles, fails
 /// or panics at a given cycle.
+#[derive(Debug)]
 struct Body {
     work: Duration,
     early_every: u64,
@@ -18,17 +19,23 @@ struct Body {
     panic_at: Option<u64>,
     seconds: u32,
     last_window_p99_us: f64,
+    /// Early wake-ups asked for, and those the loop took (ticks off the grid).
+    early_asked: u64,
+    early_seen: u64,
 }
 
 impl Cycle for Body {
     type Error = Failed;
-    type Report = (u32, f64);
+    type Report = Body;
 
     fn cycle(&mut self, tick: &Tick) -> Result<Wake, Failed> {
         if Some(tick.index) == self.fail_at {
             return Err(Failed(tick.index));
         }
         assert_ne!(Some(tick.index), self.panic_at, "the body panics");
+        if !tick.on_grid {
+            self.early_seen += 1;
+        }
         if tick.second_completed {
             self.seconds += 1;
             self.last_window_p99_us = tick.last_second().work.p99_us;
@@ -38,14 +45,15 @@ impl Cycle for Body {
             std::hint::spin_loop();
         }
         Ok(if tick.index.is_multiple_of(self.early_every) {
+            self.early_asked += 1;
             Wake::At(tick.now + Duration::from_micros(1000))
         } else {
             Wake::Grid
         })
     }
 
-    fn finish(self, _: &LoopTiming) -> (u32, f64) {
-        (self.seconds, self.last_window_p99_us)
+    fn finish(self, _: &LoopTiming) -> Body {
+        self
     }
 }
 
@@ -57,6 +65,8 @@ fn body() -> Body {
         panic_at: None,
         seconds: 0,
         last_window_p99_us: 0.0,
+        early_asked: 0,
+        early_seen: 0,
     }
 }
 
@@ -71,24 +81,33 @@ fn spec() -> LoopSpec {
 #[tokio::test]
 async fn a_loop_runs_until_stopped_and_reports_its_timing() {
     let stop = tokio::time::sleep(Duration::from_millis(2300));
-    let ((seconds, window_p99), t) = LoopHandle::run_until(spec(), body(), stop).await.unwrap();
+    let (b, t) = LoopHandle::run_until(spec(), body(), stop).await.unwrap();
     println!("{t}");
-    // 2.3 s at 500 Hz, a tenth of them woken 1 ms after the previous wake-up
-    assert!((1050..=1300).contains(&t.cycles), "{t:?}");
+    // Every early wake-up the loop took is counted, and one is taken whenever the asked time
+    // comes before the next deadline: on a loaded machine a late cycle can pass it, so the
+    // count is the body's, not a share of the cycles.
+    assert_eq!(t.early, b.early_seen, "{t:?}");
     assert!(
-        t.early >= t.cycles / 10 - 5 && t.early <= t.cycles / 10 + 5,
-        "{t:?}"
+        t.early <= b.early_asked && t.early > 0,
+        "{t:?} {}",
+        b.early_asked
     );
+    // 2.3 s at 500 Hz: every deadline of the run either woke a cycle or was lost (an overrun);
+    // the stop comes after the cycle under way, so a late timer adds cycles, never removes them.
+    let on_grid = t.cycles - t.early;
+    assert!(on_grid + t.overruns >= 1149, "{t:?}");
+    assert!(on_grid <= 1300, "{t:?}");
     // the work is the body's 200 us (spun), within the histogram's 1 %
     assert!((195.0..=1000.0).contains(&t.work.p50_us), "{t:?}");
     assert!(
         t.work.max_us >= t.work.p99_us && t.work.p99_us >= t.work.p50_us,
         "{t:?}"
     );
-    // two seconds completed, and their window came from the histogram of that second
-    assert_eq!(seconds, 2);
-    assert!(window_p99 >= 195.0, "{window_p99}");
-    assert_eq!(t.last_second.work.p99_us, window_p99);
+    // two seconds completed (three if the stop came late), and their window came from the
+    // histogram of that second
+    assert!((2..=3).contains(&b.seconds), "{}", b.seconds);
+    assert!(b.last_window_p99_us >= 195.0, "{}", b.last_window_p99_us);
+    assert_eq!(t.last_second.work.p99_us, b.last_window_p99_us);
 }
 
 #[tokio::test]
