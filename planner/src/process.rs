@@ -16,9 +16,9 @@ use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
-    Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
+    EStop, Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
 };
-use tellegen_transport::{Node, RobotId, TransportConfig};
+use tellegen_transport::{Node, RobotId, RunDir, TransportConfig};
 
 use crate::dls::{DlsOptions, solve_position};
 use crate::ik::{Planar3R, resolve_goal};
@@ -34,6 +34,9 @@ pub struct PlannerConfig {
     /// The set file's `[planner]`.
     pub settings: PlannerSettings,
     pub transport: TransportConfig,
+    /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
+    /// outlives the process; in-process tests).
+    pub run_dir: Option<RunDir>,
 }
 
 /// Errors of the planner process.
@@ -49,6 +52,48 @@ pub enum ProcessError {
 
 /// How long a task that arrives before any joint state waits for the first one.
 const FIRST_STATE_WAIT: Duration = Duration::from_millis(500);
+
+/// The newest joint state: its positions, when it arrived, and the first joint that was not
+/// finite, if one was.
+struct Measured {
+    q: Vec<f64>,
+    at: Instant,
+    not_finite: Option<usize>,
+}
+
+impl Measured {
+    fn of(q: Vec<f64>) -> Measured {
+        Measured {
+            not_finite: q.iter().position(|v| !v.is_finite()),
+            q,
+            at: Instant::now(),
+        }
+    }
+
+    /// The positions, if they may be planned from or judged on: finite and at most `timeout`
+    /// old; else why not.
+    fn usable(this: &Option<Measured>, timeout: Duration) -> Result<&[f64], String> {
+        let Some(m) = this else {
+            return Err("no joint state received yet".into());
+        };
+        if let Some(i) = m.not_finite {
+            return Err(format!(
+                "the newest joint state is not finite (q[{i}] = {})",
+                m.q[i]
+            ));
+        }
+        let age = m.at.elapsed();
+        if age > timeout {
+            return Err(format!(
+                "joint states stopped arriving: the newest is {:.0} ms old \
+                 (planner.state_timeout_ms = {:.0})",
+                age.as_secs_f64() * 1e3,
+                timeout.as_secs_f64() * 1e3
+            ));
+        }
+        Ok(&m.q)
+    }
+}
 
 struct Active {
     id: u64,
@@ -92,6 +137,77 @@ pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, Pla
     }
 }
 
+/// Take an e-stop message: engaging the stop aborts the running task (its status is returned,
+/// header to be filled in) and ends the setpoints, so that nothing from before the stop is
+/// followed after it; once released, the torque process holds the measured pose and the next task
+/// is planned from it.
+fn on_estop(
+    stopped: &mut Option<String>,
+    active: &mut Option<Active>,
+    e: EStop,
+) -> Option<TaskStatus> {
+    if !e.engaged {
+        if stopped.take().is_some() {
+            tracing::info!("protective stop released: tasks are taken again");
+        }
+        return None;
+    }
+    if stopped.is_none() {
+        tracing::warn!("protective stop engaged ({}): tasks are refused", e.reason);
+    }
+    let reason = format!("stopped: {}", e.reason);
+    *stopped = Some(e.reason);
+    let a = active.take()?;
+    a.ended.is_none().then_some(TaskStatus {
+        header: e.header,
+        id: a.id,
+        state: TaskState::Aborted { reason },
+    })
+}
+
+/// Where a running task stands at task time `t` [s] on the measured joints: aborted when they
+/// cannot be judged on; `Running` (when `report` says it is time for a progress report) before
+/// the planned end; after it `Completed` once every joint is within the settle tolerance of the
+/// goal, `Aborted` once the settle timeout has passed; else nothing new.
+fn progress(
+    plan: &Trapezoid,
+    t: f64,
+    measured: Result<&[f64], String>,
+    settings: &PlannerSettings,
+    report: bool,
+) -> Option<TaskState> {
+    let q = match measured {
+        Err(reason) => {
+            tracing::warn!("task aborted: {reason}");
+            return Some(TaskState::Aborted { reason });
+        }
+        Ok(q) => q,
+    };
+    if t < plan.duration {
+        return report.then(|| TaskState::Running {
+            progress: t / plan.duration,
+        });
+    }
+    let goal = plan.sample(plan.duration).q;
+    let err = q
+        .iter()
+        .zip(&goal)
+        .map(|(x, g)| (x - g).abs())
+        .fold(0.0, f64::max);
+    if err <= settings.settle_tolerance {
+        Some(TaskState::Completed)
+    } else if t > plan.duration + settings.settle_timeout_s {
+        Some(TaskState::Aborted {
+            reason: format!(
+                "joints did not settle within {:?} of the planned end (error {err:.4})",
+                settings.settle_timeout()
+            ),
+        })
+    } else {
+        None
+    }
+}
+
 /// Run the planner until `shutdown` completes.
 pub async fn run(
     config: PlannerConfig,
@@ -121,13 +237,30 @@ pub async fn run(
         .await?;
     let mut ticker = tellegen_transport::Ticker::new(settings.period())
         .map_err(|e| ProcessError::Config(format!("cannot start the ticker thread: {e}")))?;
-    let mut measured: Option<Vec<f64>> = None;
+    let estops = node.subscriber::<EStop>(&keys::estop(&robot)).await?;
+    // a stop engaged before this process started holds (it is released on purpose only)
+    let mut stopped = config
+        .run_dir
+        .as_ref()
+        .map(RunDir::stop)
+        .transpose()?
+        .flatten();
+    if let Some(reason) = &stopped {
+        tracing::warn!("the protective stop is engaged ({reason}): tasks are refused");
+    }
+    let mut measured: Option<Measured> = None;
     let mut active: Option<Active> = None;
     let mut ticks = 0u64;
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            e = estops.recv() => {
+                let e = e?;
+                if let Some(s) = on_estop(&mut stopped, &mut active, e) {
+                    status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), ..s }).await?;
+                }
+            }
             req = tasks.recv() => {
                 let req = req?;
                 let (id, task) = (req.body().id, req.body().task.clone());
@@ -135,12 +268,16 @@ pub async fn run(
                     // just started: the first joint state is a few bridge periods away
                     let first = tokio::time::timeout(FIRST_STATE_WAIT, states.recv()).await;
                     if let Ok(Ok(s)) = first && s.q.len() == n {
-                        measured = Some(s.q);
+                        measured = Some(Measured::of(s.q));
                     }
                 }
-                let state = match &measured {
-                    None => TaskState::Rejected { reason: "no joint state received yet".into(), minimum_time_s: None },
-                    Some(q) => match plan_task(&config.model, q, &task) {
+                let usable = match &stopped {
+                    Some(reason) => Err(format!("stopped: {reason}")),
+                    None => Measured::usable(&measured, settings.state_timeout()),
+                };
+                let state = match usable {
+                    Err(reason) => TaskState::Rejected { reason, minimum_time_s: None },
+                    Ok(q) => match plan_task(&config.model, q, &task) {
                         Ok(plan) => {
                             let duration_s = plan.duration;
                             if let Some(old) = active.take().filter(|a| a.ended.is_none()) {
@@ -171,29 +308,18 @@ pub async fn run(
                 }
                 while let Some(s) = states.try_recv() {
                     if s.q.len() == n {
-                        measured = Some(s.q);
+                        measured = Some(Measured::of(s.q));
                     }
                 }
                 let Some(a) = active.as_mut() else { continue };
                 let t = a.started.elapsed().as_secs_f64();
                 let sp = a.plan.sample(t);
-                let goal = a.plan.sample(a.plan.duration).q;
                 setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
                 if a.ended.is_some() {
                     continue;
                 }
-                let state = if t < a.plan.duration {
-                    ticks.is_multiple_of(10).then(|| TaskState::Running { progress: t / a.plan.duration })
-                } else {
-                    let err = measured.as_ref().map_or(f64::INFINITY, |q| q.iter().zip(&goal).map(|(x, g)| (x - g).abs()).fold(0.0, f64::max));
-                    if err <= settings.settle_tolerance {
-                        Some(TaskState::Completed)
-                    } else if t > a.plan.duration + settings.settle_timeout_s {
-                        Some(TaskState::Aborted { reason: format!("joints did not settle within {:?} of the planned end (error {err:.4})", settings.settle_timeout()) })
-                    } else {
-                        None
-                    }
-                };
+                let usable = Measured::usable(&measured, settings.state_timeout());
+                let state = progress(&a.plan, t, usable, settings, ticks.is_multiple_of(10));
                 if let Some(state) = state {
                     if !matches!(state, TaskState::Running { .. }) {
                         a.ended = Some(state.clone());

@@ -17,6 +17,10 @@ pub struct PlannerSettings {
     pub settle_tolerance: f64,
     /// How long after the planned end the joints may take to settle [s].
     pub settle_timeout_s: f64,
+    /// How old the newest joint state may be [ms]: a task is planned and called completed only
+    /// on a fresher one, and a running task whose joint states stopped arriving for longer is
+    /// aborted.
+    pub state_timeout_ms: f64,
 }
 
 impl Default for PlannerSettings {
@@ -25,6 +29,7 @@ impl Default for PlannerSettings {
             rate_hz: 500.0,
             settle_tolerance: 0.01,
             settle_timeout_s: 2.0,
+            state_timeout_ms: 100.0,
         }
     }
 }
@@ -39,12 +44,22 @@ impl PlannerSettings {
             self.settle_timeout_s,
             0.0,
             3600.0,
+        )?;
+        in_range(
+            "planner.state_timeout_ms",
+            self.state_timeout_ms,
+            1.0,
+            60_000.0,
         )
     }
 
     /// One setpoint period.
     pub fn period(&self) -> Duration {
         Duration::from_secs_f64(1.0 / self.rate_hz)
+    }
+
+    pub fn state_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.state_timeout_ms * 1e-3)
     }
 
     pub fn settle_timeout(&self) -> Duration {

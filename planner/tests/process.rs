@@ -1,6 +1,7 @@
 //! The planner process on loopback Zenoh with a bridge that tracks perfectly (it reports the last
 //! setpoint as the measured state): tasks accepted, setpoints published, completion reported only
-//! at the goal; infeasible tasks rejected with the minimum time.
+//! at the goal; infeasible tasks rejected with the minimum time; a task is aborted when the joints
+//! do not settle, when their states stop arriving and when they are not finite.
 
 use std::time::Duration;
 
@@ -37,8 +38,10 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
             rate_hz: 200.0,
             settle_tolerance: 1e-6,
             settle_timeout_s: 0.5,
+            state_timeout_ms: 200.0,
         },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
+        run_dir: None,
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let planner = tokio::spawn(run(config, async move {
@@ -172,32 +175,81 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         (p[0] - 0.269).abs() < 1e-9 && (p[1] - 0.155).abs() < 1e-9,
         "{p:?}"
     );
-    // a task whose joints never arrive (the bridge stops tracking) is aborted, not completed
-    let goal = vec![completed.1[0] + 0.05, completed.1[1], completed.1[2] - 0.05];
-    let r = ask(request(
-        4,
-        Task::Joints {
-            q: goal,
-            duration_s: 0.5,
-        },
-    ))
-    .await;
-    assert!(matches!(r.state, TaskState::Accepted { .. }), "{r:?}");
-    let end = tokio::time::timeout(Duration::from_secs(5), async {
-        loop {
-            if let Ok(s) = statuses.recv().await
-                && s.id == 4
-                && !matches!(s.state, TaskState::Running { .. })
-            {
-                return s.state;
-            }
+    // how a task ends when the bridge reports `q` every 5 ms (`None`: nothing at all)
+    let ends = |id: u64, q: Option<Vec<f64>>| {
+        let (state_pub, statuses) = (&state_pub, &statuses);
+        let header = bridge.header(id);
+        async move {
+            tokio::time::timeout(Duration::from_secs(5), async {
+                loop {
+                    if let Some(q) = &q {
+                        let qd = vec![0.0; q.len()];
+                        let js = JointState {
+                            header: header.clone(),
+                            measured_ns: 0,
+                            q: q.clone(),
+                            qd,
+                        };
+                        state_pub.put(&js).await.unwrap();
+                    }
+                    while let Some(s) = statuses.try_recv() {
+                        if s.id == id && !matches!(s.state, TaskState::Running { .. }) {
+                            return s.state;
+                        }
+                    }
+                    tokio::time::sleep(Duration::from_millis(5)).await;
+                }
+            })
+            .await
+            .unwrap_or_else(|_| panic!("task {id} did not end"))
         }
-    })
-    .await
-    .expect("task 4 finished");
+    };
+    let aborted = |state: &TaskState, why: &str| {
+        assert!(
+            matches!(state, TaskState::Aborted { reason } if reason.contains(why)),
+            "{state:?}, not aborted with `{why}`"
+        );
+    };
+    let here = completed.1.clone();
+    let joints = |id, dq: f64| {
+        let q = vec![here[0] + dq, here[1], here[2] - dq];
+        request(id, Task::Joints { q, duration_s: 0.5 })
+    };
+    // the joints stay where they are (the bridge stops tracking): aborted, not completed
+    let r = ask(joints(4, 0.05)).await;
+    assert!(matches!(r.state, TaskState::Accepted { .. }), "{r:?}");
+    let end = ends(4, Some(here.clone())).await;
+    aborted(&end, "did not settle");
+    // the joint states stop arriving mid-task (a dead bridge): aborted within the state timeout,
+    // not completed on the last state received, and no new task is planned on it
+    let r = ask(joints(5, -0.05)).await;
+    assert!(matches!(r.state, TaskState::Accepted { .. }), "{r:?}");
+    aborted(&ends(5, None).await, "joint states stopped arriving");
+    let r = ask(joints(6, 0.0)).await;
     assert!(
-        matches!(end, TaskState::Aborted { ref reason } if reason.contains("did not settle")),
-        "{end:?}"
+        matches!(r.state, TaskState::Rejected { ref reason, .. } if reason.contains("stopped arriving")),
+        "{r:?}"
+    );
+    // joint states that are not finite: the running task is aborted, and nothing planned on them
+    state_pub
+        .put(&JointState {
+            header: bridge.header(7),
+            measured_ns: 0,
+            q: here.clone(),
+            qd: vec![0.0; 3],
+        })
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let r = ask(joints(7, 0.05)).await;
+    assert!(matches!(r.state, TaskState::Accepted { .. }), "{r:?}");
+    let nan = vec![here[0], f64::NAN, here[2]];
+    let end = ends(7, Some(nan.clone())).await;
+    aborted(&end, "not finite (q[1] = NaN)");
+    let r = ask(joints(8, 0.0)).await;
+    assert!(
+        matches!(r.state, TaskState::Rejected { ref reason, .. } if reason.contains("not finite")),
+        "{r:?}"
     );
     // a monitor that subscribes after the end still learns how the last task ended
     let late = bridge
@@ -208,7 +260,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         .await
         .expect("the final status repeated within a second or so")
         .unwrap();
-    assert_eq!((repeated.id, repeated.state), (4, end));
+    assert_eq!((repeated.id, repeated.state), (7, end));
     stop_tx.send(()).unwrap();
     planner.await.unwrap().unwrap();
     bridge.close().await.unwrap();

@@ -37,6 +37,16 @@ pub enum SafeState {
     Free,
 }
 
+impl SafeState {
+    /// Its value of the Torque Control register.
+    pub fn torque_control(self) -> u8 {
+        match self {
+            SafeState::Brake => reg::torque::BRAKE,
+            SafeState::Free => reg::torque::FREE,
+        }
+    }
+}
+
 /// One servo's condition as last read.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ServoReading {
@@ -308,9 +318,11 @@ pub struct Servos<P: Port> {
 }
 
 impl<P: Port> Servos<P> {
-    /// Take over the bus: check every servo (model number, ACK policy, status, that the joint
-    /// limits lie within its position limits), clear errors only if told, and leave them in the
-    /// safe state.
+    /// Take over the bus: first put every servo on it in the safe state with one broadcast (it
+    /// reaches servos that are not mapped or do not answer too, and a servo left running by a
+    /// bridge that died stops before anything else is asked), then check every servo (model
+    /// number, ACK policy, status, that the joint limits lie within its position limits), clear
+    /// errors only if told, and leave them in the safe state.
     pub fn start(client: Client<P>, settings: ServoSettings, model: Model) -> Result<Servos<P>> {
         let n = model.nv();
         let mut s = Servos {
@@ -330,6 +342,7 @@ impl<P: Port> Servos<P> {
             torque_on: false,
             cycles: 0,
         };
+        s.broadcast_torque(s.settings.safe_state.torque_control())?;
         for j in s.settings.joints.clone() {
             let id = j.id;
             let (model, _) = s.patiently(|c| c.read(id, Memory::Eep, &reg::MODEL_NO1))?;
@@ -440,10 +453,7 @@ impl<P: Port> Servos<P> {
                 SafeState::Free => 0.0,
             };
         }
-        self.broadcast_torque(match self.settings.safe_state {
-            SafeState::Brake => reg::torque::BRAKE,
-            SafeState::Free => reg::torque::FREE,
-        })
+        self.broadcast_torque(self.settings.safe_state.torque_control())
     }
 
     /// The joint accelerations the applied torques give at the tracked state.

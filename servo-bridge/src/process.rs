@@ -28,8 +28,8 @@ use tellegen_sim_bus::{Pacing, SimPort};
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
-    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Stamp, Subscriber, Tick,
-    TransportConfig, Wake,
+    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Stamp,
+    Subscriber, Tick, TransportConfig, Wake,
 };
 
 use crate::actuators::{Actuation, Actuators, Fault, Reading, STATUS_EVERY, ServoSettings, Servos};
@@ -47,6 +47,9 @@ pub struct BridgeConfig {
     /// Initial pose of a simulated arm [rad or m]: `bridge.q0`, or as the set resolved it.
     pub q0: Vec<f64>,
     pub transport: TransportConfig,
+    /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
+    /// outlives the process; in-process tests).
+    pub run_dir: Option<RunDir>,
 }
 
 impl BridgeConfig {
@@ -385,13 +388,29 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         stamp: stamp.clone(),
     };
     let n = config.model.nv();
+    let mut inputs = Inputs::new(&stamp, n);
+    // a stop engaged before this process started holds (it is released on purpose only)
+    if let Some(reason) = config
+        .run_dir
+        .as_ref()
+        .map(RunDir::stop)
+        .transpose()?
+        .flatten()
+    {
+        tracing::warn!(
+            "the protective stop is engaged ({reason}): the servos stay braked until \
+             `tellegen estop --release`"
+        );
+        inputs.estop = true;
+        inputs.estop_reason.push_str(&reason);
+    }
     let body = BridgeLoop {
         reading: Reading::with_capacity(n, actuators.servos()),
         actuators,
         model: config.model.clone(),
         mode: b.mode,
         timeout: b.command_timeout(),
-        inputs: Inputs::new(&stamp, n),
+        inputs,
         joint_state: JointState {
             header: stamp.header(0),
             measured_ns: 0,

@@ -121,6 +121,24 @@ fn the_case_study_runs_in_position_mode_on_the_servos_own_controllers() {
     assert!(miss < 6.5, "{end}");
 }
 
+/// The end of a run in which `role` was killed and restarted: the task completed, and the run
+/// still failed on exactly that one criterion (a process died); the whole log.
+fn recovered_but_failed(up: &mut tellegen_e2e::Running, role: &str) -> String {
+    let (status, log) = up.finish(Duration::from_secs(60));
+    if status.success() {
+        up.fail("up --once exited 0 after a process of the set died");
+    }
+    assert!(log.contains("up: ok     task: Completed"), "{log}");
+    assert!(
+        log.contains(&format!(
+            "up: FAILED processes: {role} died (signal: 9 (SIGKILL))"
+        )),
+        "{log}"
+    );
+    assert!(log.contains("the run failed: processes\n"), "{log}");
+    log
+}
+
 /// `up --once` on `file`, until the task runs; returns it with the pid of `role`'s process (to
 /// be killed mid-motion).
 fn kill_mid_motion(file: &std::path::Path, role: &str) -> (tellegen_e2e::Running, u32) {
@@ -146,10 +164,7 @@ fn a_killed_planner_leaves_the_arm_held_and_its_restart_continues_the_task() {
     let file = set_file(robot, &case_study_toml(robot, "auto"));
     let (mut up, pid) = kill_mid_motion(&file, "planner");
     signal(pid, "-9");
-    let (status, log) = up.finish(Duration::from_secs(60));
-    if !status.success() {
-        up.fail(&format!("up --once exited with {status}"));
-    }
+    let log = recovered_but_failed(&mut up, "planner");
     assert!(
         log.contains("no setpoint for") && log.contains("holding the measured pose"),
         "{log}"
@@ -222,7 +237,11 @@ fn bus_errors(log: &str) -> (u64, u64, usize) {
 fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() {
     let _one = one_set();
     let robot = "e2e-bad-bus";
-    let body = on_bus(robot, "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=11");
+    // the run's own tolerances are wide: a late host is judged below, not by `up`
+    let body = on_bus(robot, "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=11").replace(
+        "[task]\n",
+        "[task]\ntolerance = { tracking_rad = 2.0, goal_mm = 100.0 }\n",
+    );
     // The bound is on what the bus does to the loop. On the development VM the host sometimes
     // wakes the SCHED_FIFO loops milliseconds late with the guest half idle (period jitter p99
     // 1.9-2.9 ms against 0.13 ms; the bridge then brakes on late commands 15-33 times a run and
@@ -230,8 +249,9 @@ fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() 
     // most three times in all, and said so. A run is the bus's when the torque loop kept its
     // period and the bridge braked on late commands at most LATE_COMMANDS_ON_TIME times during
     // the task: a lost or corrupted reply costs the bus cycle time, never the command stream, so
-    // a late command is the host's (CI once had a run with jitter p99 within the bound at 0.059
-    // rad). The host was once late for three runs in a row (2 of 6 tries on 2026-12-16): then
+    // a late command is the host's. (The bridge's own timing is the bus's: on this bus its cycle
+    // takes 2.4 ms at the median, it overruns 4 cycles in 5 on any host, so it says nothing of
+    // the host.) The host was once late for three runs in a row (2 of 6 tries on 2026-12-16): then
     // the tracking bound is not checked, and the test says so; everything else is.
     let mut attempts = 0;
     let (log, on_time) = loop {
@@ -272,8 +292,10 @@ fn the_case_study_completes_on_a_bus_that_corrupts_and_drops_one_in_a_hundred() 
 /// The tracking tolerance on the corrupting bus [rad].
 const BAD_BUS_TRACKING_RAD: f64 = 0.05;
 
-/// A torque loop on time: period jitter p99 within half a period [us].
-const LOOP_ON_TIME_P99_US: f64 = 1000.0;
+/// A torque loop on time: period jitter p99 within a quarter period [us]. Runs on time measure
+/// 38-58 us (2026-12-22), late hosts 1.9-2.9 ms; CI once classed a run at 868 us on time, and
+/// its tracking error was 0.78 rad.
+const LOOP_ON_TIME_P99_US: f64 = 500.0;
 
 /// Late commands (the bridge braking on them) in a run on time: the idle development VM wakes a
 /// loop a millisecond late now and then, and had 0-2 during the task in each of 8 runs on this
@@ -314,7 +336,8 @@ fn an_overloaded_servo_releases_its_torque_and_the_set_stops_safe() {
         "{log}"
     );
     assert!(log.contains("servo 2 reported status error"), "{log}");
-    assert!(log.contains("the task did not complete"), "{log}");
+    assert!(log.contains("up: FAILED servos: servo 2: "), "{log}");
+    assert!(log.contains("the run failed: task, "), "{log}");
     // on the bus's clock: servo 2 released by its torque policy, then the others braked
     let releases = releases(&log);
     let released = releases
@@ -342,10 +365,7 @@ fn a_killed_torque_process_is_restarted_and_the_task_completes() {
     let (mut up, pid) = kill_mid_motion(&file, "torque");
     let kill_ns = unix_ns();
     signal(pid, "-9");
-    let (status, log) = up.finish(Duration::from_secs(60));
-    if !status.success() {
-        up.fail(&format!("up --once exited with {status}"));
-    }
+    let log = recovered_but_failed(&mut up, "torque");
     assert!(log.contains("[up] restarting torque (1 of 3)"), "{log}");
     assert!(
         log.contains("actuators to the safe state: commands stopped"),
@@ -553,9 +573,71 @@ fn the_e_stop_brakes_the_arm_until_released() {
     up.wait_for(Duration::from_secs(10), |l| {
         l.contains("actuators to the safe state: e-stop engaged: test stop")
     });
+    // the stop holds across a restart: the bridge killed, the launcher restarts it, and the new
+    // bridge brakes from its start; so does a restarted planner, which refuses tasks meanwhile
+    for role in ["bridge", "planner"] {
+        let pid = pid_of(&mut up, role);
+        signal(pid, "-9");
+        up.wait_for(Duration::from_secs(30), |l| {
+            l.contains(&format!("[up] restarting {role}"))
+        });
+        up.wait_for(Duration::from_secs(30), |l| {
+            l.contains(&format!("[{role}]"))
+                && l.contains("the protective stop is engaged (test stop)")
+        });
+    }
+    let moving = |to: &str, id: &str| {
+        let args = [
+            "move",
+            "--config",
+            config,
+            "--connect",
+            &endpoint,
+            "--to",
+            to,
+            "--in",
+            "2s",
+            "--wait",
+            "--id",
+            id,
+        ];
+        tellegen().run(&args)
+    };
+    let refused = moving("269,155", "11");
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && err.contains("task rejected: stopped: test stop"),
+        "a task was taken during the stop: {err}"
+    );
+    let still = estop(&["--reason", "test stop"]);
+    assert!(
+        still.contains("the bridge reports e-stop engaged"),
+        "{still}"
+    );
     let released = estop(&["--release"]);
     assert!(released.contains("e-stop released"), "{released}");
     up.wait_for(Duration::from_secs(10), |l| {
         l.contains("actuators following commands")
     });
+    // released on purpose: the arm holds where it is and the next task is planned from there
+    let moved = moving("269,155", "12");
+    let out = String::from_utf8_lossy(&moved.stdout);
+    assert!(
+        moved.status.success() && out.contains("task 12: Completed"),
+        "{out}{}",
+        String::from_utf8_lossy(&moved.stderr)
+    );
+    signal(up.pid(), "-TERM");
+    up.finish(Duration::from_secs(20));
+}
+
+/// The pid of `role`'s newest process, from the launcher's `started` lines so far.
+fn pid_of(up: &mut tellegen_e2e::Running, role: &str) -> u32 {
+    let quoted = format!("role=\"{role}\"");
+    let log = up.log_so_far();
+    log.lines()
+        .rfind(|l| l.contains("started") && l.contains(&quoted))
+        .and_then(|l| l.rsplit("pid=").next())
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| up.fail(&format!("no pid of {role}")))
 }

@@ -76,3 +76,84 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
         other => panic!("expected an IO error, got {other:?}"),
     }
 }
+
+/// The set on `serial://` to a `sim-bus --pty` of its own process, the real path: the servos
+/// outlive the bridge there, and the bus can vanish under it. The sim-bus and the set file.
+fn set_on_pty(tellegen: &Binary, robot: &str) -> (tellegen_e2e::Running, std::path::PathBuf) {
+    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", "sim://?baud=115200"]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    // 115 200 baud carries three servos' cycle at up to 133 Hz: the bridge runs at 100 Hz
+    let body = format!(
+        "{}[bridge]\nbus = \"serial://{path}?baud=115200\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
+        tellegen_e2e::case_study_toml(robot, "auto")
+    );
+    let file = std::env::temp_dir().join(format!("tellegen-{}-{robot}.toml", std::process::id()));
+    std::fs::write(&file, body).unwrap();
+    (sim, file)
+}
+
+#[test]
+fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-gone");
+    let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
+    std::thread::sleep(Duration::from_millis(500)); // mid-motion
+    signal(sim.pid(), "-9");
+    sim.finish(Duration::from_secs(10));
+    let (status, log) = up.finish(Duration::from_secs(60));
+    // the bridge fails on the vanished port, the planner aborts the task on joint states that
+    // stopped arriving (not completed on the last one); the run failed, and says on what
+    assert!(!status.success(), "{log}");
+    assert!(!log.contains("task 1: Completed"), "{log}");
+    assert!(log.contains("up: FAILED task: Aborted"), "{log}");
+    assert!(
+        log.contains("up: FAILED processes: bridge died (exit status: 1)"),
+        "{log}"
+    );
+    assert!(
+        log.contains("the run failed: task, goal, processes"),
+        "{log}"
+    );
+}
+
+#[test]
+fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill");
+    let mut up = tellegen.spawn(&["up", "--config", file.to_str().unwrap()]);
+    let started = up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("started") && l.contains("role=\"bridge\"")
+    });
+    let pid: u32 = started
+        .rsplit("pid=")
+        .next()
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| up.fail(&format!("no pid in `{started}`")));
+    up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
+    std::thread::sleep(Duration::from_millis(500)); // mid-motion: the servos are driven
+    let killed_ns = tellegen_e2e::unix_ns();
+    signal(pid, "-9");
+    // the servos outlive the bridge on this bus: they run their last command until the
+    // restarted bridge takes the bus over, braking them with its first request
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("[up] restarting bridge")
+    });
+    up.wait_for(Duration::from_secs(30), |l| l.contains("bridge running"));
+    let braked = tellegen_e2e::fault_to_safe_ms(&sim.log_so_far(), killed_ns);
+    println!("kill -9 of the bridge to every servo braked by its successor [ms]: {braked:?}");
+    signal(up.pid(), "-TERM");
+    up.finish(Duration::from_secs(20));
+    signal(sim.pid(), "-TERM");
+    let (_, sim_log) = sim.finish(Duration::from_secs(10));
+    assert_eq!(braked.len(), 3, "{sim_log}");
+    for (id, ms) in braked {
+        assert!(
+            ms <= 500.0,
+            "servo {id} braked {ms:.1} ms after the kill:\n{sim_log}"
+        );
+    }
+}

@@ -46,6 +46,32 @@ pub struct TaskSection {
     /// [mm]
     pub to: [f64; 2],
     pub time_s: f64,
+    /// What `up --once` accepts as success besides the task's completion.
+    #[serde(default)]
+    pub tolerance: Tolerance,
+}
+
+/// `[task] tolerance`: the bounds of a successful run.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Tolerance {
+    /// Largest `|q_d - q|` against the newest setpoint during the task [rad]. The case study
+    /// on an idle host tracks within 0.005 rad; a host that stalls the loops for milliseconds
+    /// costs a few hundredths.
+    pub tracking_rad: f64,
+    /// Largest distance of the gripper from the goal at the end [mm]. `Completed` already means
+    /// every joint within `planner.settle_tolerance` of its goal; the case study ends 0.2-0.3 mm
+    /// from B on the simulated bus.
+    pub goal_mm: f64,
+}
+
+impl Default for Tolerance {
+    fn default() -> Self {
+        Tolerance {
+            tracking_rad: 0.1,
+            goal_mm: 5.0,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
@@ -185,6 +211,10 @@ impl SetConfig {
         f.bridge.validate(&model).map_err(invalid)?;
         if let Some(t) = &f.task {
             in_range("task.time_s", t.time_s, 1e-3, 3600.0).map_err(invalid)?;
+            let tol = t.tolerance;
+            in_range("task.tolerance.tracking_rad", tol.tracking_rad, 1e-9, 10.0)
+                .map_err(invalid)?;
+            in_range("task.tolerance.goal_mm", tol.goal_mm, 1e-6, 1e4).map_err(invalid)?;
         }
         check_together(&f.torque, &f.planner, &f.bridge, &model).map_err(invalid)?;
         let q0 = initial_pose(&f.bridge, f.task.as_ref(), &model).map_err(invalid)?;
@@ -226,6 +256,7 @@ impl SetConfig {
             model: self.model.clone(),
             settings: self.torque.clone(),
             transport,
+            run_dir: None,
         }
     }
 
@@ -236,6 +267,7 @@ impl SetConfig {
             model: self.model.clone(),
             settings: self.planner.clone(),
             transport,
+            run_dir: None,
         }
     }
 
@@ -247,6 +279,7 @@ impl SetConfig {
             settings: self.bridge.clone(),
             q0: self.q0.clone(),
             transport,
+            run_dir: None,
         }
     }
 }
@@ -299,6 +332,17 @@ fn check_together(
         ));
     }
     let state_every = bridge.period().max(bridge.bus_cycle(n).unwrap_or_default());
+    if planner.state_timeout() <= state_every {
+        return Err(Invalid::new(
+            "planner.state_timeout_ms",
+            format!(
+                "{} ms is not longer than one bridge cycle ({:.2} ms): the planner would abort \
+                 its tasks between two joint states",
+                planner.state_timeout_ms,
+                ms(state_every)
+            ),
+        ));
+    }
     if torque.stale_after() <= state_every {
         return Err(Invalid::new(
             "torque.stale_after_ms",

@@ -15,16 +15,18 @@ use std::time::{Duration, Instant};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use tellegen_msgs::{
-    JointState, ServoStatus, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus,
+    EStop, JointState, ServoStatus, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus,
     TorqueCommand, keys,
 };
 use tellegen_transport::{
-    Local, Mode, Node, PeerEvent, Subscriber, TransportConfig, ZenohConfig, free_endpoint_like,
+    Local, Mode, Node, PeerEvent, RunDir, Subscriber, TransportConfig, ZenohConfig,
+    free_endpoint_like,
 };
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
 
 use crate::config::{RestartPolicy, SetConfig, TaskAfterRestart, TaskSection};
+use crate::outcome::{Outcome, Tracking};
 use crate::{Error, Result};
 
 /// A process of the set, in start order.
@@ -70,40 +72,9 @@ pub struct Launch {
     pub ready_timeout: Duration,
     /// Handed to the children as `--transport` (a command-line override of the set file's).
     pub transport_override: Option<Local>,
-}
-
-/// How the set ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outcome {
-    /// The final state of the set's task, if it had one and it ended.
-    pub task: Option<TaskState>,
-    /// Restarts per role, in [`Role::ALL`] order.
-    pub restarts: [u32; 3],
-    /// What the launcher saw of the task's motion (it monitors the set over Zenoh).
-    pub tracking: Tracking,
-}
-
-/// The task's motion as a monitor sees it.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Tracking {
-    /// Largest `|q_d - q|` over the joints and the joint states received while the task had
-    /// setpoints, against the newest setpoint [rad or m] (includes up to one setpoint period of
-    /// lag).
-    pub max_error: f64,
-    /// Largest `|T_i|` of the torque commands during the task, per joint [N m or N].
-    pub peak_torque: Vec<f64>,
-    /// Task time of each peak (the newest setpoint's) [s].
-    pub peak_time: Vec<f64>,
-    /// Joint states compared.
-    pub samples: u64,
-    /// The last joint state received during the task [rad or m].
-    pub final_q: Vec<f64>,
-    /// Servos that reported a status error during the task: `(id, status error byte)`, first
-    /// report of each.
-    pub servo_errors: Vec<(u8, u8)>,
-    /// The bus's error counters by servo, from its latest status: `(id, checksum errors,
-    /// timeouts)`.
-    pub bus_errors: Vec<(u8, u32, u32)>,
+    /// The set's runtime directory on this host: the launcher keeps the protective stop there as
+    /// the e-stop messages say, and every process it starts reads it before it may command.
+    pub run_dir: Option<RunDir>,
 }
 
 struct Running {
@@ -252,6 +223,17 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     let statuses = node
         .subscriber::<TaskStatus>(&keys::task_status(&set.robot))
         .await?;
+    let estops = node.subscriber::<EStop>(&keys::estop(&set.robot)).await?;
+    let mut stopped = match &launch.run_dir {
+        Some(dir) => dir.stop()?,
+        None => None,
+    };
+    if let Some(reason) = &stopped {
+        eprintln!(
+            "[up] the protective stop is engaged ({reason}): every process starts stopped until \
+             `tellegen estop --release`"
+        );
+    }
     let (exit_tx, mut exits) = mpsc::channel::<Exit>(8);
     let mut running: Vec<Running> = Vec::new();
     // subscribed only while the set's task runs
@@ -260,6 +242,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     let mut outcome = Outcome {
         task: None,
         restarts: [0; 3],
+        deaths: Vec::new(),
         tracking: Tracking::default(),
     };
     tokio::pin!(shutdown);
@@ -307,6 +290,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                     running.retain(|r| r.role != role);
                     let failed = !matches!(&status, Ok(s) if s.success());
                     eprintln!("[up] {} exited: {status:?}", role.name());
+                    outcome.deaths.push((role, exit_status(&status)));
                     let restart = match set.restart.policy {
                         RestartPolicy::Never => false,
                         RestartPolicy::OnFailure => failed,
@@ -350,6 +334,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         }
                     }
                 }
+                e = estops.recv() => keep_stop(launch.run_dir.as_ref(), &mut stopped, e?)?,
                 ev = watchdog.next() => {
                     if let PeerEvent::Lost(k) = ev? {
                         eprintln!("[up] lost {k}");
@@ -388,12 +373,33 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     }
     // planner first (no new setpoints), bridge last (it brakes once commands stop)
     for role in Role::ALL.iter().rev() {
-        if let Some(r) = running.iter().find(|r| r.role == *role) {
-            stop(r, &mut exits).await;
+        if let Some(r) = running.iter().find(|r| r.role == *role)
+            && let Some(status) = stop(r, &mut exits).await
+        {
+            eprintln!("[up] {} did not stop cleanly: {status}", role.name());
+            outcome.deaths.push((*role, status));
         }
     }
     node.close().await?;
     result.map(|()| outcome)
+}
+
+/// Keep the protective stop in the runtime directory as the e-stop message `e` says, when it
+/// changes it (the tool repeats its message until the bridge confirms it).
+fn keep_stop(dir: Option<&RunDir>, stop: &mut Option<String>, e: EStop) -> Result<()> {
+    let now = e.engaged.then_some(e.reason);
+    if now == *stop {
+        return Ok(());
+    }
+    match &now {
+        Some(reason) => eprintln!("[up] protective stop engaged ({reason}): kept across restarts"),
+        None => eprintln!("[up] protective stop released"),
+    }
+    if let Some(dir) = dir {
+        dir.set_stop(now.as_deref())?;
+    }
+    *stop = now;
+    Ok(())
 }
 
 /// Sends the set's task to the planner under `id`; its first status.
@@ -502,8 +508,17 @@ impl Monitor {
     }
 }
 
-/// SIGTERM, then SIGKILL if the process has not exited within 5 s.
-async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) {
+/// How a process ended, as `ExitStatus` says it (`exit status: 1`, `signal: 9 (SIGKILL)`).
+fn exit_status(status: &std::io::Result<ExitStatus>) -> String {
+    match status {
+        Ok(s) => s.to_string(),
+        Err(e) => format!("its status is unknown: {e}"),
+    }
+}
+
+/// SIGTERM, then SIGKILL if the process has not exited within 5 s. `None` if it exited
+/// cleanly; else how it ended (an error exit, a crash before the signal, the SIGKILL).
+async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) -> Option<String> {
     let _ = kill(r.pid, Signal::SIGTERM);
     let deadline = tokio::time::sleep(Duration::from_secs(5));
     tokio::pin!(deadline);
@@ -512,13 +527,13 @@ async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) {
             Some((role, status)) = exits.recv() => {
                 if role == r.role {
                     tracing::info!(role = role.name(), ?status, up_s = r.started.elapsed().as_secs_f64(), "stopped");
-                    return;
+                    return (!matches!(&status, Ok(s) if s.success())).then(|| exit_status(&status));
                 }
             }
             _ = &mut deadline => {
                 eprintln!("[up] {} ignored SIGTERM for 5 s: killing it", r.role.name());
                 let _ = kill(r.pid, Signal::SIGKILL);
-                return;
+                return Some("ignored SIGTERM for 5 s, killed".into());
             }
         }
     }

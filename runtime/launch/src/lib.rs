@@ -6,9 +6,11 @@
 pub mod config;
 pub mod launcher;
 pub mod lockstep;
+pub mod outcome;
 
 pub use config::{ConfigError, SetConfig};
-pub use launcher::{Launch, Outcome, Role, Tracking};
+pub use launcher::{Launch, Role};
+pub use outcome::{Outcome, Tracking, Verdict};
 
 /// Errors of the launcher.
 #[derive(Debug, thiserror::Error)]

@@ -91,6 +91,21 @@ fn settings_that_only_make_sense_together_are_refused_by_key() {
             "torque.stale_after_ms",
             vec!["not longer than one bridge cycle", "10.00 ms"],
         ),
+        (
+            "[planner]\nstate_timeout_ms = 8\n[bridge]\nbus = \"ideal\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
+            "planner.state_timeout_ms",
+            vec!["not longer than one bridge cycle", "10.00 ms"],
+        ),
+        (
+            "[task]\nto = [269.0, 155.0]\ntime_s = 2.0\ntolerance = { goal_mm = 0 }\n",
+            "task.tolerance.goal_mm",
+            vec!["0 is out of range"],
+        ),
+        (
+            "[task]\nto = [269.0, 155.0]\ntime_s = 2.0\ntolerance = { tracking = 0.1 }\n",
+            "task.tolerance.tracking",
+            vec!["unknown field `tracking`"],
+        ),
     ] {
         let e = parse(&format!("robot = \"a\"\n{body}")).unwrap_err();
         assert!(e.contains(&format!("`{key}`")), "{body}: {e}");

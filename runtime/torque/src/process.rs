@@ -11,12 +11,13 @@ use std::time::Instant;
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
-    ControlMode, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand, keys,
+    ControlMode, EStop, Heartbeat, JointReactions, JointState, Setpoint, Source, TorqueCommand,
+    keys,
 };
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
-    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, Subscriber, Tick,
-    TransportConfig, Wake,
+    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Subscriber,
+    Tick, TransportConfig, Wake,
 };
 
 use crate::{Controller, Error, Result, TorqueSettings};
@@ -31,6 +32,9 @@ pub struct TorqueConfig {
     /// The set file's `[torque]`.
     pub settings: TorqueSettings,
     pub transport: TransportConfig,
+    /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
+    /// outlives the process; in-process tests).
+    pub run_dir: Option<RunDir>,
 }
 
 /// What the loop did (returned at shutdown; its timing is summarised in the heartbeats).
@@ -71,7 +75,24 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     .await?
     .with_realtime_readers(t.realtime);
     let stamp = node.stamp();
+    // a stop engaged before this process started holds (it is released on purpose only)
+    let stopped = config
+        .run_dir
+        .as_ref()
+        .map(RunDir::stop)
+        .transpose()?
+        .flatten();
+    if let Some(reason) = &stopped {
+        tracing::warn!("the protective stop is engaged ({reason}): commanding nothing");
+    }
     let body = TorqueLoop {
+        estops: node.subscriber(&keys::estop(&robot)).await?,
+        estop: EStop {
+            header: stamp.header(0),
+            engaged: false,
+            reason: String::with_capacity(256),
+        },
+        stopped: stopped.is_some(),
         states: node.subscriber(&keys::joint_state(&robot)).await?,
         setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
         torque: node.loop_publisher(&keys::torque_command(&robot)).await?,
@@ -184,6 +205,11 @@ impl<T: tellegen_msgs::Message> Received<T> {
 
 /// The torque loop: its ports, its controller and every message it reads or writes, made once.
 struct TorqueLoop {
+    estops: Subscriber<EStop>,
+    /// Decoded into.
+    estop: EStop,
+    /// The protective stop is engaged: nothing is commanded.
+    stopped: bool,
     states: Subscriber<JointState>,
     setpoints: Subscriber<Setpoint>,
     torque: LoopPublisher<TorqueCommand>,
@@ -245,6 +271,24 @@ impl Cycle for TorqueLoop {
                     s.q.len()
                 )
             });
+        while self.estops.try_recv_into(&mut self.estop).is_some() {
+            if self.estop.engaged != self.stopped {
+                self.stopped = self.estop.engaged;
+                if self.stopped {
+                    tracing::warn!(
+                        "protective stop engaged ({}): commanding nothing",
+                        self.estop.reason
+                    );
+                } else {
+                    tracing::info!("protective stop released: holding the measured pose");
+                }
+            }
+        }
+        if self.stopped {
+            // on release, the pose held is the one measured then
+            self.holding = false;
+            return self.beat(tick);
+        }
         let Some(s) = self.state.fresh(start, stale_after) else {
             self.stats.stale_cycles += 1;
             if !self.stale_reported {

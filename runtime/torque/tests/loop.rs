@@ -38,6 +38,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
             realtime: false,
         },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
+        run_dir: None,
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let process = tokio::spawn(run(config, async move {
@@ -163,6 +164,7 @@ async fn bad_configurations_are_refused() {
             ..TorqueSettings::default()
         },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
+        run_dir: None,
     };
     let e = run(config, async {}).await.unwrap_err().to_string();
     assert!(e.contains("`torque.rate_hz`: 0 is out of range"), "{e}");

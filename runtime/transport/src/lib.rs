@@ -22,6 +22,7 @@ mod node;
 pub mod pki;
 pub mod realtime;
 pub mod router;
+pub mod rundir;
 pub mod setting;
 mod ticker;
 
@@ -35,6 +36,7 @@ pub use node::{
     SubscriberStats, Watchdog,
 };
 pub use realtime::Deadlines;
+pub use rundir::RunDir;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;
 
@@ -66,6 +68,11 @@ pub enum Error {
     },
     #[error("the subscription on `{key}` is closed")]
     Closed { key: String },
+    #[error("runtime directory {}: {message}", path.display())]
+    RunDir {
+        path: std::path::PathBuf,
+        message: String,
+    },
 }
 
 impl Error {

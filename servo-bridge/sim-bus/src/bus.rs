@@ -332,9 +332,15 @@ impl SimBus {
         })
     }
 
-    /// Bus time 0 is this Unix time [ns] (the port paces the bus by the wall clock).
-    pub fn set_epoch_unix_ns(&mut self, ns: u64) {
-        self.epoch_unix_ns = Some(ns);
+    /// Bus time 0 is now, on the wall clock (the caller paces the bus by it from the returned
+    /// instant): its events are logged with their Unix time too.
+    pub fn start_wall_clock(&mut self) -> std::time::Instant {
+        let epoch = std::time::Instant::now();
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        self.epoch_unix_ns = Some(unix);
+        epoch
     }
 
     /// The latest times a servo's torque went off, oldest first (at most [`RELEASES_KEPT`]).

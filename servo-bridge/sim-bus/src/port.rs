@@ -31,13 +31,10 @@ pub struct SimPort {
 
 impl SimPort {
     pub fn new(mut bus: SimBus, pacing: Pacing) -> SimPort {
-        let epoch = Instant::now();
-        if pacing == Pacing::WallClock {
-            let unix = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64);
-            bus.set_epoch_unix_ns(unix);
-        }
+        let epoch = match pacing {
+            Pacing::WallClock => bus.start_wall_clock(),
+            Pacing::Lockstep => Instant::now(),
+        };
         SimPort { bus, pacing, epoch }
     }
 

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serialport::{SerialPort as _, TTYPort};
 
@@ -98,7 +98,7 @@ fn serve(
     mut bus: SimBus,
     stop: &AtomicBool,
 ) -> io::Result<SimBus> {
-    let epoch = Instant::now();
+    let epoch = bus.start_wall_clock();
     let mut chunk = [0u8; 512];
     let mut out = Vec::new();
     while !stop.load(Ordering::Relaxed) {

@@ -9,8 +9,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use tellegen_launch::{Launch, Role, SetConfig};
 use tellegen_msgs::{ActuatorState, EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
-use tellegen_planner::ik::Planar3R;
-use tellegen_transport::{Local, Node, RobotId, TransportConfig, free_endpoint_like};
+use tellegen_transport::{Local, Node, RobotId, RunDir, TransportConfig, free_endpoint_like};
 
 /// How a client finds a running set: its set file and the endpoints to connect to.
 #[derive(clap::Args, Debug, Clone)]
@@ -174,7 +173,8 @@ pub struct ProcessArgs {
 pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
-    let config = set.bridge_config(a.conn.transport(&set));
+    let mut config = set.bridge_config(a.conn.transport(&set));
+    config.run_dir = Some(RunDir::of(&set.robot)?);
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
     println!("bridge: {stats}");
     Ok(())
@@ -183,7 +183,8 @@ pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
 pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
-    let config = set.torque_config(a.conn.transport(&set));
+    let mut config = set.torque_config(a.conn.transport(&set));
+    config.run_dir = Some(RunDir::of(&set.robot)?);
     let stats = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
     println!("torque: {stats}");
     Ok(())
@@ -206,7 +207,9 @@ pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
                 .collect::<std::io::Result<_>>()
                 .context("finding a free port to listen on")?;
         }
-        configs.push(set.planner_config(transport));
+        let mut config = set.planner_config(transport);
+        config.run_dir = Some(RunDir::of(&set.robot)?);
+        configs.push(config);
     }
     serve(|stop| async move {
         let (stopping, stopped) = tokio::sync::watch::channel(false);
@@ -269,8 +272,7 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
     // the children read the same file; the flags that changed the set are passed on
     let config_path = a.conn.remote.config.clone();
     let on_servos = !set.servo_ids().is_empty();
-    let goal_mm = set.task.as_ref().map(|t| t.to);
-    let model = set.model.clone();
+    let judged = set.clone();
     let launch = Launch {
         set,
         config_path,
@@ -283,6 +285,7 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
         once: a.once,
         ready_timeout: Duration::from_secs_f64(a.ready_timeout),
         transport_override: a.conn.transport,
+        run_dir: Some(RunDir::of(&judged.robot)?),
     };
     let outcome = serve(|stop| async { Ok(tellegen_launch::launcher::run(launch, stop).await?) })?;
     println!(
@@ -309,17 +312,10 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
             super::case_study::torque_table(&mut table, "ours (this run)", &peaks)?;
             print!("{table}");
         }
-        if let (Some(goal), Ok(arm), [q1, q2, q3]) =
-            (goal_mm, Planar3R::from_model(&model), t.final_q.as_slice())
-        {
-            let p = arm.forward([*q1, *q2, *q3]);
-            let d = ((p[0] * 1e3 - goal[0]).powi(2) + (p[1] * 1e3 - goal[1]).powi(2)).sqrt();
+        if let (Some((at, miss)), Some(t)) = (outcome.gripper(&judged), &judged.task) {
             println!(
-                "up: gripper ends at ({:.2}, {:.2}) mm, {d:.2} mm from the goal ({:.1}, {:.1}) mm",
-                p[0] * 1e3,
-                p[1] * 1e3,
-                goal[0],
-                goal[1]
+                "up: gripper ends at ({:.2}, {:.2}) mm, {miss:.2} mm from the goal ({:.1}, {:.1}) mm",
+                at[0], at[1], t.to[0], t.to[1]
             );
         }
         if on_servos {
@@ -338,8 +334,14 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
             }
         }
     }
-    if a.once && outcome.task != Some(TaskState::Completed) {
-        bail!("the task did not complete: {:?}", outcome.task);
+    if !a.once {
+        return Ok(());
+    }
+    let verdict = outcome.verdict(&judged);
+    print!("{verdict}");
+    let failed: Vec<&str> = verdict.failed().map(|c| c.name).collect();
+    if !failed.is_empty() {
+        bail!("the run failed: {}", failed.join(", "));
     }
     Ok(())
 }
@@ -512,6 +514,9 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
         node.close().await?;
         match confirmed {
             Some(s) => {
+                // kept on this host as well as by the launchers, so that a process restarted
+                // from now on starts as the bridge now is
+                RunDir::of(&robot)?.set_stop((!a.release).then_some(a.reason.as_str()))?;
                 let doing = s.safe.as_deref().unwrap_or("following commands");
                 println!("e-stop {what} ({}): the bridge reports {doing}", a.reason);
                 Ok(())
