@@ -10,6 +10,7 @@
 
 pub mod actuators;
 pub mod bus;
+pub mod envelope;
 mod process;
 mod settings;
 

@@ -32,8 +32,11 @@ use tellegen_transport::{
     Subscriber, Tick, TransportConfig, Wake,
 };
 
-use crate::actuators::{Actuation, Actuators, Fault, Reading, STATUS_EVERY, ServoSettings, Servos};
+use crate::actuators::{
+    Actuation, Actuators, Fault, Reading, STATUS_EVERY, SafeState, ServoSettings, Servos,
+};
 use crate::bus::{Bus, BusArm, OpenBus, open_bus};
+use crate::envelope::{Breach, Envelope};
 use crate::{BridgeSettings, Error, Mode, Result};
 
 /// Everything the bridge needs.
@@ -134,6 +137,8 @@ enum Safe {
     Rejected,
     /// The e-stop is engaged (why: [`Inputs::estop_reason`]).
     EStop,
+    /// The measured state left the envelope (held until a restart).
+    Envelope(Breach),
     Fault(Fault),
 }
 
@@ -148,6 +153,7 @@ impl std::fmt::Display for Why<'_> {
             Safe::Stale => f.write_str("commands stopped"),
             Safe::Rejected => write!(f, "command refused: {}", self.1.refused),
             Safe::EStop => write!(f, "e-stop engaged: {}", self.1.estop_reason),
+            Safe::Envelope(breach) => write!(f, "{breach}"),
             Safe::Fault(fault) => write!(f, "actuator fault: {fault}"),
         }
     }
@@ -388,6 +394,21 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         stamp: stamp.clone(),
     };
     let n = config.model.nv();
+    let joints = b.joints(n);
+    let motor = ServoSettings::new(b, n).motor;
+    let damping = match (b.safe_state, &b.bus) {
+        (SafeState::Free, _) => None,
+        (SafeState::Brake, Bus::Ideal) => Some(vec![b.brake_damping; n]),
+        (SafeState::Brake, _) => Some(Envelope::servo_damping(&joints, motor)),
+    };
+    let envelope = Envelope::new(
+        &config.model,
+        &joints,
+        motor,
+        damping,
+        b.position_margin,
+        b.speed_margin,
+    );
     let mut inputs = Inputs::new(&stamp, n);
     // a stop engaged before this process started holds (it is released on purpose only)
     if let Some(reason) = config
@@ -436,6 +457,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         ports,
         safe: Some(Safe::NoCommand),
         fault: None,
+        envelope,
+        breach: None,
         state_published: None,
         stats: BridgeStats::default(),
     };
@@ -472,6 +495,9 @@ struct BridgeLoop {
     /// Why the actuators are safe (`None`: following commands).
     safe: Option<Safe>,
     fault: Option<Fault>,
+    envelope: Envelope,
+    /// The first breach of the envelope, held until the bridge is restarted.
+    breach: Option<Breach>,
     state_published: Option<Instant>,
     stats: BridgeStats,
 }
@@ -540,6 +566,7 @@ impl Cycle for BridgeLoop {
         let refused = std::mem::take(&mut self.inputs.refused_now);
         let wanted = match (self.inputs.estop, refused, &self.fault, self.inputs.arrived) {
             (true, ..) => Some(Safe::EStop),
+            _ if self.breach.is_some() => self.breach.map(Safe::Envelope),
             (false, true, ..) => Some(Safe::Rejected),
             (false, false, Some(f), _) => Some(Safe::Fault(*f)),
             (false, false, None, None) => Some(self.safe.unwrap_or(Safe::Stale)),
@@ -582,6 +609,14 @@ impl Cycle for BridgeLoop {
             }
             self.fault = self.reading.fault;
         }
+        let mut breached = false;
+        if self.breach.is_none()
+            && let Some(b) = self.envelope.check(&self.reading.q, &self.reading.qd)
+        {
+            tracing::error!("{b}: every servo to the safe state until the bridge restarts");
+            self.breach = Some(b);
+            breached = true;
+        }
         let p = &mut self.ports;
         let js = &mut self.joint_state;
         js.measured_ns = p.stamp.now_ns();
@@ -592,6 +627,8 @@ impl Cycle for BridgeLoop {
         // a command that goes stale before the next cycle wakes the loop at that moment: the
         // safe state does not wait for the grid
         Ok(match (self.safe, deadline) {
+            // the safe state at once, not at the next deadline
+            _ if breached => Wake::At(now),
             (None, Some(d)) => Wake::At(d + STALE_SLACK),
             _ => Wake::Grid,
         })

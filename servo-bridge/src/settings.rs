@@ -53,6 +53,12 @@ pub struct BridgeSettings {
     /// the HerkuleX manual: 16 is the simulated servos' controller model, unverified on a real
     /// DRS-0101 (a calibration: measure it there).
     pub position_gain_scale: f64,
+    /// How far a measured joint may be outside its limits before every servo is braked
+    /// ([`crate::envelope`]) [rad or m].
+    pub position_margin: f64,
+    /// How much faster than its drive's no-load speed a measured joint may move before every
+    /// servo is braked [rad/s or m/s].
+    pub speed_margin: f64,
     /// Joint i is driven by `servo[i]` (`[[bridge.servo]]`); without it servo i+1 drives joint i
     /// directly.
     pub servo: Option<Vec<JointServo>>,
@@ -78,6 +84,8 @@ impl Default for BridgeSettings {
             clear_errors: false,
             velocity_filter: 0.9,
             position_gain_scale: 16.0,
+            position_margin: 0.1,
+            speed_margin: 1.0,
             servo: None,
             q0: None,
             realtime: true,
@@ -123,6 +131,8 @@ impl BridgeSettings {
         )?;
         in_range("bridge.brake_damping", self.brake_damping, 0.0, 1e6)?;
         in_range("bridge.velocity_filter", self.velocity_filter, 0.0, 0.999)?;
+        in_range("bridge.position_margin", self.position_margin, 0.0, 1.0)?;
+        in_range("bridge.speed_margin", self.speed_margin, 0.0, 100.0)?;
         in_range(
             "bridge.position_gain_scale",
             self.position_gain_scale,

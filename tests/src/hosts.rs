@@ -195,14 +195,18 @@ impl Hosts {
         self.addr(host).parse().expect("an IPv4 address")
     }
 
-    /// `cmd` on `host`, in the host's network namespace and with its own shared memory.
+    /// `cmd` on `host`, in the host's network namespace, with its own shared memory and its own
+    /// runtime directories (each host's launcher keeps its stop and its processes' claims).
     fn command(&self, host: &str, exe: &str) -> Command {
         let mut c = Command::new("ip");
         c.args(["netns", "exec", &self.ns(host)]);
         c.args(["unshare", "--mount", "--propagation", "private", "sh", "-c"]);
         c.arg(
             "mount -t tmpfs tellegen-shm /dev/shm && mkdir -p /tmp/iceoryx2 \
-             && mount -t tmpfs tellegen-iceoryx2 /tmp/iceoryx2 && exec \"$0\" \"$@\"",
+             && mount -t tmpfs tellegen-iceoryx2 /tmp/iceoryx2 \
+             && mkdir -p /tmp/tellegen-host && mount -t tmpfs -o mode=0700 tellegen-run \
+             /tmp/tellegen-host && export TELLEGEN_RUNTIME_DIR=/tmp/tellegen-host \
+             && exec \"$0\" \"$@\"",
         );
         c.arg(exe);
         c

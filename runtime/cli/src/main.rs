@@ -137,8 +137,11 @@ impl Offline {
 /// message received, so it is installed only where it has something to report).
 fn logging(access_controlled: bool) {
     use tracing_subscriber::prelude::*;
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| "info,zenoh=warn,iceoryx2_bb_loggers=error".into());
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        // Zenoh's Unix-socket link warns on every connection it makes (its client end has
+        // no path), not only on failures: a client probes the socket itself (`Remote`)
+        "info,zenoh=warn,zenoh_link_unixsock_stream=error,iceoryx2_bb_loggers=error".into()
+    });
     tracing_subscriber::registry()
         .with(
             tracing_subscriber::fmt::layer()

@@ -50,8 +50,11 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
             vec!["--in", "`fast` is not a duration"],
         ),
         (
-            vec!["move", "--to", "1,2"],
-            vec!["--connect ENDPOINT is required"],
+            vec!["move", "--to", "1,2", "--robot", "e2e-nowhere"],
+            vec![
+                "no set of robot `e2e-nowhere` is running on this host",
+                "--connect",
+            ],
         ),
         (
             vec!["dashboard", "--rate", "0", "--connect", ep],

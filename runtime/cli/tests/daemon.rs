@@ -139,10 +139,15 @@ fn recovered_but_failed(up: &mut tellegen_e2e::Running, role: &str) -> String {
     log
 }
 
-/// `up --once` on `file`, until the task runs; returns it with the pid of `role`'s process (to
+/// `up` on `file` (`--once` if `once`), until the task runs; returns it with the pid of `role`'s process (to
 /// be killed mid-motion).
-fn kill_mid_motion(file: &std::path::Path, role: &str) -> (tellegen_e2e::Running, u32) {
-    let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+fn kill_mid_motion(file: &std::path::Path, role: &str, once: bool) -> (tellegen_e2e::Running, u32) {
+    let config = file.to_str().unwrap();
+    let mut up = if once {
+        tellegen().spawn(&["up", "--once", "--config", config])
+    } else {
+        tellegen().spawn(&["up", "--config", config])
+    };
     let quoted = format!("\"{role}\"");
     let started = up.wait_for(Duration::from_secs(30), |l| {
         l.contains("started") && l.contains(&quoted)
@@ -162,7 +167,7 @@ fn a_killed_planner_leaves_the_arm_held_and_its_restart_continues_the_task() {
     let _one = one_set();
     let robot = "e2e-planner-kill";
     let file = set_file(robot, &case_study_toml(robot, "auto"));
-    let (mut up, pid) = kill_mid_motion(&file, "planner");
+    let (mut up, pid) = kill_mid_motion(&file, "planner", true);
     signal(pid, "-9");
     let log = recovered_but_failed(&mut up, "planner");
     assert!(
@@ -185,18 +190,24 @@ fn a_lost_bridge_stops_the_torque_commands_until_it_is_back() {
     let _one = one_set();
     let robot = "e2e-bridge-kill";
     let file = set_file(robot, &case_study_toml(robot, "auto"));
-    let (mut up, pid) = kill_mid_motion(&file, "bridge");
+    // not `--once`: when the restart takes longer than the planner's state timeout (100 ms),
+    // the planner aborts the task on the joint states that stopped, which would end the run
+    // before the restarted bridge is back
+    let (mut up, pid) = kill_mid_motion(&file, "bridge", false);
     signal(pid, "-9");
-    // the restarted bridge's simulated arm starts again at the set's pose, mid-task: how the
-    // task ends is not the point here
-    let (_, log) = up.finish(Duration::from_secs(60));
-    assert!(log.contains("[up] restarting bridge (1 of 3)"), "{log}");
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("[up] restarting bridge (1 of 3)")
+    });
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("joint state fresh again: commanding")
+    });
+    signal(up.pid(), "-TERM");
+    let (_, log) = up.finish(Duration::from_secs(20));
     let noticed = log
         .lines()
         .find(|l| l.contains("not commanding: no joint state for"))
         .unwrap_or_else(|| panic!("the torque process did not stop commanding: {log}"));
     println!("bridge killed mid-motion: {noticed}");
-    assert!(log.contains("joint state fresh again: commanding"), "{log}");
 }
 
 /// The case-study set on the bus `url`.
@@ -362,7 +373,7 @@ fn a_killed_torque_process_is_restarted_and_the_task_completes() {
     let _one = one_set();
     let robot = "e2e-restart";
     let file = set_file(robot, &case_study_toml(robot, "auto"));
-    let (mut up, pid) = kill_mid_motion(&file, "torque");
+    let (mut up, pid) = kill_mid_motion(&file, "torque", true);
     let kill_ns = unix_ns();
     signal(pid, "-9");
     let log = recovered_but_failed(&mut up, "torque");
@@ -534,8 +545,9 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
     }
     let out = tellegen().run(&["torque", "--transport", "pigeon"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown transport `pigeon`"));
-    let out = tellegen().run(&["move", "--to", "269,155"]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--connect ENDPOINT is required"));
+    let out = tellegen().run(&["move", "--to", "269,155", "--robot", "e2e-nowhere"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("give --connect ENDPOINT"), "{err}");
     let out = tellegen().run(&[
         "move",
         "--connect",
@@ -640,4 +652,202 @@ fn pid_of(up: &mut tellegen_e2e::Running, role: &str) -> u32 {
         .and_then(|l| l.rsplit("pid=").next())
         .and_then(|p| p.trim().parse().ok())
         .unwrap_or_else(|| up.fail(&format!("no pid of {role}")))
+}
+
+#[test]
+fn two_sets_of_one_robot_started_at_once_do_not_both_run() {
+    let _one = one_set();
+    let robot = "e2e-twice";
+    let file = set_file(robot, &case_study_toml(robot, "auto"));
+    let config = file.to_str().unwrap();
+    let mut sets = [0, 1].map(|_| tellegen().spawn(&["up", "--once", "--config", config]));
+    let ends = sets.each_mut().map(|s| s.finish(Duration::from_secs(60)));
+    let (won, lost): (Vec<_>, Vec<_>) = ends.iter().partition(|(status, _)| status.success());
+    let everything = || format!("{}\n---\n{}", ends[0].1, ends[1].1);
+    assert_eq!((won.len(), lost.len()), (1, 1), "{}", everything());
+    // the other set's processes never ran beside the winner's: refused, naming the holder
+    let refused = format!("of robot `{robot}` is already running on this host (pid ");
+    assert!(lost[0].1.contains(&refused), "{}", everything());
+    // the winner ran as if alone
+    let log = &won[0].1;
+    assert!(log.contains("up: ok     task: Completed"), "{log}");
+    assert!(tracking_error(log) < 0.05, "{log}");
+    // a process of a role already running for the robot is refused the same way
+    let mut running = tellegen().spawn(&["up", "--config", config]);
+    running.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    for role in ["bridge", "torque", "planner"] {
+        let out = tellegen().run(&[role, "--config", config]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(&format!("a {role} {refused}")),
+            "{role}: {err}"
+        );
+    }
+    signal(running.pid(), "-TERM");
+    let (status, log) = running.finish(Duration::from_secs(20));
+    assert!(status.success(), "{log}");
+}
+
+#[test]
+fn the_default_set_is_private_to_its_user() {
+    let _one = one_set();
+    let robot = "e2e-private";
+    let file = set_file(robot, &format!("robot = \"{robot}\"\n"));
+    let config = file.to_str().unwrap();
+    let mut up = tellegen().spawn(&["up", "--config", config]);
+    let join = up.wait_for(Duration::from_secs(30), |l| l.contains("--connect "));
+    let endpoint = join.rsplit("--connect ").next().unwrap().trim().to_owned();
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    // the set meets on a Unix socket in a directory only its user may enter
+    let socket = endpoint
+        .strip_prefix("unixsock-stream/")
+        .unwrap_or_else(|| up.fail(&format!("not a Unix socket: {endpoint}")));
+    let dir = std::path::Path::new(socket).parent().unwrap();
+    let mode =
+        std::os::unix::fs::PermissionsExt::mode(&std::fs::metadata(dir).unwrap().permissions());
+    assert_eq!(mode & 0o777, 0o700, "{}", dir.display());
+    // and none of its processes listens on the network (TCP or UDP)
+    let log = up.log_so_far();
+    let mut pids: Vec<String> = log
+        .lines()
+        .filter(|l| l.contains(" started "))
+        .filter_map(|l| l.rsplit("pid=").next())
+        .map(|p| p.trim().to_owned())
+        .collect();
+    pids.push(up.pid().to_string());
+    assert_eq!(pids.len(), 4, "{log}");
+    let ss = std::process::Command::new("ss")
+        .args(["-H", "-tulpn"])
+        .output();
+    match ss {
+        Ok(out) if out.status.success() => {
+            let listening = String::from_utf8_lossy(&out.stdout);
+            for pid in &pids {
+                let own: Vec<&str> = listening
+                    .lines()
+                    .filter(|l| l.contains(&format!("pid={pid},")))
+                    .collect();
+                assert!(own.is_empty(), "pid {pid} listens on the network: {own:?}");
+            }
+            println!("the set's 4 processes ({pids:?}): no TCP or UDP listener");
+        }
+        other => println!("NOT CHECKED: the network listeners (`ss` unavailable: {other:?})"),
+    }
+    // a client of the same user finds the set without --connect
+    let moved = tellegen().run(&[
+        "move",
+        "--config",
+        config,
+        "--joints",
+        "0.1,0.2,0.3",
+        "--in",
+        "4s",
+        "--wait",
+    ]);
+    let out = String::from_utf8_lossy(&moved.stdout);
+    assert!(
+        moved.status.success() && out.contains("Completed"),
+        "{out}{}",
+        String::from_utf8_lossy(&moved.stderr)
+    );
+    // another user (nobody, uid 65534) cannot reach it, even with the endpoint
+    if nix_is_root() {
+        let nobody = std::process::Command::new("setpriv")
+            .env("RUST_BACKTRACE", "0")
+            .args(["--reuid", "65534", "--regid", "65534", "--clear-groups"])
+            .arg(env!("CARGO_BIN_EXE_tellegen"))
+            .args([
+                "estop",
+                "--config",
+                config,
+                "--connect",
+                &endpoint,
+                "--reason",
+                "forged",
+            ])
+            .output()
+            .expect("setpriv");
+        let err = String::from_utf8_lossy(&nobody.stderr);
+        assert!(
+            !nobody.status.success()
+                && err.contains("cannot reach the set at")
+                && err.contains("Permission denied"),
+            "another user's e-stop got through: {err}"
+        );
+        let refused = err.lines().find(|l| l.contains("Permission denied"));
+        println!("uid 65534: {}", refused.unwrap_or_default());
+    } else {
+        println!("NOT CHECKED: another user (the test does not run as root)");
+    }
+    signal(up.pid(), "-TERM");
+    let (status, log) = up.finish(Duration::from_secs(20));
+    assert!(status.success(), "{log}");
+    assert!(!log.contains("forged"), "{log}");
+    assert!(
+        !std::path::Path::new(socket).exists(),
+        "the hub's socket was left behind"
+    );
+}
+
+/// Whether the test runs as root (it can then act as another user).
+fn nix_is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(2).map(|e| e == "0"))
+        })
+        .unwrap_or(false)
+}
+
+#[test]
+fn a_runaway_servo_is_braked_before_its_joint_leaves_the_envelope() {
+    let _one = one_set();
+    let robot = "e2e-runaway";
+    // servo 2's drive sticks at full duty forward 1 s into the task, and reports nothing
+    let body = on_bus(robot, "sim://?baud=666666&fault=2:runaway@1.0");
+    let file = set_file(robot, &body);
+    let mut up = tellegen().spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    assert!(!status.success(), "the run cannot succeed: {log}");
+    let breach = log
+        .lines()
+        .find(|l| l.contains("envelope: joint 1 measured at"))
+        .unwrap_or_else(|| panic!("no breach of joint 1 (servo 2): {log}"));
+    println!("runaway of servo 2: {breach}");
+    assert!(
+        log.contains("actuators to the safe state: envelope: joint 1"),
+        "{log}"
+    );
+    // every servo braked after the runaway began (bus clock)
+    for id in [1, 2, 3] {
+        assert!(
+            releases(&log)
+                .iter()
+                .any(|r| r.id == id && r.to == "brake" && r.bus_s >= 1.0),
+            "servo {id} not braked: {log}"
+        );
+    }
+    // caught while still inside its limit: the trip looks at where the braked joint would come
+    // to rest, not only at where it is
+    let at: f64 = breach
+        .split("envelope: joint 1 measured at ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no position in {breach}"));
+    assert!(at < std::f64::consts::FRAC_PI_2, "{breach}");
+    // where it came to rest: recorded, not bounded here (the velocity tracker lags the
+    // runaway's acceleration, so the joint coasts further than predicted; see RELIABILITY.md)
+    let end = log
+        .lines()
+        .find_map(|l| l.strip_prefix("up: joints end at ["))
+        .unwrap_or_else(|| panic!("no final joints in {log}"));
+    println!("runaway of servo 2: caught at {at} rad, joints end at [{end}");
+    assert!(log.contains("up: FAILED task"), "{log}");
 }

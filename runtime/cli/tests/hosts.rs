@@ -387,8 +387,10 @@ fn the_case_study_over_an_impaired_link_between_arm_and_control() {
                 "dropped {dropped} for {loss}: {relay:?}"
             );
         }
+        // a lost packet can hold the joint states back longer than the planner's state timeout
+        // (100 ms): the task is then aborted, not completed on old states
         assert!(
-            run.task.ends_with("Completed") || run.task.ends_with("Aborted"),
+            run.task.ends_with("Completed") || run.task.contains("Aborted {"),
             "{delay_ms} ms, loss {loss}: {run:?}\n{}",
             all()
         );
@@ -433,12 +435,14 @@ fn cutting_the_arm_computers_link_mid_motion_brakes_the_servos_and_the_set_recov
     let cut = hosts.plug("arm", false);
     std::thread::sleep(Duration::from_secs(1));
     let back = hosts.plug("arm", true);
-    // the torque process saw the joint states stop, and come back
+    // the planner aborted the task on joint states that stopped arriving (it does not complete
+    // a task on the last state it got), during the cut; the torque process saw them come back
+    let ended = control.wait_for(Duration::from_secs(20), |l| l.starts_with("[up] task 1: "));
+    println!("after a 1 s cut mid-motion: {ended}");
+    assert!(ended.contains("joint states stopped arriving"), "{ended}");
     control.wait_for(Duration::from_secs(20), |l| {
         l.contains("joint state fresh again: commanding")
     });
-    let ended = control.wait_for(Duration::from_secs(20), |l| l.starts_with("[up] task 1: "));
-    println!("after a 1 s cut mid-motion: {ended}");
     // recovered: the set takes the next task and completes it
     let out = hosts.run(
         "control",

@@ -81,6 +81,24 @@ struct Running {
     role: Role,
     pid: Pid,
     started: Instant,
+    /// The Unix socket it listens on, removed once it has exited.
+    socket: Option<PathBuf>,
+}
+
+impl Running {
+    /// The process has exited: its socket goes too (a killed process leaves it behind).
+    fn forget(&self) {
+        if let Some(p) = &self.socket {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// The path of a `unixsock-stream/PATH` endpoint.
+fn socket_path(endpoint: &str) -> Option<PathBuf> {
+    endpoint
+        .strip_prefix("unixsock-stream/")
+        .map(|p| PathBuf::from(p.split('#').next().unwrap_or(p)))
 }
 
 type Exit = (Role, std::io::Result<ExitStatus>);
@@ -121,11 +139,13 @@ fn spawn(
     if let Some(l) = launch.transport_override {
         cmd.args(["--transport", l.as_str()]);
     }
+    let mut socket = None;
     if let Some(hub) = hub {
         // in the hub's protocol and at its address: a secured set's processes listen secured too
         let listen =
             free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
         cmd.args(["--listen", &listen, "--connect", hub]);
+        socket = socket_path(&listen);
     }
     cmd.env(LAUNCHER_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
@@ -173,12 +193,20 @@ fn spawn(
         role,
         pid,
         started: Instant::now(),
+        socket,
     })
 }
 
 /// Run the set until `shutdown` (or, with `once`, until the task ends).
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
+    // one process per role and robot on a host: refused here, naming the running one, rather
+    // than by each child as it starts
+    if let Some(dir) = &launch.run_dir {
+        for role in &launch.roles {
+            dir.claim(role.name())?;
+        }
+    }
     // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,
     // else a free loopback port (quic when the set's links are secured); clients: to the set's routers
     let zenoh = &set.transport.zenoh;
@@ -186,14 +214,24 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         (Mode::Client, _) => None,
         (_, Some(ep)) => Some(ep.clone()),
         (_, None) => {
-            // secured: QUIC, not Zenoh's TLS link (see `check_endpoint`)
-            let like = if zenoh.tls.is_some() { "quic/" } else { "tcp/" };
+            // secured: QUIC, not Zenoh's TLS link (see `check_endpoint`); else private to this
+            // user: a Unix socket in the set's runtime directory (mode 0700), no network listener
+            let like = match (&zenoh.tls, &launch.run_dir) {
+                (Some(_), _) => "quic/".to_owned(),
+                (None, Some(dir)) => format!("unixsock-stream/{}/up", dir.path().display()),
+                (None, None) => "tcp/".to_owned(),
+            };
             Some(
-                free_endpoint_like(like)
-                    .map_err(|e| Error::Launch(format!("no free port: {e}")))?,
+                free_endpoint_like(&like)
+                    .map_err(|e| Error::Launch(format!("no free endpoint: {e}")))?,
             )
         }
     };
+    let hub_socket = hub.as_deref().and_then(socket_path);
+    if let (Some(dir), Some(hub)) = (&launch.run_dir, &hub) {
+        // for clients on this host: `move`, `estop`, `top` find the set without --connect
+        dir.set_endpoint(Some(hub))?;
+    }
     match &hub {
         Some(hub) => eprintln!("[up] joining the set: --connect {hub}"),
         None => eprintln!(
@@ -287,7 +325,12 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                 _ = &mut shutdown => return Ok(()),
                 Some((role, status)) = exits.recv() => {
                     let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
-                    running.retain(|r| r.role != role);
+                    running.retain(|r| {
+                        if r.role == role {
+                            r.forget();
+                        }
+                        r.role != role
+                    });
                     let failed = !matches!(&status, Ok(s) if s.success());
                     eprintln!("[up] {} exited: {status:?}", role.name());
                     outcome.deaths.push((role, exit_status(&status)));
@@ -373,14 +416,24 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     }
     // planner first (no new setpoints), bridge last (it brakes once commands stop)
     for role in Role::ALL.iter().rev() {
-        if let Some(r) = running.iter().find(|r| r.role == *role)
-            && let Some(status) = stop(r, &mut exits).await
-        {
-            eprintln!("[up] {} did not stop cleanly: {status}", role.name());
-            outcome.deaths.push((*role, status));
+        if let Some(r) = running.iter().find(|r| r.role == *role) {
+            if let Some(status) = stop(r, &mut exits).await {
+                eprintln!("[up] {} did not stop cleanly: {status}", role.name());
+                outcome.deaths.push((*role, status));
+            }
+            r.forget();
         }
     }
     node.close().await?;
+    if let Some(dir) = &launch.run_dir
+        && hub.is_some()
+        && dir.endpoint().ok().flatten() == hub
+    {
+        dir.set_endpoint(None)?;
+    }
+    if let Some(p) = hub_socket {
+        let _ = std::fs::remove_file(p);
+    }
     result.map(|()| outcome)
 }
 

@@ -325,6 +325,22 @@ fn check_endpoint(e: &str, tls: bool) -> Result<()> {
     }
 }
 
+/// A socket path beside `path` that no file holds, `<pid>-<n>.sock`.
+fn free_socket_like(path: &str) -> std::io::Result<String> {
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let dir = std::path::Path::new(path.split('#').next().unwrap_or_default())
+        .parent()
+        .filter(|d| d.is_dir())
+        .ok_or_else(|| std::io::Error::other(format!("`{path}` is not in a directory")))?;
+    loop {
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let p = dir.join(format!("{}-{n}.sock", std::process::id()));
+        if !p.exists() {
+            return Ok(format!("unixsock-stream/{}", p.display()));
+        }
+    }
+}
+
 /// `tcp/127.0.0.1:<port>` with a port that was free a moment ago (the launcher and the tests hand
 /// such endpoints to the processes they start; Zenoh's own ephemeral ports cannot be read back
 /// without its unstable API).
@@ -335,9 +351,13 @@ pub fn free_tcp_endpoint() -> std::io::Result<String> {
 /// The same in the protocol of `like` (`quic/...` and `tls/...` give their own, anything else
 /// tcp; a quic port is a free UDP port) and on its host (loopback if it names none): a
 /// launcher's processes listen like its hub, secured in a secured set and at the host's address
-/// where the hub is reachable from other hosts.
+/// where the hub is reachable from other hosts. A `unixsock-stream/DIR/NAME` gives a socket path
+/// in `DIR` that no file holds, unique to this process (`<pid>-<n>.sock`).
 pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
     let (proto, addr) = like.split_once('/').unwrap_or((like, ""));
+    if proto == "unixsock-stream" {
+        return free_socket_like(addr);
+    }
     let host = addr
         .split('#')
         .next()

@@ -68,6 +68,15 @@ pub enum Error {
     },
     #[error("the subscription on `{key}` is closed")]
     Closed { key: String },
+    #[error(
+        "a {role} of robot `{robot}` is already running on this host ({holder}): stop it first, \
+         or give this one another robot id (--robot)"
+    )]
+    Claimed {
+        role: String,
+        robot: String,
+        holder: String,
+    },
     #[error("runtime directory {}: {message}", path.display())]
     RunDir {
         path: std::path::PathBuf,

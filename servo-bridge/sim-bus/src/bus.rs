@@ -115,7 +115,7 @@ impl SimBusConfig {
                     // ID:KIND@SECONDS, e.g. 2:overload@1.5
                     let bad = || {
                         format!(
-                            "fault={v:?}: expected ID:KIND@SECONDS, e.g. 2:overload@1.5 (kinds: overload, overheat, voltage, driver)"
+                            "fault={v:?}: expected ID:KIND@SECONDS, e.g. 2:overload@1.5 (kinds: overload, overheat, voltage, driver, runaway)"
                         )
                     };
                     let (id, rest) = v.split_once(':').ok_or_else(bad)?;

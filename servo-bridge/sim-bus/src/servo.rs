@@ -36,15 +36,21 @@ pub enum Fault {
     Overheat,
     Voltage,
     DriverFault,
+    /// The drive sticks at full duty forward while torque is on, whatever it is commanded, and
+    /// reports nothing: a runaway only the measured motion shows. Torque Control still works
+    /// (brake and free stop it), and so do the position limits (Min / Max Position).
+    Runaway,
 }
 
 impl Fault {
+    /// The status error it raises (none for a runaway).
     fn error(self) -> StatusError {
         match self {
             Fault::Overload => StatusError::OVERLOAD,
             Fault::Overheat => StatusError::TEMPERATURE,
             Fault::Voltage => StatusError::INPUT_VOLTAGE,
             Fault::DriverFault => StatusError::DRIVER_FAULT,
+            Fault::Runaway => StatusError::empty(),
         }
     }
 }
@@ -57,8 +63,9 @@ impl std::str::FromStr for Fault {
             "overheat" => Ok(Fault::Overheat),
             "voltage" => Ok(Fault::Voltage),
             "driver" => Ok(Fault::DriverFault),
+            "runaway" => Ok(Fault::Runaway),
             _ => Err(format!(
-                "unknown fault {s:?} (overload, overheat, voltage, driver)"
+                "unknown fault {s:?} (overload, overheat, voltage, driver, runaway)"
             )),
         }
     }
@@ -143,6 +150,8 @@ pub struct SimServo {
     pwm_goal: i16,
     /// Conditions forced by the simulator.
     faults: StatusError,
+    /// The drive is stuck at full duty ([`Fault::Runaway`]).
+    runaway: bool,
     /// Seconds the PWM has stayed beyond the overload threshold.
     overload_s: f64,
     /// Supply voltage [raw] and temperature [raw] the sensors read.
@@ -171,6 +180,7 @@ impl SimServo {
             profile: Profile::hold(0.0),
             pwm_goal: 0,
             faults: StatusError::empty(),
+            runaway: false,
             overload_s: 0.0,
             supply_raw: SUPPLY_RAW,
             temperature_raw: AMBIENT_TEMPERATURE_RAW,
@@ -204,6 +214,7 @@ impl SimServo {
     /// Force a fault condition (it persists until [`SimServo::clear_fault`]).
     pub fn inject(&mut self, fault: Fault) {
         self.faults |= fault.error();
+        self.runaway |= fault == Fault::Runaway;
         if fault == Fault::Overheat {
             self.temperature_raw = self.eep_value(&reg::MAX_TEMPERATURE).saturating_add(5) as u8;
         }
@@ -214,6 +225,9 @@ impl SimServo {
 
     pub fn clear_fault(&mut self, fault: Fault) {
         self.faults.remove(fault.error());
+        if fault == Fault::Runaway {
+            self.runaway = false;
+        }
         match fault {
             Fault::Overheat => self.temperature_raw = AMBIENT_TEMPERATURE_RAW,
             Fault::Voltage => self.supply_raw = SUPPLY_RAW,
@@ -447,6 +461,7 @@ impl SimServo {
         let torque_control = self.ram_value(&reg::TORQUE_CONTROL) as u8;
         let max_pwm = f64::from(self.ram_value(&reg::MAX_PWM).min(1023));
         let pwm = match torque_control {
+            torque::ON if self.runaway => max_pwm,
             torque::ON if self.ram_value(&reg::CURRENT_CONTROL_MODE) == 1 => {
                 f64::from(self.pwm_goal).clamp(-max_pwm, max_pwm)
             }

@@ -89,7 +89,26 @@ impl Remote {
         }
         transport.local = Local::Zenoh;
         if transport.zenoh.connect.is_empty() && transport.zenoh.listen.is_empty() {
-            bail!("--connect ENDPOINT is required (`tellegen up` prints it)");
+            // the set of this robot running on this host, if one is
+            let dir = RunDir::of(&set.robot)?;
+            match dir.endpoint()? {
+                Some(ep) => transport.zenoh.connect.push(ep),
+                None => bail!(
+                    "no set of robot `{}` is running on this host (no endpoint in {}): give \
+                     --connect ENDPOINT (`tellegen up` prints it)",
+                    set.robot,
+                    dir.path().display()
+                ),
+            }
+        }
+        // a Unix socket says at once why it cannot be reached (another user's set, a set that
+        // is gone), where Zenoh would retry in silence
+        for ep in &transport.zenoh.connect {
+            if let Some(path) = ep.strip_prefix("unixsock-stream/") {
+                let path = path.split('#').next().unwrap_or(path);
+                std::os::unix::net::UnixStream::connect(path)
+                    .with_context(|| format!("cannot reach the set at {ep}"))?;
+            }
         }
         Ok((set, transport))
     }
@@ -174,7 +193,9 @@ pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
     let mut config = set.bridge_config(a.conn.transport(&set));
-    config.run_dir = Some(RunDir::of(&set.robot)?);
+    let dir = RunDir::of(&set.robot)?;
+    let _claim = dir.claim("bridge")?;
+    config.run_dir = Some(dir);
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
     println!("bridge: {stats}");
     Ok(())
@@ -184,7 +205,9 @@ pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
     let mut config = set.torque_config(a.conn.transport(&set));
-    config.run_dir = Some(RunDir::of(&set.robot)?);
+    let dir = RunDir::of(&set.robot)?;
+    let _claim = dir.claim("torque")?;
+    config.run_dir = Some(dir);
     let stats = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
     println!("torque: {stats}");
     Ok(())
@@ -194,6 +217,7 @@ pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
 pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
     tellegen_launch::launcher::bind_to_launcher()?;
     let mut configs = Vec::new();
+    let mut claims = Vec::new();
     for (i, set) in a.conn.remote.sets(set).iter().enumerate() {
         let mut transport = a.conn.transport(set);
         // one session per robot, and an endpoint takes one listener: the first listens where
@@ -208,7 +232,9 @@ pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
                 .context("finding a free port to listen on")?;
         }
         let mut config = set.planner_config(transport);
-        config.run_dir = Some(RunDir::of(&set.robot)?);
+        let dir = RunDir::of(&set.robot)?;
+        claims.push(dir.claim("planner")?);
+        config.run_dir = Some(dir);
         configs.push(config);
     }
     serve(|stop| async move {
@@ -312,6 +338,8 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
             super::case_study::torque_table(&mut table, "ours (this run)", &peaks)?;
             print!("{table}");
         }
+        let q: Vec<String> = t.final_q.iter().map(|q| format!("{q:.4}")).collect();
+        println!("up: joints end at [{}]", q.join(", "));
         if let (Some((at, miss)), Some(t)) = (outcome.gripper(&judged), &judged.task) {
             println!(
                 "up: gripper ends at ({:.2}, {:.2}) mm, {miss:.2} mm from the goal ({:.1}, {:.1}) mm",

@@ -286,7 +286,12 @@ pub fn dashboard(a: DashboardArgs, set: SetConfig) -> Result<()> {
         rate_hz: a.rate,
     };
     let report = serve(|stop| async move {
-        let ready = |addr| println!("dashboard of {robot} on http://{addr}/ (Ctrl-C to stop)");
+        let ready = |addr| {
+            println!(
+                "dashboard of {robot} on http://{addr}/ (Ctrl-C to stop; every user of this host can \
+                 read it)"
+            )
+        };
         Ok(web::run(config, ready, stop).await?)
     })?;
     println!(

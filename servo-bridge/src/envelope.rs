@@ -1,0 +1,223 @@
+//! The envelope the bridge keeps whatever it is sent: every cycle the measured state is held
+//! against the joints' position limits and the drives' speed, each with a stated margin. A
+//! breach puts every servo in the safe state (within one cycle: the cycle after the reading that
+//! shows it runs at once) and is held until the bridge is restarted, so that a joint that left
+//! its range is not driven again on its way back.
+//!
+//! - Position: `lower - position_margin <= q <= upper + position_margin` per joint with finite
+//!   limits (the model's; `bridge.position_margin`), where the joint is now and where it would
+//!   come to rest if braked now. A braked DRS-0101 is a damper, `T = -b q'` with `b =
+//!   gear^2 stall_torque / no_load_speed` at the joint (0.187 N m s/rad direct; the ideal bus:
+//!   `bridge.brake_damping`), so a joint moving at `q'` coasts about `q' A_ii(q) / b` (the mass
+//!   matrix's diagonal: the joint's inertia with the others held) before it stops: 0.6 rad for
+//!   the paper arm's joint 2 at the drive's full speed. A freed joint (`safe_state = "free"`)
+//!   has no such bound, and only its position is held.
+//! - Speed: `|q'| <= no_load_speed / |gear| + speed_margin`: the drive cannot reach more on its
+//!   own, so a reading beyond it is a runaway or a false reading (`bridge.speed_margin`). Not the
+//!   planner's limits: the case study drives at them (joint 2: 0.0698 rad/s).
+
+use tellegen_drive::{JointServo, Motor};
+use tellegen_dynamics::{Data, Model, mass_matrix};
+
+/// Per joint, the range of positions and the largest speed the bridge accepts as measured, and
+/// what it needs to tell where a braked joint comes to rest.
+#[derive(Debug, Clone)]
+pub struct Envelope {
+    /// `[lower, upper]` widened by the margin [rad or m]; infinite for an unlimited joint.
+    range: Vec<(f64, f64)>,
+    /// [rad/s or m/s]
+    speed: Vec<f64>,
+    /// The safe state's damping at each joint [N m s/rad or N s/m]; `None`: the joints are
+    /// freed, not braked.
+    damping: Option<Vec<f64>>,
+    model: Model,
+    data: Data,
+}
+
+/// How the measured state left the envelope.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Breach {
+    /// Joint `joint` at `q`, moving at `qd`, would come to rest at `rest` if braked now (`q`
+    /// itself without a brake): outside `lower..=upper`.
+    Position {
+        joint: usize,
+        q: f64,
+        qd: f64,
+        rest: f64,
+        lower: f64,
+        upper: f64,
+    },
+    Speed {
+        joint: usize,
+        qd: f64,
+        limit: f64,
+    },
+}
+
+impl std::fmt::Display for Breach {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Breach::Position {
+                joint,
+                q,
+                qd,
+                rest,
+                lower,
+                upper,
+            } => write!(
+                f,
+                "envelope: joint {joint} measured at {q:.4} moving at {qd:.3}/s would stop at \
+                 {rest:.4}, outside {lower:.4}..={upper:.4} (its limits and \
+                 bridge.position_margin)"
+            ),
+            Breach::Speed { joint, qd, limit } => write!(
+                f,
+                "envelope: joint {joint} measured at {qd:.3}/s, beyond {limit:.3}/s (its drive's \
+                 no-load speed and bridge.speed_margin)"
+            ),
+        }
+    }
+}
+
+impl Envelope {
+    /// The envelope of `model`'s joints driven through `joints` by `motor`, braked with
+    /// `damping` at each joint (`None`: freed).
+    pub fn new(
+        model: &Model,
+        joints: &[JointServo],
+        motor: Motor,
+        damping: Option<Vec<f64>>,
+        position_margin: f64,
+        speed_margin: f64,
+    ) -> Envelope {
+        let range = model
+            .joints
+            .iter()
+            .map(|j| {
+                (
+                    j.limits.lower - position_margin,
+                    j.limits.upper + position_margin,
+                )
+            })
+            .collect();
+        let speed = joints
+            .iter()
+            .map(|s| motor.no_load_speed / s.gear.abs() + speed_margin)
+            .collect();
+        Envelope {
+            range,
+            speed,
+            damping,
+            data: Data::new(model),
+            model: model.clone(),
+        }
+    }
+
+    /// The damping of a braked servo at each joint: `gear^2 stall_torque / no_load_speed`.
+    pub fn servo_damping(joints: &[JointServo], motor: Motor) -> Vec<f64> {
+        joints
+            .iter()
+            .map(|s| s.gear * s.gear * motor.stall_torque / motor.no_load_speed)
+            .collect()
+    }
+
+    /// The first joint outside the envelope at `q`, `qd` (or whose rest when braked would be);
+    /// `None` inside (NaN is outside).
+    pub fn check(&mut self, q: &[f64], qd: &[f64]) -> Option<Breach> {
+        let inertia = match (&self.damping, q.iter().all(|v| v.is_finite())) {
+            (Some(_), true) => mass_matrix(&self.model, &mut self.data, q).ok(),
+            _ => None,
+        };
+        for (joint, (&q, &qd)) in q.iter().zip(qd).enumerate() {
+            let (lower, upper) = self.range[joint];
+            let limit = self.speed[joint];
+            if qd.is_nan() || qd.abs() > limit {
+                return Some(Breach::Speed { joint, qd, limit });
+            }
+            let coast = match (&self.damping, inertia) {
+                (Some(b), Some(m)) => qd * m[(joint, joint)] / b[joint],
+                _ => 0.0,
+            };
+            let rest = q + coast;
+            if !((lower..=upper).contains(&q) && (lower..=upper).contains(&rest)) {
+                return Some(Breach::Position {
+                    joint,
+                    q,
+                    qd,
+                    rest,
+                    lower,
+                    upper,
+                });
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> Model {
+        tellegen_dynamics::load::builtin("paper-arm", tellegen_dynamics::Validation::default())
+            .unwrap()
+    }
+
+    #[test]
+    fn a_state_outside_the_limits_beyond_the_drive_or_unable_to_stop_is_a_breach() {
+        let model = paper();
+        let motor = Motor::DRS_0101;
+        let joints: Vec<_> = (1..=3).map(JointServo::direct).collect();
+        let freed = |gear: f64| {
+            let joints = [JointServo {
+                gear,
+                ..JointServo::direct(1)
+            }; 3];
+            Envelope::new(&model, &joints, motor, None, 0.1, 1.0)
+        };
+        let mut e = freed(1.0);
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        let near = [0.0, half_pi + 0.09, -half_pi - 0.09];
+        assert_eq!(e.check(&near, &[6.0, -7.0, 0.0]), None);
+        match e.check(&[0.0, half_pi + 0.11, 0.0], &[0.0; 3]) {
+            Some(Breach::Position { joint: 1, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        match e.check(&[0.0; 3], &[0.0, 0.0, -7.4]) {
+            Some(Breach::Speed {
+                joint: 2, limit, ..
+            }) => {
+                assert!((limit - (std::f64::consts::FRAC_PI_3 / 0.166 + 1.0)).abs() < 1e-12)
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(e.check(&[f64::NAN, 0.0, 0.0], &[0.0; 3]).is_some());
+        assert!(e.check(&[0.0; 3], &[f64::NAN, 0.0, 0.0]).is_some());
+        // a gear of 2 halves the joint's reach of the drive's speed
+        assert!(freed(2.0).check(&[0.0; 3], &[4.5, 0.0, 0.0]).is_some());
+        let text = e.check(&[2.0, 0.0, 0.0], &[0.0; 3]).unwrap().to_string();
+        assert!(
+            text.contains("joint 0 measured at 2.0000 moving at 0.000/s would stop at 2.0000, outside -1.6708..=1.6708"),
+            "{text}"
+        );
+        // braked: a joint inside its range that cannot stop inside it is a breach, as soon as
+        // the coast A_ii q' / b reaches beyond; at rest it is not
+        let b = Envelope::servo_damping(&joints, motor);
+        assert!((b[0] - 1.18 / (std::f64::consts::FRAC_PI_3 / 0.166)).abs() < 1e-12);
+        let mut braked = Envelope::new(&model, &joints, motor, Some(b.clone()), 0.1, 1.0);
+        let q = [0.0, 1.0, 0.0];
+        let m = mass_matrix(&model, &mut Data::new(&model), &q).unwrap()[(1, 1)];
+        let coast = |qd: f64| qd * m / b[1];
+        let fast = (half_pi + 0.1 - 1.0) / coast(1.0) * 1.01;
+        let slow = fast / 1.02;
+        assert_eq!(braked.check(&q, &[0.0, slow, 0.0]), None);
+        match braked.check(&q, &[0.0, fast, 0.0]) {
+            Some(Breach::Position { joint: 1, rest, .. }) => {
+                assert!((rest - (1.0 + coast(fast))).abs() < 1e-12)
+            }
+            other => panic!("{other:?}"),
+        }
+        // moving away from the limit is not a breach
+        assert_eq!(braked.check(&q, &[0.0, -slow, 0.0]), None);
+    }
+}
