@@ -79,7 +79,11 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
 
 /// The set on `serial://` to a `sim-bus --pty` of its own process, the real path: the servos
 /// outlive the bridge there, and the bus can vanish under it. The sim-bus and the set file.
-fn set_on_pty(tellegen: &Binary, robot: &str) -> (tellegen_e2e::Running, std::path::PathBuf) {
+fn set_on_pty(
+    tellegen: &Binary,
+    robot: &str,
+    transport: &str,
+) -> (tellegen_e2e::Running, std::path::PathBuf) {
     let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", "sim://?baud=115200"]);
     let line = sim.wait_for(Duration::from_secs(20), |l| {
         l.starts_with("sim-bus:") && l.contains(" on /dev/")
@@ -88,7 +92,7 @@ fn set_on_pty(tellegen: &Binary, robot: &str) -> (tellegen_e2e::Running, std::pa
     // 115 200 baud carries three servos' cycle at up to 133 Hz: the bridge runs at 100 Hz
     let body = format!(
         "{}[bridge]\nbus = \"serial://{path}?baud=115200\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
-        tellegen_e2e::case_study_toml(robot, "auto")
+        tellegen_e2e::case_study_toml(robot, transport)
     );
     let file = std::env::temp_dir().join(format!("tellegen-{}-{robot}.toml", std::process::id()));
     std::fs::write(&file, body).unwrap();
@@ -98,7 +102,7 @@ fn set_on_pty(tellegen: &Binary, robot: &str) -> (tellegen_e2e::Running, std::pa
 #[test]
 fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-gone");
+    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-gone", "auto");
     let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
     up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
     std::thread::sleep(Duration::from_millis(500)); // mid-motion
@@ -123,7 +127,10 @@ fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
 #[test]
 fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill");
+    // the loop over Zenoh: after a bridge killed on iceoryx2, its restart can find the torque
+    // command's event service marked for destruction, for good (an open bug of the transport's
+    // stale-resource cleanup, issue 18's note); this test is about the serial bus
+    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill", "zenoh");
     let mut up = tellegen.spawn(&["up", "--config", file.to_str().unwrap()]);
     let started = up.wait_for(Duration::from_secs(30), |l| {
         l.contains("started") && l.contains("role=\"bridge\"")
