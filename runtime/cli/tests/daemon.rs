@@ -754,6 +754,19 @@ fn the_default_set_is_private_to_its_user() {
         "{out}{}",
         String::from_utf8_lossy(&moved.stderr)
     );
+    // a replay of commands never runs beside the live set
+    let replay = tellegen().run(&[
+        "replay",
+        "none.mcap",
+        "--config",
+        config,
+        "--allow-commands",
+    ]);
+    let err = String::from_utf8_lossy(&replay.stderr);
+    assert!(
+        !replay.status.success() && err.contains("--allow-commands: a torque of robot"),
+        "{err}"
+    );
     // another user (nobody, uid 65534) cannot reach it, even with the endpoint
     if nix_is_root() {
         let nobody = std::process::Command::new("setpriv")

@@ -205,6 +205,15 @@ impl SetConfig {
             zenoh.resolve_paths(d);
         }
         zenoh.check().map_err(|e| err("zenoh", e.to_string()))?;
+        if zenoh.tls.is_some() && zenoh.access_control.is_none() {
+            // TLS says who a peer is; without the access control every member may do anything
+            return Err(err(
+                "zenoh.access_control",
+                "a set secured with `[zenoh.tls]` needs its access control too (who may command, \
+                 who may only watch): e.g. access_control = \"access-control.json5\" from configs/"
+                    .into(),
+            ));
+        }
         let invalid = |e: Invalid| err(&e.key, e.message);
         f.torque.validate(&model).map_err(invalid)?;
         f.planner.validate(&model).map_err(invalid)?;

@@ -117,3 +117,30 @@ fn settings_that_only_make_sense_together_are_refused_by_key() {
     parse("robot = \"a\"\n[bridge]\nbus = \"sim://?baud=115200\"\nrate_hz = 100\ncommand_timeout_ms = 10\n")
         .unwrap();
 }
+
+#[test]
+fn a_set_secured_without_access_control_is_refused() {
+    let dir = std::env::temp_dir().join(format!("tellegen-secured-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let hosts = ["127.0.0.1".to_owned()];
+    tellegen_transport::pki::issue(&dir.join("pki"), &["bridge".into()], &hosts, 1).unwrap();
+    let secured =
+        "robot = \"a\"\n[zenoh]\nlisten = [\"quic/127.0.0.1:5\"]\n[zenoh.tls]\ndir = \"pki\"\n";
+    let e = SetConfig::parse(secured, "secured.toml", Some(&dir))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`zenoh.access_control`") && e.contains("needs its access control too"),
+        "{e}"
+    );
+    // with it, the same set is accepted
+    let acl = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/access-control.json5");
+    std::fs::copy(acl, dir.join("access-control.json5")).unwrap();
+    let with_acl = secured.replace(
+        "[zenoh.tls]",
+        "access_control = \"access-control.json5\"\n[zenoh.tls]",
+    );
+    SetConfig::parse(&with_acl, "secured.toml", Some(&dir)).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

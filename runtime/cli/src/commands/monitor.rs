@@ -98,7 +98,20 @@ pub fn replay(a: ReplayArgs, set: SetConfig) -> Result<()> {
         "--wait {}: must be a number of seconds",
         a.wait
     );
-    let (_, transport) = a.conn.remote(set, "replay")?;
+    let (set, transport) = a.conn.remote(set, "replay")?;
+    if a.allow_commands {
+        // one commander per robot: never beside a live arm or its torque process on this host
+        let dir = tellegen_transport::RunDir::of(&set.robot)?;
+        for role in ["torque", "bridge"] {
+            if let Some(holder) = dir.claimed(role)? {
+                anyhow::bail!(
+                    "--allow-commands: a {role} of robot `{}` is running on this host ({holder}); \
+                     a replay never commands beside a live set",
+                    set.robot
+                );
+            }
+        }
+    }
     let config = replay::ReplayConfig {
         zenoh: transport.zenoh,
         input: a.input.clone(),
