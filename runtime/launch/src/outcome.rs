@@ -147,7 +147,7 @@ impl Outcome {
             "servos",
             errors.is_empty(),
             if errors.is_empty() {
-                "no status error but defective packets".into()
+                "no status error (a defective packet is the bus's)".into()
             } else {
                 errors.join(", ")
             },
