@@ -61,26 +61,37 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         l.contains("all 3 processes live")
     });
     // the terminal monitor, one frame as text, while the arm moves
-    let out = tellegen().run_ok(&[
-        "top",
-        "--config",
-        set,
-        "--connect",
-        &endpoint,
-        "--once",
-        "1.0",
-        "--height",
-        "14",
-    ]);
-    let frame = String::from_utf8_lossy(&out.stdout);
+    let top = || {
+        let out = tellegen().run_ok(&[
+            "top",
+            "--config",
+            set,
+            "--connect",
+            &endpoint,
+            "--once",
+            "1.0",
+            "--height",
+            "14",
+        ]);
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let mut frame = top();
     assert!(frame.contains("e2e-record  live"), "{frame}");
     for process in ["bridge-0", "planner-0", "torque-0"] {
         assert!(frame.contains(process), "{process} in {frame}");
     }
-    assert!(
-        frame.contains("T cmd") && frame.contains("id 3 on"),
-        "{frame}"
-    );
+    assert!(frame.contains("T cmd"), "{frame}");
+    // a servo's status comes every 50 bridge cycles, round robin: one published during a brake
+    // on a late command (the flicker of issue 18) shows it off; the next frame, a second later,
+    // shows it on again
+    for _ in 0..2 {
+        if frame.contains("id 3 on") {
+            break;
+        }
+        println!("servo 3 shown off (a brake on a late command): another frame");
+        frame = top();
+    }
+    assert!(frame.contains("id 3 on"), "{frame}");
     std::thread::sleep(Duration::from_millis(500));
     signal(victim.pid(), "-KILL");
     let (status, log) = up.finish(Duration::from_secs(60));
