@@ -239,12 +239,7 @@ pub async fn run(
         .map_err(|e| ProcessError::Config(format!("cannot start the ticker thread: {e}")))?;
     let estops = node.subscriber::<EStop>(&keys::estop(&robot)).await?;
     // a stop engaged before this process started holds (it is released on purpose only)
-    let mut stopped = config
-        .run_dir
-        .as_ref()
-        .map(RunDir::stop)
-        .transpose()?
-        .flatten();
+    let mut stopped = RunDir::engaged_stop(config.run_dir.as_ref())?;
     if let Some(reason) = &stopped {
         tracing::warn!("the protective stop is engaged ({reason}): tasks are refused");
     }

@@ -411,13 +411,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     );
     let mut inputs = Inputs::new(&stamp, n);
     // a stop engaged before this process started holds (it is released on purpose only)
-    if let Some(reason) = config
-        .run_dir
-        .as_ref()
-        .map(RunDir::stop)
-        .transpose()?
-        .flatten()
-    {
+    if let Some(reason) = RunDir::engaged_stop(config.run_dir.as_ref())? {
         tracing::warn!(
             "the protective stop is engaged ({reason}): the servos stay braked until \
              `tellegen estop --release`"

@@ -119,7 +119,23 @@ impl Running {
     }
 }
 
+/// The process id in a launcher's `started role="ROLE" pid=N` line, if `line` is one for `role`.
+pub fn started_pid(line: &str, role: &str) -> Option<u32> {
+    if !(line.contains(" started ") && line.contains(&format!("role=\"{role}\""))) {
+        return None;
+    }
+    line.rsplit("pid=").next()?.trim().parse().ok()
+}
+
 impl Running {
+    /// Wait up to 30 s for the launcher to start `role`; the process id it started.
+    pub fn wait_started(&mut self, role: &str) -> u32 {
+        let line = self.wait_for(std::time::Duration::from_secs(30), |l| {
+            started_pid(l, role).is_some()
+        });
+        started_pid(&line, role).expect("the line matched")
+    }
+
     /// Panic with the command and every line it wrote.
     pub fn fail(&mut self, why: &str) -> ! {
         let _ = self.child.kill();

@@ -148,15 +148,7 @@ fn kill_mid_motion(file: &std::path::Path, role: &str, once: bool) -> (tellegen_
     } else {
         tellegen().spawn(&["up", "--config", config])
     };
-    let quoted = format!("\"{role}\"");
-    let started = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("started") && l.contains(&quoted)
-    });
-    let pid: u32 = started
-        .rsplit("pid=")
-        .next()
-        .and_then(|p| p.trim().parse().ok())
-        .unwrap_or_else(|| up.fail(&format!("no pid in `{started}`")));
+    let pid = up.wait_started(role);
     up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
     std::thread::sleep(Duration::from_millis(300)); // mid-motion
     (up, pid)
@@ -565,12 +557,7 @@ fn the_e_stop_brakes_the_arm_until_released() {
     let robot = "e2e-estop";
     let file = set_file(robot, &format!("robot = \"{robot}\"\n"));
     let config = file.to_str().unwrap();
-    let mut up = tellegen().spawn(&["up", "--config", config]);
-    let join = up.wait_for(Duration::from_secs(30), |l| l.contains("--connect "));
-    let endpoint = join.rsplit("--connect ").next().unwrap().trim().to_owned();
-    up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
-    });
+    let (mut up, endpoint) = running_set(config);
     // each returns once the bridge reports it in effect
     let estop = |extra: &[&str]| {
         let mut args = vec!["estop", "--config", config, "--connect", &endpoint];
@@ -643,14 +630,23 @@ fn the_e_stop_brakes_the_arm_until_released() {
     up.finish(Duration::from_secs(20));
 }
 
+/// `up` on the set file `config`, once its processes are live; with the endpoint it printed.
+fn running_set(config: &str) -> (tellegen_e2e::Running, String) {
+    let mut up = tellegen().spawn(&["up", "--config", config]);
+    let join = up.wait_for(Duration::from_secs(30), |l| l.contains("--connect "));
+    let endpoint = join.rsplit("--connect ").next().unwrap().trim().to_owned();
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    (up, endpoint)
+}
+
 /// The pid of `role`'s newest process, from the launcher's `started` lines so far.
 fn pid_of(up: &mut tellegen_e2e::Running, role: &str) -> u32 {
-    let quoted = format!("role=\"{role}\"");
     let log = up.log_so_far();
     log.lines()
-        .rfind(|l| l.contains("started") && l.contains(&quoted))
-        .and_then(|l| l.rsplit("pid=").next())
-        .and_then(|p| p.trim().parse().ok())
+        .rev()
+        .find_map(|l| tellegen_e2e::started_pid(l, role))
         .unwrap_or_else(|| up.fail(&format!("no pid of {role}")))
 }
 
@@ -696,12 +692,7 @@ fn the_default_set_is_private_to_its_user() {
     let robot = "e2e-private";
     let file = set_file(robot, &format!("robot = \"{robot}\"\n"));
     let config = file.to_str().unwrap();
-    let mut up = tellegen().spawn(&["up", "--config", config]);
-    let join = up.wait_for(Duration::from_secs(30), |l| l.contains("--connect "));
-    let endpoint = join.rsplit("--connect ").next().unwrap().trim().to_owned();
-    up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
-    });
+    let (mut up, endpoint) = running_set(config);
     // the set meets on a Unix socket in a directory only its user may enter
     let socket = endpoint
         .strip_prefix("unixsock-stream/")
@@ -714,9 +705,12 @@ fn the_default_set_is_private_to_its_user() {
     let log = up.log_so_far();
     let mut pids: Vec<String> = log
         .lines()
-        .filter(|l| l.contains(" started "))
-        .filter_map(|l| l.rsplit("pid=").next())
-        .map(|p| p.trim().to_owned())
+        .filter_map(|l| {
+            ["bridge", "torque", "planner"]
+                .iter()
+                .find_map(|role| tellegen_e2e::started_pid(l, role))
+        })
+        .map(|p| p.to_string())
         .collect();
     pids.push(up.pid().to_string());
     assert_eq!(pids.len(), 4, "{log}");

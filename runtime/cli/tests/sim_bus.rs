@@ -132,14 +132,7 @@ fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
     // stale-resource cleanup, issue 18's note); this test is about the serial bus
     let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill", "zenoh");
     let mut up = tellegen.spawn(&["up", "--config", file.to_str().unwrap()]);
-    let started = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("started") && l.contains("role=\"bridge\"")
-    });
-    let pid: u32 = started
-        .rsplit("pid=")
-        .next()
-        .and_then(|p| p.trim().parse().ok())
-        .unwrap_or_else(|| up.fail(&format!("no pid in `{started}`")));
+    let pid = up.wait_started("bridge");
     up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
     std::thread::sleep(Duration::from_millis(500)); // mid-motion: the servos are driven
     let killed_ns = tellegen_e2e::unix_ns();

@@ -262,10 +262,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         .subscriber::<TaskStatus>(&keys::task_status(&set.robot))
         .await?;
     let estops = node.subscriber::<EStop>(&keys::estop(&set.robot)).await?;
-    let mut stopped = match &launch.run_dir {
-        Some(dir) => dir.stop()?,
-        None => None,
-    };
+    let mut stopped = RunDir::engaged_stop(launch.run_dir.as_ref())?;
     if let Some(reason) = &stopped {
         eprintln!(
             "[up] the protective stop is engaged ({reason}): every process starts stopped until \

@@ -76,12 +76,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     .with_realtime_readers(t.realtime);
     let stamp = node.stamp();
     // a stop engaged before this process started holds (it is released on purpose only)
-    let stopped = config
-        .run_dir
-        .as_ref()
-        .map(RunDir::stop)
-        .transpose()?
-        .flatten();
+    let stopped = RunDir::engaged_stop(config.run_dir.as_ref())?;
     if let Some(reason) = &stopped {
         tracing::warn!("the protective stop is engaged ({reason}): commanding nothing");
     }

@@ -120,6 +120,11 @@ impl RunDir {
         self.read(STOP_FILE)
     }
 
+    /// The stop a process starts under: `dir`'s engaged stop, none without a directory.
+    pub fn engaged_stop(dir: Option<&RunDir>) -> Result<Option<String>> {
+        dir.map(RunDir::stop).transpose().map(Option::flatten)
+    }
+
     /// Record the stop as engaged for `reason` (`Some`) or released (`None`).
     pub fn set_stop(&self, reason: Option<&str>) -> Result<()> {
         self.write(STOP_FILE, reason)
