@@ -7,7 +7,9 @@ use std::time::Duration;
 use tellegen_dynamics::{Data, Model, forward_dynamics};
 use tellegen_herkulex::packet::OVERHEAD;
 use tellegen_herkulex::registers::{self as reg, Memory};
-use tellegen_herkulex::units::{TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts};
+use tellegen_herkulex::units::{
+    RAD_PER_COUNT, TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts,
+};
 use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
 use tellegen_drive::{ArmSim, JointServo, Motor};
@@ -67,7 +69,8 @@ pub struct ServoReading {
 pub enum Fault {
     /// A servo's torque policy released its torque on these status errors.
     Released { id: u8, error: StatusError },
-    /// A servo did not answer this many position reads in a row.
+    /// A servo did not answer this many position reads in a row with a reading the joint's
+    /// motion explains (no reply, or a refuted one: [`Tracker`]).
     Lost { id: u8, misses: u32 },
 }
 
@@ -83,7 +86,7 @@ impl std::fmt::Display for Fault {
             Fault::Lost { id, misses } => {
                 write!(
                     f,
-                    "servo {id}: no reply to {misses} position reads in a row"
+                    "servo {id}: no usable reply to {misses} position reads in a row"
                 )
             }
         }
@@ -186,27 +189,54 @@ impl Actuators for IdealArm {
 /// discount `theta` per cycle), whose prediction uses the known acceleration (the forward
 /// dynamics of the torques the drives applied), so that it does not lag while the arm
 /// accelerates.
+///
+/// A reading is gated first: a joint whose drive turns at most `max_speed` moves at most
+/// `max_speed dt` between two readings `dt` apart, so a reading further than that (plus the
+/// quantisation, `floor`) from the last one believed is refuted, not folded in: a frame the bus
+/// corrupted where its checksum cannot see (HerkuleX's checksums skip bit 0 of every byte, so a
+/// position can pass jumped by 256 counts), which would otherwise become a velocity of hundreds
+/// of rad/s and a false envelope breach or a diverging control loop. The gate holds the
+/// readings against each other, not against the tracker's prediction, so that it does not
+/// depend on the model's acceleration being right.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tracker {
     pub q: f64,
     pub qd: f64,
     alpha: f64,
     beta: f64,
+    max_speed: f64,
+    floor: f64,
+    /// The last reading believed.
+    last: f64,
 }
 
+/// The gate's floor in position counts: the readings' quantisation and jitter.
+pub const GATE_FLOOR_COUNTS: f64 = 4.0;
+
 impl Tracker {
-    pub fn new(q: f64, theta: f64) -> Tracker {
+    /// At rest at `q` (a reading), the joint's drive turning at most `max_speed`, readings
+    /// believed within `floor` beyond the motion it allows.
+    pub fn new(q: f64, theta: f64, max_speed: f64, floor: f64) -> Tracker {
         Tracker {
             q,
             qd: 0.0,
             alpha: 1.0 - theta * theta,
             beta: (1.0 - theta) * (1.0 - theta),
+            max_speed,
+            floor,
+            last: q,
         }
     }
 
-    /// Fold in a measurement `z` taken `dt` after the last one (`None`: predict only), the joint
-    /// having accelerated at `qdd` meanwhile.
-    pub fn update(&mut self, z: Option<f64>, dt: f64, qdd: f64) {
+    /// Fold in a measurement `z` taken `dt` after the last one believed (`None`: predict only),
+    /// the joint having accelerated at `qdd` meanwhile. Returns `false`, changing nothing, when
+    /// `z` is refuted (see the type's docs): the next reading then comes from further back.
+    pub fn update(&mut self, z: Option<f64>, dt: f64, qdd: f64) -> bool {
+        // a NaN reading or gap is refuted too
+        let believable = |z: f64| (z - self.last).abs() <= self.max_speed * dt + self.floor;
+        if z.is_some_and(|z| !believable(z)) {
+            return false;
+        }
         let predicted = self.q + self.qd * dt + 0.5 * qdd * dt * dt;
         self.qd += qdd * dt;
         match z {
@@ -214,10 +244,23 @@ impl Tracker {
                 let r = z - predicted;
                 self.q = predicted + self.alpha * r;
                 self.qd += self.beta / dt * r;
+                self.last = z;
             }
-            Some(z) => self.q = z,
+            Some(z) => {
+                self.q = z;
+                self.last = z;
+            }
             None => self.q = predicted,
         }
+        true
+    }
+
+    /// Start again at rest at reading `z`: the readings have disagreed with the last one
+    /// believed for so long that it, not they, is taken to be wrong.
+    pub fn restart(&mut self, z: f64) {
+        self.q = z;
+        self.qd = 0.0;
+        self.last = z;
     }
 }
 
@@ -399,7 +442,14 @@ impl<P: Port> Servos<P> {
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
             let q = j.joint_angle(rad_from_counts(counts));
-            s.trackers.push(Tracker::new(q, s.settings.velocity_filter));
+            let max_speed = j.joint_speed(s.settings.motor.no_load_speed).abs();
+            let floor = j.joint_speed(GATE_FLOOR_COUNTS * RAD_PER_COUNT).abs();
+            s.trackers.push(Tracker::new(
+                q,
+                s.settings.velocity_filter,
+                max_speed,
+                floor,
+            ));
             s.servos.push(ServoReading {
                 id,
                 status,
@@ -481,10 +531,28 @@ impl<P: Port> Servos<P> {
             self.servos[k].frame_errors += (self.client.stats().frame_errors - before) as u32;
             match read {
                 Ok((counts, status)) => {
-                    self.misses[k] = 0;
                     let z = j.joint_angle(rad_from_counts(counts & 0x03FF));
-                    self.trackers[k].update(Some(z), self.since_read[k], self.qdd[k]);
-                    self.since_read[k] = 0.0;
+                    if self.trackers[k].update(Some(z), self.since_read[k], self.qdd[k]) {
+                        self.misses[k] = 0;
+                        self.since_read[k] = 0.0;
+                    } else {
+                        // a corrupted frame the checksum passed: counted with the frame
+                        // errors, made up like a lost reading; readings that keep disagreeing
+                        // are believed in the end (the servo counts as lost meanwhile)
+                        tracing::debug!(
+                            id = j.id,
+                            reading = z,
+                            believed = self.trackers[k].q,
+                            after_s = self.since_read[k],
+                            "position reading refuted"
+                        );
+                        self.servos[k].frame_errors += 1;
+                        self.misses[k] += 1;
+                        if self.misses[k] >= self.settings.lost_after {
+                            self.trackers[k].restart(z);
+                            self.since_read[k] = 0.0;
+                        }
+                    }
                     self.servos[k].status = status;
                     let released = status.error.bits() & self.torque_policy[k];
                     if released != 0 && fault.is_none() {
@@ -497,14 +565,14 @@ impl<P: Port> Servos<P> {
                 Err(BusError::NoReply { .. }) => {
                     self.misses[k] += 1;
                     self.servos[k].failures += 1;
-                    if self.misses[k] >= self.settings.lost_after && fault.is_none() {
-                        fault = Some(Fault::Lost {
-                            id: j.id,
-                            misses: self.misses[k],
-                        });
-                    }
                 }
                 Err(e) => return Err(e.into()),
+            }
+            if self.misses[k] >= self.settings.lost_after && fault.is_none() {
+                fault = Some(Fault::Lost {
+                    id: j.id,
+                    misses: self.misses[k],
+                });
             }
         }
         Ok(fault)
@@ -654,5 +722,50 @@ impl<P: Port> Drop for Servos<P> {
         if let Err(e) = self.safe() {
             tracing::error!("could not put the servos in the safe state on exit: {e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The DRS-0101 at the joint: its no-load speed, and the gate's floor.
+    fn tracker(q: f64) -> Tracker {
+        let max_speed = Motor::DRS_0101.no_load_speed;
+        Tracker::new(q, 0.5, max_speed, GATE_FLOOR_COUNTS * RAD_PER_COUNT)
+    }
+
+    #[test]
+    fn the_tracker_follows_any_motion_the_drive_makes_and_refutes_a_jump_it_cannot() {
+        let (dt, v) = (0.002, Motor::DRS_0101.no_load_speed);
+        // full speed one way, then at once the other: every reading is believed
+        let mut t = tracker(0.0);
+        let mut q = 0.0;
+        for k in 0..400 {
+            q += if k < 200 { v * dt } else { -v * dt };
+            let z = (q / RAD_PER_COUNT).round() * RAD_PER_COUNT;
+            assert!(
+                t.update(Some(z), dt, 0.0),
+                "reading {k} at {z} refuted: {t:?}"
+            );
+        }
+        assert!((t.q - q).abs() < 0.05, "{t:?} at {q}");
+        // at rest, a reading jumped by 256 counts (bit 0 of the high byte, which the checksum
+        // skips) is refuted and leaves the state as it was, whatever the model's acceleration
+        // says; the next good one is believed
+        let mut t = tracker(0.3);
+        for _ in 0..50 {
+            assert!(t.update(Some(0.3), dt, 0.0));
+        }
+        let before = t;
+        assert!(!t.update(Some(0.3 + 256.0 * RAD_PER_COUNT), dt, 50.0));
+        assert_eq!(t, before);
+        assert!(t.update(Some(0.3), 2.0 * dt, 0.0));
+        assert!((t.q - 0.3).abs() < 1e-9, "{t:?}");
+        // a reading that far off is believed once enough time has passed for the drive to get
+        // there (a servo not read for a while)
+        assert!(t.update(Some(0.3 + 256.0 * RAD_PER_COUNT), 0.3, 0.0));
+        // a non-finite reading never is believed
+        assert!(!t.update(Some(f64::NAN), dt, 0.0));
     }
 }

@@ -61,8 +61,14 @@ fn router_endpoint(hosts: &Hosts, links: Links) -> String {
 /// The case-study set of `robot`, its processes clients of the router on the control host;
 /// written to `dir` (with the cell's certificates and access control when secured).
 fn set_file(dir: &Path, hosts: &Hosts, robot: &str, links: Links) -> String {
+    // co-located processes meet over shared memory too, but in a secured cell, whose control
+    // loop stays under the access control (over Zenoh: the default there)
+    let local = match links {
+        Links::Tcp => "transport = \"auto\"\n",
+        Links::Secured => "",
+    };
     let mut body = format!(
-        "robot = \"{robot}\"\ntransport = \"auto\"\n[zenoh]\nmode = \"client\"\nconnect = [\"{}\"]\n",
+        "robot = \"{robot}\"\n{local}[zenoh]\nmode = \"client\"\nconnect = [\"{}\"]\n",
         router_endpoint(hosts, links)
     );
     if let Links::Secured = links {

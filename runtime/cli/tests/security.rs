@@ -49,8 +49,9 @@ fn the_set_runs_over_mutual_tls_on_quic_and_a_monitor_cannot_command_it() {
     });
     let endpoint = line.rsplit(' ').next().unwrap().to_owned();
     assert_eq!(endpoint, hub, "{line}");
+    // its control loop over Zenoh, under the access control (not shared memory)
     up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
+        l.contains("all 3 processes live") && l.contains("transport zenoh")
     });
     // a monitor sees the set (its identity by default: `monitor`)
     let out = tellegen().run_ok(&[

@@ -127,10 +127,10 @@ fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
 #[test]
 fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    // the loop over Zenoh: after a bridge killed on iceoryx2, its restart can find the torque
-    // command's event service marked for destruction, for good (an open bug of the transport's
-    // stale-resource cleanup, issue 18's note); this test is about the serial bus
-    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill", "zenoh");
+    // the loop over shared memory too: the killed bridge's leftovers there are the launcher's
+    // to remove before the restart opens its node (it once found a service marked for
+    // destruction when every process cleaned up at once)
+    let (mut sim, file) = set_on_pty(&tellegen, "e2e-pty-kill", "auto");
     let mut up = tellegen.spawn(&["up", "--config", file.to_str().unwrap()]);
     let pid = up.wait_started("bridge");
     up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
@@ -143,13 +143,29 @@ fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
         l.contains("[up] restarting bridge")
     });
     up.wait_for(Duration::from_secs(30), |l| l.contains("bridge running"));
+    // and the loop closes again through the successor's shared memory
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.starts_with("[torque]") && l.contains("joint state fresh again")
+    });
     let braked = tellegen_e2e::fault_to_safe_ms(&sim.log_so_far(), killed_ns);
     println!("kill -9 of the bridge to every servo braked by its successor [ms]: {braked:?}");
     signal(up.pid(), "-TERM");
-    up.finish(Duration::from_secs(20));
+    let (_, log) = up.finish(Duration::from_secs(20));
     signal(sim.pid(), "-TERM");
     let (_, sim_log) = sim.finish(Duration::from_secs(10));
     assert_eq!(braked.len(), 3, "{sim_log}");
+    // the successor ran on, one restart, on shared memory the launcher had cleaned for it
+    assert!(!log.contains("restarting bridge (2 of"), "{log}");
+    assert!(
+        log.contains("removed the stale iceoryx2 resources of 1 dead node(s)"),
+        "{log}"
+    );
+    assert!(!log.contains("iceoryx2:"), "{log}");
+    let successor = log
+        .lines()
+        .rfind(|l| l.starts_with("[bridge] bridge: "))
+        .unwrap();
+    assert!(!successor.contains(" 0 commands applied"), "{successor}");
     for (id, ms) in braked {
         assert!(
             ms <= 500.0,

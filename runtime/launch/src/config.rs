@@ -120,8 +120,10 @@ struct File {
     robot: String,
     #[serde(default = "builtin")]
     model: String,
+    /// Unset: `auto`, or `zenoh` in a secured set (see [`control_loop_transport`]).
+    transport: Option<Local>,
     #[serde(default)]
-    transport: Local,
+    shared_memory_trusts_same_user: bool,
     #[serde(default)]
     zenoh: ZenohConfig,
     #[serde(default)]
@@ -147,6 +149,9 @@ pub struct SetConfig {
     pub robot: RobotId,
     pub model: Model,
     pub transport: TransportConfig,
+    /// `shared_memory_trusts_same_user`: a secured set may run its control loop over shared
+    /// memory, which every process of this user can read and write.
+    pub shared_memory_trusts_same_user: bool,
     pub torque: TorqueSettings,
     pub planner: PlannerSettings,
     pub bridge: BridgeSettings,
@@ -215,6 +220,9 @@ impl SetConfig {
             ));
         }
         let invalid = |e: Invalid| err(&e.key, e.message);
+        let secured = zenoh.tls.is_some();
+        let trusts = f.shared_memory_trusts_same_user;
+        let local = control_loop_transport(f.transport, secured, trusts).map_err(invalid)?;
         f.torque.validate(&model).map_err(invalid)?;
         f.planner.validate(&model).map_err(invalid)?;
         f.bridge.validate(&model).map_err(invalid)?;
@@ -232,9 +240,11 @@ impl SetConfig {
             robot,
             model,
             transport: TransportConfig {
-                local: f.transport,
+                local,
                 zenoh,
+                shm: None,
             },
+            shared_memory_trusts_same_user: trusts,
             torque: f.torque,
             planner: f.planner,
             bridge: f.bridge,
@@ -242,6 +252,19 @@ impl SetConfig {
             task: f.task,
             restart: f.restart,
         })
+    }
+
+    /// The control loop's transport when `local` replaces the file's `transport` (a
+    /// command-line override), refused where the file would refuse it.
+    pub fn control_loop_override(&self, local: Local) -> Result<Local, ConfigError> {
+        let secured = self.transport.zenoh.tls.is_some();
+        control_loop_transport(Some(local), secured, self.shared_memory_trusts_same_user).map_err(
+            |e| ConfigError {
+                file: self.source.clone(),
+                key: "--transport".into(),
+                message: e.message,
+            },
+        )
     }
 
     /// Joint i is driven by `joints()[i]`.
@@ -290,6 +313,33 @@ impl SetConfig {
             transport,
             run_dir: None,
         }
+    }
+}
+
+/// The control loop's transport, `chosen` in the file (or on the command line). Shared memory is
+/// outside Zenoh's access control and open to every process of this user: a secured set (one
+/// with `[zenoh.tls]`) runs its loop over Zenoh unless the file accepts that trust in so many
+/// words (`shared_memory_trusts_same_user = true`).
+fn control_loop_transport(
+    chosen: Option<Local>,
+    secured: bool,
+    trusts_same_user: bool,
+) -> Result<Local, Invalid> {
+    match (chosen, secured) {
+        (None, false) => Ok(Local::Auto),
+        (None, true) => Ok(Local::Zenoh),
+        (Some(Local::Zenoh), _) => Ok(Local::Zenoh),
+        (Some(l), true) if !trusts_same_user => Err(Invalid::new(
+            "transport",
+            format!(
+                "\"{}\" in a secured set: the control loop would bypass the access control over \
+                 shared memory, which every process of this user may read and write. Leave it \
+                 out (the loop then runs over Zenoh), or accept that with \
+                 shared_memory_trusts_same_user = true",
+                l.as_str()
+            ),
+        )),
+        (Some(l), _) => Ok(l),
     }
 }
 

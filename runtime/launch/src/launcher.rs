@@ -108,17 +108,17 @@ pub const LAUNCHER_PID_ENV: &str = "TELLEGEN_LAUNCHER_PID";
 
 /// In a child of the launcher: ask the kernel for SIGTERM when the launcher dies (even by
 /// SIGKILL), so that no process of the set outlives it; exit at once if it is already gone.
-/// Does nothing outside a launched set.
-pub fn bind_to_launcher() -> Result<()> {
+/// Does nothing outside a launched set. Returns whether this process is a launcher's child.
+pub fn bind_to_launcher() -> Result<bool> {
     let Ok(pid) = std::env::var(LAUNCHER_PID_ENV) else {
-        return Ok(());
+        return Ok(false);
     };
     nix::sys::prctl::set_pdeathsig(Signal::SIGTERM)
         .map_err(|e| Error::Launch(format!("prctl(PR_SET_PDEATHSIG): {e}")))?;
     if nix::unistd::getppid().as_raw().to_string() != pid {
         return Err(Error::Launch(format!("the launcher (pid {pid}) is gone")));
     }
-    Ok(())
+    Ok(true)
 }
 
 /// Start `role`; as a peer it listens like the `hub` (the launcher's session) and connects to it,
@@ -202,10 +202,24 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     let set = &launch.set;
     // one process per role and robot on a host: refused here, naming the running one, rather
     // than by each child as it starts
+    // the set's shared memory: a new scope when no process of the robot runs here, else the
+    // running ones' (`up --only` beside processes started alone); the launcher is its cleaner
+    let mut shm = None;
     if let Some(dir) = &launch.run_dir {
         for role in &launch.roles {
             dir.claim(role.name())?;
         }
+        let mut alone = true;
+        for role in Role::ALL {
+            alone &= dir.claimed(role.name())?.is_none();
+        }
+        shm = Some(if alone {
+            dir.renew_shm_scope()?
+        } else {
+            let joined = dir.shm_scope(true)?;
+            tellegen_transport::remove_stale_resources(Some(&joined))?;
+            joined
+        });
     }
     // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,
     // else a free loopback port (quic when the set's links are secured); clients: to the set's routers
@@ -251,6 +265,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                 },
                 ..zenoh.clone()
             },
+            shm: None,
         },
         set.robot.clone(),
         Source::Launcher,
@@ -344,6 +359,8 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                     }
                     outcome.restarts[i] += 1;
                     eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
+                    // what it left in shared memory goes before it opens its node again
+                    tellegen_transport::remove_stale_resources(shm.as_ref())?;
                     running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone())?);
                     // a new planner knows no task: the set's task goes on or ends per policy
                     if let (Role::Planner, Some(t), Some(id), None) = (role, &set.task, task_id, &outcome.task) {
@@ -420,6 +437,13 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
             }
             r.forget();
         }
+    }
+    // a stopped process leaves its node behind when a reader thread outlives its main: the
+    // launcher, the scope's cleaner, removes what the set's processes left
+    if let Some(scope) = &shm
+        && let Err(e) = tellegen_transport::remove_stale_resources(Some(scope))
+    {
+        tracing::warn!("the set's shared memory was not cleaned up: {e}");
     }
     node.close().await?;
     if let Some(dir) = &launch.run_dir

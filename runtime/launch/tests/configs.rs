@@ -6,7 +6,7 @@ use std::path::Path;
 
 use tellegen_launch::SetConfig;
 use tellegen_servo_bridge::Bus;
-use tellegen_transport::Mode;
+use tellegen_transport::{Local, Mode};
 
 fn shipped(name: &str) -> SetConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -141,6 +141,36 @@ fn a_set_secured_without_access_control_is_refused() {
         "[zenoh.tls]",
         "access_control = \"access-control.json5\"\n[zenoh.tls]",
     );
-    SetConfig::parse(&with_acl, "secured.toml", Some(&dir)).unwrap_or_else(|e| panic!("{e}"));
+    let set =
+        SetConfig::parse(&with_acl, "secured.toml", Some(&dir)).unwrap_or_else(|e| panic!("{e}"));
+    // its control loop runs over Zenoh, under the access control; shared memory, open to every
+    // process of the user, only where the file says it trusts them
+    assert_eq!(set.transport.local, Local::Zenoh);
+    let on_shm = with_acl.replace("robot = \"a\"\n", "robot = \"a\"\ntransport = \"auto\"\n");
+    let e = SetConfig::parse(&on_shm, "secured.toml", Some(&dir))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`transport`") && e.contains("shared_memory_trusts_same_user = true"),
+        "{e}"
+    );
+    let e = set
+        .control_loop_override(Local::Iceoryx2)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`--transport`"), "{e}");
+    let trusted = on_shm.replace(
+        "transport = \"auto\"\n",
+        "transport = \"auto\"\nshared_memory_trusts_same_user = true\n",
+    );
+    let set = SetConfig::parse(&trusted, "secured.toml", Some(&dir)).unwrap();
+    assert_eq!(set.transport.local, Local::Auto);
+    assert_eq!(
+        set.control_loop_override(Local::Iceoryx2).unwrap(),
+        Local::Iceoryx2
+    );
+    // an unsecured set keeps shared memory by default
+    let plain = SetConfig::parse("robot = \"a\"\n", "plain.toml", None).unwrap();
+    assert_eq!(plain.transport.local, Local::Auto);
     std::fs::remove_dir_all(&dir).unwrap();
 }

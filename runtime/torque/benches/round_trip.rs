@@ -145,6 +145,7 @@ fn answer_process(args: &[String]) {
     let cfg = TransportConfig {
         local: local.parse().unwrap(),
         zenoh: zenoh_arg(zenoh, "torque"),
+        shm: None,
     };
     let robot = RobotId::new(robot).unwrap();
     runtime().block_on(async {
@@ -162,6 +163,7 @@ fn measure_process(args: &[String]) {
     let cfg = TransportConfig {
         local: Local::Zenoh,
         zenoh: zenoh_arg(zenoh, "bridge"),
+        shm: None,
     };
     let robot = RobotId::new(robot).unwrap();
     let (raw, control) = runtime().block_on(async {

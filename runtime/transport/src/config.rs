@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::local::ShmScope;
 use crate::{Error, Result};
 
 /// Zenoh session mode.
@@ -67,6 +68,10 @@ pub struct TransportConfig {
     pub local: Local,
     #[serde(default)]
     pub zenoh: ZenohConfig,
+    /// Where the control loop's shared memory lives (the set's scope in its runtime directory);
+    /// `None`: iceoryx2's host-wide defaults. Not read from the set file: the process sets it.
+    #[serde(skip)]
+    pub shm: Option<ShmScope>,
 }
 
 impl TransportConfig {
@@ -75,6 +80,7 @@ impl TransportConfig {
         TransportConfig {
             local: Local::Zenoh,
             zenoh: ZenohConfig::peer(listen, connect),
+            shm: None,
         }
     }
 

@@ -30,7 +30,7 @@ pub use config::{
     Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
 };
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
-pub use local::{MAX_LOCAL_PAYLOAD, remove_stale_resources};
+pub use local::{MAX_LOCAL_PAYLOAD, ShmScope, remove_stale_resources};
 pub use node::{
     LoopPublisher, Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber,
     SubscriberStats, Watchdog,

@@ -4,6 +4,14 @@
 //! message as on Zenoh) plus one event service whose notification wakes the subscriber's reader
 //! thread, so a waiting subscriber reacts within microseconds instead of a polling period. Service
 //! names are [`tellegen_msgs::Key::service_name`] (and `<name>.event`).
+//!
+//! A set's processes meet in their own [`ShmScope`]: iceoryx2's files under the set's private
+//! runtime directory and a random prefix, chosen at each start of the set, on its shared-memory
+//! segments. iceoryx2's service names are global on a host otherwise: two sets, or a process of
+//! another user that makes the segments first, would meet the set's control loop. In a scope
+//! only one process removes what dead processes left ([`ShmScope::clean_stale`]): iceoryx2's
+//! own clean-up at every node and service open races when several processes do it at once
+//! (services left `IsMarkedForDestruction` for every later start, eclipse-iceoryx/iceoryx2#1578).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -11,7 +19,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 
-use crate::node::{Buffers, Incoming, Path, filled};
+use crate::node::{Buffers, Incoming, filled};
 use crate::{Error, Result};
 
 /// The thread-safe flavour: publishers live inside tokio tasks.
@@ -42,12 +50,65 @@ impl std::fmt::Debug for LocalNode {
     }
 }
 
-/// Remove what crashed processes left behind (their nodes' shared memory and port entries).
-/// Returns how many dead nodes were cleaned up.
-pub fn remove_stale_resources() -> Result<usize> {
+/// Where one set's iceoryx2 resources live, and whether this process removes those of the set's
+/// dead processes (see the module docs).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShmScope {
+    /// iceoryx2's root directory: node and service files, event sockets (a private directory).
+    pub root: std::path::PathBuf,
+    /// The prefix of every name iceoryx2 makes, its shared-memory segments' in `/dev/shm` too.
+    pub prefix: String,
+    /// This process removes dead processes' resources when it opens its node: a process started
+    /// alone does; the launcher's children do not (the launcher does, before it starts or
+    /// restarts one).
+    pub clean_stale: bool,
+}
+
+/// The longest event socket name iceoryx2 makes in its root directory, without the prefix
+/// (`<32-digit id>.event`), and the kernel's limit on a socket path.
+const EVENT_SOCKET_NAME: usize = 40;
+const SOCKET_PATH_MAX: usize = 107;
+
+impl ShmScope {
+    /// iceoryx2's configuration for this scope: its own clean-ups off (one cleaner per scope).
+    fn config(&self) -> Result<Config> {
+        let root = self.root.to_string_lossy();
+        if root.len() + 1 + self.prefix.len() + EVENT_SOCKET_NAME > SOCKET_PATH_MAX {
+            return Err(Error::Local(format!(
+                "the shared-memory directory `{root}` is too long for iceoryx2's event sockets \
+                 (at most {} characters): set TELLEGEN_RUNTIME_DIR to a shorter directory",
+                SOCKET_PATH_MAX - 1 - self.prefix.len() - EVENT_SOCKET_NAME
+            )));
+        }
+        let mut c = Config::global_config().clone();
+        let path = iceoryx2::prelude::Path::new(root.as_bytes())
+            .map_err(|e| err(&format!("path `{root}`"), e))?;
+        c.global.set_root_path(&path);
+        c.global.prefix = FileName::new(self.prefix.as_bytes())
+            .map_err(|e| err(&format!("prefix `{}`", self.prefix), e))?;
+        c.global.node.cleanup_dead_nodes_on_creation = false;
+        c.global.node.cleanup_dead_nodes_on_destruction = false;
+        c.global.service.cleanup_dead_nodes_on_open = false;
+        Ok(c)
+    }
+}
+
+/// iceoryx2's configuration in `scope` (its defaults, shared by every process of the host, without
+/// one: tests and programs that embed the transport).
+fn config_of(scope: Option<&ShmScope>) -> Result<Config> {
+    match scope {
+        Some(s) => s.config(),
+        None => Ok(Config::global_config().clone()),
+    }
+}
+
+/// Remove what crashed processes left behind (their nodes' shared memory and port entries) in
+/// `scope`. Returns how many dead nodes were cleaned up.
+pub fn remove_stale_resources(scope: Option<&ShmScope>) -> Result<usize> {
+    let config = config_of(scope)?;
     let mut cleaned = 0;
     let mut failures = Vec::new();
-    iceoryx2::node::Node::<Svc>::list(Config::global_config(), |state| {
+    iceoryx2::node::Node::<Svc>::list(&config, |state| {
         if let NodeState::Dead(view) = state {
             let id = format!("{view:?}");
             match view.try_remove_stale_resources() {
@@ -68,15 +129,20 @@ pub fn remove_stale_resources() -> Result<usize> {
 }
 
 impl LocalNode {
-    /// Clean up after dead nodes, then create this process's node.
-    pub fn open(name: &str) -> Result<Self> {
+    /// Clean up after dead nodes (unless another process of the scope does), then create this
+    /// process's node in `scope`.
+    pub fn open(name: &str, scope: Option<&ShmScope>) -> Result<Self> {
         set_log_level_from_env_or(LogLevel::Warn);
-        remove_stale_resources()?;
+        if scope.is_none_or(|s| s.clean_stale) {
+            remove_stale_resources(scope)?;
+        }
+        let config = config_of(scope)?;
         let name: NodeName = name
             .try_into()
             .map_err(|e| err(&format!("iceoryx2 node name `{name}`"), e))?;
         let node = NodeBuilder::new()
             .name(&name)
+            .config(&config)
             // Ctrl-C and SIGTERM belong to the process (tokio), not to iceoryx2.
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
@@ -195,7 +261,7 @@ impl LocalNode {
                                 drop(sample);
                                 match tx.try_send(Incoming {
                                     bytes,
-                                    path: Path::Local,
+                                    path: crate::node::Path::Local,
                                     at: std::time::Instant::now(),
                                 }) {
                                     Ok(()) => {}

@@ -108,7 +108,7 @@ impl Node {
             Local::Zenoh => None,
             mode => {
                 let name = format!("tellegen-{robot}-{}-{instance}", keys::source_name(source));
-                Some((mode, LocalNode::open(&name)?))
+                Some((mode, LocalNode::open(&name, config.shm.as_ref())?))
             }
         };
         // on TLS links a process presents its role's certificate unless told otherwise

@@ -2,7 +2,7 @@
 //! what must outlive a process of the set, and what no other user or set may touch: the
 //! protective stop ([`RunDir::stop`]), which a restarted process reads before it may command,
 //! and each role's claim on the robot ([`RunDir::claim`]): one bridge, one torque process, one
-//! planner per robot on a host.
+//! planner per robot on a host; and the set's shared memory ([`RunDir::shm_scope`]).
 //!
 //! Where: `$TELLEGEN_RUNTIME_DIR/<robot>` if that variable is set (a test host of the multi-host
 //! harness has its own), else `$XDG_RUNTIME_DIR/tellegen/<robot>` (a tmpfs of the user's, gone
@@ -14,7 +14,7 @@ use std::io::Write as _;
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
-use crate::{Error, Result, RobotId};
+use crate::{Error, Result, RobotId, ShmScope};
 
 /// The variable that overrides the base of the runtime directories.
 pub const RUNTIME_DIR_ENV: &str = "TELLEGEN_RUNTIME_DIR";
@@ -39,6 +39,10 @@ const STOP_FILE: &str = "stop";
 
 /// The file that holds the running set's endpoint (its launcher's), for clients on this host.
 const ENDPOINT_FILE: &str = "endpoint";
+
+/// The directory of the set's iceoryx2 files, and the file naming its shared-memory prefix.
+const SHM_DIR: &str = "shm";
+const SHM_PREFIX_FILE: &str = "shm-prefix";
 
 impl RunDir {
     /// The runtime directory of `robot`'s set, made if missing.
@@ -140,6 +144,68 @@ impl RunDir {
         self.write(ENDPOINT_FILE, endpoint)
     }
 
+    /// The set's shared-memory scope ([`ShmScope`]): the prefix the set's launcher chose at its
+    /// start, or, for a process started without one, the prefix already in use (a new one if
+    /// none is: the first process made alone chooses it, the others join it). `clean_stale`:
+    /// this process removes dead processes' leftovers when it opens its node.
+    pub fn shm_scope(&self, clean_stale: bool) -> Result<ShmScope> {
+        let file = self.path.join(SHM_PREFIX_FILE);
+        let prefix = match self.read(SHM_PREFIX_FILE)? {
+            Some(p) => p,
+            None => {
+                // made once, whoever comes first: a hard link fails where the file exists
+                let tmp = self
+                    .path
+                    .join(format!(".{SHM_PREFIX_FILE}.{}", std::process::id()));
+                std::fs::write(&tmp, format!("{}\n", new_prefix()?))
+                    .map_err(|e| fail(&tmp, format!("cannot write: {e}")))?;
+                let linked = std::fs::hard_link(&tmp, &file);
+                let _ = std::fs::remove_file(&tmp);
+                match linked {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                    Err(e) => return Err(fail(&file, format!("cannot write: {e}"))),
+                }
+                self.read(SHM_PREFIX_FILE)?
+                    .ok_or_else(|| fail(&file, "vanished as it was made".into()))?
+            }
+        };
+        if !valid_prefix(&prefix) {
+            return Err(fail(
+                &file,
+                format!("`{prefix}` is not a prefix this program makes (remove the file)"),
+            ));
+        }
+        let root = self.path.join(SHM_DIR);
+        private_dir(&root)?;
+        Ok(ShmScope {
+            root,
+            prefix,
+            clean_stale,
+        })
+    }
+
+    /// A new shared-memory scope for a set that starts now (its launcher, while no process of
+    /// the robot runs on this host): everything of the previous scope goes (what killed
+    /// processes left, and iceoryx2's management segment, one per prefix), and a new random
+    /// prefix makes names that nobody could make before the set does.
+    pub fn renew_shm_scope(&self) -> Result<ShmScope> {
+        if let Some(old) = self.read(SHM_PREFIX_FILE)?
+            && valid_prefix(&old)
+        {
+            remove_segments(&old)?;
+            let root = self.path.join(SHM_DIR);
+            match std::fs::remove_dir_all(&root) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(fail(&root, format!("cannot remove: {e}")));
+                }
+                _ => {}
+            }
+        }
+        self.write(SHM_PREFIX_FILE, Some(&new_prefix()?))?;
+        self.shm_scope(true)
+    }
+
     /// File `name`'s one line; `None` if there is no such file.
     fn read(&self, name: &str) -> Result<Option<String>> {
         let file = self.path.join(name);
@@ -173,6 +239,39 @@ impl RunDir {
             }
         }
     }
+}
+
+/// `t<12 hex digits>_`: 48 random bits, short enough for iceoryx2's socket names.
+fn new_prefix() -> Result<String> {
+    let mut bytes = [0u8; 6];
+    getrandom::fill(&mut bytes).map_err(|e| Error::Local(format!("no random numbers: {e}")))?;
+    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    Ok(format!("t{hex}_"))
+}
+
+/// Where iceoryx2 makes its shared-memory segments (POSIX shared memory on Linux).
+const SHM_FS: &str = "/dev/shm";
+
+/// Remove this user's segments named with `prefix` (a scope that no process uses any more).
+fn remove_segments(prefix: &str) -> Result<()> {
+    let dir = Path::new(SHM_FS);
+    let me = nix::unistd::geteuid().as_raw();
+    let entries = std::fs::read_dir(dir).map_err(|e| fail(dir, format!("cannot list: {e}")))?;
+    for entry in entries.flatten() {
+        let mine = entry.metadata().is_ok_and(|m| m.uid() == me);
+        if mine && entry.file_name().to_string_lossy().starts_with(prefix) {
+            let path = entry.path();
+            std::fs::remove_file(&path).map_err(|e| fail(&path, format!("cannot remove: {e}")))?;
+        }
+    }
+    Ok(())
+}
+
+fn valid_prefix(p: &str) -> bool {
+    p.len() == 14
+        && p.starts_with('t')
+        && p.ends_with('_')
+        && p[1..13].bytes().all(|b| b.is_ascii_hexdigit())
 }
 
 fn fail(path: &Path, message: String) -> Error {
@@ -246,6 +345,23 @@ mod tests {
         drop(held);
         assert_eq!(dir.claimed("bridge").unwrap(), None);
         let _again = dir.claim("bridge").unwrap();
+        // one shared-memory prefix per start of a set, joined by processes started alone
+        let joined = dir.shm_scope(false).unwrap();
+        assert!(
+            valid_prefix(&joined.prefix) && !joined.clean_stale,
+            "{joined:?}"
+        );
+        assert_eq!(dir.shm_scope(true).unwrap().prefix, joined.prefix);
+        let old_segment = Path::new(SHM_FS).join(format!("{}test", joined.prefix));
+        std::fs::write(&old_segment, b"").unwrap();
+        let renewed = dir.renew_shm_scope().unwrap();
+        assert_ne!(renewed.prefix, joined.prefix);
+        assert!(
+            !old_segment.exists(),
+            "the old scope's segments are removed"
+        );
+        assert_eq!(dir.shm_scope(false).unwrap().prefix, renewed.prefix);
+        assert_eq!(renewed.root, dir.path().join(SHM_DIR));
         // a directory others may enter is refused, naming it and its mode
         std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
         let e = private_dir(dir.path()).unwrap_err().to_string();

@@ -5,13 +5,14 @@ use std::time::Duration;
 
 use tellegen_msgs::{ControlMode, JointState, TorqueCommand, keys};
 use tellegen_transport::{
-    Local, Node, PeerEvent, RobotId, Source, TransportConfig, ZenohConfig, free_tcp_endpoint,
+    Local, Node, PeerEvent, RobotId, ShmScope, Source, TransportConfig, ZenohConfig,
+    free_tcp_endpoint,
 };
 
 const WAIT: Duration = Duration::from_secs(10);
 
-/// Held by the tests that open iceoryx2 nodes: opening one removes the stale shared memory of
-/// dead processes host-wide, which would race the test that checks that removal.
+/// Held by the tests that open iceoryx2 nodes in iceoryx2's default, host-wide scope: opening one
+/// there removes dead processes' leftovers, and concurrent removals race (iceoryx2#1578).
 static SHARED_MEMORY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 async fn pair() -> (Node, Node) {
@@ -418,16 +419,57 @@ async fn auto_takes_the_first_copy_and_drops_the_second() {
     assert!(stats.via_local > 0, "{stats:?}");
 }
 
+/// A shared-memory scope of this test process's own, as a set's runtime directory holds one.
+fn scope(name: &str, prefix: &str, clean_stale: bool) -> ShmScope {
+    let root = std::env::temp_dir().join(format!("tellegen-shm-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    ShmScope {
+        root,
+        prefix: prefix.to_owned(),
+        clean_stale,
+    }
+}
+
+/// Remove a test scope: its directory and segments (once its nodes' reader threads are gone).
+fn remove_scope(scope: &ShmScope) {
+    std::thread::sleep(Duration::from_millis(100));
+    let _ = std::fs::remove_dir_all(&scope.root);
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&scope.prefix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// The entries of `/dev/shm` that a scope's `prefix` names, but iceoryx2's management segment
+/// (one per prefix, kept until the scope is renewed).
+fn segments(prefix: &str) -> usize {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(prefix) && !n.ends_with(".global_mgmt"))
+        .count()
+}
+
 /// The child half of `stale_shared_memory_of_a_killed_process_is_removed`: holds an iceoryx2
-/// publisher until it is killed.
+/// publisher in the scope `TELLEGEN_TEST_CHILD_SCOPE` (root, prefix) until it is killed.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn child_holding_shared_memory() {
-    let Ok(robot) = std::env::var("TELLEGEN_TEST_CHILD_ROBOT") else {
+    let Ok(at) = std::env::var("TELLEGEN_TEST_CHILD_SCOPE") else {
         return; // only runs as the child
     };
+    let (root, prefix) = at.split_once(' ').unwrap();
+    let mut config =
+        TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]).with_local(Local::Iceoryx2);
+    config.shm = Some(ShmScope {
+        root: root.into(),
+        prefix: prefix.into(),
+        clean_stale: false,
+    });
     let node = Node::open(
-        &TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]).with_local(Local::Iceoryx2),
-        RobotId::new(&robot).unwrap(),
+        &config,
+        RobotId::new("shm-stale").unwrap(),
         Source::Bridge,
         7,
     )
@@ -444,10 +486,13 @@ async fn child_holding_shared_memory() {
 #[test]
 fn stale_shared_memory_of_a_killed_process_is_removed() {
     use std::io::BufRead;
-    let _shm = SHARED_MEMORY.blocking_lock();
+    let scope = scope("stale", "t5a1e00000001_", true);
     let mut child = std::process::Command::new(std::env::current_exe().unwrap())
         .args(["--exact", "child_holding_shared_memory", "--nocapture"])
-        .env("TELLEGEN_TEST_CHILD_ROBOT", "shm-stale")
+        .env(
+            "TELLEGEN_TEST_CHILD_SCOPE",
+            format!("{} {}", scope.root.display(), scope.prefix),
+        )
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -457,11 +502,71 @@ fn stale_shared_memory_of_a_killed_process_is_removed() {
         .map_while(Result::ok)
         .any(|l| l.contains("READY"));
     assert!(ready, "child never became ready");
+    // its segments carry the scope's prefix, its files live in the scope's directory
+    assert!(
+        segments(&scope.prefix) > 0,
+        "no segment named {}",
+        scope.prefix
+    );
     child.kill().unwrap(); // SIGKILL: no destructor runs
     child.wait().unwrap();
-    let cleaned = tellegen_transport::remove_stale_resources().unwrap();
+    let cleaned = tellegen_transport::remove_stale_resources(Some(&scope)).unwrap();
     assert!(cleaned >= 1, "the killed child's node was not found dead");
-    assert_eq!(tellegen_transport::remove_stale_resources().unwrap(), 0);
+    assert_eq!(
+        tellegen_transport::remove_stale_resources(Some(&scope)).unwrap(),
+        0
+    );
+    assert_eq!(segments(&scope.prefix), 0, "segments left behind");
+    remove_scope(&scope);
+}
+
+/// Two sets of the same robot on one host, each in its scope: neither hears the other's
+/// control loop (without scopes they met through iceoryx2's host-wide service names).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sets_in_their_own_scopes_do_not_meet() {
+    let robot = RobotId::new("two-sets").unwrap();
+    let open = |scope: ShmScope| {
+        let robot = robot.clone();
+        async move {
+            let mut config = TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[])
+                .with_local(Local::Iceoryx2);
+            config.shm = Some(scope);
+            Node::open(&config, robot, Source::Torque, 0).await.unwrap()
+        }
+    };
+    let (a, b) = (
+        scope("a", "t00000000000a_", true),
+        scope("b", "t00000000000b_", true),
+    );
+    let (scopes, key) = ([a.clone(), b.clone()], keys::joint_state(&robot));
+    let (a, b) = (open(a).await, open(b).await);
+    let publisher = a.publisher(&key).await.unwrap();
+    let mine = a.subscriber::<JointState>(&key).await.unwrap();
+    let theirs = b.subscriber::<JointState>(&key).await.unwrap();
+    let state = |seq| JointState {
+        header: a.header(seq),
+        measured_ns: seq,
+        q: vec![0.0; 3],
+        qd: vec![0.0; 3],
+    };
+    let got = tokio::time::timeout(WAIT, async {
+        loop {
+            publisher.put(&state(publisher.next_seq())).await.unwrap();
+            if let Ok(Ok(m)) = tokio::time::timeout(Duration::from_millis(20), mine.recv()).await {
+                return m;
+            }
+        }
+    })
+    .await
+    .expect("the set's own subscriber hears it");
+    assert_eq!(got.q.len(), 3);
+    for _ in 0..20 {
+        publisher.put(&state(publisher.next_seq())).await.unwrap();
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(theirs.stats().via_local + theirs.stats().via_zenoh, 0);
+    drop((publisher, mine, theirs, a, b));
+    scopes.iter().for_each(remove_scope);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -477,6 +582,7 @@ async fn clients_meet_through_a_router() {
             listen,
             ..ZenohConfig::default()
         },
+        shm: None,
     };
     // the router is a session of its own (what `zenohd` would be), the processes are clients
     let router = Node::open(

@@ -42,6 +42,7 @@ fn tls(dir: &Path, identity: &str, listen: &str, connect: &[String], acl: bool) 
     TransportConfig {
         local: Local::Zenoh,
         zenoh,
+        shm: None,
     }
 }
 

@@ -143,19 +143,33 @@ impl Conn {
         self.remote.client_listening(set, &self.listen, role)
     }
 
+    /// The transport of a process of the set (a role) in the set's runtime directory `dir`: the
+    /// set's shared-memory scope, whose dead processes' leftovers this process removes unless
+    /// its launcher does (`launched`).
+    fn process_transport(
+        &self,
+        set: &SetConfig,
+        dir: &RunDir,
+        launched: bool,
+    ) -> Result<TransportConfig> {
+        let mut t = self.transport(set)?;
+        t.shm = Some(dir.shm_scope(!launched)?);
+        Ok(t)
+    }
+
     /// The set's transport with the flags applied.
-    fn transport(&self, set: &SetConfig) -> TransportConfig {
+    fn transport(&self, set: &SetConfig) -> Result<TransportConfig> {
         let mut t = set.transport.clone();
+        if let Some(l) = self.transport {
+            t.local = set.control_loop_override(l)?;
+        }
         if !self.listen.is_empty() {
             t.zenoh.listen = self.listen.clone();
         }
         t.zenoh.connect.extend(self.remote.connect.iter().cloned());
         // else the process's role (`Node::open`)
         t.zenoh.identity = self.remote.identity.clone();
-        if let Some(l) = self.transport {
-            t.local = l;
-        }
-        t
+        Ok(t)
     }
 }
 
@@ -190,11 +204,11 @@ pub struct ProcessArgs {
 }
 
 pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
-    tellegen_launch::launcher::bind_to_launcher()?;
+    let launched = tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
-    let mut config = set.bridge_config(a.conn.transport(&set));
     let dir = RunDir::of(&set.robot)?;
     let _claim = dir.claim("bridge")?;
+    let mut config = set.bridge_config(a.conn.process_transport(&set, &dir, launched)?);
     config.run_dir = Some(dir);
     let stats = serve(|stop| async { Ok(tellegen_servo_bridge::run(config, stop).await?) })?;
     println!("bridge: {stats}");
@@ -202,11 +216,11 @@ pub fn bridge(a: ProcessArgs, set: SetConfig) -> Result<()> {
 }
 
 pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
-    tellegen_launch::launcher::bind_to_launcher()?;
+    let launched = tellegen_launch::launcher::bind_to_launcher()?;
     let set = a.conn.remote.one(set)?;
-    let mut config = set.torque_config(a.conn.transport(&set));
     let dir = RunDir::of(&set.robot)?;
     let _claim = dir.claim("torque")?;
+    let mut config = set.torque_config(a.conn.process_transport(&set, &dir, launched)?);
     config.run_dir = Some(dir);
     let stats = serve(|stop| async { Ok(tellegen_torque::run(config, stop).await?) })?;
     println!("torque: {stats}");
@@ -215,11 +229,13 @@ pub fn torque(a: ProcessArgs, set: SetConfig) -> Result<()> {
 
 /// One planner per robot of `--robot`, in this one process, stopped together.
 pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
-    tellegen_launch::launcher::bind_to_launcher()?;
+    let launched = tellegen_launch::launcher::bind_to_launcher()?;
     let mut configs = Vec::new();
     let mut claims = Vec::new();
     for (i, set) in a.conn.remote.sets(set).iter().enumerate() {
-        let mut transport = a.conn.transport(set);
+        let dir = RunDir::of(&set.robot)?;
+        claims.push(dir.claim("planner")?);
+        let mut transport = a.conn.process_transport(set, &dir, launched)?;
         // one session per robot, and an endpoint takes one listener: the first listens where
         // told, the others on free ports like it (peers find them by gossip)
         if i > 0 {
@@ -232,8 +248,6 @@ pub fn planner(a: ProcessArgs, set: SetConfig) -> Result<()> {
                 .context("finding a free port to listen on")?;
         }
         let mut config = set.planner_config(transport);
-        let dir = RunDir::of(&set.robot)?;
-        claims.push(dir.claim("planner")?);
         config.run_dir = Some(dir);
         configs.push(config);
     }
@@ -293,7 +307,7 @@ fn parse_role(s: &str) -> Result<Role, String> {
 
 pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
     let mut set = a.conn.remote.one(set)?;
-    set.transport = a.conn.transport(&set);
+    set.transport = a.conn.transport(&set)?;
     let exe = std::env::current_exe().context("locating the tellegen executable")?;
     // the children read the same file; the flags that changed the set are passed on
     let config_path = a.conn.remote.config.clone();
