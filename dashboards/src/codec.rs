@@ -4,8 +4,9 @@
 
 use serde_json::Value;
 use tellegen_msgs::{
-    ActuatorState, DecodeError, EStop, Heartbeat, JointReactions, JointState, Message, ServoStatus,
-    Setpoint, TaskRequest, TaskStatus, TorqueCommand, decode, encode, peek_kind,
+    ActuatorState, DecodeError, EStop, Heartbeat, JointReactions, JointState, LeaseReply,
+    LeaseRequest, Message, ServoStatus, Setpoint, TaskRequest, TaskStatus, TorqueCommand, decode,
+    encode, peek_kind,
 };
 
 /// One message type of the wire format.
@@ -67,6 +68,8 @@ kinds!(
     Heartbeat,
     EStop,
     ActuatorState,
+    LeaseRequest,
+    LeaseReply,
 );
 
 /// The message type of a wire payload (its version checked).

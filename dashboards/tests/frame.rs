@@ -61,6 +61,7 @@ fn frames_carry_the_models_pose_and_prediction() {
             header: header(Source::Torque),
             mode: ControlMode::ComputedTorque,
             state_seq: 0,
+            lease: 0,
             tau: vec![0.1, 0.2, 0.3],
         }),
         t0,

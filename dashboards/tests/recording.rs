@@ -42,6 +42,7 @@ fn sample(path: &Path) -> Vec<Vec<u8>> {
                 header: header(seq),
                 mode: ControlMode::ComputedTorque,
                 state_seq: seq,
+                lease: 0,
                 tau: vec![0.4367, 0.049, -0.0846],
             });
             w.write("tellegen/r1/cmd/torque", 10 * seq + 5, &c).unwrap();

@@ -50,7 +50,7 @@ fn the_frame_shows_joints_processes_and_what_is_lost() {
         }),
         t0 + Duration::from_secs(4),
     );
-    v.update(b"\x02\x00\x63junk", t0);
+    v.update(b"\x03\x00\x63junk", t0);
     assert_eq!(v.undecodable, 1);
     let live = text(&v, t0 + Duration::from_millis(4100), 120, 12);
     assert!(live.contains("arm7  live"), "{live}");

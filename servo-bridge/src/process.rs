@@ -16,6 +16,8 @@
 
 use std::fmt::Write as _;
 use std::future::Future;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
@@ -28,7 +30,7 @@ use tellegen_sim_bus::{Pacing, SimPort};
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
-    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Stamp,
+    Cycle, Grantor, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Stamp,
     Subscriber, Tick, TransportConfig, Wake,
 };
 
@@ -103,6 +105,12 @@ pub struct BridgeStats {
     pub commands: u64,
     /// Commands refused (wrong size, not finite, beyond a limit).
     pub rejected: u64,
+    /// Torque commands ignored because they did not carry the lease ([`tellegen_transport::lease`]):
+    /// from a process that is not the one commander.
+    pub foreign: u64,
+    /// Torque commands ignored because they answered no joint state published within the
+    /// command timeout.
+    pub late: u64,
     /// Times the actuators entered the safe state.
     pub safe_entries: u64,
     /// Longest delay from a command going stale to the safe state being commanded [us].
@@ -116,10 +124,12 @@ impl std::fmt::Display for BridgeStats {
         let t = &self.timing;
         write!(
             f,
-            "{} cycles, {} commands applied, {} refused, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
+            "{} cycles, {} commands applied, {} refused, {} without the lease, {} late, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
             t.cycles,
             self.commands,
             self.rejected,
+            self.foreign,
+            self.late,
             self.safe_entries,
             self.max_safe_latency_us,
             t.overruns,
@@ -180,6 +190,44 @@ fn write_text(slot: &mut Option<String>, spare: &mut String, text: Option<impl s
     }
 }
 
+/// Commands ignored for one reason: counted, and logged at most once a second with the source of
+/// the last one.
+#[derive(Debug, Default)]
+struct Ignored {
+    count: u64,
+    /// Since the last log line.
+    unlogged: u64,
+    logged: Option<Instant>,
+    from: Option<(Source, u16)>,
+}
+
+impl Ignored {
+    fn note(&mut self, header: &tellegen_msgs::Header) {
+        self.count += 1;
+        self.unlogged += 1;
+        self.from = Some((header.source, header.instance));
+    }
+
+    /// The log line, if one is due at `now`.
+    fn report(&mut self, now: Instant, why: &str) {
+        let due = self
+            .logged
+            .is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1));
+        if self.unlogged == 0 || !due {
+            return;
+        }
+        let (source, instance) = self.from.unwrap_or((Source::Cli, 0));
+        tracing::warn!(
+            "ignored {} torque command(s) {why}, the last from {}/{instance} ({} in all)",
+            self.unlogged,
+            keys::source_name(source),
+            self.count
+        );
+        self.unlogged = 0;
+        self.logged = Some(now);
+    }
+}
+
 /// What the actuator thread has taken from its subscribers, in messages made at the start.
 #[derive(Debug)]
 struct Inputs {
@@ -198,18 +246,27 @@ struct Inputs {
     refused_now: bool,
     /// Commands refused in all.
     rejected: u64,
+    /// The lease's current token (0: nobody holds it), and the commands ignored for not carrying
+    /// it.
+    lease: Arc<AtomicU64>,
+    foreign: Ignored,
+    /// The commands ignored for answering no recent joint state, and how many joint states back
+    /// a command may answer (`ceil(command timeout / period) + 1`).
+    late: Ignored,
+    max_lag: u64,
     /// The e-stop is engaged, for this reason.
     estop: bool,
     estop_reason: String,
 }
 
 impl Inputs {
-    fn new(stamp: &Stamp, n: usize) -> Inputs {
+    fn new(stamp: &Stamp, n: usize, lease: Arc<AtomicU64>, max_lag: u64) -> Inputs {
         Inputs {
             command: TorqueCommand {
                 header: stamp.header(0),
                 mode: tellegen_msgs::ControlMode::Hold,
                 state_seq: 0,
+                lease: 0,
                 tau: Vec::with_capacity(n),
             },
             setpoint: Setpoint {
@@ -231,6 +288,10 @@ impl Inputs {
             refused: String::with_capacity(REASON_ROOM),
             refused_now: false,
             rejected: 0,
+            lease,
+            foreign: Ignored::default(),
+            late: Ignored::default(),
+            max_lag,
             estop: false,
             estop_reason: String::with_capacity(REASON_ROOM),
         }
@@ -253,11 +314,32 @@ impl Inputs {
     }
 
     /// Everything queued since the last cycle, checked against the model. A command's age counts
-    /// from its arrival in the transport's receiving thread, not from this cycle.
-    fn take(&mut self, ports: &Ports, model: &Model, mode: Mode) {
+    /// from its arrival in the transport's receiving thread, not from this cycle. A torque
+    /// command is considered only if it carries the lease and answers one of the joint states
+    /// published in the last `max_lag` cycles; the others are ignored (counted, logged), which
+    /// leaves the one held to go stale.
+    /// `published`: the sequence number of the newest joint state published (none yet: no
+    /// command can answer one).
+    fn take(
+        &mut self,
+        ports: &Ports,
+        model: &Model,
+        mode: Mode,
+        now: Instant,
+        published: Option<u64>,
+    ) {
         while let Some(at) = ports.commands.try_recv_into(&mut self.command) {
             if mode == Mode::Torque {
                 let c = &self.command;
+                let lease = self.lease.load(Ordering::Acquire);
+                if lease == 0 || c.lease != lease {
+                    self.foreign.note(&c.header);
+                    continue;
+                }
+                if !published.is_some_and(|p| c.state_seq <= p && p - c.state_seq <= self.max_lag) {
+                    self.late.note(&c.header);
+                    continue;
+                }
                 let valid = check_joint_values(model, &c.tau, "torque", &mut self.refused, |j| {
                     j.limits.effort.map(|e| (-e, e))
                 });
@@ -281,6 +363,8 @@ impl Inputs {
                 (self.setpoint.q, self.setpoint.qd) = (q, qd);
             }
         }
+        self.foreign.report(now, "without the lease");
+        self.late.report(now, "answering no recent joint state");
         while ports.estops.try_recv_into(&mut self.estop_msg).is_some() {
             let e = &self.estop_msg;
             self.estop = e.engaged;
@@ -409,7 +493,10 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         b.position_margin,
         b.speed_margin,
     );
-    let mut inputs = Inputs::new(&stamp, n);
+    // the one commander: torque commands count only with the lease this bridge grants
+    let grantor = Grantor::serve(&node, &keys::torque_lease(&robot)).await?;
+    let max_lag = (b.command_timeout().as_secs_f64() / b.period().as_secs_f64()).ceil() as u64 + 1;
+    let mut inputs = Inputs::new(&stamp, n, grantor.current(), max_lag);
     // a stop engaged before this process started holds (it is released on purpose only)
     if let Some(reason) = RunDir::engaged_stop(config.run_dir.as_ref())? {
         tracing::warn!(
@@ -454,6 +541,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         envelope,
         breach: None,
         state_published: None,
+        state_seq: None,
         stats: BridgeStats::default(),
     };
     tracing::info!(robot = %robot, rate_hz = b.rate_hz, bus = %b.bus, mode = ?b.mode, "bridge running");
@@ -467,6 +555,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         .await
         .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "bridge stopped");
+    drop(grantor);
     node.close().await?;
     Ok(stats)
 }
@@ -493,6 +582,8 @@ struct BridgeLoop {
     /// The first breach of the envelope, held until the bridge is restarted.
     breach: Option<Breach>,
     state_published: Option<Instant>,
+    /// The sequence number of the newest joint state published.
+    state_seq: Option<u64>,
     stats: BridgeStats,
 }
 
@@ -553,8 +644,12 @@ impl Cycle for BridgeLoop {
     /// Decide, actuate, measure, publish.
     fn cycle(&mut self, tick: &Tick) -> Result<Wake> {
         let now = tick.now;
-        self.inputs.take(&self.ports, &self.model, self.mode);
+        let published = self.state_seq;
+        self.inputs
+            .take(&self.ports, &self.model, self.mode, now, published);
         self.stats.rejected = self.inputs.rejected;
+        self.stats.foreign = self.inputs.foreign.count;
+        self.stats.late = self.inputs.late.count;
         let deadline = self.inputs.arrived.map(|t| t + self.timeout);
         let stale_since = deadline.filter(|d| now > *d);
         let refused = std::mem::take(&mut self.inputs.refused_now);
@@ -617,6 +712,7 @@ impl Cycle for BridgeLoop {
         js.q.copy_from_slice(&self.reading.q);
         js.qd.copy_from_slice(&self.reading.qd);
         p.state.put_now(js);
+        self.state_seq = Some(js.header.seq);
         self.publish_status(tick)?;
         // a command that goes stale before the next cycle wakes the loop at that moment: the
         // safe state does not wait for the grid

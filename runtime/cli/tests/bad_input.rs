@@ -3,16 +3,18 @@
 //!   error, naming what is wrong, and a failure status; none panics;
 //! * garbage on the wire of a running set (another wire version, another kind, cut off, the
 //!   wrong joint count, not finite, absurd values) on the joint-state, setpoint, torque-command
-//!   and e-stop keys: the set keeps running, counts what it refused, and its next task completes.
+//!   and e-stop keys: the set keeps running, counts what it refused, and its next task completes;
+//! * a forger of the same user publishing well-formed torque commands that answer the newest
+//!   joint state but lack the bridge's lease: ignored and counted, the arm holds its pose.
 //!
 //! The parsers' and decoders' own catalogues and properties are in `runtime/dynamics/tests/`
 //! (`bad_models.rs`, `parsers_never_panic.rs`), `runtime/msgs/tests/fuzz.rs` and
 //! `servo-bridge/herkulex/tests/protocol.rs`; bad set files in `daemon.rs`.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use tellegen_e2e::{Binary, case_study_set, free_port, signal, temp_dir};
-use tellegen_msgs::{Header, JointState, Setpoint, Source, TorqueCommand, encode};
+use tellegen_msgs::{Header, JointState, Setpoint, Source, TorqueCommand, decode, encode};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -179,6 +181,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         header: header(robot),
         mode: tellegen_msgs::ControlMode::ComputedTorque,
         state_seq: 0,
+        lease: 0,
         tau: vec![0.0; 3],
     };
     let mut wrong_version = encode(&state);
@@ -231,10 +234,10 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
             "cmd/torque",
             encode(&TorqueCommand {
                 tau: vec![0.0; 7],
-                ..command
+                ..command.clone()
             }),
         ),
-        ("ctl/estop", b"\x02\x00\x09garbage".to_vec()),
+        ("ctl/estop", b"\x03\x00\x09garbage".to_vec()),
     ]
     .into_iter()
     .map(|(k, v)| (format!("tellegen/{robot}/{k}"), v))
@@ -244,7 +247,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         .enable_all()
         .build()
         .unwrap();
-    rt.block_on(async {
+    let (moved, forged) = rt.block_on(async {
         let mut config = zenoh::Config::default();
         config
             .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
@@ -260,8 +263,43 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
             }
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
+        // the forger: 1.1 N m per joint at about 1 kHz for 1 s, each command answering the
+        // newest joint state, with a guessed lease
+        let states = session
+            .declare_subscriber(format!("tellegen/{robot}/state/joints"))
+            .await
+            .unwrap();
+        let q = |sample: zenoh::sample::Sample| {
+            decode::<JointState>(&sample.payload().to_bytes()).unwrap()
+        };
+        let first = q(states.recv_async().await.unwrap());
+        let mut forged = TorqueCommand {
+            lease: 0x5eed_5eed_5eed_5eed,
+            tau: vec![1.1; 3],
+            ..command.clone()
+        };
+        let (mut moved, mut sent) = (0.0f64, 0u64);
+        let until = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < until {
+            while let Ok(Some(sample)) = states.try_recv() {
+                let s = q(sample);
+                forged.state_seq = s.header.seq;
+                let d = s.q.iter().zip(&first.q).map(|(a, b)| (a - b).abs());
+                moved = d.fold(moved, f64::max);
+            }
+            forged.header.seq += 1;
+            let key = format!("tellegen/{robot}/cmd/torque");
+            session.put(key, encode(&forged)).await.unwrap();
+            sent += 1;
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
         session.close().await.unwrap();
+        (moved, sent)
     });
+    println!("forger: {forged} commands in 1 s, the arm moved {moved:.2e} rad");
+    // holding: a count or two of the servos' encoders (5.7 mrad each); unleased, the same forger
+    // moved joint 1 by 3.86 rad
+    assert!(moved < 0.02, "the forger moved the arm {moved} rad");
     // still running: the next task completes
     let out = tellegen().run(&[
         "move",
@@ -292,7 +330,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
     );
     // what was refused, said where it was refused
     for refused in [
-        "actuators to the safe state: command refused",
+        "torque command(s) without the lease",
         "joint state with 2 / 2 values for 3 joints (or not finite) dropped",
         "joint state with 3 / 3 values for 3 joints (or not finite) dropped",
         "setpoint with 3 joints (or not finite) dropped",
@@ -303,13 +341,15 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         .lines()
         .find(|l| l.contains("[bridge] bridge: "))
         .unwrap_or_else(|| panic!("no bridge report in {log}"));
+    // the commands decoded but carried no lease: none reached the range checks
     let refused: u64 = bridge
-        .split(" refused")
+        .split(" without the lease")
         .next()
         .and_then(|l| l.rsplit(' ').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no refused count in {bridge}"));
     println!("garbage on the wire: {bridge}");
-    assert!(refused > 0, "{bridge}");
+    // the forger's and the garbage's (150) well-formed commands
+    assert!(refused >= forged * 9 / 10, "{forged} forged: {bridge}");
     std::fs::remove_dir_all(&tmp).unwrap();
 }

@@ -9,8 +9,8 @@ use std::fmt;
 use std::marker::PhantomData;
 
 use crate::types::{
-    ActuatorState, EStop, Heartbeat, JointReactions, JointState, ServoStatus, Setpoint, Source,
-    TaskRequest, TaskStatus, TorqueCommand,
+    ActuatorState, EStop, Heartbeat, JointReactions, JointState, LeaseRequest, ServoStatus,
+    Setpoint, Source, TaskRequest, TaskStatus, TorqueCommand,
 };
 
 /// The root of every key.
@@ -246,6 +246,12 @@ pub fn heartbeat(r: &RobotId, source: Source) -> Key<Heartbeat> {
 /// `tellegen/<robot>/ctl/estop`
 pub fn estop(r: &RobotId) -> Key<EStop> {
     Key::new(r, Plane::Ctl, "estop")
+}
+
+/// `tellegen/<robot>/ctl/lease/torque`: the bridge's queryable granting the lease that torque
+/// commands carry (answered with a [`crate::LeaseReply`]).
+pub fn torque_lease(r: &RobotId) -> Key<LeaseRequest> {
+    Key::new(r, Plane::Ctl, "lease/torque")
 }
 
 /// `tellegen/<robot>/ctl/alive/<source>/<instance>`: the liveliness token each process declares

@@ -69,9 +69,31 @@ pub enum ControlMode {
 pub struct TorqueCommand {
     pub header: Header,
     pub mode: ControlMode,
-    /// Sequence number of the joint state the command was computed from.
+    /// Sequence number of the joint state the command was computed from: the bridge applies a
+    /// command only if it answers one of its recent joint states.
     pub state_seq: u64,
+    /// The lease the bridge granted its one commander ([`LeaseReply::token`]); a command
+    /// without the bridge's current lease is refused.
+    pub lease: u64,
     pub tau: Vec<f64>,
+}
+
+/// A request for the lease that makes its holder the one process commanding a robot (torque
+/// process -> bridge, on [`crate::keys::torque_lease`]). `token` 0 asks for a new lease; the
+/// holder's own token renews it, which the holder does several times per lease term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct LeaseRequest {
+    pub header: Header,
+    pub token: u64,
+}
+
+/// The grantor's answer: the lease the requester now holds (a random token, never 0), or 0 and
+/// why it was refused (the holder it belongs to).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct LeaseReply {
+    pub header: Header,
+    pub token: u64,
+    pub refused: Option<String>,
 }
 
 /// Joint reactions: per joint `[fx, fy, fz, nx, ny, nz]`, the wrench from link i-1 onto link i in
@@ -206,4 +228,6 @@ messages! {
     Heartbeat = 8,
     EStop = 9,
     ActuatorState = 10,
+    LeaseRequest = 11,
+    LeaseReply = 12,
 }

@@ -33,7 +33,7 @@ fn joint_state_bytes() {
     };
     let bytes = encode(&m);
     // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0
-    let want = "02 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
+    let want = "03 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
                 02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00";
     assert_eq!(
         hexd(&bytes),
@@ -52,9 +52,29 @@ fn every_type_has_a_pinned_encoding() {
                 header: h.clone(),
                 mode: ControlMode::ComputedTorque,
                 state_seq: 9,
+                lease: 300,
                 tau: vec![1.5],
             }),
-            "02 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 01 00 00 00 00 00 00 f8 3f",
+            // mode 0 | state_seq 9 | lease 300 (varint ac 02) | one f64
+            "03 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f",
+        ),
+        (
+            11,
+            encode(&LeaseRequest {
+                header: h.clone(),
+                token: 300,
+            }),
+            "03 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
+        ),
+        (
+            12,
+            encode(&LeaseReply {
+                header: h.clone(),
+                token: 0,
+                refused: Some("x".into()),
+            }),
+            // token 0 | refused: Some (1), "x"
+            "03 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
         ),
         (
             9,
@@ -63,7 +83,7 @@ fn every_type_has_a_pinned_encoding() {
                 engaged: true,
                 reason: "x".into(),
             }),
-            "02 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
+            "03 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
         ),
         (
             10,
@@ -73,7 +93,7 @@ fn every_type_has_a_pinned_encoding() {
                 estop: None,
             }),
             // safe: Some (1), "x" | estop: None (0)
-            "02 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
+            "03 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
         ),
         (
             7,
@@ -82,7 +102,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 3,
                 state: TaskState::Completed,
             }),
-            "02 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
+            "03 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
         ),
         (
             6,
@@ -91,7 +111,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 4,
                 task: Task::Stop,
             }),
-            "02 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
+            "03 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
         ),
         (
             6,
@@ -104,7 +124,7 @@ fn every_type_has_a_pinned_encoding() {
                     duration_s: 2.0,
                 },
             }),
-            "02 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+            "03 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
              00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
              00 00 00 00 00 00 00 40",
         ),
@@ -121,7 +141,7 @@ fn every_type_has_a_pinned_encoding() {
                 timeouts: 0,
                 torque_on: false,
             }),
-            "02 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
+            "03 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
         ),
     ];
     for (kind, bytes, want) in cases {

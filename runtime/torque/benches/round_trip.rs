@@ -60,6 +60,7 @@ async fn answer(node: &Node) {
             header: node.header(cmd.next_seq()),
             mode: ControlMode::ComputedTorque,
             state_seq: s.header.seq,
+            lease: 0,
             tau,
         };
         cmd.put(&c).await.unwrap();

@@ -7,6 +7,8 @@
 //! async side only opens the node and waits for shutdown.
 
 use std::future::Future;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use tellegen_dynamics::Model;
@@ -16,8 +18,8 @@ use tellegen_msgs::{
 };
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
-    Cycle, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Subscriber,
-    Tick, TransportConfig, Wake,
+    Cycle, Holder, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir,
+    Subscriber, Tick, TransportConfig, Wake,
 };
 
 use crate::{Controller, Error, Result, TorqueSettings};
@@ -80,6 +82,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     if let Some(reason) = &stopped {
         tracing::warn!("the protective stop is engaged ({reason}): commanding nothing");
     }
+    // the one commander: the bridge's lease, without which its commands are ignored
+    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
     let body = TorqueLoop {
         estops: node.subscriber(&keys::estop(&robot)).await?,
         estop: EStop {
@@ -88,6 +92,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             reason: String::with_capacity(256),
         },
         stopped: stopped.is_some(),
+        lease: lease.token(),
+        unleased_reported: false,
         states: node.subscriber(&keys::joint_state(&robot)).await?,
         setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
         torque: node.loop_publisher(&keys::torque_command(&robot)).await?,
@@ -118,6 +124,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             header: stamp.header(0),
             mode: ControlMode::Hold,
             state_seq: 0,
+            lease: 0,
             tau: vec![0.0; n],
         },
         wrenches: JointReactions {
@@ -141,13 +148,26 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         period: t.period(),
         priority: t.realtime.then_some(LOOP_PRIORITY),
     };
+    // a live holder of the lease ends this process: it is not the robot's commander
+    let refused = lease.refused();
+    let (refused_tx, mut refusal) = tokio::sync::oneshot::channel();
+    let until = async move {
+        tokio::select! {
+            _ = shutdown => {}
+            e = refused => { let _ = refused_tx.send(e); }
+        }
+    };
     // the body's own error as it is, the runner's (start, panic) as `Error::Loop`
-    let (stats, _) = LoopHandle::run_until(spec, body, shutdown)
+    let (stats, _) = LoopHandle::run_until(spec, body, until)
         .await
         .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "torque process stopped");
+    drop(lease);
     node.close().await?;
-    Ok(stats)
+    match refusal.try_recv() {
+        Ok(e) => Err(e.into()),
+        Err(_) => Ok(stats),
+    }
 }
 
 /// A message taken from a subscriber: the newest valid one, when the loop took it, and a scratch
@@ -205,6 +225,9 @@ struct TorqueLoop {
     estop: EStop,
     /// The protective stop is engaged: nothing is commanded.
     stopped: bool,
+    /// The bridge's lease (0: none, nothing is commanded), and whether its absence was logged.
+    lease: Arc<AtomicU64>,
+    unleased_reported: bool,
     states: Subscriber<JointState>,
     setpoints: Subscriber<Setpoint>,
     torque: LoopPublisher<TorqueCommand>,
@@ -304,6 +327,19 @@ impl Cycle for TorqueLoop {
             tracing::info!("joint state fresh again: commanding");
             self.stale_reported = false;
         }
+        let lease = self.lease.load(Ordering::Acquire);
+        if lease == 0 {
+            if !self.unleased_reported {
+                tracing::warn!("not commanding: waiting for the bridge's lease");
+                self.unleased_reported = true;
+            }
+            self.holding = false;
+            return self.beat(tick);
+        }
+        if self.unleased_reported {
+            tracing::info!("the bridge's lease granted: commanding");
+            self.unleased_reported = false;
+        }
         let planned = self.setpoint.fresh(start, stale_after);
         match (planned, self.setpoint.at) {
             (None, Some(t)) if !self.planner_lost => {
@@ -337,6 +373,7 @@ impl Cycle for TorqueLoop {
         self.command.tau.copy_from_slice(tau);
         self.command.mode = mode;
         self.command.state_seq = s.header.seq;
+        self.command.lease = lease;
         self.torque.put_now(&mut self.command);
         self.wrenches
             .wrenches

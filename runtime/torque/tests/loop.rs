@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ControlMode, JointState, Setpoint, TorqueCommand, keys};
 use tellegen_torque::{ControlLaw, Controller, Gains, TorqueConfig, TorqueSettings, run};
-use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
+use tellegen_transport::{Grantor, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 fn paper_arm() -> tellegen_dynamics::Model {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml");
@@ -24,6 +24,10 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     )
     .await
     .unwrap();
+    // the fake bridge grants the lease, as the bridge does
+    let grantor = Grantor::serve(&bridge, &keys::torque_lease(&robot))
+        .await
+        .unwrap();
     let gains = Gains::critically_damped(3, 20.0);
     let stale = Duration::from_millis(30);
     let config = TorqueConfig {
@@ -41,7 +45,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
         run_dir: None,
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let process = tokio::spawn(run(config, async move {
+    let process = tokio::spawn(run(config.clone(), async move {
         let _ = stop_rx.await;
     }));
     let state_pub = bridge.publisher(&keys::joint_state(&robot)).await.unwrap();
@@ -91,6 +95,26 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     })
     .await
     .expect("a torque command");
+    let lease = grantor.current().load(std::sync::atomic::Ordering::Acquire);
+    assert!(lease != 0 && got.lease == lease, "{} vs {lease}", got.lease);
+    // a second torque process for the robot is refused, naming the one that holds the lease
+    let second = run(
+        TorqueConfig {
+            instance: 1,
+            transport: TransportConfig::peer(
+                &free_tcp_endpoint().unwrap(),
+                std::slice::from_ref(&hub),
+            ),
+            ..config.clone()
+        },
+        std::future::pending(),
+    );
+    let e = tokio::time::timeout(Duration::from_secs(10), second)
+        .await
+        .expect("the second torque process ends")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is held by torque/0 (renewed"), "{e}");
     let mut reference = Controller::new(paper_arm(), gains, ControlLaw::ComputedTorque).unwrap();
     let want = reference.command(&q, &qd, &sp.q, &sp.qd, &sp.qdd).unwrap();
     for (a, b) in got.tau.iter().zip(want) {
@@ -148,6 +172,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     stop_tx.send(()).unwrap();
     let stats = process.await.unwrap().unwrap();
     assert!(stats.commands > 0 && stats.stale_cycles > 0, "{stats:?}");
+    drop(grantor);
     bridge.close().await.unwrap();
 }
 

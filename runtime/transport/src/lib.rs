@@ -17,6 +17,7 @@
 pub mod access_log;
 mod config;
 pub mod control_loop;
+pub mod lease;
 mod local;
 mod node;
 pub mod pki;
@@ -30,6 +31,7 @@ pub use config::{
     Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
 };
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
+pub use lease::{Grantor, Holder};
 pub use local::{MAX_LOCAL_PAYLOAD, ShmScope, remove_stale_resources};
 pub use node::{
     LoopPublisher, Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber,
@@ -77,6 +79,11 @@ pub enum Error {
         robot: String,
         holder: String,
     },
+    #[error(
+        "the lease on `{key}` is held by {holder}: another process commands this robot; stop it \
+         first, or give this one another robot id (--robot)"
+    )]
+    LeaseHeld { key: String, holder: String },
     #[error("runtime directory {}: {message}", path.display())]
     RunDir {
         path: std::path::PathBuf,

@@ -330,38 +330,7 @@ impl Node {
         req: &Req,
         timeout: std::time::Duration,
     ) -> Result<Resp> {
-        let deadline = tokio::time::Instant::now() + timeout;
-        let payload = encode(req);
-        let reply = loop {
-            let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
-            let replies = self
-                .session
-                .get(key.as_str().to_owned())
-                .payload(payload.clone())
-                .timeout(remaining)
-                .await
-                .map_err(Error::zenoh)?;
-            match replies.recv_async().await {
-                Ok(r) => break r,
-                Err(_) if remaining > std::time::Duration::from_millis(20) => {
-                    tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-                }
-                Err(_) => {
-                    return Err(Error::NoReply {
-                        key: key.as_str().to_owned(),
-                        timeout,
-                    });
-                }
-            }
-        };
-        match reply.into_result() {
-            Ok(sample) => decode::<Resp>(&sample.payload().to_bytes())
-                .map_err(|e| Error::Zenoh(format!("reply on `{key}`: {e}"))),
-            Err(e) => Err(Error::Zenoh(format!(
-                "`{key}` answered with an error: {}",
-                String::from_utf8_lossy(&e.payload().to_bytes())
-            ))),
-        }
+        request(&self.session, key, req, timeout).await
     }
 
     /// Watch the liveliness of every process of this robot.
@@ -762,6 +731,46 @@ impl<T: Message> Subscriber<T> {
             dropped: get(&c.dropped),
             duplicates: get(&c.duplicates),
         }
+    }
+}
+
+/// [`Node::request`] on `session` (a task that outlives a borrow of the node holds a clone).
+pub(crate) async fn request<Req: Message, Resp: Message>(
+    session: &zenoh::Session,
+    key: &Key<Req>,
+    req: &Req,
+    timeout: std::time::Duration,
+) -> Result<Resp> {
+    let deadline = tokio::time::Instant::now() + timeout;
+    let payload = encode(req);
+    let reply = loop {
+        let remaining = deadline.saturating_duration_since(tokio::time::Instant::now());
+        let replies = session
+            .get(key.as_str().to_owned())
+            .payload(payload.clone())
+            .timeout(remaining)
+            .await
+            .map_err(Error::zenoh)?;
+        match replies.recv_async().await {
+            Ok(r) => break r,
+            Err(_) if remaining > std::time::Duration::from_millis(20) => {
+                tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+            }
+            Err(_) => {
+                return Err(Error::NoReply {
+                    key: key.as_str().to_owned(),
+                    timeout,
+                });
+            }
+        }
+    };
+    match reply.into_result() {
+        Ok(sample) => decode::<Resp>(&sample.payload().to_bytes())
+            .map_err(|e| Error::Zenoh(format!("reply on `{key}`: {e}"))),
+        Err(e) => Err(Error::Zenoh(format!(
+            "`{key}` answered with an error: {}",
+            String::from_utf8_lossy(&e.payload().to_bytes())
+        ))),
     }
 }
 

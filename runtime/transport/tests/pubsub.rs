@@ -80,6 +80,7 @@ async fn typed_round_trip_and_garbage_is_counted() {
         header: bridge.header(0),
         mode: ControlMode::Hold,
         state_seq: 0,
+        lease: 0,
         tau: vec![],
     });
     bridge.session().put(key.as_str(), wrong).await.unwrap();

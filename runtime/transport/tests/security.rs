@@ -51,6 +51,7 @@ fn command(node: &Node, tau: f64) -> TorqueCommand {
         header: node.header(0),
         mode: ControlMode::ComputedTorque,
         state_seq: 0,
+        lease: 0,
         tau: vec![tau; 3],
     }
 }
