@@ -16,7 +16,7 @@
   <joint name="joint1" type="revolute">
     <parent link="base_plate"/><child link="link1"/>
     <origin xyz="0 0 0.10" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.2" velocity="1.4137"/>
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.18" velocity="1.4137"/>
   </joint>
   <link name="link2">
     <inertial><origin xyz="0.05 0 0" rpy="0 0 0"/><mass value="0.13"/>
@@ -25,7 +25,7 @@
   <joint name="joint2" type="revolute">
     <parent link="link1"/><child link="link2"/>
     <origin xyz="0.15 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.2" velocity="0.0698"/>
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.18" velocity="0.0698"/>
   </joint>
   <link name="link3">
     <inertial><origin xyz="0.04 0 0" rpy="0 0 0"/><mass value="0.12"/>
@@ -34,7 +34,7 @@
   <joint name="joint3" type="revolute">
     <parent link="link2"/><child link="link3"/>
     <origin xyz="0.1 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.2" velocity="1.8850"/>
+    <limit lower="-1.5707963267948966" upper="1.5707963267948966" effort="1.18" velocity="1.8850"/>
   </joint>
   <link name="gripper">
     <inertial><origin xyz="0.074 0 0" rpy="0 0 0"/><mass value="0.05"/>

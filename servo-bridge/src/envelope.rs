@@ -15,6 +15,10 @@
 //! - Speed: `|q'| <= no_load_speed / |gear| + speed_margin`: the drive cannot reach more on its
 //!   own, so a reading beyond it is a runaway or a false reading (`bridge.speed_margin`). Not the
 //!   planner's limits: the case study drives at them (joint 2: 0.0698 rad/s).
+//!
+//! Torque is not a breach: a command beyond what the drive can give at the joint's speed is
+//! saturated along the motor's torque-speed line ([`Envelope::saturate`]), counted and reported,
+//! and the arm goes on.
 
 use tellegen_drive::{JointServo, Motor};
 use tellegen_dynamics::{Data, Model, mass_matrix};
@@ -30,6 +34,9 @@ pub struct Envelope {
     /// The safe state's damping at each joint [N m s/rad or N s/m]; `None`: the joints are
     /// freed, not braked.
     damping: Option<Vec<f64>>,
+    /// How each joint is driven, for the torque it can be given.
+    joints: Vec<JointServo>,
+    motor: Motor,
     model: Model,
     data: Data,
 }
@@ -108,9 +115,31 @@ impl Envelope {
             range,
             speed,
             damping,
+            joints: joints.to_vec(),
+            motor,
             data: Data::new(model),
             model: model.clone(),
         }
+    }
+
+    /// Saturate the joint torques `tau` to what the drives can give at the joint speeds `qd`
+    /// (the torque-speed line at full duty, either sense); whether any was beyond it. A joint
+    /// whose speed is not finite is left as it is: its reading breaches the envelope.
+    pub fn saturate(&self, tau: &mut [f64], qd: &[f64]) -> bool {
+        let mut saturated = false;
+        for ((t, v), s) in tau.iter_mut().zip(qd).zip(&self.joints) {
+            let omega = s.servo_speed(*v);
+            if !omega.is_finite() {
+                continue;
+            }
+            let (lo, hi) = self.motor.torque_range(omega, 1.0);
+            let at_servo = s.servo_torque(*t);
+            if !(lo..=hi).contains(&at_servo) {
+                *t = s.joint_torque(at_servo.clamp(lo, hi));
+                saturated = true;
+            }
+        }
+        saturated
     }
 
     /// The damping of a braked servo at each joint: `gear^2 stall_torque / no_load_speed`.
@@ -219,5 +248,32 @@ mod tests {
         }
         // moving away from the limit is not a breach
         assert_eq!(braked.check(&q, &[0.0, -slow, 0.0]), None);
+    }
+
+    #[test]
+    fn torques_beyond_the_drive_are_saturated_along_its_torque_speed_line() {
+        let model = paper();
+        let motor = Motor::DRS_0101;
+        let w0 = motor.no_load_speed;
+        let mut joints: Vec<_> = (1..=3).map(JointServo::direct).collect();
+        // joint 2 through a 2:1 reduction, servo reversed: twice the torque at half the speed
+        joints[2].gear = 2.0;
+        joints[2].direction = -1.0;
+        let e = Envelope::new(&model, &joints, motor, None, 0.1, 1.0);
+        // within reach: untouched
+        let mut tau = [1.0, -1.1, 2.0];
+        assert!(!e.saturate(&mut tau, &[0.0; 3]));
+        assert_eq!(tau, [1.0, -1.1, 2.0]);
+        // at rest the stall torque; moving at half the no-load speed, half of it ahead and
+        // one and a half behind; the geared joint at twice those
+        let mut tau = [5.0, -5.0, 5.0];
+        assert!(e.saturate(&mut tau, &[0.0, w0 / 2.0, w0 / 4.0]));
+        let want = [1.18, -1.18 * 1.5, 2.0 * 1.18 * 0.5];
+        for (t, w) in tau.iter().zip(want) {
+            assert!((t - w).abs() < 1e-12, "{tau:?} vs {want:?}");
+        }
+        // a speed that is not finite leaves the torque to the envelope's check
+        let mut tau = [5.0, 0.0, 0.0];
+        assert!(!e.saturate(&mut tau, &[f64::NAN, 0.0, 0.0]));
     }
 }

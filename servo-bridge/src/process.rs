@@ -31,7 +31,7 @@ use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
     Cycle, Grantor, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Stamp,
-    Subscriber, Tick, TransportConfig, Wake,
+    Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
 use crate::actuators::{
@@ -111,6 +111,9 @@ pub struct BridgeStats {
     /// Torque commands ignored because they answered no joint state published within the
     /// command timeout.
     pub late: u64,
+    /// Cycles whose torque command was beyond a drive's reach at its joint's speed, and was
+    /// applied saturated ([`Envelope::saturate`]).
+    pub saturated: u64,
     /// Times the actuators entered the safe state.
     pub safe_entries: u64,
     /// Longest delay from a command going stale to the safe state being commanded [us].
@@ -124,9 +127,10 @@ impl std::fmt::Display for BridgeStats {
         let t = &self.timing;
         write!(
             f,
-            "{} cycles, {} commands applied, {} refused, {} without the lease, {} late, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
+            "{} cycles, {} commands applied ({} saturated), {} refused, {} without the lease, {} late, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
             t.cycles,
             self.commands,
+            self.saturated,
             self.rejected,
             self.foreign,
             self.late,
@@ -190,44 +194,6 @@ fn write_text(slot: &mut Option<String>, spare: &mut String, text: Option<impl s
     }
 }
 
-/// Commands ignored for one reason: counted, and logged at most once a second with the source of
-/// the last one.
-#[derive(Debug, Default)]
-struct Ignored {
-    count: u64,
-    /// Since the last log line.
-    unlogged: u64,
-    logged: Option<Instant>,
-    from: Option<(Source, u16)>,
-}
-
-impl Ignored {
-    fn note(&mut self, header: &tellegen_msgs::Header) {
-        self.count += 1;
-        self.unlogged += 1;
-        self.from = Some((header.source, header.instance));
-    }
-
-    /// The log line, if one is due at `now`.
-    fn report(&mut self, now: Instant, why: &str) {
-        let due = self
-            .logged
-            .is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1));
-        if self.unlogged == 0 || !due {
-            return;
-        }
-        let (source, instance) = self.from.unwrap_or((Source::Cli, 0));
-        tracing::warn!(
-            "ignored {} torque command(s) {why}, the last from {}/{instance} ({} in all)",
-            self.unlogged,
-            keys::source_name(source),
-            self.count
-        );
-        self.unlogged = 0;
-        self.logged = Some(now);
-    }
-}
-
 /// What the actuator thread has taken from its subscribers, in messages made at the start.
 #[derive(Debug)]
 struct Inputs {
@@ -249,10 +215,10 @@ struct Inputs {
     /// The lease's current token (0: nobody holds it), and the commands ignored for not carrying
     /// it.
     lease: Arc<AtomicU64>,
-    foreign: Ignored,
+    foreign: Tally,
     /// The commands ignored for answering no recent joint state, and how many joint states back
     /// a command may answer (`ceil(command timeout / period) + 1`).
-    late: Ignored,
+    late: Tally,
     max_lag: u64,
     /// The e-stop is engaged, for this reason.
     estop: bool,
@@ -289,8 +255,8 @@ impl Inputs {
             refused_now: false,
             rejected: 0,
             lease,
-            foreign: Ignored::default(),
-            late: Ignored::default(),
+            foreign: Tally::default(),
+            late: Tally::default(),
             max_lag,
             estop: false,
             estop_reason: String::with_capacity(REASON_ROOM),
@@ -333,16 +299,16 @@ impl Inputs {
                 let c = &self.command;
                 let lease = self.lease.load(Ordering::Acquire);
                 if lease == 0 || c.lease != lease {
-                    self.foreign.note(&c.header);
+                    self.foreign.note(Some(&c.header));
                     continue;
                 }
                 if !published.is_some_and(|p| c.state_seq <= p && p - c.state_seq <= self.max_lag) {
-                    self.late.note(&c.header);
+                    self.late.note(Some(&c.header));
                     continue;
                 }
-                let valid = check_joint_values(model, &c.tau, "torque", &mut self.refused, |j| {
-                    j.limits.effort.map(|e| (-e, e))
-                });
+                // beyond the drive's reach is not refused but saturated, before it is applied
+                let valid =
+                    check_joint_values(model, &c.tau, "torque", &mut self.refused, |_| None);
                 let tau = std::mem::take(&mut self.command.tau);
                 self.offer(valid, &tau, None, at);
                 self.command.tau = tau;
@@ -363,8 +329,13 @@ impl Inputs {
                 (self.setpoint.q, self.setpoint.qd) = (q, qd);
             }
         }
-        self.foreign.report(now, "without the lease");
-        self.late.report(now, "answering no recent joint state");
+        self.foreign
+            .report(now, "ignored without the lease", "torque command(s)");
+        self.late.report(
+            now,
+            "ignored, answering no recent joint state",
+            "torque command(s)",
+        );
         while ports.estops.try_recv_into(&mut self.estop_msg).is_some() {
             let e = &self.estop_msg;
             self.estop = e.engaged;
@@ -377,7 +348,7 @@ impl Inputs {
 }
 
 /// Whether `v` holds one finite value per joint of `model`, within the joint's `limits` (a
-/// torque command: the effort limits; a setpoint: the position limits); if not, why, in `why`.
+/// setpoint: the position limits); if not, why, in `why`.
 fn check_joint_values(
     model: &Model,
     v: &[f64],
@@ -542,6 +513,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         breach: None,
         state_published: None,
         state_seq: None,
+        applied: vec![0.0; n],
+        saturated: Tally::default(),
         stats: BridgeStats::default(),
     };
     tracing::info!(robot = %robot, rate_hz = b.rate_hz, bus = %b.bus, mode = ?b.mode, "bridge running");
@@ -584,6 +557,9 @@ struct BridgeLoop {
     state_published: Option<Instant>,
     /// The sequence number of the newest joint state published.
     state_seq: Option<u64>,
+    /// The torques applied: the command's, saturated to the drives' reach.
+    applied: Vec<f64>,
+    saturated: Tally,
     stats: BridgeStats,
 }
 
@@ -648,8 +624,8 @@ impl Cycle for BridgeLoop {
         self.inputs
             .take(&self.ports, &self.model, self.mode, now, published);
         self.stats.rejected = self.inputs.rejected;
-        self.stats.foreign = self.inputs.foreign.count;
-        self.stats.late = self.inputs.late.count;
+        self.stats.foreign = self.inputs.foreign.count();
+        self.stats.late = self.inputs.late.count();
         let deadline = self.inputs.arrived.map(|t| t + self.timeout);
         let stale_since = deadline.filter(|d| now > *d);
         let refused = std::mem::take(&mut self.inputs.refused_now);
@@ -679,8 +655,20 @@ impl Cycle for BridgeLoop {
         }
         self.publish_actuator_state(now, changed)?;
         let i = &self.inputs;
+        if let (None, Some(_), Mode::Torque) = (self.safe, i.arrived, self.mode) {
+            self.applied.copy_from_slice(&i.values);
+            if self.envelope.saturate(&mut self.applied, &self.reading.qd) {
+                self.saturated.note(None);
+            }
+            self.saturated.report(
+                now,
+                "saturated at the drives' torque-speed limits",
+                "command(s)",
+            );
+            self.stats.saturated = self.saturated.count();
+        }
         let actuation = match (self.safe, i.arrived, self.mode) {
-            (None, Some(_), Mode::Torque) => Actuation::Torque(&i.values),
+            (None, Some(_), Mode::Torque) => Actuation::Torque(&self.applied),
             (None, Some(_), Mode::Position) => Actuation::Position {
                 q: &i.values,
                 qd: &i.rates,

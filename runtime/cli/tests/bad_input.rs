@@ -330,7 +330,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
     );
     // what was refused, said where it was refused
     for refused in [
-        "torque command(s) without the lease",
+        "ignored without the lease: ",
         "joint state with 2 / 2 values for 3 joints (or not finite) dropped",
         "joint state with 3 / 3 values for 3 joints (or not finite) dropped",
         "setpoint with 3 joints (or not finite) dropped",

@@ -19,7 +19,7 @@ use tellegen_msgs::{
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
     Cycle, Holder, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir,
-    Subscriber, Tick, TransportConfig, Wake,
+    Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
 use crate::{Controller, Error, Result, TorqueSettings};
@@ -47,6 +47,8 @@ pub struct LoopStats {
     pub stale_cycles: u64,
     /// Messages dropped for the wrong number of joints or values that are not finite.
     pub rejected: u64,
+    /// Commands saturated at a joint's effort limit (the model's `limits.effort`).
+    pub saturated: u64,
     pub timing: LoopTiming,
 }
 
@@ -55,8 +57,8 @@ impl std::fmt::Display for LoopStats {
         let t = &self.timing;
         write!(
             f,
-            "{} cycles, {} commands, {} stale cycles, {} overruns, {}",
-            t.cycles, self.commands, self.stale_cycles, t.overruns, t
+            "{} cycles, {} commands ({} saturated), {} stale cycles, {} overruns, {}",
+            t.cycles, self.commands, self.saturated, self.stale_cycles, t.overruns, t
         )
     }
 }
@@ -120,6 +122,13 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         hold: vec![0.0; n],
         holding: false,
         zeros: vec![0.0; n],
+        effort: config
+            .model
+            .joints
+            .iter()
+            .map(|j| j.limits.effort.unwrap_or(f64::INFINITY))
+            .collect(),
+        saturated: Tally::default(),
         command: TorqueCommand {
             header: stamp.header(0),
             mode: ControlMode::Hold,
@@ -242,6 +251,9 @@ struct TorqueLoop {
     hold: Vec<f64>,
     holding: bool,
     zeros: Vec<f64>,
+    /// Each joint's effort limit (infinite without one), and the commands saturated at it.
+    effort: Vec<f64>,
+    saturated: Tally,
     command: TorqueCommand,
     wrenches: JointReactions,
     beat: Heartbeat,
@@ -371,6 +383,24 @@ impl Cycle for TorqueLoop {
         };
         let tau = self.controller.command(&s.q, &s.qd, q_d, qd_d, qdd_d)?;
         self.command.tau.copy_from_slice(tau);
+        // the drives give no more: what is commanded is what the bridge can apply (the joint
+        // reactions stay those of the law's torques, the motion it asked for)
+        let mut saturated = false;
+        for (t, e) in self.command.tau.iter_mut().zip(&self.effort) {
+            if t.abs() > *e {
+                *t = t.clamp(-e, *e);
+                saturated = true;
+            }
+        }
+        if saturated {
+            self.saturated.note(None);
+        }
+        self.saturated.report(
+            start,
+            "saturated at the joints' effort limits",
+            "command(s)",
+        );
+        self.stats.saturated = self.saturated.count();
         self.command.mode = mode;
         self.command.state_seq = s.header.seq;
         self.command.lease = lease;

@@ -116,8 +116,13 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
         .to_string();
     assert!(e.contains("is held by torque/0 (renewed"), "{e}");
     let mut reference = Controller::new(paper_arm(), gains, ControlLaw::ComputedTorque).unwrap();
-    let want = reference.command(&q, &qd, &sp.q, &sp.qd, &sp.qdd).unwrap();
-    for (a, b) in got.tau.iter().zip(want) {
+    // the law's torques, saturated at the joints' effort limits (the DRS-0101's 1.18 N m): here
+    // all three are beyond it
+    let effort = |tau: &[f64]| -> Vec<f64> { tau.iter().map(|t| t.clamp(-1.18, 1.18)).collect() };
+    let law = reference.command(&q, &qd, &sp.q, &sp.qd, &sp.qdd).unwrap();
+    assert!(law.iter().all(|t| t.abs() > 1.18), "{law:?}");
+    let want = effort(law);
+    for (a, b) in got.tau.iter().zip(&want) {
         assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", got.tau);
     }
     // the setpoints stop (the planner is lost), the states go on: the process holds the pose
@@ -134,10 +139,12 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     })
     .await
     .expect("a hold command once the setpoints stopped");
-    let want = reference
-        .command(&q, &qd, &q, &[0.0; 3], &[0.0; 3])
-        .unwrap();
-    for (a, b) in held.tau.iter().zip(want) {
+    let want = effort(
+        reference
+            .command(&q, &qd, &q, &[0.0; 3], &[0.0; 3])
+            .unwrap(),
+    );
+    for (a, b) in held.tau.iter().zip(&want) {
         assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", held.tau);
     }
     tokio::time::timeout(Duration::from_secs(5), async {
@@ -172,6 +179,10 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     stop_tx.send(()).unwrap();
     let stats = process.await.unwrap().unwrap();
     assert!(stats.commands > 0 && stats.stale_cycles > 0, "{stats:?}");
+    assert!(
+        stats.saturated > 0 && stats.saturated <= stats.commands,
+        "{stats:?}"
+    );
     drop(grantor);
     bridge.close().await.unwrap();
 }

@@ -25,6 +25,7 @@ pub mod realtime;
 pub mod router;
 pub mod rundir;
 pub mod setting;
+mod tally;
 mod ticker;
 
 pub use config::{
@@ -39,6 +40,7 @@ pub use node::{
 };
 pub use realtime::Deadlines;
 pub use rundir::RunDir;
+pub use tally::Tally;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;
 

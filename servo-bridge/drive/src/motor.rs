@@ -35,6 +35,12 @@ impl Motor {
         self.torque(0.0, omega)
     }
 
+    /// The output torques the drive can give at `omega` with its duty within `-max_duty..=
+    /// max_duty` (0..=1): the torque-speed line at both ends [N m].
+    pub fn torque_range(&self, omega: f64, max_duty: f64) -> (f64, f64) {
+        (self.torque(-max_duty, omega), self.torque(max_duty, omega))
+    }
+
     /// The duty that yields `tau` at `omega`, saturated to -1..=1.
     pub fn duty_for(&self, tau: f64, omega: f64) -> f64 {
         (tau / self.stall_torque + omega / self.no_load_speed).clamp(-1.0, 1.0)
