@@ -61,6 +61,11 @@ pub struct ServoReading {
     /// Defects in the byte stream (bad checksum, garbage, wrong size) while awaiting this
     /// servo's replies.
     pub frame_errors: u32,
+    /// The servo's Torque Control register as read back at its last condition read (`None`:
+    /// not read yet): [`reg::torque::ON`], `BRAKE` or `FREE`. What the servo does, not what it
+    /// was told.
+    pub torque_control: Option<u8>,
+    /// Its torque is on, as read back (`torque_control`).
     pub torque_on: bool,
 }
 
@@ -104,6 +109,8 @@ pub struct Reading {
     pub servos: Vec<ServoReading>,
     /// Why the actuators cannot follow commands, if they cannot.
     pub fault: Option<Fault>,
+    /// The servo (an index into `servos`) whose condition was read in this cycle, if one was.
+    pub condition_read: Option<usize>,
 }
 
 impl Reading {
@@ -114,6 +121,7 @@ impl Reading {
             qd: Vec::with_capacity(n),
             servos: Vec::with_capacity(servos),
             fault: None,
+            condition_read: None,
         }
     }
 
@@ -308,6 +316,10 @@ impl ServoSettings {
     }
 }
 
+/// The bytes of a condition read: Torque Control, LED Control, Voltage, Temperature (RAM
+/// 52..=55).
+const CONDITION_LEN: u8 = 4;
+
 /// The wire time of the bridge's longest cycle with `n` servos at `baud` (8N1, 10 bit times per
 /// byte): a position read of each servo (request and ACK), the S_JOG, and the round-robin
 /// condition read. The servos' reply delays come on top (the manual gives none).
@@ -321,7 +333,7 @@ pub fn worst_cycle_wire_time(baud: u32, n: usize) -> Duration {
         OVERHEAD + 2 + request.ack_len()
     };
     let jog = OVERHEAD + 1 + 4 * n;
-    let bytes = n * read(reg::CALIBRATED_POSITION.size) + jog + read(2);
+    let bytes = n * read(reg::CALIBRATED_POSITION.size) + jog + read(CONDITION_LEN);
     Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(baud))
 }
 
@@ -334,8 +346,8 @@ pub const START_ATTEMPTS: u32 = 5;
 /// protocol allows for a state (it has no multi-servo read), then one S_JOG for all: PWM from
 /// the motor model in torque mode, goal positions with a playtime of one cycle in position
 /// mode. The safe state is a broadcast RAM_WRITE of Torque Control, repeated every cycle while
-/// it lasts (broadcasts are not acknowledged). Every `status_every` cycles one servo's voltage
-/// and temperature are read, round robin.
+/// it lasts (broadcasts are not acknowledged). Every `status_every` cycles one servo's Torque
+/// Control (what it does, read back), voltage and temperature are read, round robin.
 #[derive(Debug)]
 pub struct Servos<P: Port> {
     client: Client<P>,
@@ -578,28 +590,44 @@ impl<P: Port> Servos<P> {
         Ok(fault)
     }
 
-    fn read_condition(&mut self) -> Result<()> {
+    /// Read the condition of the next servo in turn: which one, if it answered.
+    fn read_condition(&mut self) -> Result<Option<usize>> {
         let n = self.settings.joints.len();
         let k = (self.cycles / u64::from(self.settings.status_every.max(1))) as usize % n;
         let id = self.settings.joints[k].id;
+        // Torque Control, LED Control, Voltage, Temperature: RAM 52..=55 in one read
         let request = Request::Read {
             memory: Memory::Ram,
-            addr: reg::VOLTAGE.ram.unwrap_or(54),
-            len: 2,
+            addr: reg::TORQUE_CONTROL.ram.unwrap_or(52),
+            len: CONDITION_LEN,
         };
         match self.client.without_retries(|c| c.transact(id, &request)) {
             Ok(Some(ack)) => {
-                if let Some([v, t]) = ack.read.as_ref().map(|r| r.bytes.as_slice()) {
-                    self.servos[k].voltage_raw = *v;
-                    self.servos[k].temperature_raw = *t;
-                }
                 self.servos[k].status = ack.status;
-                Ok(())
+                let Some([tc, _led, v, t]) = ack.read.as_ref().map(|r| r.bytes.as_slice()) else {
+                    return Ok(None);
+                };
+                self.servos[k].torque_control = Some(*tc);
+                self.servos[k].torque_on = *tc == reg::torque::ON;
+                // torque on is one broadcast, unacknowledged: one the bus corrupted left this
+                // servo braked under its commands, so it is sent again (unless the servo's own
+                // torque policy released it: a fault, handled as one)
+                let released = ack.status.error.bits() & self.torque_policy[k] != 0;
+                if self.torque_on && *tc != reg::torque::ON && !released {
+                    tracing::warn!(
+                        id,
+                        "the servo reads Torque Control {tc:#04x} while commanded on: torque on again"
+                    );
+                    self.torque_on = false;
+                }
+                self.servos[k].voltage_raw = *v;
+                self.servos[k].temperature_raw = *t;
+                Ok(Some(k))
             }
-            Ok(None) => Ok(()),
+            Ok(None) => Ok(None),
             Err(BusError::NoReply { .. }) => {
                 self.servos[k].failures += 1;
-                Ok(())
+                Ok(None)
             }
             Err(e) => Err(e.into()),
         }
@@ -685,11 +713,12 @@ impl<P: Port> Actuators for Servos<P> {
             self.safe()?;
         }
         let fault = self.read_states(dt)?;
+        reading.condition_read = None;
         if self
             .cycles
             .is_multiple_of(u64::from(self.settings.status_every.max(1)))
         {
-            self.read_condition()?;
+            reading.condition_read = self.read_condition()?;
         }
         self.cycles += 1;
         match (&fault, actuation) {
@@ -697,9 +726,6 @@ impl<P: Port> Actuators for Servos<P> {
             (None, Actuation::Safe) => {}
             (None, Actuation::Torque(tau)) => self.jog(Target::Torque(tau), dt)?,
             (None, Actuation::Position { q, qd }) => self.jog(Target::Position { q, qd }, dt)?,
-        }
-        for (s, policy) in self.servos.iter_mut().zip(&self.torque_policy) {
-            s.torque_on = self.torque_on && s.status.error.bits() & policy == 0;
         }
         reading.set_state(
             self.trackers.iter().map(|t| t.q),

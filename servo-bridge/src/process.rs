@@ -34,9 +34,7 @@ use tellegen_transport::{
     Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
-use crate::actuators::{
-    Actuation, Actuators, Fault, Reading, STATUS_EVERY, SafeState, ServoSettings, Servos,
-};
+use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState, ServoSettings, Servos};
 use crate::bus::{Bus, BusArm, OpenBus, open_bus};
 use crate::envelope::{Breach, Envelope};
 use crate::{BridgeSettings, Error, Mode, Result};
@@ -584,25 +582,28 @@ impl BridgeLoop {
         Ok(())
     }
 
-    /// Every [`STATUS_EVERY`] cycles each servo's status; once a second the heartbeat.
+    /// The status of the servo whose condition was read this cycle (one every
+    /// [`crate::actuators::STATUS_EVERY`] cycles, round robin); once a second the heartbeat.
     fn publish_status(&mut self, tick: &Tick) -> Result<()> {
         let p = &mut self.ports;
-        if tick.index.is_multiple_of(u64::from(STATUS_EVERY)) {
-            for ((publisher, msg), s) in p
-                .status
-                .iter_mut()
-                .zip(&mut self.statuses)
-                .zip(&self.reading.servos)
-            {
-                msg.temperature_raw = s.temperature_raw;
-                msg.voltage_v = volts_from_raw(s.voltage_raw);
-                msg.status_error = s.status.error.bits();
-                msg.status_detail = s.status.detail.bits();
-                msg.checksum_errors = s.frame_errors;
-                msg.timeouts = s.failures;
-                msg.torque_on = s.torque_on;
-                publisher.put_now(msg);
-            }
+        // a servo's status goes out when its condition was read: each message tells what the
+        // servo did at a read after the one before (a stop is read back, not assumed)
+        let read = self.reading.condition_read;
+        if let Some(((publisher, msg), s)) = read.and_then(|k| {
+            let publisher = p.status.get_mut(k)?;
+            Some((
+                (publisher, self.statuses.get_mut(k)?),
+                self.reading.servos.get(k)?,
+            ))
+        }) {
+            msg.temperature_raw = s.temperature_raw;
+            msg.voltage_v = volts_from_raw(s.voltage_raw);
+            msg.status_error = s.status.error.bits();
+            msg.status_detail = s.status.detail.bits();
+            msg.checksum_errors = s.frame_errors;
+            msg.timeouts = s.failures;
+            msg.torque_on = s.torque_on;
+            publisher.put_now(msg);
         }
         if tick.second_completed {
             self.beat.overruns = tick.overruns();

@@ -172,6 +172,22 @@ fn a_fault_set_in_the_bus_url_releases_torque_and_the_bridge_reports_it_and_goes
     assert!(why.contains("servo 2: OVERLOAD: torque released"), "{why}");
     let t = s.client().port().bus().now();
     println!("fault at 0.05 s reported at cycle {k} (bus time now {t:.3} s): {why}");
+    // the round robin of condition reads reads each servo's Torque Control back: servo 2 was
+    // released by its policy, the others braked by the bridge; none has its torque on
+    let every = u64::from(tellegen_servo_bridge::actuators::STATUS_EVERY);
+    for _ in 0..3 * every {
+        s.cycle(Actuation::Safe, 2e-3, &mut r).unwrap();
+    }
+    let read: Vec<_> = r
+        .servos
+        .iter()
+        .map(|v| (v.id, v.torque_control, v.torque_on))
+        .collect();
+    let (free, brake) = (Some(reg::torque::FREE), Some(reg::torque::BRAKE));
+    assert_eq!(
+        read,
+        [(1, brake, false), (2, free, false), (3, brake, false)]
+    );
     let c = s.client_mut();
     assert_eq!(
         c.read(2, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
@@ -242,4 +258,41 @@ fn start_up_brakes_every_servo_with_its_first_request() {
             r.at_s - taken_over
         );
     }
+}
+
+#[test]
+fn a_servo_that_missed_the_torque_on_broadcast_is_turned_on_again_from_its_read_back() {
+    let mut s = start(bus(SimBusConfig::default()), ServoSettings::direct(3)).unwrap();
+    let mut r = Reading::default();
+    s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+    // the broadcast did not reach servo 2 (a corrupted packet): it stays braked
+    s.client_mut()
+        .write(
+            2,
+            Memory::Ram,
+            &reg::TORQUE_CONTROL,
+            u16::from(reg::torque::BRAKE),
+        )
+        .unwrap();
+    let every = u64::from(tellegen_servo_bridge::actuators::STATUS_EVERY);
+    let mut seen = Vec::new();
+    for _ in 0..6 * every {
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        if let Some(k) = r.condition_read {
+            seen.push((r.servos[k].id, r.servos[k].torque_on));
+        }
+    }
+    // read back braked once, then on again after the next broadcast
+    let servo2: Vec<bool> = seen
+        .iter()
+        .filter(|(id, _)| *id == 2)
+        .map(|(_, on)| *on)
+        .collect();
+    assert_eq!(servo2.first(), Some(&false), "{seen:?}");
+    assert_eq!(servo2.last(), Some(&true), "{seen:?}");
+    let c = s.client_mut();
+    assert_eq!(
+        c.read(2, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
+        u16::from(reg::torque::ON)
+    );
 }

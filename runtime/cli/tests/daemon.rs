@@ -506,7 +506,7 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
             vec![
                 "bridge.rate_hz",
                 "500 Hz is more than the bus carries",
-                "at most 106 Hz",
+                "at most 104 Hz",
             ],
         ),
         (
@@ -569,6 +569,11 @@ fn the_e_stop_brakes_the_arm_until_released() {
         engaged.contains("the bridge reports e-stop engaged: test stop"),
         "{engaged}"
     );
+    // and the servos keep it: their Torque Control registers read back
+    assert!(
+        engaged.contains("servo(s) 1, 2, 3 read back torque off (Torque Control)"),
+        "{engaged}"
+    );
     up.wait_for(Duration::from_secs(10), |l| {
         l.contains("actuators to the safe state: e-stop engaged: test stop")
     });
@@ -610,7 +615,8 @@ fn the_e_stop_brakes_the_arm_until_released() {
     );
     let still = estop(&["--reason", "test stop"]);
     assert!(
-        still.contains("the bridge reports e-stop engaged"),
+        still.contains("the bridge reports e-stop engaged")
+            && still.contains("servo(s) 1, 2, 3 read back torque off"),
         "{still}"
     );
     let released = estop(&["--release"]);

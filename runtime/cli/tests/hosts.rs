@@ -36,7 +36,7 @@ fn cell(tag: &str) -> Option<Hosts> {
 /// The bridge's `command_timeout_ms` across hosts on the simulated bus at 666 666 baud and 500 Hz.
 /// With the one-host 3 ms the bridge went to the safe state 90-190 times in a 2 s case study
 /// across these hosts (commands 3-5 ms apart); with 8 ms, 2-35 times. (`configs/cell.toml`, on a
-/// real bus at 115 200 baud and 100 Hz, needs 12 ms: its bus cycle is 9.4 ms.)
+/// real bus at 115 200 baud and 100 Hz, needs 12 ms: its bus cycle is 9.55 ms.)
 const COMMAND_TIMEOUT_MS: f64 = 8.0;
 
 /// How the hosts' links are made.

@@ -45,6 +45,14 @@ fn one_planner_drives_two_arms_and_a_wildcard_monitor_sees_both_without_cross_ta
             ])
         })
         .collect();
+    // the planner once both launchers have set their scopes up: a process that opens its
+    // iceoryx2 node while a launcher removes a dead node's resources in the same scope can hang
+    // (seen 2 in 6 full runs; open in issue 18's note), which this test is not about
+    for up in &mut ups {
+        up.wait_for(Duration::from_secs(30), |l| {
+            l.contains("[up] waiting for the planner of another host")
+        });
+    }
     let planner_listen = format!("tcp/127.0.0.1:{}", free_port());
     let mut planner_args = vec!["planner", "--config", set, "--listen", &planner_listen];
     for ((robot, _), hub) in ARMS.iter().zip(&hubs) {

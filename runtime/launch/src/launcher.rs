@@ -213,12 +213,18 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         for role in Role::ALL {
             alone &= dir.claimed(role.name())?.is_none();
         }
-        shm = Some(if alone {
-            dir.renew_shm_scope()?
-        } else {
-            let joined = dir.shm_scope(true)?;
-            tellegen_transport::remove_stale_resources(Some(&joined))?;
-            joined
+        shm = Some(match alone.then(|| dir.renew_shm_scope()).transpose()? {
+            Some((renewed, true)) => renewed,
+            // a process that started at the same moment holds the scope: joined after all
+            Some((joined, false)) => {
+                tellegen_transport::remove_stale_resources(Some(&joined))?;
+                joined
+            }
+            None => {
+                let joined = dir.shm_scope(true)?;
+                tellegen_transport::remove_stale_resources(Some(&joined))?;
+                joined
+            }
         });
     }
     // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,

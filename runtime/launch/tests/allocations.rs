@@ -11,7 +11,7 @@ use tellegen_alloc_count::{
 };
 use tellegen_launch::SetConfig;
 use tellegen_msgs::{JointState, Task, TaskRequest, TaskState, TaskStatus, TorqueCommand, keys};
-use tellegen_transport::{Local, Node, Source, TransportConfig, free_tcp_endpoint};
+use tellegen_transport::{Local, Node, ShmScope, Source, TransportConfig, free_tcp_endpoint};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -83,9 +83,22 @@ async fn case(local: Local) -> [(u64, Option<String>); 2] {
     let set = SetConfig::sim().unwrap();
     let robot = set.robot.clone();
     let hub = free_tcp_endpoint().unwrap();
+    // shared memory in a scope of the test's own, as a set has: nothing another run left in
+    // iceoryx2's host-wide defaults reaches it
+    let root = std::env::temp_dir().join(format!("tellegen-alloc-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let scope = ShmScope {
+        root: root.clone(),
+        prefix: format!("a{}_", std::process::id()),
+        clean_stale: true,
+        held: None,
+    };
     let peer = |local: Local| {
-        TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub))
-            .with_local(local)
+        let mut t =
+            TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub))
+                .with_local(local);
+        t.shm = Some(scope.clone());
+        t
     };
     let monitor = Node::open(
         &TransportConfig::peer(&hub, &[]),
@@ -190,5 +203,11 @@ async fn case(local: Local) -> [(u64, Option<String>); 2] {
     println!("{}: torque {torque}", local.as_str());
     println!("{}: bridge {bridge}", local.as_str());
     monitor.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&root);
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&scope.prefix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
     counted
 }

@@ -31,7 +31,7 @@ fn the_three_host_cell_is_a_set_of_router_clients_at_a_rate_its_bus_carries() {
     assert_eq!(cell.bridge.command_timeout_ms, 12.0);
     // its bus cycle, which the timeout covers
     let cycle = cell.bridge.bus_cycle(3).unwrap().as_secs_f64();
-    assert!((cycle - 108.0 * 10.0 / 115_200.0).abs() < 1e-9, "{cycle}");
+    assert!((cycle - 110.0 * 10.0 / 115_200.0).abs() < 1e-9, "{cycle}");
 }
 
 #[test]
@@ -62,14 +62,14 @@ fn settings_that_only_make_sense_together_are_refused_by_key() {
             "bridge.rate_hz",
             vec![
                 "500 Hz is more than the bus carries",
-                "9.38 ms",
-                "at most 106 Hz",
+                "9.55 ms",
+                "at most 104 Hz",
             ],
         ),
         (
             "[bridge]\nbus = \"sim://?baud=115200\"\nrate_hz = 100\n",
             "bridge.command_timeout_ms",
-            vec!["3 ms is shorter than one bus cycle", "9.38 ms"],
+            vec!["3 ms is shorter than one bus cycle", "9.55 ms"],
         ),
         (
             "[bridge]\ncommand_timeout_ms = 2\n",

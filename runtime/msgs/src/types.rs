@@ -120,6 +120,8 @@ pub struct ServoStatus {
     pub checksum_errors: u32,
     /// Transactions with this servo that got no valid reply after every retry.
     pub timeouts: u32,
+    /// The servo's torque is on, as read back from its Torque Control register at the last
+    /// status read (not as the bridge commanded it).
     pub torque_on: bool,
 }
 

@@ -33,7 +33,7 @@ pub use config::{
 };
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
 pub use lease::{Grantor, Holder};
-pub use local::{MAX_LOCAL_PAYLOAD, ShmScope, remove_stale_resources};
+pub use local::{MAX_LOCAL_PAYLOAD, ScopeHeld, ShmScope, remove_stale_resources};
 pub use node::{
     LoopPublisher, Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber,
     SubscriberStats, Watchdog,

@@ -62,7 +62,23 @@ pub struct ShmScope {
     /// alone does; the launcher's children do not (the launcher does, before it starts or
     /// restarts one).
     pub clean_stale: bool,
+    /// This process's use of the scope, held while any clone lives: a launcher renews a scope
+    /// only while nobody holds it ([`crate::RunDir::renew_shm_scope`]). `None`: not taken from a
+    /// runtime directory.
+    pub held: Option<ScopeHeld>,
 }
+
+/// A shared lock on a scope's lock file (see [`ShmScope::held`]).
+#[derive(Debug, Clone)]
+pub struct ScopeHeld(pub(crate) std::sync::Arc<std::fs::File>);
+
+impl PartialEq for ScopeHeld {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl Eq for ScopeHeld {}
 
 /// The longest event socket name iceoryx2 makes in its root directory, without the prefix
 /// (`<32-digit id>.event`), and the kernel's limit on a socket path.

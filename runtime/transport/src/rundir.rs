@@ -14,6 +14,7 @@ use std::io::Write as _;
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
+use crate::local::ScopeHeld;
 use crate::{Error, Result, RobotId, ShmScope};
 
 /// The variable that overrides the base of the runtime directories.
@@ -43,6 +44,8 @@ const ENDPOINT_FILE: &str = "endpoint";
 /// The directory of the set's iceoryx2 files, and the file naming its shared-memory prefix.
 const SHM_DIR: &str = "shm";
 const SHM_PREFIX_FILE: &str = "shm-prefix";
+/// Locked shared by every process using the scope, exclusively by a launcher renewing it.
+const SHM_LOCK_FILE: &str = "shm.lock";
 
 impl RunDir {
     /// The runtime directory of `robot`'s set, made if missing.
@@ -149,6 +152,27 @@ impl RunDir {
     /// none is: the first process made alone chooses it, the others join it). `clean_stale`:
     /// this process removes dead processes' leftovers when it opens its node.
     pub fn shm_scope(&self, clean_stale: bool) -> Result<ShmScope> {
+        let lock = self.scope_lock()?;
+        // waits while a launcher renews the scope
+        lock.lock_shared()
+            .map_err(|e| fail(&self.path.join(SHM_LOCK_FILE), format!("cannot lock: {e}")))?;
+        self.scope_held(lock, clean_stale)
+    }
+
+    /// The scope's lock file, open.
+    fn scope_lock(&self) -> Result<std::fs::File> {
+        let path = self.path.join(SHM_LOCK_FILE);
+        std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| fail(&path, format!("cannot open: {e}")))
+    }
+
+    /// The scope, its use held by `lock` (locked shared).
+    fn scope_held(&self, lock: std::fs::File, clean_stale: bool) -> Result<ShmScope> {
         let file = self.path.join(SHM_PREFIX_FILE);
         let prefix = match self.read(SHM_PREFIX_FILE)? {
             Some(p) => p,
@@ -182,14 +206,30 @@ impl RunDir {
             root,
             prefix,
             clean_stale,
+            held: Some(ScopeHeld(std::sync::Arc::new(lock))),
         })
     }
 
     /// A new shared-memory scope for a set that starts now (its launcher, while no process of
     /// the robot runs on this host): everything of the previous scope goes (what killed
     /// processes left, and iceoryx2's management segment, one per prefix), and a new random
-    /// prefix makes names that nobody could make before the set does.
-    pub fn renew_shm_scope(&self) -> Result<ShmScope> {
+    /// prefix makes names that nobody could make before the set does. Only while no process
+    /// holds the scope (one that started at the same moment may already use it): then it is
+    /// joined instead. Whether it was renewed.
+    pub fn renew_shm_scope(&self) -> Result<(ShmScope, bool)> {
+        let lock = self.scope_lock()?;
+        let path = self.path.join(SHM_LOCK_FILE);
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                lock.lock_shared()
+                    .map_err(|e| fail(&path, format!("cannot lock: {e}")))?;
+                return Ok((self.scope_held(lock, true)?, false));
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(fail(&path, format!("cannot lock: {e}")));
+            }
+        }
         if let Some(old) = self.read(SHM_PREFIX_FILE)?
             && valid_prefix(&old)
         {
@@ -203,7 +243,10 @@ impl RunDir {
             }
         }
         self.write(SHM_PREFIX_FILE, Some(&new_prefix()?))?;
-        self.shm_scope(true)
+        // from now on a user like the others (the kernel converts the lock)
+        lock.lock_shared()
+            .map_err(|e| fail(&path, format!("cannot lock: {e}")))?;
+        Ok((self.scope_held(lock, true)?, true))
     }
 
     /// File `name`'s one line; `None` if there is no such file.
@@ -354,8 +397,14 @@ mod tests {
         assert_eq!(dir.shm_scope(true).unwrap().prefix, joined.prefix);
         let old_segment = Path::new(SHM_FS).join(format!("{}test", joined.prefix));
         std::fs::write(&old_segment, b"").unwrap();
-        let renewed = dir.renew_shm_scope().unwrap();
-        assert_ne!(renewed.prefix, joined.prefix);
+        // while a process holds the scope it is joined, not renewed
+        let (kept, renewed) = dir.renew_shm_scope().unwrap();
+        assert!(!renewed && kept.prefix == joined.prefix && old_segment.exists());
+        let prefix = joined.prefix.clone();
+        drop((kept, joined));
+        let (renewed, fresh) = dir.renew_shm_scope().unwrap();
+        assert!(fresh);
+        assert_ne!(renewed.prefix, prefix);
         assert!(
             !old_segment.exists(),
             "the old scope's segments are removed"

@@ -428,6 +428,7 @@ fn scope(name: &str, prefix: &str, clean_stale: bool) -> ShmScope {
         root,
         prefix: prefix.to_owned(),
         clean_stale,
+        held: None,
     }
 }
 
@@ -467,6 +468,7 @@ async fn child_holding_shared_memory() {
         root: root.into(),
         prefix: prefix.into(),
         clean_stale: false,
+        held: None,
     });
     let node = Node::open(
         &config,

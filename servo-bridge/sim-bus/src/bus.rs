@@ -225,7 +225,7 @@ pub const RELEASES_KEPT: usize = 256;
 
 /// Bytes each direction of the wire holds in flight before its queue grows: a host writing more
 /// than this without the bus time passing (many cycles' requests at once) makes it grow once;
-/// the bridge's cycles stay far below (one cycle of 3 servos is 108 bytes, `configs/sim.toml`).
+/// the bridge's cycles stay far below (one cycle of 3 servos is 110 bytes, `configs/sim.toml`).
 const WIRE_ROOM: usize = 4096;
 
 /// The simulated bus.

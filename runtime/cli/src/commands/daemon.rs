@@ -518,9 +518,55 @@ const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
 /// has not sent when it closes).
 const ESTOP_REPEAT: Duration = Duration::from_millis(100);
 
+/// How long `estop` waits for each servo's status after the bridge confirmed the stop: its
+/// round robin reads one servo every 50 cycles (0.3 s per servo with three at 500 Hz, 1.5 s at
+/// the serial cell's 100 Hz).
+const STOP_READ_BACK: Duration = Duration::from_secs(3);
+
+/// The servos of `set`, once each one's status published after the bridge confirmed the stop
+/// shows its torque off, as read back from its Torque Control register (none on the ideal
+/// bus); an error naming a servo that reads its torque on, or that sent no status.
+async fn read_back_stop(node: &Node, set: &SetConfig) -> Result<Vec<u8>> {
+    if set.bridge.bus == tellegen_servo_bridge::Bus::Ideal {
+        return Ok(Vec::new());
+    }
+    let ids: Vec<u8> = set
+        .bridge
+        .joints(set.model.nv())
+        .iter()
+        .map(|j| j.id)
+        .collect();
+    let mut statuses = Vec::with_capacity(ids.len());
+    for id in &ids {
+        statuses.push(
+            node.subscriber(&keys::servo_status(&set.robot, *id))
+                .await?,
+        );
+    }
+    let deadline = tokio::time::Instant::now() + STOP_READ_BACK;
+    for (id, status) in ids.iter().zip(&statuses) {
+        let s = tokio::time::timeout_at(deadline, status.recv())
+            .await
+            .map_err(|_| {
+                anyhow::anyhow!(
+                    "the bridge reports the stop, but servo {id} sent no status within \
+                     {STOP_READ_BACK:?}: its Torque Control was not read back"
+                )
+            })??;
+        if s.torque_on {
+            bail!(
+                "the bridge reports the stop, but servo {id} reads its torque on (Torque \
+                 Control read back): the stop is not in effect there"
+            );
+        }
+    }
+    Ok(ids)
+}
+
 /// Engage (or release) the e-stop: the bridge brakes until it is released. Succeeds only once
-/// the bridge's actuator state shows it, so an e-stop that was refused (the access control) or
-/// lost is an error, not a silent success.
+/// the bridge's actuator state shows it and, engaging, every servo's status reads its torque off
+/// ([`read_back_stop`]), so an e-stop that was refused (the access control), lost, or not kept by
+/// a servo is an error, not a silent success.
 pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
     let (set, transport) = a.conn.remote(set, "cli")?;
     let robot = set.robot.clone();
@@ -553,6 +599,11 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
                 break None;
             }
         };
+        // a stop is what the servos do: read back from their Torque Control registers
+        let read_back = match (&confirmed, a.release) {
+            (Some(_), false) => Some(read_back_stop(&node, &set).await),
+            _ => None,
+        };
         node.close().await?;
         match confirmed {
             Some(s) => {
@@ -561,6 +612,17 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
                 RunDir::of(&robot)?.set_stop((!a.release).then_some(a.reason.as_str()))?;
                 let doing = s.safe.as_deref().unwrap_or("following commands");
                 println!("e-stop {what} ({}): the bridge reports {doing}", a.reason);
+                match read_back {
+                    Some(Ok(ids)) if ids.is_empty() => {
+                        println!("the ideal bus has no servos to read the stop back from")
+                    }
+                    Some(Ok(ids)) => println!(
+                        "servo(s) {} read back torque off (Torque Control)",
+                        ids.iter().map(u8::to_string).collect::<Vec<_>>().join(", ")
+                    ),
+                    Some(Err(e)) => return Err(e),
+                    None => {}
+                }
                 Ok(())
             }
             None => bail!(
