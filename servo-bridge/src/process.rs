@@ -588,14 +588,13 @@ impl BridgeLoop {
         let p = &mut self.ports;
         // a servo's status goes out when its condition was read: each message tells what the
         // servo did at a read after the one before (a stop is read back, not assumed)
-        let read = self.reading.condition_read;
-        if let Some(((publisher, msg), s)) = read.and_then(|k| {
-            let publisher = p.status.get_mut(k)?;
-            Some((
-                (publisher, self.statuses.get_mut(k)?),
-                self.reading.servos.get(k)?,
-            ))
-        }) {
+        if let Some(k) = self.reading.condition_read
+            && let (Some(publisher), Some(msg), Some(s)) = (
+                p.status.get_mut(k),
+                self.statuses.get_mut(k),
+                self.reading.servos.get(k),
+            )
+        {
             msg.temperature_raw = s.temperature_raw;
             msg.voltage_v = volts_from_raw(s.voltage_raw);
             msg.status_error = s.status.error.bits();
@@ -625,8 +624,6 @@ impl Cycle for BridgeLoop {
         self.inputs
             .take(&self.ports, &self.model, self.mode, now, published);
         self.stats.rejected = self.inputs.rejected;
-        self.stats.foreign = self.inputs.foreign.count();
-        self.stats.late = self.inputs.late.count();
         let deadline = self.inputs.arrived.map(|t| t + self.timeout);
         let stale_since = deadline.filter(|d| now > *d);
         let refused = std::mem::take(&mut self.inputs.refused_now);
@@ -656,20 +653,18 @@ impl Cycle for BridgeLoop {
         }
         self.publish_actuator_state(now, changed)?;
         let i = &self.inputs;
-        if let (None, Some(_), Mode::Torque) = (self.safe, i.arrived, self.mode) {
-            self.applied.copy_from_slice(&i.values);
-            if self.envelope.saturate(&mut self.applied, &self.reading.qd) {
-                self.saturated.note(None);
-            }
-            self.saturated.report(
-                now,
-                "saturated at the drives' torque-speed limits",
-                "command(s)",
-            );
-            self.stats.saturated = self.saturated.count();
-        }
         let actuation = match (self.safe, i.arrived, self.mode) {
-            (None, Some(_), Mode::Torque) => Actuation::Torque(&self.applied),
+            (None, Some(_), Mode::Torque) => {
+                self.applied.copy_from_slice(&i.values);
+                let saturated = self.envelope.saturate(&mut self.applied, &self.reading.qd);
+                self.saturated.observe(
+                    saturated,
+                    now,
+                    "saturated at the drives' torque-speed limits",
+                    "command(s)",
+                );
+                Actuation::Torque(&self.applied)
+            }
             (None, Some(_), Mode::Position) => Actuation::Position {
                 q: &i.values,
                 qd: &i.rates,
@@ -716,6 +711,9 @@ impl Cycle for BridgeLoop {
     /// The actuators go with the loop: their `Drop` leaves them in the safe state.
     fn finish(self, timing: &LoopTiming) -> BridgeStats {
         BridgeStats {
+            foreign: self.inputs.foreign.count(),
+            late: self.inputs.late.count(),
+            saturated: self.saturated.count(),
             timing: *timing,
             ..self.stats
         }

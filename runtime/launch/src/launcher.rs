@@ -200,32 +200,29 @@ fn spawn(
 /// Run the set until `shutdown` (or, with `once`, until the task ends).
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
-    // one process per role and robot on a host: refused here, naming the running one, rather
-    // than by each child as it starts
-    // the set's shared memory: a new scope when no process of the robot runs here, else the
-    // running ones' (`up --only` beside processes started alone); the launcher is its cleaner
     let mut shm = None;
     if let Some(dir) = &launch.run_dir {
+        // one process per role and robot on a host: refused here, naming the running one,
+        // rather than by each child as it starts
         for role in &launch.roles {
             dir.claim(role.name())?;
         }
+        // the set's shared memory: a new scope when no process of the robot runs here, else the
+        // running ones' (`up --only` beside processes started alone, or one that started at the
+        // same moment and holds it already); the launcher is its cleaner
         let mut alone = true;
         for role in Role::ALL {
             alone &= dir.claimed(role.name())?.is_none();
         }
-        shm = Some(match alone.then(|| dir.renew_shm_scope()).transpose()? {
-            Some((renewed, true)) => renewed,
-            // a process that started at the same moment holds the scope: joined after all
-            Some((joined, false)) => {
-                tellegen_transport::remove_stale_resources(Some(&joined))?;
-                joined
-            }
-            None => {
-                let joined = dir.shm_scope(true)?;
-                tellegen_transport::remove_stale_resources(Some(&joined))?;
-                joined
-            }
-        });
+        let (scope, renewed) = if alone {
+            dir.renew_shm_scope()?
+        } else {
+            (dir.shm_scope(true)?, false)
+        };
+        if !renewed {
+            tellegen_transport::remove_stale_resources(Some(&scope))?;
+        }
+        shm = Some(scope);
     }
     // peers: the children connect to the launcher's session, the set's `zenoh.listen` if given,
     // else a free loopback port (quic when the set's links are secured); clients: to the set's routers

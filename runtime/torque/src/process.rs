@@ -392,15 +392,12 @@ impl Cycle for TorqueLoop {
                 saturated = true;
             }
         }
-        if saturated {
-            self.saturated.note(None);
-        }
-        self.saturated.report(
+        self.saturated.observe(
+            saturated,
             start,
             "saturated at the joints' effort limits",
             "command(s)",
         );
-        self.stats.saturated = self.saturated.count();
         self.command.mode = mode;
         self.command.state_seq = s.header.seq;
         self.command.lease = lease;
@@ -416,6 +413,7 @@ impl Cycle for TorqueLoop {
 
     fn finish(self, timing: &LoopTiming) -> LoopStats {
         LoopStats {
+            saturated: self.saturated.count(),
             timing: *timing,
             ..self.stats
         }

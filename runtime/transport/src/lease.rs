@@ -177,7 +177,7 @@ pub struct Holder {
     token: Arc<AtomicU64>,
     /// The holder that keeps the lease, once this one gives up.
     refused: watch::Receiver<Option<String>>,
-    key: String,
+    key: Key<LeaseRequest>,
     task: JoinHandle<()>,
 }
 
@@ -192,8 +192,7 @@ impl Holder {
         let shared = token.clone();
         let stamp = node.stamp();
         let session = node.session().clone();
-        let name = key.as_str().to_owned();
-        let key = key.clone();
+        let lease = key.clone();
         let task = tokio::spawn(async move {
             let mut held: Option<(u64, Instant)> = None;
             let mut refused_since: Option<Instant> = None;
@@ -206,11 +205,12 @@ impl Holder {
                     header: stamp.header(seq),
                     token: held.map_or(0, |(t, _)| t),
                 };
-                match request::<LeaseRequest, LeaseReply>(&session, &key, &req, Grantor::TERM).await
+                match request::<LeaseRequest, LeaseReply>(&session, &lease, &req, Grantor::TERM)
+                    .await
                 {
                     Ok(reply) if reply.token != 0 => {
                         if held.map(|(t, _)| t) != Some(reply.token) {
-                            tracing::info!(%key, "lease granted: commanding");
+                            tracing::info!(key = %lease, "lease granted: commanding");
                         }
                         held = Some((reply.token, sent));
                         refused_since = None;
@@ -230,7 +230,7 @@ impl Holder {
                     }
                     Err(e) => {
                         if !silent {
-                            tracing::warn!(%key, "no answer to the lease request ({e}): commanding nothing until one comes");
+                            tracing::warn!(key = %lease, "no answer to the lease request ({e}): commanding nothing until one comes");
                             silent = true;
                         }
                     }
@@ -248,7 +248,7 @@ impl Holder {
         Holder {
             token,
             refused,
-            key: name,
+            key: key.clone(),
             task,
         }
     }
@@ -262,7 +262,7 @@ impl Holder {
     /// the module).
     pub fn refused(&self) -> impl std::future::Future<Output = Error> + Send + 'static {
         let mut rx = self.refused.clone();
-        let key = self.key.clone();
+        let key = self.key.as_str().to_owned();
         async move {
             loop {
                 if let Some(holder) = rx.borrow_and_update().clone() {

@@ -69,14 +69,7 @@ impl RunDir {
     /// Claim the robot for `role` (`bridge`, `torque`, `planner`) on this host; refused, naming
     /// the holder, while another process holds it.
     pub fn claim(&self, role: &str) -> Result<Claim> {
-        let path = self.path.join(format!("{role}.lock"));
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|e| fail(&path, format!("cannot open: {e}")))?;
+        let (mut file, path) = self.lock_file(&format!("{role}.lock"))?;
         match file.try_lock() {
             Ok(()) => {
                 let mine = file
@@ -152,27 +145,29 @@ impl RunDir {
     /// none is: the first process made alone chooses it, the others join it). `clean_stale`:
     /// this process removes dead processes' leftovers when it opens its node.
     pub fn shm_scope(&self, clean_stale: bool) -> Result<ShmScope> {
-        let lock = self.scope_lock()?;
-        // waits while a launcher renews the scope
-        lock.lock_shared()
-            .map_err(|e| fail(&self.path.join(SHM_LOCK_FILE), format!("cannot lock: {e}")))?;
+        let (lock, _) = self.lock_file(SHM_LOCK_FILE)?;
         self.scope_held(lock, clean_stale)
     }
 
-    /// The scope's lock file, open.
-    fn scope_lock(&self) -> Result<std::fs::File> {
-        let path = self.path.join(SHM_LOCK_FILE);
-        std::fs::OpenOptions::new()
+    /// Lock file `name` of the directory, open (made if missing), and its path.
+    fn lock_file(&self, name: &str) -> Result<(std::fs::File, PathBuf)> {
+        let path = self.path.join(name);
+        let file = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
             .open(&path)
-            .map_err(|e| fail(&path, format!("cannot open: {e}")))
+            .map_err(|e| fail(&path, format!("cannot open: {e}")))?;
+        Ok((file, path))
     }
 
-    /// The scope, its use held by `lock` (locked shared).
+    /// The scope, its use held by `lock` (the scope's lock file), which it locks shared: it
+    /// waits while a launcher renews the scope, and a renewing launcher's exclusive lock becomes
+    /// a user's like the others' (the kernel converts it).
     fn scope_held(&self, lock: std::fs::File, clean_stale: bool) -> Result<ShmScope> {
+        lock.lock_shared()
+            .map_err(|e| fail(&self.path.join(SHM_LOCK_FILE), format!("cannot lock: {e}")))?;
         let file = self.path.join(SHM_PREFIX_FILE);
         let prefix = match self.read(SHM_PREFIX_FILE)? {
             Some(p) => p,
@@ -217,13 +212,10 @@ impl RunDir {
     /// holds the scope (one that started at the same moment may already use it): then it is
     /// joined instead. Whether it was renewed.
     pub fn renew_shm_scope(&self) -> Result<(ShmScope, bool)> {
-        let lock = self.scope_lock()?;
-        let path = self.path.join(SHM_LOCK_FILE);
+        let (lock, path) = self.lock_file(SHM_LOCK_FILE)?;
         match lock.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
-                lock.lock_shared()
-                    .map_err(|e| fail(&path, format!("cannot lock: {e}")))?;
                 return Ok((self.scope_held(lock, true)?, false));
             }
             Err(std::fs::TryLockError::Error(e)) => {
@@ -243,9 +235,6 @@ impl RunDir {
             }
         }
         self.write(SHM_PREFIX_FILE, Some(&new_prefix()?))?;
-        // from now on a user like the others (the kernel converts the lock)
-        lock.lock_shared()
-            .map_err(|e| fail(&path, format!("cannot lock: {e}")))?;
         Ok((self.scope_held(lock, true)?, true))
     }
 

@@ -27,6 +27,15 @@ impl Tally {
         self.from = header.map(|h| (h.source, h.instance));
     }
 
+    /// One more if `happened` (from the loop itself), and the line if one is due at `now`: for
+    /// what a loop checks once a cycle.
+    pub fn observe(&mut self, happened: bool, now: Instant, what: &str, things: &str) {
+        if happened {
+            self.note(None);
+        }
+        self.report(now, what, things);
+    }
+
     /// How many in all.
     pub fn count(&self) -> u64 {
         self.count
