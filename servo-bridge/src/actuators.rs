@@ -15,6 +15,7 @@ use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError}
 use tellegen_drive::{ArmSim, JointServo, Motor};
 use tellegen_port::{BusError, Client, Port};
 
+use crate::firmware::{ServoEnvelope, gravity_free};
 use crate::{BridgeSettings, Error, Result};
 
 /// What to do this cycle.
@@ -287,6 +288,8 @@ pub struct ServoSettings {
     /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
     /// counts as lost.
     pub lost_after: u32,
+    pub servo_margin: f64,
+    pub release_at_position_limit: Option<Vec<bool>>,
 }
 
 /// [`ServoSettings::status_every`] of the bridge.
@@ -307,6 +310,8 @@ impl ServoSettings {
             position_gain_scale: settings.position_gain_scale,
             status_every: STATUS_EVERY,
             lost_after: LOST_AFTER,
+            servo_margin: settings.servo_margin,
+            release_at_position_limit: settings.release_at_position_limit.clone(),
         }
     }
 
@@ -356,8 +361,9 @@ pub struct Servos<P: Port> {
     servos: Vec<ServoReading>,
     /// Consecutive failed position reads per servo.
     misses: Vec<u32>,
-    /// Each servo's Torque Policy (RAM 3): the errors that release its torque.
-    torque_policy: Vec<u8>,
+    /// What each servo was set to keep and read back ([`crate::firmware`]): its Torque Policy
+    /// (the errors that release its torque) and Max PWM among it.
+    firmware: Vec<ServoEnvelope>,
     torque_on: bool,
     cycles: u64,
     since_read: Vec<f64>,
@@ -376,8 +382,9 @@ impl<P: Port> Servos<P> {
     /// Take over the bus: first put every servo on it in the safe state with one broadcast (it
     /// reaches servos that are not mapped or do not answer too, and a servo left running by a
     /// bridge that died stops before anything else is asked), then check every servo (model
-    /// number, ACK policy, status, that the joint limits lie within its position limits), clear
-    /// errors only if told, and leave them in the safe state.
+    /// number, ACK policy, status), clear errors only if told, set it to keep its envelope
+    /// ([`crate::firmware`]: position limits, Max PWM, torque policy, each read back), and leave
+    /// them in the safe state.
     pub fn start(client: Client<P>, settings: ServoSettings, model: Model) -> Result<Servos<P>> {
         let n = model.nv();
         let mut s = Servos {
@@ -391,13 +398,17 @@ impl<P: Port> Servos<P> {
             servos: Vec::new(),
             misses: vec![0; settings.joints.len()],
             since_read: vec![0.0; settings.joints.len()],
-            torque_policy: Vec::new(),
+            firmware: Vec::new(),
             client,
             settings,
             torque_on: false,
             cycles: 0,
         };
         s.broadcast_torque(s.settings.safe_state.torque_control())?;
+        let release = match &s.settings.release_at_position_limit {
+            Some(r) => r.clone(),
+            None => gravity_free(&s.model)?,
+        };
         for j in s.settings.joints.clone() {
             let id = j.id;
             let (model, _) = s.patiently(|c| c.read(id, Memory::Eep, &reg::MODEL_NO1))?;
@@ -413,8 +424,6 @@ impl<P: Port> Servos<P> {
                     s.client.config().ack_policy
                 )));
             }
-            let (policy, _) = s.patiently(|c| c.read(id, Memory::Ram, &reg::TORQUE_POLICY))?;
-            s.torque_policy.push(policy as u8);
             let mut status = s.patiently(|c| c.stat(id))?;
             // a packet defect is the bus's, not the servo's: cleared; any other standing error
             // only when told
@@ -429,28 +438,9 @@ impl<P: Port> Servos<P> {
                 s.patiently(|c| c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0))?;
                 status = s.patiently(|c| c.stat(id))?;
             }
-            let (lo, _) = s.patiently(|c| c.read(id, Memory::Ram, &reg::MIN_POSITION))?;
-            let (hi, _) = s.patiently(|c| c.read(id, Memory::Ram, &reg::MAX_POSITION))?;
-            if let Some(joint) = s
-                .model
-                .joints
-                .get(s.trackers.len())
-                .filter(|jt| jt.limits.lower.is_finite() && jt.limits.upper.is_finite())
-            {
-                let (a, b) = (
-                    j.servo_angle(joint.limits.lower),
-                    j.servo_angle(joint.limits.upper),
-                );
-                let (a, b) = (a.min(b), a.max(b));
-                if a < rad_from_counts(lo) || b > rad_from_counts(hi) {
-                    return Err(Error::Servo(format!(
-                        "servo {id}: joint {} limits {:.3}..={:.3} rad reach beyond the servo's position limits {lo}..={hi} counts",
-                        s.trackers.len(),
-                        joint.limits.lower,
-                        joint.limits.upper
-                    )));
-                }
-            }
+            let k = s.trackers.len();
+            let firmware = s.keep(k, &j, release[k])?;
+            s.firmware.push(firmware);
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
             let q = j.joint_angle(rad_from_counts(counts));
@@ -474,17 +464,66 @@ impl<P: Port> Servos<P> {
 
     /// A start-up transaction, retried while it gets no reply (up to [`START_ATTEMPTS`] times
     /// the client's own attempts): taking over a noisy bus must not fail on one lost reply.
+    /// Between two rounds the bridge stays off the bus for the servos' Packet Garbage Check
+    /// Period: a request whose size byte the bus corrupted leaves a servo awaiting bytes that
+    /// never come, deaf to every request until it drops them.
     fn patiently<T>(
         &mut self,
         mut f: impl FnMut(&mut Client<P>) -> std::result::Result<T, BusError>,
     ) -> Result<T> {
+        let garbage_check =
+            Duration::from_secs_f64(f64::from(reg::PACKET_GARBAGE_CHECK_PERIOD.default) * TICK_S);
         let mut tries = 1;
         loop {
             match f(&mut self.client) {
-                Err(BusError::NoReply { .. }) if tries < START_ATTEMPTS => tries += 1,
+                Err(BusError::NoReply { .. }) if tries < START_ATTEMPTS => {
+                    tries += 1;
+                    self.client.settle(garbage_check)?;
+                }
                 r => return Ok(r?),
             }
         }
+    }
+
+    /// Set servo `j` of joint `k` to keep its envelope ([`crate::firmware`]): Min / Max
+    /// Position, Max PWM and Torque Policy written into RAM, each read back.
+    fn keep(&mut self, k: usize, j: &JointServo, release_at_limit: bool) -> Result<ServoEnvelope> {
+        let id = j.id;
+        let (policy, _) = self.patiently(|c| c.read(id, Memory::Ram, &reg::TORQUE_POLICY))?;
+        let joint = self.model.joints[k].clone();
+        let e = ServoEnvelope::new(
+            &joint,
+            j,
+            &self.settings.motor,
+            self.settings.servo_margin,
+            policy as u8,
+            release_at_limit,
+        )
+        .map_err(|m| Error::Servo(format!("servo {id}: joint {k} {m}")))?;
+        for (r, value) in [
+            (&reg::MIN_POSITION, e.min_position),
+            (&reg::MAX_POSITION, e.max_position),
+            (&reg::MAX_PWM, e.max_pwm),
+            (&reg::TORQUE_POLICY, u16::from(e.torque_policy)),
+        ] {
+            // the write is not acknowledged: one the bus corrupted is written again
+            let mut tries = 1;
+            loop {
+                self.client.write(id, Memory::Ram, r, value)?;
+                let (read, _) = self.patiently(|c| c.read(id, Memory::Ram, r))?;
+                if read == value {
+                    break;
+                }
+                if tries == START_ATTEMPTS {
+                    return Err(Error::Servo(format!(
+                        "servo {id}: {} reads {read} after the bridge wrote {value} {tries} times",
+                        r.name
+                    )));
+                }
+                tries += 1;
+            }
+        }
+        Ok(e)
     }
 
     pub fn client(&self) -> &Client<P> {
@@ -566,7 +605,7 @@ impl<P: Port> Servos<P> {
                         }
                     }
                     self.servos[k].status = status;
-                    let released = status.error.bits() & self.torque_policy[k];
+                    let released = status.error.bits() & self.firmware[k].torque_policy;
                     if released != 0 && fault.is_none() {
                         fault = Some(Fault::Released {
                             id: j.id,
@@ -612,7 +651,7 @@ impl<P: Port> Servos<P> {
                 // torque on is one broadcast, unacknowledged: one the bus corrupted left this
                 // servo braked under its commands, so it is sent again (unless the servo's own
                 // torque policy released it: a fault, handled as one)
-                let released = ack.status.error.bits() & self.torque_policy[k] != 0;
+                let released = ack.status.error.bits() & self.firmware[k].torque_policy != 0;
                 if self.torque_on && *tc != reg::torque::ON && !released {
                     tracing::warn!(
                         id,
@@ -665,7 +704,6 @@ impl<P: Port> Servos<P> {
             self.broadcast_torque(reg::torque::ON)?;
             self.torque_on = true;
         }
-        let max_pwm = tellegen_herkulex::units::MAX_PWM;
         let mut jogs = Jogs::new();
         let mut playtime = 0;
         for (k, j) in self.settings.joints.iter().enumerate() {
@@ -673,6 +711,7 @@ impl<P: Port> Servos<P> {
                 Target::Torque(tau) => {
                     let omega = j.servo_speed(self.trackers[k].qd);
                     let motor = self.settings.motor;
+                    let max_pwm = self.firmware[k].max_pwm;
                     let pwm = motor.pwm_for(j.servo_torque(tau[k]), omega, max_pwm);
                     self.applied[k] = j.joint_torque(motor.torque(duty_from_pwm(pwm), omega));
                     Jog::pwm(j.id, pwm, Set::BLUE)?

@@ -22,6 +22,9 @@
 
 use tellegen_drive::{JointServo, Motor};
 use tellegen_dynamics::{Data, Model, mass_matrix};
+use tellegen_herkulex::units::MAX_PWM;
+
+use crate::firmware::max_pwm;
 
 /// Per joint, the range of positions and the largest speed the bridge accepts as measured, and
 /// what it needs to tell where a braked joint comes to rest.
@@ -36,6 +39,9 @@ pub struct Envelope {
     damping: Option<Vec<f64>>,
     /// How each joint is driven, for the torque it can be given.
     joints: Vec<JointServo>,
+    /// The largest duty each joint's drive is given: its servo's Max PWM over 1023
+    /// ([`crate::firmware::max_pwm`]).
+    max_duty: Vec<f64>,
     motor: Motor,
     model: Model,
     data: Data,
@@ -111,10 +117,17 @@ impl Envelope {
             .iter()
             .map(|s| motor.no_load_speed / s.gear.abs() + speed_margin)
             .collect();
+        let max_duty = model
+            .joints
+            .iter()
+            .zip(joints)
+            .map(|(j, s)| f64::from(max_pwm(j, s, &motor)) / f64::from(MAX_PWM))
+            .collect();
         Envelope {
             range,
             speed,
             damping,
+            max_duty,
             joints: joints.to_vec(),
             motor,
             data: Data::new(model),
@@ -123,16 +136,16 @@ impl Envelope {
     }
 
     /// Saturate the joint torques `tau` to what the drives can give at the joint speeds `qd`
-    /// (the torque-speed line at full duty, either sense); whether any was beyond it. A joint
-    /// whose speed is not finite is left as it is: its reading breaches the envelope.
+    /// (the torque-speed line at the servo's Max PWM, either sense); whether any was beyond it.
+    /// A joint whose speed is not finite is left as it is: its reading breaches the envelope.
     pub fn saturate(&self, tau: &mut [f64], qd: &[f64]) -> bool {
         let mut saturated = false;
-        for ((t, v), s) in tau.iter_mut().zip(qd).zip(&self.joints) {
+        for (((t, v), s), duty) in tau.iter_mut().zip(qd).zip(&self.joints).zip(&self.max_duty) {
             let omega = s.servo_speed(*v);
             if !omega.is_finite() {
                 continue;
             }
-            let (lo, hi) = self.motor.torque_range(omega, 1.0);
+            let (lo, hi) = self.motor.torque_range(omega, *duty);
             let at_servo = s.servo_torque(*t);
             if !(lo..=hi).contains(&at_servo) {
                 *t = s.joint_torque(at_servo.clamp(lo, hi));
@@ -252,7 +265,9 @@ mod tests {
 
     #[test]
     fn torques_beyond_the_drive_are_saturated_along_its_torque_speed_line() {
-        let model = paper();
+        let mut model = paper();
+        // joint 2 without an effort limit: its drive's full duty
+        model.joints[2].limits.effort = None;
         let motor = Motor::DRS_0101;
         let w0 = motor.no_load_speed;
         let mut joints: Vec<_> = (1..=3).map(JointServo::direct).collect();
@@ -275,5 +290,14 @@ mod tests {
         // a speed that is not finite leaves the torque to the envelope's check
         let mut tau = [5.0, 0.0, 0.0];
         assert!(!e.saturate(&mut tau, &[f64::NAN, 0.0, 0.0]));
+        // with its effort limit (the stall torque) the geared joint's servo is capped at half
+        // duty (Max PWM 512): the limit at rest, the line through it moving
+        let e = Envelope::new(&paper(), &joints, motor, None, 0.1, 1.0);
+        let mut tau = [0.0, 0.0, 5.0];
+        assert!(e.saturate(&mut tau, &[0.0; 3]));
+        assert!(
+            (tau[2] - 2.0 * 1.18 * 512.0 / 1023.0).abs() < 1e-12,
+            "{tau:?}"
+        );
     }
 }

@@ -11,6 +11,7 @@
 pub mod actuators;
 pub mod bus;
 pub mod envelope;
+pub mod firmware;
 mod process;
 mod settings;
 

@@ -56,6 +56,13 @@ pub struct BridgeSettings {
     /// How far a measured joint may be outside its limits before every servo is braked
     /// ([`crate::envelope`]) [rad or m].
     pub position_margin: f64,
+    /// How far beyond its limits a joint's servo itself flags a position-limit error: its Min /
+    /// Max Position registers, written at start ([`crate::firmware`]) [rad or m at the joint].
+    /// At least `position_margin`, so that the bridge brakes first while it lives.
+    pub servo_margin: f64,
+    /// Per joint, whether its servo's torque policy releases the drive on a position-limit
+    /// error; without it, for the joints gravity does no work on ([`crate::firmware`]).
+    pub release_at_position_limit: Option<Vec<bool>>,
     /// How much faster than its drive's no-load speed a measured joint may move before every
     /// servo is braked [rad/s or m/s].
     pub speed_margin: f64,
@@ -85,6 +92,8 @@ impl Default for BridgeSettings {
             velocity_filter: 0.9,
             position_gain_scale: 16.0,
             position_margin: 0.1,
+            servo_margin: 0.2,
+            release_at_position_limit: None,
             speed_margin: 1.0,
             servo: None,
             q0: None,
@@ -133,6 +142,20 @@ impl BridgeSettings {
         in_range("bridge.velocity_filter", self.velocity_filter, 0.0, 0.999)?;
         in_range("bridge.position_margin", self.position_margin, 0.0, 1.0)?;
         in_range("bridge.speed_margin", self.speed_margin, 0.0, 100.0)?;
+        in_range(
+            "bridge.servo_margin",
+            self.servo_margin,
+            self.position_margin,
+            1.0,
+        )?;
+        if let Some(r) = &self.release_at_position_limit
+            && r.len() != n
+        {
+            return Err(Invalid::new(
+                "bridge.release_at_position_limit",
+                format!("{} values for the model's {n} joints", r.len()),
+            ));
+        }
         in_range(
             "bridge.position_gain_scale",
             self.position_gain_scale,

@@ -98,7 +98,7 @@ fn start_up_refuses_joint_limits_beyond_the_servo_range_and_a_wrong_ack_policy()
     .unwrap_err();
     assert!(
         e.to_string()
-            .contains("reach beyond the servo's position limits 21..=1002"),
+            .contains("servo 1: joint 0 limits -1.571..=1.571 reach -42..=1066 counts, beyond the servo's position range 21..=1002"),
         "{e}"
     );
     let mut c = Client::new(
@@ -112,9 +112,10 @@ fn start_up_refuses_joint_limits_beyond_the_servo_range_and_a_wrong_ack_policy()
 
 #[test]
 fn per_servo_frame_errors_and_failures_are_counted_in_the_readings() {
-    // 2 % of the bytes corrupted fails 4 in 10 attempts, and the losses come in runs (a
-    // corrupted reply leaves garbage the next one has to resynchronise past): with seed 7 the
-    // start-up lost 15 replies of servo 1 in a row, seed 8 takes it over
+    // 2 % of the bytes corrupted fails 4 in 10 attempts, and the losses come in runs: a request
+    // whose size byte was corrupted leaves a servo deaf until its Packet Garbage Check Period
+    // (202 ms) drops it, so the start-up waits that out between its rounds (before, it failed
+    // with 15 lost replies in a row on 4 of the seeds 7..=13)
     let b = bus(SimBusConfig {
         corrupt: 0.02,
         seed: 8,
@@ -295,4 +296,110 @@ fn a_servo_that_missed_the_torque_on_broadcast_is_turned_on_again_from_its_read_
         c.read(2, Memory::Ram, &reg::TORQUE_CONTROL).unwrap().0,
         u16::from(reg::torque::ON)
     );
+}
+
+/// Servo `id`'s RAM register `r`, read through the bridge's client.
+fn ram(s: &mut Servos<SimPort>, id: u8, r: &reg::Register) -> u16 {
+    s.client_mut().read(id, Memory::Ram, r).unwrap().0
+}
+
+#[test]
+fn start_up_sets_every_servo_to_keep_its_envelope_and_reads_it_back() {
+    let model = paper_arm();
+    let mut s = start(bus(SimBusConfig::default()), ServoSettings::direct(3)).unwrap();
+    let counts = |q: f64| (q / tellegen_herkulex::units::RAD_PER_COUNT + 512.0).round() as u16;
+    for (k, j) in model.joints.iter().enumerate() {
+        let id = k as u8 + 1;
+        // the joint limits widened by bridge.servo_margin (0.2 rad)
+        assert_eq!(
+            (
+                ram(&mut s, id, &reg::MIN_POSITION),
+                ram(&mut s, id, &reg::MAX_POSITION)
+            ),
+            (counts(j.limits.lower - 0.2), counts(j.limits.upper + 0.2))
+        );
+        // the paper arm's effort limit is the stall torque: full duty
+        assert_eq!(ram(&mut s, id, &reg::MAX_PWM), 1023);
+        // every joint of the paper arm turns about the vertical: a drive beyond its position
+        // limits is freed (POSITION_LIMIT added to the factory 0x35)
+        assert_eq!(ram(&mut s, id, &reg::TORQUE_POLICY), 0x37);
+    }
+    // a joint that would fall keeps its drive; an effort limit below the stall torque caps the
+    // duty
+    let mut half = paper_arm();
+    half.joints[1].limits.effort = Some(0.59);
+    let client = Client::new(
+        SimPort::new(bus(SimBusConfig::default()), Pacing::Lockstep),
+        ClientConfig::default(),
+    );
+    let settings = ServoSettings {
+        release_at_position_limit: Some(vec![true, false, true]),
+        ..ServoSettings::direct(3)
+    };
+    let mut s = Servos::start(client, settings, half).unwrap();
+    assert_eq!(ram(&mut s, 2, &reg::TORQUE_POLICY), 0x35);
+    assert_eq!(ram(&mut s, 2, &reg::MAX_PWM), 512);
+}
+
+/// Drive at rest, then servo 1's drive sticks at full duty and the bridge stops transacting (it
+/// is gone: no brake, no reads) for 1.5 s of bus time. Returns joint 0's position and speed
+/// when it crossed its servo's Max Position and at the end, and servo 1's Torque Control then.
+fn runaway_with_the_bridge_gone(release: bool) -> ((f64, f64), (f64, f64), u16) {
+    let settings = ServoSettings {
+        release_at_position_limit: Some(vec![release; 3]),
+        ..ServoSettings::direct(3)
+    };
+    let mut s = start(bus(SimBusConfig::default()), settings).unwrap();
+    let mut r = Reading::default();
+    for _ in 0..50 {
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+    }
+    let max = ram(&mut s, 1, &reg::MAX_POSITION);
+    let max_q = tellegen_herkulex::units::rad_from_counts(max);
+    let port = s.client_mut().port_mut();
+    port.bus_mut().servo_mut(1).unwrap().inject(Fault::Runaway);
+    let mut crossed = None;
+    let t0 = port.now();
+    while port.now() < t0 + 1.5 {
+        let t = port.now() + 1e-3;
+        port.idle_until(t).unwrap();
+        let arm = port.bus().arm();
+        let (q, qd) = (arm.q()[0], arm.qd()[0]);
+        if crossed.is_none() && q > max_q {
+            crossed = Some((q, qd));
+        }
+    }
+    let arm = port.bus().arm();
+    let end = (arm.q()[0], arm.qd()[0]);
+    let torque = port
+        .bus()
+        .servos()
+        .iter()
+        .find(|v| v.id() == 1)
+        .unwrap()
+        .ram_value(&reg::TORQUE_CONTROL);
+    (
+        crossed.expect("the runaway never reached Max Position"),
+        end,
+        torque,
+    )
+}
+
+#[test]
+fn with_the_bridge_gone_a_runaway_drive_is_freed_at_its_servos_own_position_limit() {
+    // the policy the bridge wrote: the servo frees its drive as it crosses Max Position, so
+    // the joint goes on no faster than it crossed (the simulated gear has no friction: it
+    // coasts, where a real gearbox would stop it)
+    let (crossed, end, torque) = runaway_with_the_bridge_gone(true);
+    println!("released: crossed Max Position at {crossed:?}, ended at {end:?}");
+    assert_eq!(torque, u16::from(reg::torque::FREE));
+    assert!(
+        end.1 <= crossed.1 + 0.05,
+        "driven on: {crossed:?} -> {end:?}"
+    );
+    // without it the drive pushes on to the end of its travel at full speed
+    let (crossed, end, torque) = runaway_with_the_bridge_gone(false);
+    println!("kept: crossed Max Position at {crossed:?}, ended at {end:?}");
+    assert_eq!(torque, u16::from(reg::torque::ON));
+    assert!(end.0 > crossed.0 + 1.0, "{crossed:?} -> {end:?}");
 }

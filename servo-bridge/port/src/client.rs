@@ -256,6 +256,24 @@ impl<P: Port> Client<P> {
         Ok(self.tx_done)
     }
 
+    /// Stay off the bus for `d` (port clock), dropping what arrives (counted as stale): long
+    /// enough, and a servo whose decoder a corrupted size byte left waiting for the rest of a
+    /// packet that never comes drops it (the servo's Packet Garbage Check Period).
+    pub fn settle(&mut self, d: Duration) -> Result<(), BusError> {
+        let until = self.port.now() + d.as_secs_f64();
+        loop {
+            let left = until - self.port.now();
+            if left < 1e-6 {
+                return self.discard_input();
+            }
+            self.buf.clear();
+            let n = self
+                .port
+                .read(&mut self.buf, Duration::from_secs_f64(left))?;
+            self.stats.stale_bytes += n as u64;
+        }
+    }
+
     /// Drop what was received and not yet taken (decoded or not), counted as stale.
     fn discard_input(&mut self) -> Result<(), BusError> {
         let n = self.decoder.discard() + self.port.clear_input()?;
