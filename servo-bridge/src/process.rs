@@ -30,14 +30,14 @@ use tellegen_sim_bus::{Pacing, SimPort};
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
-    Cycle, Grantor, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir, Stamp,
-    Subscriber, Tally, Tick, TransportConfig, Wake,
+    ClaimWatch, Cycle, Grantor, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId,
+    RunDir, Stamp, Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
 use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState, ServoSettings, Servos};
 use crate::bus::{Bus, BusArm, OpenBus, open_bus};
 use crate::envelope::{Breach, Envelope};
-use crate::{BridgeSettings, Error, Mode, Result};
+use crate::{BridgeSettings, Error, Mode, Result, StaleHold};
 
 /// Everything the bridge needs.
 #[derive(Debug, Clone)]
@@ -112,10 +112,17 @@ pub struct BridgeStats {
     /// Cycles whose torque command was beyond a drive's reach at its joint's speed, and was
     /// applied saturated ([`Envelope::saturate`]).
     pub saturated: u64,
-    /// Times the actuators entered the safe state.
+    /// Safe actions: times the actuators stopped following commands (a hold of a late command,
+    /// or the safe state).
     pub safe_entries: u64,
-    /// Longest delay from a command going stale to the safe state being commanded [us].
+    /// Of those, holds of a late command (`bridge.stale_hold`).
+    pub holds: u64,
+    /// Longest delay from a command's deadline (`command_timeout_ms`, `brake_after_ms`) to the
+    /// action it called for [us].
     pub max_safe_latency_us: f64,
+    /// The oldest a followed command was at a cycle [us]: how close the stream came to the
+    /// command timeout.
+    pub max_command_age_us: f64,
     /// The loop's cycles, overruns and timing (a cycle: decide, actuate, measure, publish).
     pub timing: LoopTiming,
 }
@@ -125,14 +132,16 @@ impl std::fmt::Display for BridgeStats {
         let t = &self.timing;
         write!(
             f,
-            "{} cycles, {} commands applied ({} saturated), {} refused, {} without the lease, {} late, {} safe-state entries (longest stale-to-brake {:.0} us), {} overruns, {}",
+            "{} cycles, {} commands applied ({} saturated; oldest followed {:.0} us), {} refused, {} without the lease, {} late, {} safe actions ({} holds; longest stale-to-action {:.0} us), {} overruns, {}",
             t.cycles,
             self.commands,
             self.saturated,
+            self.max_command_age_us,
             self.rejected,
             self.foreign,
             self.late,
             self.safe_entries,
+            self.holds,
             self.max_safe_latency_us,
             t.overruns,
             t
@@ -144,6 +153,12 @@ impl std::fmt::Display for BridgeStats {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Safe {
     NoCommand,
+    /// The command is older than `command_timeout_ms`: held (`bridge.stale_hold`), not yet
+    /// the safe state.
+    Hold,
+    /// The lease holder is gone (its process ended): its last command is not held.
+    Lost,
+    /// The command is older than `brake_after_ms`.
     Stale,
     /// A command was refused (why: [`Inputs::refused`]).
     Rejected,
@@ -162,6 +177,8 @@ impl std::fmt::Display for Why<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self.0 {
             Safe::NoCommand => f.write_str("no command received yet"),
+            Safe::Hold => f.write_str("commands late: holding"),
+            Safe::Lost => f.write_str("the commander is gone (its lease ended)"),
             Safe::Stale => f.write_str("commands stopped"),
             Safe::Rejected => write!(f, "command refused: {}", self.1.refused),
             Safe::EStop => write!(f, "e-stop engaged: {}", self.1.estop_reason),
@@ -213,6 +230,9 @@ struct Inputs {
     /// The lease's current token (0: nobody holds it), and the commands ignored for not carrying
     /// it.
     lease: Arc<AtomicU64>,
+    /// The lease the newest valid torque command carried (`None`: its sender is known to be
+    /// gone).
+    held_lease: Option<u64>,
     foreign: Tally,
     /// The commands ignored for answering no recent joint state, and how many joint states back
     /// a command may answer (`ceil(command timeout / period) + 1`).
@@ -253,6 +273,7 @@ impl Inputs {
             refused_now: false,
             rejected: 0,
             lease,
+            held_lease: None,
             foreign: Tally::default(),
             late: Tally::default(),
             max_lag,
@@ -310,6 +331,7 @@ impl Inputs {
                 let tau = std::mem::take(&mut self.command.tau);
                 self.offer(valid, &tau, None, at);
                 self.command.tau = tau;
+                self.held_lease = Some(lease);
             }
         }
         while let Some(at) = ports.setpoints.try_recv_into(&mut self.setpoint) {
@@ -481,6 +503,15 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         model: config.model.clone(),
         mode: b.mode,
         timeout: b.command_timeout(),
+        brake_after: b.brake_after(),
+        stale_hold: b.stale_hold,
+        hold_q: vec![0.0; n],
+        zeros: vec![0.0; n],
+        torque_claim: match (&config.run_dir, b.mode) {
+            (Some(dir), Mode::Torque) => Some(dir.watch("torque")?),
+            _ => None,
+        },
+        torque_claimed: false,
         inputs,
         joint_state: JointState {
             header: stamp.header(0),
@@ -536,7 +567,18 @@ struct BridgeLoop {
     actuators: Box<dyn Actuators>,
     model: Model,
     mode: Mode,
+    /// The two stages of the stale response: hold, then the safe state.
     timeout: Duration,
+    brake_after: Duration,
+    stale_hold: StaleHold,
+    /// The measured pose when the hold began (`StaleHold::Position`), and no speed.
+    hold_q: Vec<f64>,
+    zeros: Vec<f64>,
+    /// The torque role's claim on this host, watched while commands are followed, and whether
+    /// it was held at the last look: a local torque process that ends is seen at the next
+    /// cycle (a remote one by its liveliness token only).
+    torque_claim: Option<ClaimWatch>,
+    torque_claimed: bool,
     ports: Ports,
     inputs: Inputs,
     reading: Reading,
@@ -624,37 +666,85 @@ impl Cycle for BridgeLoop {
         self.inputs
             .take(&self.ports, &self.model, self.mode, now, published);
         self.stats.rejected = self.inputs.rejected;
-        let deadline = self.inputs.arrived.map(|t| t + self.timeout);
-        let stale_since = deadline.filter(|d| now > *d);
+        let arrived = self.inputs.arrived;
+        let hold_at = arrived.map(|t| t + self.timeout);
+        let brake_at = arrived.map(|t| t + self.brake_after);
+        let late = hold_at.filter(|d| now > *d);
+        let expired = brake_at.filter(|d| now > *d);
+        // the torque process on this host ended (the kernel released its claim): its lease
+        // goes with it at once, before its liveliness token is seen to vanish
+        if let Some(w) = &self.torque_claim
+            && self.mode == Mode::Torque
+            && arrived.is_some()
+        {
+            let held = w.held();
+            if self.torque_claimed && !held && self.inputs.held_lease.is_some() {
+                tracing::warn!("the torque process on this host has ended");
+                self.inputs.held_lease = None;
+            }
+            self.torque_claimed = held;
+        }
+        // the lease lapsed or passed on since the command held arrived: its sender is gone
+        let lost = self.mode == Mode::Torque
+            && arrived.is_some()
+            && self.inputs.held_lease != Some(self.inputs.lease.load(Ordering::Acquire));
         let refused = std::mem::take(&mut self.inputs.refused_now);
-        let wanted = match (self.inputs.estop, refused, &self.fault, self.inputs.arrived) {
+        let wanted = match (self.inputs.estop, refused, &self.fault, arrived) {
             (true, ..) => Some(Safe::EStop),
             _ if self.breach.is_some() => self.breach.map(Safe::Envelope),
             (false, true, ..) => Some(Safe::Rejected),
             (false, false, Some(f), _) => Some(Safe::Fault(*f)),
             (false, false, None, None) => Some(self.safe.unwrap_or(Safe::Stale)),
-            (false, false, None, Some(_)) if stale_since.is_some() => Some(Safe::Stale),
-            (false, false, None, Some(_)) => None,
+            // (a gone commander's arm is braked already, unless its pose was held)
+            _ if expired.is_some()
+                && !(self.safe == Some(Safe::Lost) && self.stale_hold == StaleHold::Last) =>
+            {
+                Some(Safe::Stale)
+            }
+            _ if lost => Some(Safe::Lost),
+            _ if late.is_some() => Some(Safe::Hold),
+            _ => None,
         };
         let changed = wanted != self.safe;
         if changed {
+            let holding = matches!(self.safe, Some(Safe::Hold | Safe::Lost));
             self.safe = wanted;
             match wanted {
                 Some(why) => {
                     self.stats.safe_entries += 1;
-                    if let Some(d) = stale_since {
+                    if why == Safe::Hold {
+                        self.stats.holds += 1;
+                    }
+                    if matches!(why, Safe::Hold | Safe::Lost) && !holding {
+                        self.hold_q.copy_from_slice(&self.reading.q);
+                    }
+                    let deadline = match why {
+                        Safe::Hold => late,
+                        Safe::Stale => expired,
+                        _ => None,
+                    };
+                    if let Some(d) = deadline {
                         let late = now.duration_since(d).as_secs_f64() * 1e6;
                         self.stats.max_safe_latency_us = self.stats.max_safe_latency_us.max(late);
                     }
-                    tracing::warn!("actuators to the safe state: {}", Why(why, &self.inputs));
+                    match (why, self.stale_hold) {
+                        (Safe::Hold, _) | (Safe::Lost, StaleHold::Position) => {
+                            tracing::warn!("actuators holding: {}", Why(why, &self.inputs))
+                        }
+                        _ => tracing::warn!(
+                            "actuators to the safe state: {}",
+                            Why(why, &self.inputs)
+                        ),
+                    }
                 }
                 None => tracing::info!("actuators following commands"),
             }
         }
         self.publish_actuator_state(now, changed)?;
         let i = &self.inputs;
-        let actuation = match (self.safe, i.arrived, self.mode) {
-            (None, Some(_), Mode::Torque) => {
+        let actuation = match (self.safe, arrived, self.mode, self.stale_hold) {
+            (None | Some(Safe::Hold), Some(_), Mode::Torque, StaleHold::Last)
+            | (None, Some(_), Mode::Torque, _) => {
                 self.applied.copy_from_slice(&i.values);
                 let saturated = self.envelope.saturate(&mut self.applied, &self.reading.qd);
                 self.saturated.observe(
@@ -665,14 +755,29 @@ impl Cycle for BridgeLoop {
                 );
                 Actuation::Torque(&self.applied)
             }
-            (None, Some(_), Mode::Position) => Actuation::Position {
+            (None, Some(_), Mode::Position, _) => Actuation::Position {
                 q: &i.values,
                 qd: &i.rates,
             },
+            // the last setpoint, reached and held
+            (Some(Safe::Hold), Some(_), Mode::Position, StaleHold::Last) => Actuation::Position {
+                q: &i.values,
+                qd: &self.zeros,
+            },
+            (Some(Safe::Hold | Safe::Lost), Some(_), _, StaleHold::Position) => {
+                Actuation::Position {
+                    q: &self.hold_q,
+                    qd: &self.zeros,
+                }
+            }
             _ => Actuation::Safe,
         };
-        if actuation != Actuation::Safe {
+        if self.safe.is_none() {
             self.stats.commands += 1;
+            if let Some(t) = arrived {
+                let age = now.duration_since(t).as_secs_f64() * 1e6;
+                self.stats.max_command_age_us = self.stats.max_command_age_us.max(age);
+            }
         }
         let dt = tick.since_last.as_secs_f64();
         self.actuators.cycle(actuation, dt, &mut self.reading)?;
@@ -700,10 +805,11 @@ impl Cycle for BridgeLoop {
         self.publish_status(tick)?;
         // a command that goes stale before the next cycle wakes the loop at that moment: the
         // safe state does not wait for the grid
-        Ok(match (self.safe, deadline) {
+        Ok(match (self.safe, hold_at, brake_at) {
             // the safe state at once, not at the next deadline
             _ if breached => Wake::At(now),
-            (None, Some(d)) => Wake::At(d + STALE_SLACK),
+            (None, Some(d), _) => Wake::At(d + STALE_SLACK),
+            (Some(Safe::Hold | Safe::Lost), _, Some(d)) if d > now => Wake::At(d + STALE_SLACK),
             _ => Wake::Grid,
         })
     }

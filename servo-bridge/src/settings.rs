@@ -25,6 +25,22 @@ pub enum Mode {
     Position,
 }
 
+/// How the bridge holds a late command (`bridge.stale_hold`), from `command_timeout_ms` until
+/// `brake_after_ms`, when the safe state follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StaleHold {
+    /// The last command goes on being applied (saturated at the joints' present speed): what
+    /// the servos would do on their own. When the lease holder is gone (its process ended) it
+    /// is not held: the safe state follows at once.
+    #[default]
+    Last,
+    /// The servos hold the measured pose in HerkuleX position mode (their own controller,
+    /// against gravity): for an arm a brake would let sag. Also when the lease holder is gone,
+    /// until `brake_after_ms`. Servo buses only.
+    Position,
+}
+
 /// `[bridge]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -37,8 +53,14 @@ pub struct BridgeSettings {
     pub rate_hz: f64,
     /// Integration rate of a simulated arm and its servo drives [Hz].
     pub physics_hz: f64,
-    /// A command older than this [ms] from its arrival puts the actuators in the safe state.
+    /// A command older than this [ms] from its arrival is held (`stale_hold`): the first stage
+    /// of the stale response.
     pub command_timeout_ms: f64,
+    /// A command older than this [ms] from its arrival puts the actuators in the safe state:
+    /// the second stage (at least `command_timeout_ms`).
+    pub brake_after_ms: f64,
+    /// How a late command is held until `brake_after_ms`.
+    pub stale_hold: StaleHold,
     /// Brake damping `b` of the ideal arm's safe state `T = -b q'` [N m s/rad or N s/m].
     pub brake_damping: f64,
     pub safe_state: SafeState,
@@ -86,6 +108,8 @@ impl Default for BridgeSettings {
             rate_hz: 500.0,
             physics_hz: 1000.0,
             command_timeout_ms: 3.0,
+            brake_after_ms: 30.0,
+            stale_hold: StaleHold::Last,
             brake_damping: 0.5,
             safe_state: SafeState::Brake,
             clear_errors: false,
@@ -120,6 +144,10 @@ impl BridgeSettings {
         Duration::from_secs_f64(self.command_timeout_ms * 1e-3)
     }
 
+    pub fn brake_after(&self) -> Duration {
+        Duration::from_secs_f64(self.brake_after_ms * 1e-3)
+    }
+
     /// The wire time of the bridge's longest cycle on its bus (none on the ideal bus): while it
     /// lasts the bridge cannot look at its commands.
     pub fn bus_cycle(&self, n: usize) -> Option<Duration> {
@@ -136,6 +164,12 @@ impl BridgeSettings {
             "bridge.command_timeout_ms",
             self.command_timeout_ms,
             0.1,
+            10_000.0,
+        )?;
+        in_range(
+            "bridge.brake_after_ms",
+            self.brake_after_ms,
+            self.command_timeout_ms,
             10_000.0,
         )?;
         in_range("bridge.brake_damping", self.brake_damping, 0.0, 1e6)?;
@@ -181,6 +215,12 @@ impl BridgeSettings {
             let mapped: Vec<u8> = self.joints(n).iter().map(|j| j.id).collect();
             sim.check_ids(&mapped)
                 .map_err(|e| Invalid::new("bridge.bus", e.to_string()))?;
+        }
+        if self.bus == Bus::Ideal && self.stale_hold == StaleHold::Position {
+            return Err(Invalid::new(
+                "bridge.stale_hold",
+                "holding the measured pose needs servos (a sim:// or serial:// bus)",
+            ));
         }
         if self.bus == Bus::Ideal && self.mode == Mode::Position {
             return Err(Invalid::new(

@@ -7,13 +7,21 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Validation, load_model};
-use tellegen_msgs::{ControlMode, JointState, TorqueCommand, keys};
+use tellegen_msgs::{ActuatorState, ControlMode, JointState, TorqueCommand, keys};
 use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, run};
 use tellegen_transport::{Holder, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_drives() {
-    let robot = RobotId::new("bridge-lease").unwrap();
+/// A bridge on the ideal bus for `robot` with `settings`, and a node of the torque process's
+/// role on its hub (the hub's endpoint): the bridge's task and the sender that stops it.
+async fn bridge(
+    robot: &RobotId,
+    settings: BridgeSettings,
+) -> (
+    Node,
+    String,
+    tokio::task::JoinHandle<tellegen_servo_bridge::Result<tellegen_servo_bridge::BridgeStats>>,
+    tokio::sync::oneshot::Sender<()>,
+) {
     let hub = free_tcp_endpoint().unwrap();
     let node = Node::open(
         &TransportConfig::peer(&hub, &[]),
@@ -31,9 +39,7 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
         settings: BridgeSettings {
             bus: Bus::Ideal,
             realtime: false,
-            // no command goes stale between two of the test's: every one counted is decided on
-            command_timeout_ms: 50.0,
-            ..BridgeSettings::default()
+            ..settings
         },
         q0: vec![0.0; 3],
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
@@ -43,12 +49,11 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
     let bridge = tokio::spawn(run(config, async move {
         let _ = stop_rx.await;
     }));
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
-    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
-    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
+    (node, hub, bridge, stop_tx)
+}
+
+/// Wait until `lease` holds a token.
+async fn granted(lease: &Holder) {
     let token = lease.token();
     tokio::time::timeout(Duration::from_secs(10), async {
         while token.load(Ordering::Acquire) == 0 {
@@ -57,6 +62,26 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
     })
     .await
     .expect("the bridge grants the lease");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_drives() {
+    let robot = RobotId::new("bridge-lease").unwrap();
+    // no command goes stale between two of the test's: every one counted is decided on
+    let settings = BridgeSettings {
+        command_timeout_ms: 50.0,
+        brake_after_ms: 50.0,
+        ..BridgeSettings::default()
+    };
+    let (node, _, bridge, stop_tx) = bridge(&robot, settings).await;
+    let states = node
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
+    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    let token = lease.token();
     // for every joint state over 0.5 s: the holder's command (5 N m on joint 0, each sense in
     // turn: four times the drive's stall torque), one with another lease, one answering the
     // state 50 before
@@ -106,4 +131,109 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
     assert_eq!(stats.safe_entries, 1, "only the start's: {stats}");
     drop(lease);
     node.close().await.unwrap();
+}
+
+/// Answer every joint state with a zero torque command under `lease` for `d`.
+async fn command_for(
+    node: &Node,
+    states: &tellegen_transport::Subscriber<JointState>,
+    lease: &Holder,
+    d: Duration,
+) {
+    let commands = node
+        .publisher(&keys::torque_command(node.robot()))
+        .await
+        .unwrap();
+    let until = Instant::now() + d;
+    while Instant::now() < until {
+        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
+            .await
+            .expect("joint states")
+            .unwrap();
+        let c = TorqueCommand {
+            header: node.header(commands.next_seq()),
+            mode: ControlMode::ComputedTorque,
+            state_seq: s.header.seq,
+            lease: lease.token().load(Ordering::Acquire),
+            tau: vec![0.0; 3],
+        };
+        commands.put(&c).await.unwrap();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_once() {
+    let robot = RobotId::new("bridge-stale").unwrap();
+    // stages far apart, so that the test's own scheduling cannot blur them
+    let settings = BridgeSettings {
+        command_timeout_ms: 5.0,
+        brake_after_ms: 200.0,
+        ..BridgeSettings::default()
+    };
+    let (node, hub, bridge, stop_tx) = bridge(&robot, settings).await;
+    let actions = node
+        .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
+        .await
+        .unwrap();
+    // the commander on a node of its own: closing it is its process ending
+    let commander = Node::open(
+        &TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[hub]),
+        robot.clone(),
+        Source::Torque,
+        1,
+    )
+    .await
+    .unwrap();
+    let states = commander
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let lease = Holder::acquire(&commander, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    let follow = Duration::from_millis(200);
+    command_for(&commander, &states, &lease, follow).await;
+    // late by 40 ms: held, not braked
+    tokio::time::sleep(Duration::from_millis(40)).await;
+    command_for(&commander, &states, &lease, follow).await;
+    // late by 400 ms: held, then braked
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    command_for(&commander, &states, &lease, follow).await;
+    // the commander's process ends: its liveliness token goes with it
+    drop(lease);
+    let gone = Instant::now();
+    commander.close().await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop_tx.send(()).unwrap();
+    let stats = bridge.await.unwrap().unwrap();
+    println!("bridge: {stats}");
+    let mut seen = Vec::new();
+    let mut lost_after = None;
+    let mut a = ActuatorState {
+        header: node.header(0),
+        safe: None,
+        estop: None,
+    };
+    while let Some(at) = actions.try_recv_into(&mut a) {
+        let doing = a.safe.clone().unwrap_or_else(|| "following".into());
+        if doing.contains("commander is gone") && lost_after.is_none() {
+            lost_after = Some(at.saturating_duration_since(gone));
+        }
+        if seen.last() != Some(&doing) {
+            seen.push(doing);
+        }
+    }
+    println!("actions: {seen:?}; commander gone -> braked after {lost_after:?}");
+    let want = [
+        "no command received yet",
+        "following",
+        "commands late: holding",
+        "following",
+        "commands late: holding",
+        "commands stopped",
+        "following",
+        "the commander is gone (its lease ended)",
+    ];
+    assert_eq!(seen, want, "{stats}");
+    // two holds, the brake after the second, the gone commander's brake
+    assert_eq!((stats.holds, stats.safe_entries), (2, 4), "{stats}");
 }

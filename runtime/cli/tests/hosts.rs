@@ -305,7 +305,7 @@ struct Run {
     /// The torque process's loop report, and its period jitter p99 from it [us].
     torque: String,
     torque_jitter_p99_us: f64,
-    /// The bridge's report (safe-state entries among it) and its longest stale-to-brake delay.
+    /// The bridge's report (safe actions among it) and its longest stale-to-action delay.
     bridge: String,
     stale_to_brake_us: f64,
 }
@@ -334,7 +334,7 @@ impl Run {
                 "p99 ",
             ),
             torque,
-            stale_to_brake_us: number_after(&bridge, "stale-to-brake "),
+            stale_to_brake_us: number_after(&bridge, "stale-to-action "),
             bridge,
         }
     }

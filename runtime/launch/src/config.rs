@@ -383,7 +383,8 @@ fn check_together(
         return Err(Invalid::new(
             "bridge.command_timeout_ms",
             format!(
-                "{} ms is shorter than one bus cycle ({:.2} ms on the wire for {n} servos at {}),                  during which the bridge cannot look at its commands",
+                "{} ms is shorter than one bus cycle ({:.2} ms on the wire for {n} servos at {}), \
+                 during which the bridge cannot look at its commands",
                 bridge.command_timeout_ms,
                 ms(cycle),
                 bridge.bus
@@ -406,7 +407,8 @@ fn check_together(
         return Err(Invalid::new(
             "torque.stale_after_ms",
             format!(
-                "{} ms is not longer than one bridge cycle ({:.2} ms): the torque process would                  stop commanding between two joint states",
+                "{} ms is not longer than one bridge cycle ({:.2} ms): the torque process would \
+                 stop commanding between two joint states",
                 torque.stale_after_ms,
                 ms(state_every)
             ),

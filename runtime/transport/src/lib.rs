@@ -39,7 +39,7 @@ pub use node::{
     SubscriberStats, Watchdog,
 };
 pub use realtime::Deadlines;
-pub use rundir::RunDir;
+pub use rundir::{ClaimWatch, RunDir};
 pub use tally::Tally;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;

@@ -35,6 +35,35 @@ pub struct Claim {
     _file: std::fs::File,
 }
 
+/// A watch on a role's claim on this host, holding nothing: whether a live process holds the
+/// claim now ([`ClaimWatch::held`]). The kernel releases a claim the moment its process ends, so
+/// a watcher on the same host learns of a `kill -9` at its next look, without a network
+/// round trip.
+#[derive(Debug)]
+pub struct ClaimWatch {
+    file: std::fs::File,
+}
+
+impl ClaimWatch {
+    /// Whether a live process holds the claim: one non-blocking attempt at a shared lock, which
+    /// a claimed file refuses; when free, the lock taken is dropped at once (a claimant that
+    /// meets it in that moment tries again, [`RunDir::claim`]). One system call, no allocation.
+    pub fn held(&self) -> bool {
+        match self.file.try_lock_shared() {
+            Ok(()) => {
+                let _ = self.file.unlock();
+                false
+            }
+            Err(std::fs::TryLockError::WouldBlock) => true,
+            Err(std::fs::TryLockError::Error(_)) => false,
+        }
+    }
+}
+
+/// How long a claimant tries again while its role's lock is taken, before it calls the role
+/// claimed: longer than a [`ClaimWatch`] holds it.
+const CLAIM_PATIENCE: std::time::Duration = std::time::Duration::from_millis(5);
+
 /// The file that holds an engaged protective stop: its reason, one line.
 const STOP_FILE: &str = "stop";
 
@@ -70,7 +99,15 @@ impl RunDir {
     /// the holder, while another process holds it.
     pub fn claim(&self, role: &str) -> Result<Claim> {
         let (mut file, path) = self.lock_file(&format!("{role}.lock"))?;
-        match file.try_lock() {
+        let until = std::time::Instant::now() + CLAIM_PATIENCE;
+        let mut attempt = file.try_lock();
+        while matches!(attempt, Err(std::fs::TryLockError::WouldBlock))
+            && std::time::Instant::now() < until
+        {
+            std::thread::sleep(std::time::Duration::from_micros(200));
+            attempt = file.try_lock();
+        }
+        match attempt {
             Ok(()) => {
                 let mine = file
                     .set_len(0)
@@ -109,6 +146,12 @@ impl RunDir {
             Err(Error::Claimed { holder, .. }) => Ok(Some(holder)),
             Err(e) => Err(e),
         }
+    }
+
+    /// Watch `role`'s claim on this host ([`ClaimWatch`]).
+    pub fn watch(&self, role: &str) -> Result<ClaimWatch> {
+        let (file, _) = self.lock_file(&format!("{role}.lock"))?;
+        Ok(ClaimWatch { file })
     }
 
     pub fn path(&self) -> &Path {
@@ -374,9 +417,26 @@ mod tests {
         );
         assert_eq!(dir.claimed("bridge").unwrap(), Some(me));
         assert_eq!(dir.claimed("torque").unwrap(), None);
+        // a watcher sees the claim held, and released with its holder
+        let watch = dir.watch("bridge").unwrap();
+        assert!(watch.held());
         drop(held);
+        assert!(!watch.held());
         assert_eq!(dir.claimed("bridge").unwrap(), None);
+        // a watcher looking all the while does not make a claimant fail
+        let looking = std::sync::atomic::AtomicBool::new(true);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                while looking.load(std::sync::atomic::Ordering::Relaxed) {
+                    watch.held();
+                }
+            });
+            let refused = (0..200).filter(|_| dir.claim("bridge").is_err()).count();
+            looking.store(false, std::sync::atomic::Ordering::Relaxed);
+            assert_eq!(refused, 0, "claims refused while a watcher looked");
+        });
         let _again = dir.claim("bridge").unwrap();
+        assert!(watch.held());
         // one shared-memory prefix per start of a set, joined by processes started alone
         let joined = dir.shm_scope(false).unwrap();
         assert!(
