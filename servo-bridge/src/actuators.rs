@@ -13,10 +13,10 @@ use tellegen_herkulex::units::{
 use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
 use tellegen_drive::{ArmSim, JointServo, Motor};
-use tellegen_port::{BusError, Client, Port};
+use tellegen_port::{BusError, Client, ModemLine, Port};
 
 use crate::firmware::{ServoEnvelope, gravity_free};
-use crate::{BridgeSettings, Error, Result};
+use crate::{BridgeSettings, Error, Result, Watchdog};
 
 /// What to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,6 +78,9 @@ pub enum Fault {
     /// A servo did not answer this many position reads in a row with a reading the joint's
     /// motion explains (no reply, or a refuted one: [`Tracker`]).
     Lost { id: u8, misses: u32 },
+    /// A servo no longer holds what the bridge set it to keep: it was reset (its supply cut,
+    /// as by the watchdog relay, and back). Held until the bridge restarts and sets it again.
+    Reset { id: u8 },
 }
 
 impl std::fmt::Display for Fault {
@@ -95,6 +98,11 @@ impl std::fmt::Display for Fault {
                     "servo {id}: no usable reply to {misses} position reads in a row"
                 )
             }
+            Fault::Reset { id } => write!(
+                f,
+                "servo {id}: reset (its supply cut?): it keeps the factory's position limits, Max PWM \
+                 and torque policy again, not the bridge's"
+            ),
         }
     }
 }
@@ -290,6 +298,7 @@ pub struct ServoSettings {
     pub lost_after: u32,
     pub servo_margin: f64,
     pub release_at_position_limit: Option<Vec<bool>>,
+    pub watchdog: Option<ModemLine>,
 }
 
 /// [`ServoSettings::status_every`] of the bridge.
@@ -312,6 +321,7 @@ impl ServoSettings {
             lost_after: LOST_AFTER,
             servo_margin: settings.servo_margin,
             release_at_position_limit: settings.release_at_position_limit.clone(),
+            watchdog: settings.watchdog.map(Watchdog::line),
         }
     }
 
@@ -365,6 +375,10 @@ pub struct Servos<P: Port> {
     /// (the errors that release its torque) and Max PWM among it.
     firmware: Vec<ServoEnvelope>,
     torque_on: bool,
+    /// The watchdog line's level, toggled every cycle.
+    line_level: bool,
+    /// A servo found reset ([`Fault::Reset`]), held.
+    reset: Option<u8>,
     cycles: u64,
     since_read: Vec<f64>,
     /// The model, for the tracker's acceleration.
@@ -402,9 +416,12 @@ impl<P: Port> Servos<P> {
             client,
             settings,
             torque_on: false,
+            line_level: true,
+            reset: None,
             cycles: 0,
         };
         s.broadcast_torque(s.settings.safe_state.torque_control())?;
+        s.toggle_watchdog()?;
         let release = match &s.settings.release_at_position_limit {
             Some(r) => r.clone(),
             None => gravity_free(&s.model)?,
@@ -466,7 +483,8 @@ impl<P: Port> Servos<P> {
     /// the client's own attempts): taking over a noisy bus must not fail on one lost reply.
     /// Between two rounds the bridge stays off the bus for the servos' Packet Garbage Check
     /// Period: a request whose size byte the bus corrupted leaves a servo awaiting bytes that
-    /// never come, deaf to every request until it drops them.
+    /// never come, deaf to every request until it drops them. Each round toggles the watchdog
+    /// line, as each cycle does.
     fn patiently<T>(
         &mut self,
         mut f: impl FnMut(&mut Client<P>) -> std::result::Result<T, BusError>,
@@ -475,6 +493,8 @@ impl<P: Port> Servos<P> {
             Duration::from_secs_f64(f64::from(reg::PACKET_GARBAGE_CHECK_PERIOD.default) * TICK_S);
         let mut tries = 1;
         loop {
+            // the watchdog relay sees the start-up as it sees the cycles
+            self.toggle_watchdog()?;
             match f(&mut self.client) {
                 Err(BusError::NoReply { .. }) if tries < START_ATTEMPTS => {
                     tries += 1;
@@ -532,6 +552,19 @@ impl<P: Port> Servos<P> {
 
     pub fn client_mut(&mut self) -> &mut Client<P> {
         &mut self.client
+    }
+
+    /// Change the watchdog line's level (`bridge.watchdog`): the relay it retriggers holds the
+    /// servos' supply while the bridge cycles.
+    fn toggle_watchdog(&mut self) -> Result<()> {
+        let Some(line) = self.settings.watchdog else {
+            return Ok(());
+        };
+        self.line_level = !self.line_level;
+        self.client
+            .port_mut()
+            .set_line(line, self.line_level)
+            .map_err(|e| Error::Servo(format!("bridge.watchdog: {e}")))
     }
 
     fn broadcast_torque(&mut self, value: u8) -> Result<()> {
@@ -653,6 +686,12 @@ impl<P: Port> Servos<P> {
                 // torque policy released it: a fault, handled as one)
                 let released = ack.status.error.bits() & self.firmware[k].torque_policy != 0;
                 if self.torque_on && *tc != reg::torque::ON && !released {
+                    // or its supply was cut and came back: its RAM is the factory's again,
+                    // and torque on would drive it without the envelope it was set to keep
+                    if self.reset.is_none() && self.lost_its_envelope(k)? {
+                        tracing::error!(id, "the servo no longer keeps its envelope: it was reset");
+                        self.reset = Some(id);
+                    }
                     tracing::warn!(
                         id,
                         "the servo reads Torque Control {tc:#04x} while commanded on: torque on again"
@@ -670,6 +709,46 @@ impl<P: Port> Servos<P> {
             }
             Err(e) => Err(e.into()),
         }
+    }
+
+    /// Whether servo `k` reads anything but what [`Servos::keep`] set it to keep (one read of
+    /// RAM 3..=23, Torque Policy to Max Position; no reply: not known, `false`).
+    fn lost_its_envelope(&mut self, k: usize) -> Result<bool> {
+        let id = self.settings.joints[k].id;
+        let from = reg::TORQUE_POLICY.ram.unwrap_or(3);
+        let to = reg::MAX_POSITION.ram.unwrap_or(22) + 1;
+        let request = Request::Read {
+            memory: Memory::Ram,
+            addr: from,
+            len: to - from + 1,
+        };
+        let ack = match self.client.without_retries(|c| c.transact(id, &request)) {
+            Ok(ack) => ack,
+            Err(BusError::NoReply { .. }) => return Ok(false),
+            Err(e) => return Err(e.into()),
+        };
+        let Some(bytes) = ack
+            .as_ref()
+            .and_then(|a| a.read.as_ref())
+            .map(|r| r.bytes.as_slice())
+        else {
+            return Ok(false);
+        };
+        let at = |r: &reg::Register| {
+            let a = usize::from(r.ram.unwrap_or(0) - from);
+            bytes
+                .get(a..a + usize::from(r.size))
+                .and_then(|b| r.value(b))
+        };
+        let e = &self.firmware[k];
+        Ok([
+            (&reg::TORQUE_POLICY, u16::from(e.torque_policy)),
+            (&reg::MAX_PWM, e.max_pwm),
+            (&reg::MIN_POSITION, e.min_position),
+            (&reg::MAX_POSITION, e.max_position),
+        ]
+        .iter()
+        .any(|(r, v)| at(r).is_some_and(|x| x != *v)))
     }
 
     /// Position mode: linear playtime profiles (Acceleration Ratio 0) and the servos' velocity
@@ -751,6 +830,7 @@ impl<P: Port> Actuators for Servos<P> {
         if actuation == Actuation::Safe {
             self.safe()?;
         }
+        self.toggle_watchdog()?;
         let fault = self.read_states(dt)?;
         reading.condition_read = None;
         if self
@@ -760,6 +840,7 @@ impl<P: Port> Actuators for Servos<P> {
             reading.condition_read = self.read_condition()?;
         }
         self.cycles += 1;
+        let fault = fault.or(self.reset.map(|id| Fault::Reset { id }));
         match (&fault, actuation) {
             (Some(_), _) => self.safe()?,
             (None, Actuation::Safe) => {}

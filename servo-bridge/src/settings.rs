@@ -8,6 +8,7 @@ use std::time::Duration;
 use serde::Deserialize;
 use tellegen_drive::JointServo;
 use tellegen_dynamics::Model;
+use tellegen_port::ModemLine;
 use tellegen_sim_bus::SimBusConfig;
 use tellegen_transport::setting::{Invalid, in_range};
 
@@ -95,6 +96,26 @@ pub struct BridgeSettings {
     pub q0: Option<Vec<f64>>,
     /// Run the actuator thread under `SCHED_FIFO` where permitted (else a warning).
     pub realtime: bool,
+    /// The adapter's modem line the bridge toggles once per cycle for a watchdog relay in the
+    /// servos' supply (docs/hardware.md): `"dtr"` or `"rts"`; none without it.
+    pub watchdog: Option<Watchdog>,
+}
+
+/// `bridge.watchdog`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Watchdog {
+    Dtr,
+    Rts,
+}
+
+impl Watchdog {
+    pub fn line(self) -> ModemLine {
+        match self {
+            Watchdog::Dtr => ModemLine::Dtr,
+            Watchdog::Rts => ModemLine::Rts,
+        }
+    }
 }
 
 impl Default for BridgeSettings {
@@ -122,6 +143,7 @@ impl Default for BridgeSettings {
             servo: None,
             q0: None,
             realtime: true,
+            watchdog: None,
         }
     }
 }
@@ -215,6 +237,12 @@ impl BridgeSettings {
             let mapped: Vec<u8> = self.joints(n).iter().map(|j| j.id).collect();
             sim.check_ids(&mapped)
                 .map_err(|e| Invalid::new("bridge.bus", e.to_string()))?;
+        }
+        if self.bus == Bus::Ideal && self.watchdog.is_some() {
+            return Err(Invalid::new(
+                "bridge.watchdog",
+                "a watchdog line needs a bus adapter (a sim:// or serial:// bus)",
+            ));
         }
         if self.bus == Bus::Ideal && self.stale_hold == StaleHold::Position {
             return Err(Invalid::new(

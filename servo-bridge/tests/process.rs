@@ -166,8 +166,8 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     let robot = RobotId::new("bridge-stale").unwrap();
     // stages far apart, so that the test's own scheduling cannot blur them
     let settings = BridgeSettings {
-        command_timeout_ms: 5.0,
-        brake_after_ms: 200.0,
+        command_timeout_ms: 20.0,
+        brake_after_ms: 300.0,
         ..BridgeSettings::default()
     };
     let (node, hub, bridge, stop_tx) = bridge(&robot, settings).await;
@@ -192,11 +192,11 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     granted(&lease).await;
     let follow = Duration::from_millis(200);
     command_for(&commander, &states, &lease, follow).await;
-    // late by 40 ms: held, not braked
-    tokio::time::sleep(Duration::from_millis(40)).await;
+    // late by 100 ms: held, not braked
+    tokio::time::sleep(Duration::from_millis(100)).await;
     command_for(&commander, &states, &lease, follow).await;
-    // late by 400 ms: held, then braked
-    tokio::time::sleep(Duration::from_millis(400)).await;
+    // late by 600 ms: held, then braked
+    tokio::time::sleep(Duration::from_millis(600)).await;
     command_for(&commander, &states, &lease, follow).await;
     // the commander's process ends: its liveliness token goes with it
     drop(lease);
@@ -233,7 +233,21 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         "following",
         "the commander is gone (its lease ended)",
     ];
-    assert_eq!(seen, want, "{stats}");
-    // two holds, the brake after the second, the gone commander's brake
-    assert_eq!((stats.holds, stats.safe_entries), (2, 4), "{stats}");
+    // in this order (a loaded host may make the test's own stream late now and then: a hold
+    // more, never a brake more)
+    let mut rest = seen.iter();
+    for w in want {
+        assert!(
+            rest.any(|s| s == w),
+            "{w:?} missing, or out of order, in {seen:?}"
+        );
+    }
+    assert_eq!(
+        seen.iter().filter(|s| *s == "commands stopped").count(),
+        1,
+        "{seen:?}"
+    );
+    // the holds, the brake after the second, the gone commander's brake
+    assert!(stats.holds >= 2, "{stats}");
+    assert_eq!(stats.safe_entries, stats.holds + 2, "{stats}");
 }

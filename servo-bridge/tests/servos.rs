@@ -403,3 +403,72 @@ fn with_the_bridge_gone_a_runaway_drive_is_freed_at_its_servos_own_position_limi
     assert_eq!(torque, u16::from(reg::torque::ON));
     assert!(end.0 > crossed.0 + 1.0, "{crossed:?} -> {end:?}");
 }
+
+#[test]
+fn the_watchdog_relay_holds_while_the_bridge_cycles_and_drops_when_it_hangs() {
+    use tellegen_port::ModemLine;
+    use tellegen_servo_bridge::actuators::Fault as ServoFault;
+    // the servos' supply through a relay on DTR that drops 30 ms after the line last changed
+    // (a few of the bridge's longest cycles: 7.6 ms on the wire at 115 200 baud, more with a
+    // reply lost)
+    let b = bus(SimBusConfig {
+        watchdog: Some((ModemLine::Dtr, 0.030)),
+        ..SimBusConfig::default()
+    });
+    let settings = ServoSettings {
+        watchdog: Some(ModemLine::Dtr),
+        ..ServoSettings::direct(3)
+    };
+    let mut s = start(b, settings).unwrap();
+    let mut r = Reading::default();
+    // every cycle toggles the line as it begins: the relay holds for 500 of them
+    let mut last = 0.0;
+    for _ in 0..500 {
+        last = s.client().port().now();
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        assert!(s.client().port().bus().powered());
+        assert_eq!(r.fault, None);
+    }
+    // the bridge hangs: no cycle for 60 ms; the relay drops 30 ms after the last change (the
+    // last cycle's start, within a physics step), every servo loses its torque at that moment
+    let port = s.client_mut().port_mut();
+    let hung = port.now();
+    port.idle_until(hung + 0.060).unwrap();
+    assert!(!port.bus().powered());
+    let dropped: Vec<_> = port
+        .bus()
+        .releases()
+        .filter(|r| r.at_s > last)
+        .map(|r| (r.id, r.at_s - last))
+        .collect();
+    println!("relay dropped: {dropped:?} s after the last cycle began");
+    assert_eq!(dropped.len(), 3, "{dropped:?}");
+    for (id, after) in &dropped {
+        assert!((0.030..=0.0306).contains(after), "servo {id}: {after} s");
+    }
+    // the bridge goes on: the relay closes again, but the servos came back as from a power-up
+    // (factory position limits): the bridge finds that out and will not drive them
+    let mut reset = None;
+    for _ in 0..1000 {
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        if let Some(f @ ServoFault::Reset { .. }) = r.fault {
+            reset = Some(f);
+            break;
+        }
+    }
+    assert!(s.client().port().bus().powered());
+    let reset = reset.expect("the servos' reset goes unnoticed");
+    println!("then: {reset}");
+    // held: the servos stay braked
+    for _ in 0..10 {
+        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        assert_eq!(r.fault, Some(reset));
+    }
+    for id in 1..=3 {
+        assert_ne!(
+            ram(&mut s, id, &reg::TORQUE_CONTROL),
+            u16::from(reg::torque::ON),
+            "servo {id}"
+        );
+    }
+}

@@ -15,6 +15,23 @@ pub use client::{BusError, Client, ClientConfig, ClientStats};
 /// The most bytes one [`Port::read`] appends.
 pub const READ_CHUNK: usize = 256;
 
+/// A modem-control output of the bus adapter (USB-serial adapters bring out DTR and RTS): what
+/// a watchdog relay hangs on (docs/hardware.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModemLine {
+    Dtr,
+    Rts,
+}
+
+impl std::fmt::Display for ModemLine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ModemLine::Dtr => "DTR",
+            ModemLine::Rts => "RTS",
+        })
+    }
+}
+
 /// A byte pipe to a bus.
 pub trait Port: Send + std::fmt::Debug {
     /// Write every byte (returns once the driver has taken them).
@@ -29,6 +46,8 @@ pub trait Port: Send + std::fmt::Debug {
     fn byte_time(&self) -> f64;
     /// The port's clock [s]: the wall clock for a real port, bus time for a lockstep simulation.
     fn now(&self) -> f64;
+    /// Drive modem-control output `line` to `level` (asserted: `true`).
+    fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()>;
 }
 
 /// A real serial port, 8N1.
@@ -107,5 +126,13 @@ impl Port for SerialPort {
 
     fn now(&self) -> f64 {
         self.epoch.elapsed().as_secs_f64()
+    }
+
+    fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()> {
+        match line {
+            ModemLine::Dtr => self.port.write_data_terminal_ready(level),
+            ModemLine::Rts => self.port.write_request_to_send(level),
+        }
+        .map_err(|e| io::Error::other(format!("cannot set {line}: {e}")))
     }
 }

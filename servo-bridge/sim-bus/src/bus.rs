@@ -28,6 +28,8 @@ use tellegen_herkulex::{BROADCAST, Decoder, FrameError, Request, StatusDetail};
 
 use tellegen_drive::{ArmSim, JointServo, Motor};
 
+use tellegen_port::ModemLine;
+
 use crate::servo::{Drive, Fault, SimServo};
 use crate::{Error, Result};
 
@@ -56,6 +58,12 @@ pub struct SimBusConfig {
     /// The servo ids on the bus, if named (`ids=`): they must be the joints' servos, in joint
     /// order. Without it the bus holds the servos the joints are mapped to.
     pub ids: Option<Vec<u8>>,
+    /// The servos' supply through a watchdog relay (`watchdog=dtr@10`): held by a retriggerable
+    /// monostable on the adapter's modem line, it drops when the line has not changed for the
+    /// time given [s], and closes again at the next change (docs/hardware.md). Stands in for
+    /// the relay where the bridge's port is the simulated bus itself: a pseudo-terminal has no
+    /// modem lines.
+    pub watchdog: Option<(ModemLine, f64)>,
 }
 
 impl Default for SimBusConfig {
@@ -71,12 +79,14 @@ impl Default for SimBusConfig {
             motor: Motor::DRS_0101,
             faults: Vec::new(),
             ids: None,
+            watchdog: None,
         }
     }
 }
 
 /// The keys of a `sim://` URL's query, for messages.
-const QUERY_KEYS: &str = "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault";
+const QUERY_KEYS: &str =
+    "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog";
 
 impl SimBusConfig {
     /// The settings a `sim://` URL's query gives, e.g. `baud=115200&corrupt=0.01&drop=0.01&
@@ -129,6 +139,23 @@ impl SimBusConfig {
                         .filter(|t| t.is_finite() && *t >= 0.0)
                         .ok_or_else(bad)?;
                     config.faults.push((id, kind, at));
+                }
+                "watchdog" => {
+                    // LINE@MS, e.g. dtr@10
+                    let bad = || format!("watchdog={v:?}: expected dtr@MS or rts@MS, e.g. dtr@10");
+                    let (line, ms) = v.split_once('@').ok_or_else(bad)?;
+                    let line = match line.trim() {
+                        "dtr" => ModemLine::Dtr,
+                        "rts" => ModemLine::Rts,
+                        _ => return Err(bad()),
+                    };
+                    let ms = ms
+                        .trim()
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|t| t.is_finite() && *t > 0.0 && *t <= 10_000.0)
+                        .ok_or_else(bad)?;
+                    config.watchdog = Some((line, ms * 1e-3));
                 }
                 "ids" => {
                     config.ids = Some(
@@ -257,6 +284,11 @@ pub struct SimBus {
     epoch_unix_ns: Option<u64>,
     /// The ACK being sent (reused: handling a request does not allocate).
     ack: Vec<u8>,
+    /// The watchdog relay's input: the modem line's level and when it last changed; whether the
+    /// relay holds the servos' supply.
+    line_level: bool,
+    line_changed: f64,
+    powered: bool,
 }
 
 impl SimBus {
@@ -329,6 +361,10 @@ impl SimBus {
             releases: VecDeque::with_capacity(RELEASES_KEPT),
             epoch_unix_ns: None,
             ack: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
+            // opening a serial port raises its modem lines: the relay starts triggered
+            line_level: true,
+            line_changed: 0.0,
+            powered: true,
         })
     }
 
@@ -386,6 +422,52 @@ impl SimBus {
     /// Bus time [s].
     pub fn now(&self) -> f64 {
         self.now
+    }
+
+    /// The host drives modem line `line` to `level` now: a change retriggers the watchdog relay
+    /// (if the bus has one on that line), and closes it again if it had dropped.
+    pub fn set_line(&mut self, line: ModemLine, level: bool) {
+        if self.config.watchdog.is_some_and(|(l, _)| l == line) && level != self.line_level {
+            self.line_level = level;
+            self.line_changed = self.now;
+            if !self.powered {
+                self.powered = true;
+                tracing::warn!(
+                    "sim bus: watchdog relay closed at bus time {:.6} s: servos powered up",
+                    self.now
+                );
+            }
+        }
+    }
+
+    /// Whether the servos have power (the watchdog relay, if any, is closed).
+    pub fn powered(&self) -> bool {
+        self.powered
+    }
+
+    /// The relay drops at `t` if its line has not changed for its time: the servos lose power
+    /// (they come back as from a power-up: RAM from EEP, torque free).
+    fn watch(&mut self, t: f64) {
+        let Some((_, hold)) = self.config.watchdog else {
+            return;
+        };
+        if self.powered && t - self.line_changed > hold {
+            self.powered = false;
+            match self.epoch_unix_ns {
+                Some(e) => tracing::warn!(
+                    "sim bus: watchdog relay dropped at bus time {t:.6} s (unix_ns {}): servos unpowered",
+                    e + (t * 1e9) as u64
+                ),
+                None => tracing::warn!(
+                    "sim bus: watchdog relay dropped at bus time {t:.6} s: servos unpowered"
+                ),
+            }
+            for (k, servo) in self.servos.iter_mut().enumerate() {
+                let theta = self.joints[k].servo_angle(self.arm.q()[k]);
+                servo.reboot(theta);
+            }
+            self.note_torque(t);
+        }
     }
 
     /// Seconds one byte occupies the wire.
@@ -522,6 +604,7 @@ impl SimBus {
             if step_end > t {
                 break;
             }
+            self.watch(step_end);
             self.physics_step(grid, h)?;
             // a torque policy releases torque in the step
             self.note_torque(step_end);
@@ -544,7 +627,11 @@ impl SimBus {
         for (k, (servo, joint)) in self.servos.iter_mut().zip(&self.joints).enumerate() {
             let theta = joint.servo_angle(self.arm.q()[k]);
             let omega = joint.servo_speed(self.arm.qd()[k]);
-            let drive = servo.step(t, h, theta, omega);
+            // without power a drive is open: no torque, no brake
+            let drive = match self.powered {
+                true => servo.step(t, h, theta, omega),
+                false => Drive::Free,
+            };
             self.drives[k] = drive;
             self.tau[k] = joint.joint_torque(drive.torque(&motor, omega));
         }
@@ -554,8 +641,11 @@ impl SimBus {
         Ok(r?)
     }
 
-    /// One host byte reaches the servos at time `t`.
+    /// One host byte reaches the servos at time `t` (unpowered servos hear nothing).
     fn deliver(&mut self, t: f64, b: u8) {
+        if !self.powered {
+            return;
+        }
         // an incomplete packet older than the Packet Garbage Check Period (ticks) is dropped
         let period = self
             .servos

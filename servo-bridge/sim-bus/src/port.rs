@@ -5,7 +5,7 @@
 use std::io;
 use std::time::{Duration, Instant};
 
-use tellegen_port::{Port, READ_CHUNK};
+use tellegen_port::{ModemLine, Port, READ_CHUNK};
 
 use crate::SimBus;
 
@@ -134,5 +134,13 @@ impl Port for SimPort {
             Pacing::Lockstep => self.bus.now(),
             Pacing::WallClock => self.wall(),
         }
+    }
+
+    fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()> {
+        if self.pacing == Pacing::WallClock {
+            self.catch_up(self.wall())?;
+        }
+        self.bus.set_line(line, level);
+        Ok(())
     }
 }

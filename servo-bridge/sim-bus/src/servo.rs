@@ -235,7 +235,7 @@ impl SimServo {
         }
     }
 
-    fn reboot(&mut self, theta: f64) {
+    pub(crate) fn reboot(&mut self, theta: f64) {
         self.ram = [0u8; reg::RAM_SIZE];
         let n = usize::from(reg::CALIBRATION_DIFFERENCE.eep.unwrap_or(53)) + 1;
         let off = usize::from(EEP_TO_RAM);

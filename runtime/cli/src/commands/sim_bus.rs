@@ -43,6 +43,13 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     let Bus::Sim(config) = &bus else {
         bail!("sim-bus serves a simulated bus (sim://...), not {bus}");
     };
+    if config.watchdog.is_some() {
+        bail!(
+            "sim-bus --pty: the bus URL's watchdog=: a pseudo-terminal carries no modem \
+             lines, so no watchdog relay can hang on one (watchdog= is for the bridge's own \
+             simulated bus)"
+        );
+    }
     let baud = config.baud;
     let OpenBus::Sim(sim) = open_bus(&bus, &arm)? else {
         unreachable!("a sim:// bus opens as the simulated bus")
