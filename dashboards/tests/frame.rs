@@ -40,6 +40,7 @@ fn state(q: [f64; 3]) -> Vec<u8> {
 fn setpoint(task: u64, q: [f64; 3]) -> Vec<u8> {
     encode(&Setpoint {
         header: header(Source::Planner),
+        lease: 0,
         task,
         t_ns: 0,
         q: q.to_vec(),

@@ -42,6 +42,7 @@ fn the_frame_shows_joints_processes_and_what_is_lost() {
     v.update(
         &encode(&Setpoint {
             header: header(Source::Planner),
+            lease: 0,
             task: 1,
             t_ns: 0,
             q: vec![0.6, -1.0],

@@ -12,13 +12,14 @@
 //! goes out again every second, so that a monitor that joins later learns how it ended.
 
 use std::future::Future;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
     EStop, Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
 };
-use tellegen_transport::{Node, RobotId, RunDir, TransportConfig};
+use tellegen_transport::{Holder, Node, RobotId, RunDir, TransportConfig};
 
 use crate::dls::{DlsOptions, solve_position};
 use crate::ik::{Planar3R, resolve_goal};
@@ -231,6 +232,12 @@ pub async fn run(
         .queryable::<TaskRequest, TaskStatus>(&keys::task(&robot))
         .await?;
     let setpoint_pub = node.publisher(&keys::setpoint(&robot)).await?;
+    // one planner per robot: the setpoints count only with the lease their consumer grants
+    let lease = Holder::acquire(&node, &keys::setpoint_lease(&robot));
+    let token = lease.token();
+    let refused = lease.refused();
+    tokio::pin!(refused);
+    let mut unleased_reported = false;
     let status_pub = node.publisher(&keys::task_status(&robot)).await?;
     let heartbeat_pub = node
         .publisher(&keys::heartbeat(&robot, Source::Planner))
@@ -250,6 +257,8 @@ pub async fn run(
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
+            // a live holder of the lease ends this process: it is not the robot's planner
+            e = &mut refused => return Err(e.into()),
             e = estops.recv() => {
                 let e = e?;
                 if let Some(s) = on_estop(&mut stopped, &mut active, e) {
@@ -309,7 +318,19 @@ pub async fn run(
                 let Some(a) = active.as_mut() else { continue };
                 let t = a.started.elapsed().as_secs_f64();
                 let sp = a.plan.sample(t);
-                setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
+                let lease = token.load(Ordering::Acquire);
+                if lease == 0 {
+                    if !unleased_reported {
+                        tracing::warn!("no setpoints: waiting for the setpoint lease");
+                        unleased_reported = true;
+                    }
+                } else {
+                    if unleased_reported {
+                        tracing::info!("the setpoint lease granted: setpoints out");
+                        unleased_reported = false;
+                    }
+                    setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, lease, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
+                }
                 if a.ended.is_some() {
                     continue;
                 }
@@ -324,6 +345,7 @@ pub async fn run(
             }
         }
     }
+    drop(lease);
     node.close().await?;
     Ok(())
 }

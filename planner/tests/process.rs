@@ -9,7 +9,7 @@ use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{JointState, Setpoint, Task, TaskRequest, TaskState, TaskStatus, keys};
 use tellegen_planner::PlannerSettings;
 use tellegen_planner::process::{PlannerConfig, run};
-use tellegen_transport::{Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
+use tellegen_transport::{Grantor, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -30,6 +30,10 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
     )
     .await
     .unwrap();
+    // the setpoints' consumer grants the setpoint lease, as the torque process does
+    let grantor = Grantor::serve(&bridge, &keys::setpoint_lease(&robot))
+        .await
+        .unwrap();
     let config = PlannerConfig {
         robot: robot.clone(),
         instance: 0,
@@ -44,7 +48,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         run_dir: None,
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let planner = tokio::spawn(run(config, async move {
+    let planner = tokio::spawn(run(config.clone(), async move {
         let _ = stop_rx.await;
     }));
     let watch = bridge.watchdog().await.unwrap();
@@ -139,6 +143,9 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         let mut last_q = start.clone();
         loop {
             while let Some(sp) = setpoints.try_recv() {
+                // every setpoint carries the lease
+                let lease = grantor.current().load(std::sync::atomic::Ordering::Acquire);
+                assert!(lease != 0 && sp.lease == lease, "{} vs {lease}", sp.lease);
                 last_q = sp.q.clone();
             }
             state_pub
@@ -261,6 +268,24 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         .expect("the final status repeated within a second or so")
         .unwrap();
     assert_eq!((repeated.id, repeated.state), (7, end));
+    // a second planner for the robot is refused, naming the one that holds the setpoint lease
+    let second = run(
+        PlannerConfig {
+            instance: 1,
+            transport: TransportConfig::peer(
+                &free_tcp_endpoint().unwrap(),
+                std::slice::from_ref(&hub),
+            ),
+            ..config
+        },
+        std::future::pending(),
+    );
+    let e = tokio::time::timeout(WAIT, second)
+        .await
+        .expect("the second planner ends")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is held by planner/0 (renewed"), "{e}");
     stop_tx.send(()).unwrap();
     planner.await.unwrap().unwrap();
     bridge.close().await.unwrap();

@@ -103,8 +103,8 @@ pub struct BridgeStats {
     pub commands: u64,
     /// Commands refused (wrong size, not finite, beyond a limit).
     pub rejected: u64,
-    /// Torque commands ignored because they did not carry the lease ([`tellegen_transport::lease`]):
-    /// from a process that is not the one commander.
+    /// Torque commands (setpoints in position mode) ignored because they did not carry the
+    /// lease ([`tellegen_transport::lease`]): from a process that is not the one commander.
     pub foreign: u64,
     /// Torque commands ignored because they answered no joint state published within the
     /// command timeout.
@@ -230,6 +230,10 @@ struct Inputs {
     /// The lease's current token (0: nobody holds it), and the commands ignored for not carrying
     /// it.
     lease: Arc<AtomicU64>,
+    /// In position mode, the setpoint lease's (one planner per robot), and the setpoints ignored
+    /// for not carrying it.
+    setpoint_lease: Option<Arc<AtomicU64>>,
+    unleased_setpoints: Tally,
     /// The lease the newest valid torque command carried (`None`: its sender is known to be
     /// gone).
     held_lease: Option<u64>,
@@ -244,7 +248,13 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(stamp: &Stamp, n: usize, lease: Arc<AtomicU64>, max_lag: u64) -> Inputs {
+    fn new(
+        stamp: &Stamp,
+        n: usize,
+        lease: Arc<AtomicU64>,
+        setpoint_lease: Option<Arc<AtomicU64>>,
+        max_lag: u64,
+    ) -> Inputs {
         Inputs {
             command: TorqueCommand {
                 header: stamp.header(0),
@@ -257,6 +267,7 @@ impl Inputs {
                 header: stamp.header(0),
                 task: 0,
                 t_ns: 0,
+                lease: 0,
                 q: Vec::with_capacity(n),
                 qd: Vec::with_capacity(n),
                 qdd: Vec::with_capacity(n),
@@ -273,6 +284,8 @@ impl Inputs {
             refused_now: false,
             rejected: 0,
             lease,
+            setpoint_lease,
+            unleased_setpoints: Tally::default(),
             held_lease: None,
             foreign: Tally::default(),
             late: Tally::default(),
@@ -337,6 +350,14 @@ impl Inputs {
         while let Some(at) = ports.setpoints.try_recv_into(&mut self.setpoint) {
             if mode == Mode::Position {
                 let s = &self.setpoint;
+                let lease = self
+                    .setpoint_lease
+                    .as_ref()
+                    .map(|l| l.load(Ordering::Acquire));
+                if lease.is_some_and(|l| l == 0 || s.lease != l) {
+                    self.unleased_setpoints.note(Some(&s.header));
+                    continue;
+                }
                 let valid =
                     check_joint_values(model, &s.q, "position", &mut self.refused, |j| {
                         Some((j.limits.lower, j.limits.upper))
@@ -351,6 +372,8 @@ impl Inputs {
         }
         self.foreign
             .report(now, "ignored without the lease", "torque command(s)");
+        self.unleased_setpoints
+            .report(now, "ignored without the setpoint lease", "setpoint(s)");
         self.late.report(
             now,
             "ignored, answering no recent joint state",
@@ -487,7 +510,18 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     // the one commander: torque commands count only with the lease this bridge grants
     let grantor = Grantor::serve(&node, &keys::torque_lease(&robot)).await?;
     let max_lag = (b.command_timeout().as_secs_f64() / b.period().as_secs_f64()).ceil() as u64 + 1;
-    let mut inputs = Inputs::new(&stamp, n, grantor.current(), max_lag);
+    // in position mode the setpoints are its commands: one planner, by the setpoint lease
+    let setpoint_grantor = match b.mode {
+        Mode::Position => Some(Grantor::serve(&node, &keys::setpoint_lease(&robot)).await?),
+        Mode::Torque => None,
+    };
+    let mut inputs = Inputs::new(
+        &stamp,
+        n,
+        grantor.current(),
+        setpoint_grantor.as_ref().map(Grantor::current),
+        max_lag,
+    );
     // a stop engaged before this process started holds (it is released on purpose only)
     if let Some(reason) = RunDir::engaged_stop(config.run_dir.as_ref())? {
         tracing::warn!(
@@ -557,7 +591,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         .await
         .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "bridge stopped");
-    drop(grantor);
+    drop((grantor, setpoint_grantor));
     node.close().await?;
     Ok(stats)
 }
@@ -817,7 +851,7 @@ impl Cycle for BridgeLoop {
     /// The actuators go with the loop: their `Drop` leaves them in the safe state.
     fn finish(self, timing: &LoopTiming) -> BridgeStats {
         BridgeStats {
-            foreign: self.inputs.foreign.count(),
+            foreign: self.inputs.foreign.count() + self.inputs.unleased_setpoints.count(),
             late: self.inputs.late.count(),
             saturated: self.saturated.count(),
             timing: *timing,

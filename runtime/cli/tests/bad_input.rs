@@ -173,6 +173,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         header: header(robot),
         task: 99,
         t_ns: 0,
+        lease: 0,
         q: vec![0.1, 0.2, 0.3],
         qd: vec![0.0; 3],
         qdd: vec![0.0; 3],
@@ -333,7 +334,8 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         "ignored without the lease: ",
         "joint state with 2 / 2 values for 3 joints (or not finite) dropped",
         "joint state with 3 / 3 values for 3 joints (or not finite) dropped",
-        "setpoint with 3 joints (or not finite) dropped",
+        // (a forged setpoint carries no setpoint lease: it goes no further)
+        "ignored without the setpoint lease",
     ] {
         assert!(log.contains(refused), "`{refused}` not in {log}");
     }

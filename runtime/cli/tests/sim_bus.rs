@@ -147,6 +147,10 @@ fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
     up.wait_for(Duration::from_secs(30), |l| {
         l.starts_with("[torque]") && l.contains("joint state fresh again")
     });
+    // and the successor follows commands (the torque process's next renewal gets its lease)
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.starts_with("[bridge]") && l.contains("actuators following commands")
+    });
     let braked = tellegen_e2e::fault_to_safe_ms(&sim.log_so_far(), killed_ns);
     println!("kill -9 of the bridge to every servo braked by its successor [ms]: {braked:?}");
     signal(up.pid(), "-TERM");

@@ -289,6 +289,7 @@ impl SetConfig {
             settings: self.torque.clone(),
             transport,
             run_dir: None,
+            grants_setpoint_lease: self.bridge.mode == Mode::Torque,
         }
     }
 

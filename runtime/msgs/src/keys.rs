@@ -254,6 +254,13 @@ pub fn torque_lease(r: &RobotId) -> Key<LeaseRequest> {
     Key::new(r, Plane::Ctl, "lease/torque")
 }
 
+/// `tellegen/<robot>/ctl/lease/setpoint`: the queryable granting the lease that setpoints carry
+/// (one planner per robot), served by the setpoints' consumer: the torque process, or the bridge
+/// in position mode (answered with a [`crate::LeaseReply`]).
+pub fn setpoint_lease(r: &RobotId) -> Key<LeaseRequest> {
+    Key::new(r, Plane::Ctl, "lease/setpoint")
+}
+
 /// `tellegen/<robot>/ctl/alive/<source>/<instance>`: the liveliness token each process declares
 /// while its session is open (a Zenoh liveliness key, no payload).
 pub fn alive(r: &RobotId, s: Source, instance: u16) -> String {

@@ -19,8 +19,8 @@ pub use types::*;
 
 /// Version of the wire format. 2: `ServoStatus::temperature_raw` (was `temperature_c`, a
 /// conversion the servo's manual does not give). 3: `TorqueCommand::lease` and the lease's
-/// messages ([`LeaseRequest`], [`LeaseReply`]).
-pub const WIRE_VERSION: u16 = 3;
+/// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot).
+pub const WIRE_VERSION: u16 = 4;
 
 /// Length of the fixed prefix (version + kind).
 pub const PREFIX_LEN: usize = 3;

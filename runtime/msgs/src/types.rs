@@ -48,6 +48,9 @@ pub struct Setpoint {
     pub task: u64,
     /// Time the setpoint is for [ns].
     pub t_ns: u64,
+    /// The setpoint lease the planner holds ([`crate::keys::setpoint_lease`]; 0: none): its
+    /// consumer follows only setpoints that carry the current one.
+    pub lease: u64,
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
     pub qdd: Vec<f64>,

@@ -33,7 +33,7 @@ fn joint_state_bytes() {
     };
     let bytes = encode(&m);
     // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0
-    let want = "03 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
+    let want = "04 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
                 02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00";
     assert_eq!(
         hexd(&bytes),
@@ -47,6 +47,20 @@ fn every_type_has_a_pinned_encoding() {
     let h = header(1);
     let cases: Vec<(u8, Vec<u8>, &str)> = vec![
         (
+            2,
+            encode(&Setpoint {
+                header: h.clone(),
+                task: 7,
+                t_ns: 300,
+                lease: 5,
+                q: vec![1.5],
+                qd: vec![],
+                qdd: vec![],
+            }),
+            // task 7 | t_ns 300 (varint ac 02) | lease 5 | q: one f64 | qd, qdd empty
+            "04 00 02 04 61 72 6d 31 02 02 01 87 94 eb dc 03 07 ac 02 05 01 00 00 00 00 00 00 f8 3f 00 00",
+        ),
+        (
             3,
             encode(&TorqueCommand {
                 header: h.clone(),
@@ -56,7 +70,7 @@ fn every_type_has_a_pinned_encoding() {
                 tau: vec![1.5],
             }),
             // mode 0 | state_seq 9 | lease 300 (varint ac 02) | one f64
-            "03 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f",
+            "04 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f",
         ),
         (
             11,
@@ -64,7 +78,7 @@ fn every_type_has_a_pinned_encoding() {
                 header: h.clone(),
                 token: 300,
             }),
-            "03 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
+            "04 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
         ),
         (
             12,
@@ -74,7 +88,7 @@ fn every_type_has_a_pinned_encoding() {
                 refused: Some("x".into()),
             }),
             // token 0 | refused: Some (1), "x"
-            "03 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
+            "04 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
         ),
         (
             9,
@@ -83,7 +97,7 @@ fn every_type_has_a_pinned_encoding() {
                 engaged: true,
                 reason: "x".into(),
             }),
-            "03 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
+            "04 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
         ),
         (
             10,
@@ -93,7 +107,7 @@ fn every_type_has_a_pinned_encoding() {
                 estop: None,
             }),
             // safe: Some (1), "x" | estop: None (0)
-            "03 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
+            "04 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
         ),
         (
             7,
@@ -102,7 +116,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 3,
                 state: TaskState::Completed,
             }),
-            "03 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
+            "04 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
         ),
         (
             6,
@@ -111,7 +125,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 4,
                 task: Task::Stop,
             }),
-            "03 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
+            "04 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
         ),
         (
             6,
@@ -124,7 +138,7 @@ fn every_type_has_a_pinned_encoding() {
                     duration_s: 2.0,
                 },
             }),
-            "03 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+            "04 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
              00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
              00 00 00 00 00 00 00 40",
         ),
@@ -141,7 +155,7 @@ fn every_type_has_a_pinned_encoding() {
                 timeouts: 0,
                 torque_on: false,
             }),
-            "03 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
+            "04 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
         ),
     ];
     for (kind, bytes, want) in cases {

@@ -18,7 +18,7 @@ use tellegen_msgs::{
 };
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
-    Cycle, Holder, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir,
+    Cycle, Grantor, Holder, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir,
     Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
@@ -37,6 +37,9 @@ pub struct TorqueConfig {
     /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
     /// outlives the process; in-process tests).
     pub run_dir: Option<RunDir>,
+    /// Serve the setpoint lease (one planner per robot): the setpoints' consumer does, this
+    /// process when the bridge follows torque commands, the bridge in position mode.
+    pub grants_setpoint_lease: bool,
 }
 
 /// What the loop did (returned at shutdown; its timing is summarised in the heartbeats).
@@ -86,6 +89,11 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     }
     // the one commander: the bridge's lease, without which its commands are ignored
     let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
+    // and one planner: the setpoint lease, which this process grants when it follows setpoints,
+    // once it holds the torque lease (a second torque process, refused that, never grants it)
+    let setpoint_lease = config
+        .grants_setpoint_lease
+        .then(|| Arc::new(AtomicU64::new(0)));
     let body = TorqueLoop {
         estops: node.subscriber(&keys::estop(&robot)).await?,
         estop: EStop {
@@ -96,6 +104,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         stopped: stopped.is_some(),
         lease: lease.token(),
         unleased_reported: false,
+        setpoint_lease: setpoint_lease.clone(),
+        unleased_setpoints: Tally::default(),
         states: node.subscriber(&keys::joint_state(&robot)).await?,
         setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
         torque: node.loop_publisher(&keys::torque_command(&robot)).await?,
@@ -115,6 +125,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             header: stamp.header(0),
             task: 0,
             t_ns: 0,
+            lease: 0,
             q: vec![0.0; n],
             qd: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -166,10 +177,25 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             e = refused => { let _ = refused_tx.send(e); }
         }
     };
+    let token = lease.token();
+    let grant_setpoints = async {
+        let Some(current) = setpoint_lease else {
+            return std::future::pending().await;
+        };
+        while token.load(Ordering::Acquire) == 0 {
+            tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+        }
+        let key = keys::setpoint_lease(&robot);
+        let _grantor = Grantor::serve_into(&node, &key, current).await?;
+        std::future::pending::<Result<std::convert::Infallible>>().await
+    };
     // the body's own error as it is, the runner's (start, panic) as `Error::Loop`
-    let (stats, _) = LoopHandle::run_until(spec, body, until)
-        .await
-        .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
+    let (stats, _) = tokio::select! {
+        r = LoopHandle::run_until(spec, body, until) => {
+            r.map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?
+        }
+        Err(e) = grant_setpoints => return Err(e),
+    };
     tracing::info!(%stats, "torque process stopped");
     drop(lease);
     node.close().await?;
@@ -206,21 +232,19 @@ impl<T: Clone> Received<T> {
 
 impl<T: tellegen_msgs::Message> Received<T> {
     /// Take every queued message, keeping the newest that `valid` accepts at `now`; the others
-    /// are counted in `rejected` and handed to `refused` (to say why).
+    /// are handed to `refused` (to count them and say why).
     fn take(
         &mut self,
         from: &Subscriber<T>,
         now: Instant,
         valid: impl Fn(&T) -> bool,
-        rejected: &mut u64,
-        refused: impl Fn(&T),
+        mut refused: impl FnMut(&T),
     ) {
         while from.try_recv_into(&mut self.scratch).is_some() {
             if valid(&self.scratch) {
                 std::mem::swap(&mut self.msg, &mut self.scratch);
                 self.at = Some(now);
             } else {
-                *rejected += 1;
                 refused(&self.scratch);
             }
         }
@@ -237,6 +261,10 @@ struct TorqueLoop {
     /// The bridge's lease (0: none, nothing is commanded), and whether its absence was logged.
     lease: Arc<AtomicU64>,
     unleased_reported: bool,
+    /// The setpoint lease this process grants (one planner per robot; `None` in position mode,
+    /// where the bridge follows the setpoints), and the setpoints ignored for not carrying it.
+    setpoint_lease: Option<Arc<AtomicU64>>,
+    unleased_setpoints: Tally,
     states: Subscriber<JointState>,
     setpoints: Subscriber<Setpoint>,
     torque: LoopPublisher<TorqueCommand>,
@@ -278,29 +306,43 @@ impl Cycle for TorqueLoop {
         let rejected = &mut self.stats.rejected;
         let ok_state =
             |s: &JointState| s.q.len() == n && s.qd.len() == n && finite(&s.q) && finite(&s.qd);
-        self.state
-            .take(&self.states, start, ok_state, rejected, |s| {
-                tracing::warn!(
-                    "joint state with {} / {} values for {n} joints (or not finite) dropped",
-                    s.q.len(),
-                    s.qd.len()
-                )
-            });
+        self.state.take(&self.states, start, ok_state, |s| {
+            *rejected += 1;
+            tracing::warn!(
+                "joint state with {} / {} values for {n} joints (or not finite) dropped",
+                s.q.len(),
+                s.qd.len()
+            )
+        });
+        // one planner per robot: the setpoint lease this process grants, where it does
+        let lease = self
+            .setpoint_lease
+            .as_ref()
+            .map(|l| l.load(Ordering::Acquire));
+        let leased = |s: &Setpoint| lease.is_none_or(|l| l != 0 && s.lease == l);
         let ok_setpoint = |s: &Setpoint| {
-            s.q.len() == n
+            leased(s)
+                && s.q.len() == n
                 && s.qd.len() == n
                 && s.qdd.len() == n
                 && finite(&s.q)
                 && finite(&s.qd)
                 && finite(&s.qdd)
         };
+        let unleased = &mut self.unleased_setpoints;
         self.setpoint
-            .take(&self.setpoints, start, ok_setpoint, rejected, |s| {
-                tracing::warn!(
-                    "setpoint with {} joints (or not finite) dropped, the model has {n}",
-                    s.q.len()
-                )
+            .take(&self.setpoints, start, ok_setpoint, |s| {
+                if leased(s) {
+                    *rejected += 1;
+                    tracing::warn!(
+                        "setpoint with {} joints (or not finite) dropped, the model has {n}",
+                        s.q.len()
+                    )
+                } else {
+                    unleased.note(Some(&s.header));
+                }
             });
+        unleased.report(start, "ignored without the setpoint lease", "setpoint(s)");
         while self.estops.try_recv_into(&mut self.estop).is_some() {
             if self.estop.engaged != self.stopped {
                 self.stopped = self.estop.engaged;

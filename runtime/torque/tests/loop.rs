@@ -5,7 +5,9 @@ use std::time::{Duration, Instant};
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ControlMode, JointState, Setpoint, TorqueCommand, keys};
 use tellegen_torque::{ControlLaw, Controller, Gains, TorqueConfig, TorqueSettings, run};
-use tellegen_transport::{Grantor, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
+use tellegen_transport::{
+    Grantor, Holder, Node, RobotId, Source, TransportConfig, free_tcp_endpoint,
+};
 
 fn paper_arm() -> tellegen_dynamics::Model {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/paper-arm.toml");
@@ -43,6 +45,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
         },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), std::slice::from_ref(&hub)),
         run_dir: None,
+        grants_setpoint_lease: true,
     };
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let process = tokio::spawn(run(config.clone(), async move {
@@ -60,10 +63,25 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
         .await
         .expect("torque process alive");
     let (q, qd) = (vec![0.1, -0.4, 0.3], vec![0.2, 0.0, -0.1]);
-    let sp = Setpoint {
+    // the fake planner holds the setpoint lease the torque process grants
+    let planner = Holder::acquire(&bridge, &keys::setpoint_lease(&robot));
+    let token = planner.token();
+    let leased = tokio::time::timeout(Duration::from_secs(10), async {
+        loop {
+            let t = token.load(std::sync::atomic::Ordering::Acquire);
+            if t != 0 {
+                return t;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    })
+    .await
+    .expect("the torque process grants the setpoint lease");
+    let mut sp = Setpoint {
         header: bridge.header(0),
         task: 1,
         t_ns: 0,
+        lease: leased ^ 1,
         q: vec![0.2, -0.3, 0.2],
         qd: vec![0.1; 3],
         qdd: vec![1.0, -0.5, 0.2],
@@ -81,6 +99,21 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
             .unwrap();
         tokio::time::sleep(Duration::from_millis(2)).await;
     };
+    // setpoints of another lease (a second planner) are not followed: the process holds
+    for _ in 0..50 {
+        put_state().await;
+        sp_pub.put(&sp).await.unwrap();
+    }
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let mut modes = Vec::new();
+    while let Some(c) = cmds.try_recv() {
+        modes.push(c.mode);
+    }
+    assert!(
+        !modes.is_empty() && modes.iter().all(|m| *m == ControlMode::Hold),
+        "{modes:?}"
+    );
+    sp.lease = leased;
     // state (and the setpoint) at 500 Hz until a computed-torque command comes back
     let got = tokio::time::timeout(Duration::from_secs(10), async {
         loop {
@@ -201,6 +234,7 @@ async fn bad_configurations_are_refused() {
         },
         transport: TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[]),
         run_dir: None,
+        grants_setpoint_lease: true,
     };
     let e = run(config, async {}).await.unwrap_err().to_string();
     assert!(e.contains("`torque.rate_hz`: 0 is out of range"), "{e}");

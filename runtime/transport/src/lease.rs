@@ -96,12 +96,22 @@ impl Grantor {
 
     /// Serve the lease on `key` from `node`'s session.
     pub async fn serve(node: &Node, key: &Key<LeaseRequest>) -> Result<Grantor> {
+        Grantor::serve_into(node, key, Arc::new(AtomicU64::new(0))).await
+    }
+
+    /// [`Grantor::serve`], the current token kept in `current` (made before the grantor: a
+    /// loop that starts first reads 0 until it serves).
+    pub async fn serve_into(
+        node: &Node,
+        key: &Key<LeaseRequest>,
+        current: Arc<AtomicU64>,
+    ) -> Result<Grantor> {
         let queryable = node.queryable::<LeaseRequest, LeaseReply>(key).await?;
         // a holder whose session ends (a crash closes its links) loses the lease at once: its
         // restarted successor commands without waiting out the term
         let peers = node.watchdog().await?;
         let robot = node.robot().clone();
-        let current = Arc::new(AtomicU64::new(0));
+        current.store(0, Ordering::Release);
         let shared = current.clone();
         let stamp = node.stamp();
         let key = key.as_str().to_owned();
