@@ -5,8 +5,8 @@
 use serde_json::Value;
 use tellegen_msgs::{
     ActuatorState, DecodeError, EStop, Heartbeat, JointReactions, JointState, LeaseReply,
-    LeaseRequest, Message, ServoStatus, Setpoint, TaskRequest, TaskStatus, TorqueCommand, decode,
-    encode, peek_kind,
+    LeaseRequest, Message, RecoverReply, RecoverRequest, ServoStatus, Setpoint, TaskRequest,
+    TaskStatus, TorqueCommand, decode, encode, peek_kind,
 };
 
 /// One message type of the wire format.
@@ -70,6 +70,8 @@ kinds!(
     ActuatorState,
     LeaseRequest,
     LeaseReply,
+    RecoverRequest,
+    RecoverReply,
 );
 
 /// The message type of a wire payload (its version checked).

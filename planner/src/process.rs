@@ -104,6 +104,35 @@ struct Active {
     ended: Option<TaskState>,
 }
 
+/// The share of its velocity and acceleration limits a joint outside its position limits is
+/// driven back inside at (after `tellegen recover`).
+pub const RECOVERY_SPEED: f64 = 0.25;
+
+/// The limits a joint move from `q` to `goal` is planned within: as they are, but a joint that
+/// starts outside its position limits while its goal lies inside them (or is where it is: a
+/// stop) may start where it is,
+/// at [`RECOVERY_SPEED`] of its velocity and acceleration limits (the straight line back does
+/// not leave the span between the two). A goal outside stays refused.
+fn back_inside(limits: &[JointLimits], q: &[f64], goal: &[f64]) -> Vec<JointLimits> {
+    limits
+        .iter()
+        .zip(q.iter().zip(goal))
+        .map(|(l, (&q, &g))| {
+            let outside = q.is_finite() && !(l.lower..=l.upper).contains(&q);
+            if outside && ((l.lower..=l.upper).contains(&g) || g == q) {
+                JointLimits {
+                    lower: l.lower.min(q),
+                    upper: l.upper.max(q),
+                    velocity: l.velocity * RECOVERY_SPEED,
+                    acceleration: l.acceleration * RECOVERY_SPEED,
+                }
+            } else {
+                *l
+            }
+        })
+        .collect()
+}
+
 /// Plan `task` from the measured `q`.
 pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, PlanError> {
     let limits = JointLimits::of_model(model)?;
@@ -119,7 +148,7 @@ pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, Pla
                     q.len()
                 )));
             }
-            Trapezoid::plan(q, goal, *duration_s, &limits)
+            Trapezoid::plan(q, goal, *duration_s, &back_inside(&limits, q, goal))
         }
         Task::MoveTo { x, y, duration_s } => {
             let arm = Planar3R::from_model(model)?;
@@ -127,7 +156,8 @@ pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, Pla
             let r = resolve_goal(&arm, [q[0], q[1], q[2]], [*x, *y], &l)?;
             Trapezoid::plan(q, &r.goal, *duration_s, &limits)
         }
-        Task::Stop => Trapezoid::plan(q, q, 1e-3, &limits),
+        // (where it is: inside its limits or not)
+        Task::Stop => Trapezoid::plan(q, q, 1e-3, &back_inside(&limits, q, q)),
         Task::Reach {
             position,
             duration_s,
@@ -348,4 +378,58 @@ pub async fn run(
     drop(lease);
     node.close().await?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_joint_outside_its_limits_is_planned_back_inside_slowly_and_never_further_out() {
+        let model =
+            tellegen_dynamics::load::builtin("paper-arm", tellegen_dynamics::Validation::default())
+                .unwrap();
+        let limits = JointLimits::of_model(&model).unwrap();
+        // joint 0 left at 1.9 rad (its limit: pi/2)
+        let q = [1.9, 0.0, 0.0];
+        let back = Task::Joints {
+            q: vec![1.4, 0.0, 0.0],
+            duration_s: 30.0,
+        };
+        let plan = plan_task(&model, &q, &back).unwrap();
+        // at a quarter of the joint's speed limit, and only ever between start and goal
+        let (mut fastest, mut t) = (0.0f64, 0.0);
+        while t <= plan.duration {
+            let s = plan.sample(t);
+            fastest = fastest.max(s.qd[0].abs());
+            assert!(
+                (1.4 - 1e-9..=1.9 + 1e-9).contains(&s.q[0]),
+                "{:?} at {t}",
+                s.q
+            );
+            t += 0.01;
+        }
+        assert!(
+            fastest <= limits[0].velocity * RECOVERY_SPEED + 1e-9,
+            "{fastest}"
+        );
+        // not quicker than that allows
+        let quick = Task::Joints {
+            q: vec![1.4, 0.0, 0.0],
+            duration_s: 0.5,
+        };
+        assert!(matches!(
+            plan_task(&model, &q, &quick),
+            Err(PlanError::TooShort { .. })
+        ));
+        // a goal outside the limits stays refused; so does a move to a point
+        let out = Task::Joints {
+            q: vec![1.8, 0.0, 0.0],
+            duration_s: 30.0,
+        };
+        assert!(matches!(
+            plan_task(&model, &q, &out),
+            Err(PlanError::PositionLimit { joint: 0, .. })
+        ));
+    }
 }

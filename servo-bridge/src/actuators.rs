@@ -149,6 +149,14 @@ pub trait Actuators: Send + std::fmt::Debug {
 
     /// How many servos a [`Reading`] reports (none for the ideal arm).
     fn servos(&self) -> usize;
+
+    /// Recover without a restart (`tellegen recover`): clear what the actuators hold against
+    /// being driven, and let the joints `outside` their limits be driven back at a reduced
+    /// torque (until [`Actuators::restore`]); what was done, in words.
+    fn recover(&mut self, outside: &[bool]) -> Result<String>;
+
+    /// End a recovery: the actuators keep their envelope again.
+    fn restore(&mut self) -> Result<()>;
 }
 
 /// The simulated arm driven by ideal torque actuators; the brake is `T = -b q'`.
@@ -198,6 +206,14 @@ impl Actuators for IdealArm {
 
     fn servos(&self) -> usize {
         0
+    }
+
+    fn recover(&mut self, _outside: &[bool]) -> Result<String> {
+        Ok("ideal actuators: nothing to clear".into())
+    }
+
+    fn restore(&mut self) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -379,6 +395,8 @@ pub struct Servos<P: Port> {
     line_level: bool,
     /// A servo found reset ([`Fault::Reset`]), held.
     reset: Option<u8>,
+    /// Per servo, whether its torque policy frees it beyond its position limits.
+    release: Vec<bool>,
     cycles: u64,
     since_read: Vec<f64>,
     /// The model, for the tracker's acceleration.
@@ -418,11 +436,12 @@ impl<P: Port> Servos<P> {
             torque_on: false,
             line_level: true,
             reset: None,
+            release: Vec::new(),
             cycles: 0,
         };
         s.broadcast_torque(s.settings.safe_state.torque_control())?;
         s.toggle_watchdog()?;
-        let release = match &s.settings.release_at_position_limit {
+        s.release = match &s.settings.release_at_position_limit {
             Some(r) => r.clone(),
             None => gravity_free(&s.model)?,
         };
@@ -456,7 +475,7 @@ impl<P: Port> Servos<P> {
                 status = s.patiently(|c| c.stat(id))?;
             }
             let k = s.trackers.len();
-            let firmware = s.keep(k, &j, release[k])?;
+            let firmware = s.keep(k, &j)?;
             s.firmware.push(firmware);
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
@@ -507,7 +526,7 @@ impl<P: Port> Servos<P> {
 
     /// Set servo `j` of joint `k` to keep its envelope ([`crate::firmware`]): Min / Max
     /// Position, Max PWM and Torque Policy written into RAM, each read back.
-    fn keep(&mut self, k: usize, j: &JointServo, release_at_limit: bool) -> Result<ServoEnvelope> {
+    fn keep(&mut self, k: usize, j: &JointServo) -> Result<ServoEnvelope> {
         let id = j.id;
         let (policy, _) = self.patiently(|c| c.read(id, Memory::Ram, &reg::TORQUE_POLICY))?;
         let joint = self.model.joints[k].clone();
@@ -517,9 +536,15 @@ impl<P: Port> Servos<P> {
             &self.settings.motor,
             self.settings.servo_margin,
             policy as u8,
-            release_at_limit,
+            self.release[k],
         )
         .map_err(|m| Error::Servo(format!("servo {id}: joint {k} {m}")))?;
+        self.write_envelope(id, &e)?;
+        Ok(e)
+    }
+
+    /// Write `e` into servo `id`'s RAM, each register read back.
+    fn write_envelope(&mut self, id: u8, e: &ServoEnvelope) -> Result<()> {
         for (r, value) in [
             (&reg::MIN_POSITION, e.min_position),
             (&reg::MAX_POSITION, e.max_position),
@@ -543,7 +568,7 @@ impl<P: Port> Servos<P> {
                 tries += 1;
             }
         }
-        Ok(e)
+        Ok(())
     }
 
     pub fn client(&self) -> &Client<P> {
@@ -860,7 +885,61 @@ impl<P: Port> Actuators for Servos<P> {
     fn servos(&self) -> usize {
         self.servos.len()
     }
+
+    /// Every servo set to keep its envelope again (a reset one too: the fault ends) and its
+    /// status error cleared; the servo of a joint `outside` its limits gets the factory position
+    /// range and [`RECOVERY_DUTY`] of its Max PWM instead, so that it can be driven back.
+    fn recover(&mut self, outside: &[bool]) -> Result<String> {
+        self.safe()?;
+        let mut report = Vec::new();
+        for (k, j) in self.settings.joints.clone().iter().enumerate() {
+            let mut e = self.keep(k, j)?;
+            if outside.get(k).copied().unwrap_or(false) {
+                (e.min_position, e.max_position) = crate::firmware::FACTORY_RANGE;
+                e.max_pwm = ((f64::from(e.max_pwm) * RECOVERY_DUTY).ceil() as u16).max(1);
+                self.write_envelope(j.id, &e)?;
+                report.push(format!(
+                    "servo {}: position limits {}..={} and Max PWM {} until joint {k} is back inside",
+                    j.id, e.min_position, e.max_position, e.max_pwm
+                ));
+            }
+            self.firmware[k] = e;
+            let id = j.id;
+            let before = self.patiently(|c| c.stat(id))?;
+            self.patiently(|c| c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0))?;
+            let after = self.patiently(|c| c.stat(id))?;
+            self.servos[k].status = after;
+            self.misses[k] = 0;
+            if !before.error.is_empty() {
+                report.push(format!(
+                    "servo {id}: status error {} cleared{}",
+                    before.error,
+                    match after.error.is_empty() {
+                        true => String::new(),
+                        false => format!(", {} again at once", after.error),
+                    }
+                ));
+            }
+        }
+        self.reset = None;
+        if report.is_empty() {
+            report.push("nothing to clear".into());
+        }
+        Ok(report.join("; "))
+    }
+
+    fn restore(&mut self) -> Result<()> {
+        self.safe()?;
+        for (k, j) in self.settings.joints.clone().iter().enumerate() {
+            self.firmware[k] = self.keep(k, j)?;
+        }
+        Ok(())
+    }
 }
+
+/// The share of its Max PWM a servo driving a joint back inside its limits gets
+/// ([`Actuators::recover`]).
+pub const RECOVERY_DUTY: f64 = 0.25;
 
 impl<P: Port> Drop for Servos<P> {
     /// Leaving the bus leaves the servos in the safe state.

@@ -26,12 +26,23 @@ use tellegen_herkulex::units::MAX_PWM;
 
 use crate::firmware::max_pwm;
 
+/// How much further out than its closest a joint driven back inside its limits may stray
+/// ([`Envelope::recovering`]): the readings' noise and the hold's sag [rad or m].
+pub const RECOVERY_TOLERANCE: f64 = 0.05;
+
 /// Per joint, the range of positions and the largest speed the bridge accepts as measured, and
 /// what it needs to tell where a braked joint comes to rest.
 #[derive(Debug, Clone)]
 pub struct Envelope {
     /// `[lower, upper]` widened by the margin [rad or m]; infinite for an unlimited joint.
     range: Vec<(f64, f64)>,
+    /// The joints' limits themselves.
+    limits: Vec<(f64, f64)>,
+    /// While a recovery drives joints back inside their limits ([`Envelope::recover_from`]),
+    /// how much further out each may be [rad or m]: its distance outside when the recovery
+    /// began, ratcheted down as it comes back ([`RECOVERY_TOLERANCE`] above its closest); 0 for
+    /// the others and once inside.
+    slack: Vec<f64>,
     /// [rad/s or m/s]
     speed: Vec<f64>,
     /// The safe state's damping at each joint [N m s/rad or N s/m]; `None`: the joints are
@@ -123,7 +134,14 @@ impl Envelope {
             .zip(joints)
             .map(|(j, s)| f64::from(max_pwm(j, s, &motor)) / f64::from(MAX_PWM))
             .collect();
+        let limits: Vec<(f64, f64)> = model
+            .joints
+            .iter()
+            .map(|j| (j.limits.lower, j.limits.upper))
+            .collect();
         Envelope {
+            slack: vec![0.0; limits.len()],
+            limits,
             range,
             speed,
             damping,
@@ -155,6 +173,42 @@ impl Envelope {
         saturated
     }
 
+    /// Begin a recovery from the measured `q`: each joint outside its limits may be driven back
+    /// inside, never further out (see `slack`). Which joints are outside.
+    pub fn recover_from(&mut self, q: &[f64]) -> Vec<bool> {
+        for (k, &q) in q.iter().enumerate() {
+            self.slack[k] = match self.outside(k, q) {
+                d if d > 0.0 => d + RECOVERY_TOLERANCE,
+                _ => 0.0,
+            };
+        }
+        self.slack.iter().map(|s| *s > 0.0).collect()
+    }
+
+    /// Follow a recovery at `q`: the slack ratcheted down; whether every joint is back inside
+    /// its limits (the recovery is over).
+    pub fn recovering(&mut self, q: &[f64]) -> bool {
+        for (k, &q) in q.iter().enumerate() {
+            let d = self.outside(k, q);
+            self.slack[k] = match d > 0.0 {
+                true => self.slack[k].min(d + RECOVERY_TOLERANCE),
+                false => 0.0,
+            };
+        }
+        self.slack.iter().all(|s| *s == 0.0)
+    }
+
+    /// End a recovery: the joints' limits and margin alone again.
+    pub fn end_recovery(&mut self) {
+        self.slack.fill(0.0);
+    }
+
+    /// How far `q` is outside joint `k`'s limits (0 inside, NaN for NaN).
+    fn outside(&self, k: usize, q: f64) -> f64 {
+        let (lower, upper) = self.limits[k];
+        (lower - q).max(q - upper).max(0.0)
+    }
+
     /// The damping of a braked servo at each joint: `gear^2 stall_torque / no_load_speed`.
     pub fn servo_damping(joints: &[JointServo], motor: Motor) -> Vec<f64> {
         joints
@@ -172,6 +226,7 @@ impl Envelope {
         };
         for (joint, (&q, &qd)) in q.iter().zip(qd).enumerate() {
             let (lower, upper) = self.range[joint];
+            let (lower, upper) = (lower - self.slack[joint], upper + self.slack[joint]);
             let limit = self.speed[joint];
             if qd.is_nan() || qd.abs() > limit {
                 return Some(Breach::Speed { joint, qd, limit });

@@ -23,7 +23,8 @@ use std::time::{Duration, Instant};
 use tellegen_dynamics::Model;
 use tellegen_herkulex::units::volts_from_raw;
 use tellegen_msgs::{
-    ActuatorState, EStop, Heartbeat, JointState, ServoStatus, Setpoint, Source, TorqueCommand, keys,
+    ActuatorState, EStop, Heartbeat, JointState, RecoverReply, RecoverRequest, ServoStatus,
+    Setpoint, Source, TorqueCommand, keys,
 };
 use tellegen_port::{Client, ClientConfig};
 use tellegen_sim_bus::{Pacing, SimPort};
@@ -438,6 +439,13 @@ struct Ports {
 /// e-stop waits for it as confirmation).
 const ACTUATOR_STATE_EVERY: Duration = Duration::from_millis(100);
 
+/// How long `tellegen recover` waits for the loop (which rewrites every servo's registers).
+const RECOVER_ANSWER: Duration = Duration::from_secs(5);
+
+/// How long a recovery may take to bring every joint back inside its limits; then the limits
+/// are restored whatever (a joint still outside breaches the envelope again).
+pub const RECOVERY_TIME: Duration = Duration::from_secs(30);
+
 /// Past a command's stale deadline when the loop wakes for it (sleeps end a little late, never
 /// early, but `now > deadline` must hold).
 const STALE_SLACK: Duration = Duration::from_micros(20);
@@ -531,6 +539,43 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         inputs.estop = true;
         inputs.estop_reason.push_str(&reason);
     }
+    // recovery without a restart: asked on the queryable, done by the loop, answered from it
+    let recover = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (recovered_tx, recovered_rx) = std::sync::mpsc::sync_channel(1);
+    let recoveries = node
+        .queryable::<RecoverRequest, RecoverReply>(&keys::recover(&robot))
+        .await?;
+    let answering = {
+        let (recover, stamp) = (recover.clone(), stamp.clone());
+        tokio::spawn(async move {
+            let mut seq = 0;
+            while let Ok(req) = recoveries.recv().await {
+                while recovered_rx.try_recv().is_ok() {}
+                recover.store(true, Ordering::Release);
+                let deadline = Instant::now() + RECOVER_ANSWER;
+                let answer = loop {
+                    match recovered_rx.try_recv() {
+                        Ok(a) => break a,
+                        Err(_) if Instant::now() < deadline => {
+                            tokio::time::sleep(Duration::from_millis(5)).await
+                        }
+                        Err(_) => break Err("the bridge's loop did not answer".into()),
+                    }
+                };
+                seq += 1;
+                let (report, refused) = match answer {
+                    Ok(r) => (r, None),
+                    Err(e) => (String::new(), Some(e)),
+                };
+                let reply = RecoverReply {
+                    header: stamp.header(seq),
+                    report,
+                    refused,
+                };
+                let _ = req.reply(&reply).await;
+            }
+        })
+    };
     let body = BridgeLoop {
         reading: Reading::with_capacity(n, actuators.servos()),
         actuators,
@@ -546,6 +591,9 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             _ => None,
         },
         torque_claimed: false,
+        recover: recover.clone(),
+        recovered: recovered_tx,
+        recovering: None,
         inputs,
         joint_state: JointState {
             header: stamp.header(0),
@@ -591,6 +639,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         .await
         .map_err(|e| e.into_body_error(|e| Error::Loop(Box::new(e))))?;
     tracing::info!(%stats, "bridge stopped");
+    answering.abort();
     drop((grantor, setpoint_grantor));
     node.close().await?;
     Ok(stats)
@@ -613,6 +662,11 @@ struct BridgeLoop {
     /// cycle (a remote one by its liveliness token only).
     torque_claim: Option<ClaimWatch>,
     torque_claimed: bool,
+    /// `tellegen recover`: asked (set by the queryable's task), answered here; the recovery
+    /// under way, since when.
+    recover: Arc<std::sync::atomic::AtomicBool>,
+    recovered: std::sync::mpsc::SyncSender<std::result::Result<String, String>>,
+    recovering: Option<Instant>,
     ports: Ports,
     inputs: Inputs,
     reading: Reading,
@@ -689,6 +743,43 @@ impl BridgeLoop {
     }
 }
 
+impl BridgeLoop {
+    /// `tellegen recover`: refused while the protective stop holds; else the actuators cleared
+    /// ([`Actuators::recover`]), the envelope's hold released, and the joints outside their
+    /// limits allowed back in ([`Envelope::recover_from`]) for [`RECOVERY_TIME`].
+    fn recover_now(&mut self, now: Instant) -> Result<std::result::Result<String, String>> {
+        if self.inputs.estop {
+            return Ok(Err(format!(
+                "the protective stop is engaged ({}): release it first (`tellegen estop --release`)",
+                self.inputs.estop_reason
+            )));
+        }
+        let outside = self.envelope.recover_from(&self.reading.q);
+        let report = match self.actuators.recover(&outside) {
+            Ok(r) => r,
+            Err(e) => return Ok(Err(format!("recovery failed: {e}"))),
+        };
+        let joints: Vec<String> = outside
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| **o)
+            .map(|(k, _)| format!("{k} (at {:.4})", self.reading.q[k]))
+            .collect();
+        self.breach = None;
+        self.fault = None;
+        self.recovering = (!joints.is_empty()).then_some(now);
+        let back = match joints.is_empty() {
+            true => "every joint is inside its limits".to_owned(),
+            false => format!(
+                "joint(s) {} outside their limits may be driven back inside within {RECOVERY_TIME:?}, never further out",
+                joints.join(", ")
+            ),
+        };
+        tracing::warn!("recovery: {report}; {back}");
+        Ok(Ok(format!("{report}; {back}")))
+    }
+}
+
 impl Cycle for BridgeLoop {
     type Error = Error;
     type Report = BridgeStats;
@@ -696,6 +787,26 @@ impl Cycle for BridgeLoop {
     /// Decide, actuate, measure, publish.
     fn cycle(&mut self, tick: &Tick) -> Result<Wake> {
         let now = tick.now;
+        if self.recover.swap(false, Ordering::AcqRel) {
+            let answer = self.recover_now(now)?;
+            let _ = self.recovered.try_send(answer);
+        }
+        if let Some(since) = self.recovering {
+            let back = self.envelope.recovering(&self.reading.q);
+            if back || now.duration_since(since) > RECOVERY_TIME {
+                self.envelope.end_recovery();
+                self.actuators.restore()?;
+                self.recovering = None;
+                match back {
+                    true => tracing::info!(
+                        "recovered: every joint inside its limits, the servos keep their envelope again"
+                    ),
+                    false => tracing::error!(
+                        "recovery ended after {RECOVERY_TIME:?} with a joint still outside its limits: the servos keep their envelope again"
+                    ),
+                }
+            }
+        }
         let published = self.state_seq;
         self.inputs
             .take(&self.ports, &self.model, self.mode, now, published);

@@ -60,6 +60,10 @@ enum SetCommand {
     Move(commands::daemon::MoveArgs),
     /// Engage (or `--release`) the e-stop of a running set: the bridge brakes.
     Estop(commands::daemon::EStopArgs),
+    /// Recover a running set without a restart: the bridge clears the servos' status errors
+    /// and its envelope's hold, and lets a joint outside its limits be driven back inside
+    /// (`move --joints`, at a quarter of the speed limits).
+    Recover(commands::daemon::RecoverArgs),
     /// Record a running set's messages to an MCAP file (JSON with JSON schemas), read-only.
     Record(commands::monitor::RecordArgs),
     /// Republish a recording at real or scaled speed (commands left out unless asked).
@@ -88,6 +92,7 @@ impl SetCommand {
             }
             SetCommand::Move(a) => a.conn.config(),
             SetCommand::Estop(a) => a.conn.config(),
+            SetCommand::Recover(a) => a.conn.config(),
             SetCommand::Record(a) => a.conn.config(),
             SetCommand::Replay(a) => a.conn.config(),
             SetCommand::Top(a) => a.conn.config(),
@@ -107,6 +112,7 @@ impl SetCommand {
             SetCommand::Planner(a) => daemon::planner(a, set),
             SetCommand::Move(a) => daemon::move_(a, set),
             SetCommand::Estop(a) => daemon::estop(a, set),
+            SetCommand::Recover(a) => daemon::recover(a, set),
             SetCommand::Record(a) => monitor::record(a, set),
             SetCommand::Replay(a) => monitor::replay(a, set),
             SetCommand::Top(a) => monitor::top(a, set),

@@ -657,6 +657,95 @@ fn running_set(config: &str) -> (tellegen_e2e::Running, String) {
     (up, endpoint)
 }
 
+#[test]
+fn a_joint_left_outside_its_limits_is_recovered_without_a_restart() {
+    let _one = one_set();
+    let robot = "e2e-recover";
+    // joint 0 at 1.9 rad: beyond its limit (pi/2), the bridge's margin and its servo's Max
+    // Position, as a runaway or a hand can leave it
+    let file = set_file(
+        robot,
+        &format!(
+            "robot = \"{robot}\"\n[bridge]\nbus = \"sim://?baud=666666\"\nq0 = [1.9, 0.0, 0.0]\n"
+        ),
+    );
+    let config = file.to_str().unwrap();
+    let (mut up, endpoint) = running_set(config);
+    // (at the bridge's start, before the set was live)
+    let braked = "actuators to the safe state: envelope: joint 0 measured at 1.9";
+    if !up.log_so_far().contains(braked) {
+        up.wait_for(Duration::from_secs(10), |l| l.contains(braked));
+    }
+    let pids: Vec<u32> = ["bridge", "torque", "planner"]
+        .iter()
+        .map(|r| pid_of(&mut up, r))
+        .collect();
+    let cli = |args: &[&str]| {
+        let mut all = args.to_vec();
+        all.extend_from_slice(&["--config", config, "--connect", &endpoint]);
+        tellegen().run(&all)
+    };
+    let text = |out: &std::process::Output| {
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    };
+    // refused while the stop is engaged
+    assert!(cli(&["estop", "--reason", "hold"]).status.success());
+    let refused = cli(&["recover"]);
+    assert!(!refused.status.success(), "{}", text(&refused));
+    assert!(
+        text(&refused).contains("the protective stop is engaged (hold): release it first"),
+        "{}",
+        text(&refused)
+    );
+    assert!(cli(&["estop", "--release"]).status.success());
+    let recovered = cli(&["recover"]);
+    let said = text(&recovered);
+    assert!(recovered.status.success(), "{said}\n{}", up.log_so_far());
+    println!("{said}");
+    assert!(
+        said.contains("servo 1: position limits 21..=1002 and Max PWM 256")
+            && said.contains("status error POSITION_LIMIT cleared")
+            && said.contains("joint(s) 0 (at 1.9"),
+        "{said}"
+    );
+    // one move back inside, at a quarter of the speed limits (1.75 s at the least for 0.5 rad)
+    let back = cli(&["move", "--joints", "1.4,0,0", "--in", "3s", "--wait"]);
+    assert!(
+        back.status.success() && text(&back).contains("Completed"),
+        "{}\n{}",
+        text(&back),
+        up.log_so_far()
+    );
+    up.wait_for(Duration::from_secs(10), |l| {
+        l.contains("recovered: every joint inside its limits, the servos keep their envelope again")
+    });
+    // then the limits hold again: a move beyond them is refused, one within completes
+    let beyond = cli(&["move", "--joints", "1.8,0,0", "--in", "3s"]);
+    assert!(
+        !beyond.status.success() && text(&beyond).contains("outside its limits"),
+        "{}",
+        text(&beyond)
+    );
+    let next = cli(&["move", "--joints", "0.5,0.2,0", "--in", "3s", "--wait"]);
+    assert!(next.status.success(), "{}", text(&next));
+    // recovery is not a restart: every process kept its pid
+    let after: Vec<u32> = ["bridge", "torque", "planner"]
+        .iter()
+        .map(|r| pid_of(&mut up, r))
+        .collect();
+    assert_eq!(pids, after);
+    signal(up.pid(), "-INT");
+    let (_, log) = up.finish(Duration::from_secs(30));
+    assert!(
+        log.contains("restarts bridge 0 torque 0 planner 0"),
+        "{log}"
+    );
+}
+
 /// The pid of `role`'s newest process, from the launcher's `started` lines so far.
 fn pid_of(up: &mut tellegen_e2e::Running, role: &str) -> u32 {
     let log = up.log_so_far();

@@ -261,6 +261,12 @@ pub fn setpoint_lease(r: &RobotId) -> Key<LeaseRequest> {
     Key::new(r, Plane::Ctl, "lease/setpoint")
 }
 
+/// `tellegen/<robot>/ctl/recover`: the bridge's queryable recovering without a restart
+/// (answered with a [`crate::RecoverReply`]).
+pub fn recover(r: &RobotId) -> Key<crate::RecoverRequest> {
+    Key::new(r, Plane::Ctl, "recover")
+}
+
 /// `tellegen/<robot>/ctl/alive/<source>/<instance>`: the liveliness token each process declares
 /// while its session is open (a Zenoh liveliness key, no payload).
 pub fn alive(r: &RobotId, s: Source, instance: u16) -> String {

@@ -19,7 +19,8 @@ pub use types::*;
 
 /// Version of the wire format. 2: `ServoStatus::temperature_raw` (was `temperature_c`, a
 /// conversion the servo's manual does not give). 3: `TorqueCommand::lease` and the lease's
-/// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot).
+/// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot), [`RecoverRequest`] and
+/// [`RecoverReply`].
 pub const WIRE_VERSION: u16 = 4;
 
 /// Length of the fixed prefix (version + kind).

@@ -99,6 +99,22 @@ pub struct LeaseReply {
     pub refused: Option<String>,
 }
 
+/// Asks the bridge to recover without a restart (`tellegen recover`, on
+/// [`crate::keys::recover`]): clear the servos' status errors and the envelope's hold, and let a
+/// joint outside its limits be driven back inside (see the bridge's docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct RecoverRequest {
+    pub header: Header,
+}
+
+/// The bridge's answer: what it did, or why it refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct RecoverReply {
+    pub header: Header,
+    pub report: String,
+    pub refused: Option<String>,
+}
+
 /// Joint reactions: per joint `[fx, fy, fz, nx, ny, nz]`, the wrench from link i-1 onto link i in
 /// joint frame i, moment about its origin (`tellegen_dynamics::joint_reactions`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -235,4 +251,6 @@ messages! {
     ActuatorState = 10,
     LeaseRequest = 11,
     LeaseReply = 12,
+    RecoverRequest = 13,
+    RecoverReply = 14,
 }

@@ -47,6 +47,21 @@ fn every_type_has_a_pinned_encoding() {
     let h = header(1);
     let cases: Vec<(u8, Vec<u8>, &str)> = vec![
         (
+            13,
+            encode(&RecoverRequest { header: h.clone() }),
+            "04 00 0d 04 61 72 6d 31 02 02 01 87 94 eb dc 03",
+        ),
+        (
+            14,
+            encode(&RecoverReply {
+                header: h.clone(),
+                report: "ok".into(),
+                refused: None,
+            }),
+            // report "ok" (length 2) | refused None
+            "04 00 0e 04 61 72 6d 31 02 02 01 87 94 eb dc 03 02 6f 6b 00",
+        ),
+        (
             2,
             encode(&Setpoint {
                 header: h.clone(),

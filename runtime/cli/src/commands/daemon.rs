@@ -8,7 +8,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use tellegen_launch::{Launch, Role, SetConfig};
-use tellegen_msgs::{ActuatorState, EStop, Source, Task, TaskRequest, TaskState, TaskStatus, keys};
+use tellegen_msgs::{
+    ActuatorState, EStop, RecoverReply, RecoverRequest, Source, Task, TaskRequest, TaskState,
+    TaskStatus, keys,
+};
 use tellegen_transport::{Local, Node, RobotId, RunDir, TransportConfig, free_endpoint_like};
 
 /// How a client finds a running set: its set file and the endpoints to connect to.
@@ -511,6 +514,66 @@ pub struct EStopArgs {
     reason: String,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct RecoverArgs {
+    #[command(flatten)]
+    pub(crate) conn: Conn,
+}
+
+/// How long `recover` waits for the bridge's answer (it rewrites every servo's registers).
+const RECOVER_WAIT: Duration = Duration::from_secs(10);
+/// How long it gives the torque process to take up the planner's stop before the torque comes
+/// back on: a few torque periods.
+const RECOVER_SETTLE: Duration = Duration::from_millis(100);
+
+/// Ask the bridge to recover without a restart; prints what it did. Fails when the bridge
+/// refuses (the protective stop is engaged) or does not answer.
+pub fn recover(a: RecoverArgs, set: SetConfig) -> Result<()> {
+    let (set, transport) = a.conn.remote(set, "cli")?;
+    let robot = set.robot.clone();
+    serve(|_stop| async move {
+        let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
+        // the arm is to hold where it is, not chase a task's last setpoint once its torque is
+        // back on: the planner stops first (its setpoint becomes the measured pose)
+        let stop = TaskRequest {
+            header: node.header(0),
+            id: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(1, |d| d.as_millis() as u64),
+            task: Task::Stop,
+        };
+        match node
+            .request::<TaskRequest, TaskStatus>(&keys::task(&robot), &stop, Duration::from_secs(2))
+            .await
+        {
+            Ok(s) => println!("planner: stop: {:?}", s.state),
+            Err(e) => println!(
+                "planner: no answer to the stop ({e}): the torque process holds the pose it measured when setpoints stopped"
+            ),
+        }
+        tokio::time::sleep(RECOVER_SETTLE).await;
+        let req = RecoverRequest {
+            header: node.header(0),
+        };
+        let reply = node
+            .request::<RecoverRequest, RecoverReply>(&keys::recover(&robot), &req, RECOVER_WAIT)
+            .await;
+        node.close().await?;
+        let reply = reply.map_err(|e| {
+            anyhow::anyhow!(
+                "no bridge of `{robot}` answered the recovery within {RECOVER_WAIT:?}: {e}"
+            )
+        })?;
+        match reply.refused {
+            Some(why) => bail!("the bridge refused to recover: {why}"),
+            None => {
+                println!("recovered: {}", reply.report);
+                Ok(())
+            }
+        }
+    })
+}
+
 /// How long `estop` waits for the bridge to report the e-stop in effect before it fails.
 const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
 /// How often it sends the e-stop again meanwhile: an e-stop is a state, so a repeat is harmless,
@@ -626,7 +689,9 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
                 Ok(())
             }
             None => bail!(
-                "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within {:?}                  (last actuator state: {}). The set's access control may refuse this identity                  (`--identity`), or the bridge is not running",
+                "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within {:?} \
+                 (last actuator state: {}). The set's access control may refuse this identity \
+                 (`--identity`), or the bridge is not running",
                 ESTOP_CONFIRM,
                 last.map_or("none received".to_owned(), |s| format!("{s:?}"))
             ),
