@@ -426,9 +426,11 @@ fn the_case_study_over_an_impaired_link_between_arm_and_control() {
     }
 }
 
-/// The bound of the bridge on the time from the last command to every servo braked: its command
-/// timeout and 1.5 control periods of 2 ms, as on one host (3 + 3 ms, see RELIABILITY.md).
-const SAFE_WITHIN_MS: f64 = COMMAND_TIMEOUT_MS + 3.0;
+/// The bound of the bridge on the time from the last command to every servo braked when its
+/// commander is cut off (not ended: its lease and liveliness token outlive a cut link for a
+/// while): `bridge.brake_after_ms` (30 ms, the shipped default; the command is held from
+/// `command_timeout_ms` on) and 1.5 control periods of 2 ms (RELIABILITY.md).
+const SAFE_WITHIN_MS: f64 = 30.0 + 3.0;
 
 #[test]
 fn cutting_the_arm_computers_link_mid_motion_brakes_the_servos_and_the_set_recovers() {
