@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Validation, load_model};
 use tellegen_msgs::{ActuatorState, ControlMode, JointState, TorqueCommand, keys};
-use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, run};
+use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, StaleHold, run};
 use tellegen_transport::{Holder, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
 /// A bridge on the ideal bus for `robot` with `settings`, and a node of the torque process's
@@ -16,6 +16,25 @@ use tellegen_transport::{Holder, Node, RobotId, Source, TransportConfig, free_tc
 async fn bridge(
     robot: &RobotId,
     settings: BridgeSettings,
+) -> (
+    Node,
+    String,
+    tokio::task::JoinHandle<tellegen_servo_bridge::Result<tellegen_servo_bridge::BridgeStats>>,
+    tokio::sync::oneshot::Sender<()>,
+) {
+    bridge_of(robot, settings, paper_arm()).await
+}
+
+fn paper_arm() -> tellegen_dynamics::Model {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml");
+    load_model(&model, Validation::default()).unwrap()
+}
+
+/// [`bridge`] of `model`.
+async fn bridge_of(
+    robot: &RobotId,
+    settings: BridgeSettings,
+    model: tellegen_dynamics::Model,
 ) -> (
     Node,
     String,
@@ -31,13 +50,11 @@ async fn bridge(
     )
     .await
     .unwrap();
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml");
     let config = BridgeConfig {
         robot: robot.clone(),
         instance: 0,
-        model: load_model(&model, Validation::default()).unwrap(),
+        model,
         settings: BridgeSettings {
-            bus: Bus::Ideal,
             realtime: false,
             ..settings
         },
@@ -69,6 +86,7 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
     let robot = RobotId::new("bridge-lease").unwrap();
     // no command goes stale between two of the test's: every one counted is decided on
     let settings = BridgeSettings {
+        bus: Bus::Ideal,
         command_timeout_ms: 50.0,
         brake_after_ms: 50.0,
         ..BridgeSettings::default()
@@ -166,6 +184,7 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     let robot = RobotId::new("bridge-stale").unwrap();
     // stages far apart, so that the test's own scheduling cannot blur them
     let settings = BridgeSettings {
+        bus: Bus::Ideal,
         command_timeout_ms: 20.0,
         brake_after_ms: 300.0,
         ..BridgeSettings::default()
@@ -250,4 +269,76 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     // the holds, the brake after the second, the gone commander's brake
     assert!(stats.holds >= 2, "{stats}");
     assert_eq!(stats.safe_entries, stats.holds + 2, "{stats}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servos() {
+    // the paper arm on its side: gravity across its links (along x at rest) loads every joint
+    let mut model = paper_arm();
+    model.gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
+    let robot = RobotId::new("bridge-hold").unwrap();
+    let settings = BridgeSettings {
+        bus: Bus::Sim(tellegen_sim_bus::SimBusConfig {
+            baud: 666_666,
+            ..Default::default()
+        }),
+        stale_hold: StaleHold::Position,
+        command_timeout_ms: 10.0,
+        brake_after_ms: 600.0,
+        ..BridgeSettings::default()
+    };
+    let (node, _, bridge, stop_tx) = bridge_of(&robot, settings, model.clone()).await;
+    let states = node
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
+    let mut data = tellegen_dynamics::Data::new(&model);
+    // gravity compensated for 300 ms: the arm stays where it is
+    let until = Instant::now() + Duration::from_millis(300);
+    let mut q = Vec::new();
+    while Instant::now() < until {
+        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
+            .await
+            .expect("joint states")
+            .unwrap();
+        let g = tellegen_dynamics::gravity_torque(&model, &mut data, &s.q).unwrap();
+        let c = TorqueCommand {
+            header: node.header(commands.next_seq()),
+            mode: ControlMode::Hold,
+            state_seq: s.header.seq,
+            lease: lease.token().load(Ordering::Acquire),
+            tau: g.iter().copied().collect(),
+        };
+        commands.put(&c).await.unwrap();
+        q = s.q;
+    }
+    // the commands stop: held by the servos' own controllers at the pose measured, then braked
+    let stopped = Instant::now();
+    let (mut held, mut braked) = (0.0f64, 0.0f64);
+    while stopped.elapsed() < Duration::from_millis(1200) {
+        let s = states.recv().await.unwrap();
+        let off =
+            s.q.iter()
+                .zip(&q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+        match stopped.elapsed() < Duration::from_millis(550) {
+            true => held = held.max(off),
+            false => braked = braked.max(off),
+        }
+    }
+    stop_tx.send(()).unwrap();
+    let stats = bridge.await.unwrap().unwrap();
+    println!("held within {held:.4} rad for 0.55 s, braked: {braked:.4} rad; {stats}");
+    assert_eq!(stats.holds, 1, "{stats}");
+    // held against gravity by the servos' proportional position control (its droop under the
+    // load, and the switch's transient: 0.16 rad measured), where the brake only damps the fall
+    // (1.07 rad in the next 0.65 s)
+    assert!(held < 0.25, "held within {held} rad");
+    assert!(braked > 3.0 * held, "braked {braked} vs held {held}");
+    drop(lease);
+    node.close().await.unwrap();
 }
