@@ -83,6 +83,17 @@ pub enum Fault {
     Reset { id: u8 },
 }
 
+impl ServoReading {
+    /// Its supply as last read [V] (`otherwise` before any reading: a servo reads 0 V only
+    /// without power, and then drives nothing).
+    pub fn supply_volts(&self, otherwise: f64) -> f64 {
+        match self.voltage_raw {
+            0 => otherwise,
+            raw => tellegen_herkulex::units::volts_from_raw(raw),
+        }
+    }
+}
+
 impl std::fmt::Display for Fault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -477,6 +488,8 @@ impl<P: Port> Servos<P> {
             let k = s.trackers.len();
             let firmware = s.keep(k, &j)?;
             s.firmware.push(firmware);
+            // the supply the torque-to-PWM conversion takes, read again with each condition
+            let (voltage_raw, _) = s.patiently(|c| c.read(id, Memory::Ram, &reg::VOLTAGE))?;
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
             let q = j.joint_angle(rad_from_counts(counts));
@@ -491,6 +504,7 @@ impl<P: Port> Servos<P> {
             s.servos.push(ServoReading {
                 id,
                 status,
+                voltage_raw: voltage_raw as u8,
                 ..ServoReading::default()
             });
         }
@@ -816,8 +830,10 @@ impl<P: Port> Servos<P> {
                     let omega = j.servo_speed(self.trackers[k].qd);
                     let motor = self.settings.motor;
                     let max_pwm = self.firmware[k].max_pwm;
-                    let pwm = motor.pwm_for(j.servo_torque(tau[k]), omega, max_pwm);
-                    self.applied[k] = j.joint_torque(motor.torque(duty_from_pwm(pwm), omega));
+                    let volts = self.servos[k].supply_volts(motor.nominal_voltage);
+                    let pwm = motor.pwm_for(j.servo_torque(tau[k]), omega, max_pwm, volts);
+                    let applied = motor.torque_at(duty_from_pwm(pwm), omega, volts);
+                    self.applied[k] = j.joint_torque(applied);
                     Jog::pwm(j.id, pwm, Set::BLUE)?
                 }
                 Target::Position { q, qd } => {

@@ -472,3 +472,32 @@ fn the_watchdog_relay_holds_while_the_bridge_cycles_and_drops_when_it_hangs() {
         );
     }
 }
+
+#[test]
+fn torque_is_as_commanded_whatever_the_supply_voltage() {
+    let motor = tellegen_drive::Motor::DRS_0101;
+    for volts in [6.8, 7.4, 8.4] {
+        let b = bus(SimBusConfig {
+            supply_v: volts,
+            ..SimBusConfig::default()
+        });
+        let mut s = start(b, ServoSettings::direct(3)).unwrap();
+        let mut r = Reading::default();
+        // joint 0 at rest: 0.3 N m; the others none
+        let tau = [0.3, 0.0, 0.0];
+        s.cycle(Actuation::Torque(&tau), 2e-3, &mut r).unwrap();
+        // (the S_JOG takes 1.7 ms on the wire at 115 200 baud)
+        let port = s.client_mut().port_mut();
+        let t = port.now() + 4e-3;
+        port.idle_until(t).unwrap();
+        let bus = port.bus();
+        // what the drive gave over the last step, against the command less the back-EMF of the
+        // speed the joint has gained since (it was commanded at rest)
+        let omega = bus.arm().qd()[0];
+        let want = tau[0] - motor.stall_torque * omega / motor.no_load_speed;
+        let got = bus.joint_torques()[0];
+        // a nominal conversion would give 0.3 N m times volts / 7.4 (13 % more at 8.4 V)
+        println!("{volts} V: {got:.4} N m applied, {want:.4} wanted");
+        assert!((got - want).abs() < 0.003, "{volts} V: {got} vs {want}");
+    }
+}

@@ -1,10 +1,14 @@
 //! The servo's drive as the physics sees it and the bridge inverts it: a DC motor behind a
 //! gearbox, reduced to the output shaft,
 //!
-//! `tau = tau_stall (u - omega / omega_no_load)`, `u = PWM / 1023` in -1..=1,
+//! `tau = tau_stall (u V / V_nominal - omega / omega_no_load)`, `u = PWM / 1023` in -1..=1,
 //!
-//! (PROTOCOL.md: an approximation to calibrate against a real servo). With the windings shorted
-//! (brake, `u = 0`) the back-EMF term alone acts: `tau = -(tau_stall / omega_no_load) omega`.
+//! (PROTOCOL.md: an approximation to calibrate against a real servo). The duty chops the supply
+//! `V`, so the drive's voltage is `u V`; the back-EMF does not depend on it. `tau_stall` and
+//! `omega_no_load` are given at `V_nominal` (7.4 V for the DRS-0101): a full 8.4 V pack gives 13 %
+//! more torque at the same duty, which [`Motor::duty_for`] takes out when told the supply. With
+//! the windings shorted (brake, `u = 0`) the back-EMF term alone acts: `tau = -(tau_stall /
+//! omega_no_load) omega`.
 
 use tellegen_herkulex::units::MAX_PWM;
 
@@ -15,6 +19,8 @@ pub struct Motor {
     pub stall_torque: f64,
     /// Output speed at full duty and zero torque [rad/s].
     pub no_load_speed: f64,
+    /// The supply the two are given at [V].
+    pub nominal_voltage: f64,
 }
 
 impl Motor {
@@ -23,11 +29,18 @@ impl Motor {
     pub const DRS_0101: Motor = Motor {
         stall_torque: 1.18,
         no_load_speed: std::f64::consts::FRAC_PI_3 / 0.166,
+        nominal_voltage: 7.4,
     };
 
-    /// Output torque at duty `u` (-1..=1) and output speed `omega` [N m].
+    /// Output torque at duty `u` (-1..=1) and output speed `omega` at the nominal supply [N m].
     pub fn torque(&self, u: f64, omega: f64) -> f64 {
-        self.stall_torque * (u - omega / self.no_load_speed)
+        self.torque_at(u, omega, self.nominal_voltage)
+    }
+
+    /// Output torque at duty `u` and output speed `omega` with the drive supplied at `volts`
+    /// [N m].
+    pub fn torque_at(&self, u: f64, omega: f64, volts: f64) -> f64 {
+        self.stall_torque * (u * volts / self.nominal_voltage - omega / self.no_load_speed)
     }
 
     /// Output torque with the windings shorted (brake) [N m].
@@ -41,15 +54,18 @@ impl Motor {
         (self.torque(-max_duty, omega), self.torque(max_duty, omega))
     }
 
-    /// The duty that yields `tau` at `omega`, saturated to -1..=1.
-    pub fn duty_for(&self, tau: f64, omega: f64) -> f64 {
-        (tau / self.stall_torque + omega / self.no_load_speed).clamp(-1.0, 1.0)
+    /// The duty that yields `tau` at `omega` with the drive supplied at `volts`, saturated to
+    /// -1..=1.
+    pub fn duty_for(&self, tau: f64, omega: f64, volts: f64) -> f64 {
+        ((tau / self.stall_torque + omega / self.no_load_speed) * self.nominal_voltage / volts)
+            .clamp(-1.0, 1.0)
     }
 
-    /// The PWM value that yields `tau` at `omega`, saturated to `max_pwm` (<= 1023).
-    pub fn pwm_for(&self, tau: f64, omega: f64, max_pwm: u16) -> i16 {
+    /// The PWM value that yields `tau` at `omega` supplied at `volts`, saturated to `max_pwm`
+    /// (<= 1023).
+    pub fn pwm_for(&self, tau: f64, omega: f64, max_pwm: u16, volts: f64) -> i16 {
         let m = f64::from(max_pwm.min(MAX_PWM));
-        (self.duty_for(tau, omega) * f64::from(MAX_PWM))
+        (self.duty_for(tau, omega, volts) * f64::from(MAX_PWM))
             .round()
             .clamp(-m, m) as i16
     }

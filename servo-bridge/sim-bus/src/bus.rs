@@ -64,6 +64,8 @@ pub struct SimBusConfig {
     /// the relay where the bridge's port is the simulated bus itself: a pseudo-terminal has no
     /// modem lines.
     pub watchdog: Option<(ModemLine, f64)>,
+    /// The servos' supply [V] (`supply_v=`): the drive's voltage is the duty times it.
+    pub supply_v: f64,
 }
 
 impl Default for SimBusConfig {
@@ -80,13 +82,14 @@ impl Default for SimBusConfig {
             faults: Vec::new(),
             ids: None,
             watchdog: None,
+            supply_v: 7.4,
         }
     }
 }
 
 /// The keys of a `sim://` URL's query, for messages.
 const QUERY_KEYS: &str =
-    "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog";
+    "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog, supply_v";
 
 impl SimBusConfig {
     /// The settings a `sim://` URL's query gives, e.g. `baud=115200&corrupt=0.01&drop=0.01&
@@ -140,6 +143,7 @@ impl SimBusConfig {
                         .ok_or_else(bad)?;
                     config.faults.push((id, kind, at));
                 }
+                "supply_v" => config.supply_v = number(k, v)?,
                 "watchdog" => {
                     // LINE@MS, e.g. dtr@10
                     let bad = || format!("watchdog={v:?}: expected dtr@MS or rts@MS, e.g. dtr@10");
@@ -208,6 +212,9 @@ impl SimBusConfig {
         }
         if !(self.physics_hz.is_finite() && (1000.0..=100_000.0).contains(&self.physics_hz)) {
             return bad("physics_hz", self.physics_hz, "within 1000..=100000");
+        }
+        if !(self.supply_v.is_finite() && (5.0..=12.6).contains(&self.supply_v)) {
+            return bad("supply_v", self.supply_v, "within 5..=12.6 V");
         }
         for (what, v) in [("corrupt", self.corrupt), ("drop", self.drop)] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
@@ -337,7 +344,11 @@ impl SimBus {
         let servos = joints
             .iter()
             .zip(q0)
-            .map(|(j, q)| SimServo::new(j.id, j.servo_angle(*q)))
+            .map(|(j, q)| {
+                let mut s = SimServo::new(j.id, j.servo_angle(*q));
+                s.set_supply(config.supply_v);
+                s
+            })
             .collect();
         let n = joints.len();
         Ok(SimBus {
@@ -633,7 +644,7 @@ impl SimBus {
                 false => Drive::Free,
             };
             self.drives[k] = drive;
-            self.tau[k] = joint.joint_torque(drive.torque(&motor, omega));
+            self.tau[k] = joint.joint_torque(drive.torque(&motor, omega, servo.supply_volts()));
         }
         let tau = std::mem::take(&mut self.tau);
         let r = self.arm.step(&tau, h);

@@ -130,12 +130,12 @@ pub enum Drive {
 }
 
 impl Drive {
-    /// Output torque of `motor` at shaft speed `omega` [N m].
-    pub fn torque(self, motor: &Motor, omega: f64) -> f64 {
+    /// Output torque of `motor` at shaft speed `omega`, supplied at `volts` [N m].
+    pub fn torque(self, motor: &Motor, omega: f64, volts: f64) -> f64 {
         match self {
             Drive::Free => 0.0,
             Drive::Brake => motor.brake_torque(omega),
-            Drive::Duty(u) => motor.torque(u, omega),
+            Drive::Duty(u) => motor.torque_at(u, omega, volts),
         }
     }
 }
@@ -154,12 +154,14 @@ pub struct SimServo {
     runaway: bool,
     /// Seconds the PWM has stayed beyond the overload threshold.
     overload_s: f64,
-    /// Supply voltage [raw] and temperature [raw] the sensors read.
+    /// Supply voltage [raw] and temperature [raw] the sensors read; the supply without a
+    /// voltage fault.
     supply_raw: u8,
     temperature_raw: u8,
+    supply_normal: u8,
 }
 
-/// Supply voltage of the simulated bus: 7.4 V.
+/// Supply voltage of a simulated servo unless the bus says otherwise (`supply_v=`): 7.4 V.
 pub const SUPPLY_RAW: u8 = 100;
 /// Temperature reading of a cool servo [raw; the conversion to deg C is not documented].
 pub const AMBIENT_TEMPERATURE_RAW: u8 = 80;
@@ -184,12 +186,26 @@ impl SimServo {
             overload_s: 0.0,
             supply_raw: SUPPLY_RAW,
             temperature_raw: AMBIENT_TEMPERATURE_RAW,
+            supply_normal: SUPPLY_RAW,
         };
         s.reboot(theta);
         s
     }
 
     /// The id it answers to (RAM 0).
+    /// Its supply [V] (what its Voltage register reads).
+    pub fn supply_volts(&self) -> f64 {
+        f64::from(self.supply_raw) * tellegen_herkulex::units::VOLTS_PER_COUNT
+    }
+
+    /// Supply it at `volts` (within its register's 0..=255 counts).
+    pub fn set_supply(&mut self, volts: f64) {
+        self.supply_raw = (volts / tellegen_herkulex::units::VOLTS_PER_COUNT)
+            .round()
+            .clamp(0.0, 255.0) as u8;
+        self.supply_normal = self.supply_raw;
+    }
+
     pub fn id(&self) -> u8 {
         self.ram_value(&reg::ID) as u8
     }
@@ -230,7 +246,7 @@ impl SimServo {
         }
         match fault {
             Fault::Overheat => self.temperature_raw = AMBIENT_TEMPERATURE_RAW,
-            Fault::Voltage => self.supply_raw = SUPPLY_RAW,
+            Fault::Voltage => self.supply_raw = self.supply_normal,
             _ => {}
         }
     }
