@@ -6,6 +6,7 @@
 //! trait, so the client and the bridge above it are one code path, tested against both.
 
 use std::io;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 pub mod client;
@@ -50,6 +51,17 @@ pub trait Port: Send + std::fmt::Debug {
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()>;
 }
 
+/// Where the kernel lists USB-serial adapters, each with its driver's attributes.
+const USB_SERIAL_DEVICES: &str = "/sys/bus/usb-serial/devices";
+
+/// `<root>/<tty>/latency_timer` of the device `path` names (after its symbolic links).
+fn latency_timer_in(root: &Path, path: &Path) -> Option<u32> {
+    let tty = std::fs::canonicalize(path).ok()?;
+    let name = tty.file_name()?;
+    let text = std::fs::read_to_string(root.join(name).join("latency_timer")).ok()?;
+    text.trim().parse().ok()
+}
+
 /// A real serial port, 8N1.
 #[derive(Debug)]
 pub struct SerialPort {
@@ -69,7 +81,24 @@ impl SerialPort {
             .timeout(Duration::from_millis(10))
             .open()
             .map_err(|e| io::Error::other(format!("serial port {path}: {e}")))?;
+        if let Some(ms) = SerialPort::ftdi_latency_timer(path).filter(|ms| *ms > 1) {
+            tracing::warn!(
+                "serial port {path}: its FTDI adapter's latency timer is {ms} ms: each reply waits \
+                 up to {ms} ms, so a bridge cycle of 3 reads takes {} ms at least; set it to 1 ms \
+                 (docs/hardware.md: the udev rule)",
+                3 * ms
+            );
+        }
         Ok(SerialPort::from_port(port, baud))
+    }
+
+    /// The latency timer of the FTDI adapter behind `path` [ms], if it is one (the `ftdi_sio`
+    /// driver's `latency_timer` in sysfs; `path` may be a symbolic link such as
+    /// `/dev/serial/by-id/...`). Such an adapter hands received bytes to the host when its timer
+    /// expires (16 ms by default) or its 62-byte packet fills, so each reply of the bus can wait
+    /// that long.
+    pub fn ftdi_latency_timer(path: &str) -> Option<u32> {
+        latency_timer_in(Path::new(USB_SERIAL_DEVICES), Path::new(path))
     }
 
     /// The line's baud rate.
@@ -134,5 +163,35 @@ impl Port for SerialPort {
             ModemLine::Rts => self.port.write_request_to_send(level),
         }
         .map_err(|e| io::Error::other(format!("cannot set {line}: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_ftdi_adapters_latency_timer_is_found_behind_its_links() {
+        let dir = std::env::temp_dir().join(format!("tellegen-ftdi-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // a sysfs of one FTDI adapter, its tty, and a by-id link to the tty
+        let (sys, dev) = (dir.join("sys"), dir.join("dev"));
+        std::fs::create_dir_all(sys.join("ttyUSB0")).unwrap();
+        std::fs::write(sys.join("ttyUSB0/latency_timer"), "16\n").unwrap();
+        std::fs::create_dir_all(&dev).unwrap();
+        std::fs::write(dev.join("ttyUSB0"), b"").unwrap();
+        std::os::unix::fs::symlink(dev.join("ttyUSB0"), dev.join("usb-FTDI_FT232R-if00")).unwrap();
+        assert_eq!(latency_timer_in(&sys, &dev.join("ttyUSB0")), Some(16));
+        assert_eq!(
+            latency_timer_in(&sys, &dev.join("usb-FTDI_FT232R-if00")),
+            Some(16)
+        );
+        // another adapter (a CH340's driver has no such attribute), a pty, a missing device: none
+        std::fs::create_dir_all(sys.join("ttyUSB1")).unwrap();
+        std::fs::write(dev.join("ttyUSB1"), b"").unwrap();
+        assert_eq!(latency_timer_in(&sys, &dev.join("ttyUSB1")), None);
+        assert_eq!(latency_timer_in(&sys, Path::new("/dev/pts/0")), None);
+        assert_eq!(latency_timer_in(&sys, &dev.join("nothing")), None);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
