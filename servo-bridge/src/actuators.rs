@@ -16,7 +16,7 @@ use tellegen_drive::{ArmSim, JointServo, Motor};
 use tellegen_port::{BusError, Client, ModemLine, Port};
 
 use crate::firmware::{ServoEnvelope, gravity_free};
-use crate::{BridgeSettings, Error, Result, Watchdog};
+use crate::{BridgeSettings, Error, Result};
 
 /// What to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -348,7 +348,7 @@ impl ServoSettings {
             lost_after: LOST_AFTER,
             servo_margin: settings.servo_margin,
             release_at_position_limit: settings.release_at_position_limit.clone(),
-            watchdog: settings.watchdog.map(Watchdog::line),
+            watchdog: settings.watchdog,
         }
     }
 
@@ -406,8 +406,10 @@ pub struct Servos<P: Port> {
     line_level: bool,
     /// A servo found reset ([`Fault::Reset`]), held.
     reset: Option<u8>,
-    /// Per servo, whether its torque policy frees it beyond its position limits.
+    /// Per servo, whether its torque policy frees it beyond its position limits, and whether a
+    /// recovery widened its limits ([`Actuators::recover`]) until [`Actuators::restore`].
     release: Vec<bool>,
+    widened: Vec<bool>,
     cycles: u64,
     since_read: Vec<f64>,
     /// The model, for the tracker's acceleration.
@@ -441,6 +443,7 @@ impl<P: Port> Servos<P> {
             servos: Vec::new(),
             misses: vec![0; settings.joints.len()],
             since_read: vec![0.0; settings.joints.len()],
+            widened: vec![false; settings.joints.len()],
             firmware: Vec::new(),
             client,
             settings,
@@ -482,8 +485,7 @@ impl<P: Port> Servos<P> {
             }
             if !status.error.is_empty() {
                 tracing::warn!(id, error = %status.error, "clearing the servo's status error");
-                s.patiently(|c| c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0))?;
-                status = s.patiently(|c| c.stat(id))?;
+                status = s.clear_status_error(id)?;
             }
             let k = s.trackers.len();
             let firmware = s.keep(k, &j)?;
@@ -541,10 +543,17 @@ impl<P: Port> Servos<P> {
     /// Set servo `j` of joint `k` to keep its envelope ([`crate::firmware`]): Min / Max
     /// Position, Max PWM and Torque Policy written into RAM, each read back.
     fn keep(&mut self, k: usize, j: &JointServo) -> Result<ServoEnvelope> {
+        let e = self.envelope_of(k, j)?;
+        self.write_envelope(j.id, &e)?;
+        Ok(e)
+    }
+
+    /// The envelope servo `j` of joint `k` is to keep, from its Torque Policy as it reads.
+    fn envelope_of(&mut self, k: usize, j: &JointServo) -> Result<ServoEnvelope> {
         let id = j.id;
         let (policy, _) = self.patiently(|c| c.read(id, Memory::Ram, &reg::TORQUE_POLICY))?;
         let joint = self.model.joints[k].clone();
-        let e = ServoEnvelope::new(
+        ServoEnvelope::new(
             &joint,
             j,
             &self.settings.motor,
@@ -552,9 +561,13 @@ impl<P: Port> Servos<P> {
             policy as u8,
             self.release[k],
         )
-        .map_err(|m| Error::Servo(format!("servo {id}: joint {k} {m}")))?;
-        self.write_envelope(id, &e)?;
-        Ok(e)
+        .map_err(|m| Error::Servo(format!("servo {id}: joint {k} {m}")))
+    }
+
+    /// Clear servo `id`'s status error; its status then (a standing condition sets it again).
+    fn clear_status_error(&mut self, id: u8) -> Result<Status> {
+        self.patiently(|c| c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0))?;
+        self.patiently(|c| c.stat(id))
     }
 
     /// Write `e` into servo `id`'s RAM, each register read back.
@@ -909,21 +922,21 @@ impl<P: Port> Actuators for Servos<P> {
         self.safe()?;
         let mut report = Vec::new();
         for (k, j) in self.settings.joints.clone().iter().enumerate() {
-            let mut e = self.keep(k, j)?;
-            if outside.get(k).copied().unwrap_or(false) {
+            let mut e = self.envelope_of(k, j)?;
+            self.widened[k] = outside.get(k).copied().unwrap_or(false);
+            if self.widened[k] {
                 (e.min_position, e.max_position) = crate::firmware::FACTORY_RANGE;
                 e.max_pwm = ((f64::from(e.max_pwm) * RECOVERY_DUTY).ceil() as u16).max(1);
-                self.write_envelope(j.id, &e)?;
                 report.push(format!(
                     "servo {}: position limits {}..={} and Max PWM {} until joint {k} is back inside",
                     j.id, e.min_position, e.max_position, e.max_pwm
                 ));
             }
+            self.write_envelope(j.id, &e)?;
             self.firmware[k] = e;
             let id = j.id;
             let before = self.patiently(|c| c.stat(id))?;
-            self.patiently(|c| c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0))?;
-            let after = self.patiently(|c| c.stat(id))?;
+            let after = self.clear_status_error(id)?;
             self.servos[k].status = after;
             self.misses[k] = 0;
             if !before.error.is_empty() {
@@ -947,7 +960,9 @@ impl<P: Port> Actuators for Servos<P> {
     fn restore(&mut self) -> Result<()> {
         self.safe()?;
         for (k, j) in self.settings.joints.clone().iter().enumerate() {
-            self.firmware[k] = self.keep(k, j)?;
+            if std::mem::take(&mut self.widened[k]) {
+                self.firmware[k] = self.keep(k, j)?;
+            }
         }
         Ok(())
     }

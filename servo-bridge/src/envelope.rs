@@ -176,12 +176,9 @@ impl Envelope {
     /// Begin a recovery from the measured `q`: each joint outside its limits may be driven back
     /// inside, never further out (see `slack`). Which joints are outside.
     pub fn recover_from(&mut self, q: &[f64]) -> Vec<bool> {
-        for (k, &q) in q.iter().enumerate() {
-            self.slack[k] = match self.outside(k, q) {
-                d if d > 0.0 => d + RECOVERY_TOLERANCE,
-                _ => 0.0,
-            };
-        }
+        // the ratchet from no bound at all
+        self.slack.fill(f64::INFINITY);
+        self.recovering(q);
         self.slack.iter().map(|s| *s > 0.0).collect()
     }
 

@@ -28,6 +28,7 @@ use tellegen_msgs::{
 };
 use tellegen_port::{Client, ClientConfig};
 use tellegen_sim_bus::{Pacing, SimPort};
+use tellegen_transport::lease;
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
@@ -331,7 +332,7 @@ impl Inputs {
             if mode == Mode::Torque {
                 let c = &self.command;
                 let lease = self.lease.load(Ordering::Acquire);
-                if lease == 0 || c.lease != lease {
+                if !lease::carries(lease, c.lease) {
                     self.foreign.note(Some(&c.header));
                     continue;
                 }
@@ -355,7 +356,7 @@ impl Inputs {
                     .setpoint_lease
                     .as_ref()
                     .map(|l| l.load(Ordering::Acquire));
-                if lease.is_some_and(|l| l == 0 || s.lease != l) {
+                if lease.is_some_and(|l| !lease::carries(l, s.lease)) {
                     self.unleased_setpoints.note(Some(&s.header));
                     continue;
                 }
@@ -541,7 +542,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     }
     // recovery without a restart: asked on the queryable, done by the loop, answered from it
     let recover = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let (recovered_tx, recovered_rx) = std::sync::mpsc::sync_channel(1);
+    let (recovered_tx, mut recovered_rx) = tokio::sync::mpsc::channel(1);
     let recoveries = node
         .queryable::<RecoverRequest, RecoverReply>(&keys::recover(&robot))
         .await?;
@@ -550,17 +551,12 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         tokio::spawn(async move {
             let mut seq = 0;
             while let Ok(req) = recoveries.recv().await {
+                // (an answer to a request that timed out is not this one's)
                 while recovered_rx.try_recv().is_ok() {}
                 recover.store(true, Ordering::Release);
-                let deadline = Instant::now() + RECOVER_ANSWER;
-                let answer = loop {
-                    match recovered_rx.try_recv() {
-                        Ok(a) => break a,
-                        Err(_) if Instant::now() < deadline => {
-                            tokio::time::sleep(Duration::from_millis(5)).await
-                        }
-                        Err(_) => break Err("the bridge's loop did not answer".into()),
-                    }
+                let answer = match tokio::time::timeout(RECOVER_ANSWER, recovered_rx.recv()).await {
+                    Ok(Some(a)) => a,
+                    _ => Err("the bridge's loop did not answer".into()),
                 };
                 seq += 1;
                 let (report, refused) = match answer {
@@ -591,7 +587,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             _ => None,
         },
         torque_claimed: false,
-        recover: recover.clone(),
+        recover,
         recovered: recovered_tx,
         recovering: None,
         inputs,
@@ -665,7 +661,7 @@ struct BridgeLoop {
     /// `tellegen recover`: asked (set by the queryable's task), answered here; the recovery
     /// under way, since when.
     recover: Arc<std::sync::atomic::AtomicBool>,
-    recovered: std::sync::mpsc::SyncSender<std::result::Result<String, String>>,
+    recovered: tokio::sync::mpsc::Sender<std::result::Result<String, String>>,
     recovering: Option<Instant>,
     ports: Ports,
     inputs: Inputs,
@@ -741,23 +737,25 @@ impl BridgeLoop {
         }
         Ok(())
     }
-}
 
-impl BridgeLoop {
     /// `tellegen recover`: refused while the protective stop holds; else the actuators cleared
     /// ([`Actuators::recover`]), the envelope's hold released, and the joints outside their
     /// limits allowed back in ([`Envelope::recover_from`]) for [`RECOVERY_TIME`].
-    fn recover_now(&mut self, now: Instant) -> Result<std::result::Result<String, String>> {
+    fn recover_now(&mut self, now: Instant) -> std::result::Result<String, String> {
         if self.inputs.estop {
-            return Ok(Err(format!(
+            return Err(format!(
                 "the protective stop is engaged ({}): release it first (`tellegen estop --release`)",
                 self.inputs.estop_reason
-            )));
+            ));
         }
         let outside = self.envelope.recover_from(&self.reading.q);
         let report = match self.actuators.recover(&outside) {
             Ok(r) => r,
-            Err(e) => return Ok(Err(format!("recovery failed: {e}"))),
+            Err(e) => {
+                // no recovery under way: the envelope is the limits and margin alone
+                self.envelope.end_recovery();
+                return Err(format!("recovery failed: {e}"));
+            }
         };
         let joints: Vec<String> = outside
             .iter()
@@ -776,7 +774,7 @@ impl BridgeLoop {
             ),
         };
         tracing::warn!("recovery: {report}; {back}");
-        Ok(Ok(format!("{report}; {back}")))
+        Ok(format!("{report}; {back}"))
     }
 }
 
@@ -788,7 +786,7 @@ impl Cycle for BridgeLoop {
     fn cycle(&mut self, tick: &Tick) -> Result<Wake> {
         let now = tick.now;
         if self.recover.swap(false, Ordering::AcqRel) {
-            let answer = self.recover_now(now)?;
+            let answer = self.recover_now(now);
             let _ = self.recovered.try_send(answer);
         }
         if let Some(since) = self.recovering {

@@ -98,24 +98,7 @@ pub struct BridgeSettings {
     pub realtime: bool,
     /// The adapter's modem line the bridge toggles once per cycle for a watchdog relay in the
     /// servos' supply (docs/hardware.md): `"dtr"` or `"rts"`; none without it.
-    pub watchdog: Option<Watchdog>,
-}
-
-/// `bridge.watchdog`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Watchdog {
-    Dtr,
-    Rts,
-}
-
-impl Watchdog {
-    pub fn line(self) -> ModemLine {
-        match self {
-            Watchdog::Dtr => ModemLine::Dtr,
-            Watchdog::Rts => ModemLine::Rts,
-        }
-    }
+    pub watchdog: Option<ModemLine>,
 }
 
 impl Default for BridgeSettings {

@@ -319,7 +319,8 @@ impl Cycle for TorqueLoop {
             .setpoint_lease
             .as_ref()
             .map(|l| l.load(Ordering::Acquire));
-        let leased = |s: &Setpoint| lease.is_none_or(|l| l != 0 && s.lease == l);
+        let leased =
+            |s: &Setpoint| lease.is_none_or(|l| tellegen_transport::lease::carries(l, s.lease));
         let ok_setpoint = |s: &Setpoint| {
             leased(s)
                 && s.q.len() == n

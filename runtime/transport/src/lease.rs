@@ -1,6 +1,7 @@
 //! One commander per robot: a lease granted by the process the commands go to.
 //!
-//! The [`Grantor`] (the bridge) serves a queryable on a lease key (`keys::torque_lease`). A
+//! The [`Grantor`] (the bridge for torque commands, `keys::torque_lease`; the setpoints'
+//! consumer for setpoints, `keys::setpoint_lease`) serves a queryable on a lease key. A
 //! request with token 0, or with a token that is no longer the current one, asks for the lease:
 //! it is granted, as a new random token, when nobody holds it or the holder let it lapse (no
 //! renewal for a [`Grantor::TERM`], or its process's liveliness token vanished: a crashed holder's
@@ -8,7 +9,7 @@
 //! the current token renews it. The grantor's loop reads the current token
 //! ([`Grantor::current`], 0 while nobody holds it) and applies only the commands that carry it.
 //!
-//! The [`Holder`] (the torque process) asks for the lease until it is granted and renews it
+//! The [`Holder`] (the torque process, the planner) asks for the lease until it is granted and renews it
 //! several times per term; its loop stamps every command with [`Holder::token`] (0: no lease,
 //! command nothing). It keeps a token only as long as the grantor does at most (a term from the
 //! last request it sent that was granted), and takes a new one when a restarted grantor no
@@ -32,6 +33,12 @@ use tokio::time::Instant;
 
 use crate::node::request;
 use crate::{Error, Key, Node, PeerEvent, Result};
+
+/// Whether a message stamped with `token` carries the lease whose current token is `current`
+/// (0: nobody holds it, and nothing carries it).
+pub fn carries(current: u64, token: u64) -> bool {
+    current != 0 && token == current
+}
 
 /// Who holds the lease, since when it was last renewed.
 struct Held {

@@ -17,11 +17,25 @@ pub use client::{BusError, Client, ClientConfig, ClientStats};
 pub const READ_CHUNK: usize = 256;
 
 /// A modem-control output of the bus adapter (USB-serial adapters bring out DTR and RTS): what
-/// a watchdog relay hangs on (docs/hardware.md).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// a watchdog relay hangs on (docs/hardware.md). Written `dtr` or `rts` (`bridge.watchdog`, a
+/// `sim://` URL's `watchdog=`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ModemLine {
     Dtr,
     Rts,
+}
+
+impl std::str::FromStr for ModemLine {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<ModemLine, String> {
+        match s {
+            "dtr" => Ok(ModemLine::Dtr),
+            "rts" => Ok(ModemLine::Rts),
+            other => Err(format!("{other:?} is not a modem line (dtr, rts)")),
+        }
+    }
 }
 
 impl std::fmt::Display for ModemLine {

@@ -148,11 +148,7 @@ impl SimBusConfig {
                     // LINE@MS, e.g. dtr@10
                     let bad = || format!("watchdog={v:?}: expected dtr@MS or rts@MS, e.g. dtr@10");
                     let (line, ms) = v.split_once('@').ok_or_else(bad)?;
-                    let line = match line.trim() {
-                        "dtr" => ModemLine::Dtr,
-                        "rts" => ModemLine::Rts,
-                        _ => return Err(bad()),
-                    };
+                    let line: ModemLine = line.trim().parse().map_err(|_| bad())?;
                     let ms = ms
                         .trim()
                         .parse::<f64>()

@@ -451,11 +451,7 @@ pub fn move_(a: MoveArgs, set: SetConfig) -> Result<()> {
         },
         _ => bail!("give one of --to X,Y, --point X,Y,Z or --joints Q1,Q2,..."),
     };
-    let id = a.id.unwrap_or_else(|| {
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(1, |d| d.as_millis() as u64)
-    });
+    let id = a.id.unwrap_or_else(task_id_now);
     let robot = set.robot.clone();
     serve(|stop| async move {
         let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
@@ -514,6 +510,13 @@ pub struct EStopArgs {
     reason: String,
 }
 
+/// A task id no earlier command used: the Unix time in ms.
+fn task_id_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_millis() as u64)
+}
+
 #[derive(clap::Args, Debug)]
 pub struct RecoverArgs {
     #[command(flatten)]
@@ -537,9 +540,7 @@ pub fn recover(a: RecoverArgs, set: SetConfig) -> Result<()> {
         // back on: the planner stops first (its setpoint becomes the measured pose)
         let stop = TaskRequest {
             header: node.header(0),
-            id: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(1, |d| d.as_millis() as u64),
+            id: task_id_now(),
             task: Task::Stop,
         };
         match node
