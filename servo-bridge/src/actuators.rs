@@ -277,8 +277,7 @@ impl Tracker {
     /// `z` is refuted (see the type's docs): the next reading then comes from further back.
     pub fn update(&mut self, z: Option<f64>, dt: f64, qdd: f64) -> bool {
         // a NaN reading or gap is refuted too
-        let believable = |z: f64| (z - self.last).abs() <= self.max_speed * dt + self.floor;
-        if z.is_some_and(|z| !believable(z)) {
+        if z.is_some_and(|z| !self.believable(z, dt)) {
             return false;
         }
         let predicted = self.q + self.qd * dt + 0.5 * qdd * dt * dt;
@@ -296,6 +295,26 @@ impl Tracker {
             }
             None => self.q = predicted,
         }
+        true
+    }
+
+    /// Reading `z`, `dt` after the last one believed, is within what the drive can have moved
+    /// (a NaN never is).
+    fn believable(&self, z: f64, dt: f64) -> bool {
+        (z - self.last).abs() <= self.max_speed * dt + self.floor
+    }
+
+    /// Resume at reading `z`, taken `dt` after the last one believed, a gap too long for the
+    /// prediction (the joint may have been driven, or have fallen, meanwhile): at `z`, moving
+    /// at the mean speed over the gap. Refuted (`false`, nothing changed) as [`Tracker::update`]
+    /// refutes.
+    pub fn resume(&mut self, z: f64, dt: f64) -> bool {
+        if !self.believable(z, dt) {
+            return false;
+        }
+        self.qd = (z - self.last) / dt;
+        self.q = z;
+        self.last = z;
         true
     }
 
@@ -411,7 +430,10 @@ pub struct Servos<P: Port> {
     release: Vec<bool>,
     widened: Vec<bool>,
     cycles: u64,
-    since_read: Vec<f64>,
+    /// When each joint's last reading believed was taken, on the port's clock [s]: the gate's
+    /// and the prediction's interval runs from there (a start-up, or a stalled cycle, between
+    /// two readings is counted, not only the cycles' periods).
+    read_at: Vec<f64>,
     /// The model, for the tracker's acceleration.
     model: Model,
     data: Data,
@@ -442,7 +464,7 @@ impl<P: Port> Servos<P> {
             trackers: Vec::new(),
             servos: Vec::new(),
             misses: vec![0; settings.joints.len()],
-            since_read: vec![0.0; settings.joints.len()],
+            read_at: Vec::with_capacity(settings.joints.len()),
             widened: vec![false; settings.joints.len()],
             firmware: Vec::new(),
             client,
@@ -495,6 +517,7 @@ impl<P: Port> Servos<P> {
             let (counts, _) =
                 s.patiently(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION))?;
             let q = j.joint_angle(rad_from_counts(counts));
+            s.read_at.push(s.client.port().now());
             let max_speed = j.joint_speed(s.settings.motor.no_load_speed).abs();
             let floor = j.joint_speed(GATE_FLOOR_COUNTS * RAD_PER_COUNT).abs();
             s.trackers.push(Tracker::new(
@@ -653,12 +676,14 @@ impl<P: Port> Servos<P> {
         Ok(())
     }
 
+    /// `dt`: the cycle's period [s]; a reading that comes more than `lost_after` periods after
+    /// the last one believed resumes the tracker there ([`Tracker::resume`]).
     fn read_states(&mut self, dt: f64) -> Result<Option<Fault>> {
+        let gap = f64::from(self.settings.lost_after) * dt;
         self.predicted_acceleration()?;
         let mut fault = None;
         for k in 0..self.settings.joints.len() {
             let j = self.settings.joints[k];
-            self.since_read[k] += dt;
             let before = self.client.stats().frame_errors;
             // one attempt: a lost reading is made up by the tracker's prediction
             let read = self
@@ -668,9 +693,15 @@ impl<P: Port> Servos<P> {
             match read {
                 Ok((counts, status)) => {
                     let z = j.joint_angle(rad_from_counts(counts & 0x03FF));
-                    if self.trackers[k].update(Some(z), self.since_read[k], self.qdd[k]) {
+                    let at = self.client.port().now();
+                    let since = at - self.read_at[k];
+                    let believed = match since > gap {
+                        true => self.trackers[k].resume(z, since),
+                        false => self.trackers[k].update(Some(z), since, self.qdd[k]),
+                    };
+                    if believed {
                         self.misses[k] = 0;
-                        self.since_read[k] = 0.0;
+                        self.read_at[k] = at;
                     } else {
                         // a corrupted frame the checksum passed: counted with the frame
                         // errors, made up like a lost reading; readings that keep disagreeing
@@ -679,14 +710,14 @@ impl<P: Port> Servos<P> {
                             id = j.id,
                             reading = z,
                             believed = self.trackers[k].q,
-                            after_s = self.since_read[k],
+                            after_s = since,
                             "position reading refuted"
                         );
                         self.servos[k].frame_errors += 1;
                         self.misses[k] += 1;
                         if self.misses[k] >= self.settings.lost_after {
                             self.trackers[k].restart(z);
-                            self.since_read[k] = 0.0;
+                            self.read_at[k] = at;
                         }
                     }
                     self.servos[k].status = status;
@@ -1023,5 +1054,12 @@ mod tests {
         assert!(t.update(Some(0.3 + 256.0 * RAD_PER_COUNT), 0.3, 0.0));
         // a non-finite reading never is believed
         assert!(!t.update(Some(f64::NAN), dt, 0.0));
+        // after a gap, resumed at the reading, moving at the mean speed over it; a jump the
+        // drive cannot make in the gap is refuted as ever
+        let mut t = tracker(0.0);
+        assert!(!t.resume(5.0, 0.1));
+        assert!(t.resume(-0.3, 0.1));
+        assert_eq!(t.q, -0.3);
+        assert!((t.qd + 3.0).abs() < 1e-12, "{t:?}");
     }
 }

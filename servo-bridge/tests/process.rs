@@ -11,6 +11,10 @@ use tellegen_msgs::{ActuatorState, ControlMode, JointState, TorqueCommand, keys}
 use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, StaleHold, run};
 use tellegen_transport::{Holder, Node, RobotId, Source, TransportConfig, free_tcp_endpoint};
 
+/// One bridge at a time: on two cores, three starting at once starve each other's start-up, and
+/// an arm gravity loads falls, braked, until its first command.
+static ONE_BRIDGE: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 /// A bridge on the ideal bus for `robot` with `settings`, and a node of the torque process's
 /// role on its hub (the hub's endpoint): the bridge's task and the sender that stops it.
 async fn bridge(
@@ -83,6 +87,7 @@ async fn granted(lease: &Holder) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_drives() {
+    let _one = ONE_BRIDGE.lock().await;
     let robot = RobotId::new("bridge-lease").unwrap();
     // no command goes stale between two of the test's: every one counted is decided on
     let settings = BridgeSettings {
@@ -181,6 +186,7 @@ async fn command_for(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_once() {
+    let _one = ONE_BRIDGE.lock().await;
     let robot = RobotId::new("bridge-stale").unwrap();
     // stages far apart, so that the test's own scheduling cannot blur them
     let settings = BridgeSettings {
@@ -273,9 +279,13 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servos() {
-    // the paper arm on its side: gravity across its links (along x at rest) loads every joint
+    let _one = ONE_BRIDGE.lock().await;
+    // the paper arm on its side, hanging at rest (its links along gravity, +x): it waits for its
+    // first command unloaded however late that comes, is lifted into a pose gravity loads
+    // every joint at, and held there
     let mut model = paper_arm();
-    model.gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
+    model.gravity = nalgebra::Vector3::new(9.81, 0.0, 0.0);
+    let lifted = [0.8, 0.4, 0.2];
     let robot = RobotId::new("bridge-hold").unwrap();
     let settings = BridgeSettings {
         bus: Bus::Sim(tellegen_sim_bus::SimBusConfig {
@@ -288,6 +298,10 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
         ..BridgeSettings::default()
     };
     let (node, _, bridge, stop_tx) = bridge_of(&robot, settings, model.clone()).await;
+    let actions = node
+        .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
+        .await
+        .unwrap();
     let states = node
         .subscriber::<JointState>(&keys::joint_state(&robot))
         .await
@@ -296,25 +310,56 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
     granted(&lease).await;
     let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
     let mut data = tellegen_dynamics::Data::new(&model);
-    // gravity compensated for 300 ms: the arm stays where it is
-    let until = Instant::now() + Duration::from_millis(300);
+    // gravity compensated, a PD law along a smooth 0.6 s lift, then at the pose until the arm
+    // has stayed there for 300 ms (its velocity estimate from quantised readings is too noisy
+    // to tell)
+    const KP: f64 = 1.0; // [N m/rad]
+    const KD: f64 = 0.3; // [N m s/rad]
+    const LIFT_S: f64 = 0.6;
+    const THERE: f64 = 0.02; // [rad]
+    let mut lift = None;
+    let give_up = Instant::now() + Duration::from_secs(10);
+    let mut still_since = None;
     let mut q = Vec::new();
-    while Instant::now() < until {
-        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
+    while still_since.is_none_or(|t: Instant| t.elapsed() < Duration::from_millis(300)) {
+        assert!(
+            Instant::now() < give_up,
+            "the arm never stayed at {lifted:?}: {q:?}"
+        );
+        let mut s = tokio::time::timeout(Duration::from_secs(1), states.recv())
             .await
             .expect("joint states")
             .unwrap();
+        // the newest state answered: one a backlog holds is too old to be applied
+        while let Some(newer) = states.try_recv() {
+            s = newer;
+        }
+        let t = lift
+            .get_or_insert_with(Instant::now)
+            .elapsed()
+            .as_secs_f64()
+            / LIFT_S;
+        let x = t.min(1.0);
+        let along = x * x * (3.0 - 2.0 * x);
         let g = tellegen_dynamics::gravity_torque(&model, &mut data, &s.q).unwrap();
+        let tau = (0..3)
+            .map(|j| g[j] + KP * (along * lifted[j] - s.q[j]) - KD * s.qd[j])
+            .collect();
         let c = TorqueCommand {
             header: node.header(commands.next_seq()),
             mode: ControlMode::Hold,
             state_seq: s.header.seq,
             lease: lease.token().load(Ordering::Acquire),
-            tau: g.iter().copied().collect(),
+            tau,
         };
         commands.put(&c).await.unwrap();
+        match t >= 1.0 && s.q.iter().zip(lifted).all(|(q, l)| (q - l).abs() < THERE) {
+            true => still_since = still_since.or(Some(Instant::now())),
+            false => still_since = None,
+        }
         q = s.q;
     }
+    let loads = tellegen_dynamics::gravity_torque(&model, &mut data, &q).unwrap();
     // the commands stop: held by the servos' own controllers at the pose measured, then braked
     let stopped = Instant::now();
     let (mut held, mut braked) = (0.0f64, 0.0f64);
@@ -332,11 +377,33 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
     }
     stop_tx.send(()).unwrap();
     let stats = bridge.await.unwrap().unwrap();
-    println!("held within {held:.4} rad for 0.55 s, braked: {braked:.4} rad; {stats}");
-    assert_eq!(stats.holds, 1, "{stats}");
+    println!(
+        "at {q:.3?} (gravity torques {:.3?} N m): held within {held:.4} rad for 0.55 s, braked: {braked:.4} rad; {stats}",
+        loads.as_slice()
+    );
+    // what the bridge did after the commands stopped: held, then braked (a loaded host may make
+    // the test's own stream late before, a hold more)
+    let mut after = Vec::new();
+    let mut a = ActuatorState {
+        header: node.header(0),
+        safe: None,
+        estop: None,
+    };
+    while let Some(at) = actions.try_recv_into(&mut a) {
+        let doing = a.safe.clone().unwrap_or_else(|| "following".into());
+        if at > stopped && doing != "following" && after.last() != Some(&doing) {
+            after.push(doing);
+        }
+    }
+    let first: Vec<&str> = after.iter().take(2).map(String::as_str).collect();
+    assert_eq!(
+        first,
+        ["commands late: holding", "commands stopped"],
+        "{after:?}; {stats}"
+    );
+    assert!(stats.holds >= 1, "{stats}");
     // held against gravity by the servos' proportional position control (its droop under the
-    // load, and the switch's transient: 0.16 rad measured), where the brake only damps the fall
-    // (1.07 rad in the next 0.65 s)
+    // load, and the switch's transient), where the brake only damps the fall
     assert!(held < 0.25, "held within {held} rad");
     assert!(braked > 3.0 * held, "braked {braked} vs held {held}");
     drop(lease);

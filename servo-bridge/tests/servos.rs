@@ -18,9 +18,17 @@ fn paper_arm() -> Model {
 
 /// The simulated bus as the bridge opens it: servos `joints` driving the paper arm at rest at 0.
 fn open(config: SimBusConfig, joints: &[JointServo]) -> tellegen_servo_bridge::Result<SimBus> {
-    let model = paper_arm();
+    open_of(&paper_arm(), config, joints)
+}
+
+/// [`open`] with servos driving `model`.
+fn open_of(
+    model: &Model,
+    config: SimBusConfig,
+    joints: &[JointServo],
+) -> tellegen_servo_bridge::Result<SimBus> {
     let arm = BusArm {
-        model: &model,
+        model,
         joints,
         q0: &[0.0; 3],
         physics_hz: config.physics_hz,
@@ -500,4 +508,35 @@ fn torque_is_as_commanded_whatever_the_supply_voltage() {
         println!("{volts} V: {got:.4} N m applied, {want:.4} wanted");
         assert!((got - want).abs() < 0.003, "{volts} V: {got} vs {want}");
     }
+}
+
+#[test]
+fn a_joint_that_moved_between_start_up_and_the_first_cycle_is_believed_where_it_is() {
+    // the paper arm on its side, braked: gravity pulls it down while the bridge is busy between
+    // its start-up reads and its first cycle (opening its transport, on a loaded host)
+    let mut model = paper_arm();
+    model.gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
+    let settings = ServoSettings::direct(3);
+    let bus = open_of(&model, SimBusConfig::default(), &settings.joints).unwrap();
+    let client = Client::new(SimPort::new(bus, Pacing::Lockstep), ClientConfig::default());
+    let mut s = Servos::start(client, settings, model).unwrap();
+    let port = s.client_mut().port_mut();
+    let t = port.now() + 0.3;
+    port.idle_until(t).unwrap();
+    let mut r = Reading::default();
+    // the first cycle after the pause, at the loop's period
+    s.cycle(Actuation::Safe, 2e-3, &mut r).unwrap();
+    let fallen = s.client().port().bus().arm().q()[0];
+    let falling = s.client().port().bus().arm().qd()[0];
+    println!(
+        "fallen to {fallen:.4} rad at {falling:.3} rad/s, read {:.4} rad, {:.3} rad/s: {:?}",
+        r.q[0], r.qd[0], r.servos[0]
+    );
+    assert!(fallen < -0.1, "the arm did not fall: {fallen}");
+    // read where it is (the cycle's later reads take bus time the arm falls on), not refuted
+    // as a jump the drive cannot make in one period; falling, not at rest
+    assert!((r.q[0] - fallen).abs() < 0.05, "{} vs {fallen}", r.q[0]);
+    assert!(r.qd[0] < 0.0, "{}", r.qd[0]);
+    assert_eq!(r.servos[0].frame_errors, 0, "{:?}", r.servos[0]);
+    assert_eq!(r.fault, None);
 }
