@@ -29,6 +29,9 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
         "convention = \"modified\"\n[[links]]\ntype = \"twisty\"\n",
     )
     .unwrap();
+    let no_task = tmp.join("no-task.toml");
+    std::fs::write(&no_task, "robot = \"e2e-no-task\"\n").unwrap();
+    let no_task = no_task.to_str().unwrap().to_owned();
     let not_mcap = tmp.join("run.mcap");
     std::fs::write(&not_mcap, b"\x89MCAP0\r\nshort").unwrap();
     let (not_toml, not_mcap) = (not_toml.to_str().unwrap(), not_mcap.to_str().unwrap());
@@ -82,6 +85,10 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
         (
             vec!["up", "--config", "/nonexistent.toml"],
             vec!["/nonexistent.toml"],
+        ),
+        (
+            vec!["up", "--once", "--config", &no_task],
+            vec!["no-task.toml has no [task]", "tellegen move"],
         ),
         (
             vec!["plot", "/nonexistent.mcap"],

@@ -65,6 +65,11 @@ impl Deadlines {
 /// PREEMPT_RT kernel sit at 50, so the loops go above them).
 pub const LOOP_PRIORITY: u8 = 80;
 
+/// The priority of a simulated servo bus served to another process (`tellegen sim-bus --pty`)
+/// under `SCHED_FIFO`: it stands for the servos' firmware, which the host's load never delays,
+/// so it goes above the loops that wait on it.
+pub const SERVO_FIRMWARE_PRIORITY: u8 = 90;
+
 /// Put the calling thread under `SCHED_FIFO` at `priority` and make its sleeps precise (Linux
 /// timer slack 1 ns instead of 50 us). Needs `CAP_SYS_NICE` or root (or an `rtprio` limit); the
 /// error says what failed, and the caller decides whether to run on without it.

@@ -1,7 +1,13 @@
 //! The simulated bus behind a pseudo-terminal: any serial client ([`SerialPort`],
 //! another HerkuleX library, a terminal) opens [`PtyBus::path`] and talks to the emulated
 //! servos. Bus time follows the wall clock; the pty itself passes bytes instantly and the bus adds
-//! the wire time of its baud rate.
+//! the wire time of its baud rate. The server wakes when a request's last byte is in (the servos
+//! take it then) and when a reply's last byte is (it hands the reply over as one burst, as a UART
+//! with an idle-line timeout does), not on a polling grid.
+//!
+//! The server thread stands for the servos' firmware, which no host load delays: the caller
+//! raises its priority ([`PtyBus::serve`]'s `prepare`), else the host's load shows as the
+//! servos' lateness.
 //!
 //! [`SerialPort`]: tellegen_port::SerialPort
 
@@ -28,8 +34,9 @@ pub struct PtyBus {
 }
 
 impl PtyBus {
-    /// Open a pty pair and serve `bus` on it from a thread.
-    pub fn serve(bus: SimBus) -> io::Result<PtyBus> {
+    /// Open a pty pair and serve `bus` on it from a thread, which runs `prepare` first (to
+    /// raise its scheduling priority, say).
+    pub fn serve(bus: SimBus, prepare: impl FnOnce() + Send + 'static) -> io::Result<PtyBus> {
         let (master, slave) = TTYPort::pair().map_err(io::Error::other)?;
         let path = PathBuf::from(
             slave
@@ -40,7 +47,10 @@ impl PtyBus {
         let flag = stop.clone();
         let thread = std::thread::Builder::new()
             .name("sim-bus-pty".into())
-            .spawn(move || serve(master, slave, bus, &flag))?;
+            .spawn(move || {
+                prepare();
+                serve(master, slave, bus, &flag)
+            })?;
         Ok(PtyBus {
             path,
             stop,
@@ -105,12 +115,15 @@ fn serve(
         let now = epoch.elapsed().as_secs_f64();
         bus.advance_to(now).map_err(io::Error::other)?;
         out.clear();
-        if bus.receive(&mut out, usize::MAX) > 0 {
+        if bus.burst_end().is_some_and(|end| end <= now) && bus.receive(&mut out, usize::MAX) > 0 {
             master.write_all(&out)?;
         }
-        let wait = bus
-            .next_arrival()
-            .map_or(POLL_S, |t| (t - now).clamp(0.0, POLL_S));
+        // the next event: a request taken by the servos, a reply complete at the host
+        let next = [bus.host_bytes_arrived_at(), bus.burst_end()]
+            .into_iter()
+            .flatten()
+            .reduce(f64::min);
+        let wait = next.map_or(POLL_S, |t| (t - now).clamp(0.0, POLL_S));
         master
             .set_timeout(Duration::from_secs_f64(wait.max(1e-5)))
             .map_err(io::Error::other)?;

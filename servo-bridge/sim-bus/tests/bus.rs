@@ -131,7 +131,7 @@ fn suite_on_the_simulated_bus() {
 
 #[test]
 fn suite_through_a_pseudo_terminal_and_the_serial_backend() {
-    let pty = PtyBus::serve(bus(SimBusConfig::default())).unwrap();
+    let pty = PtyBus::serve(bus(SimBusConfig::default()), || ()).unwrap();
     let port = SerialPort::open(pty.path().to_str().unwrap(), 115_200).unwrap();
     // the pty adds scheduling delays the wire does not have
     let config = ClientConfig {

@@ -310,6 +310,17 @@ fn parse_role(s: &str) -> Result<Role, String> {
 
 pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
     let mut set = a.conn.remote.one(set)?;
+    if a.once && set.task.is_none() {
+        bail!(
+            "--once runs the set's task and stops, but {} has no [task] (add one, or run without \
+             --once and send `tellegen move`)",
+            a.conn
+                .remote
+                .config
+                .as_ref()
+                .map_or("the set".into(), |p| p.display().to_string())
+        );
+    }
     set.transport = a.conn.transport(&set)?;
     let exe = std::env::current_exe().context("locating the tellegen executable")?;
     // the children read the same file; the flags that changed the set are passed on

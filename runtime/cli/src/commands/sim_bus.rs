@@ -10,6 +10,7 @@ use anyhow::{Context, Result, bail};
 use tellegen_launch::SetConfig;
 use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
 use tellegen_sim_bus::{PtyBus, describe};
+use tellegen_transport::realtime::{SERVO_FIRMWARE_PRIORITY, promote_or_warn};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -55,7 +56,11 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         unreachable!("a sim:// bus opens as the simulated bus")
     };
     let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
-    let pty = PtyBus::serve(*sim).context("opening a pseudo-terminal")?;
+    // the servos' firmware: above the bridge's loop, which it must never wait behind
+    let pty = PtyBus::serve(*sim, || {
+        promote_or_warn(Some(SERVO_FIRMWARE_PRIORITY), "sim-bus servos")
+    })
+    .context("opening a pseudo-terminal")?;
     println!(
         "sim-bus: {} servos (ids {mapped:?}) at {baud} baud on {}",
         mapped.len(),
