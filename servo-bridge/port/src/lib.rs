@@ -131,9 +131,11 @@ impl SerialPort {
 }
 
 impl Port for SerialPort {
+    /// Handed to the driver, not drained: the client knows when the bytes will have left the
+    /// transmitter ([`Port::byte_time`]), and a `tcdrain` would hold the cycle for the request's
+    /// wire time (and on a pseudo-terminal until its other end has read it).
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
-        io::Write::write_all(&mut self.port, bytes)?;
-        io::Write::flush(&mut self.port)
+        io::Write::write_all(&mut self.port, bytes)
     }
 
     fn read(&mut self, buf: &mut Vec<u8>, timeout: Duration) -> io::Result<usize> {
