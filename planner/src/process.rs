@@ -100,6 +100,9 @@ struct Active {
     id: u64,
     plan: Trapezoid,
     started: Instant,
+    /// Since when (task time [s]) every joint has been within the settle tolerance after the
+    /// planned end, without a break.
+    settling_since: Option<f64>,
     /// How the task ended, once it has.
     ended: Option<TaskState>,
 }
@@ -198,14 +201,16 @@ fn on_estop(
 
 /// Where a running task stands at task time `t` [s] on the measured joints: aborted when they
 /// cannot be judged on; `Running` (when `report` says it is time for a progress report) before
-/// the planned end; after it `Completed` once every joint is within the settle tolerance of the
-/// goal, `Aborted` once the settle timeout has passed; else nothing new.
+/// the planned end; after it `Completed` once every joint has stayed within the settle
+/// tolerance of the goal for the settle time (`settling_since`: since when it has), `Aborted`
+/// once the settle timeout has passed; else nothing new.
 fn progress(
     plan: &Trapezoid,
     t: f64,
     measured: Result<&[f64], String>,
     settings: &PlannerSettings,
     report: bool,
+    settling_since: &mut Option<f64>,
 ) -> Option<TaskState> {
     let q = match measured {
         Err(reason) => {
@@ -225,7 +230,11 @@ fn progress(
         .zip(&goal)
         .map(|(x, g)| (x - g).abs())
         .fold(0.0, f64::max);
-    if err <= settings.settle_tolerance {
+    *settling_since = match err <= settings.settle_tolerance {
+        true => settling_since.or(Some(t)),
+        false => None,
+    };
+    if settling_since.is_some_and(|since| t - since >= settings.settle_time_s) {
         Some(TaskState::Completed)
     } else if t > plan.duration + settings.settle_timeout_s {
         Some(TaskState::Aborted {
@@ -319,7 +328,7 @@ pub async fn run(
                                 status_pub.put(&s).await?;
                             }
                             tracing::info!(id, ?task, duration_s, "task accepted");
-                            active = Some(Active { id, plan, started: Instant::now(), ended: None });
+                            active = Some(Active { id, plan, started: Instant::now(), settling_since: None, ended: None });
                             TaskState::Accepted { duration_s }
                         }
                         Err(e) => {
@@ -365,7 +374,7 @@ pub async fn run(
                     continue;
                 }
                 let usable = Measured::usable(&measured, settings.state_timeout());
-                let state = progress(&a.plan, t, usable, settings, ticks.is_multiple_of(10));
+                let state = progress(&a.plan, t, usable, settings, ticks.is_multiple_of(10), &mut a.settling_since);
                 if let Some(state) = state {
                     if !matches!(state, TaskState::Running { .. }) {
                         a.ended = Some(state.clone());
@@ -383,6 +392,35 @@ pub async fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_task_completes_once_the_joints_have_stayed_at_the_goal_for_the_settle_time() {
+        let model =
+            tellegen_dynamics::load::builtin("paper-arm", tellegen_dynamics::Validation::default())
+                .unwrap();
+        let task = Task::Joints {
+            q: vec![0.5, 0.0, 0.0],
+            duration_s: 1.0,
+        };
+        let plan = plan_task(&model, &[0.0; 3], &task).unwrap();
+        let settings = PlannerSettings::default();
+        let (end, tol, dwell) = (
+            plan.duration,
+            settings.settle_tolerance,
+            settings.settle_time_s,
+        );
+        let mut since = None;
+        let mut at =
+            |t: f64, q0: f64| progress(&plan, t, Ok(&[q0, 0.0, 0.0]), &settings, false, &mut since);
+        // passing through the tolerance band is not settling
+        assert_eq!(at(end + 0.01, 0.5 - 0.5 * tol), None);
+        assert_eq!(at(end + 0.01 + dwell, 0.5 + 2.0 * tol), None);
+        // within it from here: completed only once the settle time has passed
+        let from = end + 0.02 + dwell;
+        assert_eq!(at(from, 0.5 + 0.5 * tol), None);
+        assert_eq!(at(from + 0.5 * dwell, 0.5), None);
+        assert_eq!(at(from + 1.01 * dwell, 0.5), Some(TaskState::Completed));
+    }
 
     #[test]
     fn a_joint_outside_its_limits_is_planned_back_inside_slowly_and_never_further_out() {

@@ -15,6 +15,9 @@ pub struct PlannerSettings {
     pub rate_hz: f64,
     /// Largest joint error at which a task counts as completed [rad or m].
     pub settle_tolerance: f64,
+    /// How long every joint must stay within the settle tolerance before a task counts as
+    /// completed [s]: the arm settled at its goal, not passing through the tolerance.
+    pub settle_time_s: f64,
     /// How long after the planned end the joints may take to settle [s].
     pub settle_timeout_s: f64,
     /// How old the newest joint state may be [ms]: a task is planned and called completed only
@@ -28,6 +31,7 @@ impl Default for PlannerSettings {
         PlannerSettings {
             rate_hz: 500.0,
             settle_tolerance: 0.01,
+            settle_time_s: 0.2,
             settle_timeout_s: 2.0,
             state_timeout_ms: 100.0,
         }
@@ -39,6 +43,7 @@ impl PlannerSettings {
     pub fn validate(&self, _model: &Model) -> Result<(), Invalid> {
         in_range("planner.rate_hz", self.rate_hz, 1.0, 10_000.0)?;
         in_range("planner.settle_tolerance", self.settle_tolerance, 1e-9, 1.0)?;
+        in_range("planner.settle_time_s", self.settle_time_s, 0.0, 60.0)?;
         in_range(
             "planner.settle_timeout_s",
             self.settle_timeout_s,

@@ -41,6 +41,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         settings: PlannerSettings {
             rate_hz: 200.0,
             settle_tolerance: 1e-6,
+            settle_time_s: 0.0,
             settle_timeout_s: 0.5,
             state_timeout_ms: 200.0,
         },

@@ -332,3 +332,27 @@ pub fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
     }
     first.into_iter().collect()
 }
+
+/// `up`'s report of where the gripper ended: the distance from the goal [mm] and the line.
+pub fn gripper_miss(log: &str) -> (f64, &str) {
+    let end = log
+        .lines()
+        .find(|l| l.starts_with("up: gripper ends at"))
+        .unwrap_or_else(|| panic!("no gripper report in {log}"));
+    let miss = end
+        .split(" mm from the goal")
+        .next()
+        .and_then(|x| x.rsplit(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("distance in {end}"));
+    (miss, end)
+}
+
+/// `up`'s largest tracking error [rad].
+pub fn tracking_error(log: &str) -> f64 {
+    log.lines()
+        .find_map(|l| l.strip_prefix("up: tracking error max "))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no tracking report in {log}"))
+}

@@ -7,7 +7,10 @@
 
 use std::time::Duration;
 
-use tellegen_e2e::{Binary, case_study_toml, fault_to_safe_ms, releases, signal, unix_ns};
+use tellegen_e2e::{
+    Binary, case_study_toml, fault_to_safe_ms, gripper_miss, releases, signal, tracking_error,
+    unix_ns,
+};
 
 /// The bound on the time from a servo's fault to every servo braked: 3 control periods of 2 ms.
 const SAFE_WITHIN_MS: f64 = 6.0;
@@ -44,21 +47,6 @@ fn run_once(robot: &str, body: &str) -> String {
         up.fail(&format!("up --once exited with {status}"));
     }
     log
-}
-
-/// `up`'s report of where the gripper ended: the distance from the goal [mm] and the line.
-fn gripper_miss(log: &str) -> (f64, &str) {
-    let end = log
-        .lines()
-        .find(|l| l.starts_with("up: gripper ends at"))
-        .unwrap_or_else(|| panic!("no gripper report in {log}"));
-    let miss = end
-        .split(" mm from the goal")
-        .next()
-        .and_then(|x| x.rsplit(' ').next())
-        .and_then(|x| x.parse().ok())
-        .unwrap_or_else(|| panic!("distance in {end}"));
-    (miss, end)
 }
 
 fn up_once(robot: &str, transport: &str) -> String {
@@ -211,15 +199,6 @@ fn on_bus(robot: &str, url: &str) -> String {
         "{}[bridge]\nbus = \"{url}\"\n",
         case_study_toml(robot, "auto")
     )
-}
-
-/// `up`'s largest tracking error [rad].
-fn tracking_error(log: &str) -> f64 {
-    log.lines()
-        .find_map(|l| l.strip_prefix("up: tracking error max "))
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no tracking report in {log}"))
 }
 
 /// The sum over the servos of `up`'s `servo N bus errors: C checksum, T timeouts` lines.

@@ -78,25 +78,70 @@ fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
 }
 
 /// The set on `serial://` to a `sim-bus --pty` of its own process, the real path: the servos
-/// outlive the bridge there, and the bus can vanish under it. The sim-bus and the set file.
+/// outlive the bridge there, and the bus can vanish under it. The sim-bus and the set file, at
+/// 115 200 baud (three servos' cycle at up to 133 Hz: the bridge runs at 100 Hz).
 fn set_on_pty(
     tellegen: &Binary,
     robot: &str,
     transport: &str,
 ) -> (tellegen_e2e::Running, std::path::PathBuf) {
-    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", "sim://?baud=115200"]);
+    set_on_pty_at(
+        tellegen,
+        robot,
+        transport,
+        115_200,
+        "rate_hz = 100\ncommand_timeout_ms = 12",
+    )
+}
+
+/// [`set_on_pty`] at `baud`, with these `[bridge]` lines.
+fn set_on_pty_at(
+    tellegen: &Binary,
+    robot: &str,
+    transport: &str,
+    baud: u32,
+    bridge: &str,
+) -> (tellegen_e2e::Running, std::path::PathBuf) {
+    let url = format!("sim://?baud={baud}");
+    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", &url]);
     let line = sim.wait_for(Duration::from_secs(20), |l| {
         l.starts_with("sim-bus:") && l.contains(" on /dev/")
     });
     let path = line.rsplit(" on ").next().unwrap().trim().to_string();
-    // 115 200 baud carries three servos' cycle at up to 133 Hz: the bridge runs at 100 Hz
     let body = format!(
-        "{}[bridge]\nbus = \"serial://{path}?baud=115200\"\nrate_hz = 100\ncommand_timeout_ms = 12\n",
+        "{}[bridge]\nbus = \"serial://{path}?baud={baud}\"\n{bridge}\n",
         tellegen_e2e::case_study_toml(robot, transport)
     );
     let file = std::env::temp_dir().join(format!("tellegen-{}-{robot}.toml", std::process::id()));
     std::fs::write(&file, body).unwrap();
     (sim, file)
+}
+
+#[test]
+fn the_case_study_closes_its_loop_through_the_serial_backend_at_both_baud_rates() {
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    for (robot, baud, bridge) in [
+        ("e2e-pty-fast", 666_666, "rate_hz = 500"),
+        (
+            "e2e-pty-slow",
+            115_200,
+            "rate_hz = 100\ncommand_timeout_ms = 12",
+        ),
+    ] {
+        let (mut sim, file) = set_on_pty_at(&tellegen, robot, "auto", baud, bridge);
+        let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+        let (status, log) = up.finish(Duration::from_secs(60));
+        signal(sim.pid(), "-TERM");
+        let (_, sim_log) = sim.finish(Duration::from_secs(10));
+        let (miss, end) = tellegen_e2e::gripper_miss(&log);
+        let tracking = tellegen_e2e::tracking_error(&log);
+        println!("{baud} baud: tracking {tracking} rad; {end}; {sim_log}");
+        assert!(status.success(), "{log}");
+        // the in-process figures, through a pty and the serial backend
+        assert!(tracking <= 0.01, "{tracking} rad: {log}");
+        assert!(miss <= 1.0, "{end}: {log}");
+        std::fs::remove_file(&file).unwrap();
+    }
 }
 
 #[test]
