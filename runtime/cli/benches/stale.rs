@@ -9,8 +9,12 @@
 //!   time from the kill to every servo braked is read from the simulated bus's log (its releases
 //!   carry the wall clock), and to the bridge's first action from its log.
 //!
+//! With `--pty URL` the set's bus is `serial://` to a `tellegen sim-bus --pty --bus URL` of its
+//! own process (a fresh one each kill run; `sim://?baud=666666&drop=0.2`: a bus that drops a
+//! fifth of the replies), whose log carries the servos' releases.
+//!
 //! `cargo bench -p tellegen --bench stale -- [--hold-s S] [--kills K] [--load N] [--bridge
-//! 'KEY = VALUE; ...']`; the figures go to RELIABILITY.md and BENCHMARKS.md.
+//! 'KEY = VALUE; ...'] [--pty URL]`; the figures go to RELIABILITY.md and BENCHMARKS.md.
 
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -112,12 +116,28 @@ fn flicker(hold_s: u64, load: usize, bridge: &str) {
     );
 }
 
-fn kills(runs: usize, load: usize, bridge: &str) {
+/// `tellegen sim-bus --pty --bus url`, and the `bus = "serial://..."` line that reaches it.
+fn pty_bus(url: &str) -> (tellegen_e2e::Running, String) {
+    let mut sim = tellegen().spawn(&["sim-bus", "--pty", "--bus", url]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_owned();
+    let baud = number_after(&line, " at ").unwrap_or(115_200.0);
+    (sim, format!("bus = \"serial://{path}?baud={baud}\""))
+}
+
+fn kills(runs: usize, load: usize, bridge: &str, pty: Option<&str>) {
     let robot = "bench-kill";
-    let file = set_file(robot, bridge);
     let mut braked = Vec::new();
     let mut acted = Vec::new();
     for run in 1..=runs {
+        let mut sim = pty.map(pty_bus);
+        let bridge = match &sim {
+            Some((_, bus)) => format!("{bus}\n{bridge}"),
+            None => bridge.to_owned(),
+        };
+        let file = set_file(robot, &bridge);
         let mut up = tellegen().spawn(&["up", "--config", file.to_str().unwrap()]);
         let pid = up.wait_started("torque");
         up.wait_for(Duration::from_secs(30), |l| l.contains("Accepted"));
@@ -130,7 +150,15 @@ fn kills(runs: usize, load: usize, bridge: &str) {
         drop(busy);
         signal(up.pid(), "-INT");
         let (_, log) = up.finish(Duration::from_secs(30));
-        let servos = fault_to_safe_ms(&log, kill_ns);
+        // the servos' releases: in the bus's log, the bridge's own or the pty server's
+        let bus_log = match &mut sim {
+            Some((sim, _)) => {
+                signal(sim.pid(), "-TERM");
+                sim.finish(Duration::from_secs(10)).1
+            }
+            None => log.clone(),
+        };
+        let servos = fault_to_safe_ms(&bus_log, kill_ns);
         let all = servos.iter().map(|(_, ms)| *ms).fold(f64::NAN, f64::max);
         // the bridge's first action after the kill, by its log's clock
         let action = log
@@ -190,11 +218,23 @@ fn main() {
         .position(|a| a == "--bridge")
         .and_then(|i| args.get(i + 1))
         .map_or(String::new(), |b| b.replace(';', "\n"));
-    println!("[bridge] {}", bridge.replace('\n', "; "));
+    let pty = args
+        .iter()
+        .position(|a| a == "--pty")
+        .and_then(|i| args.get(i + 1));
+    println!(
+        "[bridge] {}{}",
+        bridge.replace('\n', "; "),
+        pty.map_or(String::new(), |u| format!(" (sim-bus --pty --bus {u})"))
+    );
+    assert!(
+        pty.is_none() || hold_s == 0,
+        "--pty measures the kills only: add --hold-s 0"
+    );
     if hold_s > 0 {
         flicker(hold_s, load as usize, &bridge);
     }
     if runs > 0 {
-        kills(runs as usize, load as usize, &bridge);
+        kills(runs as usize, load as usize, &bridge, pty.map(String::as_str));
     }
 }
