@@ -665,22 +665,35 @@ impl<P: Port> Servos<P> {
         self.broadcast_torque(self.settings.safe_state.torque_control())
     }
 
-    /// The joint accelerations the applied torques give at the tracked state.
-    fn predicted_acceleration(&mut self) -> Result<()> {
+    /// The joint accelerations the applied torques give at the tracked state; none (zero)
+    /// where the forward dynamics has no finite answer there: the prediction is an aid to the
+    /// tracker, and a reading it cannot use must not end the bridge.
+    fn predicted_acceleration(&mut self) {
         for ((q, qd), t) in self.q.iter_mut().zip(&mut self.qd).zip(&self.trackers) {
             (*q, *qd) = (t.q, t.qd);
         }
         let (q, qd) = (&self.q, &self.qd);
-        let qdd = forward_dynamics(&self.model, &mut self.data, q, qd, &self.applied, None)?;
-        self.qdd.copy_from_slice(qdd.as_slice());
-        Ok(())
+        match forward_dynamics(&self.model, &mut self.data, q, qd, &self.applied, None) {
+            Ok(qdd) if qdd.iter().all(|a| a.is_finite()) => {
+                self.qdd.copy_from_slice(qdd.as_slice())
+            }
+            other => {
+                tracing::warn!(
+                    ?q,
+                    ?qd,
+                    "no acceleration at the tracked state ({:?}): tracking without it",
+                    other.err()
+                );
+                self.qdd.fill(0.0);
+            }
+        }
     }
 
     /// `dt`: the cycle's period [s]; a reading that comes more than `lost_after` periods after
     /// the last one believed resumes the tracker there ([`Tracker::resume`]).
     fn read_states(&mut self, dt: f64) -> Result<Option<Fault>> {
         let gap = f64::from(self.settings.lost_after) * dt;
-        self.predicted_acceleration()?;
+        self.predicted_acceleration();
         let mut fault = None;
         for k in 0..self.settings.joints.len() {
             let j = self.settings.joints[k];

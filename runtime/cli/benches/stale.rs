@@ -235,6 +235,11 @@ fn main() {
         flicker(hold_s, load as usize, &bridge);
     }
     if runs > 0 {
-        kills(runs as usize, load as usize, &bridge, pty.map(String::as_str));
+        kills(
+            runs as usize,
+            load as usize,
+            &bridge,
+            pty.map(String::as_str),
+        );
     }
 }

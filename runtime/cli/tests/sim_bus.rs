@@ -224,3 +224,50 @@ fn a_restarted_bridge_brakes_every_servo_within_half_a_second_of_a_kill() {
         );
     }
 }
+
+#[test]
+fn a_corrupting_serial_bus_costs_readings_never_the_loop() {
+    // 1 % of the bytes corrupted (a corrupted position can pass HerkuleX's checksums, which skip
+    // bit 0 of every byte, as a jump of up to 256 counts) and 1 % of the replies dropped, on the
+    // wire between the serial port and the servos of another process
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let url = "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=7";
+    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", url]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let robot = "e2e-pty-corrupt";
+    let body = format!(
+        "{}[bridge]\nbus = \"serial://{path}?baud=666666\"\n",
+        tellegen_e2e::case_study_toml(robot, "auto")
+    );
+    let file = std::env::temp_dir().join(format!("tellegen-{}-{robot}.toml", std::process::id()));
+    std::fs::write(&file, body).unwrap();
+    let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    signal(sim.pid(), "-TERM");
+    let (_, sim_log) = sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&file).unwrap();
+    let (miss, end) = tellegen_e2e::gripper_miss(&log);
+    let tracking = tellegen_e2e::tracking_error(&log);
+    let bus = sim_log.lines().last().unwrap_or_default();
+    println!("tracking {tracking} rad; {end}; {bus}");
+    // the bus corrupted and dropped, the bridge saw it, and went on
+    assert!(
+        bus.contains(" corrupted bytes") && !bus.contains(" 0 corrupted bytes"),
+        "{sim_log}"
+    );
+    let refuted_or_lost = log
+        .lines()
+        .filter(|l| l.contains(" bus errors: ") && !l.contains(": 0 checksum, 0 timeouts"))
+        .count();
+    assert!(refuted_or_lost > 0, "{log}");
+    assert!(status.success(), "{log}");
+    assert!(
+        !log.contains("NaN") && !log.contains("bridge died"),
+        "{log}"
+    );
+    assert!(tracking < 0.05, "{tracking} rad: {log}");
+    assert!(miss < 6.5, "{end}");
+}
