@@ -381,21 +381,31 @@ impl ServoSettings {
 /// 52..=55).
 const CONDITION_LEN: u8 = 4;
 
-/// The wire time of the bridge's longest cycle with `n` servos at `baud` (8N1, 10 bit times per
-/// byte): a position read of each servo (request and ACK), the S_JOG, and the round-robin
-/// condition read. The servos' reply delays come on top (the manual gives none).
-pub fn worst_cycle_wire_time(baud: u32, n: usize) -> Duration {
+/// The time of the bridge's longest cycle with `n` servos at `baud` (8N1, 10 bit times per
+/// byte) through an adapter that holds received bytes up to `adapter_latency` [s]
+/// ([`tellegen_port::Port::adapter_latency`]; 0: the wire time alone): a position read of each
+/// servo (request and ACK), the S_JOG, and the round-robin condition read. Behind an FTDI
+/// adapter each reply is handed over when its latency timer next expires, so each read takes
+/// the timer's period, or a whole number of them. The servos' reply delays come on top (the
+/// manual gives none).
+pub fn worst_cycle_time(baud: u32, n: usize, adapter_latency: f64) -> Duration {
+    let byte = 10.0 / f64::from(baud);
     let read = |len: u8| {
         let request = Request::Read {
             memory: Memory::Ram,
             addr: 0,
             len,
         };
-        OVERHEAD + 2 + request.ack_len()
+        let wire = (OVERHEAD + 2 + request.ack_len()) as f64 * byte;
+        match adapter_latency > 0.0 {
+            true => (wire / adapter_latency).ceil() * adapter_latency,
+            false => wire,
+        }
     };
-    let jog = OVERHEAD + 1 + 4 * n;
-    let bytes = n * read(reg::CALIBRATED_POSITION.size) + jog + read(CONDITION_LEN);
-    Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(baud))
+    let jog = (OVERHEAD + 1 + 4 * n) as f64 * byte;
+    Duration::from_secs_f64(
+        n as f64 * read(reg::CALIBRATED_POSITION.size) + jog + read(CONDITION_LEN),
+    )
 }
 
 /// Rounds of the client's retries a start-up transaction gets.

@@ -5,7 +5,9 @@
 //! - `ideal`: the simulated arm with ideal torque actuators (no motor, gearbox or protocol);
 //! - `sim://?baud=115200&corrupt=0.01&...`: the byte-level simulated HerkuleX bus
 //!   ([`tellegen_sim_bus`], its query keys: [`SimBusConfig::from_query`]);
-//! - `serial:///dev/ttyUSB0?baud=115200`: a real HerkuleX bus on a serial port.
+//! - `serial:///dev/ttyUSB0?baud=115200`: a real HerkuleX bus on a serial port
+//!   (`&ftdi_latency_ms=16`: the adapter's latency timer where the port does not tell, as a
+//!   `sim-bus --pty` standing for an FTDI adapter; an FTDI adapter's own, read from sysfs, wins).
 
 use std::str::FromStr;
 
@@ -26,6 +28,8 @@ pub enum Bus {
     Serial {
         path: String,
         baud: u32,
+        /// The adapter's latency timer [s] where the port does not tell (`ftdi_latency_ms=`).
+        ftdi_latency: Option<f64>,
     },
 }
 
@@ -38,6 +42,15 @@ impl Bus {
             Bus::Serial { baud, .. } => Some(*baud),
         }
     }
+
+    /// The host adapter's latency a simulated bus models [s] (`ftdi_latency_ms=`); 0 otherwise
+    /// (a real port's is read when it opens).
+    pub fn adapter_latency(&self) -> f64 {
+        match self {
+            Bus::Sim(config) => config.ftdi_latency.unwrap_or(0.0),
+            Bus::Ideal | Bus::Serial { .. } => 0.0,
+        }
+    }
 }
 
 impl std::fmt::Display for Bus {
@@ -45,7 +58,17 @@ impl std::fmt::Display for Bus {
         match self {
             Bus::Ideal => f.write_str("ideal"),
             Bus::Sim(config) => write!(f, "sim://?baud={}", config.baud),
-            Bus::Serial { path, baud } => write!(f, "serial://{path}?baud={baud}"),
+            Bus::Serial {
+                path,
+                baud,
+                ftdi_latency,
+            } => {
+                write!(f, "serial://{path}?baud={baud}")?;
+                match ftdi_latency {
+                    Some(l) => write!(f, "&ftdi_latency_ms={:.0}", l * 1e3),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
@@ -88,6 +111,7 @@ impl FromStr for Bus {
                     return Err(fail("no device path (serial:///dev/ttyUSB0)".into()));
                 }
                 let mut rate = 115_200;
+                let mut ftdi_latency = None;
                 for (k, v) in url.query_pairs() {
                     match &*k {
                         "baud" => {
@@ -95,7 +119,18 @@ impl FromStr for Bus {
                                 .parse::<u32>()
                                 .map_err(|_| fail(format!("baud={v:?} is not a baud rate")))?
                         }
-                        _ => return Err(fail(format!("unknown parameter {k:?} (baud)"))),
+                        "ftdi_latency_ms" => {
+                            let ms =
+                                v.parse::<u8>().ok().filter(|ms| *ms >= 1).ok_or_else(|| {
+                                    fail(format!("ftdi_latency_ms={v:?}: expected 1..=255 [ms]"))
+                                })?;
+                            ftdi_latency = Some(f64::from(ms) * 1e-3);
+                        }
+                        _ => {
+                            return Err(fail(format!(
+                                "unknown parameter {k:?} (baud, ftdi_latency_ms)"
+                            )));
+                        }
                     }
                 }
                 if tellegen_herkulex::units::code_from_baud(rate).is_none() {
@@ -103,7 +138,11 @@ impl FromStr for Bus {
                         "baud={rate}: no HerkuleX baud code within 3 % (57600, 115200, 200000, 250000, 400000, 500000, 666666)"
                     )));
                 }
-                Ok(Bus::Serial { path, baud: rate })
+                Ok(Bus::Serial {
+                    path,
+                    baud: rate,
+                    ftdi_latency,
+                })
             }
             other => Err(fail(format!(
                 "unknown scheme {other:?} (ideal, sim://, serial://)"
@@ -158,8 +197,16 @@ pub fn open_bus(bus: &Bus, arm: &BusArm) -> Result<OpenBus> {
                 config,
             )?))
         }
-        Bus::Serial { path, baud } => {
-            OpenBus::Serial(SerialPort::open(path, *baud).map_err(tellegen_port::BusError::Io)?)
+        Bus::Serial {
+            path,
+            baud,
+            ftdi_latency,
+        } => {
+            let mut port = SerialPort::open(path, *baud).map_err(tellegen_port::BusError::Io)?;
+            if let Some(latency) = ftdi_latency {
+                port.assume_adapter_latency(*latency);
+            }
+            OpenBus::Serial(port)
         }
     })
 }

@@ -26,7 +26,7 @@ use tellegen_msgs::{
     ActuatorState, EStop, Heartbeat, JointState, RecoverReply, RecoverRequest, ServoStatus,
     Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_port::{Client, ClientConfig};
+use tellegen_port::{Client, ClientConfig, Port};
 use tellegen_sim_bus::{Pacing, SimPort};
 use tellegen_transport::lease;
 use tellegen_transport::realtime::LOOP_PRIORITY;
@@ -86,12 +86,15 @@ impl BridgeConfig {
         Ok(match open_bus(&b.bus, &arm)? {
             OpenBus::Ideal(arm) => arm,
             OpenBus::Sim(bus) => {
-                let client = ClientConfig::at_baud(bus.config().baud);
                 let port = SimPort::new(*bus, Pacing::WallClock);
+                let client =
+                    ClientConfig::through_adapter(port.bus().config().baud, port.adapter_latency());
                 Box::new(Servos::start(Client::new(port, client), settings, model)?)
             }
             OpenBus::Serial(port) => {
-                let client = ClientConfig::at_baud(port.baud());
+                // the adapter's latency is known now: the rate checked again with it
+                b.check_rate(self.model.nv(), port.baud(), port.adapter_latency())?;
+                let client = ClientConfig::through_adapter(port.baud(), port.adapter_latency());
                 Box::new(Servos::start(Client::new(port, client), settings, model)?)
             }
         })

@@ -12,7 +12,7 @@ use tellegen_port::ModemLine;
 use tellegen_sim_bus::SimBusConfig;
 use tellegen_transport::setting::{Invalid, in_range};
 
-use crate::actuators::{SafeState, worst_cycle_wire_time};
+use crate::actuators::{SafeState, worst_cycle_time};
 use crate::bus::Bus;
 
 /// What the bridge follows (`bridge.mode`).
@@ -153,10 +153,44 @@ impl BridgeSettings {
         Duration::from_secs_f64(self.brake_after_ms * 1e-3)
     }
 
-    /// The wire time of the bridge's longest cycle on its bus (none on the ideal bus): while it
-    /// lasts the bridge cannot look at its commands.
+    /// The time of the bridge's longest cycle on its bus (none on the ideal bus), the wire's and
+    /// a simulated adapter's: while it lasts the bridge cannot look at its commands. (A real
+    /// adapter's latency is known once its port is open: [`BridgeSettings::check_rate`].)
     pub fn bus_cycle(&self, n: usize) -> Option<Duration> {
-        self.bus.baud().map(|baud| worst_cycle_wire_time(baud, n))
+        self.bus
+            .baud()
+            .map(|baud| worst_cycle_time(baud, n, self.bus.adapter_latency()))
+    }
+
+    /// The rate one the bus carries: the longest cycle of `n` servos at `baud` through an
+    /// adapter of `adapter_latency` [s] fits a period.
+    pub fn check_rate(&self, n: usize, baud: u32, adapter_latency: f64) -> Result<(), Invalid> {
+        let cycle = worst_cycle_time(baud, n, adapter_latency);
+        if self.period() >= cycle {
+            return Ok(());
+        }
+        let ms = adapter_latency * 1e3;
+        let adapter = match ms {
+            0.0 => " on the wire".into(),
+            ..=1.0 => format!(
+                " through its FTDI adapter (each reply held until its {ms:.0} ms latency timer \
+                 expires)"
+            ),
+            _ => format!(
+                " through its FTDI adapter (each reply held until its {ms:.0} ms latency timer \
+                 expires: set it to 1 ms, docs/hardware.md)"
+            ),
+        };
+        Err(Invalid::new(
+            "bridge.rate_hz",
+            format!(
+                "{} Hz is more than the bus carries: at {baud} baud the longest cycle of {n} servos \
+                 takes {:.2} ms{adapter}, so at most {:.0} Hz",
+                self.rate_hz,
+                cycle.as_secs_f64() * 1e3,
+                (1.0 / cycle.as_secs_f64()).floor()
+            ),
+        ))
     }
 
     /// Every key within its range, the servos mapped one per joint of `model`, and the rate one
@@ -250,20 +284,9 @@ impl BridgeSettings {
                 return Err(Invalid::new("bridge.q0", format!("{x} is not finite")));
             }
         }
-        if let (Some(cycle), Some(baud)) = (self.bus_cycle(n), self.bus.baud())
-            && self.period() < cycle
-        {
-            return Err(Invalid::new(
-                "bridge.rate_hz",
-                format!(
-                    "{} Hz is more than the bus carries: at {baud} baud the longest cycle of {n} servos \
-                     takes {:.2} ms on the wire, so at most {:.0} Hz",
-                    self.rate_hz,
-                    cycle.as_secs_f64() * 1e3,
-                    (1.0 / cycle.as_secs_f64()).floor()
-                ),
-            ));
+        match self.bus.baud() {
+            Some(baud) => self.check_rate(n, baud, self.bus.adapter_latency()),
+            None => Ok(()),
         }
-        Ok(())
     }
 }

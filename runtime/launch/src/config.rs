@@ -384,7 +384,7 @@ fn check_together(
         return Err(Invalid::new(
             "bridge.command_timeout_ms",
             format!(
-                "{} ms is shorter than one bus cycle ({:.2} ms on the wire for {n} servos at {}), \
+                "{} ms is shorter than one bus cycle ({:.2} ms for {n} servos at {}), \
                  during which the bridge cannot look at its commands",
                 bridge.command_timeout_ms,
                 ms(cycle),
@@ -415,8 +415,30 @@ fn check_together(
             ),
         ));
     }
+    // the torque loop closes through the joint states: it must see its own closed-loop motion
+    // (time constant 1 / omega) over several of them
+    let omega_t = torque.omega * state_every.as_secs_f64();
+    if bridge.mode == Mode::Torque && omega_t > MAX_OMEGA_T {
+        return Err(Invalid::new(
+            "torque.omega",
+            format!(
+                "{} rad/s with a joint state every {:.2} ms (bridge.rate_hz, the bus cycle) is \
+                 omega T = {omega_t:.2}, beyond {MAX_OMEGA_T}: the loop would run away. Lower \
+                 torque.omega to {:.1} rad/s or raise the bridge's rate",
+                torque.omega,
+                ms(state_every),
+                MAX_OMEGA_T / state_every.as_secs_f64()
+            ),
+        ));
+    }
     Ok(())
 }
+
+/// The largest closed-loop natural frequency times joint-state period the torque loop is let
+/// run at. On the paper arm (the case study, 115 200 baud): omega T = 0.5 (15 rad/s, states at
+/// 30 Hz) ran away into the envelope; 0.375 (40 Hz) tracked within 0.018 rad, 0.3 (50 Hz) within
+/// 0.012 (2026-12-22).
+pub const MAX_OMEGA_T: f64 = 0.4;
 
 /// The bridge's initial pose: `bridge.q0`, else the joints at `task.start` (resolved with the
 /// task's goal for minimum time, on the planar 3R arm), else zeros.

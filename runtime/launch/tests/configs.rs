@@ -66,6 +66,32 @@ fn settings_that_only_make_sense_together_are_refused_by_key() {
                 "at most 104 Hz",
             ],
         ),
+        // behind an FTDI adapter each read waits for its latency timer
+        (
+            "[bridge]\nbus = \"sim://?baud=666666&ftdi_latency_ms=16\"\nrate_hz = 100\n",
+            "bridge.rate_hz",
+            vec![
+                "100 Hz is more than the bus carries",
+                "64.30 ms",
+                "its 16 ms latency timer",
+                "set it to 1 ms",
+                "at most 15 Hz",
+            ],
+        ),
+        (
+            "[bridge]\nbus = \"serial:///dev/ttyUSB0?baud=115200&ftdi_latency_ms=0\"\n",
+            "bridge.bus",
+            vec!["ftdi_latency_ms=\"0\": expected 1..=255 [ms]"],
+        ),
+        // the torque loop closes through the joint states: 30 Hz is too slow for omega 15
+        (
+            "[torque]\nstale_after_ms = 100\n[planner]\nstate_timeout_ms = 100\n[bridge]\nbus = \"ideal\"\nrate_hz = 30\ncommand_timeout_ms = 40\nbrake_after_ms = 80\n",
+            "torque.omega",
+            vec![
+                "omega T = 0.50, beyond 0.4",
+                "Lower torque.omega to 12.0 rad/s",
+            ],
+        ),
         (
             "[bridge]\nbus = \"sim://?baud=115200\"\nrate_hz = 100\n",
             "bridge.command_timeout_ms",

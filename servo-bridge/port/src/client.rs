@@ -66,6 +66,9 @@ pub struct ClientConfig {
     pub ack_policy: u8,
 }
 
+/// A full-speed USB frame [s]: a USB adapter hands bytes over at frame boundaries.
+pub const USB_FRAME_S: f64 = 1e-3;
+
 impl ClientConfig {
     /// The default waits for a bus at `baud`: beyond the wire time, two byte times and a
     /// reply delay (200 us, a servo's turnaround with room), at least 1 ms per attempt.
@@ -74,6 +77,17 @@ impl ClientConfig {
             margin: Duration::from_secs_f64((20.0 / f64::from(baud) + 200e-6).max(1e-3)),
             ..ClientConfig::default()
         }
+    }
+
+    /// [`ClientConfig::at_baud`] for a port whose adapter holds received bytes up to `latency`
+    /// [s] ([`crate::Port::adapter_latency`]): each reply may come that much, and a USB frame,
+    /// later.
+    pub fn through_adapter(baud: u32, latency: f64) -> ClientConfig {
+        let mut c = ClientConfig::at_baud(baud);
+        if latency > 0.0 {
+            c.margin += Duration::from_secs_f64(latency + USB_FRAME_S);
+        }
+        c
     }
 }
 

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 pub mod client;
 
-pub use client::{BusError, Client, ClientConfig, ClientStats};
+pub use client::{BusError, Client, ClientConfig, ClientStats, USB_FRAME_S};
 
 /// The most bytes one [`Port::read`] appends.
 pub const READ_CHUNK: usize = 256;
@@ -63,6 +63,11 @@ pub trait Port: Send + std::fmt::Debug {
     fn now(&self) -> f64;
     /// Drive modem-control output `line` to `level` (asserted: `true`).
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()>;
+    /// How long the host's adapter may hold a byte it received before the host can read it
+    /// [s]: an FTDI chip's latency timer; 0 for a UART that passes each byte on as it comes.
+    fn adapter_latency(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Where the kernel lists USB-serial adapters, each with its driver's attributes.
@@ -82,6 +87,8 @@ pub struct SerialPort {
     port: Box<dyn serialport::SerialPort>,
     baud: u32,
     epoch: Instant,
+    /// The FTDI adapter's latency timer [s] (0: not an FTDI adapter).
+    adapter_latency: f64,
 }
 
 impl SerialPort {
@@ -95,7 +102,8 @@ impl SerialPort {
             .timeout(Duration::from_millis(10))
             .open()
             .map_err(|e| io::Error::other(format!("serial port {path}: {e}")))?;
-        if let Some(ms) = SerialPort::ftdi_latency_timer(path).filter(|ms| *ms > 1) {
+        let latency_ms = SerialPort::ftdi_latency_timer(path);
+        if let Some(ms) = latency_ms.filter(|ms| *ms > 1) {
             tracing::warn!(
                 "serial port {path}: its FTDI adapter's latency timer is {ms} ms: each reply waits \
                  up to {ms} ms, so a bridge cycle of 3 reads takes {} ms at least; set it to 1 ms \
@@ -103,7 +111,9 @@ impl SerialPort {
                 3 * ms
             );
         }
-        Ok(SerialPort::from_port(port, baud))
+        let mut port = SerialPort::from_port(port, baud);
+        port.adapter_latency = latency_ms.map_or(0.0, |ms| f64::from(ms) * 1e-3);
+        Ok(port)
     }
 
     /// The latency timer of the FTDI adapter behind `path` [ms], if it is one (the `ftdi_sio`
@@ -113,6 +123,14 @@ impl SerialPort {
     /// that long.
     pub fn ftdi_latency_timer(path: &str) -> Option<u32> {
         latency_timer_in(Path::new(USB_SERIAL_DEVICES), Path::new(path))
+    }
+
+    /// Take the adapter's latency to be `latency` [s] where it did not tell its own (a pty
+    /// standing for an FTDI adapter); an FTDI adapter's own, read at open, stays.
+    pub fn assume_adapter_latency(&mut self, latency: f64) {
+        if self.adapter_latency == 0.0 {
+            self.adapter_latency = latency;
+        }
     }
 
     /// The line's baud rate.
@@ -126,6 +144,7 @@ impl SerialPort {
             port,
             baud,
             epoch: Instant::now(),
+            adapter_latency: 0.0,
         }
     }
 }
@@ -171,6 +190,10 @@ impl Port for SerialPort {
 
     fn now(&self) -> f64 {
         self.epoch.elapsed().as_secs_f64()
+    }
+
+    fn adapter_latency(&self) -> f64 {
+        self.adapter_latency
     }
 
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()> {

@@ -28,7 +28,7 @@ use tellegen_herkulex::{BROADCAST, Decoder, FrameError, Request, StatusDetail};
 
 use tellegen_drive::{ArmSim, JointServo, Motor};
 
-use tellegen_port::ModemLine;
+use tellegen_port::{ModemLine, USB_FRAME_S};
 
 use crate::servo::{Drive, Fault, SimServo};
 use crate::{Error, Result};
@@ -66,6 +66,9 @@ pub struct SimBusConfig {
     pub watchdog: Option<(ModemLine, f64)>,
     /// The servos' supply [V] (`supply_v=`): the drive's voltage is the duty times it.
     pub supply_v: f64,
+    /// The host's adapter, an FTDI USB-serial chip with this latency timer [s]
+    /// (`ftdi_latency_ms=`; none: the host's UART sees each byte as it arrives). See [`Ftdi`].
+    pub ftdi_latency: Option<f64>,
 }
 
 impl Default for SimBusConfig {
@@ -83,13 +86,13 @@ impl Default for SimBusConfig {
             ids: None,
             watchdog: None,
             supply_v: 7.4,
+            ftdi_latency: None,
         }
     }
 }
 
 /// The keys of a `sim://` URL's query, for messages.
-const QUERY_KEYS: &str =
-    "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog, supply_v";
+const QUERY_KEYS: &str = "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog, supply_v, ftdi_latency_ms";
 
 impl SimBusConfig {
     /// The settings a `sim://` URL's query gives, e.g. `baud=115200&corrupt=0.01&drop=0.01&
@@ -144,6 +147,14 @@ impl SimBusConfig {
                     config.faults.push((id, kind, at));
                 }
                 "supply_v" => config.supply_v = number(k, v)?,
+                "ftdi_latency_ms" => {
+                    // the chip's register holds 1..=255 ms
+                    let ms =
+                        v.parse::<u8>().ok().filter(|ms| *ms >= 1).ok_or_else(|| {
+                            format!("ftdi_latency_ms={v:?}: expected 1..=255 [ms]")
+                        })?;
+                    config.ftdi_latency = Some(f64::from(ms) * 1e-3);
+                }
                 "watchdog" => {
                     // LINE@MS, e.g. dtr@10
                     let bad = || format!("watchdog={v:?}: expected dtr@MS or rts@MS, e.g. dtr@10");
@@ -258,6 +269,53 @@ pub const RELEASES_KEPT: usize = 256;
 /// the bridge's cycles stay far below (one cycle of 3 servos is 110 bytes, `configs/sim.toml`).
 const WIRE_ROOM: usize = 4096;
 
+/// The host's FTDI USB-serial adapter (FT232R and kin, `ftdi_sio` on Linux), on the way to the
+/// host: the chip buffers the bytes it receives from the wire and returns them in one USB packet
+/// when its latency timer expires (16 ms unless set lower: `/sys/bus/usb-serial/devices/*/
+/// latency_timer`) or when a packet's 62 data bytes have filled, at the next 1 ms USB frame
+/// (FTDI AN232B-04, "Data Throughput, Latency and Handshaking"). The timer runs on a grid here,
+/// its phase the bus's start. Bytes from the host go out at once (bulk OUT within the frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ftdi {
+    /// Latency timer [s].
+    pub latency: f64,
+    /// When the bytes in the chip's buffer go to the host [s], and how many there are.
+    flush_at: f64,
+    buffered: usize,
+}
+
+/// Data bytes of one FTDI USB packet (64 bytes, 2 of them modem status).
+pub const FTDI_PACKET_DATA: usize = 62;
+
+impl Ftdi {
+    pub fn new(latency: f64) -> Ftdi {
+        Ftdi {
+            latency,
+            flush_at: f64::NEG_INFINITY,
+            buffered: 0,
+        }
+    }
+
+    /// A byte off the wire at `t` into the buffer: when the host gets it, and how many of the
+    /// bytes queued just before it (the buffer's) go with it, at that time too (a packet that
+    /// filled).
+    fn receive(&mut self, t: f64) -> (f64, usize) {
+        if t > self.flush_at {
+            self.flush_at = (t / self.latency).ceil() * self.latency;
+            self.buffered = 0;
+        }
+        self.buffered += 1;
+        if self.buffered == FTDI_PACKET_DATA {
+            let at = ((t / USB_FRAME_S).ceil() * USB_FRAME_S).min(self.flush_at);
+            let with = self.buffered - 1;
+            self.flush_at = f64::NEG_INFINITY;
+            self.buffered = 0;
+            return (at, with);
+        }
+        (self.flush_at, 0)
+    }
+}
+
 /// The simulated bus.
 #[derive(Debug)]
 pub struct SimBus {
@@ -292,6 +350,7 @@ pub struct SimBus {
     line_level: bool,
     line_changed: f64,
     powered: bool,
+    ftdi: Option<Ftdi>,
 }
 
 impl SimBus {
@@ -347,6 +406,7 @@ impl SimBus {
             })
             .collect();
         let n = joints.len();
+        let ftdi = config.ftdi_latency.map(Ftdi::new);
         Ok(SimBus {
             rng: StdRng::seed_from_u64(config.seed),
             config,
@@ -372,6 +432,7 @@ impl SimBus {
             line_level: true,
             line_changed: 0.0,
             powered: true,
+            ftdi,
         })
     }
 
@@ -750,7 +811,17 @@ impl SimBus {
             for i in 0..self.ack.len() {
                 ta += bt;
                 let b = self.garble(self.ack[i]);
-                self.to_host.push_back((ta, b));
+                match &mut self.ftdi {
+                    None => self.to_host.push_back((ta, b)),
+                    Some(ftdi) => {
+                        let (at, with) = ftdi.receive(ta);
+                        let n = self.to_host.len();
+                        for queued in self.to_host.range_mut(n.saturating_sub(with)..) {
+                            queued.0 = at;
+                        }
+                        self.to_host.push_back((at, b));
+                    }
+                }
             }
             self.servo_tx_free = ta;
         }

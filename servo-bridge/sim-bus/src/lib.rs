@@ -13,7 +13,7 @@ mod port;
 mod pty;
 mod servo;
 
-pub use bus::{RELEASES_KEPT, Release, SimBus, SimBusConfig, SimBusStats};
+pub use bus::{FTDI_PACKET_DATA, Ftdi, RELEASES_KEPT, Release, SimBus, SimBusConfig, SimBusStats};
 pub use port::{Pacing, SimPort};
 pub use pty::{PtyBus, describe};
 pub use servo::{AMBIENT_TEMPERATURE_RAW, Drive, Fault, GAIN_SCALE, SUPPLY_RAW, SimServo};

@@ -136,6 +136,10 @@ impl Port for SimPort {
         }
     }
 
+    fn adapter_latency(&self) -> f64 {
+        self.bus.config().ftdi_latency.unwrap_or(0.0)
+    }
+
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()> {
         if self.pacing == Pacing::WallClock {
             self.catch_up(self.wall())?;

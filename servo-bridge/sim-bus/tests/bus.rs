@@ -561,3 +561,75 @@ fn paced_by_the_wall_clock_releases_carry_their_unix_time() {
         "{r:?} from {start}"
     );
 }
+
+#[test]
+fn an_ftdi_adapter_hands_replies_over_at_its_latency_timer_or_a_full_packet() {
+    use tellegen_sim_bus::FTDI_PACKET_DATA;
+    for latency_ms in [1u8, 16] {
+        let latency = f64::from(latency_ms) * 1e-3;
+        let config = SimBusConfig::from_query([
+            ("baud", "666666"),
+            ("ftdi_latency_ms", &latency_ms.to_string()),
+        ])
+        .unwrap();
+        let mut c = Client::new(
+            SimPort::new(bus(config), Pacing::Lockstep),
+            ClientConfig::through_adapter(666_666, latency),
+        );
+        // a position read: its 13-byte reply waits in the chip for the timer
+        for _ in 0..5 {
+            let t0 = c.port().now();
+            c.read(1, Memory::Ram, &reg::CALIBRATED_POSITION).unwrap();
+            let t = c.port().now();
+            let wire = (9 + 13) as f64 * 10.0 / 666_666.0;
+            assert!(t - t0 >= wire, "{latency_ms} ms: {} s", t - t0);
+            let ticks = t / latency;
+            assert!(
+                (ticks - ticks.round()).abs() < 1e-6,
+                "{latency_ms} ms: reply handed over at {t} s, not on the timer's grid"
+            );
+            assert!(
+                t - t0 <= wire + latency + 1e-9,
+                "{latency_ms} ms: {} s",
+                t - t0
+            );
+        }
+        assert_eq!(c.stats().timeouts, 0, "{:?}", c.stats());
+    }
+    // a reply longer than a packet: its first 62 bytes go at the USB frame after they filled,
+    // before the 16 ms timer expires; the rest at the timer
+    let config = SimBusConfig::from_query([("baud", "115200"), ("ftdi_latency_ms", "16")]).unwrap();
+    let mut port = SimPort::new(bus(config), Pacing::Lockstep);
+    let read_all = Request::Read {
+        memory: Memory::Ram,
+        addr: 0,
+        len: 74,
+    };
+    let mut bytes = Vec::new();
+    read_all.to_packet(1).unwrap().encode(&mut bytes).unwrap();
+    let t0 = port.now();
+    port.write_all(&bytes).unwrap();
+    let mut got = Vec::new();
+    let mut arrivals = Vec::new();
+    while port.now() < t0 + 0.05 {
+        let before = got.len();
+        port.read(&mut got, Duration::from_millis(50)).unwrap();
+        if got.len() > before {
+            arrivals.push((port.now(), got.len() - before));
+        }
+    }
+    let reply = 7 + 2 + 74 + 2;
+    assert_eq!(got.len(), reply, "{arrivals:?}");
+    let (first_at, first_n) = arrivals[0];
+    assert_eq!(first_n, FTDI_PACKET_DATA, "{arrivals:?}");
+    let sixty_second = t0 + (bytes.len() + FTDI_PACKET_DATA) as f64 * 10.0 / 115_200.0;
+    assert!(
+        first_at >= sixty_second && first_at < sixty_second + 1e-3 + 1e-9,
+        "{arrivals:?}: the 62nd byte at {sixty_second}"
+    );
+    let (last_at, _) = arrivals[arrivals.len() - 1];
+    assert!(
+        ((last_at / 16e-3) - (last_at / 16e-3).round()).abs() < 1e-6,
+        "{arrivals:?}"
+    );
+}
