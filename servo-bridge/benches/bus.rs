@@ -102,7 +102,26 @@ fn main() {
         let serial = run(&mut servos);
         drop(servos);
         pty.stop().unwrap();
-        for (backend, r) in [("sim://", sim), ("pty, serial://", serial)] {
+        // behind an emulated FTDI adapter at its latency timer's 1 ms and 16 ms (in process)
+        let ftdi = |ms: f64| {
+            let config = SimBusConfig {
+                ftdi_latency: Some(ms * 1e-3),
+                ..config.clone()
+            };
+            let bus = SimBus::new(model.clone(), joints.clone(), &[0.0; 3], config).unwrap();
+            let client = Client::new(
+                SimPort::new(bus, Pacing::WallClock),
+                ClientConfig::through_adapter(baud, ms * 1e-3),
+            );
+            run(&mut Servos::start(client, ServoSettings::direct(3), model.clone()).unwrap())
+        };
+        let (ftdi_1, ftdi_16) = (ftdi(1.0), ftdi(16.0));
+        for (backend, r) in [
+            ("sim://", sim),
+            ("pty, serial://", serial),
+            ("sim://, FTDI 1 ms", ftdi_1),
+            ("sim://, FTDI 16 ms", ftdi_16),
+        ] {
             println!(
                 "| {baud} | {backend} | {:.0} | {per_cycle:.1} | {limit:.0} | {:.0} | {:.2} | {:.0} / {:.0} | {:.2} | {} |",
                 reply_delay * 1e6,
