@@ -271,3 +271,49 @@ fn a_corrupting_serial_bus_costs_readings_never_the_loop() {
     assert!(tracking < 0.05, "{tracking} rad: {log}");
     assert!(miss < 6.5, "{end}");
 }
+
+#[test]
+fn a_third_party_pyserial_client_gets_the_manuals_acks_from_the_pty() {
+    // one servo at the factory-default ID 0xFD, standing 0.3 rad off centre
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let set = std::env::temp_dir().join(format!("tellegen-{}-vectors.toml", std::process::id()));
+    std::fs::write(
+        &set,
+        "robot = \"e2e-vectors\"\n[bridge]\nq0 = [0.3, 0.0, 0.0]\n\
+         [[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+    )
+    .unwrap();
+    let mut sim = tellegen.spawn(&[
+        "sim-bus",
+        "--pty",
+        "--config",
+        set.to_str().unwrap(),
+        "--bus",
+        "sim://?baud=115200",
+    ]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let script =
+        tellegen_e2e::root().join("servo-bridge/sim-bus/tests/python/replay_protocol_vectors.py");
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .args([&path, "115200"])
+        .output()
+        .expect("python3 (CI installs the `pyserial` package)");
+    signal(sim.pid(), "-TERM");
+    let (_, log) = sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&set).unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    println!("{said}");
+    assert!(
+        out.status.success(),
+        "{}{said}\n{log}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        said.contains("start 565 counts, after the I_JOG 512"),
+        "{said}"
+    );
+}
