@@ -337,6 +337,7 @@ pub struct ServoSettings {
     pub clear_errors: bool,
     pub velocity_filter: f64,
     pub position_gain_scale: f64,
+    pub position_feedforward: bool,
     /// Cycles between two voltage/temperature reads, one servo at a time (round robin).
     pub status_every: u32,
     /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
@@ -363,6 +364,7 @@ impl ServoSettings {
             clear_errors: settings.clear_errors,
             velocity_filter: settings.velocity_filter,
             position_gain_scale: settings.position_gain_scale,
+            position_feedforward: settings.position_feedforward,
             status_every: STATUS_EVERY,
             lost_after: LOST_AFTER,
             servo_margin: settings.servo_margin,
@@ -857,10 +859,11 @@ impl<P: Port> Servos<P> {
         .any(|(r, v)| at(r).is_some_and(|x| x != *v)))
     }
 
-    /// Position mode: linear playtime profiles (Acceleration Ratio 0) and the servos' velocity
-    /// feedforward (Position Feedforward 1st Gain, RAM) set from the motor model, so that a
-    /// profile moving at `v` counts per tick gets the duty the back-EMF of that speed takes
-    /// (`PWM = FF1 v / scale`, [`ServoSettings::position_gain_scale`]).
+    /// Position mode: linear playtime profiles (Acceleration Ratio 0) and, unless told not to
+    /// ([`ServoSettings::position_feedforward`]), the servos' velocity feedforward (Position
+    /// Feedforward 1st Gain, RAM) set from the motor model, so that a profile moving at `v`
+    /// counts per tick gets the duty the back-EMF of that speed takes (`PWM = FF1 v / scale`,
+    /// [`ServoSettings::position_gain_scale`]).
     fn position_feedforward(&mut self) -> Result<()> {
         let speed_per_count_tick = tellegen_herkulex::units::RAD_PER_COUNT / TICK_S;
         let ff1 = (self.settings.position_gain_scale
@@ -870,8 +873,10 @@ impl<P: Port> Servos<P> {
             .round()
             .min(f64::from(u16::MAX)) as u16;
         for j in self.settings.joints.clone() {
-            self.client
-                .write(j.id, Memory::Ram, &reg::POSITION_FF1, ff1)?;
+            if self.settings.position_feedforward {
+                self.client
+                    .write(j.id, Memory::Ram, &reg::POSITION_FF1, ff1)?;
+            }
             // streamed goals: a linear profile per goal (a ramp restarted every cycle would
             // never reach the setpoint's speed)
             self.client

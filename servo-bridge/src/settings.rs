@@ -76,6 +76,10 @@ pub struct BridgeSettings {
     /// the HerkuleX manual: 16 is the simulated servos' controller model, unverified on a real
     /// DRS-0101 (a calibration: measure it there).
     pub position_gain_scale: f64,
+    /// Position mode writes the servos' velocity feedforward FF1 from the motor model and
+    /// `position_gain_scale`; `false` leaves each servo's own FF1 (a real arm whose gain scale
+    /// is not calibrated yet).
+    pub position_feedforward: bool,
     /// How far a measured joint may be outside its limits before every servo is braked
     /// ([`crate::envelope`]) [rad or m].
     pub position_margin: f64,
@@ -119,6 +123,7 @@ impl Default for BridgeSettings {
             clear_errors: false,
             velocity_filter: 0.9,
             position_gain_scale: 16.0,
+            position_feedforward: true,
             position_margin: 0.1,
             servo_margin: 0.2,
             release_at_position_limit: None,

@@ -540,3 +540,37 @@ fn a_joint_that_moved_between_start_up_and_the_first_cycle_is_believed_where_it_
     assert_eq!(r.servos[0].frame_errors, 0, "{:?}", r.servos[0]);
     assert_eq!(r.fault, None);
 }
+
+#[test]
+fn position_mode_writes_the_velocity_feedforward_only_when_told() {
+    let q = [0.1, 0.0, 0.0];
+    let mut seen = Vec::new();
+    for feedforward in [true, false] {
+        let settings = ServoSettings {
+            position_feedforward: feedforward,
+            ..ServoSettings::direct(3)
+        };
+        let mut s = start(bus(SimBusConfig::default()), settings).unwrap();
+        let factory = ram(&mut s, 1, &reg::POSITION_FF1);
+        let mut r = Reading::default();
+        for _ in 0..5 {
+            s.cycle(
+                Actuation::Position {
+                    q: &q,
+                    qd: &[0.0; 3],
+                },
+                2e-3,
+                &mut r,
+            )
+            .unwrap();
+        }
+        seen.push((factory, ram(&mut s, 1, &reg::POSITION_FF1)));
+    }
+    println!(
+        "FF1 (factory, after position cycles): written {:?}, left {:?}",
+        seen[0], seen[1]
+    );
+    // written from the motor model, else the servo's own left as it was
+    assert_ne!(seen[0].1, seen[0].0, "{seen:?}");
+    assert_eq!(seen[1].1, seen[1].0, "{seen:?}");
+}

@@ -317,3 +317,46 @@ fn a_third_party_pyserial_client_gets_the_manuals_acks_from_the_pty() {
         "{said}"
     );
 }
+
+#[test]
+fn the_shipped_real_arm_set_moves_the_arm_through_an_emulated_ftdi_adapter() {
+    // configs/herkulex-arm.toml as shipped but its bus (a pty standing for an FTDI adapter at
+    // 1 ms) and a task, in position mode through the servos' own controllers
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let shipped =
+        std::fs::read_to_string(tellegen_e2e::root().join("configs/herkulex-arm.toml")).unwrap();
+    let mut sim = tellegen.spawn(&[
+        "sim-bus",
+        "--pty",
+        "--bus",
+        "sim://?baud=666666&ftdi_latency_ms=1",
+    ]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let body = shipped
+        .replace("robot = \"arm1\"", "robot = \"e2e-real-arm\"")
+        .replace(
+            "serial:///dev/ttyUSB0?baud=666666",
+            &format!("serial://{path}?baud=666666&ftdi_latency_ms=1"),
+        )
+        + "\n[task]\nstart = [233.0, -172.0]\nto = [269.0, 155.0]\ntime_s = 2.0\n";
+    assert!(
+        body.contains(&path),
+        "the shipped bus line moved: {shipped}"
+    );
+    let file = std::env::temp_dir().join(format!("tellegen-{}-real-arm.toml", std::process::id()));
+    std::fs::write(&file, body).unwrap();
+    let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    signal(sim.pid(), "-TERM");
+    sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&file).unwrap();
+    let (miss, end) = tellegen_e2e::gripper_miss(&log);
+    let tracking = tellegen_e2e::tracking_error(&log);
+    println!("position mode behind FTDI 1 ms: tracking {tracking} rad; {end}");
+    assert!(status.success(), "{log}");
+    assert!(log.contains("mode=Position"), "{log}");
+    assert!(miss < 6.5, "{end}");
+}

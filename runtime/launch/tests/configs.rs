@@ -35,6 +35,19 @@ fn the_three_host_cell_is_a_set_of_router_clients_at_a_rate_its_bus_carries() {
 }
 
 #[test]
+fn the_real_arm_set_is_position_mode_at_a_rate_an_ftdi_adapter_at_1_ms_carries() {
+    let arm = shipped("herkulex-arm.toml");
+    assert!(matches!(arm.bridge.bus, Bus::Serial { baud: 666_666, .. }));
+    assert_eq!(arm.bridge.mode, tellegen_servo_bridge::Mode::Position);
+    assert!(!arm.bridge.position_feedforward);
+    assert!(arm.task.is_none(), "a real arm does not move on `up`");
+    // its rate, through an FTDI adapter at 1 ms; not at the factory 16 ms
+    arm.bridge.check_rate(3, 666_666, 1e-3).unwrap();
+    let e = arm.bridge.check_rate(3, 666_666, 16e-3).unwrap_err();
+    assert!(e.to_string().contains("set it to 1 ms"), "{e}");
+}
+
+#[test]
 fn a_set_of_only_a_robot_is_what_sim_toml_documents_but_its_task() {
     let file = shipped("sim.toml");
     let bare = parse("robot = \"arm1\"\n").unwrap();
