@@ -17,7 +17,7 @@ mod settings;
 
 pub use bus::{Bus, BusArm, OpenBus, open_bus};
 pub use process::{BridgeConfig, BridgeStats, run};
-pub use settings::{BridgeSettings, Mode, StaleHold};
+pub use settings::{BridgeSettings, Mode, ServoTable, StaleHold};
 
 /// Errors of the bridge.
 #[derive(Debug, thiserror::Error)]

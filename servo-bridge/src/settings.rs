@@ -93,9 +93,10 @@ pub struct BridgeSettings {
     /// How much faster than its drive's no-load speed a measured joint may move before every
     /// servo is braked [rad/s or m/s].
     pub speed_margin: f64,
-    /// Joint i is driven by `servo[i]` (`[[bridge.servo]]`); without it servo i+1 drives joint i
-    /// directly.
-    pub servo: Option<Vec<JointServo>>,
+    /// Joint i is driven by `servo[i]` (`[[bridge.servo]]`, in joint order once
+    /// [`BridgeSettings::order_by_joint`] has put tables that name their joint there); without
+    /// it servo i+1 drives joint i directly.
+    pub servo: Option<Vec<ServoTable>>,
     /// The initial pose of a simulated arm [rad or m]; without it the set's task start decides.
     pub q0: Option<Vec<f64>>,
     /// Run the actuator thread under `SCHED_FIFO` where permitted (else a warning).
@@ -136,14 +137,94 @@ impl Default for BridgeSettings {
     }
 }
 
+/// A `[[bridge.servo]]` table: the servo driving a joint ([`JointServo`], whose docs its keys
+/// carry; every key but `id` defaults to the servo driving the joint directly, 0 at its centre),
+/// and optionally which joint by the model's name for it (`joint = "joint2"`); without a name,
+/// table i drives joint i.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoTable {
+    #[serde(default)]
+    pub joint: Option<String>,
+    pub id: u8,
+    #[serde(default = "one")]
+    pub direction: f64,
+    #[serde(default = "centre")]
+    pub zero_counts: f64,
+    #[serde(default = "one")]
+    pub gear: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn centre() -> f64 {
+    JointServo::direct(0).zero_counts
+}
+
+impl ServoTable {
+    /// The mapping it writes.
+    pub fn servo(&self) -> JointServo {
+        JointServo {
+            id: self.id,
+            direction: self.direction,
+            zero_counts: self.zero_counts,
+            gear: self.gear,
+        }
+    }
+}
+
 impl BridgeSettings {
     /// Joint i is driven by `joints(n)[i]`: the `[[bridge.servo]]` tables, or servos 1..=n
     /// directly.
     pub fn joints(&self, n: usize) -> Vec<JointServo> {
         match &self.servo {
-            Some(servos) => servos.clone(),
+            Some(servos) => servos.iter().map(ServoTable::servo).collect(),
             None => (1..=n as u8).map(JointServo::direct).collect(),
         }
+    }
+
+    /// Put `[[bridge.servo]]` tables that name their joint (`joint = "elbow"`, a joint of
+    /// `model`) in joint order: every table names one, each joint once; tables that name none
+    /// stay in the order written (table i drives joint i).
+    pub fn order_by_joint(&mut self, model: &Model) -> Result<(), Invalid> {
+        let Some(tables) = &mut self.servo else {
+            return Ok(());
+        };
+        let named = tables.iter().filter(|t| t.joint.is_some()).count();
+        if named == 0 {
+            return Ok(());
+        }
+        let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
+        let mut index = Vec::with_capacity(tables.len());
+        for (i, t) in tables.iter().enumerate() {
+            let key = format!("bridge.servo[{i}].joint");
+            let Some(name) = &t.joint else {
+                return Err(Invalid::new(
+                    key,
+                    format!("missing: {named} of the tables name their joint, so each must"),
+                ));
+            };
+            let k = names.iter().position(|n| n == name).ok_or_else(|| {
+                Invalid::new(
+                    key.clone(),
+                    format!(
+                        "{name:?} is not a joint of the model ({})",
+                        names.join(", ")
+                    ),
+                )
+            })?;
+            if index.contains(&k) {
+                return Err(Invalid::new(key, format!("{name:?} is driven twice")));
+            }
+            index.push(k);
+        }
+        let mut ordered: Vec<(usize, ServoTable)> =
+            index.into_iter().zip(tables.drain(..)).collect();
+        ordered.sort_by_key(|(k, _)| *k);
+        tables.extend(ordered.into_iter().map(|(_, t)| t));
+        Ok(())
     }
 
     pub fn period(&self) -> Duration {
@@ -247,11 +328,23 @@ impl BridgeSettings {
                     format!("{} servos for the model's {n} joints", servos.len()),
                 ));
             }
-            for (i, s) in servos.iter().enumerate() {
+            for (i, t) in servos.iter().enumerate() {
                 let key = |k: &str| format!("bridge.servo[{i}].{k}");
+                let s = t.servo();
                 s.check().map_err(|(k, m)| Invalid::new(key(k), m))?;
                 if servos[..i].iter().any(|o| o.id == s.id) {
                     return Err(Invalid::new(key("id"), format!("{} is used twice", s.id)));
+                }
+                // in joint order ([`BridgeSettings::order_by_joint`])
+                if let Some(name) = &t.joint
+                    && model.joints.get(i).is_none_or(|j| &j.name != name)
+                {
+                    return Err(Invalid::new(
+                        key("joint"),
+                        format!(
+                            "{name:?} is not joint {i} of the model: tables out of joint order"
+                        ),
+                    ));
                 }
             }
         }

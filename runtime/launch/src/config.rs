@@ -194,7 +194,7 @@ impl SetConfig {
             message,
         };
         let de = toml::Deserializer::parse(text).map_err(|e| err("(syntax)", e.to_string()))?;
-        let f: File = serde_path_to_error::deserialize(de)
+        let mut f: File = serde_path_to_error::deserialize(de)
             .map_err(|e| err(&e.path().to_string(), e.inner().message().to_owned()))?;
         let robot = RobotId::new(&f.robot).map_err(|e| err("robot", e.to_string()))?;
         let model = match f.model.strip_prefix("builtin:") {
@@ -225,6 +225,7 @@ impl SetConfig {
         let local = control_loop_transport(f.transport, secured, trusts).map_err(invalid)?;
         f.torque.validate(&model).map_err(invalid)?;
         f.planner.validate(&model).map_err(invalid)?;
+        f.bridge.order_by_joint(&model).map_err(invalid)?;
         f.bridge.validate(&model).map_err(invalid)?;
         if let Some(t) = &f.task {
             in_range("task.time_s", t.time_s, 1e-3, 3600.0).map_err(invalid)?;

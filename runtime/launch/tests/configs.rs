@@ -48,6 +48,49 @@ fn the_real_arm_set_is_position_mode_at_a_rate_an_ftdi_adapter_at_1_ms_carries()
 }
 
 #[test]
+fn servos_are_mapped_to_joints_by_the_models_joint_names() {
+    // written in another order than the joints': put in joint order
+    let set = parse(
+        "robot = \"a\"\n[[bridge.servo]]\njoint = \"joint3\"\nid = 7\n\
+         [[bridge.servo]]\njoint = \"joint1\"\nid = 5\ndirection = -1\n\
+         [[bridge.servo]]\njoint = \"joint2\"\nid = 6\n",
+    )
+    .unwrap();
+    let ids: Vec<u8> = set.joints().iter().map(|j| j.id).collect();
+    assert_eq!(ids, [5, 6, 7]);
+    assert_eq!(set.joints()[0].direction, -1.0);
+    for (body, needles) in [
+        (
+            "[[bridge.servo]]\njoint = \"elbow\"\nid = 1\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+            vec![
+                "bridge.servo[0].joint",
+                "\"elbow\" is not a joint of the model (joint1, joint2, joint3)",
+            ],
+        ),
+        (
+            "[[bridge.servo]]\njoint = \"joint1\"\nid = 1\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+            vec![
+                "bridge.servo[1].joint",
+                "missing: 1 of the tables name their joint",
+            ],
+        ),
+        (
+            "[[bridge.servo]]\njoint = \"joint1\"\nid = 1\n[[bridge.servo]]\njoint = \"joint1\"\nid = 2\n[[bridge.servo]]\njoint = \"joint3\"\nid = 3\n",
+            vec!["bridge.servo[1].joint", "\"joint1\" is driven twice"],
+        ),
+        (
+            "[[bridge.servo]]\nid = 1\ndirectoin = -1\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+            vec!["directoin"],
+        ),
+    ] {
+        let e = parse(&format!("robot = \"a\"\n{body}")).unwrap_err();
+        for n in needles {
+            assert!(e.contains(n), "{body}: `{n}` missing from {e}");
+        }
+    }
+}
+
+#[test]
 fn a_set_of_only_a_robot_is_what_sim_toml_documents_but_its_task() {
     let file = shipped("sim.toml");
     let bare = parse("robot = \"arm1\"\n").unwrap();

@@ -72,30 +72,17 @@ impl Motor {
 }
 
 /// How joint `i` of the model is driven: which servo, in which sense, from which zero, through
-/// which extra gear (a set file's `[[bridge.servo]]` table; every key but `id` defaults to the
-/// servo driving the joint directly, 0 at its centre).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+/// which extra gear (a set file's `[[bridge.servo]]` table, `tellegen_servo_bridge::ServoTable`).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointServo {
     /// Servo id on the bus (0..=253).
     pub id: u8,
     /// +1 or -1: the servo's positive sense along the joint's.
-    #[serde(default = "one")]
     pub direction: f64,
     /// Calibrated position at joint coordinate 0 [counts].
-    #[serde(default = "centre")]
     pub zero_counts: f64,
     /// Servo revolutions per joint revolution (1 = the servo horn is the joint).
-    #[serde(default = "one")]
     pub gear: f64,
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-fn centre() -> f64 {
-    f64::from(tellegen_herkulex::units::CENTRE_COUNTS)
 }
 
 impl JointServo {
@@ -103,9 +90,9 @@ impl JointServo {
     pub fn direct(id: u8) -> JointServo {
         JointServo {
             id,
-            direction: one(),
-            zero_counts: centre(),
-            gear: one(),
+            direction: 1.0,
+            zero_counts: f64::from(tellegen_herkulex::units::CENTRE_COUNTS),
+            gear: 1.0,
         }
     }
 
