@@ -9,6 +9,7 @@
 //! behind one trait ([`actuators::Actuators`]).
 
 pub mod actuators;
+pub mod bringup;
 pub mod bus;
 pub mod envelope;
 pub mod firmware;

@@ -574,3 +574,38 @@ fn position_mode_writes_the_velocity_feedforward_only_when_told() {
     assert_ne!(seen[0].1, seen[0].0, "{seen:?}");
     assert_eq!(seen[1].1, seen[1].0, "{seen:?}");
 }
+
+#[test]
+fn a_scan_finds_each_servo_at_its_baud_rate_with_its_model_and_supply() {
+    use tellegen_servo_bridge::bringup::{SERVO_BAUDS, scan};
+    // servos 1, 2, 3 at 115 200 baud, two of them mapped as 7 and 9: the host tries every rate
+    let joints = [
+        JointServo::direct(7),
+        JointServo::direct(2),
+        JointServo::direct(9),
+    ];
+    let config = SimBusConfig {
+        supply_v: 8.1,
+        ..SimBusConfig::default()
+    };
+    let found = scan(
+        |baud| {
+            let mut bus = open(config.clone(), &joints).unwrap();
+            bus.set_host_baud(baud);
+            Ok(SimPort::new(bus, Pacing::Lockstep))
+        },
+        &SERVO_BAUDS,
+        0..=253,
+    )
+    .unwrap();
+    for f in &found {
+        println!("{f}");
+    }
+    let at: Vec<(u32, u8)> = found.iter().map(|f| (f.baud, f.id)).collect();
+    assert_eq!(at, [(115_200, 2), (115_200, 7), (115_200, 9)]);
+    for f in &found {
+        assert_eq!(f.model.0, 0x01, "{f}");
+        assert!((f.volts - 8.1).abs() < 0.1, "{f}");
+        assert!(f.status.error.is_empty(), "{f}");
+    }
+}

@@ -41,6 +41,9 @@ enum Offline {
     Plot(commands::monitor::PlotArgs),
     /// A cell's certificates for TLS links: an authority and one certificate per identity.
     Certs(commands::certs::Args),
+    /// Bring up a real HerkuleX bus: `servos scan --bus serial:///dev/ttyUSB0`.
+    #[command(subcommand)]
+    Servos(commands::servos::Command),
 }
 
 /// The subcommands of a set: each reads its set file (`--config`, default: the embedded
@@ -134,6 +137,7 @@ impl Offline {
             Offline::CaseStudy(a) => case_study::run(a),
             Offline::Plot(a) => monitor::plot(a),
             Offline::Certs(a) => certs::run(a),
+            Offline::Servos(c) => servos::run(c),
         }
     }
 }

@@ -91,6 +91,32 @@ fn bad_command_lines_and_files_get_clear_errors_and_never_panic() {
             vec!["no-task.toml has no [task]", "tellegen move"],
         ),
         (
+            vec!["servos", "scan", "--bus", "sim://?baud=115200"],
+            vec!["servos scan needs a serial bus"],
+        ),
+        (
+            vec![
+                "servos",
+                "scan",
+                "--bus",
+                "serial:///dev/null",
+                "--baud",
+                "9600",
+            ],
+            vec!["--baud 9600", "not a rate a DRS-0101 can be set to"],
+        ),
+        (
+            vec![
+                "servos",
+                "scan",
+                "--bus",
+                "serial:///dev/null",
+                "--ids",
+                "9-2",
+            ],
+            vec!["--ids", "expected FROM-TO"],
+        ),
+        (
             vec!["plot", "/nonexistent.mcap"],
             vec!["/nonexistent.mcap", "No such file"],
         ),

@@ -360,3 +360,49 @@ fn the_shipped_real_arm_set_moves_the_arm_through_an_emulated_ftdi_adapter() {
     assert!(log.contains("mode=Position"), "{log}");
     assert!(miss < 6.5, "{end}");
 }
+
+#[test]
+fn servos_scan_finds_every_servo_at_the_rate_it_runs_at() {
+    // three servos at 200 000 baud, one at the factory-default ID 0xFD: the scan tries every
+    // rate, through the pty whose line settings say which one the client set
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let set = std::env::temp_dir().join(format!("tellegen-{}-scan.toml", std::process::id()));
+    std::fs::write(
+        &set,
+        "robot = \"e2e-scan\"\n[[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+    )
+    .unwrap();
+    let mut sim = tellegen.spawn(&[
+        "sim-bus",
+        "--pty",
+        "--config",
+        set.to_str().unwrap(),
+        "--bus",
+        "sim://?baud=200000&supply_v=8.2",
+    ]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let out = tellegen.run(&["servos", "scan", "--bus", &format!("serial://{path}")]);
+    signal(sim.pid(), "-TERM");
+    sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&set).unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    println!("{said}");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let found: Vec<&str> = said.lines().filter(|l| l.starts_with("id ")).collect();
+    assert_eq!(found.len(), 3, "{said}");
+    for (l, id) in found.iter().zip(["2", "3", "253"]) {
+        assert!(l.contains(&format!("{id} at 200000 baud: DRS-0101")), "{l}");
+        assert!(l.contains("8.2") && l.contains("status error none"), "{l}");
+    }
+    assert!(
+        said.contains("3 servo(s)") && said.contains("at 7 rate(s)"),
+        "{said}"
+    );
+}

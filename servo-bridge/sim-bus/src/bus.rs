@@ -351,6 +351,13 @@ pub struct SimBus {
     line_changed: f64,
     powered: bool,
     ftdi: Option<Ftdi>,
+    /// The host's UART's baud rate: the bus's, unless a serial client set another.
+    host_baud: u32,
+}
+
+/// Two UARTs at `a` and `b` baud understand each other: within 3 %, what 8N1 framing tolerates.
+fn bauds_agree(a: u32, b: u32) -> bool {
+    (f64::from(a) - f64::from(b)).abs() <= 0.03 * f64::from(a.max(b))
 }
 
 impl SimBus {
@@ -400,13 +407,15 @@ impl SimBus {
             .iter()
             .zip(q0)
             .map(|(j, q)| {
-                let mut s = SimServo::new(j.id, j.servo_angle(*q));
+                let theta = j.servo_angle(*q);
+                let mut s = SimServo::new(j.id, theta).with_baud(config.baud, theta);
                 s.set_supply(config.supply_v);
                 s
             })
             .collect();
         let n = joints.len();
         let ftdi = config.ftdi_latency.map(Ftdi::new);
+        let host_baud = config.baud;
         Ok(SimBus {
             rng: StdRng::seed_from_u64(config.seed),
             config,
@@ -433,6 +442,7 @@ impl SimBus {
             line_changed: 0.0,
             powered: true,
             ftdi,
+            host_baud,
         })
     }
 
@@ -580,6 +590,12 @@ impl SimBus {
         } else {
             b
         }
+    }
+
+    /// The host's UART runs at `baud` from now (a serial client reconfigured its port): servos
+    /// at another rate hear nothing they can decode.
+    pub fn set_host_baud(&mut self, baud: u32) {
+        self.host_baud = baud;
     }
 
     /// The host writes `bytes` now (after whatever it wrote before has left).
@@ -788,6 +804,11 @@ impl SimBus {
         for k in 0..self.servos.len() {
             let servo = &mut self.servos[k];
             if !(jog || pid == BROADCAST || pid == servo.id()) {
+                continue;
+            }
+            // a UART at another baud rate than the host's (beyond the 3 % a UART tolerates)
+            // sees framing errors, not this request
+            if !bauds_agree(servo.baud(), self.host_baud) {
                 continue;
             }
             let theta = self.joints[k].servo_angle(self.arm.q()[k]);

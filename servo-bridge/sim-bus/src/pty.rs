@@ -3,7 +3,8 @@
 //! servos. Bus time follows the wall clock; the pty itself passes bytes instantly and the bus adds
 //! the wire time of its baud rate. The server wakes when a request's last byte is in (the servos
 //! take it then) and when a reply's last byte is (it hands the reply over as one burst, as a UART
-//! with an idle-line timeout does), not on a polling grid.
+//! with an idle-line timeout does), not on a polling grid. The client's baud rate is read from
+//! the pty's line settings: servos at another rate do not answer, as on a wire.
 //!
 //! The server thread stands for the servos' firmware, which no host load delays: the caller
 //! raises its priority ([`PtyBus::serve`]'s `prepare`), else the host's load shows as the
@@ -103,8 +104,9 @@ pub fn describe(stats: &SimBusStats) -> String {
 
 fn serve(
     mut master: TTYPort,
-    // held open so the pty stays up while no client has it open
-    _slave: TTYPort,
+    // held open so the pty stays up while no client has it open; its termios are the client's
+    // (a pty's line settings belong to the terminal, not to one descriptor of it)
+    slave: TTYPort,
     mut bus: SimBus,
     stop: &AtomicBool,
 ) -> io::Result<SimBus> {
@@ -131,6 +133,10 @@ fn serve(
             Ok(n) if n > 0 => {
                 bus.advance_to(epoch.elapsed().as_secs_f64())
                     .map_err(io::Error::other)?;
+                // the rate the client set its port to: servos at another hear nothing
+                if let Ok(baud) = slave.baud_rate() {
+                    bus.set_host_baud(baud);
+                }
                 bus.send(&chunk[..n]);
             }
             Ok(_) => {}

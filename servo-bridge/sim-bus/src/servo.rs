@@ -159,6 +159,8 @@ pub struct SimServo {
     supply_raw: u8,
     temperature_raw: u8,
     supply_normal: u8,
+    /// The baud rate its UART runs at [baud]: its EEP Baud Rate as it was at its last reboot.
+    baud: u32,
 }
 
 /// Supply voltage of a simulated servo unless the bus says otherwise (`supply_v=`): 7.4 V.
@@ -187,9 +189,30 @@ impl SimServo {
             supply_raw: SUPPLY_RAW,
             temperature_raw: AMBIENT_TEMPERATURE_RAW,
             supply_normal: SUPPLY_RAW,
+            baud: 0,
         };
         s.reboot(theta);
         s
+    }
+
+    /// Set to `baud` in EEP, as if at the factory, and rebooted at shaft angle `theta`.
+    pub fn with_baud(mut self, baud: u32, theta: f64) -> SimServo {
+        if let Some(code) = tellegen_herkulex::units::code_from_baud(baud) {
+            put(
+                &mut self.eep,
+                reg::BAUD_RATE.eep.unwrap_or(4),
+                reg::BAUD_RATE.size,
+                u16::from(code),
+            );
+        }
+        self.reboot(theta);
+        self
+    }
+
+    /// The baud rate its UART runs at: its EEP Baud Rate at its last reboot (a write to the
+    /// register takes effect at the next).
+    pub fn baud(&self) -> u32 {
+        self.baud
     }
 
     /// The id it answers to (RAM 0).
@@ -252,6 +275,8 @@ impl SimServo {
     }
 
     pub(crate) fn reboot(&mut self, theta: f64) {
+        let code = self.eep[usize::from(reg::BAUD_RATE.eep.unwrap_or(4))];
+        self.baud = tellegen_herkulex::units::baud_from_code(code);
         self.ram = [0u8; reg::RAM_SIZE];
         let n = usize::from(reg::CALIBRATION_DIFFERENCE.eep.unwrap_or(53)) + 1;
         let off = usize::from(EEP_TO_RAM);

@@ -633,3 +633,36 @@ fn an_ftdi_adapter_hands_replies_over_at_its_latency_timer_or_a_full_packet() {
         "{arrivals:?}"
     );
 }
+
+#[test]
+fn a_baud_rate_written_to_eep_takes_effect_at_reboot_and_the_old_rate_goes_unanswered() {
+    let mut c = lockstep(SimBusConfig::default());
+    let code = tellegen_herkulex::units::code_from_baud(666_666).unwrap();
+    c.write(1, Memory::Eep, &reg::BAUD_RATE, u16::from(code))
+        .unwrap();
+    // written, not yet in effect: the servo answers at the old rate
+    assert_eq!(
+        c.read(1, Memory::Eep, &reg::BAUD_RATE).unwrap().0,
+        u16::from(code)
+    );
+    c.transact(1, &Request::Reboot).unwrap();
+    c.wait(0.1);
+    assert!(
+        c.without_retries(|c| c.stat(1)).is_err(),
+        "answered at the old rate"
+    );
+    // the others stay at the old rate; servo 1 answers at the new one
+    c.stat(2).unwrap();
+    c.port_mut().bus_mut().set_host_baud(666_666);
+    c.stat(1).unwrap();
+    assert!(c.without_retries(|c| c.stat(2)).is_err());
+    assert_eq!(
+        c.port()
+            .bus()
+            .servos()
+            .iter()
+            .map(|s| s.baud())
+            .collect::<Vec<_>>(),
+        [666_666, 117_647, 117_647]
+    );
+}

@@ -8,6 +8,7 @@ pub mod dynamics;
 pub mod graph;
 pub mod monitor;
 pub mod router;
+pub mod servos;
 pub mod sim_bus;
 
 use std::path::PathBuf;
