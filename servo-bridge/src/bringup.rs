@@ -38,7 +38,7 @@ impl std::fmt::Display for Found {
         write!(
             f,
             "id {:3} at {} baud: {model} (model {:#04x} {:#04x}), firmware {}.{}, {:.2} V, \
-             temperature {} raw, status error {}, detail {}",
+             temperature {} raw, {}",
             self.id,
             self.baud,
             self.model.0,
@@ -47,8 +47,7 @@ impl std::fmt::Display for Found {
             self.version.1,
             self.volts,
             self.temperature_raw,
-            or_none(format!("{}", self.status.error)),
-            or_none(format!("{}", self.status.detail))
+            describe(self.status)
         )
     }
 }
@@ -90,9 +89,57 @@ pub fn scan<P: Port>(
     Ok(found)
 }
 
-fn or_none(s: String) -> String {
-    match s.is_empty() {
-        true => "none".into(),
-        false => s,
+/// A status in words: `status error OVERLOAD, detail MOTOR_ON` (`none` for no flag).
+pub fn describe(s: Status) -> String {
+    let or_none = |x: String| if x.is_empty() { "none".to_owned() } else { x };
+    format!(
+        "status error {}, detail {}",
+        or_none(s.error.to_string()),
+        or_none(s.detail.to_string())
+    )
+}
+
+/// One register of a servo as read: its EEP and RAM values (none where it has no address there).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RegisterValue {
+    pub register: &'static reg::Register,
+    pub eep: Option<u16>,
+    pub ram: Option<u16>,
+}
+
+/// Every register of servo `id` the manual names ([`reg::ALL`]), from EEP and from RAM.
+pub fn register_map<P: Port>(c: &mut Client<P>, id: u8) -> Result<Vec<RegisterValue>, BusError> {
+    reg::ALL
+        .iter()
+        .map(|r| {
+            let mut read = |m: Memory| match r.addr(m) {
+                Some(_) => c.read(id, m, r).map(|(v, _)| Some(v)),
+                None => Ok(None),
+            };
+            Ok(RegisterValue {
+                register: r,
+                eep: read(Memory::Eep)?,
+                ram: read(Memory::Ram)?,
+            })
+        })
+        .collect()
+}
+
+/// Write `value` into servo `id`'s RAM register `r` and read it back (a write gets no ACK under
+/// ACK policy 1): the servo's status after it. An error when the servo holds another value.
+pub fn write_checked<P: Port>(
+    c: &mut Client<P>,
+    id: u8,
+    r: &reg::Register,
+    value: u16,
+) -> Result<Status, BusError> {
+    c.write(id, Memory::Ram, r, value)?;
+    let (back, status) = c.read(id, Memory::Ram, r)?;
+    match back == value {
+        true => Ok(status),
+        false => Err(BusError::Io(std::io::Error::other(format!(
+            "servo {id}: {} reads {back:#06x} after writing {value:#06x}",
+            r.name
+        )))),
     }
 }

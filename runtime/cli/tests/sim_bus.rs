@@ -406,3 +406,68 @@ fn servos_scan_finds_every_servo_at_the_rate_it_runs_at() {
         "{said}"
     );
 }
+
+#[test]
+fn one_servo_verbs_set_torque_and_led_read_every_register_and_clear_errors() {
+    // servo 2 overloads 0.2 s after power-up, and stays overloaded (a forced condition)
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let mut sim = tellegen.spawn(&[
+        "sim-bus",
+        "--pty",
+        "--bus",
+        "sim://?baud=115200&fault=2:overload@0.2",
+    ]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let bus = format!(
+        "serial://{}?baud=115200",
+        line.rsplit(" on ").next().unwrap().trim()
+    );
+    let ok = |args: &[&str]| {
+        let out = tellegen.run(args);
+        let said = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        said
+    };
+    let said = ok(&["servos", "torque", "--bus", &bus, "--id", "1", "on"]);
+    assert!(said.contains("servo 1: torque control 0x60"), "{said}");
+    let said = ok(&["servos", "led", "--bus", &bus, "--id", "1", "blue"]);
+    assert!(said.contains("servo 1: LED 0x02"), "{said}");
+    let map = ok(&["servos", "registers", "--bus", &bus, "--id", "1"]);
+    let row = |name: &str| {
+        map.lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("{name} not in {map}"))
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    assert_eq!(row("Torque Control"), "Torque Control - - 52 0x60 96");
+    assert_eq!(row("LED Control"), "LED Control - - 53 0x02 2");
+    assert_eq!(row("ID "), "ID 6 0x01 1 0 0x01 1");
+    assert_eq!(
+        map.lines().count(),
+        1 + tellegen_herkulex::registers::ALL.len(),
+        "{map}"
+    );
+    // an error whose cause persists is not cleared, and says so
+    std::thread::sleep(Duration::from_millis(300));
+    let out = tellegen.run(&["servos", "clear", "--bus", &bus, "--id", "2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("servo 2: status error OVERLOAD again at once"),
+        "{err}"
+    );
+    // a servo that is not there: named
+    let out = tellegen.run(&["servos", "torque", "--bus", &bus, "--id", "9", "on"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("servo 9"));
+    assert!(!out.status.success());
+    signal(sim.pid(), "-TERM");
+    sim.finish(Duration::from_secs(10));
+}

@@ -2,16 +2,60 @@
 //! `tellegen_servo_bridge::bringup`.
 
 use anyhow::{Result, bail};
-use tellegen_port::SerialPort;
+use tellegen_herkulex::registers::{self as reg, Memory, torque};
+use tellegen_port::{Client, ClientConfig, SerialPort};
 use tellegen_servo_bridge::Bus;
-use tellegen_servo_bridge::bringup::{SERVO_BAUDS, scan};
+use tellegen_servo_bridge::bringup::{
+    RegisterValue, SERVO_BAUDS, describe, register_map, scan, write_checked,
+};
 
 #[derive(clap::Subcommand, Debug)]
 pub enum Command {
     /// Every servo on the bus, at every baud rate a DRS-0101 can be set to (or `--baud`): id,
     /// model, firmware, status, supply, temperature.
     Scan(ScanArgs),
+    /// Turn one servo's torque on, brake it, or free it (RAM Torque Control, read back).
+    Torque(OneArgs<TorqueState>),
+    /// Set one servo's LED (RAM LED Control, read back).
+    Led(OneArgs<Led>),
+    /// Clear one servo's status error (RAM Status Error to 0) and show its status after.
+    Clear(OneArgs<NoValue>),
+    /// Every register of one servo, EEP and RAM.
+    Registers(OneArgs<NoValue>),
 }
+
+/// A verb on one servo: `--bus serial:///dev/ttyUSB0?baud=115200 --id 1 [VALUE]`.
+#[derive(clap::Args, Debug)]
+pub struct OneArgs<V: clap::ValueEnum + Clone + Send + Sync + 'static> {
+    /// The bus, at the servo's baud rate: `serial:///dev/ttyUSB0?baud=115200`.
+    #[arg(long)]
+    bus: String,
+    /// The servo's id (a new servo: 253).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=253))]
+    id: u8,
+    #[arg(value_enum)]
+    value: Option<V>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum TorqueState {
+    On,
+    Brake,
+    Free,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Led {
+    Off,
+    Green,
+    Blue,
+    Red,
+    White,
+}
+
+/// A verb that takes no value.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum NoValue {}
 
 #[derive(clap::Args, Debug)]
 pub struct ScanArgs {
@@ -39,6 +83,103 @@ fn parse_ids(s: &str) -> Result<(u8, u8), String> {
 pub fn run(c: Command) -> Result<()> {
     match c {
         Command::Scan(a) => scan_bus(a),
+        Command::Torque(a) => {
+            let value = match a.value {
+                Some(TorqueState::On) => torque::ON,
+                Some(TorqueState::Brake) => torque::BRAKE,
+                Some(TorqueState::Free) => torque::FREE,
+                None => bail!("say on, brake or free"),
+            };
+            let (mut c, id) = (open_one(&a.bus)?, a.id);
+            let status = write_checked(&mut c, id, &reg::TORQUE_CONTROL, u16::from(value))?;
+            println!(
+                "servo {id}: torque control {value:#04x}; {}",
+                describe(status)
+            );
+            Ok(())
+        }
+        Command::Led(a) => {
+            let value = match a.value {
+                Some(Led::Off) => 0,
+                Some(Led::Green) => 0x01,
+                Some(Led::Blue) => 0x02,
+                Some(Led::Red) => 0x04,
+                Some(Led::White) => 0x07,
+                None => bail!("say off, green, blue, red or white"),
+            };
+            let (mut c, id) = (open_one(&a.bus)?, a.id);
+            let status = write_checked(&mut c, id, &reg::LED_CONTROL, value)?;
+            println!("servo {id}: LED {value:#04x}; {}", describe(status));
+            Ok(())
+        }
+        Command::Clear(a) => {
+            let (mut c, id) = (open_one(&a.bus)?, a.id);
+            let before = c.stat(id)?;
+            c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0)?;
+            let after = c.stat(id)?;
+            println!(
+                "servo {id}: before: {}; after: {}",
+                describe(before),
+                describe(after)
+            );
+            if !after.error.is_empty() {
+                bail!(
+                    "servo {id}: status error {} again at once: its cause persists",
+                    after.error
+                );
+            }
+            Ok(())
+        }
+        Command::Registers(a) => {
+            let (mut c, id) = (open_one(&a.bus)?, a.id);
+            let map = register_map(&mut c, id)?;
+            // a reader that stops early (`| head`) ends the listing, not the program
+            match print_registers(&map) {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+                other => Ok(other?),
+            }
+        }
+    }
+}
+
+/// The register map as a table on stdout.
+fn print_registers(map: &[RegisterValue]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let cell = |v: Option<u16>, size: u8| match (v, size) {
+        (None, _) => "-".to_owned(),
+        (Some(v), 1) => format!("{v:#04x} {v:5}"),
+        (Some(v), _) => format!("{v:#06x} {v:5}"),
+    };
+    writeln!(
+        out,
+        "{:<40} {:>5} {:>12} {:>5} {:>12}",
+        "register", "EEP", "", "RAM", ""
+    )?;
+    for v in map {
+        let r = v.register;
+        let addr = |m| r.addr(m).map_or("-".into(), |a: u8| a.to_string());
+        writeln!(
+            out,
+            "{:<40} {:>5} {:>12} {:>5} {:>12}",
+            r.name,
+            addr(Memory::Eep),
+            cell(v.eep, r.size),
+            addr(Memory::Ram),
+            cell(v.ram, r.size)
+        )?;
+    }
+    out.flush()
+}
+
+/// The client of a one-servo verb's bus, at its URL's baud rate.
+fn open_one(bus: &str) -> Result<Client<SerialPort>> {
+    match bus.parse::<Bus>()? {
+        Bus::Serial { path, baud, .. } => Ok(Client::new(
+            SerialPort::open(&path, baud)?,
+            ClientConfig::at_baud(baud),
+        )),
+        other => bail!("--bus {other}: a serial bus (serial:///dev/ttyUSB0?baud=115200)"),
     }
 }
 
