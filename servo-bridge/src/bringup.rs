@@ -143,3 +143,102 @@ pub fn write_checked<P: Port>(
         )))),
     }
 }
+
+/// How long a servo may take to answer again after a REBOOT.
+pub const REBOOT_TIME: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Ask servo `id` for its status until it answers or [`REBOOT_TIME`] has passed.
+fn answers_after_reboot<P: Port>(c: &mut Client<P>, id: u8) -> bool {
+    let until = std::time::Instant::now() + REBOOT_TIME;
+    while std::time::Instant::now() < until {
+        if c.without_retries(|c| c.stat(id)).is_ok() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    false
+}
+
+/// Write `value` into servo `id`'s EEP register `r` and read it back; then REBOOT it, for EEP to
+/// take effect.
+fn write_eep_and_reboot<P: Port>(
+    c: &mut Client<P>,
+    id: u8,
+    r: &reg::Register,
+    value: u16,
+) -> Result<(), BusError> {
+    c.write(id, Memory::Eep, r, value)?;
+    let (back, _) = c.read(id, Memory::Eep, r)?;
+    if back != value {
+        return Err(BusError::Io(std::io::Error::other(format!(
+            "servo {id}: EEP {} reads {back:#06x} after writing {value:#06x}",
+            r.name
+        ))));
+    }
+    c.transact(id, &tellegen_herkulex::Request::Reboot)?;
+    // the request out of the adapter before anything reconfigures the port (a new baud rate
+    // set while it is still in the driver's buffer would send it at that rate)
+    std::thread::sleep(OUT_OF_THE_ADAPTER);
+    Ok(())
+}
+
+/// Time for a request written to leave the host's adapter (a USB adapter's buffers included).
+const OUT_OF_THE_ADAPTER: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Give servo `from` the id `to` (EEP ID, read back, REBOOT): afterwards `to` answers and `from`
+/// does not. Refused when `from` does not answer or `to` already does.
+pub fn set_id<P: Port>(c: &mut Client<P>, from: u8, to: u8) -> Result<(), BusError> {
+    let fail = |m: String| Err(BusError::Io(std::io::Error::other(m)));
+    if to >= BROADCAST || from >= BROADCAST {
+        return fail(format!("servo ids are 0..=253, not {from} -> {to}"));
+    }
+    c.without_retries(|c| c.stat(from))?;
+    if from != to && c.without_retries(|c| c.stat(to)).is_ok() {
+        return fail(format!("id {to} is taken: a servo answers at it"));
+    }
+    write_eep_and_reboot(c, from, &reg::ID, u16::from(to))?;
+    if !answers_after_reboot(c, to) {
+        return fail(format!(
+            "servo {from}: no answer at id {to} within {REBOOT_TIME:?} of its reboot"
+        ));
+    }
+    if from != to && c.without_retries(|c| c.stat(from)).is_ok() {
+        return fail(format!("id {from} still answers after the reboot"));
+    }
+    Ok(())
+}
+
+/// Set servo `id` from `from` baud to `to` (EEP Baud Rate, read back, REBOOT): afterwards it
+/// answers at `to` and not at `from`. `open(baud)` gives the port at a rate.
+pub fn set_baud<P: Port>(
+    mut open: impl FnMut(u32) -> std::io::Result<P>,
+    id: u8,
+    from: u32,
+    to: u32,
+) -> Result<(), BusError> {
+    let fail = |m: String| Err(BusError::Io(std::io::Error::other(m)));
+    let Some(code) = tellegen_herkulex::units::code_from_baud(to) else {
+        return fail(format!(
+            "{to} baud: no HerkuleX baud code within 3 % ({SERVO_BAUDS:?})"
+        ));
+    };
+    {
+        let mut c = Client::new(open(from)?, ClientConfig::at_baud(from));
+        c.without_retries(|c| c.stat(id))?;
+        write_eep_and_reboot(&mut c, id, &reg::BAUD_RATE, u16::from(code))?;
+    }
+    let mut c = Client::new(open(to)?, ClientConfig::at_baud(to));
+    if !answers_after_reboot(&mut c, id) {
+        return fail(format!(
+            "servo {id}: no answer at {to} baud within {REBOOT_TIME:?} of its reboot"
+        ));
+    }
+    drop(c);
+    let mut c = Client::new(open(from)?, ClientConfig::at_baud(from));
+    if from != to && c.without_retries(|c| c.stat(id)).is_ok() {
+        return fail(format!(
+            "servo {id} still answers at {from} baud after the reboot"
+        ));
+    }
+    Ok(())
+}

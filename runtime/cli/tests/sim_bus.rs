@@ -471,3 +471,68 @@ fn one_servo_verbs_set_torque_and_led_read_every_register_and_clear_errors() {
     signal(sim.pid(), "-TERM");
     sim.finish(Duration::from_secs(10));
 }
+
+#[test]
+fn a_new_servo_gets_its_id_and_baud_rate_written_rebooted_and_checked() {
+    // a new servo at the factory ID 0xFD, beside servos 2 and 3, all at 115 200 baud
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let set = std::env::temp_dir().join(format!("tellegen-{}-set-id.toml", std::process::id()));
+    std::fs::write(
+        &set,
+        "robot = \"e2e-set-id\"\n[[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+    )
+    .unwrap();
+    let mut sim = tellegen.spawn(&[
+        "sim-bus",
+        "--pty",
+        "--config",
+        set.to_str().unwrap(),
+        "--bus",
+        "sim://?baud=115200",
+    ]);
+    let line = sim.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let bus = format!("serial://{path}?baud=115200");
+    let run = |args: &[&str]| {
+        let out = tellegen.run(args);
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (ok, said, err) = run(&["servos", "set-id", "--bus", &bus, "--id", "253", "1"]);
+    assert!(
+        ok && said.contains("servo 253 is servo 1 now"),
+        "{said}{err}"
+    );
+    // an id that is taken is refused
+    let (ok, _, err) = run(&["servos", "set-id", "--bus", &bus, "--id", "1", "2"]);
+    assert!(!ok && err.contains("id 2 is taken"), "{err}");
+    let (ok, said, err) = run(&["servos", "set-baud", "--bus", &bus, "--id", "1", "666666"]);
+    assert!(
+        ok && said.contains("servo 1 runs at 666666 baud now"),
+        "{said}{err}"
+    );
+    let (ok, said, err) = run(&["servos", "scan", "--bus", &format!("serial://{path}")]);
+    signal(sim.pid(), "-TERM");
+    sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&set).unwrap();
+    assert!(ok, "{err}");
+    let found: Vec<&str> = said
+        .lines()
+        .filter(|l| l.starts_with("id "))
+        .map(|l| l.split(':').next().unwrap())
+        .collect();
+    assert_eq!(
+        found,
+        [
+            "id   1 at 666666 baud",
+            "id   2 at 115200 baud",
+            "id   3 at 115200 baud"
+        ],
+        "{said}"
+    );
+}

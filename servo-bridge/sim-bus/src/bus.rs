@@ -548,9 +548,10 @@ impl SimBus {
         }
     }
 
-    /// Seconds one byte occupies the wire.
+    /// Seconds a byte takes on the wire: at the host's rate (the servos that understand it run
+    /// at it too).
     pub fn byte_time(&self) -> f64 {
-        10.0 / f64::from(self.config.baud)
+        10.0 / f64::from(self.host_baud)
     }
 
     pub fn config(&self) -> &SimBusConfig {

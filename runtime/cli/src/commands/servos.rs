@@ -6,7 +6,7 @@ use tellegen_herkulex::registers::{self as reg, Memory, torque};
 use tellegen_port::{Client, ClientConfig, SerialPort};
 use tellegen_servo_bridge::Bus;
 use tellegen_servo_bridge::bringup::{
-    RegisterValue, SERVO_BAUDS, describe, register_map, scan, write_checked,
+    RegisterValue, SERVO_BAUDS, describe, register_map, scan, set_baud, set_id, write_checked,
 };
 
 #[derive(clap::Subcommand, Debug)]
@@ -22,6 +22,34 @@ pub enum Command {
     Clear(OneArgs<NoValue>),
     /// Every register of one servo, EEP and RAM.
     Registers(OneArgs<NoValue>),
+    /// Give one servo another id (EEP, read back, reboot, checked at both ids).
+    SetId(SetIdArgs),
+    /// Set one servo to another baud rate (EEP, read back, reboot, checked at both rates).
+    SetBaud(SetBaudArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SetIdArgs {
+    /// The bus, at the servo's baud rate: `serial:///dev/ttyUSB0?baud=115200`.
+    #[arg(long)]
+    bus: String,
+    /// The servo's id now (a new servo: 253).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=253))]
+    id: u8,
+    /// Its new id.
+    #[arg(value_parser = clap::value_parser!(u8).range(0..=253))]
+    new_id: u8,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SetBaudArgs {
+    /// The bus, at the servo's baud rate now: `serial:///dev/ttyUSB0?baud=115200`.
+    #[arg(long)]
+    bus: String,
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=253))]
+    id: u8,
+    /// Its new baud rate (one of the DRS-0101's: 57600 ... 666666).
+    new_baud: u32,
 }
 
 /// A verb on one servo: `--bus serial:///dev/ttyUSB0?baud=115200 --id 1 [VALUE]`.
@@ -128,6 +156,32 @@ pub fn run(c: Command) -> Result<()> {
                     after.error
                 );
             }
+            Ok(())
+        }
+        Command::SetId(a) => {
+            let mut c = open_one(&a.bus)?;
+            set_id(&mut c, a.id, a.new_id)?;
+            println!("servo {} is servo {} now", a.id, a.new_id);
+            Ok(())
+        }
+        Command::SetBaud(a) => {
+            let Bus::Serial { path, baud, .. } = a.bus.parse::<Bus>()? else {
+                bail!(
+                    "--bus {}: a serial bus (serial:///dev/ttyUSB0?baud=115200)",
+                    a.bus
+                );
+            };
+            if !SERVO_BAUDS.contains(&a.new_baud) {
+                bail!(
+                    "{} baud: not a rate a DRS-0101 can be set to ({SERVO_BAUDS:?})",
+                    a.new_baud
+                );
+            }
+            set_baud(|b| SerialPort::open(&path, b), a.id, baud, a.new_baud)?;
+            println!(
+                "servo {} runs at {} baud now (was {baud})",
+                a.id, a.new_baud
+            );
             Ok(())
         }
         Command::Registers(a) => {
