@@ -144,6 +144,9 @@ pub fn run(c: Command) -> Result<()> {
             let (mut c, id) = (open_one(&a.bus)?, a.id);
             let before = c.stat(id)?;
             c.write(id, Memory::Ram, &reg::STATUS_ERROR, 0)?;
+            // a condition that persists flags again (the servo checks its conditions every few
+            // of its 11.2 ms ticks; an overload only after its detection period)
+            std::thread::sleep(CLEAR_SETTLE);
             let after = c.stat(id)?;
             println!(
                 "servo {id}: before: {}; after: {}",
@@ -152,7 +155,7 @@ pub fn run(c: Command) -> Result<()> {
             );
             if !after.error.is_empty() {
                 bail!(
-                    "servo {id}: status error {} again at once: its cause persists",
+                    "servo {id}: status error {} again within {CLEAR_SETTLE:?}: its cause persists",
                     after.error
                 );
             }
@@ -225,6 +228,9 @@ fn print_registers(map: &[RegisterValue]) -> std::io::Result<()> {
     }
     out.flush()
 }
+
+/// How long `servos clear` watches a cleared servo before it reports its status.
+const CLEAR_SETTLE: std::time::Duration = std::time::Duration::from_millis(100);
 
 /// The client of a one-servo verb's bus, at its URL's baud rate.
 fn open_one(bus: &str) -> Result<Client<SerialPort>> {
