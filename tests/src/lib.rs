@@ -356,3 +356,9 @@ pub fn tracking_error(log: &str) -> f64 {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no tracking report in {log}"))
 }
+
+/// How far from its goal the case study's gripper may end for the servos' readings to tell
+/// [mm]: one position count (0.325 deg) at each of the three joints moves it up to 3.3 mm at B
+/// (the joints' axes 0.31, 0.17 and 0.10 m from it), and the settled computed-torque loop hunts
+/// by about a count (the simulated gear has no friction).
+pub const RESOLVED_MM: f64 = 3.5;

@@ -78,7 +78,7 @@ fn up_once(robot: &str, transport: &str) -> String {
     assert!(num("[") > 0.5, "{line}");
     // on the simulated HerkuleX bus (the set's default): the gripper ends at B, no servo erred
     let (miss, end) = gripper_miss(&log);
-    assert!(miss < 2.0, "{end}");
+    assert!(miss < tellegen_e2e::RESOLVED_MM, "{end}");
     assert!(log.contains("up: servo status errors: none"), "{log}");
     assert!(log.contains("peak drive torques"), "{log}");
     log

@@ -146,10 +146,9 @@ fn the_case_study_closes_its_loop_through_the_serial_backend_at_both_baud_rates(
         println!("{baud} baud: tracking {tracking} rad; {end}; {sim_log}");
         assert!(status.success(), "{log}");
         // the in-process figures, through a pty and the serial backend: tracking within 0.01
-        // rad, the gripper within what the servos resolve (one position count of the base
-        // joint, 0.325 deg, is 2 mm at the gripper; settled, the arm hunts by a count)
+        // rad, the gripper within what the servos resolve
         assert!(tracking <= 0.01, "{tracking} rad: {log}");
-        assert!(miss < 2.0, "{end}: {log}");
+        assert!(miss < tellegen_e2e::RESOLVED_MM, "{end}: {log}");
         std::fs::remove_file(&file).unwrap();
     }
 }
