@@ -442,6 +442,9 @@ pub struct Servos<P: Port> {
     release: Vec<bool>,
     widened: Vec<bool>,
     cycles: u64,
+    /// The forward dynamics had no finite answer at the last tracked state (warned once per
+    /// such stretch, not every cycle).
+    unpredictable: bool,
     /// When each joint's last reading believed was taken, on the port's clock [s]: the gate's
     /// and the prediction's interval runs from there (a start-up, or a stalled cycle, between
     /// two readings is counted, not only the cycles' periods).
@@ -486,6 +489,7 @@ impl<P: Port> Servos<P> {
             reset: None,
             release: Vec::new(),
             cycles: 0,
+            unpredictable: false,
         };
         s.broadcast_torque(s.settings.safe_state.torque_control())?;
         s.toggle_watchdog()?;
@@ -687,15 +691,19 @@ impl<P: Port> Servos<P> {
         let (q, qd) = (&self.q, &self.qd);
         match forward_dynamics(&self.model, &mut self.data, q, qd, &self.applied, None) {
             Ok(qdd) if qdd.iter().all(|a| a.is_finite()) => {
-                self.qdd.copy_from_slice(qdd.as_slice())
+                self.qdd.copy_from_slice(qdd.as_slice());
+                self.unpredictable = false;
             }
             other => {
-                tracing::warn!(
-                    ?q,
-                    ?qd,
-                    "no acceleration at the tracked state ({:?}): tracking without it",
-                    other.err()
-                );
+                if !self.unpredictable {
+                    tracing::warn!(
+                        ?q,
+                        ?qd,
+                        "no acceleration at the tracked state ({:?}): tracking without it",
+                        other.err()
+                    );
+                }
+                self.unpredictable = true;
                 self.qdd.fill(0.0);
             }
         }

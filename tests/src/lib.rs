@@ -362,3 +362,19 @@ pub fn tracking_error(log: &str) -> f64 {
 /// (the joints' axes 0.31, 0.17 and 0.10 m from it), and the settled computed-torque loop hunts
 /// by about a count (the simulated gear has no friction).
 pub const RESOLVED_MM: f64 = 3.5;
+
+/// `tellegen sim-bus --pty` with `args` (`--bus URL`, `--config SET`) as its own process, once it
+/// serves: the process, and the pty's path (`/dev/pts/N`) for a serial client to open.
+pub fn sim_bus_pty(tellegen: &Binary, args: &[&str]) -> (Running, String) {
+    let mut sim = tellegen.spawn(&[&["sim-bus", "--pty"], args].concat());
+    let line = sim.wait_for(std::time::Duration::from_secs(20), |l| {
+        l.starts_with("sim-bus:") && l.contains(" on /dev/")
+    });
+    let path = line
+        .rsplit(" on ")
+        .next()
+        .unwrap_or_default()
+        .trim()
+        .to_owned();
+    (sim, path)
+}

@@ -118,12 +118,11 @@ fn flicker(hold_s: u64, load: usize, bridge: &str) {
 
 /// `tellegen sim-bus --pty --bus url`, and the `bus = "serial://..."` line that reaches it.
 fn pty_bus(url: &str) -> (tellegen_e2e::Running, String) {
-    let mut sim = tellegen().spawn(&["sim-bus", "--pty", "--bus", url]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_owned();
-    let baud = number_after(&line, " at ").unwrap_or(115_200.0);
+    let baud = match url.parse::<tellegen_servo_bridge::Bus>() {
+        Ok(tellegen_servo_bridge::Bus::Sim(config)) => config.baud,
+        other => panic!("--pty {url}: not a simulated bus ({other:?})"),
+    };
+    let (sim, path) = tellegen_e2e::sim_bus_pty(&tellegen(), &["--bus", url]);
     (sim, format!("bus = \"serial://{path}?baud={baud}\""))
 }
 

@@ -13,11 +13,7 @@ use tellegen_port::{BusError, Client, ClientConfig, SerialPort};
 #[test]
 fn a_serial_client_drives_the_simulated_servos_through_a_pty() {
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", "sim://?baud=115200"]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(&tellegen, &["--bus", "sim://?baud=115200"]);
     let port =
         SerialPort::open(&path, 115_200).unwrap_or_else(|e| sim.fail(&format!("{path}: {e}")));
     let mut c = Client::new(
@@ -110,11 +106,7 @@ fn set_on_pty_at(
     bridge: &str,
 ) -> (tellegen_e2e::Running, std::path::PathBuf) {
     let url = format!("sim://?baud={baud}");
-    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", &url]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (sim, path) = tellegen_e2e::sim_bus_pty(tellegen, &["--bus", &url]);
     let body = format!(
         "{}[bridge]\nbus = \"serial://{path}?baud={baud}\"\n{bridge}\n",
         tellegen_e2e::case_study_toml(robot, transport)
@@ -242,11 +234,7 @@ fn a_corrupting_serial_bus_costs_readings_never_the_loop() {
     // wire between the serial port and the servos of another process
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
     let url = "sim://?baud=666666&corrupt=0.01&drop=0.01&seed=7";
-    let mut sim = tellegen.spawn(&["sim-bus", "--pty", "--bus", url]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(&tellegen, &["--bus", url]);
     let robot = "e2e-pty-corrupt";
     let body = format!(
         "{}[bridge]\nbus = \"serial://{path}?baud=666666\"\n",
@@ -285,29 +273,38 @@ fn a_corrupting_serial_bus_costs_readings_never_the_loop() {
     assert!(miss < 6.5, "{end}");
 }
 
+/// `sim-bus --pty` at `url` serving a new servo at the factory ID 0xFD beside servos 2 and 3
+/// (`bridge`: lines of the set's `[bridge]` more): the process, the pty's path, the set file.
+fn pty_with_a_new_servo(
+    tellegen: &Binary,
+    name: &str,
+    bridge: &str,
+    url: &str,
+) -> (tellegen_e2e::Running, String, std::path::PathBuf) {
+    let set = std::env::temp_dir().join(format!("tellegen-{}-{name}.toml", std::process::id()));
+    std::fs::write(
+        &set,
+        format!(
+            "robot = \"e2e-{name}\"\n[bridge]\n{bridge}[[bridge.servo]]\nid = 253\n\
+             [[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n"
+        ),
+    )
+    .unwrap();
+    let (sim, path) =
+        tellegen_e2e::sim_bus_pty(tellegen, &["--config", set.to_str().unwrap(), "--bus", url]);
+    (sim, path, set)
+}
+
 #[test]
 fn a_third_party_pyserial_client_gets_the_manuals_acks_from_the_pty() {
     // one servo at the factory-default ID 0xFD, standing 0.3 rad off centre
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let set = std::env::temp_dir().join(format!("tellegen-{}-vectors.toml", std::process::id()));
-    std::fs::write(
-        &set,
-        "robot = \"e2e-vectors\"\n[bridge]\nq0 = [0.3, 0.0, 0.0]\n\
-         [[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
-    )
-    .unwrap();
-    let mut sim = tellegen.spawn(&[
-        "sim-bus",
-        "--pty",
-        "--config",
-        set.to_str().unwrap(),
-        "--bus",
+    let (mut sim, path, set) = pty_with_a_new_servo(
+        &tellegen,
+        "vectors",
+        "q0 = [0.3, 0.0, 0.0]\n",
         "sim://?baud=115200",
-    ]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    );
     let script =
         tellegen_e2e::root().join("servo-bridge/sim-bus/tests/python/replay_protocol_vectors.py");
     let out = std::process::Command::new("python3")
@@ -339,16 +336,10 @@ fn the_shipped_real_arm_set_moves_the_arm_through_an_emulated_ftdi_adapter() {
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
     let shipped =
         std::fs::read_to_string(tellegen_e2e::root().join("configs/herkulex-arm.toml")).unwrap();
-    let mut sim = tellegen.spawn(&[
-        "sim-bus",
-        "--pty",
-        "--bus",
-        "sim://?baud=666666&ftdi_latency_ms=1",
-    ]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(
+        &tellegen,
+        &["--bus", "sim://?baud=666666&ftdi_latency_ms=1"],
+    );
     let body = shipped
         .replace("robot = \"arm1\"", "robot = \"e2e-real-arm\"")
         .replace(
@@ -380,24 +371,8 @@ fn servos_scan_finds_every_servo_at_the_rate_it_runs_at() {
     // three servos at 200 000 baud, one at the factory-default ID 0xFD: the scan tries every
     // rate, through the pty whose line settings say which one the client set
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let set = std::env::temp_dir().join(format!("tellegen-{}-scan.toml", std::process::id()));
-    std::fs::write(
-        &set,
-        "robot = \"e2e-scan\"\n[[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
-    )
-    .unwrap();
-    let mut sim = tellegen.spawn(&[
-        "sim-bus",
-        "--pty",
-        "--config",
-        set.to_str().unwrap(),
-        "--bus",
-        "sim://?baud=200000&supply_v=8.2",
-    ]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (mut sim, path, set) =
+        pty_with_a_new_servo(&tellegen, "scan", "", "sim://?baud=200000&supply_v=8.2");
     let out = tellegen.run(&["servos", "scan", "--bus", &format!("serial://{path}")]);
     signal(sim.pid(), "-TERM");
     sim.finish(Duration::from_secs(10));
@@ -425,19 +400,11 @@ fn servos_scan_finds_every_servo_at_the_rate_it_runs_at() {
 fn one_servo_verbs_set_torque_and_led_read_every_register_and_clear_errors() {
     // servo 2 overloads 0.2 s after power-up, and stays overloaded (a forced condition)
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let mut sim = tellegen.spawn(&[
-        "sim-bus",
-        "--pty",
-        "--bus",
-        "sim://?baud=115200&fault=2:overload@0.2",
-    ]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let bus = format!(
-        "serial://{}?baud=115200",
-        line.rsplit(" on ").next().unwrap().trim()
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(
+        &tellegen,
+        &["--bus", "sim://?baud=115200&fault=2:overload@0.2"],
     );
+    let bus = format!("serial://{path}?baud=115200");
     let ok = |args: &[&str]| {
         let out = tellegen.run(args);
         let said = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -490,24 +457,7 @@ fn one_servo_verbs_set_torque_and_led_read_every_register_and_clear_errors() {
 fn a_new_servo_gets_its_id_and_baud_rate_written_rebooted_and_checked() {
     // a new servo at the factory ID 0xFD, beside servos 2 and 3, all at 115 200 baud
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
-    let set = std::env::temp_dir().join(format!("tellegen-{}-set-id.toml", std::process::id()));
-    std::fs::write(
-        &set,
-        "robot = \"e2e-set-id\"\n[[bridge.servo]]\nid = 253\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
-    )
-    .unwrap();
-    let mut sim = tellegen.spawn(&[
-        "sim-bus",
-        "--pty",
-        "--config",
-        set.to_str().unwrap(),
-        "--bus",
-        "sim://?baud=115200",
-    ]);
-    let line = sim.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("sim-bus:") && l.contains(" on /dev/")
-    });
-    let path = line.rsplit(" on ").next().unwrap().trim().to_string();
+    let (mut sim, path, set) = pty_with_a_new_servo(&tellegen, "set-id", "", "sim://?baud=115200");
     let bus = format!("serial://{path}?baud=115200");
     let run = |args: &[&str]| {
         let out = tellegen.run(args);
