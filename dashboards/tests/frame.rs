@@ -64,6 +64,8 @@ fn frames_carry_the_models_pose_and_prediction() {
             state_seq: 0,
             lease: 0,
             tau: vec![0.1, 0.2, 0.3],
+            q_d: q_plan.to_vec(),
+            qd_d: vec![0.0; 3],
         }),
         t0,
     );

@@ -44,6 +44,8 @@ fn sample(path: &Path) -> Vec<Vec<u8>> {
                 state_seq: seq,
                 lease: 0,
                 tau: vec![0.4367, 0.049, -0.0846],
+                q_d: vec![0.0; 3],
+                qd_d: vec![0.0; 3],
             });
             w.write("tellegen/r1/cmd/torque", 10 * seq + 5, &c).unwrap();
             payloads.push(c);

@@ -33,7 +33,7 @@ fn run<P: Port>(servos: &mut Servos<P>) -> Run {
     let mut reading = Reading::default();
     for _ in 0..WARM_UP {
         servos
-            .cycle(Actuation::Torque(&tau), 1e-3, &mut reading)
+            .cycle(Actuation::torque(&tau), 1e-3, &mut reading)
             .unwrap();
     }
     let t0 = Instant::now();
@@ -41,7 +41,7 @@ fn run<P: Port>(servos: &mut Servos<P>) -> Run {
     while t0.elapsed() < Duration::from_secs(3) {
         let t = Instant::now();
         servos
-            .cycle(Actuation::Torque(&tau), 1e-3, &mut reading)
+            .cycle(Actuation::torque(&tau), 1e-3, &mut reading)
             .unwrap();
         times.push(t.elapsed().as_secs_f64());
     }

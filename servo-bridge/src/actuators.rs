@@ -16,17 +16,35 @@ use tellegen_drive::{ArmSim, JointServo, Motor};
 use tellegen_port::{BusError, Client, ModemLine, Port};
 
 use crate::firmware::{ServoEnvelope, gravity_free};
-use crate::{BridgeSettings, Error, Result};
+use crate::{BridgeSettings, Error, Mode, Result};
 
 /// What to do this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Actuation<'a> {
-    /// Drive joint torques [N m or N].
-    Torque(&'a [f64]),
+    /// Drive joint torques `tau` [N m or N], tracking the setpoint `q` [rad or m], `qd` [rad/s
+    /// or m/s]: a joint in position mode ([`ServoSettings::modes`]) is driven to the setpoint by
+    /// its servo instead, `tau` only the torque it is expected to take.
+    Torque {
+        tau: &'a [f64],
+        q: &'a [f64],
+        qd: &'a [f64],
+    },
     /// Follow joint positions `q` [rad] moving at `qd` [rad/s] (position mode).
     Position { q: &'a [f64], qd: &'a [f64] },
     /// The safe state.
     Safe,
+}
+
+impl<'a> Actuation<'a> {
+    /// Drive joint torques `tau`, with no setpoint: for actuators with no joint in position
+    /// mode (a servo in position mode refuses it).
+    pub fn torque(tau: &'a [f64]) -> Actuation<'a> {
+        Actuation::Torque {
+            tau,
+            q: &[],
+            qd: &[],
+        }
+    }
 }
 
 /// The safe state of the servos (`bridge.safe_state`).
@@ -192,7 +210,7 @@ impl Actuators for IdealArm {
     fn cycle(&mut self, actuation: Actuation, dt: f64, reading: &mut Reading) -> Result<()> {
         let b = self.brake_damping;
         let tau = match actuation {
-            Actuation::Torque(tau) => Some(tau),
+            Actuation::Torque { tau, .. } => Some(tau),
             Actuation::Safe => None,
             Actuation::Position { .. } => {
                 return Err(Error::Config(
@@ -332,6 +350,9 @@ impl Tracker {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoSettings {
     pub joints: Vec<JointServo>,
+    /// Per joint, how its servo is driven under [`Actuation::Torque`] (`[[bridge.servo]]
+    /// mode`): by PWM from the motor model, or to the setpoint by its own position controller.
+    pub modes: Vec<Mode>,
     pub motor: Motor,
     pub safe_state: SafeState,
     pub clear_errors: bool,
@@ -359,6 +380,7 @@ impl ServoSettings {
     pub fn new(settings: &BridgeSettings, n: usize) -> ServoSettings {
         ServoSettings {
             joints: settings.joints(n),
+            modes: settings.modes(n),
             motor: Motor::DRS_0101,
             safe_state: settings.safe_state,
             clear_errors: settings.clear_errors,
@@ -871,8 +893,8 @@ impl<P: Port> Servos<P> {
     /// ([`ServoSettings::position_feedforward`]), the servos' velocity feedforward (Position
     /// Feedforward 1st Gain, RAM) set from the motor model, so that a profile moving at `v`
     /// counts per tick gets the duty the back-EMF of that speed takes (`PWM = FF1 v / scale`,
-    /// [`ServoSettings::position_gain_scale`]).
-    fn position_feedforward(&mut self) -> Result<()> {
+    /// [`ServoSettings::position_gain_scale`]). For the servos of the joints `target` positions.
+    fn position_feedforward(&mut self, target: Target) -> Result<()> {
         let speed_per_count_tick = tellegen_herkulex::units::RAD_PER_COUNT / TICK_S;
         let ff1 = (self.settings.position_gain_scale
             * f64::from(tellegen_herkulex::units::MAX_PWM)
@@ -880,7 +902,10 @@ impl<P: Port> Servos<P> {
             / self.settings.motor.no_load_speed)
             .round()
             .min(f64::from(u16::MAX)) as u16;
-        for j in self.settings.joints.clone() {
+        for (k, j) in self.settings.joints.clone().into_iter().enumerate() {
+            if !self.positions(target, k) {
+                continue;
+            }
             if self.settings.position_feedforward {
                 self.client
                     .write(j.id, Memory::Ram, &reg::POSITION_FF1, ff1)?;
@@ -893,20 +918,30 @@ impl<P: Port> Servos<P> {
         Ok(())
     }
 
-    /// One S_JOG for all servos: PWM for `torque`s, or goal positions reached in `dt`.
+    /// Whether `target` drives joint `k` to a position (else by PWM).
+    fn positions(&self, target: Target, k: usize) -> bool {
+        match target {
+            Target::Torque { .. } => self.settings.modes[k] == Mode::Position,
+            Target::Position { .. } => true,
+        }
+    }
+
+    /// One S_JOG for all servos: PWM for torques, goal positions reached in `dt` for the joints
+    /// in position mode.
     fn jog(&mut self, target: Target, dt: f64) -> Result<()> {
         if !self.torque_on {
-            if let Target::Position { .. } = target {
-                self.position_feedforward()?;
-            }
+            self.position_feedforward(target)?;
             self.broadcast_torque(reg::torque::ON)?;
             self.torque_on = true;
         }
         let mut jogs = Jogs::new();
         let mut playtime = 0;
         for (k, j) in self.settings.joints.iter().enumerate() {
+            let (q, qd) = match target {
+                Target::Torque { q, qd, .. } | Target::Position { q, qd } => (q, qd),
+            };
             let jog = match target {
-                Target::Torque(tau) => {
+                Target::Torque { tau, .. } if self.settings.modes[k] == Mode::Torque => {
                     let omega = j.servo_speed(self.trackers[k].qd);
                     let motor = self.settings.motor;
                     let max_pwm = self.firmware[k].max_pwm;
@@ -916,13 +951,23 @@ impl<P: Port> Servos<P> {
                     self.applied[k] = j.joint_torque(applied);
                     Jog::pwm(j.id, pwm, Set::BLUE)?
                 }
-                Target::Position { q, qd } => {
-                    // the servo's own controller acts: its torque is not known here
-                    self.applied[k] = 0.0;
+                _ => {
+                    // the servo's own controller acts: its torque is not known here, beyond
+                    // what the torque process expects it to take
+                    self.applied[k] = match target {
+                        Target::Torque { tau, .. } => tau[k],
+                        Target::Position { .. } => 0.0,
+                    };
                     playtime = ((dt / TICK_S).round() as u8).max(1);
+                    let (Some(q), Some(qd)) = (q.get(k), qd.get(k)) else {
+                        return Err(Error::Config(format!(
+                            "servo {}: joint {k} in position mode without a setpoint",
+                            j.id
+                        )));
+                    };
                     // the goal where the setpoint will be when the playtime ends, so that the
                     // servo's profile moves at the setpoint's speed
-                    let ahead = q[k] + qd[k] * f64::from(playtime) * TICK_S;
+                    let ahead = q + qd * f64::from(playtime) * TICK_S;
                     Jog::position(j.id, counts_from_rad(j.servo_angle(ahead))?, Set::GREEN)?
                 }
             };
@@ -941,8 +986,15 @@ impl<P: Port> Servos<P> {
 
 #[derive(Debug, Clone, Copy)]
 enum Target<'a> {
-    Torque(&'a [f64]),
-    Position { q: &'a [f64], qd: &'a [f64] },
+    Torque {
+        tau: &'a [f64],
+        q: &'a [f64],
+        qd: &'a [f64],
+    },
+    Position {
+        q: &'a [f64],
+        qd: &'a [f64],
+    },
 }
 
 impl<P: Port> Actuators for Servos<P> {
@@ -965,7 +1017,9 @@ impl<P: Port> Actuators for Servos<P> {
         match (&fault, actuation) {
             (Some(_), _) => self.safe()?,
             (None, Actuation::Safe) => {}
-            (None, Actuation::Torque(tau)) => self.jog(Target::Torque(tau), dt)?,
+            (None, Actuation::Torque { tau, q, qd }) => {
+                self.jog(Target::Torque { tau, q, qd }, dt)?
+            }
             (None, Actuation::Position { q, qd }) => self.jog(Target::Position { q, qd }, dt)?,
         }
         reading.set_state(

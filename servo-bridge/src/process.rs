@@ -16,6 +16,7 @@
 
 use std::fmt::Write as _;
 use std::future::Future;
+use std::mem::take;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -221,9 +222,11 @@ struct Inputs {
     command: TorqueCommand,
     setpoint: Setpoint,
     estop_msg: EStop,
-    /// The newest valid command: torques, or positions and their rates.
-    values: Vec<f64>,
-    rates: Vec<f64>,
+    /// The newest valid command: torques `tau` and the setpoint `q`, `qd` they track (a torque
+    /// command's `q_d`, `qd_d`), or the setpoint alone (position mode).
+    tau: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
     /// When the newest valid command arrived (`None`: none held).
     arrived: Option<Instant>,
     /// Why the last refused command was refused, and whether one was refused since the last
@@ -267,6 +270,8 @@ impl Inputs {
                 state_seq: 0,
                 lease: 0,
                 tau: Vec::with_capacity(n),
+                q_d: Vec::with_capacity(n),
+                qd_d: Vec::with_capacity(n),
             },
             setpoint: Setpoint {
                 header: stamp.header(0),
@@ -282,8 +287,9 @@ impl Inputs {
                 engaged: false,
                 reason: String::with_capacity(REASON_ROOM),
             },
-            values: vec![0.0; n],
-            rates: vec![0.0; n],
+            tau: vec![0.0; n],
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
             arrived: None,
             refused: String::with_capacity(REASON_ROOM),
             refused_now: false,
@@ -301,13 +307,14 @@ impl Inputs {
     }
 
     /// A command that arrived `at`, valid or not (then [`Inputs::refused`] says why): held (its
-    /// `values` and `rates` copied), or refused (dropping the one held).
-    fn offer(&mut self, valid: bool, values: &[f64], rates: Option<&[f64]>, at: Instant) {
+    /// torques, if it has any, and its setpoint copied), or refused (dropping the one held).
+    fn offer(&mut self, valid: bool, tau: Option<&[f64]>, q: &[f64], qd: &[f64], at: Instant) {
         if valid {
-            self.values.copy_from_slice(values);
-            if let Some(r) = rates {
-                self.rates.copy_from_slice(r);
+            if let Some(t) = tau {
+                self.tau.copy_from_slice(t);
             }
+            self.q.copy_from_slice(q);
+            self.qd.copy_from_slice(qd);
             self.arrived = Some(at);
         } else {
             self.arrived = None;
@@ -322,12 +329,13 @@ impl Inputs {
     /// published in the last `max_lag` cycles; the others are ignored (counted, logged), which
     /// leaves the one held to go stale.
     /// `published`: the sequence number of the newest joint state published (none yet: no
-    /// command can answer one).
+    /// command can answer one). `modes`: each joint's ([`BridgeSettings::modes`]); a joint in
+    /// position mode gets its setpoint checked against its limits.
     fn take(
         &mut self,
         ports: &Ports,
         model: &Model,
-        mode: Mode,
+        (mode, modes): (Mode, &[Mode]),
         now: Instant,
         published: Option<u64>,
     ) {
@@ -344,11 +352,16 @@ impl Inputs {
                     continue;
                 }
                 // beyond the drive's reach is not refused but saturated, before it is applied
-                let valid =
-                    check_joint_values(model, &c.tau, "torque", &mut self.refused, |_| None);
-                let tau = std::mem::take(&mut self.command.tau);
-                self.offer(valid, &tau, None, at);
-                self.command.tau = tau;
+                let why = &mut self.refused;
+                let valid = check_joint_values(model, &c.tau, "torque", why, |_, _| None)
+                    && check_joint_values(model, &c.q_d, "goal position", why, |i, j| {
+                        positioned_within(modes, i, j)
+                    })
+                    && check_joint_values(model, &c.qd_d, "goal velocity", why, |_, _| None);
+                let c = &mut self.command;
+                let (tau, q, qd) = (take(&mut c.tau), take(&mut c.q_d), take(&mut c.qd_d));
+                self.offer(valid, Some(&tau), &q, &qd, at);
+                (self.command.tau, self.command.q_d, self.command.qd_d) = (tau, q, qd);
                 self.held_lease = Some(lease);
             }
         }
@@ -363,15 +376,12 @@ impl Inputs {
                     self.unleased_setpoints.note(Some(&s.header));
                     continue;
                 }
-                let valid =
-                    check_joint_values(model, &s.q, "position", &mut self.refused, |j| {
-                        Some((j.limits.lower, j.limits.upper))
-                    }) && check_joint_values(model, &s.qd, "velocity", &mut self.refused, |_| None);
-                let (q, qd) = (
-                    std::mem::take(&mut self.setpoint.q),
-                    std::mem::take(&mut self.setpoint.qd),
-                );
-                self.offer(valid, &q, Some(&qd), at);
+                let why = &mut self.refused;
+                let valid = check_joint_values(model, &s.q, "position", why, |_, j| {
+                    Some((j.limits.lower, j.limits.upper))
+                }) && check_joint_values(model, &s.qd, "velocity", why, |_, _| None);
+                let (q, qd) = (take(&mut self.setpoint.q), take(&mut self.setpoint.qd));
+                self.offer(valid, None, &q, &qd, at);
                 (self.setpoint.q, self.setpoint.qd) = (q, qd);
             }
         }
@@ -395,31 +405,40 @@ impl Inputs {
     }
 }
 
-/// Whether `v` holds one finite value per joint of `model`, within the joint's `limits` (a
-/// setpoint: the position limits); if not, why, in `why`.
+/// Joint `i`'s position limits if it is in position mode (`modes`), its goal then held to them.
+fn positioned_within(modes: &[Mode], i: usize, j: &tellegen_dynamics::Joint) -> Option<(f64, f64)> {
+    (modes.get(i) == Some(&Mode::Position)).then_some((j.limits.lower, j.limits.upper))
+}
+
+/// Whether `v` holds one finite value per joint of `model`, joint i's within its `limits(i,
+/// joint)` (a setpoint: the position limits); if not, why, in `why` (left as it was otherwise:
+/// a valid command after a refused one in the same cycle does not blank its reason).
 fn check_joint_values(
     model: &Model,
     v: &[f64],
     what: &str,
     why: &mut String,
-    limits: impl Fn(&tellegen_dynamics::Joint) -> Option<(f64, f64)>,
+    limits: impl Fn(usize, &tellegen_dynamics::Joint) -> Option<(f64, f64)>,
 ) -> bool {
-    why.clear();
     let n = model.nv();
+    let mut say = |reason: std::fmt::Arguments| {
+        why.clear();
+        let _ = why.write_fmt(reason);
+        false
+    };
     if v.len() != n {
-        let _ = write!(why, "{} {what} values for {n} joints", v.len());
-        return false;
+        return say(format_args!("{} {what} values for {n} joints", v.len()));
     }
     for (i, (x, j)) in v.iter().zip(&model.joints).enumerate() {
         if !x.is_finite() {
-            let _ = write!(why, "joint {i}: {what} {x} is not finite");
-            return false;
+            return say(format_args!("joint {i}: {what} {x} is not finite"));
         }
-        if let Some((lo, hi)) = limits(j)
+        if let Some((lo, hi)) = limits(i, j)
             && !(lo..=hi).contains(x)
         {
-            let _ = write!(why, "joint {i}: {what} {x} outside the limits {lo}..={hi}");
-            return false;
+            return say(format_args!(
+                "joint {i}: {what} {x} outside the limits {lo}..={hi}"
+            ));
         }
     }
     true
@@ -575,11 +594,24 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             }
         })
     };
+    let modes = b.modes(n);
+    if modes.iter().any(|m| *m != b.mode) {
+        let name = |i: usize| config.model.joints[i].name.as_str();
+        let positioned: Vec<&str> = (0..n)
+            .filter(|i| modes[*i] == Mode::Position)
+            .map(name)
+            .collect();
+        tracing::info!(
+            "in position mode on their servos' own controllers, to the setpoint the torques track: {}",
+            positioned.join(", ")
+        );
+    }
     let body = BridgeLoop {
         reading: Reading::with_capacity(n, actuators.servos()),
         actuators,
         model: config.model.clone(),
         mode: b.mode,
+        modes,
         timeout: b.command_timeout(),
         brake_after: b.brake_after(),
         stale_hold: b.stale_hold,
@@ -649,6 +681,8 @@ struct BridgeLoop {
     actuators: Box<dyn Actuators>,
     model: Model,
     mode: Mode,
+    /// Each joint's mode ([`BridgeSettings::modes`]).
+    modes: Vec<Mode>,
     /// The two stages of the stale response: hold, then the safe state.
     timeout: Duration,
     brake_after: Duration,
@@ -809,8 +843,9 @@ impl Cycle for BridgeLoop {
             }
         }
         let published = self.state_seq;
+        let modes = (self.mode, self.modes.as_slice());
         self.inputs
-            .take(&self.ports, &self.model, self.mode, now, published);
+            .take(&self.ports, &self.model, modes, now, published);
         self.stats.rejected = self.inputs.rejected;
         let arrived = self.inputs.arrived;
         let hold_at = arrived.map(|t| t + self.timeout);
@@ -891,7 +926,7 @@ impl Cycle for BridgeLoop {
         let actuation = match (self.safe, arrived, self.mode, self.stale_hold) {
             (None | Some(Safe::Hold), Some(_), Mode::Torque, StaleHold::Last)
             | (None, Some(_), Mode::Torque, _) => {
-                self.applied.copy_from_slice(&i.values);
+                self.applied.copy_from_slice(&i.tau);
                 let saturated = self.envelope.saturate(&mut self.applied, &self.reading.qd);
                 self.saturated.observe(
                     saturated,
@@ -899,15 +934,20 @@ impl Cycle for BridgeLoop {
                     "saturated at the drives' torque-speed limits",
                     "command(s)",
                 );
-                Actuation::Torque(&self.applied)
+                Actuation::Torque {
+                    tau: &self.applied,
+                    // a joint in position mode: its last goal, reached and held
+                    q: &i.q,
+                    qd: match self.safe {
+                        None => &i.qd,
+                        Some(_) => &self.zeros,
+                    },
+                }
             }
-            (None, Some(_), Mode::Position, _) => Actuation::Position {
-                q: &i.values,
-                qd: &i.rates,
-            },
+            (None, Some(_), Mode::Position, _) => Actuation::Position { q: &i.q, qd: &i.qd },
             // the last setpoint, reached and held
             (Some(Safe::Hold), Some(_), Mode::Position, StaleHold::Last) => Actuation::Position {
-                q: &i.values,
+                q: &i.q,
                 qd: &self.zeros,
             },
             (Some(Safe::Hold | Safe::Lost), Some(_), _, StaleHold::Position) => {

@@ -139,13 +139,18 @@ impl Default for BridgeSettings {
 
 /// A `[[bridge.servo]]` table: the servo driving a joint ([`JointServo`], whose docs its keys
 /// carry; every key but `id` defaults to the servo driving the joint directly, 0 at its centre),
-/// and optionally which joint by the model's name for it (`joint = "joint2"`); without a name,
-/// table i drives joint i.
+/// optionally which joint by the model's name for it (`joint = "joint2"`; without a name, table
+/// i drives joint i), and optionally the joint's own mode.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoTable {
     #[serde(default)]
     pub joint: Option<String>,
+    /// `"position"` in a torque-mode set: the servo's own controller positions this joint (a
+    /// gripper beside an arm in torque mode), its goal the setpoint the torque commands track
+    /// (`TorqueCommand::q_d`); without it, `bridge.mode`.
+    #[serde(default)]
+    pub mode: Option<Mode>,
     pub id: u8,
     #[serde(default = "one")]
     pub direction: f64,
@@ -183,6 +188,19 @@ impl BridgeSettings {
             Some(servos) => servos.iter().map(ServoTable::servo).collect(),
             None => (1..=n as u8).map(JointServo::direct).collect(),
         }
+    }
+
+    /// Joint i's mode: its table's `mode`, or `bridge.mode`.
+    pub fn modes(&self, n: usize) -> Vec<Mode> {
+        (0..n)
+            .map(|i| {
+                self.servo
+                    .as_ref()
+                    .and_then(|t| t.get(i))
+                    .and_then(|t| t.mode)
+                    .unwrap_or(self.mode)
+            })
+            .collect()
     }
 
     /// Put `[[bridge.servo]]` tables that name their joint (`joint = "elbow"`, a joint of
@@ -335,6 +353,13 @@ impl BridgeSettings {
                 if servos[..i].iter().any(|o| o.id == s.id) {
                     return Err(Invalid::new(key("id"), format!("{} is used twice", s.id)));
                 }
+                if self.mode == Mode::Position && t.mode == Some(Mode::Torque) {
+                    return Err(Invalid::new(
+                        key("mode"),
+                        "torque needs bridge.mode = \"torque\": in a position-mode set no torque \
+                         process commands the joints",
+                    ));
+                }
                 // in joint order ([`BridgeSettings::order_by_joint`])
                 if let Some(name) = &t.joint
                     && model.joints.get(i).is_none_or(|j| &j.name != name)
@@ -365,9 +390,13 @@ impl BridgeSettings {
                 "holding the measured pose needs servos (a sim:// or serial:// bus)",
             ));
         }
-        if self.bus == Bus::Ideal && self.mode == Mode::Position {
+        if self.bus == Bus::Ideal && self.modes(n).contains(&Mode::Position) {
+            let key = match self.mode {
+                Mode::Position => "bridge.mode",
+                Mode::Torque => "bridge.servo",
+            };
             return Err(Invalid::new(
-                "bridge.mode",
+                key,
                 "position mode needs servos (a sim:// or serial:// bus)",
             ));
         }

@@ -114,6 +114,8 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
         state_seq: 0,
         lease: 0,
         tau: vec![0.0; 3],
+        q_d: vec![0.0; 3],
+        qd_d: vec![0.0; 3],
     };
     let (mut sent, mut foreign, mut late) = (0u64, 0u64, 0u64);
     let until = Instant::now() + Duration::from_millis(500);
@@ -156,6 +158,120 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
     node.close().await.unwrap();
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_leased_command_with_a_bad_value_is_refused_and_a_position_joints_goal_kept_in_limits() {
+    let _one = ONE_BRIDGE.lock().await;
+    let robot = RobotId::new("bridge-refuse").unwrap();
+    let model = paper_arm();
+    // joint 2 on its servo's own position controller, beside two joints in torque mode
+    let table = |id: u8, mode| tellegen_servo_bridge::ServoTable {
+        joint: None,
+        mode,
+        id,
+        direction: 1.0,
+        zero_counts: tellegen_drive::JointServo::direct(id).zero_counts,
+        gear: 1.0,
+    };
+    let settings = BridgeSettings {
+        servo: Some(vec![
+            table(1, None),
+            table(2, None),
+            table(3, Some(tellegen_servo_bridge::Mode::Position)),
+        ]),
+        command_timeout_ms: 50.0,
+        brake_after_ms: 50.0,
+        ..BridgeSettings::default()
+    };
+    let (node, _, bridge, stop_tx) = bridge_of(&robot, settings, model.clone()).await;
+    let actions = node
+        .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
+        .await
+        .unwrap();
+    let states = node
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
+    let mut data = tellegen_dynamics::Data::new(&model);
+    // over 0.5 s, answering the joint states in turn: a good command (gravity compensated at
+    // the pose, joint 2 positioned at 0), then one of four others: three the bridge must refuse,
+    // one it must not (a goal beyond the limits of a joint in torque mode: there it is no goal)
+    let (mut sent, mut bad) = (0u64, 0u64);
+    let until = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < until {
+        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
+            .await
+            .expect("joint states")
+            .unwrap();
+        let g = tellegen_dynamics::gravity_torque(&model, &mut data, &s.q).unwrap();
+        let mut c = TorqueCommand {
+            header: node.header(commands.next_seq()),
+            mode: ControlMode::Hold,
+            state_seq: s.header.seq,
+            lease: lease.token().load(Ordering::Acquire),
+            tau: g.iter().copied().collect(),
+            q_d: vec![0.0; 3],
+            qd_d: vec![0.0; 3],
+        };
+        let refused = match (sent % 2, sent / 2 % 4) {
+            (0, _) => false,
+            (_, 0) => {
+                c.q_d[2] = 2.0;
+                true
+            }
+            (_, 1) => {
+                c.q_d[0] = f64::NAN;
+                true
+            }
+            (_, 2) => {
+                c.qd_d.pop();
+                true
+            }
+            _ => {
+                c.q_d[0] = 2.0;
+                false
+            }
+        };
+        commands.put(&c).await.unwrap();
+        sent += 1;
+        bad += u64::from(refused);
+    }
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    stop_tx.send(()).unwrap();
+    let stats = bridge.await.unwrap().unwrap();
+    let mut reasons = std::collections::BTreeSet::new();
+    let mut a = ActuatorState {
+        header: node.header(0),
+        safe: None,
+        estop: None,
+    };
+    while actions.try_recv_into(&mut a).is_some() {
+        reasons.extend(a.safe.clone());
+    }
+    println!("bridge: {stats}; {bad} of {sent} refusable; {reasons:?}");
+    // each refused and counted once (a subscriber's queue may drop some under load)
+    assert!(
+        stats.rejected <= bad && stats.rejected >= bad * 9 / 10,
+        "{stats}"
+    );
+    for why in [
+        "command refused: joint 2: goal position 2 outside the limits",
+        "command refused: joint 0: goal position NaN is not finite",
+        "command refused: 2 goal velocity values for 3 joints",
+    ] {
+        assert!(
+            reasons.iter().any(|r| r.starts_with(why)),
+            "`{why}` not in {reasons:?}"
+        );
+    }
+    // a refusal always says why (a valid command after it in the same cycle kept it)
+    assert!(!reasons.contains("command refused: "), "{reasons:?}");
+    drop(lease);
+    node.close().await.unwrap();
+}
+
 /// Answer every joint state with a zero torque command under `lease` for `d`.
 async fn command_for(
     node: &Node,
@@ -179,6 +295,8 @@ async fn command_for(
             state_seq: s.header.seq,
             lease: lease.token().load(Ordering::Acquire),
             tau: vec![0.0; 3],
+            q_d: s.q.clone(),
+            qd_d: vec![0.0; 3],
         };
         commands.put(&c).await.unwrap();
     }
@@ -351,6 +469,8 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
             state_seq: s.header.seq,
             lease: lease.token().load(Ordering::Acquire),
             tau,
+            q_d: s.q.clone(),
+            qd_d: vec![0.0; 3],
         };
         commands.put(&c).await.unwrap();
         match t >= 1.0 && s.q.iter().zip(lifted).all(|(q, l)| (q - l).abs() < THERE) {

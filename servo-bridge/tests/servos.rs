@@ -140,7 +140,7 @@ fn per_servo_frame_errors_and_failures_are_counted_in_the_readings() {
     let (f0, lost0) = (s.client().stats().frame_errors, s.client().stats().failures);
     let mut r = Reading::default();
     for _ in 0..500 {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
     }
     let frame: u32 = r.servos.iter().map(|x| x.frame_errors).sum();
     let failures: u32 = r.servos.iter().map(|x| x.failures).sum();
@@ -172,7 +172,7 @@ fn a_fault_set_in_the_bus_url_releases_torque_and_the_bridge_reports_it_and_goes
     let mut first_fault = None;
     let mut r = Reading::default();
     for k in 0..100 {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         if let (None, Some(f)) = (&first_fault, r.fault) {
             first_fault = Some((k, f.to_string()));
         }
@@ -273,7 +273,7 @@ fn start_up_brakes_every_servo_with_its_first_request() {
 fn a_servo_that_missed_the_torque_on_broadcast_is_turned_on_again_from_its_read_back() {
     let mut s = start(bus(SimBusConfig::default()), ServoSettings::direct(3)).unwrap();
     let mut r = Reading::default();
-    s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+    s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
     // the broadcast did not reach servo 2 (a corrupted packet): it stays braked
     s.client_mut()
         .write(
@@ -286,7 +286,7 @@ fn a_servo_that_missed_the_torque_on_broadcast_is_turned_on_again_from_its_read_
     let every = u64::from(tellegen_servo_bridge::actuators::STATUS_EVERY);
     let mut seen = Vec::new();
     for _ in 0..6 * every {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         if let Some(k) = r.condition_read {
             seen.push((r.servos[k].id, r.servos[k].torque_on));
         }
@@ -360,7 +360,7 @@ fn runaway_with_the_bridge_gone(release: bool) -> ((f64, f64), (f64, f64), u16) 
     let mut s = start(bus(SimBusConfig::default()), settings).unwrap();
     let mut r = Reading::default();
     for _ in 0..50 {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
     }
     let max = ram(&mut s, 1, &reg::MAX_POSITION);
     let max_q = tellegen_herkulex::units::rad_from_counts(max);
@@ -433,7 +433,7 @@ fn the_watchdog_relay_holds_while_the_bridge_cycles_and_drops_when_it_hangs() {
     let mut last = 0.0;
     for _ in 0..500 {
         last = s.client().port().now();
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         assert!(s.client().port().bus().powered());
         assert_eq!(r.fault, None);
     }
@@ -458,7 +458,7 @@ fn the_watchdog_relay_holds_while_the_bridge_cycles_and_drops_when_it_hangs() {
     // (factory position limits): the bridge finds that out and will not drive them
     let mut reset = None;
     for _ in 0..1000 {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         if let Some(f @ ServoFault::Reset { .. }) = r.fault {
             reset = Some(f);
             break;
@@ -469,7 +469,7 @@ fn the_watchdog_relay_holds_while_the_bridge_cycles_and_drops_when_it_hangs() {
     println!("then: {reset}");
     // held: the servos stay braked
     for _ in 0..10 {
-        s.cycle(Actuation::Torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&[0.0; 3]), 2e-3, &mut r).unwrap();
         assert_eq!(r.fault, Some(reset));
     }
     for id in 1..=3 {
@@ -493,7 +493,7 @@ fn torque_is_as_commanded_whatever_the_supply_voltage() {
         let mut r = Reading::default();
         // joint 0 at rest: 0.3 N m; the others none
         let tau = [0.3, 0.0, 0.0];
-        s.cycle(Actuation::Torque(&tau), 2e-3, &mut r).unwrap();
+        s.cycle(Actuation::torque(&tau), 2e-3, &mut r).unwrap();
         // (the S_JOG takes 1.7 ms on the wire at 115 200 baud)
         let port = s.client_mut().port_mut();
         let t = port.now() + 4e-3;
@@ -573,6 +573,48 @@ fn position_mode_writes_the_velocity_feedforward_only_when_told() {
     // written from the motor model, else the servo's own left as it was
     assert_ne!(seen[0].1, seen[0].0, "{seen:?}");
     assert_eq!(seen[1].1, seen[1].0, "{seen:?}");
+}
+
+#[test]
+fn a_joint_in_position_mode_follows_the_setpoint_on_its_own_controller_beside_torque_joints() {
+    use tellegen_servo_bridge::Mode;
+    let settings = ServoSettings {
+        modes: vec![Mode::Torque, Mode::Torque, Mode::Position],
+        ..ServoSettings::direct(3)
+    };
+    let mut s = start(bus(SimBusConfig::default()), settings).unwrap();
+    // joints 1 and 2 free of torque, joint 3 told to go to 0.3 rad at 0.5 rad/s
+    let (tau, mut q) = ([0.0; 3], [0.0f64; 3]);
+    let qd = [0.0, 0.0, 0.5];
+    let mut r = Reading::default();
+    for _ in 0..500 {
+        q[2] = (q[2] + 0.5 * 2e-3).min(0.3);
+        let qd = if q[2] < 0.3 { qd } else { [0.0; 3] };
+        let act = Actuation::Torque {
+            tau: &tau,
+            q: &q,
+            qd: &qd,
+        };
+        s.cycle(act, 2e-3, &mut r).unwrap();
+    }
+    let modes: Vec<u16> = (1..=3)
+        .map(|id| ram(&mut s, id, &reg::CURRENT_CONTROL_MODE))
+        .collect();
+    println!("after 1 s: q {:?}, control modes {modes:?}", r.q);
+    // the servos of joints 1 and 2 take PWM (continuous rotation, 1), joint 3's its goals (0)
+    assert_eq!(modes, [1, 1, 0]);
+    assert!((r.q[2] - 0.3).abs() < 0.01, "{:?}", r.q);
+    // the PWM joints, at zero torque, move only as joint 3's reaction and gravity move them
+    assert_eq!(r.fault, None);
+    // a joint in position mode needs the setpoint: torques alone are refused, not guessed
+    let e = s
+        .cycle(Actuation::torque(&tau), 2e-3, &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("servo 3: joint 2 in position mode without a setpoint"),
+        "{e}"
+    );
 }
 
 #[test]

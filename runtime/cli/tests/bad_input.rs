@@ -217,6 +217,8 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         state_seq: 0,
         lease: 0,
         tau: vec![0.0; 3],
+        q_d: vec![0.0; 3],
+        qd_d: vec![0.0; 3],
     };
     let mut wrong_version = encode(&state);
     wrong_version[0] = 0x7f;

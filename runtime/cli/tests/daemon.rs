@@ -508,6 +508,19 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
             "robot = \"a\"\n[bridge]\nbus = \"ideal\"\nmode = \"position\"\n",
             vec!["bridge.mode", "position mode needs servos"],
         ),
+        (
+            "position-joint-ideal",
+            "robot = \"a\"\n[bridge]\nbus = \"ideal\"\n[[bridge.servo]]\nid = 1\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\nmode = \"position\"\n",
+            vec!["bridge.servo", "position mode needs servos"],
+        ),
+        (
+            "torque-joint-position-set",
+            "robot = \"a\"\n[bridge]\nmode = \"position\"\n[[bridge.servo]]\nid = 1\nmode = \"torque\"\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\n",
+            vec![
+                "bridge.servo[0].mode",
+                "torque needs bridge.mode = \"torque\"",
+            ],
+        ),
     ] {
         let file = set_file(name, body);
         // the access-control file beside it that is not JSON5

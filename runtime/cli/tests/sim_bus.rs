@@ -146,6 +146,44 @@ fn the_case_study_closes_its_loop_through_the_serial_backend_at_both_baud_rates(
 }
 
 #[test]
+fn a_joint_in_position_mode_beside_joints_in_torque_mode_through_the_serial_backend() {
+    let _one = one_set();
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    // the servos mapped by the model's joint names, out of order; the wrist (a gripper's place)
+    // on its servo's own position controller, to the setpoint the torques track
+    let bridge = "rate_hz = 500
+[[bridge.servo]]
+joint = \"joint3\"
+id = 3
+mode = \"position\"
+[[bridge.servo]]
+joint = \"joint1\"
+id = 1
+[[bridge.servo]]
+joint = \"joint2\"
+id = 2";
+    let (mut sim, file) = set_on_pty_at(&tellegen, "e2e-pty-mixed", "auto", 666_666, bridge);
+    let mut up = tellegen.spawn(&["up", "--once", "--config", file.to_str().unwrap()]);
+    let (status, log) = up.finish(Duration::from_secs(60));
+    signal(sim.pid(), "-TERM");
+    let (_, sim_log) = sim.finish(Duration::from_secs(10));
+    std::fs::remove_file(&file).unwrap();
+    let (miss, end) = tellegen_e2e::gripper_miss(&log);
+    let tracking = tellegen_e2e::tracking_error(&log);
+    println!("mixed: tracking {tracking} rad; {end}; {sim_log}");
+    assert!(status.success(), "{log}");
+    assert!(
+        log.contains("in position mode on their servos' own controllers, to the setpoint the torques track: joint3"),
+        "{log}"
+    );
+    assert!(log.contains("up: servo status errors: none"), "{log}");
+    // the position joint lags as its servo's controller does (all three in position mode:
+    // 0.031 rad in-process, BENCHMARKS.md), the torque joints as computed torque does
+    assert!(tracking <= 0.04, "{tracking} rad: {log}");
+    assert!(miss < tellegen_e2e::RESOLVED_MM, "{end}: {log}");
+}
+
+#[test]
 fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
     let _one = one_set();
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));

@@ -140,6 +140,9 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
     let t0 = servos.client().port().now();
     let end = config.plan.duration + config.settle;
     let mut tau = vec![0.0; n];
+    // the setpoint the torques track: the goal of a joint in position mode
+    let start = config.plan.sample(0.0);
+    let (mut q_d, mut qd_d) = (start.q.clone(), start.qd.clone());
     let mut samples = Vec::with_capacity((end / period) as usize + 2);
     let mut max_error = 0.0f64;
     let mut last_servos = Vec::new();
@@ -156,7 +159,15 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
             .idle_until(t0 + t)
             .map_err(|e| fail(&e))?;
         servos
-            .cycle(Actuation::Torque(&tau), period, &mut reading)
+            .cycle(
+                Actuation::Torque {
+                    tau: &tau,
+                    q: &q_d,
+                    qd: &qd_d,
+                },
+                period,
+                &mut reading,
+            )
             .map_err(|e| fail(&e))?;
         if let Some(f) = &reading.fault {
             return Err(fail(f));
@@ -167,6 +178,8 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
             .command(&reading.q, &reading.qd, &sp.q, &sp.qd, &sp.qdd)
             .map_err(|e| fail(&e))?
             .to_vec();
+        q_d.clone_from(&sp.q);
+        qd_d.clone_from(&sp.qd);
         let bus = servos.client().port().bus();
         let q_true = bus.arm().q().to_vec();
         for (a, b) in sp.q.iter().zip(&q_true) {

@@ -20,8 +20,9 @@ pub use types::*;
 /// Version of the wire format. 2: `ServoStatus::temperature_raw` (was `temperature_c`, a
 /// conversion the servo's manual does not give). 3: `TorqueCommand::lease` and the lease's
 /// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot), [`RecoverRequest`] and
-/// [`RecoverReply`].
-pub const WIRE_VERSION: u16 = 4;
+/// [`RecoverReply`]. 5: `TorqueCommand::q_d` and `qd_d` (the goals of joints in position mode
+/// in a torque-mode set).
+pub const WIRE_VERSION: u16 = 5;
 
 /// Length of the fixed prefix (version + kind).
 pub const PREFIX_LEN: usize = 3;

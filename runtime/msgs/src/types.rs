@@ -79,6 +79,12 @@ pub struct TorqueCommand {
     /// without the bridge's current lease is refused.
     pub lease: u64,
     pub tau: Vec<f64>,
+    /// The setpoint the torques track, positions [rad or m] and rates [rad/s or m/s] (the held
+    /// pose and zero in [`ControlMode::Hold`]): the goal of every joint the bridge runs in
+    /// position mode (`[[bridge.servo]] mode = "position"` in a torque-mode set), whose torque
+    /// the servo's own controller then decides.
+    pub q_d: Vec<f64>,
+    pub qd_d: Vec<f64>,
 }
 
 /// A request for the lease that makes its holder the one process commanding a robot (torque

@@ -35,7 +35,7 @@ proptest! {
 
     #[test]
     fn truncation_is_an_error(tau in proptest::collection::vec(-1e3f64..1e3, 1..10), cut in 0usize..50) {
-        let m = TorqueCommand { header: Header { robot: "r".into(), source: Source::Torque, instance: 0, seq: 1, stamp_ns: 2 }, mode: ControlMode::Hold, state_seq: 0, lease: 0, tau };
+        let m = TorqueCommand { header: Header { robot: "r".into(), source: Source::Torque, instance: 0, seq: 1, stamp_ns: 2 }, mode: ControlMode::Hold, state_seq: 0, lease: 0, q_d: tau.clone(), qd_d: tau.clone(), tau };
         let b = encode(&m);
         let cut = cut.min(b.len() - 1);
         prop_assert!(decode::<TorqueCommand>(&b[..cut]).is_err());

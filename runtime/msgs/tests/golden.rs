@@ -33,7 +33,7 @@ fn joint_state_bytes() {
     };
     let bytes = encode(&m);
     // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0
-    let want = "04 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
+    let want = "05 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
                 02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00";
     assert_eq!(
         hexd(&bytes),
@@ -49,7 +49,7 @@ fn every_type_has_a_pinned_encoding() {
         (
             13,
             encode(&RecoverRequest { header: h.clone() }),
-            "04 00 0d 04 61 72 6d 31 02 02 01 87 94 eb dc 03",
+            "05 00 0d 04 61 72 6d 31 02 02 01 87 94 eb dc 03",
         ),
         (
             14,
@@ -59,7 +59,7 @@ fn every_type_has_a_pinned_encoding() {
                 refused: None,
             }),
             // report "ok" (length 2) | refused None
-            "04 00 0e 04 61 72 6d 31 02 02 01 87 94 eb dc 03 02 6f 6b 00",
+            "05 00 0e 04 61 72 6d 31 02 02 01 87 94 eb dc 03 02 6f 6b 00",
         ),
         (
             2,
@@ -73,7 +73,7 @@ fn every_type_has_a_pinned_encoding() {
                 qdd: vec![],
             }),
             // task 7 | t_ns 300 (varint ac 02) | lease 5 | q: one f64 | qd, qdd empty
-            "04 00 02 04 61 72 6d 31 02 02 01 87 94 eb dc 03 07 ac 02 05 01 00 00 00 00 00 00 f8 3f 00 00",
+            "05 00 02 04 61 72 6d 31 02 02 01 87 94 eb dc 03 07 ac 02 05 01 00 00 00 00 00 00 f8 3f 00 00",
         ),
         (
             3,
@@ -83,9 +83,13 @@ fn every_type_has_a_pinned_encoding() {
                 state_seq: 9,
                 lease: 300,
                 tau: vec![1.5],
+                q_d: vec![-1.0],
+                qd_d: vec![],
             }),
-            // mode 0 | state_seq 9 | lease 300 (varint ac 02) | one f64
-            "04 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f",
+            // mode 0 | state_seq 9 | lease 300 (varint ac 02) | tau: one f64 | q_d: one f64 |
+            // qd_d empty
+            "05 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f \
+             01 00 00 00 00 00 00 f0 bf 00",
         ),
         (
             11,
@@ -93,7 +97,7 @@ fn every_type_has_a_pinned_encoding() {
                 header: h.clone(),
                 token: 300,
             }),
-            "04 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
+            "05 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
         ),
         (
             12,
@@ -103,7 +107,7 @@ fn every_type_has_a_pinned_encoding() {
                 refused: Some("x".into()),
             }),
             // token 0 | refused: Some (1), "x"
-            "04 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
+            "05 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
         ),
         (
             9,
@@ -112,7 +116,7 @@ fn every_type_has_a_pinned_encoding() {
                 engaged: true,
                 reason: "x".into(),
             }),
-            "04 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
+            "05 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
         ),
         (
             10,
@@ -122,7 +126,7 @@ fn every_type_has_a_pinned_encoding() {
                 estop: None,
             }),
             // safe: Some (1), "x" | estop: None (0)
-            "04 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
+            "05 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
         ),
         (
             7,
@@ -131,7 +135,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 3,
                 state: TaskState::Completed,
             }),
-            "04 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
+            "05 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
         ),
         (
             6,
@@ -140,7 +144,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 4,
                 task: Task::Stop,
             }),
-            "04 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
+            "05 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
         ),
         (
             6,
@@ -153,7 +157,7 @@ fn every_type_has_a_pinned_encoding() {
                     duration_s: 2.0,
                 },
             }),
-            "04 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+            "05 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
              00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
              00 00 00 00 00 00 00 40",
         ),
@@ -170,7 +174,7 @@ fn every_type_has_a_pinned_encoding() {
                 timeouts: 0,
                 torque_on: false,
             }),
-            "04 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
+            "05 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
         ),
     ];
     for (kind, bytes, want) in cases {

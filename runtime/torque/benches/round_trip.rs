@@ -62,6 +62,8 @@ async fn answer(node: &Node) {
             state_seq: s.header.seq,
             lease: 0,
             tau,
+            q_d: s.q.clone(),
+            qd_d: vec![0.0; 3],
         };
         cmd.put(&c).await.unwrap();
         if compute {

@@ -146,6 +146,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             state_seq: 0,
             lease: 0,
             tau: vec![0.0; n],
+            q_d: vec![0.0; n],
+            qd_d: vec![0.0; n],
         },
         wrenches: JointReactions {
             header: stamp.header(0),
@@ -441,6 +443,8 @@ impl Cycle for TorqueLoop {
             "saturated at the joints' effort limits",
             "command(s)",
         );
+        self.command.q_d.copy_from_slice(q_d);
+        self.command.qd_d.copy_from_slice(qd_d);
         self.command.mode = mode;
         self.command.state_seq = s.header.seq;
         self.command.lease = lease;

@@ -82,6 +82,8 @@ async fn typed_round_trip_and_garbage_is_counted() {
         state_seq: 0,
         lease: 0,
         tau: vec![],
+        q_d: vec![],
+        qd_d: vec![],
     });
     bridge.session().put(key.as_str(), wrong).await.unwrap();
     let mut good = msg.clone();

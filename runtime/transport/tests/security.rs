@@ -53,6 +53,8 @@ fn command(node: &Node, tau: f64) -> TorqueCommand {
         state_seq: 0,
         lease: 0,
         tau: vec![tau; 3],
+        q_d: vec![0.0; 3],
+        qd_d: vec![0.0; 3],
     }
 }
 
