@@ -476,6 +476,11 @@ pub struct Servos<P: Port> {
     data: Data,
     /// Joint torques the drives apply until the next jog [N m or N] (as the motor model has it).
     applied: Vec<f64>,
+    /// Whether `applied` is known. After a jog that positions every joint it is not (the
+    /// servos' own controllers decide), and the tracker predicts no acceleration: a zero torque
+    /// would predict a gravity-loaded arm falling, and bias every reading it folds in (0.044 rad
+    /// on a joint held at rest against 0.54 N m).
+    torques_known: bool,
     /// The tracked state, for the forward dynamics.
     q: Vec<f64>,
     qd: Vec<f64>,
@@ -495,6 +500,7 @@ impl<P: Port> Servos<P> {
             data: Data::new(&model),
             model,
             applied: vec![0.0; n],
+            torques_known: true,
             q: vec![0.0; n],
             qd: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -688,6 +694,7 @@ impl<P: Port> Servos<P> {
 
     fn safe(&mut self) -> Result<()> {
         self.torque_on = false;
+        self.torques_known = true;
         let motor = self.settings.motor;
         for ((a, j), t) in self
             .applied
@@ -707,6 +714,10 @@ impl<P: Port> Servos<P> {
     /// where the forward dynamics has no finite answer there: the prediction is an aid to the
     /// tracker, and a reading it cannot use must not end the bridge.
     fn predicted_acceleration(&mut self) {
+        if !self.torques_known {
+            self.qdd.fill(0.0);
+            return;
+        }
         for ((q, qd), t) in self.q.iter_mut().zip(&mut self.qd).zip(&self.trackers) {
             (*q, *qd) = (t.q, t.qd);
         }
@@ -934,6 +945,7 @@ impl<P: Port> Servos<P> {
             self.broadcast_torque(reg::torque::ON)?;
             self.torque_on = true;
         }
+        self.torques_known = matches!(target, Target::Torque { .. });
         let mut jogs = Jogs::new();
         let mut playtime = 0;
         for (k, j) in self.settings.joints.iter().enumerate() {
@@ -954,10 +966,9 @@ impl<P: Port> Servos<P> {
                 _ => {
                     // the servo's own controller acts: its torque is not known here, beyond
                     // what the torque process expects it to take
-                    self.applied[k] = match target {
-                        Target::Torque { tau, .. } => tau[k],
-                        Target::Position { .. } => 0.0,
-                    };
+                    if let Target::Torque { tau, .. } = target {
+                        self.applied[k] = tau[k];
+                    }
                     playtime = ((dt / TICK_S).round() as u8).max(1);
                     let (Some(q), Some(qd)) = (q.get(k), qd.get(k)) else {
                         return Err(Error::Config(format!(

@@ -13,11 +13,11 @@ use std::str::FromStr;
 
 use tellegen_drive::JointServo;
 use tellegen_dynamics::Model;
-use tellegen_port::SerialPort;
-use tellegen_sim_bus::{SimBus, SimBusConfig};
+use tellegen_port::{Client, ClientConfig, Port, SerialPort};
+use tellegen_sim_bus::{Pacing, SimBus, SimBusConfig, SimPort};
 
-use crate::Result;
-use crate::actuators::IdealArm;
+use crate::actuators::{IdealArm, ServoSettings, Servos};
+use crate::{BridgeSettings, Result};
 
 /// Which bus, with its settings.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -207,6 +207,53 @@ pub fn open_bus(bus: &Bus, arm: &BusArm) -> Result<OpenBus> {
                 port.assume_adapter_latency(*latency);
             }
             OpenBus::Serial(port)
+        }
+    })
+}
+
+/// The actuators of a set, taken over: the ideal arm, or the servos on a simulated (in this
+/// process, on the wall clock) or a real bus.
+#[derive(Debug)]
+pub enum TakenOver {
+    Ideal(Box<IdealArm>),
+    Sim(Box<Servos<SimPort>>),
+    Serial(Box<Servos<SerialPort>>),
+}
+
+/// Open the bus of `settings` for `model` (a simulated arm starting at rest at `q0`) and take
+/// over its servos ([`Servos::start`]): what the bridge drives, and what `tellegen servos
+/// check-model` holds the arm with.
+pub fn take_over(settings: &BridgeSettings, model: &Model, q0: &[f64]) -> Result<TakenOver> {
+    let n = model.nv();
+    let servos = ServoSettings::new(settings, n);
+    let arm = BusArm {
+        model,
+        joints: &servos.joints,
+        q0,
+        physics_hz: settings.physics_hz,
+        brake_damping: settings.brake_damping,
+    };
+    let client = |p: &dyn Port, baud| ClientConfig::through_adapter(baud, p.adapter_latency());
+    Ok(match open_bus(&settings.bus, &arm)? {
+        OpenBus::Ideal(arm) => TakenOver::Ideal(arm),
+        OpenBus::Sim(bus) => {
+            let port = SimPort::new(*bus, Pacing::WallClock);
+            let config = client(&port, port.bus().config().baud);
+            TakenOver::Sim(Box::new(Servos::start(
+                Client::new(port, config),
+                servos,
+                model.clone(),
+            )?))
+        }
+        OpenBus::Serial(port) => {
+            // the adapter's latency is known now: the rate checked again with it
+            settings.check_rate(n, port.baud(), port.adapter_latency())?;
+            let config = client(&port, port.baud());
+            TakenOver::Serial(Box::new(Servos::start(
+                Client::new(port, config),
+                servos,
+                model.clone(),
+            )?))
         }
     })
 }

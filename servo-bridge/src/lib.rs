@@ -13,10 +13,11 @@ pub mod bringup;
 pub mod bus;
 pub mod envelope;
 pub mod firmware;
+pub mod model_check;
 mod process;
 mod settings;
 
-pub use bus::{Bus, BusArm, OpenBus, open_bus};
+pub use bus::{Bus, BusArm, OpenBus, TakenOver, open_bus, take_over};
 pub use process::{BridgeConfig, BridgeStats, run};
 pub use settings::{BridgeSettings, Mode, ServoTable, StaleHold};
 

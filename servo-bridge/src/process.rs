@@ -27,8 +27,6 @@ use tellegen_msgs::{
     ActuatorState, EStop, Heartbeat, JointState, RecoverReply, RecoverRequest, ServoStatus,
     Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_port::{Client, ClientConfig, Port};
-use tellegen_sim_bus::{Pacing, SimPort};
 use tellegen_transport::lease;
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
@@ -37,8 +35,8 @@ use tellegen_transport::{
     RunDir, Stamp, Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
-use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState, ServoSettings, Servos};
-use crate::bus::{Bus, BusArm, OpenBus, open_bus};
+use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState, ServoSettings};
+use crate::bus::{Bus, TakenOver, take_over};
 use crate::envelope::{Breach, Envelope};
 use crate::{BridgeSettings, Error, Mode, Result, StaleHold};
 
@@ -74,30 +72,10 @@ impl BridgeConfig {
 
     /// Open the bus and take over its actuators.
     fn actuators(&self) -> Result<Box<dyn Actuators>> {
-        let b = &self.settings;
-        let settings = ServoSettings::new(b, self.model.nv());
-        let arm = BusArm {
-            model: &self.model,
-            joints: &settings.joints,
-            q0: &self.q0,
-            physics_hz: b.physics_hz,
-            brake_damping: b.brake_damping,
-        };
-        let model = self.model.clone();
-        Ok(match open_bus(&b.bus, &arm)? {
-            OpenBus::Ideal(arm) => arm,
-            OpenBus::Sim(bus) => {
-                let port = SimPort::new(*bus, Pacing::WallClock);
-                let client =
-                    ClientConfig::through_adapter(port.bus().config().baud, port.adapter_latency());
-                Box::new(Servos::start(Client::new(port, client), settings, model)?)
-            }
-            OpenBus::Serial(port) => {
-                // the adapter's latency is known now: the rate checked again with it
-                b.check_rate(self.model.nv(), port.baud(), port.adapter_latency())?;
-                let client = ClientConfig::through_adapter(port.baud(), port.adapter_latency());
-                Box::new(Servos::start(Client::new(port, client), settings, model)?)
-            }
+        Ok(match take_over(&self.settings, &self.model, &self.q0)? {
+            TakenOver::Ideal(arm) => arm,
+            TakenOver::Sim(servos) => servos,
+            TakenOver::Serial(servos) => servos,
         })
     }
 }

@@ -617,6 +617,114 @@ fn a_joint_in_position_mode_follows_the_setpoint_on_its_own_controller_beside_to
     );
 }
 
+/// The paper arm on a wall (gravity along -y: the links hang along it at q1 = -pi/2), its links
+/// `heavier` times as heavy as the model says.
+fn arm_on_a_wall(heavier: f64) -> Model {
+    let mut m = paper_arm();
+    m.gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
+    for j in &mut m.joints {
+        j.body.mass *= heavier;
+    }
+    m
+}
+
+/// Servos 1..=3 started (in lockstep) on the arm on a wall hanging at rest, its links `heavier`
+/// than [`arm_on_a_wall`]`(1.0)`, which they are told it is.
+fn hanging_on_a_wall(heavier: f64) -> Servos<SimPort> {
+    let settings = ServoSettings::direct(3);
+    let arm = BusArm {
+        model: &arm_on_a_wall(heavier),
+        joints: &settings.joints,
+        q0: &[-1.55, 0.0, 0.0],
+        physics_hz: 1000.0,
+        brake_damping: 0.0,
+    };
+    let OpenBus::Sim(bus) = open_bus(&Bus::Sim(SimBusConfig::default()), &arm).unwrap() else {
+        panic!("a sim:// bus")
+    };
+    let client = Client::new(
+        SimPort::new(*bus, Pacing::Lockstep),
+        ClientConfig::default(),
+    );
+    Servos::start(client, settings, arm_on_a_wall(1.0)).unwrap()
+}
+
+/// `tellegen servos check-model` in lockstep: the servos of an arm whose links are `heavier`
+/// than the model's hold it at three poses.
+fn check_the_model_of(heavier: f64) -> tellegen_servo_bridge::model_check::ModelCheck {
+    use tellegen_servo_bridge::model_check::{CheckConfig, check_model};
+    let model = arm_on_a_wall(1.0);
+    let settings = ServoSettings::direct(3);
+    let mut s = hanging_on_a_wall(heavier);
+    let config = CheckConfig {
+        poses: vec![
+            vec![-0.8, 0.0, 0.0],
+            vec![-0.8, 0.0, 0.8],
+            vec![-1.2, 0.0, -0.6],
+        ],
+        ..CheckConfig::of(&model)
+    };
+    let wait = |s: &mut Servos<SimPort>, t: f64| {
+        Ok(s.client_mut()
+            .port_mut()
+            .idle_until(t)
+            .map_err(tellegen_port::BusError::Io)?)
+    };
+    let check = check_model(
+        &mut s,
+        &model,
+        &settings.joints,
+        &settings.motor,
+        &config,
+        wait,
+    );
+    check.unwrap()
+}
+
+#[test]
+fn the_model_check_passes_the_right_model_and_catches_links_a_quarter_heavier() {
+    let right = check_the_model_of(1.0);
+    let wrong = check_the_model_of(1.25);
+    for p in &right.poses {
+        println!("right model: {p}");
+    }
+    for p in &wrong.poses {
+        println!("links 25 % heavier: {p}");
+    }
+    assert!(right.passed());
+    assert!(!wrong.passed());
+    // the servos hold what the model says to within the controller's quantisation: one count
+    // of error is Kp / 16 = 27.5 PWM, 0.032 N m
+    for p in &right.poses {
+        for (h, g) in p.held.iter().zip(&p.model) {
+            assert!((h - g).abs() < 0.04, "{p}");
+        }
+    }
+    // the heavier arm takes a quarter more: beyond the tolerance (0.05 N m + 15 %) where the
+    // load is large, at joint 0 in the two most loaded poses
+    assert!(
+        !wrong.poses[0].pass[0] && !wrong.poses[1].pass[0],
+        "{wrong:?}"
+    );
+    // the paper's arm, its joint axes along gravity: nothing to compare, said before it moves
+    use tellegen_servo_bridge::model_check::{CheckConfig, check_model};
+    let settings = ServoSettings::direct(3);
+    let mut s = start(bus(SimBusConfig::default()), settings.clone()).unwrap();
+    let model = paper_arm();
+    let config = CheckConfig::of(&model);
+    let e = check_model(
+        &mut s,
+        &model,
+        &settings.joints,
+        &settings.motor,
+        &config,
+        |_, _| panic!("moved"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("nothing to compare"), "{e}");
+}
+
 #[test]
 fn a_scan_finds_each_servo_at_its_baud_rate_with_its_model_and_supply() {
     use tellegen_servo_bridge::bringup::{SERVO_BAUDS, scan};
@@ -650,4 +758,33 @@ fn a_scan_finds_each_servo_at_its_baud_rate_with_its_model_and_supply() {
         assert!((f.volts - 8.1).abs() < 0.1, "{f}");
         assert!(f.status.error.is_empty(), "{f}");
     }
+}
+#[test]
+fn a_gravity_loaded_joint_held_in_position_mode_is_reported_where_it_is() {
+    // the arm on a wall held by its servos' own controllers at a pose gravity loads (0.54 N m
+    // at joint 0): the bridge does not know their torques, and predicting the arm's fall as if
+    // there were none biased its tracked position by 0.044 rad
+    let mut s = hanging_on_a_wall(1.0);
+    let mut r = Reading::default();
+    let goal = [-0.8, 0.0, 0.0];
+    let mut t = s.client().port().now();
+    let mut worst = 0.0f64;
+    for k in 0..600 {
+        s.client_mut().port_mut().idle_until(t).unwrap();
+        let hold = Actuation::Position {
+            q: &goal,
+            qd: &[0.0; 3],
+        };
+        s.cycle(hold, 0.01, &mut r).unwrap();
+        t += 0.01;
+        // at rest after 2 s
+        if k >= 200 {
+            let truth = s.client().port().bus().arm().q();
+            let off = r.q.iter().zip(truth).map(|(a, b)| (a - b).abs());
+            worst = off.fold(worst, f64::max);
+        }
+    }
+    println!("held at {:?}: tracked up to {worst:.4} rad off", r.q);
+    // within the readings' quantisation (5.7 mrad a count) and the tracker's jitter
+    assert!(worst < 0.008, "{worst} rad");
 }

@@ -183,6 +183,99 @@ id = 2";
     assert!(miss < tellegen_e2e::RESOLVED_MM, "{end}: {log}");
 }
 
+/// The paper arm on a wall (gravity along -y, so that it loads the joints; the links hang at
+/// q1 = -pi/2), its masses `heavier` times the paper's, as a model file in `dir`.
+fn arm_on_a_wall(dir: &std::path::Path, heavier: f64) -> std::path::PathBuf {
+    let paper = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/paper-arm.toml"
+    ))
+    .unwrap();
+    let wall = paper.replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81, 0.0]");
+    assert_ne!(wall, paper);
+    let body: Vec<String> = wall
+        .lines()
+        .map(|l| match l.strip_prefix("mass = ") {
+            Some(m) => format!("mass = {}", m.parse::<f64>().unwrap() * heavier),
+            None => l.to_owned(),
+        })
+        .collect();
+    let file = dir.join(format!("wall-{heavier}.toml"));
+    std::fs::write(&file, body.join("\n")).unwrap();
+    file
+}
+
+#[test]
+fn servos_check_model_catches_an_arm_heavier_than_its_model_before_torque_mode() {
+    let _one = one_set();
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let dir = std::env::temp_dir().join(format!("tellegen-check-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = arm_on_a_wall(&dir, 1.0);
+    let mut said = Vec::new();
+    for heavier in [1.0, 1.25] {
+        // the servos of an arm hanging at rest, its links `heavier` than the model's
+        let arm = dir.join(format!("arm-{heavier}.toml"));
+        let body = format!(
+            "robot = \"check\"\nmodel = {:?}\n[bridge]\nq0 = [-1.55, 0.0, 0.0]\n",
+            arm_on_a_wall(&dir, heavier)
+        );
+        std::fs::write(&arm, body).unwrap();
+        let (mut sim, path) = tellegen_e2e::sim_bus_pty(
+            &tellegen,
+            &[
+                "--config",
+                arm.to_str().unwrap(),
+                "--bus",
+                "sim://?baud=666666",
+            ],
+        );
+        let set = dir.join("set.toml");
+        let body = format!(
+            "robot = \"check\"\nmodel = {model:?}\n[bridge]\nbus = \"serial://{path}?baud=666666\"\n"
+        );
+        std::fs::write(&set, body).unwrap();
+        let out = tellegen.run(&[
+            "servos",
+            "check-model",
+            "--config",
+            set.to_str().unwrap(),
+            "--pose=-0.8,0,0",
+            "--pose=-0.8,0,0.8",
+            "--speed",
+            "1",
+        ]);
+        signal(sim.pid(), "-TERM");
+        let _ = sim.finish(Duration::from_secs(10));
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        println!("links x{heavier}:\n{text}");
+        said.push((out.status.success(), text));
+    }
+    let (right, heavy) = (&said[0], &said[1]);
+    assert!(right.0, "{}", right.1);
+    assert!(
+        right
+            .1
+            .contains("the servos hold what the model says at every pose"),
+        "{}",
+        right.1
+    );
+    assert!(!right.1.contains("MISMATCH"), "{}", right.1);
+    // joint 0 takes a quarter more than the model says at both poses, and the run fails
+    assert!(!heavy.0, "{}", heavy.1);
+    assert_eq!(heavy.1.matches("MISMATCH").count(), 2, "{}", heavy.1);
+    assert!(
+        heavy.1.contains("the model disagrees with the arm"),
+        "{}",
+        heavy.1
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
     let _one = one_set();

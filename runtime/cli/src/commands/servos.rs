@@ -3,11 +3,13 @@
 
 use anyhow::{Result, bail};
 use tellegen_herkulex::registers::{self as reg, Memory, torque};
-use tellegen_port::{Client, ClientConfig, SerialPort};
+use tellegen_port::{Client, ClientConfig, Port, SerialPort};
 use tellegen_servo_bridge::Bus;
+use tellegen_servo_bridge::actuators::Servos;
 use tellegen_servo_bridge::bringup::{
     RegisterValue, SERVO_BAUDS, describe, register_map, scan, set_baud, set_id, write_checked,
 };
+use tellegen_sim_bus::SimPort;
 
 #[derive(clap::Subcommand, Debug)]
 pub enum Command {
@@ -26,6 +28,42 @@ pub enum Command {
     SetId(SetIdArgs),
     /// Set one servo to another baud rate (EEP, read back, reboot, checked at both rates).
     SetBaud(SetBaudArgs),
+    /// Before torque mode: hold the arm of a set file at a few poses on the servos' own
+    /// position controllers and compare the torque each servo takes with the model's gravity
+    /// torque there (the arm moves, slowly). Fails naming the joints and poses that disagree.
+    CheckModel(CheckModelArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CheckModelArgs {
+    /// The set file: its model, its `[bridge]` bus and `[[bridge.servo]]` mapping.
+    #[arg(long)]
+    config: std::path::PathBuf,
+    /// A pose to hold, one value per joint [rad or m] (repeat; default: the zero pose and
+    /// every joint at 30 % of its range from zero, each way).
+    #[arg(long = "pose", value_name = "Q1,Q2,...", value_parser = parse_pose)]
+    poses: Vec<Vec<f64>>,
+    /// The fastest a joint moves between poses [rad/s or m/s].
+    #[arg(long, default_value_t = 0.3)]
+    speed: f64,
+    /// A joint passes within FLOOR + SHARE x |gravity torque| [N m or N]: the motor model's
+    /// stall torque is not calibrated, and gear friction holds some of the load.
+    #[arg(long, default_value_t = 0.05)]
+    floor: f64,
+    #[arg(long, default_value_t = 0.15)]
+    share: f64,
+}
+
+fn parse_pose(s: &str) -> Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("`{x}` in `{s}`: not a finite number"))
+        })
+        .collect()
 }
 
 #[derive(clap::Args, Debug)]
@@ -187,6 +225,7 @@ pub fn run(c: Command) -> Result<()> {
             );
             Ok(())
         }
+        Command::CheckModel(a) => check_model(a),
         Command::Registers(a) => {
             let (mut c, id) = (open_one(&a.bus)?, a.id);
             let map = register_map(&mut c, id)?;
@@ -264,4 +303,82 @@ fn scan_bus(a: ScanArgs) -> Result<()> {
         bauds.len()
     );
     Ok(())
+}
+
+fn check_model(a: CheckModelArgs) -> Result<()> {
+    use tellegen_servo_bridge::model_check::CheckConfig;
+    use tellegen_servo_bridge::{TakenOver, take_over};
+    let set = tellegen_launch::SetConfig::load_or_sim(Some(&a.config))?;
+    let defaults = CheckConfig::of(&set.model);
+    let config = CheckConfig {
+        poses: match a.poses.is_empty() {
+            true => defaults.poses.clone(),
+            false => a.poses,
+        },
+        speed: a.speed,
+        floor: a.floor,
+        share: a.share,
+        ..defaults
+    };
+    if !(config.speed > 0.0 && config.floor >= 0.0 && config.share >= 0.0) {
+        bail!("--speed must be positive, --floor and --share at least 0");
+    }
+    let settings =
+        tellegen_servo_bridge::actuators::ServoSettings::new(&set.bridge, set.model.nv());
+    println!(
+        "servos check-model: {} poses in position mode, joints at most {} rad/s, from where the arm is",
+        config.poses.len(),
+        config.speed
+    );
+    let check = match take_over(&set.bridge, &set.model, &set.q0)? {
+        TakenOver::Ideal(_) => bail!("bridge.bus = ideal: check-model needs servos"),
+        TakenOver::Sim(mut s) => {
+            let wait = |s: &mut Servos<SimPort>, t| {
+                let port = s.client_mut().port_mut();
+                Ok(port.idle_until(t).map_err(tellegen_port::BusError::Io)?)
+            };
+            run_check(&mut s, &set.model, &settings, &config, wait)?
+        }
+        TakenOver::Serial(mut s) => {
+            let wait = |s: &mut Servos<SerialPort>, t: f64| {
+                let ahead = t - s.client().port().now();
+                if ahead > 0.0 {
+                    std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+                }
+                Ok(())
+            };
+            run_check(&mut s, &set.model, &settings, &config, wait)?
+        }
+    };
+    for p in &check.poses {
+        println!("{p}");
+    }
+    if !check.passed() {
+        bail!(
+            "the model disagrees with the arm (tolerance {} N m + {:.0} %): check its masses, \
+             centres of mass, joint senses and zeros before torque mode",
+            config.floor,
+            config.share * 100.0
+        );
+    }
+    println!("servos check-model: the servos hold what the model says at every pose");
+    Ok(())
+}
+
+/// [`check_model`]'s run on servos behind any port.
+fn run_check<P: Port>(
+    servos: &mut Servos<P>,
+    model: &tellegen_dynamics::Model,
+    settings: &tellegen_servo_bridge::actuators::ServoSettings,
+    config: &tellegen_servo_bridge::model_check::CheckConfig,
+    wait: impl FnMut(&mut Servos<P>, f64) -> tellegen_servo_bridge::Result<()>,
+) -> Result<tellegen_servo_bridge::model_check::ModelCheck> {
+    Ok(tellegen_servo_bridge::model_check::check_model(
+        servos,
+        model,
+        &settings.joints,
+        &settings.motor,
+        config,
+        wait,
+    )?)
 }

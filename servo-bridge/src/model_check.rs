@@ -1,0 +1,294 @@
+//! `tellegen servos check-model`: before an arm is driven in torque mode, whether its model's
+//! gravity torques are the torques its servos take to hold it. The servos' own position
+//! controllers move the arm slowly to each of a few poses and hold it there; at rest the PWM a
+//! servo applies is the duty that holds its joint against gravity (no speed, so no back-EMF:
+//! `tau = tau_stall u V / V_nominal`, [`Motor`]), which is compared with the model's `g(q)` at
+//! the measured pose. A model whose masses, centres of mass or joint senses are wrong drives the
+//! arm wrong under computed torque; here it is caught while the arm is held by its servos.
+//!
+//! The comparison is as good as the motor model: the stall torque is the commonly quoted figure,
+//! not a calibration (`tellegen_drive::motor`), and friction in the gears lets a servo hold with
+//! somewhat less or more than gravity takes. The tolerance says how much.
+
+use tellegen_drive::{JointServo, Motor};
+use tellegen_dynamics::{Data, Model, gravity_torque};
+use tellegen_herkulex::registers::{self as reg, Memory};
+use tellegen_herkulex::units::duty_from_pwm;
+use tellegen_port::Port;
+
+use crate::actuators::{Actuation, Actuators, Reading, Servos};
+use crate::{Error, Result};
+
+/// How the check moves and judges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckConfig {
+    /// The poses to hold, one value per joint each [rad or m].
+    pub poses: Vec<Vec<f64>>,
+    /// The fastest a joint is moved between poses [rad/s or m/s] (less where the model's
+    /// velocity limit is lower).
+    pub speed: f64,
+    /// How long a pose is held before the servos' PWM is read [s].
+    pub settle_s: f64,
+    /// Cycles the PWM and position are averaged over, one read of each servo per cycle.
+    pub samples: u32,
+    /// Cycle rate of the moves and holds [Hz].
+    pub rate_hz: f64,
+    /// A joint passes when its held torque is within `floor + share |g|` of the model's
+    /// gravity torque `g` [N m or N; share: 0..1].
+    pub floor: f64,
+    pub share: f64,
+}
+
+impl CheckConfig {
+    /// The default check of `model`: its zero pose (an arm with horizontal links, the most
+    /// loaded) and two poses with every joint at 30 % of its range from zero, each way.
+    pub fn of(model: &Model) -> CheckConfig {
+        // a share `f` of the range towards the upper limit (towards the lower for f < 0)
+        let at = |f: f64| -> Vec<f64> {
+            let pi = std::f64::consts::PI;
+            model
+                .joints
+                .iter()
+                .map(|j| match f >= 0.0 {
+                    true => f * j.limits.upper.min(pi),
+                    false => -f * j.limits.lower.max(-pi),
+                })
+                .collect()
+        };
+        CheckConfig {
+            poses: vec![at(0.0), at(0.3), at(-0.3)],
+            speed: 0.3,
+            settle_s: 1.0,
+            samples: 20,
+            rate_hz: 100.0,
+            floor: 0.05,
+            share: 0.15,
+        }
+    }
+}
+
+/// One pose as held.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldPose {
+    /// The pose asked for and the one measured, the mean over the samples [rad or m].
+    pub goal: Vec<f64>,
+    pub q: Vec<f64>,
+    /// Per joint: the mean PWM its servo applied [-1023..=1023], the torque that is at the
+    /// joint, and the model's gravity torque at `q` [N m or N].
+    pub pwm: Vec<f64>,
+    pub held: Vec<f64>,
+    pub model: Vec<f64>,
+    /// Per joint, whether `held` is within the tolerance of `model`.
+    pub pass: Vec<bool>,
+}
+
+impl std::fmt::Display for HeldPose {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "pose {:.3?} (measured {:.3?}):", self.goal, self.q)?;
+        for i in 0..self.q.len() {
+            write!(
+                f,
+                " joint {i} holds {:+.3} (PWM {:+.0}), the model says {:+.3}{};",
+                self.held[i],
+                self.pwm[i],
+                self.model[i],
+                if self.pass[i] { "" } else { " MISMATCH" }
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The check's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelCheck {
+    pub poses: Vec<HeldPose>,
+}
+
+impl ModelCheck {
+    /// Every joint at every pose passed.
+    pub fn passed(&self) -> bool {
+        self.poses.iter().all(|p| p.pass.iter().all(|x| *x))
+    }
+}
+
+/// Check `model` against the arm behind `servos` (started, in the safe state): from where the
+/// arm is, move to each pose of `config` and back, in position mode, holding each; `wait(servos,
+/// t)` returns at time `t` on the port's clock (sleeping on a real port, advancing a lockstep
+/// simulation). Ends in the safe state; a fault on the way ends the check with an error.
+pub fn check_model<P: Port>(
+    servos: &mut Servos<P>,
+    model: &Model,
+    joints: &[JointServo],
+    motor: &Motor,
+    config: &CheckConfig,
+    mut wait: impl FnMut(&mut Servos<P>, f64) -> Result<()>,
+) -> Result<ModelCheck> {
+    let n = model.nv();
+    if let Some(p) = config.poses.iter().find(|p| p.len() != n) {
+        return Err(Error::Config(format!(
+            "pose {p:?}: {} values for the model's {n} joints",
+            p.len()
+        )));
+    }
+    for p in &config.poses {
+        for (i, (x, j)) in p.iter().zip(&model.joints).enumerate() {
+            if !(j.limits.lower..=j.limits.upper).contains(x) {
+                return Err(Error::Config(format!(
+                    "pose {p:?}: joint {i} at {x} is outside its limits {}..={}",
+                    j.limits.lower, j.limits.upper
+                )));
+            }
+        }
+    }
+    // a model whose gravity does no work on the joints at these poses has nothing to show
+    let mut data = Data::new(model);
+    let mut loaded = 0.0f64;
+    for p in &config.poses {
+        let g = gravity_torque(model, &mut data, p)?;
+        loaded = g.iter().fold(loaded, |m, x| m.max(x.abs()));
+    }
+    if loaded <= config.floor {
+        return Err(Error::Config(format!(
+            "the model's gravity torques at these poses are at most {loaded:.3}, within the \
+             tolerance's floor {}: nothing to compare (are the joint axes along gravity?)",
+            config.floor
+        )));
+    }
+    let dt = 1.0 / config.rate_hz;
+    let mut run = Run {
+        servos,
+        reading: Reading::with_capacity(n, n),
+        t: 0.0,
+        dt,
+    };
+    run.t = run.servos.client().port().now();
+    run.step(Actuation::Safe, &mut wait)?;
+    let start = run.reading.q.clone();
+    let mut poses = Vec::with_capacity(config.poses.len());
+    let mut from = start.clone();
+    for goal in &config.poses {
+        run.travel(&from, goal, model, config, &mut wait)?;
+        let (q, pwm, volts) = run.hold(goal, joints, config, &mut wait)?;
+        let g = gravity_torque(model, &mut data, &q)?;
+        let held: Vec<f64> = (0..n)
+            .map(|i| {
+                let u = duty_from_pwm(pwm[i].round() as i16);
+                joints[i].joint_torque(motor.torque_at(u, 0.0, volts[i]))
+            })
+            .collect();
+        let pass = (0..n)
+            .map(|i| (held[i] - g[i]).abs() <= config.floor + config.share * g[i].abs())
+            .collect();
+        poses.push(HeldPose {
+            goal: goal.clone(),
+            q,
+            pwm,
+            held,
+            model: g.iter().copied().collect(),
+            pass,
+        });
+        from.clone_from(goal);
+    }
+    run.travel(&from, &start, model, config, &mut wait)?;
+    run.step(Actuation::Safe, &mut wait)?;
+    Ok(ModelCheck { poses })
+}
+
+/// The servos driven along the check, a cycle at a time.
+struct Run<'s, P: Port> {
+    servos: &'s mut Servos<P>,
+    reading: Reading,
+    /// The port-clock time of the next cycle [s].
+    t: f64,
+    dt: f64,
+}
+
+impl<P: Port> Run<'_, P> {
+    fn step(
+        &mut self,
+        actuation: Actuation,
+        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
+    ) -> Result<()> {
+        wait(self.servos, self.t)?;
+        self.servos.cycle(actuation, self.dt, &mut self.reading)?;
+        self.t += self.dt;
+        if let Some(f) = &self.reading.fault {
+            return Err(Error::Servo(format!("check-model stopped: {f}")));
+        }
+        Ok(())
+    }
+
+    /// From `a` to `b` along a smooth step (`3 s^2 - 2 s^3`, peak speed 1.5 times the mean),
+    /// no joint faster than the check's speed or its velocity limit.
+    fn travel(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        model: &Model,
+        config: &CheckConfig,
+        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
+    ) -> Result<()> {
+        let duration = a
+            .iter()
+            .zip(b)
+            .zip(&model.joints)
+            .map(|((a, b), j)| {
+                let v = j
+                    .limits
+                    .velocity
+                    .map_or(config.speed, |v| config.speed.min(v));
+                1.5 * (b - a).abs() / v
+            })
+            .fold(0.0, f64::max);
+        let steps = (duration / self.dt).ceil() as u64;
+        let (mut q, mut qd) = (a.to_vec(), vec![0.0; a.len()]);
+        for k in 1..=steps {
+            let s = k as f64 / steps as f64;
+            let (along, rate) = (s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s) / duration);
+            for i in 0..q.len() {
+                q[i] = a[i] + (b[i] - a[i]) * along;
+                qd[i] = (b[i] - a[i]) * rate;
+            }
+            self.step(Actuation::Position { q: &q, qd: &qd }, wait)?;
+        }
+        Ok(())
+    }
+
+    /// Hold `goal` for the settle time, then average each joint's position and its servo's PWM
+    /// and supply over the samples.
+    fn hold(
+        &mut self,
+        goal: &[f64],
+        joints: &[JointServo],
+        config: &CheckConfig,
+        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
+    ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        let n = goal.len();
+        let zeros = vec![0.0; n];
+        let hold = Actuation::Position {
+            q: goal,
+            qd: &zeros,
+        };
+        for _ in 0..(config.settle_s / self.dt).ceil() as u64 {
+            self.step(hold, wait)?;
+        }
+        let (mut q, mut pwm, mut volts) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for _ in 0..config.samples {
+            self.step(hold, wait)?;
+            for (i, j) in joints.iter().enumerate() {
+                let c = self.servos.client_mut();
+                let (raw, _) = c.read(j.id, Memory::Ram, &reg::PWM)?;
+                let (v, _) = c.read(j.id, Memory::Ram, &reg::VOLTAGE)?;
+                q[i] += self.reading.q[i];
+                pwm[i] += f64::from(raw as i16);
+                volts[i] += tellegen_herkulex::units::volts_from_raw(v as u8);
+            }
+        }
+        let mean = |v: &mut Vec<f64>| v.iter_mut().for_each(|x| *x /= f64::from(config.samples));
+        for v in [&mut q, &mut pwm, &mut volts] {
+            mean(v);
+        }
+        Ok((q, pwm, volts))
+    }
+}
