@@ -26,6 +26,9 @@ pub struct Found {
     pub volts: f64,
     /// Its Temperature register [raw: the manual gives no conversion].
     pub temperature_raw: u8,
+    /// Several servos answer at this id: their replies collide ([`one_servo_at`]), and what
+    /// was read of "it" is theirs together.
+    pub collided: bool,
 }
 
 impl std::fmt::Display for Found {
@@ -48,7 +51,15 @@ impl std::fmt::Display for Found {
             self.volts,
             self.temperature_raw,
             describe(self.status)
-        )
+        )?;
+        if self.collided {
+            write!(
+                f,
+                "; REPLIES COLLIDE: several servos answer at id {} (connect one at a time)",
+                self.id
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -68,6 +79,7 @@ pub fn scan<P: Port>(
             let Ok(status) = c.without_retries(|c| c.stat(id)) else {
                 continue;
             };
+            let collided = matches!(one_servo_at(&mut c, id), Err(Alone::Several { .. }));
             let mut eep = |r: &reg::Register| -> Result<u8, BusError> {
                 Ok(c.read(id, Memory::Eep, r)?.0 as u8)
             };
@@ -83,10 +95,63 @@ pub fn scan<P: Port>(
                 status,
                 volts: volts_from_raw(voltage as u8),
                 temperature_raw: temperature as u8,
+                collided,
             });
         }
     }
     Ok(found)
+}
+
+/// Position reads [`one_servo_at`] makes.
+pub const COLLISION_PROBES: u32 = 8;
+
+/// Why an id is not one servo's.
+#[derive(Debug, thiserror::Error)]
+pub enum Alone {
+    #[error(
+        "several servos answer at id {id}: {defective} of {COLLISION_PROBES} replies to a \
+         position read were garbled ({frame_errors} defects in the byte stream), as replies \
+         that collide on the wire are: connect one servo at a time"
+    )]
+    Several {
+        id: u8,
+        defective: u32,
+        frame_errors: u64,
+    },
+    #[error(transparent)]
+    Bus(#[from] BusError),
+}
+
+/// Whether `id` is one servo's. Several servos at one id (new ones all at 253) answer each
+/// request together, and on the wire their replies lie on each other: where they differ (the
+/// positions of shafts that stand apart) the bytes are garbled and fail their checksum, where
+/// they agree (a status) they pass. So Calibrated Position is read [`COLLISION_PROBES`] times,
+/// one attempt each: two or more garbled replies is several servos (a bus losing one reply in
+/// ten loses two of eight once in 30 tries); no reply at all is no servo (the bus's error).
+pub fn one_servo_at<P: Port>(c: &mut Client<P>, id: u8) -> Result<(), Alone> {
+    let before = c.stats().frame_errors;
+    let (mut defective, mut answered, mut last) = (0, 0, None);
+    for _ in 0..COLLISION_PROBES {
+        let errors = c.stats().frame_errors;
+        match c.without_retries(|c| c.read(id, Memory::Ram, &reg::CALIBRATED_POSITION)) {
+            Ok(_) => answered += 1,
+            Err(e @ BusError::NoReply { .. }) => {
+                defective += u32::from(c.stats().frame_errors > errors);
+                last = Some(e);
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let frame_errors = c.stats().frame_errors - before;
+    match (defective, answered, last) {
+        (2.., ..) => Err(Alone::Several {
+            id,
+            defective,
+            frame_errors,
+        }),
+        (0, 0, Some(e)) => Err(e.into()),
+        _ => Ok(()),
+    }
 }
 
 /// A status in words: `status error OVERLOAD, detail MOTOR_ON` (`none` for no flag).
@@ -193,6 +258,9 @@ pub fn set_id<P: Port>(c: &mut Client<P>, from: u8, to: u8) -> Result<(), BusErr
         return fail(format!("servo ids are 0..=253, not {from} -> {to}"));
     }
     c.without_retries(|c| c.stat(from))?;
+    if let Err(e) = one_servo_at(c, from) {
+        return fail(e.to_string());
+    }
     if from != to && c.without_retries(|c| c.stat(to)).is_ok() {
         return fail(format!("id {to} is taken: a servo answers at it"));
     }
@@ -217,14 +285,18 @@ pub fn set_baud<P: Port>(
     to: u32,
 ) -> Result<(), BusError> {
     let fail = |m: String| Err(BusError::Io(std::io::Error::other(m)));
-    let Some(code) = tellegen_herkulex::units::code_from_baud(to) else {
+    let code = tellegen_herkulex::units::code_from_baud(to);
+    let Some(code) = code.filter(|_| SERVO_BAUDS.contains(&to)) else {
         return fail(format!(
-            "{to} baud: no HerkuleX baud code within 3 % ({SERVO_BAUDS:?})"
+            "{to} baud: not a rate a DRS-0101 can be set to ({SERVO_BAUDS:?})"
         ));
     };
     {
         let mut c = Client::new(open(from)?, ClientConfig::at_baud(from));
         c.without_retries(|c| c.stat(id))?;
+        if let Err(e) = one_servo_at(&mut c, id) {
+            return fail(e.to_string());
+        }
         write_eep_and_reboot(&mut c, id, &reg::BAUD_RATE, u16::from(code))?;
     }
     let mut c = Client::new(open(to)?, ClientConfig::at_baud(to));

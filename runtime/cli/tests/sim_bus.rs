@@ -277,6 +277,49 @@ fn servos_check_model_catches_an_arm_heavier_than_its_model_before_torque_mode()
 }
 
 #[test]
+fn two_new_servos_at_one_id_are_found_colliding_and_neither_is_rewritten() {
+    let _one = one_set();
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    // two factory-new servos (id 253) on the bus with servo 3, their shafts apart
+    let (mut sim, path) =
+        tellegen_e2e::sim_bus_pty(&tellegen, &["--bus", "sim://?baud=115200&ids=253,253,3"]);
+    let bus = format!("serial://{path}?baud=115200");
+    let scan = || {
+        let out = tellegen.run(&["servos", "scan", "--bus", &bus, "--baud", "115200"]);
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let before = scan();
+    let set_id = tellegen.run(&["servos", "set-id", "--bus", &bus, "--id", "253", "1"]);
+    let set_baud = tellegen.run(&["servos", "set-baud", "--bus", &bus, "--id", "253", "666666"]);
+    let after = scan();
+    signal(sim.pid(), "-TERM");
+    let (_, sim_log) = sim.finish(Duration::from_secs(10));
+    println!("{before}{after}{sim_log}");
+    let lines = |s: &str| s.lines().filter(|l| l.starts_with("id ")).count();
+    assert_eq!(lines(&before), 2, "{before}");
+    assert!(
+        before.contains("id 253 at 115200 baud")
+            && before.contains("REPLIES COLLIDE: several servos answer at id 253"),
+        "{before}"
+    );
+    // servo 3, alone at its id, is not
+    let three = before
+        .lines()
+        .find(|l| l.starts_with("id   3 "))
+        .unwrap_or_default();
+    assert!(!three.is_empty() && !three.contains("COLLIDE"), "{before}");
+    for out in [&set_id, &set_baud] {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(err.contains("several servos answer at id 253"), "{err}");
+        assert!(err.contains("connect one servo at a time"), "{err}");
+    }
+    // nothing was written: both still at 253, at 115 200 baud
+    assert_eq!(before, after);
+    assert!(sim_log.contains("ids [253, 253, 3]"), "{sim_log}");
+}
+
+#[test]
 fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
     let _one = one_set();
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));

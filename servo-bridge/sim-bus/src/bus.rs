@@ -55,8 +55,10 @@ pub struct SimBusConfig {
     pub motor: Motor,
     /// Faults that appear on their own: `(servo id, fault, bus time [s])`.
     pub faults: Vec<(u8, Fault, f64)>,
-    /// The servo ids on the bus, if named (`ids=`): they must be the joints' servos, in joint
-    /// order. Without it the bus holds the servos the joints are mapped to.
+    /// The ids the servos answer at, in joint order, if named (`ids=`); without it, the ids the
+    /// joints are mapped to. A bus being brought up differs: new servos answer at 253, and
+    /// several at one id answer one request together, their replies colliding on the wire. The
+    /// bridge drives only a bus whose ids are its mapping ([`SimBusConfig::check_ids`]).
     pub ids: Option<Vec<u8>>,
     /// The servos' supply through a watchdog relay (`watchdog=dtr@10`): held by a retriggerable
     /// monostable on the adapter's modem line, it drops when the line has not changed for the
@@ -245,6 +247,10 @@ pub struct SimBusStats {
     pub corrupted: u64,
     /// ACKs dropped.
     pub dropped: u64,
+    /// Requests that several servos answered at once (at one id): their ACKs went out on top
+    /// of each other, each bit low where either servo's was (the UART line's idle level is
+    /// high).
+    pub collisions: u64,
     /// Defects the servos' decoder reported (garbage, size, checksum, command, data).
     pub frame_errors: u64,
 }
@@ -345,6 +351,8 @@ pub struct SimBus {
     epoch_unix_ns: Option<u64>,
     /// The ACK being sent (reused: handling a request does not allocate).
     ack: Vec<u8>,
+    /// Another servo's ACK to the same request, laid on `ack`.
+    other_ack: Vec<u8>,
     /// The watchdog relay's input: the modem line's level and when it last changed; whether the
     /// relay holds the servos' supply.
     line_level: bool,
@@ -370,8 +378,17 @@ impl SimBus {
         config: SimBusConfig,
     ) -> Result<SimBus> {
         config.check()?;
-        let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
-        config.check_ids(&mapped)?;
+        let ids: Vec<u8> = match &config.ids {
+            Some(ids) => ids.clone(),
+            None => joints.iter().map(|j| j.id).collect(),
+        };
+        if ids.len() != joints.len() {
+            return Err(Error::Config(format!(
+                "ids: {} servos named for {} joints",
+                ids.len(),
+                joints.len()
+            )));
+        }
         if joints.len() != model.nv() {
             return Err(Error::Config(format!(
                 "{} servos for a model of {} joints",
@@ -379,25 +396,13 @@ impl SimBus {
                 model.nv()
             )));
         }
-        for (i, j) in joints.iter().enumerate() {
-            if j.id > MAX_ID {
-                return Err(Error::Config(format!(
-                    "joint {i}: servo id {} is not 0..=253",
-                    j.id
-                )));
-            }
-            if joints[..i].iter().any(|k| k.id == j.id) {
-                return Err(Error::Config(format!(
-                    "joint {i}: servo id {} used twice",
-                    j.id
-                )));
-            }
+        // (two servos at one id is a bus as it can be wired: their replies collide)
+        if let Some((i, id)) = ids.iter().enumerate().find(|(_, id)| **id > MAX_ID) {
+            return Err(Error::Config(format!(
+                "joint {i}: servo id {id} is not 0..=253"
+            )));
         }
-        if let Some((id, fault, _)) = config
-            .faults
-            .iter()
-            .find(|(id, ..)| !joints.iter().any(|j| j.id == *id))
-        {
+        if let Some((id, fault, _)) = config.faults.iter().find(|(id, ..)| !ids.contains(id)) {
             return Err(Error::Config(format!(
                 "fault {fault:?} for servo {id}, which is not on the bus"
             )));
@@ -406,9 +411,10 @@ impl SimBus {
         let servos = joints
             .iter()
             .zip(q0)
-            .map(|(j, q)| {
+            .zip(&ids)
+            .map(|((j, q), id)| {
                 let theta = j.servo_angle(*q);
-                let mut s = SimServo::new(j.id, theta).with_baud(config.baud, theta);
+                let mut s = SimServo::new(*id, theta).with_baud(config.baud, theta);
                 s.set_supply(config.supply_v);
                 s
             })
@@ -437,6 +443,7 @@ impl SimBus {
             releases: VecDeque::with_capacity(RELEASES_KEPT),
             epoch_unix_ns: None,
             ack: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
+            other_ack: Vec::with_capacity(tellegen_herkulex::packet::MAX_PACKET),
             // opening a serial port raises its modem lines: the relay starts triggered
             line_level: true,
             line_changed: 0.0,
@@ -802,6 +809,7 @@ impl SimBus {
 
     fn dispatch(&mut self, t: f64, pid: u8, request: &Request) {
         let jog = matches!(request, Request::IJog(_) | Request::SJog { .. });
+        let mut answers = 0;
         for k in 0..self.servos.len() {
             let servo = &mut self.servos[k];
             if !(jog || pid == BROADCAST || pid == servo.id()) {
@@ -821,31 +829,61 @@ impl SimBus {
                 continue;
             }
             // a servo reads at most its 74-byte RAM, so every ACK fits a packet
-            self.ack.clear();
-            if let Err(e) = ack.to_packet().and_then(|p| p.encode(&mut self.ack)) {
+            let into = match answers {
+                0 => &mut self.ack,
+                _ => &mut self.other_ack,
+            };
+            into.clear();
+            if let Err(e) = ack.to_packet().and_then(|p| p.encode(into)) {
                 tracing::error!(id = ack.id, "simulated servo cannot encode its ACK: {e}");
                 continue;
             }
             self.stats.acks += 1;
-            let bt = self.byte_time();
-            let mut ta =
-                (t + self.config.reply_delay + self.config.extra_latency).max(self.servo_tx_free);
-            for i in 0..self.ack.len() {
-                ta += bt;
-                let b = self.garble(self.ack[i]);
-                match &mut self.ftdi {
-                    None => self.to_host.push_back((ta, b)),
-                    Some(ftdi) => {
-                        let (at, with) = ftdi.receive(ta);
-                        let n = self.to_host.len();
-                        for queued in self.to_host.range_mut(n.saturating_sub(with)..) {
-                            queued.0 = at;
-                        }
-                        self.to_host.push_back((at, b));
+            if pid == BROADCAST {
+                // (a broadcast STAT: each servo answers once the line is free, as modelled)
+                self.send_ack(t);
+                continue;
+            }
+            if answers > 0 {
+                // servos at one id answer together: on the line a bit is low where either
+                // drives it low
+                for (i, b) in self.other_ack.iter().enumerate() {
+                    match self.ack.get_mut(i) {
+                        Some(a) => *a &= b,
+                        None => self.ack.push(*b),
                     }
                 }
             }
-            self.servo_tx_free = ta;
+            answers += 1;
         }
+        if answers > 1 {
+            self.stats.collisions += 1;
+        }
+        if answers > 0 && pid != BROADCAST {
+            self.send_ack(t);
+        }
+    }
+
+    /// Put the ACK in `ack` on the wire to the host, the request having ended at `t`.
+    fn send_ack(&mut self, t: f64) {
+        let bt = self.byte_time();
+        let mut ta =
+            (t + self.config.reply_delay + self.config.extra_latency).max(self.servo_tx_free);
+        for i in 0..self.ack.len() {
+            ta += bt;
+            let b = self.garble(self.ack[i]);
+            match &mut self.ftdi {
+                None => self.to_host.push_back((ta, b)),
+                Some(ftdi) => {
+                    let (at, with) = ftdi.receive(ta);
+                    let n = self.to_host.len();
+                    for queued in self.to_host.range_mut(n.saturating_sub(with)..) {
+                        queued.0 = at;
+                    }
+                    self.to_host.push_back((at, b));
+                }
+            }
+        }
+        self.servo_tx_free = ta;
     }
 }

@@ -91,14 +91,15 @@ impl Drop for PtyBus {
 /// Counters of a pty server, for `tellegen sim-bus` to print.
 pub fn describe(stats: &SimBusStats) -> String {
     format!(
-        "{} requests, {} ACKs, {} bytes in, {} bytes out, {} frame errors, {} corrupted bytes, {} dropped ACKs",
+        "{} requests, {} ACKs, {} bytes in, {} bytes out, {} frame errors, {} corrupted bytes, {} dropped ACKs, {} collided replies",
         stats.requests,
         stats.acks,
         stats.bytes_from_host,
         stats.bytes_to_host,
         stats.frame_errors,
         stats.corrupted,
-        stats.dropped
+        stats.dropped,
+        stats.collisions
     )
 }
 

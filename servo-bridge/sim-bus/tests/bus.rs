@@ -449,13 +449,20 @@ fn bad_bus_settings_are_refused_by_name() {
         let e = SimBus::new(paper_arm(), joints.clone(), &[0.0; 3], config).unwrap_err();
         assert!(e.to_string().contains(needle), "{e}");
     }
-    let twice = vec![
-        JointServo::direct(1),
-        JointServo::direct(1),
-        JointServo::direct(2),
-    ];
-    let e = SimBus::new(paper_arm(), twice, &[0.0; 3], SimBusConfig::default()).unwrap_err();
-    assert!(e.to_string().contains("used twice"), "{e}");
+    let e = SimBus::new(
+        paper_arm(),
+        joints.clone(),
+        &[0.0; 3],
+        SimBusConfig {
+            ids: Some(vec![1, 2]),
+            ..SimBusConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("ids: 2 servos named for 3 joints"),
+        "{e}"
+    );
     let e = SimBus::new(
         paper_arm(),
         joints[..2].to_vec(),
@@ -665,4 +672,24 @@ fn a_baud_rate_written_to_eep_takes_effect_at_reboot_and_the_old_rate_goes_unans
             .collect::<Vec<_>>(),
         [666_666, 117_647, 117_647]
     );
+}
+
+#[test]
+fn servos_at_one_id_answer_together_and_their_replies_collide() {
+    // two new servos at the factory id, their shafts at different angles, beside servo 3
+    let config = SimBusConfig {
+        ids: Some(vec![253, 253, 3]),
+        ..SimBusConfig::default()
+    };
+    let joints = (1..=3).map(JointServo::direct).collect();
+    let bus = SimBus::new(paper_arm(), joints, &[0.3, -0.4, 0.0], config).unwrap();
+    let mut c = Client::new(SimPort::new(bus, Pacing::Lockstep), ClientConfig::default());
+    // identical replies (a STAT of two servos in the same state) lie on each other unchanged
+    assert!(c.stat(253).is_ok());
+    // their positions differ: the bits of both, ANDed, fail the checksum
+    let read = c.without_retries(|c| c.read(253, Memory::Ram, &reg::CALIBRATED_POSITION));
+    assert!(read.is_err(), "{read:?}");
+    assert!(c.stats().frame_errors > 0, "{:?}", c.stats());
+    assert!(c.read(3, Memory::Ram, &reg::CALIBRATED_POSITION).is_ok());
+    assert_eq!(c.port().bus().stats().collisions, 2);
 }

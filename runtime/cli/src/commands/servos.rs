@@ -212,12 +212,6 @@ pub fn run(c: Command) -> Result<()> {
                     a.bus
                 );
             };
-            if !SERVO_BAUDS.contains(&a.new_baud) {
-                bail!(
-                    "{} baud: not a rate a DRS-0101 can be set to ({SERVO_BAUDS:?})",
-                    a.new_baud
-                );
-            }
             set_baud(|b| SerialPort::open(&path, b), a.id, baud, a.new_baud)?;
             println!(
                 "servo {} runs at {} baud now (was {baud})",

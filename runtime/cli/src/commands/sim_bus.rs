@@ -55,15 +55,19 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     let OpenBus::Sim(sim) = open_bus(&bus, &arm)? else {
         unreachable!("a sim:// bus opens as the simulated bus")
     };
-    let mapped: Vec<u8> = joints.iter().map(|j| j.id).collect();
+    // the ids the servos answer at: the set's mapping, or the bus URL's (`ids=`)
+    let ids = config
+        .ids
+        .clone()
+        .unwrap_or_else(|| joints.iter().map(|j| j.id).collect());
     // the servos' firmware: above the bridge's loop, which it must never wait behind
     let pty = PtyBus::serve(*sim, || {
         promote_or_warn(Some(SERVO_FIRMWARE_PRIORITY), "sim-bus servos")
     })
     .context("opening a pseudo-terminal")?;
     println!(
-        "sim-bus: {} servos (ids {mapped:?}) at {baud} baud on {}",
-        mapped.len(),
+        "sim-bus: {} servos (ids {ids:?}) at {baud} baud on {}",
+        ids.len(),
         pty.path().display()
     );
     std::io::stdout().flush()?;
