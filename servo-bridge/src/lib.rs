@@ -11,9 +11,11 @@
 pub mod actuators;
 pub mod bringup;
 pub mod bus;
+pub mod calibrate;
 pub mod envelope;
 pub mod firmware;
 pub mod model_check;
+pub mod moves;
 mod process;
 mod settings;
 

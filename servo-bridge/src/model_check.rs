@@ -16,7 +16,8 @@ use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::duty_from_pwm;
 use tellegen_port::Port;
 
-use crate::actuators::{Actuation, Actuators, Reading, Servos};
+use crate::actuators::{Actuation, Servos};
+use crate::moves::{Mover, Wait};
 use crate::{Error, Result};
 
 /// How the check moves and judges.
@@ -122,7 +123,7 @@ pub fn check_model<P: Port>(
     joints: &[JointServo],
     motor: &Motor,
     config: &CheckConfig,
-    mut wait: impl FnMut(&mut Servos<P>, f64) -> Result<()>,
+    wait: impl Wait<P>,
 ) -> Result<ModelCheck> {
     let n = model.nv();
     if let Some(p) = config.poses.iter().find(|p| p.len() != n) {
@@ -155,21 +156,14 @@ pub fn check_model<P: Port>(
             config.floor
         )));
     }
-    let dt = 1.0 / config.rate_hz;
-    let mut run = Run {
-        servos,
-        reading: Reading::with_capacity(n, n),
-        t: 0.0,
-        dt,
-    };
-    run.t = run.servos.client().port().now();
-    run.step(Actuation::Safe, &mut wait)?;
-    let start = run.reading.q.clone();
+    let mut m = Mover::new(servos, config.rate_hz, wait, "check-model")?;
+    let start = m.reading().q.clone();
     let mut poses = Vec::with_capacity(config.poses.len());
     let mut from = start.clone();
     for goal in &config.poses {
-        run.travel(&from, goal, model, config, &mut wait)?;
-        let (q, pwm, volts) = run.hold(goal, joints, config, &mut wait)?;
+        m.travel(&from, goal, model, config.speed)?;
+        m.hold(goal, config.settle_s)?;
+        let (q, pwm, volts) = sample(&mut m, goal, joints, config.samples)?;
         let g = gravity_torque(model, &mut data, &q)?;
         let held: Vec<f64> = (0..n)
             .map(|i| {
@@ -190,105 +184,38 @@ pub fn check_model<P: Port>(
         });
         from.clone_from(goal);
     }
-    run.travel(&from, &start, model, config, &mut wait)?;
-    run.step(Actuation::Safe, &mut wait)?;
+    m.travel(&from, &start, model, config.speed)?;
+    m.step(Actuation::Safe)?;
     Ok(ModelCheck { poses })
 }
 
-/// The servos driven along the check, a cycle at a time.
-struct Run<'s, P: Port> {
-    servos: &'s mut Servos<P>,
-    reading: Reading,
-    /// The port-clock time of the next cycle [s].
-    t: f64,
-    dt: f64,
-}
-
-impl<P: Port> Run<'_, P> {
-    fn step(
-        &mut self,
-        actuation: Actuation,
-        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
-    ) -> Result<()> {
-        wait(self.servos, self.t)?;
-        self.servos.cycle(actuation, self.dt, &mut self.reading)?;
-        self.t += self.dt;
-        if let Some(f) = &self.reading.fault {
-            return Err(Error::Servo(format!("check-model stopped: {f}")));
-        }
-        Ok(())
-    }
-
-    /// From `a` to `b` along a smooth step (`3 s^2 - 2 s^3`, peak speed 1.5 times the mean),
-    /// no joint faster than the check's speed or its velocity limit.
-    fn travel(
-        &mut self,
-        a: &[f64],
-        b: &[f64],
-        model: &Model,
-        config: &CheckConfig,
-        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
-    ) -> Result<()> {
-        let duration = a
-            .iter()
-            .zip(b)
-            .zip(&model.joints)
-            .map(|((a, b), j)| {
-                let v = j
-                    .limits
-                    .velocity
-                    .map_or(config.speed, |v| config.speed.min(v));
-                1.5 * (b - a).abs() / v
-            })
-            .fold(0.0, f64::max);
-        let steps = (duration / self.dt).ceil() as u64;
-        let (mut q, mut qd) = (a.to_vec(), vec![0.0; a.len()]);
-        for k in 1..=steps {
-            let s = k as f64 / steps as f64;
-            let (along, rate) = (s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s) / duration);
-            for i in 0..q.len() {
-                q[i] = a[i] + (b[i] - a[i]) * along;
-                qd[i] = (b[i] - a[i]) * rate;
-            }
-            self.step(Actuation::Position { q: &q, qd: &qd }, wait)?;
-        }
-        Ok(())
-    }
-
-    /// Hold `goal` for the settle time, then average each joint's position and its servo's PWM
-    /// and supply over the samples.
-    fn hold(
-        &mut self,
-        goal: &[f64],
-        joints: &[JointServo],
-        config: &CheckConfig,
-        wait: &mut impl FnMut(&mut Servos<P>, f64) -> Result<()>,
-    ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-        let n = goal.len();
-        let zeros = vec![0.0; n];
-        let hold = Actuation::Position {
+/// Hold `goal` for `samples` more cycles, averaging each joint's position and its servo's PWM
+/// and supply (one read of each per servo and cycle).
+fn sample<P: Port, W: Wait<P>>(
+    m: &mut Mover<P, W>,
+    goal: &[f64],
+    joints: &[JointServo],
+    samples: u32,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let n = goal.len();
+    let (mut q, mut pwm, mut volts) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let zeros = vec![0.0; n];
+    for _ in 0..samples {
+        m.step(Actuation::Position {
             q: goal,
             qd: &zeros,
-        };
-        for _ in 0..(config.settle_s / self.dt).ceil() as u64 {
-            self.step(hold, wait)?;
+        })?;
+        for (i, j) in joints.iter().enumerate() {
+            q[i] += m.reading().q[i];
+            let c = m.servos().client_mut();
+            let (raw, _) = c.read(j.id, Memory::Ram, &reg::PWM)?;
+            let (v, _) = c.read(j.id, Memory::Ram, &reg::VOLTAGE)?;
+            pwm[i] += f64::from(raw as i16);
+            volts[i] += tellegen_herkulex::units::volts_from_raw(v as u8);
         }
-        let (mut q, mut pwm, mut volts) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        for _ in 0..config.samples {
-            self.step(hold, wait)?;
-            for (i, j) in joints.iter().enumerate() {
-                let c = self.servos.client_mut();
-                let (raw, _) = c.read(j.id, Memory::Ram, &reg::PWM)?;
-                let (v, _) = c.read(j.id, Memory::Ram, &reg::VOLTAGE)?;
-                q[i] += self.reading.q[i];
-                pwm[i] += f64::from(raw as i16);
-                volts[i] += tellegen_herkulex::units::volts_from_raw(v as u8);
-            }
-        }
-        let mean = |v: &mut Vec<f64>| v.iter_mut().for_each(|x| *x /= f64::from(config.samples));
-        for v in [&mut q, &mut pwm, &mut volts] {
-            mean(v);
-        }
-        Ok((q, pwm, volts))
     }
+    for v in [&mut q, &mut pwm, &mut volts] {
+        v.iter_mut().for_each(|x| *x /= f64::from(samples));
+    }
+    Ok((q, pwm, volts))
 }

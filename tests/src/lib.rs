@@ -68,6 +68,8 @@ pub fn describe(args: &[&str], out: &Output) -> String {
 pub struct Running {
     what: String,
     child: std::process::Child,
+    /// Its stdin, when started to be talked to ([`Binary::spawn_talking`]).
+    stdin: Option<std::process::ChildStdin>,
     lines: std::sync::mpsc::Receiver<String>,
     log: Vec<String>,
 }
@@ -79,15 +81,27 @@ impl Binary {
         c.args(args);
         Running::start(c, &args.join(" "))
     }
+
+    /// [`Binary::spawn`] with its stdin to write to ([`Running::say`]).
+    pub fn spawn_talking(&self, args: &[&str]) -> Running {
+        let mut c = Command::new(&self.path);
+        c.args(args).stdin(std::process::Stdio::piped());
+        Running::started(c, &args.join(" "))
+    }
 }
 
 impl Running {
     /// Start `cmd` from the repository root, collecting its lines; `what` names it in failures.
     pub fn start(mut cmd: Command, what: &str) -> Running {
+        cmd.stdin(std::process::Stdio::null());
+        Running::started(cmd, what)
+    }
+
+    /// [`Running::start`] with `cmd`'s stdin as set.
+    fn started(mut cmd: Command, what: &str) -> Running {
         use std::io::BufRead;
         let mut child = cmd
             .current_dir(root())
-            .stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -112,6 +126,7 @@ impl Running {
         }
         Running {
             what: what.to_owned(),
+            stdin: child.stdin.take(),
             child,
             lines,
             log: Vec::new(),
@@ -163,6 +178,17 @@ impl Running {
     /// The process id (to signal it).
     pub fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    /// Write `line` and a newline to its stdin (started with [`Binary::spawn_talking`]).
+    pub fn say(&mut self, line: &str) {
+        use std::io::Write;
+        let Some(stdin) = self.stdin.as_mut() else {
+            self.fail("said something to a process started without a stdin to write to")
+        };
+        if let Err(e) = writeln!(stdin, "{line}").and_then(|_| stdin.flush()) {
+            self.fail(&format!("writing `{line}` to its stdin: {e}"));
+        }
     }
 
     /// Wait up to `timeout` for a line satisfying `pred`; returns it.
@@ -364,9 +390,10 @@ pub fn tracking_error(log: &str) -> f64 {
 pub const RESOLVED_MM: f64 = 3.5;
 
 /// `tellegen sim-bus --pty` with `args` (`--bus URL`, `--config SET`) as its own process, once it
-/// serves: the process, and the pty's path (`/dev/pts/N`) for a serial client to open.
+/// serves: the process, and the pty's path (`/dev/pts/N`) for a serial client to open. Its stdin is
+/// a hand on the arm: [`Running::say`] `place Q1,Q2,...`.
 pub fn sim_bus_pty(tellegen: &Binary, args: &[&str]) -> (Running, String) {
-    let mut sim = tellegen.spawn(&[&["sim-bus", "--pty"], args].concat());
+    let mut sim = tellegen.spawn_talking(&[&["sim-bus", "--pty"], args].concat());
     let line = sim.wait_for(std::time::Duration::from_secs(20), |l| {
         l.starts_with("sim-bus:") && l.contains(" on /dev/")
     });

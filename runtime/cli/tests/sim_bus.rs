@@ -320,6 +320,97 @@ fn two_new_servos_at_one_id_are_found_colliding_and_neither_is_rewritten() {
 }
 
 #[test]
+fn servos_calibrate_finds_each_joints_zero_and_direction_from_where_a_hand_puts_the_arm() {
+    let _one = one_set();
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let dir = std::env::temp_dir().join(format!("tellegen-calibrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // the arm as built: servos 1 and 3 mounted the other way round, none at its centre
+    let truth = [(1, -1.0, 400.0), (2, 1.0, 600.0), (3, -1.0, 530.0)];
+    let mut built = "robot = \"calibrate\"\n[bridge]\nq0 = [0.4, -0.3, 0.5]\n".to_owned();
+    for (id, direction, zero) in truth {
+        built += &format!(
+            "[[bridge.servo]]\nid = {id}\ndirection = {direction}\nzero_counts = {zero}\n"
+        );
+    }
+    let built_file = dir.join("built.toml");
+    std::fs::write(&built_file, built).unwrap();
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(
+        &tellegen,
+        &[
+            "--config",
+            built_file.to_str().unwrap(),
+            "--bus",
+            "sim://?baud=666666",
+        ],
+    );
+    // the user's set: the servos' ids, nothing calibrated yet
+    let set = dir.join("set.toml");
+    let mut mine = format!(
+        "# my arm\nrobot = \"calibrate\"\n[bridge]\nbus = \"serial://{path}?baud=666666\"\n"
+    );
+    for id in 1..=3 {
+        mine += &format!("[[bridge.servo]]\njoint = \"joint{id}\"\nid = {id}\n");
+    }
+    std::fs::write(&set, &mine).unwrap();
+    let wait = Duration::from_secs(30);
+    let place = |sim: &mut tellegen_e2e::Running, q: &str| {
+        sim.say(&format!("place {q}"));
+        sim.wait_for(wait, |l| l.starts_with("sim-bus: the arm placed at"));
+    };
+    // first the person watching says joint 0 went the wrong way: nothing is written
+    for answer in ["n", "y"] {
+        let mut cal = tellegen.spawn_talking(&[
+            "servos",
+            "calibrate",
+            "--config",
+            set.to_str().unwrap(),
+            "--write",
+            "--angle",
+            "0.1",
+        ]);
+        cal.wait_for(wait, |l| {
+            l.contains("reference pose") && l.ends_with("press Enter")
+        });
+        place(&mut sim, "0,0,0");
+        cal.say("");
+        cal.wait_for(wait, |l| l.contains("in its positive sense (the model's)"));
+        place(&mut sim, "0.4,0.2,0.4");
+        cal.say("");
+        let asked = if answer == "y" { 3 } else { 1 };
+        for _ in 0..asked {
+            cal.wait_for(wait, |l| l.ends_with("in its positive sense? [y/n]"));
+            cal.say(answer);
+        }
+        let (status, log) = cal.finish(Duration::from_secs(60));
+        println!("answering {answer}:\n{log}");
+        assert_eq!(status.success(), answer == "y", "{log}");
+        if answer == "n" {
+            assert!(
+                log.contains("joint 0 did not move in its positive sense"),
+                "{log}"
+            );
+            assert_eq!(std::fs::read_to_string(&set).unwrap(), mine);
+        }
+    }
+    signal(sim.pid(), "-TERM");
+    let _ = sim.finish(Duration::from_secs(10));
+    // the tables as built, the rest of the file as it was
+    let written = std::fs::read_to_string(&set).unwrap();
+    println!("{written}");
+    assert!(written.starts_with("# my arm\n"), "{written}");
+    let doc: toml::Table = written.parse().unwrap();
+    let tables = doc["bridge"]["servo"].as_array().unwrap();
+    for (t, (id, direction, zero)) in tables.iter().zip(truth) {
+        assert_eq!(t["id"].as_integer(), Some(id), "{written}");
+        assert_eq!(t["direction"].as_float(), Some(direction), "{written}");
+        let z = t["zero_counts"].as_float().unwrap();
+        assert!((z - zero).abs() <= 0.5, "{z} for {zero}: {written}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_run_whose_bus_vanished_mid_task_exits_non_zero_and_says_why() {
     let _one = one_set();
     let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));

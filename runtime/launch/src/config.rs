@@ -273,6 +273,17 @@ impl SetConfig {
         self.bridge.joints(self.model.nv())
     }
 
+    /// The arm its bus drives, by the servos `joints` ([`SetConfig::joints`]).
+    pub fn bus_arm<'a>(&'a self, joints: &'a [JointServo]) -> tellegen_servo_bridge::BusArm<'a> {
+        tellegen_servo_bridge::BusArm {
+            model: &self.model,
+            joints,
+            q0: &self.q0,
+            physics_hz: self.bridge.physics_hz,
+            brake_damping: self.bridge.brake_damping,
+        }
+    }
+
     /// The ids of the bridge's servos (none on the ideal bus).
     pub fn servo_ids(&self) -> Vec<u8> {
         match self.bridge.bus {

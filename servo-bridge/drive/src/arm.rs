@@ -4,6 +4,20 @@ use tellegen_dynamics::{Data, Model, forward_dynamics};
 
 use crate::{Error, Result};
 
+/// `q` is a pose of an arm of `n` joints: as many values, each finite.
+fn check_pose(q: &[f64], n: usize) -> Result<()> {
+    if q.len() != n {
+        return Err(Error::Pose(format!(
+            "{} joint values, the model has {n} joints",
+            q.len()
+        )));
+    }
+    if let Some(x) = q.iter().find(|x| !x.is_finite()) {
+        return Err(Error::Pose(format!("{x} is not finite")));
+    }
+    Ok(())
+}
+
 /// The arm's state `(q, q')` at simulated time `t`, advanced under drive torques held constant over
 /// each step (zero-order hold, as a servo applies its last command).
 #[derive(Debug, Clone)]
@@ -26,15 +40,7 @@ impl ArmSim {
     /// At rest at `q0`.
     pub fn new(model: Model, q0: &[f64]) -> Result<Self> {
         let n = model.nv();
-        if q0.len() != n {
-            return Err(Error::Pose(format!(
-                "{} joint values, the model has {n} joints",
-                q0.len()
-            )));
-        }
-        if let Some(x) = q0.iter().find(|x| !x.is_finite()) {
-            return Err(Error::Pose(format!("{x} is not finite")));
-        }
+        check_pose(q0, n)?;
         let data = Data::new(&model);
         Ok(ArmSim {
             model,
@@ -49,6 +55,14 @@ impl ArmSim {
 
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// Put the arm at rest at `q`, as a hand placing its joints does (time goes on).
+    pub fn place(&mut self, q: &[f64]) -> Result<()> {
+        check_pose(q, self.q.len())?;
+        self.q.copy_from_slice(q);
+        self.qd.fill(0.0);
+        Ok(())
     }
 
     pub fn q(&self) -> &[f64] {

@@ -573,6 +573,11 @@ impl SimBus {
         &self.arm
     }
 
+    /// A hand places the arm's joints at `q`, at rest (servos with torque on pull them back).
+    pub fn place(&mut self, q: &[f64]) -> Result<()> {
+        Ok(self.arm.place(q)?)
+    }
+
     pub fn joints(&self) -> &[JointServo] {
         &self.joints
     }

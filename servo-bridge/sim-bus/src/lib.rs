@@ -15,7 +15,7 @@ mod servo;
 
 pub use bus::{FTDI_PACKET_DATA, Ftdi, RELEASES_KEPT, Release, SimBus, SimBusConfig, SimBusStats};
 pub use port::{Pacing, SimPort};
-pub use pty::{PtyBus, describe};
+pub use pty::{Hand, PtyBus, describe};
 pub use servo::{AMBIENT_TEMPERATURE_RAW, Drive, Fault, GAIN_SCALE, SUPPLY_RAW, SimServo};
 
 /// Errors of the simulated bus.

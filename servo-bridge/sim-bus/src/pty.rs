@@ -31,6 +31,8 @@ const POLL_S: f64 = 0.5e-3;
 pub struct PtyBus {
     path: PathBuf,
     stop: Arc<AtomicBool>,
+    /// Poses a hand places the arm at ([`PtyBus::place`]).
+    hand: std::sync::mpsc::Sender<Placing>,
     thread: Option<JoinHandle<io::Result<SimBus>>>,
 }
 
@@ -46,15 +48,17 @@ impl PtyBus {
         );
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
+        let (hand, placed) = std::sync::mpsc::channel();
         let thread = std::thread::Builder::new()
             .name("sim-bus-pty".into())
             .spawn(move || {
                 prepare();
-                serve(master, slave, bus, &flag)
+                serve(master, slave, bus, &flag, &placed)
             })?;
         Ok(PtyBus {
             path,
             stop,
+            hand,
             thread: Some(thread),
         })
     }
@@ -62,6 +66,11 @@ impl PtyBus {
     /// The serial device to open (`/dev/pts/N`).
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// A hand on the served arm, for another thread.
+    pub fn hand(&self) -> Hand {
+        Hand(self.hand.clone())
     }
 
     /// Stop serving; returns the bus (its arm, servos and counters) as it was left.
@@ -88,6 +97,26 @@ impl Drop for PtyBus {
     }
 }
 
+/// A hand on an arm a [`PtyBus`] serves.
+#[derive(Debug, Clone)]
+pub struct Hand(std::sync::mpsc::Sender<Placing>);
+
+/// A pose for the server to place the arm at, and where to say it has.
+type Placing = (Vec<f64>, std::sync::mpsc::SyncSender<Result<(), String>>);
+
+impl Hand {
+    /// Place the arm's joints at `q`, at rest, as a hand does (a bring-up's reference pose):
+    /// returns once the servos have sensed it (a physics step after the server's next look,
+    /// which comes within half a millisecond), or why it could not be (a pose the arm cannot
+    /// take, the server stopped).
+    pub fn place(&self, q: Vec<f64>) -> Result<(), String> {
+        let (done, placed) = std::sync::mpsc::sync_channel(1);
+        let stopped = || "the sim-bus server has stopped".to_owned();
+        self.0.send((q, done)).map_err(|_| stopped())?;
+        placed.recv().map_err(|_| stopped())?
+    }
+}
+
 /// Counters of a pty server, for `tellegen sim-bus` to print.
 pub fn describe(stats: &SimBusStats) -> String {
     format!(
@@ -110,13 +139,31 @@ fn serve(
     slave: TTYPort,
     mut bus: SimBus,
     stop: &AtomicBool,
+    placed: &std::sync::mpsc::Receiver<Placing>,
 ) -> io::Result<SimBus> {
     let epoch = bus.start_wall_clock();
     let mut chunk = [0u8; 512];
     let mut out = Vec::new();
+    let mut sensing: Vec<(std::sync::mpsc::SyncSender<Result<(), String>>, f64)> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
         let now = epoch.elapsed().as_secs_f64();
         bus.advance_to(now).map_err(io::Error::other)?;
+        // a placed arm is said placed once the servos have sensed it: after a physics step
+        sensing.retain(|(done, at)| {
+            let sensed = now >= *at;
+            if sensed {
+                let _ = done.send(Ok(()));
+            }
+            !sensed
+        });
+        while let Ok((q, done)) = placed.try_recv() {
+            match bus.place(&q) {
+                Ok(()) => sensing.push((done, now + 1.0 / bus.config().physics_hz)),
+                Err(e) => {
+                    let _ = done.send(Err(e.to_string()));
+                }
+            }
+        }
         out.clear();
         if bus.burst_end().is_some_and(|end| end <= now) && bus.receive(&mut out, usize::MAX) > 0 {
             master.write_all(&out)?;

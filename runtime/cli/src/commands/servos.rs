@@ -32,6 +32,28 @@ pub enum Command {
     /// position controllers and compare the torque each servo takes with the model's gravity
     /// torque there (the arm moves, slowly). Fails naming the joints and poses that disagree.
     CheckModel(CheckModelArgs),
+    /// Each joint's zero and direction from where you put the arm (torque off): at its reference
+    /// pose, then every joint moved by hand in its positive sense; checked one joint at a time
+    /// on the servos' position controllers while you watch, then written as the set file's
+    /// `[[bridge.servo]]` tables (`--write`).
+    Calibrate(CalibrateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CalibrateArgs {
+    /// The set file: its model, its `[bridge]` bus and servo ids (and gears).
+    #[arg(long)]
+    config: std::path::PathBuf,
+    /// Write the calibrated `[[bridge.servo]]` tables into the set file (its other keys and
+    /// comments kept).
+    #[arg(long)]
+    write: bool,
+    /// How far each joint moves in the check [rad or m] (at most half its upper limit).
+    #[arg(long, default_value_t = 0.2)]
+    angle: f64,
+    /// The fastest a joint moves in the check [rad/s or m/s].
+    #[arg(long, default_value_t = 0.2)]
+    speed: f64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -220,6 +242,7 @@ pub fn run(c: Command) -> Result<()> {
             Ok(())
         }
         Command::CheckModel(a) => check_model(a),
+        Command::Calibrate(a) => calibrate(a),
         Command::Registers(a) => {
             let (mut c, id) = (open_one(&a.bus)?, a.id);
             let map = register_map(&mut c, id)?;
@@ -326,23 +349,8 @@ fn check_model(a: CheckModelArgs) -> Result<()> {
     );
     let check = match take_over(&set.bridge, &set.model, &set.q0)? {
         TakenOver::Ideal(_) => bail!("bridge.bus = ideal: check-model needs servos"),
-        TakenOver::Sim(mut s) => {
-            let wait = |s: &mut Servos<SimPort>, t| {
-                let port = s.client_mut().port_mut();
-                Ok(port.idle_until(t).map_err(tellegen_port::BusError::Io)?)
-            };
-            run_check(&mut s, &set.model, &settings, &config, wait)?
-        }
-        TakenOver::Serial(mut s) => {
-            let wait = |s: &mut Servos<SerialPort>, t: f64| {
-                let ahead = t - s.client().port().now();
-                if ahead > 0.0 {
-                    std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
-                }
-                Ok(())
-            };
-            run_check(&mut s, &set.model, &settings, &config, wait)?
-        }
+        TakenOver::Sim(mut s) => run_check(&mut s, &set.model, &settings, &config, sim_wait)?,
+        TakenOver::Serial(mut s) => run_check(&mut s, &set.model, &settings, &config, serial_wait)?,
     };
     for p in &check.poses {
         println!("{p}");
@@ -375,4 +383,197 @@ fn run_check<P: Port>(
         config,
         wait,
     )?)
+}
+
+/// Until `t` on a simulated bus's clock (in this process, paced by the wall clock).
+fn sim_wait(s: &mut Servos<SimPort>, t: f64) -> tellegen_servo_bridge::Result<()> {
+    let port = s.client_mut().port_mut();
+    Ok(port.idle_until(t).map_err(tellegen_port::BusError::Io)?)
+}
+
+/// Until `t` on a serial port's clock.
+fn serial_wait(s: &mut Servos<SerialPort>, t: f64) -> tellegen_servo_bridge::Result<()> {
+    let ahead = t - s.client().port().now();
+    if ahead > 0.0 {
+        std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+    }
+    Ok(())
+}
+
+/// Say `what` and wait for a line on stdin; the line.
+fn ask(what: &str) -> Result<String> {
+    use std::io::{BufRead, Write};
+    println!("{what}");
+    std::io::stdout().flush()?;
+    let mut line = String::new();
+    if std::io::stdin().lock().read_line(&mut line)? == 0 {
+        bail!("stdin closed before an answer to: {what}");
+    }
+    Ok(line.trim().to_owned())
+}
+
+fn calibrate(a: CalibrateArgs) -> Result<()> {
+    use tellegen_servo_bridge::{OpenBus, open_bus};
+    if !(a.angle > 0.0 && a.speed > 0.0) {
+        bail!("--angle and --speed must be positive");
+    }
+    let set = tellegen_launch::SetConfig::load_or_sim(Some(&a.config))?;
+    let joints = set.joints();
+    let arm = set.bus_arm(&joints);
+    let through = |p: &dyn Port, baud| ClientConfig::through_adapter(baud, p.adapter_latency());
+    let tables = match open_bus(&set.bridge.bus, &arm)? {
+        OpenBus::Ideal(_) => bail!("bridge.bus = ideal: calibrate needs servos"),
+        OpenBus::Sim(bus) => {
+            let port = SimPort::new(*bus, tellegen_sim_bus::Pacing::WallClock);
+            let config = through(&port, port.bus().config().baud);
+            calibrate_on(Client::new(port, config), &set, &a, sim_wait)?
+        }
+        OpenBus::Serial(port) => {
+            let config = through(&port, port.baud());
+            calibrate_on(Client::new(port, config), &set, &a, serial_wait)?
+        }
+    };
+    if a.write {
+        write_tables(&a.config, &tables)?;
+        println!(
+            "servos calibrate: the [[bridge.servo]] tables of {} written",
+            a.config.display()
+        );
+    } else {
+        println!("servos calibrate: not written (--write puts them into the set file)");
+    }
+    Ok(())
+}
+
+/// [`calibrate`] on the bus behind `c`: the set's servo tables, calibrated and checked.
+fn calibrate_on<P: Port>(
+    mut c: Client<P>,
+    set: &tellegen_launch::SetConfig,
+    a: &CalibrateArgs,
+    wait: impl tellegen_servo_bridge::moves::Wait<P>,
+) -> Result<Vec<tellegen_servo_bridge::ServoTable>> {
+    use tellegen_servo_bridge::ServoTable;
+    use tellegen_servo_bridge::calibrate::{calibrated, check_calibration, mean_positions};
+    let model = &set.model;
+    let joints = set.joints();
+    let ids: Vec<u8> = joints.iter().map(|j| j.id).collect();
+    for id in &ids {
+        c.without_retries(|c| c.stat(*id)).map_err(|e| {
+            anyhow::anyhow!("servo {id} does not answer ({e}): servos scan finds the servos")
+        })?;
+    }
+    let free = tellegen_herkulex::Request::write(
+        Memory::Ram,
+        reg::TORQUE_CONTROL.ram.unwrap_or(52),
+        &[torque::FREE],
+    )?;
+    c.transact(tellegen_herkulex::BROADCAST, &free)?;
+    let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
+    ask(&format!(
+        "servos calibrate: torque off. Put the arm at its reference pose (every joint at 0: {}), \
+         then press Enter",
+        names.join(", ")
+    ))?;
+    let zero = mean_positions(&mut c, &ids)?;
+    ask(
+        "servos calibrate: now move every joint by hand about 30 degrees in its positive sense \
+         (the model's), then press Enter",
+    )?;
+    let moved = mean_positions(&mut c, &ids)?;
+    let mut tables: Vec<ServoTable> = match &set.bridge.servo {
+        Some(t) => t.clone(),
+        None => joints
+            .iter()
+            .zip(&names)
+            .map(|(j, name)| ServoTable {
+                joint: Some((*name).to_owned()),
+                mode: None,
+                id: j.id,
+                direction: j.direction,
+                zero_counts: j.zero_counts,
+                gear: j.gear,
+            })
+            .collect(),
+    };
+    for (i, t) in tables.iter_mut().enumerate() {
+        let j = calibrated(i, &joints[i], zero[i], moved[i]).map_err(anyhow::Error::msg)?;
+        (t.direction, t.zero_counts) = (j.direction, j.zero_counts);
+        println!(
+            "joint {i} ({}): servo {} direction {:+} zero_counts {}",
+            names[i], t.id, t.direction, t.zero_counts
+        );
+    }
+    let mut bridge = set.bridge.clone();
+    bridge.servo = Some(tables.clone());
+    bridge.validate(model)?;
+    let settings = tellegen_servo_bridge::actuators::ServoSettings::new(&bridge, model.nv());
+    println!(
+        "servos calibrate: the check moves the arm to its reference pose, then each joint to +{} \
+         and back, at most {} rad/s",
+        a.angle, a.speed
+    );
+    let mut servos = Servos::start(c, settings, model.clone())?;
+    let mut answer = Ok(());
+    check_calibration(
+        &mut servos,
+        model,
+        a.angle,
+        a.speed,
+        50.0,
+        wait,
+        |i, peak| {
+            let said = ask(&format!(
+                "joint {i} ({}) went to {peak:+.3} and back: in its positive sense? [y/n]",
+                names[i]
+            ));
+            match said {
+                Ok(s) => s.starts_with('y'),
+                Err(e) => {
+                    answer = Err(e);
+                    false
+                }
+            }
+        },
+    )?;
+    answer?;
+    Ok(tables)
+}
+
+/// Put `tables` as the `[[bridge.servo]]` array of the set file at `path`, its other keys and
+/// comments kept.
+fn write_tables(
+    path: &std::path::Path,
+    tables: &[tellegen_servo_bridge::ServoTable],
+) -> Result<()> {
+    use toml_edit::{ArrayOfTables, DocumentMut, Item, Table, value};
+    let text = std::fs::read_to_string(path)?;
+    let mut doc: DocumentMut = text
+        .parse()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let bridge = doc
+        .entry("bridge")
+        .or_insert_with(|| Item::Table(Table::new()))
+        .as_table_mut()
+        .ok_or_else(|| anyhow::anyhow!("{}: `bridge` is not a table", path.display()))?;
+    let mut array = ArrayOfTables::new();
+    for t in tables {
+        let mut table = Table::new();
+        if let Some(j) = &t.joint {
+            table["joint"] = value(j.as_str());
+        }
+        table["id"] = value(i64::from(t.id));
+        table["direction"] = value(t.direction);
+        table["zero_counts"] = value(t.zero_counts);
+        table["gear"] = value(t.gear);
+        if let Some(m) = t.mode {
+            table["mode"] = value(match m {
+                tellegen_servo_bridge::Mode::Torque => "torque",
+                tellegen_servo_bridge::Mode::Position => "position",
+            });
+        }
+        array.push(table);
+    }
+    bridge.insert("servo", Item::ArrayOfTables(array));
+    std::fs::write(path, doc.to_string())?;
+    Ok(())
 }

@@ -2,13 +2,16 @@
 //! client (another HerkuleX library, a terminal, `tellegen bridge` with a `serial://` bus). The
 //! set file gives the model, the joint <-> servo mapping and the initial pose; `--bus` the bus's
 //! settings. Runs until SIGINT/SIGTERM, then prints what the bus saw.
+//!
+//! A hand on the arm, on stdin: a line `place Q1,Q2,...` puts the joints there at rest (what a
+//! person does to an arm with its torque off during a calibration).
 
 use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use tellegen_launch::SetConfig;
-use tellegen_servo_bridge::{Bus, BusArm, OpenBus, open_bus};
+use tellegen_servo_bridge::{Bus, OpenBus, open_bus};
 use tellegen_sim_bus::{PtyBus, describe};
 use tellegen_transport::realtime::{SERVO_FIRMWARE_PRIORITY, promote_or_warn};
 
@@ -34,13 +37,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         None => set.bridge.bus.clone(),
     };
     let joints = set.joints();
-    let arm = BusArm {
-        model: &set.model,
-        joints: &joints,
-        q0: &set.q0,
-        physics_hz: set.bridge.physics_hz,
-        brake_damping: set.bridge.brake_damping,
-    };
+    let arm = set.bus_arm(&joints);
     let Bus::Sim(config) = &bus else {
         bail!("sim-bus serves a simulated bus (sim://...), not {bus}");
     };
@@ -71,6 +68,27 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         pty.path().display()
     );
     std::io::stdout().flush()?;
+    let hand = pty.hand();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::stdin().lock().lines().map_while(Result::ok) {
+            let Some(q) = line.trim().strip_prefix("place ") else {
+                eprintln!("sim-bus: `{line}`: the hand knows only `place Q1,Q2,...`");
+                continue;
+            };
+            let q: Result<Vec<f64>, _> = q.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            match q {
+                Ok(q) => match hand.place(q.clone()) {
+                    Ok(()) => {
+                        println!("sim-bus: the arm placed at {q:?}");
+                        let _ = std::io::stdout().flush();
+                    }
+                    Err(e) => eprintln!("sim-bus: `{line}`: {e}"),
+                },
+                Err(e) => eprintln!("sim-bus: `{line}`: {e}"),
+            }
+        }
+    });
     super::daemon::serve(|stop| async {
         stop.await;
         Ok(())

@@ -1,0 +1,118 @@
+//! Slow moves of an arm on its servos' own position controllers, for the bring-up verbs that
+//! move it (`tellegen servos check-model`, `servos calibrate`): a cycle at a time on the port's
+//! clock, the servos keeping the envelope [`Servos::start`] set, any fault ending the move.
+
+use tellegen_dynamics::Model;
+use tellegen_port::Port;
+
+use crate::actuators::{Actuation, Actuators, Reading, Servos};
+use crate::{Error, Result};
+
+/// Returns at a time on the port's clock: sleeping on a real port, advancing a lockstep
+/// simulation.
+pub trait Wait<P: Port>: FnMut(&mut Servos<P>, f64) -> Result<()> {}
+impl<P: Port, F: FnMut(&mut Servos<P>, f64) -> Result<()>> Wait<P> for F {}
+
+/// Servos (started, in any state) driven a cycle at a time.
+pub struct Mover<'s, P: Port, W: Wait<P>> {
+    servos: &'s mut Servos<P>,
+    wait: W,
+    reading: Reading,
+    /// The port-clock time of the next cycle [s].
+    t: f64,
+    dt: f64,
+    /// Names the verb in a fault's error.
+    what: &'static str,
+}
+
+impl<P: Port, W: Wait<P>> std::fmt::Debug for Mover<'_, P, W> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mover")
+            .field("what", &self.what)
+            .field("t", &self.t)
+            .field("dt", &self.dt)
+            .field("q", &self.reading.q)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'s, P: Port, W: Wait<P>> Mover<'s, P, W> {
+    /// At `rate_hz`, from now; reads the arm once, in the safe state (where it is).
+    pub fn new(
+        servos: &'s mut Servos<P>,
+        rate_hz: f64,
+        wait: W,
+        what: &'static str,
+    ) -> Result<Self> {
+        let t = servos.client().port().now();
+        let n = servos.servos();
+        let mut m = Mover {
+            servos,
+            wait,
+            reading: Reading::with_capacity(n, n),
+            t,
+            dt: 1.0 / rate_hz,
+            what,
+        };
+        m.step(Actuation::Safe)?;
+        Ok(m)
+    }
+
+    /// The last cycle's reading.
+    pub fn reading(&self) -> &Reading {
+        &self.reading
+    }
+
+    pub fn servos(&mut self) -> &mut Servos<P> {
+        self.servos
+    }
+
+    /// One cycle of `actuation`, at its time.
+    pub fn step(&mut self, actuation: Actuation) -> Result<()> {
+        (self.wait)(self.servos, self.t)?;
+        self.servos.cycle(actuation, self.dt, &mut self.reading)?;
+        self.t += self.dt;
+        if let Some(f) = &self.reading.fault {
+            return Err(Error::Servo(format!("{} stopped: {f}", self.what)));
+        }
+        Ok(())
+    }
+
+    /// From `a` to `b` along a smooth step (`3 s^2 - 2 s^3`, peak speed 1.5 times the mean), no
+    /// joint faster than `speed` or its velocity limit in `model`.
+    pub fn travel(&mut self, a: &[f64], b: &[f64], model: &Model, speed: f64) -> Result<()> {
+        let duration = a
+            .iter()
+            .zip(b)
+            .zip(&model.joints)
+            .map(|((a, b), j)| {
+                let v = j.limits.velocity.map_or(speed, |v| speed.min(v));
+                1.5 * (b - a).abs() / v
+            })
+            .fold(0.0, f64::max);
+        let steps = (duration / self.dt).ceil() as u64;
+        let (mut q, mut qd) = (a.to_vec(), vec![0.0; a.len()]);
+        for k in 1..=steps {
+            let s = k as f64 / steps as f64;
+            let (along, rate) = (s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s) / duration);
+            for i in 0..q.len() {
+                q[i] = a[i] + (b[i] - a[i]) * along;
+                qd[i] = (b[i] - a[i]) * rate;
+            }
+            self.step(Actuation::Position { q: &q, qd: &qd })?;
+        }
+        Ok(())
+    }
+
+    /// Hold `goal` for `seconds`.
+    pub fn hold(&mut self, goal: &[f64], seconds: f64) -> Result<()> {
+        let zeros = vec![0.0; goal.len()];
+        for _ in 0..(seconds / self.dt).ceil() as u64 {
+            self.step(Actuation::Position {
+                q: goal,
+                qd: &zeros,
+            })?;
+        }
+        Ok(())
+    }
+}
