@@ -381,7 +381,7 @@ impl ServoSettings {
         ServoSettings {
             joints: settings.joints(n),
             modes: settings.modes(n),
-            motor: Motor::DRS_0101,
+            motor: settings.motor(),
             safe_state: settings.safe_state,
             clear_errors: settings.clear_errors,
             velocity_filter: settings.velocity_filter,
@@ -481,6 +481,8 @@ pub struct Servos<P: Port> {
     /// would predict a gravity-loaded arm falling, and bias every reading it folds in (0.044 rad
     /// on a joint held at rest against 0.54 N m).
     torques_known: bool,
+    /// The PWM of each joint's last jog (0 for a joint positioned).
+    jogged: Vec<i16>,
     /// The tracked state, for the forward dynamics.
     q: Vec<f64>,
     qd: Vec<f64>,
@@ -501,6 +503,7 @@ impl<P: Port> Servos<P> {
             model,
             applied: vec![0.0; n],
             torques_known: true,
+            jogged: vec![0; n],
             q: vec![0.0; n],
             qd: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -667,6 +670,23 @@ impl<P: Port> Servos<P> {
 
     pub fn client(&self) -> &Client<P> {
         &self.client
+    }
+
+    /// How they are driven.
+    pub fn settings(&self) -> &ServoSettings {
+        &self.settings
+    }
+
+    /// The PWM joint `k`'s servo was last jogged with (0 when positioned): what it applies
+    /// until the next cycle's jog.
+    pub fn jogged_pwm(&self, k: usize) -> i16 {
+        self.jogged[k]
+    }
+
+    /// Drive joint `k` in `mode` under [`Actuation::Torque`] from the next cycle on (the
+    /// bring-up's identification: one joint by PWM, the others held by their servos).
+    pub fn set_mode(&mut self, k: usize, mode: Mode) {
+        self.settings.modes[k] = mode;
     }
 
     pub fn client_mut(&mut self) -> &mut Client<P> {
@@ -961,6 +981,7 @@ impl<P: Port> Servos<P> {
                     let pwm = motor.pwm_for(j.servo_torque(tau[k]), omega, max_pwm, volts);
                     let applied = motor.torque_at(duty_from_pwm(pwm), omega, volts);
                     self.applied[k] = j.joint_torque(applied);
+                    self.jogged[k] = pwm;
                     Jog::pwm(j.id, pwm, Set::BLUE)?
                 }
                 _ => {
@@ -969,6 +990,7 @@ impl<P: Port> Servos<P> {
                     if let Target::Torque { tau, .. } = target {
                         self.applied[k] = tau[k];
                     }
+                    self.jogged[k] = 0;
                     playtime = ((dt / TICK_S).round() as u8).max(1);
                     let (Some(q), Some(qd)) = (q.get(k), qd.get(k)) else {
                         return Err(Error::Config(format!(

@@ -14,6 +14,7 @@ pub mod bus;
 pub mod calibrate;
 pub mod envelope;
 pub mod firmware;
+pub mod identify;
 pub mod model_check;
 pub mod moves;
 mod process;
@@ -21,7 +22,7 @@ mod settings;
 
 pub use bus::{Bus, BusArm, OpenBus, TakenOver, open_bus, take_over};
 pub use process::{BridgeConfig, BridgeStats, run};
-pub use settings::{BridgeSettings, Mode, ServoTable, StaleHold};
+pub use settings::{BridgeSettings, Mode, MotorTable, ServoTable, StaleHold};
 
 /// Errors of the bridge.
 #[derive(Debug, thiserror::Error)]

@@ -35,7 +35,7 @@ use tellegen_transport::{
     RunDir, Stamp, Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
-use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState, ServoSettings};
+use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState};
 use crate::bus::{Bus, TakenOver, take_over};
 use crate::envelope::{Breach, Envelope};
 use crate::{BridgeSettings, Error, Mode, Result, StaleHold};
@@ -502,7 +502,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     };
     let n = config.model.nv();
     let joints = b.joints(n);
-    let motor = ServoSettings::new(b, n).motor;
+    let motor = b.motor();
     let damping = match (b.safe_state, &b.bus) {
         (SafeState::Free, _) => None,
         (SafeState::Brake, Bus::Ideal) => Some(vec![b.brake_damping; n]),

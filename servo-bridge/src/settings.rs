@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use serde::Deserialize;
-use tellegen_drive::JointServo;
+use tellegen_drive::{JointServo, Motor};
 use tellegen_dynamics::Model;
 use tellegen_port::ModemLine;
 use tellegen_sim_bus::SimBusConfig;
@@ -104,6 +104,19 @@ pub struct BridgeSettings {
     /// The adapter's modem line the bridge toggles once per cycle for a watchdog relay in the
     /// servos' supply (docs/hardware.md): `"dtr"` or `"rts"`; none without it.
     pub watchdog: Option<ModemLine>,
+    /// The servos' drive (`[bridge.motor]`, as `tellegen servos identify` writes it): without
+    /// it the DRS-0101's quoted figures ([`Motor::DRS_0101`], not verified on a servo).
+    pub motor: Option<MotorTable>,
+}
+
+/// `[bridge.motor]`: the drive's torque-speed line at the DRS-0101's nominal 7.4 V.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorTable {
+    /// Output torque at full duty and zero speed [N m].
+    pub stall_torque: f64,
+    /// Output speed at full duty and zero torque [rad/s].
+    pub no_load_speed: f64,
 }
 
 impl Default for BridgeSettings {
@@ -133,6 +146,7 @@ impl Default for BridgeSettings {
             q0: None,
             realtime: true,
             watchdog: None,
+            motor: None,
         }
     }
 }
@@ -245,6 +259,18 @@ impl BridgeSettings {
         Ok(())
     }
 
+    /// The servos' drive: `[bridge.motor]`, or the DRS-0101's quoted figures.
+    pub fn motor(&self) -> Motor {
+        match self.motor {
+            Some(m) => Motor {
+                stall_torque: m.stall_torque,
+                no_load_speed: m.no_load_speed,
+                ..Motor::DRS_0101
+            },
+            None => Motor::DRS_0101,
+        }
+    }
+
     pub fn period(&self) -> Duration {
         Duration::from_secs_f64(1.0 / self.rate_hz)
     }
@@ -316,6 +342,10 @@ impl BridgeSettings {
             10_000.0,
         )?;
         in_range("bridge.brake_damping", self.brake_damping, 0.0, 1e6)?;
+        if let Some(m) = &self.motor {
+            in_range("bridge.motor.stall_torque", m.stall_torque, 0.01, 100.0)?;
+            in_range("bridge.motor.no_load_speed", m.no_load_speed, 0.1, 1000.0)?;
+        }
         in_range("bridge.velocity_filter", self.velocity_filter, 0.0, 0.999)?;
         in_range("bridge.position_margin", self.position_margin, 0.0, 1.0)?;
         in_range("bridge.speed_margin", self.speed_margin, 0.0, 100.0)?;

@@ -620,12 +620,20 @@ fn a_joint_in_position_mode_follows_the_setpoint_on_its_own_controller_beside_to
 /// The paper arm on a wall (gravity along -y: the links hang along it at q1 = -pi/2), its links
 /// `heavier` times as heavy as the model says.
 fn arm_on_a_wall(heavier: f64) -> Model {
-    let mut m = paper_arm();
-    m.gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
-    for j in &mut m.joints {
-        j.body.mass *= heavier;
+    with_links(heavier, 1.0)
+}
+
+/// [`arm_on_a_wall`] with its links' masses and inertias (about their centres) scaled.
+fn with_links(mass: f64, inertia: f64) -> Model {
+    let m = paper_arm();
+    let mut joints = m.joints.clone();
+    for j in &mut joints {
+        j.body.mass *= mass;
+        j.body.inertia_com *= inertia;
     }
-    m
+    // rebuilt: a model's caches are made from its joints
+    let gravity = nalgebra::Vector3::new(0.0, -9.81, 0.0);
+    Model::new(&m.name, joints, gravity, m.tool)
 }
 
 /// Servos 1..=3 started (in lockstep) on the arm on a wall hanging at rest, its links `heavier`
@@ -759,6 +767,76 @@ fn a_scan_finds_each_servo_at_its_baud_rate_with_its_model_and_supply() {
         assert!(f.status.error.is_empty(), "{f}");
     }
 }
+#[test]
+fn identify_finds_the_drives_as_they_are_and_an_inertia_a_fifth_above_the_models() {
+    use tellegen_drive::Motor;
+    use tellegen_servo_bridge::identify::{IdentifyConfig, identify};
+    // the arm as built: its links' inertia 20 % above the model's (their masses as weighed),
+    // its drives weaker and slower than the DRS-0101's quoted 1.18 N m and 6.31 rad/s
+    let built = with_links(1.0, 1.2);
+    let drive = Motor {
+        stall_torque: 1.0,
+        no_load_speed: 5.5,
+        ..Motor::DRS_0101
+    };
+    let model = arm_on_a_wall(1.0);
+    let settings = ServoSettings::direct(3);
+    let arm = BusArm {
+        model: &built,
+        joints: &settings.joints,
+        q0: &[-1.55, 0.0, 0.0],
+        physics_hz: 1000.0,
+        brake_damping: 0.0,
+    };
+    let config = SimBusConfig {
+        motor: drive,
+        ..SimBusConfig::default()
+    };
+    let OpenBus::Sim(bus) = open_bus(&Bus::Sim(config), &arm).unwrap() else {
+        panic!("a sim:// bus")
+    };
+    let client = Client::new(
+        SimPort::new(*bus, Pacing::Lockstep),
+        ClientConfig::default(),
+    );
+    let mut s = Servos::start(client, settings.clone(), model.clone()).unwrap();
+    // about a pose gravity loads joints 0 and 2 (joint 1's velocity limit, 0.07 rad/s, leaves
+    // it too little motion to fit)
+    let pose = vec![-0.8, 0.0, 0.8];
+    let config = IdentifyConfig {
+        joints: vec![0, 2],
+        ..IdentifyConfig::about(&model, pose.clone())
+    };
+    let wait = |s: &mut Servos<SimPort>, t: f64| {
+        Ok(s.client_mut()
+            .port_mut()
+            .idle_until(t)
+            .map_err(tellegen_port::BusError::Io)?)
+    };
+    let fits = identify(&mut s, &model, &settings.joints, &config, wait).unwrap();
+    let mut data = tellegen_dynamics::Data::new(&built);
+    let truth = tellegen_dynamics::mass_matrix(&built, &mut data, &pose)
+        .unwrap()
+        .clone();
+    for f in &fits {
+        let i = f.joint;
+        println!("{f}; built: inertia {:.4}", truth[(i, i)]);
+        // (measured: 1.001 N m, 5.39 rad/s, inertia within 2.5 %)
+        assert!(
+            (f.stall_torque / drive.stall_torque - 1.0).abs() < 0.03,
+            "{f}"
+        );
+        assert!(
+            (f.no_load_speed / drive.no_load_speed - 1.0).abs() < 0.05,
+            "{f}"
+        );
+        assert!(f.friction.abs() < 0.01, "{f}");
+        assert!((f.inertia / truth[(i, i)] - 1.0).abs() < 0.05, "{f}");
+        assert!(f.inertia > 1.12 * f.model_inertia, "{f}");
+        assert!(f.residual < 0.01, "{f}");
+    }
+}
+
 #[test]
 fn a_gravity_loaded_joint_held_in_position_mode_is_reported_where_it_is() {
     // the arm on a wall held by its servos' own controllers at a pose gravity loads (0.54 N m

@@ -509,6 +509,11 @@ fn bad_set_files_name_the_file_the_key_and_the_value() {
             vec!["bridge.mode", "position mode needs servos"],
         ),
         (
+            "motor-stall",
+            "robot = \"a\"\n[bridge.motor]\nstall_torque = 0.0\nno_load_speed = 6.0\n",
+            vec!["bridge.motor.stall_torque", "0"],
+        ),
+        (
             "position-joint-ideal",
             "robot = \"a\"\n[bridge]\nbus = \"ideal\"\n[[bridge.servo]]\nid = 1\n[[bridge.servo]]\nid = 2\n[[bridge.servo]]\nid = 3\nmode = \"position\"\n",
             vec!["bridge.servo", "position mode needs servos"],

@@ -186,6 +186,11 @@ id = 2";
 /// The paper arm on a wall (gravity along -y, so that it loads the joints; the links hang at
 /// q1 = -pi/2), its masses `heavier` times the paper's, as a model file in `dir`.
 fn arm_on_a_wall(dir: &std::path::Path, heavier: f64) -> std::path::PathBuf {
+    arm_on_a_wall_with(dir, heavier, 1.0)
+}
+
+/// [`arm_on_a_wall`], its links' inertias about their centres `inertia` times the paper's too.
+fn arm_on_a_wall_with(dir: &std::path::Path, heavier: f64, inertia: f64) -> std::path::PathBuf {
     let paper = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../models/paper-arm.toml"
@@ -195,12 +200,29 @@ fn arm_on_a_wall(dir: &std::path::Path, heavier: f64) -> std::path::PathBuf {
     assert_ne!(wall, paper);
     let body: Vec<String> = wall
         .lines()
-        .map(|l| match l.strip_prefix("mass = ") {
-            Some(m) => format!("mass = {}", m.parse::<f64>().unwrap() * heavier),
-            None => l.to_owned(),
+        .map(|l| {
+            if let Some(m) = l.strip_prefix("mass = ") {
+                return format!("mass = {}", m.parse::<f64>().unwrap() * heavier);
+            }
+            match l.strip_prefix("inertia = ") {
+                Some(tensor) => {
+                    let scaled: String = tensor
+                        .split_inclusive(|c: char| "[], ".contains(c))
+                        .map(|part| {
+                            let number = part.trim_end_matches(|c: char| "[], ".contains(c));
+                            match number.parse::<f64>() {
+                                Ok(x) => part.replacen(number, &(x * inertia).to_string(), 1),
+                                Err(_) => part.to_owned(),
+                            }
+                        })
+                        .collect();
+                    format!("inertia = {scaled}")
+                }
+                None => l.to_owned(),
+            }
         })
         .collect();
-    let file = dir.join(format!("wall-{heavier}.toml"));
+    let file = dir.join(format!("wall-{heavier}-{inertia}.toml"));
     std::fs::write(&file, body.join("\n")).unwrap();
     file
 }
@@ -407,6 +429,88 @@ fn servos_calibrate_finds_each_joints_zero_and_direction_from_where_a_hand_puts_
         let z = t["zero_counts"].as_float().unwrap();
         assert!((z - zero).abs() <= 0.5, "{z} for {zero}: {written}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn servos_identify_finds_the_drives_and_writes_them_into_the_set_file() {
+    let _one = one_set();
+    let tellegen = Binary::new(env!("CARGO_BIN_EXE_tellegen"));
+    let dir = std::env::temp_dir().join(format!("tellegen-identify-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // the arm as built: its links' inertia 20 % above the model's, its drives 1.0 N m and 5.5
+    // rad/s (the DRS-0101 is quoted at 1.18 N m and 6.31 rad/s)
+    let built = dir.join("built.toml");
+    let body = format!(
+        "robot = \"identify\"\nmodel = {:?}\n[bridge]\nq0 = [-1.55, 0.0, 0.0]\n",
+        arm_on_a_wall_with(&dir, 1.0, 1.2)
+    );
+    std::fs::write(&built, body).unwrap();
+    let (mut sim, path) = tellegen_e2e::sim_bus_pty(
+        &tellegen,
+        &[
+            "--config",
+            built.to_str().unwrap(),
+            "--bus",
+            "sim://?baud=666666&stall_torque=1.0&no_load_speed=5.5",
+        ],
+    );
+    let set = dir.join("set.toml");
+    let mine = format!(
+        "# my arm\nrobot = \"identify\"\nmodel = {:?}\n[bridge]\nbus = \"serial://{path}?baud=666666\"\n",
+        arm_on_a_wall(&dir, 1.0)
+    );
+    std::fs::write(&set, &mine).unwrap();
+    let out = tellegen.run(&[
+        "servos",
+        "identify",
+        "--config",
+        set.to_str().unwrap(),
+        "--pose=-0.8,0,0.8",
+        "--joint",
+        "0",
+        "--write",
+    ]);
+    signal(sim.pid(), "-TERM");
+    let _ = sim.finish(Duration::from_secs(10));
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    println!("{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let fit = text
+        .lines()
+        .find(|l| l.starts_with("joint 0: "))
+        .unwrap_or_default();
+    let number = |after: &str| -> f64 {
+        fit.split(after)
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|x| x.trim_end_matches([',', '%']).parse().ok())
+            .unwrap_or_else(|| panic!("`{after}` in `{fit}`"))
+    };
+    // the drive as built, and the link inertia found above the model's (+16 % at joint 0)
+    assert!((number("stall torque ") - 1.0).abs() < 0.03, "{fit}");
+    assert!((number("no-load speed ") - 5.5).abs() < 0.3, "{fit}");
+    assert!(
+        number("the model says ") < 0.95 * number("inertia "),
+        "{fit}"
+    );
+    let written: toml::Table = std::fs::read_to_string(&set).unwrap().parse().unwrap();
+    let motor = &written["bridge"]["motor"];
+    let stall = motor["stall_torque"].as_float().unwrap();
+    let speed = motor["no_load_speed"].as_float().unwrap();
+    assert!(
+        (stall - 1.0).abs() < 0.03 && (speed - 5.5).abs() < 0.3,
+        "{written:?}"
+    );
+    assert!(
+        std::fs::read_to_string(&set)
+            .unwrap()
+            .starts_with("# my arm\n")
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

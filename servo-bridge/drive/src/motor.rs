@@ -25,7 +25,8 @@ pub struct Motor {
 
 impl Motor {
     /// The DRS-0101 at 7.4 V: 12 kgf cm (1.18 N m) stall, 0.166 s / 60 deg (6.31 rad/s) no load
-    /// (PROTOCOL.md; the stall figure is the commonly quoted one, not verified against the manual).
+    /// (PROTOCOL.md; the stall figure is the commonly quoted one, not verified against the manual
+    /// or a servo: `tellegen servos identify` measures a set's drives, `[bridge.motor]`).
     pub const DRS_0101: Motor = Motor {
         stall_torque: 1.18,
         no_load_speed: std::f64::consts::FRAC_PI_3 / 0.166,

@@ -94,7 +94,7 @@ impl Default for SimBusConfig {
 }
 
 /// The keys of a `sim://` URL's query, for messages.
-const QUERY_KEYS: &str = "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog, supply_v, ftdi_latency_ms";
+const QUERY_KEYS: &str = "baud, corrupt, drop, latency_us, reply_delay_us, seed, ids, fault, watchdog, supply_v, ftdi_latency_ms, stall_torque, no_load_speed";
 
 impl SimBusConfig {
     /// The settings a `sim://` URL's query gives, e.g. `baud=115200&corrupt=0.01&drop=0.01&
@@ -149,6 +149,9 @@ impl SimBusConfig {
                     config.faults.push((id, kind, at));
                 }
                 "supply_v" => config.supply_v = number(k, v)?,
+                // the drives as they are, whatever the bridge takes them to be
+                "stall_torque" => config.motor.stall_torque = number(k, v)?,
+                "no_load_speed" => config.motor.no_load_speed = number(k, v)?,
                 "ftdi_latency_ms" => {
                     // the chip's register holds 1..=255 ms
                     let ms =
@@ -221,6 +224,13 @@ impl SimBusConfig {
         }
         if !(self.physics_hz.is_finite() && (1000.0..=100_000.0).contains(&self.physics_hz)) {
             return bad("physics_hz", self.physics_hz, "within 1000..=100000");
+        }
+        let m = &self.motor;
+        if !(0.01..=100.0).contains(&m.stall_torque) {
+            return bad("stall_torque", m.stall_torque, "within 0.01..=100 N m");
+        }
+        if !(0.1..=1000.0).contains(&m.no_load_speed) {
+            return bad("no_load_speed", m.no_load_speed, "within 0.1..=1000 rad/s");
         }
         if !(self.supply_v.is_finite() && (5.0..=12.6).contains(&self.supply_v)) {
             return bad("supply_v", self.supply_v, "within 5..=12.6 V");

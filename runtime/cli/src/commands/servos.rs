@@ -37,6 +37,28 @@ pub enum Command {
     /// on the servos' position controllers while you watch, then written as the set file's
     /// `[[bridge.servo]]` tables (`--write`).
     Calibrate(CalibrateArgs),
+    /// Each joint's drive as it is (stall torque, no-load speed, friction, and its inertia
+    /// against the model's), fitted from a recorded excitation about a pose gravity loads, on
+    /// the servos' own position controllers; written as the set file's `[bridge.motor]`
+    /// (`--write`).
+    Identify(IdentifyArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct IdentifyArgs {
+    /// The set file: its model (its masses fix the scale), bus and servo tables.
+    #[arg(long)]
+    config: std::path::PathBuf,
+    /// The pose the joints are excited about, one value per joint [rad or m]: one gravity
+    /// loads every joint identified.
+    #[arg(long, value_name = "Q1,Q2,...", allow_hyphen_values = true)]
+    pose: String,
+    /// A joint to identify (index; repeat; default: all).
+    #[arg(long = "joint")]
+    joints: Vec<usize>,
+    /// Write the mean of the fitted drives as the set file's `[bridge.motor]`.
+    #[arg(long)]
+    write: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -243,6 +265,7 @@ pub fn run(c: Command) -> Result<()> {
         }
         Command::CheckModel(a) => check_model(a),
         Command::Calibrate(a) => calibrate(a),
+        Command::Identify(a) => identify(a),
         Command::Registers(a) => {
             let (mut c, id) = (open_one(&a.bus)?, a.id);
             let map = register_map(&mut c, id)?;
@@ -550,11 +573,7 @@ fn write_tables(
     let mut doc: DocumentMut = text
         .parse()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let bridge = doc
-        .entry("bridge")
-        .or_insert_with(|| Item::Table(Table::new()))
-        .as_table_mut()
-        .ok_or_else(|| anyhow::anyhow!("{}: `bridge` is not a table", path.display()))?;
+    let bridge = bridge_table(&mut doc, path)?;
     let mut array = ArrayOfTables::new();
     for t in tables {
         let mut table = Table::new();
@@ -576,4 +595,64 @@ fn write_tables(
     bridge.insert("servo", Item::ArrayOfTables(array));
     std::fs::write(path, doc.to_string())?;
     Ok(())
+}
+
+fn identify(a: IdentifyArgs) -> Result<()> {
+    use tellegen_servo_bridge::identify::{IdentifyConfig, identify};
+    use tellegen_servo_bridge::{TakenOver, take_over};
+    let set = tellegen_launch::SetConfig::load_or_sim(Some(&a.config))?;
+    let pose = parse_pose(&a.pose).map_err(|e| anyhow::anyhow!("--pose {e}"))?;
+    let mut config = IdentifyConfig::about(&set.model, pose);
+    if !a.joints.is_empty() {
+        config.joints = a.joints;
+    }
+    let joints = set.joints();
+    println!(
+        "servos identify: joints {:?} driven in turn by PWM about {:?} for {} s each, the others \
+         held by their servos",
+        config.joints, config.pose, config.duration_s
+    );
+    let fits = match take_over(&set.bridge, &set.model, &set.q0)? {
+        TakenOver::Ideal(_) => bail!("bridge.bus = ideal: identify needs servos"),
+        TakenOver::Sim(mut s) => identify(&mut s, &set.model, &joints, &config, sim_wait)?,
+        TakenOver::Serial(mut s) => identify(&mut s, &set.model, &joints, &config, serial_wait)?,
+    };
+    for f in &fits {
+        println!("{f}");
+    }
+    let mean = |x: fn(&tellegen_servo_bridge::identify::DriveFit) -> f64| {
+        fits.iter().map(x).sum::<f64>() / fits.len() as f64
+    };
+    let (stall, speed) = (mean(|f| f.stall_torque), mean(|f| f.no_load_speed));
+    println!(
+        "servos identify: the drives: stall torque {stall:.3} N m, no-load speed {speed:.2} rad/s"
+    );
+    if a.write {
+        use toml_edit::{DocumentMut, Item, Table, value};
+        let text = std::fs::read_to_string(&a.config)?;
+        let mut doc: DocumentMut = text
+            .parse()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", a.config.display()))?;
+        let mut motor = Table::new();
+        motor["stall_torque"] = value((stall * 1e3).round() / 1e3);
+        motor["no_load_speed"] = value((speed * 1e2).round() / 1e2);
+        bridge_table(&mut doc, &a.config)?.insert("motor", Item::Table(motor));
+        std::fs::write(&a.config, doc.to_string())?;
+        println!(
+            "servos identify: [bridge.motor] of {} written",
+            a.config.display()
+        );
+    }
+    Ok(())
+}
+
+/// The `[bridge]` table of a set file being edited (made if missing).
+fn bridge_table<'d>(
+    doc: &'d mut toml_edit::DocumentMut,
+    path: &std::path::Path,
+) -> Result<&'d mut toml_edit::Table> {
+    doc.entry("bridge")
+        .or_insert_with(|| toml_edit::Item::Table(toml_edit::Table::new()))
+        .as_table_mut()
+        .ok_or_else(|| anyhow::anyhow!("{}: `bridge` is not a table", path.display()))
 }

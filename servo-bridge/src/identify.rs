@@ -1,0 +1,403 @@
+//! `tellegen servos identify`: each joint's drive as it is, fitted from a recorded excitation.
+//! One joint at a time is driven by PWM along two sines about a pose gravity loads (a PD law on
+//! the model keeps it there), the others held by their servos' own position controllers. Each
+//! cycle records the PWM sent, held until the next cycle's (a zero-order hold), and every
+//! joint's position. Every signal is low-passed alike (a Hann window); velocities and
+//! accelerations are central differences of the filtered positions. Joint i then obeys
+//!
+//! `I q'' + c sgn(q') + b_i(q, q', q'') = tau_s y - K q'`, `y = G u V / V_nominal`,
+//!
+//! (`b_i`: the model's inverse dynamics at joint i without its own inertia: gravity, and what
+//! the other joints' motion and the velocities take there; `G`: the joint's direction times its gear; `K = tau_s G^2 / omega_0`: the back-EMF, with any
+//! viscous friction folded in), linear in `(I, K, c, 1) / tau_s`, solved by least squares.
+//! Without current sensing the stall torque `tau_s` and the inertia `I` are confounded (a drive
+//! twice as strong moving a link twice as heavy reads the same): the model's gravity torque
+//! in `b_i`, known from the links' masses (weighed, and checked by `servos check-model`), fixes the
+//! scale. So the pose must load the joint; an inertia that differs from the model's is then
+//! found, not assumed.
+
+use nalgebra::{DMatrix, DVector};
+use tellegen_drive::JointServo;
+use tellegen_dynamics::{Data, Model, gravity_torque, inverse_dynamics, mass_matrix};
+use tellegen_herkulex::registers::{self as reg, Memory};
+use tellegen_herkulex::units::{duty_from_pwm, rad_from_counts};
+use tellegen_port::Port;
+
+use crate::actuators::{Actuation, Servos};
+use crate::moves::{Mover, Wait};
+use crate::{Error, Result};
+
+/// How the joints are excited.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdentifyConfig {
+    /// The pose the excitation is about, one value per joint [rad or m]: one gravity loads.
+    pub pose: Vec<f64>,
+    /// The joints to identify (indices).
+    pub joints: Vec<usize>,
+    /// Amplitude of the slow sine [rad or m]; a sine [`FAST`] times as fast with a third of it is
+    /// added. Less where the joint's velocity limit asks for it.
+    pub amplitude: f64,
+    /// Period of the slow sine [s].
+    pub period_s: f64,
+    /// How long each joint is excited [s] (the first period is not fitted: the servo's start).
+    pub duration_s: f64,
+    /// Cycle rate [Hz]: the samples' rate.
+    pub rate_hz: f64,
+}
+
+impl IdentifyConfig {
+    /// Every joint of `model` about `pose`: 0.2 rad, 2 s, for 8 s, at 100 Hz.
+    pub fn about(model: &Model, pose: Vec<f64>) -> IdentifyConfig {
+        IdentifyConfig {
+            pose,
+            joints: (0..model.nv()).collect(),
+            amplitude: 0.2,
+            period_s: 2.0,
+            duration_s: 8.0,
+            rate_hz: 100.0,
+        }
+    }
+}
+
+/// One joint's drive as fitted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveFit {
+    pub joint: usize,
+    /// At the servo's output, at the nominal supply [N m], and its speed at full duty and no
+    /// load [rad/s] (viscous friction, if any, counted in).
+    pub stall_torque: f64,
+    pub no_load_speed: f64,
+    /// Coulomb friction at the joint [N m or N].
+    pub friction: f64,
+    /// The joint's inertia with the others where they were held [kg m^2 or kg], and the
+    /// model's there.
+    pub inertia: f64,
+    pub model_inertia: f64,
+    /// The fit's residual, RMS, as joint torque [N m or N], over this many samples.
+    pub residual: f64,
+    pub samples: usize,
+}
+
+impl std::fmt::Display for DriveFit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "joint {}: stall torque {:.3} N m, no-load speed {:.2} rad/s, friction {:.3}, \
+             inertia {:.4} (the model says {:.4}, {:+.0} %), residual {:.3} RMS over {} samples",
+            self.joint,
+            self.stall_torque,
+            self.no_load_speed,
+            self.friction,
+            self.inertia,
+            self.model_inertia,
+            (self.inertia / self.model_inertia - 1.0) * 100.0,
+            self.residual,
+            self.samples
+        )
+    }
+}
+
+/// Half-width of the low-pass window [s]. Noise in a regressor (here the accelerations
+/// differentiated from quantised positions) shrinks its coefficient in a least-squares fit;
+/// a window this long keeps that under a few per cent at any sample rate (at 0.05 s the inertia
+/// came out 30 % low).
+pub const WINDOW_S: f64 = 0.2;
+
+/// Below this speed [rad/s or m/s] `sgn(q')` ramps linearly (no sign flips on the readings'
+/// noise at rest).
+const FRICTION_RAMP: f64 = 0.05;
+
+/// Identify the drives of `config.joints` on the arm behind `servos` (started, in the safe
+/// state), its joints mapped by `joints`: from where the arm is to the pose, each joint
+/// excited in turn, then back; `wait` as for [`Mover`]. Ends in the safe state.
+pub fn identify<P: Port>(
+    servos: &mut Servos<P>,
+    model: &Model,
+    joints: &[JointServo],
+    config: &IdentifyConfig,
+    wait: impl Wait<P>,
+) -> Result<Vec<DriveFit>> {
+    let n = model.nv();
+    if config.pose.len() != n {
+        return Err(Error::Config(format!(
+            "pose {:?}: {} values for the model's {n} joints",
+            config.pose,
+            config.pose.len()
+        )));
+    }
+    if let Some(i) = config.joints.iter().find(|i| **i >= n) {
+        return Err(Error::Config(format!(
+            "joint {i}: the model has {n} joints"
+        )));
+    }
+    let mut data = Data::new(model);
+    let g = gravity_torque(model, &mut data, &config.pose)?.clone();
+    let m = mass_matrix(model, &mut data, &config.pose)?.clone();
+    let speed = 0.3;
+    let mut mover = Mover::new(servos, config.rate_hz, wait, "identify")?;
+    let start = mover.reading().q.clone();
+    mover.travel(&start, &config.pose, model, speed)?;
+    let mut fits = Vec::with_capacity(config.joints.len());
+    for &i in &config.joints {
+        let joint = &model.joints[i];
+        // the excitation's peak speed within the joint's limit
+        let (a, w) = (config.amplitude, std::f64::consts::TAU / config.period_s);
+        let peak = a * w * (1.0 + FAST / 3.0);
+        let a = match joint.limits.velocity {
+            Some(v) if peak > 0.8 * v => a * 0.8 * v / peak,
+            _ => a,
+        };
+        if g[i].abs() < 0.05 {
+            return Err(Error::Config(format!(
+                "joint {i}: gravity loads it with {:.3} at the pose: the stall torque cannot be \
+                 told from the inertia there (choose a pose that loads it)",
+                g[i]
+            )));
+        }
+        mover.hold(&config.pose, 1.0)?;
+        let excitation = (a, w);
+        let record = excite(
+            &mut mover,
+            model,
+            &mut data,
+            &config.pose,
+            i,
+            joints,
+            excitation,
+            config,
+        )?;
+        mover.hold(&config.pose, 0.5)?;
+        fits.push(fit(
+            model,
+            &mut data,
+            i,
+            &joints[i],
+            &record,
+            config.rate_hz,
+            m[(i, i)],
+        )?);
+    }
+    let here = mover.reading().q.clone();
+    mover.travel(&here, &start, model, speed)?;
+    mover.step(Actuation::Safe)?;
+    Ok(fits)
+}
+
+/// One cycle's sample: the arm's pose (joint `i`'s from its own read), and joint `i`'s drive
+/// over the cycle as joint torque per unit stall torque (`y`).
+struct Sample {
+    /// When the positions were read, on the port's clock [s].
+    t: f64,
+    q: Vec<f64>,
+    y: f64,
+}
+
+/// How much faster the second sine of the excitation is than the first.
+const FAST: f64 = 1.7;
+
+/// Closed-loop natural frequency of the law that drives the excited joint [rad/s].
+const EXCITE_OMEGA: f64 = 8.0;
+
+/// Drive joint `i` by PWM along `pose[i] + a (sin wt + sin(FAST wt) / 3)` for the config's
+/// duration, the others held at `pose` by their servos, reading its position and PWM every
+/// cycle. The PWM comes from a PD law on the model (gravity, the joint's inertia `m_ii`), so
+/// that a wrong model only tracks worse; each cycle's PWM is held until the next (a
+/// zero-order hold), which is what the fit needs.
+#[allow(clippy::too_many_arguments)]
+fn excite<P: Port, W: Wait<P>>(
+    mover: &mut Mover<P, W>,
+    model: &Model,
+    data: &mut Data,
+    pose: &[f64],
+    i: usize,
+    all: &[JointServo],
+    (a, w): (f64, f64),
+    config: &IdentifyConfig,
+) -> Result<Vec<Sample>> {
+    let servo = &all[i];
+    let (volts, _) = mover
+        .servos()
+        .client_mut()
+        .read(servo.id, Memory::Ram, &reg::VOLTAGE)?;
+    let volts = tellegen_herkulex::units::volts_from_raw(volts as u8);
+    let nominal = mover.servos().settings().motor.nominal_voltage;
+    let m_ii = mass_matrix(model, data, pose)?[(i, i)];
+    let (kp, kd) = (EXCITE_OMEGA * EXCITE_OMEGA, 2.0 * EXCITE_OMEGA);
+    let dt = 1.0 / config.rate_hz;
+    let steps = (config.duration_s / dt).ceil() as usize;
+    let mut tau = vec![0.0; pose.len()];
+    let zeros = vec![0.0; pose.len()];
+    let mut record = Vec::with_capacity(steps);
+    // joint i by PWM, every other held by its servo (whatever the set's modes), until the end
+    let modes = mover.servos().settings().modes.clone();
+    for k in 0..modes.len() {
+        let mode = match k == i {
+            true => crate::Mode::Torque,
+            false => crate::Mode::Position,
+        };
+        mover.servos().set_mode(k, mode);
+    }
+    let restore = |mover: &mut Mover<P, W>| {
+        for (k, m) in modes.iter().enumerate() {
+            mover.servos().set_mode(k, *m);
+        }
+    };
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let (s1, c1) = (w * t).sin_cos();
+        let (s2, c2) = (FAST * w * t).sin_cos();
+        let q_d = pose[i] + a * (s1 + s2 / 3.0);
+        let qd_d = a * w * (c1 + FAST / 3.0 * c2);
+        let qdd_d = -a * w * w * (s1 + FAST * FAST / 3.0 * s2);
+        let (q, qd) = (mover.reading().q.clone(), mover.reading().qd[i]);
+        // the held joints are expected to take their gravity torques (the tracker's prediction)
+        tau.copy_from_slice(gravity_torque(model, data, &q)?.as_slice());
+        tau[i] += m_ii * (qdd_d + kp * (q_d - q[i]) + kd * (qd_d - qd));
+        let act = Actuation::Torque {
+            tau: &tau,
+            q: pose,
+            qd: &zeros,
+        };
+        if let Err(e) = mover.step(act) {
+            restore(mover);
+            return Err(e);
+        }
+        // the PWM just sent, held until the next cycle's, and every joint's position as it
+        // starts (the held joints give way: a servo's position controller is a spring, and
+        // their motion couples into joint i's)
+        let pwm = mover.servos().jogged_pwm(i);
+        let mut pose_now = vec![0.0; pose.len()];
+        let mut lost = false;
+        for (k, s) in all.iter().enumerate() {
+            let c = mover.servos().client_mut();
+            match c.without_retries(|c| c.read(s.id, Memory::Ram, &reg::CALIBRATED_POSITION)) {
+                Ok((counts, _)) => pose_now[k] = s.joint_angle(rad_from_counts(counts & 0x03FF)),
+                Err(_) => lost = true,
+            }
+        }
+        if lost {
+            // a lost reply: the fit needs evenly spaced samples, so the record restarts here
+            record.clear();
+            continue;
+        }
+        record.push(Sample {
+            t: mover.servos().client().port().now(),
+            q: pose_now,
+            y: servo.joint_torque(duty_from_pwm(pwm) * volts / nominal),
+        });
+    }
+    restore(mover);
+    Ok(record)
+}
+
+/// The least-squares fit of joint `i`'s drive to `record` (sampled at `rate_hz`).
+fn fit(
+    model: &Model,
+    data: &mut Data,
+    i: usize,
+    servo: &JointServo,
+    record: &[Sample],
+    rate_hz: f64,
+    model_inertia: f64,
+) -> Result<DriveFit> {
+    let n = model.nv();
+    // the samples' spacing as it was (a cycle longer than the period stretches it)
+    let dt = match record {
+        [first, .., last] => (last.t - first.t) / (record.len() - 1) as f64,
+        _ => 1.0 / rate_hz,
+    };
+    if let Some(w) = record
+        .windows(2)
+        .find(|w| (w[1].t - w[0].t - dt).abs() > 0.5 * dt)
+    {
+        return Err(Error::Servo(format!(
+            "joint {i}: samples {:.1} ms apart where they average {:.1} ms: the host could not \
+             keep the cycle (a lower rate)",
+            (w[1].t - w[0].t) * 1e3,
+            dt * 1e3
+        )));
+    }
+    let window = (WINDOW_S * rate_hz).round().max(1.0) as usize;
+    // one low-pass filter (a Hann window of 2 window + 1 samples) on every signal, positions and
+    // duty alike, then central differences: the equation is linear in them, so filtering both
+    // sides alike keeps it (a derivative filter on the positions alone would attenuate q'' and
+    // q' by frequency, the duty not, and bias the fit)
+    let h: Vec<f64> = {
+        let raw: Vec<f64> = (-(window as i64)..=window as i64)
+            .map(|k| {
+                (std::f64::consts::FRAC_PI_2 * k as f64 / (window as f64 + 1.0))
+                    .cos()
+                    .powi(2)
+            })
+            .collect();
+        let sum: f64 = raw.iter().sum();
+        raw.into_iter().map(|x| x / sum).collect()
+    };
+    let filtered = |j: usize, value: &dyn Fn(&Sample) -> f64| -> f64 {
+        h.iter()
+            .enumerate()
+            .map(|(k, w)| w * value(&record[j + k - window]))
+            .sum()
+    };
+    // the duty of the cycles either side of a sample (each is held from its sample on)
+    let duty = |j: usize| 0.5 * (record[j - 1].y + record[j].y);
+    let skip = rate_hz as usize; // the servo's start: 1 s
+    let first = skip.max(window + 2);
+    let rows: Vec<usize> = (first..record.len().saturating_sub(window + 1)).collect();
+    if rows.len() < 50 {
+        return Err(Error::Servo(format!(
+            "joint {i}: {} samples in a row, too few to fit (the bus lost replies)",
+            rows.len()
+        )));
+    }
+    let mut x = DMatrix::zeros(rows.len(), 4);
+    let mut y = DVector::zeros(rows.len());
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for (r, &j) in rows.iter().enumerate() {
+        for m in 0..n {
+            let at = |j: usize| filtered(j, &|s: &Sample| s.q[m]);
+            let (before, now, after) = (at(j - 1), at(j), at(j + 1));
+            q[m] = now;
+            qd[m] = (after - before) / (2.0 * dt);
+            qdd[m] = (after - 2.0 * now + before) / (dt * dt);
+        }
+        let (qd_i, qdd_i) = (qd[i], qdd[i]);
+        // what the model is trusted for: gravity, and the torque the other joints' motion and
+        // the velocities take at joint i (its own inertia left out: that is fitted)
+        qdd[i] = 0.0;
+        let known = inverse_dynamics(model, data, &q, &qd, &qdd, None)?[i];
+        x[(r, 0)] = qdd_i;
+        x[(r, 1)] = qd_i;
+        x[(r, 2)] = (qd_i / FRICTION_RAMP).clamp(-1.0, 1.0);
+        x[(r, 3)] = known;
+        y[r] = h
+            .iter()
+            .enumerate()
+            .map(|(k, w)| w * duty(j + k - window))
+            .sum();
+    }
+    let theta = x
+        .clone()
+        .svd(true, true)
+        .solve(&y, 1e-12)
+        .map_err(|e| Error::Servo(format!("joint {i}: the fit failed: {e}")))?;
+    let tau_s = 1.0 / theta[3];
+    if !(tau_s.is_finite() && tau_s > 0.0) {
+        return Err(Error::Servo(format!(
+            "joint {i}: the fit gives a stall torque of {tau_s}: not a drive (is the gravity \
+             torque's sense the model's?)"
+        )));
+    }
+    let k = theta[1] * tau_s;
+    let residual = (&y - &x * &theta).norm() / (rows.len() as f64).sqrt() * tau_s;
+    Ok(DriveFit {
+        joint: i,
+        stall_torque: tau_s,
+        no_load_speed: tau_s * servo.gear * servo.gear / k,
+        friction: theta[2] * tau_s,
+        inertia: theta[0] * tau_s,
+        model_inertia,
+        residual,
+        samples: rows.len(),
+    })
+}
