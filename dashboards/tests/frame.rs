@@ -34,6 +34,7 @@ fn state(q: [f64; 3]) -> Vec<u8> {
         measured_ns: 0,
         q: q.to_vec(),
         qd: vec![0.1, -0.2, 0.3],
+        stale: vec![],
     })
 }
 
@@ -190,6 +191,7 @@ fn tool_paths_restart_with_each_task_and_keep_millimetre_steps() {
             measured_ns: 0,
             q: vec![0.0; 5],
             qd: vec![0.0; 5],
+            stale: vec![],
         }),
         t0,
     );

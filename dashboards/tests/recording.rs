@@ -35,6 +35,7 @@ fn sample(path: &Path) -> Vec<Vec<u8>> {
                 measured_ns: seq,
                 q: vec![0.1 * seq as f64, -0.2, 1.0 / 3.0],
                 qd: vec![0.0, 1e-300, -7.5],
+                stale: vec![],
             });
             w.write("tellegen/r1/state/joints", 10 * seq, &s).unwrap();
             payloads.push(s);

@@ -36,6 +36,7 @@ fn the_frame_shows_joints_processes_and_what_is_lost() {
             measured_ns: 0,
             q: vec![0.5, -1.0],
             qd: vec![0.1, 0.0],
+            stale: vec![],
         }),
         t0 + Duration::from_secs(4),
     );

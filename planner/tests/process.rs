@@ -102,6 +102,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
             measured_ns: 0,
             q: start.clone(),
             qd: vec![0.0; 3],
+            stale: vec![],
         })
         .await
         .unwrap();
@@ -155,6 +156,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
                     measured_ns: 0,
                     q: last_q.clone(),
                     qd: vec![0.0; 3],
+                    stale: vec![],
                 })
                 .await
                 .unwrap();
@@ -197,6 +199,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
                             measured_ns: 0,
                             q: q.clone(),
                             qd,
+                            stale: vec![],
                         };
                         state_pub.put(&js).await.unwrap();
                     }
@@ -245,6 +248,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
             measured_ns: 0,
             q: here.clone(),
             qd: vec![0.0; 3],
+            stale: vec![],
         })
         .await
         .unwrap();

@@ -143,6 +143,9 @@ pub struct Reading {
     pub q: Vec<f64>,
     /// Joint velocities [rad/s or m/s] (estimated on a real bus).
     pub qd: Vec<f64>,
+    /// Per joint, whether this cycle's reading of it was lost or refuted: `q`, `qd` are then
+    /// the tracker's prediction (always `false` for the ideal arm).
+    pub stale: Vec<bool>,
     /// Per-servo condition (empty for the ideal arm).
     pub servos: Vec<ServoReading>,
     /// Why the actuators cannot follow commands, if they cannot.
@@ -157,17 +160,25 @@ impl Reading {
         Reading {
             q: Vec::with_capacity(n),
             qd: Vec::with_capacity(n),
+            stale: Vec::with_capacity(n),
             servos: Vec::with_capacity(servos),
             fault: None,
             condition_read: None,
         }
     }
 
-    fn set_state(&mut self, q: impl Iterator<Item = f64>, qd: impl Iterator<Item = f64>) {
+    fn set_state(
+        &mut self,
+        q: impl Iterator<Item = f64>,
+        qd: impl Iterator<Item = f64>,
+        stale: impl Iterator<Item = bool>,
+    ) {
         self.q.clear();
         self.q.extend(q);
         self.qd.clear();
         self.qd.extend(qd);
+        self.stale.clear();
+        self.stale.extend(stale);
     }
 }
 
@@ -227,7 +238,12 @@ impl Actuators for IdealArm {
                     }
                 }
             })?;
-        reading.set_state(self.arm.q().iter().copied(), self.arm.qd().iter().copied());
+        let n = self.arm.q().len();
+        reading.set_state(
+            self.arm.q().iter().copied(),
+            self.arm.qd().iter().copied(),
+            std::iter::repeat_n(false, n),
+        );
         reading.servos.clear();
         reading.fault = None;
         Ok(())
@@ -1058,6 +1074,7 @@ impl<P: Port> Actuators for Servos<P> {
         reading.set_state(
             self.trackers.iter().map(|t| t.q),
             self.trackers.iter().map(|t| t.qd),
+            self.misses.iter().map(|m| *m > 0),
         );
         reading.servos.clear();
         reading.servos.extend_from_slice(&self.servos);

@@ -609,6 +609,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
             measured_ns: 0,
             q: vec![0.0; n],
             qd: vec![0.0; n],
+            stale: vec![false; n],
         },
         actuator_state: ActuatorState {
             header: stamp.header(0),
@@ -964,6 +965,7 @@ impl Cycle for BridgeLoop {
         js.measured_ns = p.stamp.now_ns();
         js.q.copy_from_slice(&self.reading.q);
         js.qd.copy_from_slice(&self.reading.qd);
+        js.stale.copy_from_slice(&self.reading.stale);
         p.state.put_now(js);
         self.state_seq = Some(js.header.seq);
         self.publish_status(tick)?;

@@ -201,6 +201,7 @@ fn garbage_on_the_wire_leaves_a_running_set_running() {
         measured_ns: 0,
         q: vec![0.1, 0.2, 0.3],
         qd: vec![0.0; 3],
+        stale: vec![],
     };
     let setpoint = Setpoint {
         header: header(robot),

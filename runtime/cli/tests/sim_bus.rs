@@ -630,6 +630,12 @@ fn a_corrupting_serial_bus_costs_readings_never_the_loop() {
         .filter(|l| l.contains(" bus errors: ") && !l.contains(": 0 checksum, 0 timeouts"))
         .count();
     assert!(refuted_or_lost > 0, "{log}");
+    // and marked the joints it predicted in the joint states, which the torque process counts
+    assert!(
+        log.contains("[torque]")
+            && log.contains("a joint predicted by the bridge (its reading lost or refuted)"),
+        "{log}"
+    );
     assert!(status.success(), "{log}");
     assert!(
         !log.contains("NaN") && !log.contains("bridge died"),

@@ -38,6 +38,10 @@ pub struct JointState {
     pub measured_ns: u64,
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
+    /// Per joint, whether this cycle's reading of it was lost or refuted (a value its drive
+    /// cannot have reached): its `q`, `qd` are then the bridge's prediction. Empty: none
+    /// marked (the ideal arm).
+    pub stale: Vec<bool>,
 }
 
 /// Desired motion at time `t_ns` (planner -> torque process / bridge in position mode).

@@ -18,7 +18,7 @@ fn arb_header() -> impl Strategy<Value = Header> {
 proptest! {
     #[test]
     fn joint_state_round_trips(h in arb_header(), t in any::<u64>(), q in proptest::collection::vec(any::<f64>(), 0..40)) {
-        let m = JointState { header: h, measured_ns: t, qd: q.clone(), q };
+        let m = JointState { header: h, measured_ns: t, qd: q.clone(), stale: q.iter().map(|x| *x > 0.0).collect(), q };
         let back: JointState = decode(&encode(&m)).unwrap();
         // compare bitwise: NaN payloads must survive too
         prop_assert_eq!(back.q.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), m.q.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
@@ -53,8 +53,8 @@ proptest! {
         second in proptest::collection::vec(-1e3f64..1e3, 0..12),
         bytes in proptest::collection::vec(any::<u8>(), 0..80),
     ) {
-        let msg = |q: &[f64], h: Header| JointState { header: h, measured_ns: 7, q: q.to_vec(), qd: q.iter().map(|x| 2.0 * x).collect() };
-        let mut place = JointState { header: h.clone(), measured_ns: 0, q: Vec::with_capacity(12), qd: Vec::with_capacity(12) };
+        let msg = |q: &[f64], h: Header| JointState { header: h, measured_ns: 7, q: q.to_vec(), qd: q.iter().map(|x| 2.0 * x).collect(), stale: vec![false; q.len()] };
+        let mut place = JointState { header: h.clone(), measured_ns: 0, q: Vec::with_capacity(12), qd: Vec::with_capacity(12), stale: Vec::with_capacity(12) };
         place.header.robot.reserve(8);
         let (q_at, qd_at, robot_at) = (place.q.as_ptr(), place.qd.as_ptr(), place.header.robot.as_ptr());
         for q in [&first, &second] {

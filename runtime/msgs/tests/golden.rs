@@ -30,11 +30,14 @@ fn joint_state_bytes() {
         measured_ns: 300,
         q: vec![0.5, -1.0],
         qd: vec![0.0],
+        stale: vec![false, true],
     };
     let bytes = encode(&m);
-    // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0
+    // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0 | stale: len 2,
+    // false, true
     let want = "05 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
-                02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00";
+                02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00 \
+                02 00 01";
     assert_eq!(
         hexd(&bytes),
         want.split_whitespace().collect::<Vec<_>>().join(" ")

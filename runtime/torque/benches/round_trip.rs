@@ -106,6 +106,7 @@ async fn measure(bridge: &Node, cycles: usize) -> (Vec<f64>, Vec<f64>) {
                 measured_ns: 0,
                 q: vec![0.1 + 1e-6 * i as f64, -0.4, 0.3],
                 qd: vec![0.2, 0.0, -0.1],
+                stale: vec![],
             };
             let t0 = Instant::now();
             state.put(&msg).await.unwrap();

@@ -106,6 +106,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         unleased_reported: false,
         setpoint_lease: setpoint_lease.clone(),
         unleased_setpoints: Tally::default(),
+        predicted: Tally::default(),
         states: node.subscriber(&keys::joint_state(&robot)).await?,
         setpoints: node.subscriber(&keys::setpoint(&robot)).await?,
         torque: node.loop_publisher(&keys::torque_command(&robot)).await?,
@@ -120,6 +121,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
             measured_ns: 0,
             q: vec![0.0; n],
             qd: vec![0.0; n],
+            stale: Vec::with_capacity(n),
         }),
         setpoint: Received::new(Setpoint {
             header: stamp.header(0),
@@ -267,6 +269,9 @@ struct TorqueLoop {
     /// where the bridge follows the setpoints), and the setpoints ignored for not carrying it.
     setpoint_lease: Option<Arc<AtomicU64>>,
     unleased_setpoints: Tally,
+    /// The joint states with a joint whose reading the bridge lost or refuted (its value the
+    /// bridge's prediction): commanded on as they are, and counted.
+    predicted: Tally,
     states: Subscriber<JointState>,
     setpoints: Subscriber<Setpoint>,
     torque: LoopPublisher<TorqueCommand>,
@@ -306,8 +311,13 @@ impl Cycle for TorqueLoop {
         let stale_after = self.settings.stale_after();
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         let rejected = &mut self.stats.rejected;
-        let ok_state =
-            |s: &JointState| s.q.len() == n && s.qd.len() == n && finite(&s.q) && finite(&s.qd);
+        let ok_state = |s: &JointState| {
+            s.q.len() == n
+                && s.qd.len() == n
+                && (s.stale.is_empty() || s.stale.len() == n)
+                && finite(&s.q)
+                && finite(&s.qd)
+        };
         self.state.take(&self.states, start, ok_state, |s| {
             *rejected += 1;
             tracing::warn!(
@@ -384,6 +394,12 @@ impl Cycle for TorqueLoop {
             tracing::info!("joint state fresh again: commanding");
             self.stale_reported = false;
         }
+        self.predicted.observe(
+            s.stale.iter().any(|x| *x),
+            start,
+            "a joint predicted by the bridge (its reading lost or refuted)",
+            "joint state(s)",
+        );
         let lease = self.lease.load(Ordering::Acquire);
         if lease == 0 {
             if !self.unleased_reported {

@@ -94,6 +94,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
                 measured_ns: 0,
                 q: q.clone(),
                 qd: qd.clone(),
+                stale: vec![],
             })
             .await
             .unwrap();

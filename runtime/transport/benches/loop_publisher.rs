@@ -39,6 +39,7 @@ fn collect(sub: &Subscriber<JointState>, n: usize, epoch: Instant) -> Vec<f64> {
         measured_ns: 0,
         q: Vec::new(),
         qd: Vec::new(),
+        stale: vec![],
     };
     let mut lat = Vec::with_capacity(n);
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -86,6 +87,7 @@ async fn case(local: Local, put: Put, n: usize) -> Vec<f64> {
         measured_ns: 0,
         q: vec![0.1; 3],
         qd: vec![0.2; 3],
+        stale: vec![],
     };
     let epoch = Instant::now();
     // warm up the path (subscriber matched, buffers made), then measure

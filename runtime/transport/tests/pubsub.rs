@@ -58,6 +58,7 @@ async fn typed_round_trip_and_garbage_is_counted() {
         measured_ns: 42,
         q: vec![0.1, 0.2, 0.3],
         qd: vec![0.0; 3],
+        stale: vec![],
     };
     let got = tokio::time::timeout(WAIT, async {
         loop {
@@ -239,6 +240,7 @@ async fn stream_joint_states(
         measured_ns: seq,
         q: vec![seq as f64; 3],
         qd: vec![0.0; 3],
+        stale: vec![],
     };
     // connect: both transports discover the subscriber lazily
     tokio::time::timeout(WAIT, async {
@@ -553,6 +555,7 @@ async fn sets_in_their_own_scopes_do_not_meet() {
         measured_ns: seq,
         q: vec![0.0; 3],
         qd: vec![0.0; 3],
+        stale: vec![],
     };
     let got = tokio::time::timeout(WAIT, async {
         loop {

@@ -201,6 +201,7 @@ async fn commands_refused_over(link: &str, log: &Captured) {
                 measured_ns: i,
                 q: vec![0.0; 3],
                 qd: vec![0.0; 3],
+                stale: vec![],
             })
             .await
             .unwrap();
