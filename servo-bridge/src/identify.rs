@@ -167,15 +167,7 @@ pub fn identify<P: Port>(
             config,
         )?;
         mover.hold(&config.pose, 0.5)?;
-        fits.push(fit(
-            model,
-            &mut data,
-            i,
-            &joints[i],
-            &record,
-            config.rate_hz,
-            m[(i, i)],
-        )?);
+        fits.push(fit(model, &mut data, i, &joints[i], &record, m[(i, i)])?);
     }
     let here = mover.reading().q.clone();
     mover.travel(&here, &start, model, speed)?;
@@ -183,11 +175,22 @@ pub fn identify<P: Port>(
     Ok(fits)
 }
 
-/// One cycle's sample: the arm's pose (joint `i`'s from its own read), and joint `i`'s drive
-/// over the cycle as joint torque per unit stall torque (`y`).
-struct Sample {
-    /// When the positions were read, on the port's clock [s].
+/// A joint's excitation as recorded, on the port's clock [s]: every joint's positions when
+/// they were read (a cycle whose reply was lost has none), and each PWM jog's duty, as joint
+/// torque per unit stall torque (`y`), held from when it was sent to the next.
+struct Record {
+    positions: Vec<Taken>,
+    duties: Vec<(f64, f64)>,
+}
+
+/// Every joint's position, read at `t`.
+struct Taken {
     t: f64,
+    q: Vec<f64>,
+}
+
+/// The record on an even grid: positions and the duty held at `t`.
+struct Sample {
     q: Vec<f64>,
     y: f64,
 }
@@ -213,7 +216,7 @@ fn excite<P: Port, W: Wait<P>>(
     all: &[JointServo],
     (a, w): (f64, f64),
     config: &IdentifyConfig,
-) -> Result<Vec<Sample>> {
+) -> Result<Record> {
     let servo = &all[i];
     let (volts, _) = mover
         .servos()
@@ -227,7 +230,10 @@ fn excite<P: Port, W: Wait<P>>(
     let steps = (config.duration_s / dt).ceil() as usize;
     let mut tau = vec![0.0; pose.len()];
     let zeros = vec![0.0; pose.len()];
-    let mut record = Vec::with_capacity(steps);
+    let mut record = Record {
+        positions: Vec::with_capacity(steps),
+        duties: Vec::with_capacity(steps),
+    };
     // joint i by PWM, every other held by its servo (whatever the set's modes), until the end
     let modes = mover.servos().settings().modes.clone();
     for k in 0..modes.len() {
@@ -266,6 +272,7 @@ fn excite<P: Port, W: Wait<P>>(
         // starts (the held joints give way: a servo's position controller is a spring, and
         // their motion couples into joint i's)
         let pwm = mover.servos().jogged_pwm(i);
+        let jogged_at = mover.servos().client().port().now();
         let mut pose_now = vec![0.0; pose.len()];
         let mut lost = false;
         for (k, s) in all.iter().enumerate() {
@@ -275,49 +282,56 @@ fn excite<P: Port, W: Wait<P>>(
                 Err(_) => lost = true,
             }
         }
+        // a lost reply loses the sample, not the duty: the grid fills the gap
+        record.duties.push((
+            jogged_at,
+            servo.joint_torque(duty_from_pwm(pwm) * volts / nominal),
+        ));
         if lost {
-            // a lost reply: the fit needs evenly spaced samples, so the record restarts here
-            record.clear();
             continue;
         }
-        record.push(Sample {
+        record.positions.push(Taken {
             t: mover.servos().client().port().now(),
             q: pose_now,
-            y: servo.joint_torque(duty_from_pwm(pwm) * volts / nominal),
         });
     }
     restore(mover);
     Ok(record)
 }
 
-/// The least-squares fit of joint `i`'s drive to `record` (sampled at `rate_hz`).
+/// The least-squares fit of joint `i`'s drive to `record`.
 fn fit(
     model: &Model,
     data: &mut Data,
     i: usize,
     servo: &JointServo,
-    record: &[Sample],
-    rate_hz: f64,
+    taken: &Record,
     model_inertia: f64,
 ) -> Result<DriveFit> {
     let n = model.nv();
-    // the samples' spacing as it was (a cycle longer than the period stretches it)
-    let dt = match record {
-        [first, .., last] => (last.t - first.t) / (record.len() - 1) as f64,
-        _ => 1.0 / rate_hz,
+    let too_few = |got: usize| {
+        Error::Servo(format!(
+            "joint {i}: {got} samples in a row, too few to fit (the bus lost replies)"
+        ))
     };
-    if let Some(w) = record
-        .windows(2)
-        .find(|w| (w[1].t - w[0].t - dt).abs() > 0.5 * dt)
-    {
+    let positions = &taken.positions;
+    let [first, .., last] = positions.as_slice() else {
+        return Err(too_few(positions.len()));
+    };
+    // the samples' spacing as it was: a cycle longer than its period stretches it, a late one
+    // (a busy host) makes it uneven, so the samples go on an even grid at their mean spacing
+    let dt = (last.t - first.t) / (positions.len() - 1) as f64;
+    if let Some(w) = positions.windows(2).find(|w| w[1].t - w[0].t > 5.0 * dt) {
         return Err(Error::Servo(format!(
-            "joint {i}: samples {:.1} ms apart where they average {:.1} ms: the host could not \
-             keep the cycle (a lower rate)",
+            "joint {i}: the cycle stalled for {:.1} ms (the samples average {:.1} ms): identify \
+             again on a quieter host or at a lower rate",
             (w[1].t - w[0].t) * 1e3,
             dt * 1e3
         )));
     }
-    let window = (WINDOW_S * rate_hz).round().max(1.0) as usize;
+    let grid = on_a_grid(taken, dt);
+    let record = grid.as_slice();
+    let window = (WINDOW_S / dt).round().max(1.0) as usize;
     // one low-pass filter (a Hann window of 2 window + 1 samples) on every signal, positions and
     // duty alike, then central differences: the equation is linear in them, so filtering both
     // sides alike keeps it (a derivative filter on the positions alone would attenuate q'' and
@@ -341,14 +355,11 @@ fn fit(
     };
     // the duty of the cycles either side of a sample (each is held from its sample on)
     let duty = |j: usize| 0.5 * (record[j - 1].y + record[j].y);
-    let skip = rate_hz as usize; // the servo's start: 1 s
+    let skip = (1.0 / dt) as usize; // the servo's start: 1 s
     let first = skip.max(window + 2);
     let rows: Vec<usize> = (first..record.len().saturating_sub(window + 1)).collect();
     if rows.len() < 50 {
-        return Err(Error::Servo(format!(
-            "joint {i}: {} samples in a row, too few to fit (the bus lost replies)",
-            rows.len()
-        )));
+        return Err(too_few(rows.len()));
     }
     let mut x = DMatrix::zeros(rows.len(), 4);
     let mut y = DVector::zeros(rows.len());
@@ -400,4 +411,31 @@ fn fit(
         residual,
         samples: rows.len(),
     })
+}
+
+/// `record` at times `dt` apart from its first position: positions interpolated linearly,
+/// the duty as it was held at each time.
+fn on_a_grid(record: &Record, dt: f64) -> Vec<Sample> {
+    let p = &record.positions;
+    let (t0, t1) = (p[0].t, p[p.len() - 1].t);
+    let m = ((t1 - t0) / dt + 1e-9).floor() as usize + 1;
+    let (mut j, mut d) = (0, 0);
+    let duties = &record.duties;
+    (0..m)
+        .map(|k| {
+            let t = t0 + k as f64 * dt;
+            while j + 2 < p.len() && p[j + 1].t <= t {
+                j += 1;
+            }
+            while d + 1 < duties.len() && duties[d + 1].0 <= t {
+                d += 1;
+            }
+            let (a, b) = (&p[j], &p[j + 1]);
+            let f = ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0);
+            Sample {
+                q: a.q.iter().zip(&b.q).map(|(x, y)| x + f * (y - x)).collect(),
+                y: duties.get(d).map_or(0.0, |(_, y)| *y),
+            }
+        })
+        .collect()
 }

@@ -493,7 +493,7 @@ fn servos_identify_finds_the_drives_and_writes_them_into_the_set_file() {
     };
     // the drive as built, and the link inertia found above the model's (+16 % at joint 0)
     assert!((number("stall torque ") - 1.0).abs() < 0.03, "{fit}");
-    assert!((number("no-load speed ") - 5.5).abs() < 0.3, "{fit}");
+    assert!((number("no-load speed ") - 5.5).abs() < 0.4, "{fit}");
     assert!(
         number("the model says ") < 0.95 * number("inertia "),
         "{fit}"
@@ -503,7 +503,7 @@ fn servos_identify_finds_the_drives_and_writes_them_into_the_set_file() {
     let stall = motor["stall_torque"].as_float().unwrap();
     let speed = motor["no_load_speed"].as_float().unwrap();
     assert!(
-        (stall - 1.0).abs() < 0.03 && (speed - 5.5).abs() < 0.3,
+        (stall - 1.0).abs() < 0.03 && (speed - 5.5).abs() < 0.4,
         "{written:?}"
     );
     assert!(

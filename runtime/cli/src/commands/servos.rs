@@ -607,6 +607,11 @@ fn identify(a: IdentifyArgs) -> Result<()> {
         config.joints = a.joints;
     }
     let joints = set.joints();
+    // the samples' timing is the fit's: the control loops' priority where permitted
+    tellegen_transport::realtime::promote_or_warn(
+        Some(tellegen_transport::realtime::LOOP_PRIORITY),
+        "servos identify",
+    );
     println!(
         "servos identify: joints {:?} driven in turn by PWM about {:?} for {} s each, the others \
          held by their servos",
