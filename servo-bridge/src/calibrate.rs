@@ -76,6 +76,17 @@ pub fn check_calibration<P: Port>(
     mut watched: impl FnMut(usize, f64) -> bool,
 ) -> Result<Vec<f64>> {
     let n = model.nv();
+    // the reference pose (every joint at 0) and a step from it in each joint's positive sense
+    // must lie within the joints' limits
+    for (i, j) in model.joints.iter().enumerate() {
+        if !(j.limits.lower <= 0.0 && j.limits.upper > 0.0) {
+            return Err(Error::Config(format!(
+                "joint {i}: its limits {}..={} leave no room to check it from 0 in its positive \
+                 sense",
+                j.limits.lower, j.limits.upper
+            )));
+        }
+    }
     let mut m = Mover::new(servos, rate_hz, wait, "the calibration check")?;
     let reference = vec![0.0; n];
     let here = m.reading().q.clone();

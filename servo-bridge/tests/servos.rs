@@ -838,6 +838,28 @@ fn identify_finds_the_drives_as_they_are_and_an_inertia_a_fifth_above_the_models
 }
 
 #[test]
+fn a_calibration_check_refuses_joints_whose_limits_leave_no_room_from_zero() {
+    use tellegen_servo_bridge::calibrate::check_calibration;
+    let arm = paper_arm();
+    let mut joints = arm.joints.clone();
+    joints[1].limits.lower = 0.1;
+    let model = Model::new(&arm.name, joints, arm.gravity, arm.tool);
+    let mut s = start(bus(SimBusConfig::default()), ServoSettings::direct(3)).unwrap();
+    let e = check_calibration(
+        &mut s,
+        &model,
+        0.2,
+        0.2,
+        50.0,
+        |_, _| panic!("moved"),
+        |_, _| true,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("joint 1: its limits 0.1..="), "{e}");
+}
+
+#[test]
 fn a_gravity_loaded_joint_held_in_position_mode_is_reported_where_it_is() {
     // the arm on a wall held by its servos' own controllers at a pose gravity loads (0.54 N m
     // at joint 0): the bridge does not know their torques, and predicting the arm's fall as if
