@@ -989,7 +989,7 @@ impl<P: Port> Servos<P> {
                 Target::Torque { q, qd, .. } | Target::Position { q, qd } => (q, qd),
             };
             let jog = match target {
-                Target::Torque { tau, .. } if self.settings.modes[k] == Mode::Torque => {
+                Target::Torque { tau, .. } if !self.positions(target, k) => {
                     let omega = j.servo_speed(self.trackers[k].qd);
                     let motor = self.settings.motor;
                     let max_pwm = self.firmware[k].max_pwm;

@@ -211,6 +211,44 @@ pub fn open_bus(bus: &Bus, arm: &BusArm) -> Result<OpenBus> {
     })
 }
 
+/// The bus of a set, open, with a client on it where it has servos: the ideal arm, or the
+/// servos on a simulated (in this process, on the wall clock) or a real bus, not yet taken over.
+#[derive(Debug)]
+pub enum OpenClient {
+    Ideal(Box<IdealArm>),
+    Sim(Box<Client<SimPort>>),
+    Serial(Box<Client<SerialPort>>),
+}
+
+/// Open the bus of `settings` for `model` (a simulated arm starting at rest at `q0`), a client
+/// on it through its adapter; a serial port's rate checked again against the adapter's latency,
+/// known only now.
+pub fn open_client(settings: &BridgeSettings, model: &Model, q0: &[f64]) -> Result<OpenClient> {
+    let n = model.nv();
+    let joints = settings.joints(n);
+    let arm = BusArm {
+        model,
+        joints: &joints,
+        q0,
+        physics_hz: settings.physics_hz,
+        brake_damping: settings.brake_damping,
+    };
+    let config = |p: &dyn Port, baud| ClientConfig::through_adapter(baud, p.adapter_latency());
+    Ok(match open_bus(&settings.bus, &arm)? {
+        OpenBus::Ideal(arm) => OpenClient::Ideal(arm),
+        OpenBus::Sim(bus) => {
+            let port = SimPort::new(*bus, Pacing::WallClock);
+            let config = config(&port, port.bus().config().baud);
+            OpenClient::Sim(Box::new(Client::new(port, config)))
+        }
+        OpenBus::Serial(port) => {
+            settings.check_rate(n, port.baud(), port.adapter_latency())?;
+            let config = config(&port, port.baud());
+            OpenClient::Serial(Box::new(Client::new(port, config)))
+        }
+    })
+}
+
 /// The actuators of a set, taken over: the ideal arm, or the servos on a simulated (in this
 /// process, on the wall clock) or a real bus.
 #[derive(Debug)]
@@ -220,40 +258,14 @@ pub enum TakenOver {
     Serial(Box<Servos<SerialPort>>),
 }
 
-/// Open the bus of `settings` for `model` (a simulated arm starting at rest at `q0`) and take
-/// over its servos ([`Servos::start`]): what the bridge drives, and what `tellegen servos
-/// check-model` holds the arm with.
+/// Open the bus of `settings` for `model` ([`open_client`]) and take over its servos
+/// ([`Servos::start`]): what the bridge drives, and what the bring-up verbs move the arm with.
 pub fn take_over(settings: &BridgeSettings, model: &Model, q0: &[f64]) -> Result<TakenOver> {
-    let n = model.nv();
-    let servos = ServoSettings::new(settings, n);
-    let arm = BusArm {
-        model,
-        joints: &servos.joints,
-        q0,
-        physics_hz: settings.physics_hz,
-        brake_damping: settings.brake_damping,
-    };
-    let client = |p: &dyn Port, baud| ClientConfig::through_adapter(baud, p.adapter_latency());
-    Ok(match open_bus(&settings.bus, &arm)? {
-        OpenBus::Ideal(arm) => TakenOver::Ideal(arm),
-        OpenBus::Sim(bus) => {
-            let port = SimPort::new(*bus, Pacing::WallClock);
-            let config = client(&port, port.bus().config().baud);
-            TakenOver::Sim(Box::new(Servos::start(
-                Client::new(port, config),
-                servos,
-                model.clone(),
-            )?))
-        }
-        OpenBus::Serial(port) => {
-            // the adapter's latency is known now: the rate checked again with it
-            settings.check_rate(n, port.baud(), port.adapter_latency())?;
-            let config = client(&port, port.baud());
-            TakenOver::Serial(Box::new(Servos::start(
-                Client::new(port, config),
-                servos,
-                model.clone(),
-            )?))
-        }
+    let servos = ServoSettings::new(settings, model.nv());
+    let model = model.clone();
+    Ok(match open_client(settings, &model, q0)? {
+        OpenClient::Ideal(arm) => TakenOver::Ideal(arm),
+        OpenClient::Sim(c) => TakenOver::Sim(Box::new(Servos::start(*c, servos, model)?)),
+        OpenClient::Serial(c) => TakenOver::Serial(Box::new(Servos::start(*c, servos, model)?)),
     })
 }

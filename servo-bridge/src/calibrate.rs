@@ -12,7 +12,7 @@ use tellegen_herkulex::units::RAD_PER_COUNT;
 use tellegen_port::{BusError, Client, Port};
 
 use crate::actuators::Servos;
-use crate::moves::{Mover, Wait};
+use crate::moves::Mover;
 use crate::{Error, Result};
 
 /// Reads averaged per servo for a calibration's pose.
@@ -72,7 +72,6 @@ pub fn check_calibration<P: Port>(
     angle: f64,
     speed: f64,
     rate_hz: f64,
-    wait: impl Wait<P>,
     mut watched: impl FnMut(usize, f64) -> bool,
 ) -> Result<Vec<f64>> {
     let n = model.nv();
@@ -87,7 +86,7 @@ pub fn check_calibration<P: Port>(
             )));
         }
     }
-    let mut m = Mover::new(servos, rate_hz, wait, "the calibration check")?;
+    let mut m = Mover::new(servos, rate_hz, "the calibration check")?;
     let reference = vec![0.0; n];
     let here = m.reading().q.clone();
     m.travel(&here, &reference, model, speed)?;

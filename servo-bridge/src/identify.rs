@@ -24,7 +24,7 @@ use tellegen_herkulex::units::{duty_from_pwm, rad_from_counts};
 use tellegen_port::Port;
 
 use crate::actuators::{Actuation, Servos};
-use crate::moves::{Mover, Wait};
+use crate::moves::{Mover, check_pose};
 use crate::{Error, Result};
 
 /// How the joints are excited.
@@ -109,32 +109,33 @@ const FRICTION_RAMP: f64 = 0.05;
 
 /// Identify the drives of `config.joints` on the arm behind `servos` (started, in the safe
 /// state), its joints mapped by `joints`: from where the arm is to the pose, each joint
-/// excited in turn, then back; `wait` as for [`Mover`]. Ends in the safe state.
+/// excited in turn, then back. Ends in the safe state.
 pub fn identify<P: Port>(
     servos: &mut Servos<P>,
     model: &Model,
     joints: &[JointServo],
     config: &IdentifyConfig,
-    wait: impl Wait<P>,
 ) -> Result<Vec<DriveFit>> {
     let n = model.nv();
-    if config.pose.len() != n {
-        return Err(Error::Config(format!(
-            "pose {:?}: {} values for the model's {n} joints",
-            config.pose,
-            config.pose.len()
-        )));
-    }
+    check_pose(model, &config.pose)?;
     if let Some(i) = config.joints.iter().find(|i| **i >= n) {
         return Err(Error::Config(format!(
             "joint {i}: the model has {n} joints"
         )));
     }
     let mut data = Data::new(model);
-    let g = gravity_torque(model, &mut data, &config.pose)?.clone();
+    let g = gravity_torque(model, &mut data, &config.pose)?;
+    // every joint to identify loaded at the pose, before anything moves
+    if let Some(&i) = config.joints.iter().find(|i| g[**i].abs() < 0.05) {
+        return Err(Error::Config(format!(
+            "joint {i}: gravity loads it with {:.3} at the pose: the stall torque cannot be \
+             told from the inertia there (choose a pose that loads it)",
+            g[i]
+        )));
+    }
     let m = mass_matrix(model, &mut data, &config.pose)?.clone();
     let speed = 0.3;
-    let mut mover = Mover::new(servos, config.rate_hz, wait, "identify")?;
+    let mut mover = Mover::new(servos, config.rate_hz, "identify")?;
     let start = mover.reading().q.clone();
     mover.travel(&start, &config.pose, model, speed)?;
     let mut fits = Vec::with_capacity(config.joints.len());
@@ -147,18 +148,12 @@ pub fn identify<P: Port>(
             Some(v) if peak > 0.8 * v => a * 0.8 * v / peak,
             _ => a,
         };
-        if g[i].abs() < 0.05 {
-            return Err(Error::Config(format!(
-                "joint {i}: gravity loads it with {:.3} at the pose: the stall torque cannot be \
-                 told from the inertia there (choose a pose that loads it)",
-                g[i]
-            )));
-        }
         mover.hold(&config.pose, 1.0)?;
         let excitation = (a, w);
+        let m_ii = m[(i, i)];
         let record = excite(
             &mut mover,
-            model,
+            (model, m_ii),
             &mut data,
             &config.pose,
             i,
@@ -167,7 +162,7 @@ pub fn identify<P: Port>(
             config,
         )?;
         mover.hold(&config.pose, 0.5)?;
-        fits.push(fit(model, &mut data, i, &joints[i], &record, m[(i, i)])?);
+        fits.push(fit(model, &mut data, i, &joints[i], &record, m_ii)?);
     }
     let here = mover.reading().q.clone();
     mover.travel(&here, &start, model, speed)?;
@@ -202,14 +197,14 @@ const FAST: f64 = 1.7;
 const EXCITE_OMEGA: f64 = 8.0;
 
 /// Drive joint `i` by PWM along `pose[i] + a (sin wt + sin(FAST wt) / 3)` for the config's
-/// duration, the others held at `pose` by their servos, reading its position and PWM every
-/// cycle. The PWM comes from a PD law on the model (gravity, the joint's inertia `m_ii`), so
-/// that a wrong model only tracks worse; each cycle's PWM is held until the next (a
-/// zero-order hold), which is what the fit needs.
+/// duration, the others held at `pose` by their servos, recording the PWM sent and every
+/// joint's position each cycle. The PWM comes from a PD law on the model (gravity, the joint's
+/// inertia `m_ii` at the pose), so that a wrong model only tracks worse; each cycle's PWM is
+/// held until the next (a zero-order hold), which is what the fit needs.
 #[allow(clippy::too_many_arguments)]
-fn excite<P: Port, W: Wait<P>>(
-    mover: &mut Mover<P, W>,
-    model: &Model,
+fn excite<P: Port>(
+    mover: &mut Mover<P>,
+    (model, m_ii): (&Model, f64),
     data: &mut Data,
     pose: &[f64],
     i: usize,
@@ -224,7 +219,6 @@ fn excite<P: Port, W: Wait<P>>(
         .read(servo.id, Memory::Ram, &reg::VOLTAGE)?;
     let volts = tellegen_herkulex::units::volts_from_raw(volts as u8);
     let nominal = mover.servos().settings().motor.nominal_voltage;
-    let m_ii = mass_matrix(model, data, pose)?[(i, i)];
     let (kp, kd) = (EXCITE_OMEGA * EXCITE_OMEGA, 2.0 * EXCITE_OMEGA);
     let dt = 1.0 / config.rate_hz;
     let steps = (config.duration_s / dt).ceil() as usize;
@@ -243,7 +237,7 @@ fn excite<P: Port, W: Wait<P>>(
         };
         mover.servos().set_mode(k, mode);
     }
-    let restore = |mover: &mut Mover<P, W>| {
+    let restore = |mover: &mut Mover<P>| {
         for (k, m) in modes.iter().enumerate() {
             mover.servos().set_mode(k, *m);
         }
@@ -347,14 +341,20 @@ fn fit(
         let sum: f64 = raw.iter().sum();
         raw.into_iter().map(|x| x / sum).collect()
     };
-    let filtered = |j: usize, value: &dyn Fn(&Sample) -> f64| -> f64 {
-        h.iter()
-            .enumerate()
-            .map(|(k, w)| w * value(&record[j + k - window]))
-            .sum()
+    // each signal filtered once, where the window fits: index j is sample j + window
+    let filtered = |value: &dyn Fn(usize) -> f64| -> Vec<f64> {
+        (window..record.len().saturating_sub(window))
+            .map(|j| {
+                h.iter()
+                    .enumerate()
+                    .map(|(k, w)| w * value(j + k - window))
+                    .sum()
+            })
+            .collect()
     };
+    let positions: Vec<Vec<f64>> = (0..n).map(|m| filtered(&|j| record[j].q[m])).collect();
     // the duty of the cycles either side of a sample (each is held from its sample on)
-    let duty = |j: usize| 0.5 * (record[j - 1].y + record[j].y);
+    let duties = filtered(&|j| 0.5 * (record[j.max(1) - 1].y + record[j].y));
     let skip = (1.0 / dt) as usize; // the servo's start: 1 s
     let first = skip.max(window + 2);
     let rows: Vec<usize> = (first..record.len().saturating_sub(window + 1)).collect();
@@ -366,7 +366,7 @@ fn fit(
     let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for (r, &j) in rows.iter().enumerate() {
         for m in 0..n {
-            let at = |j: usize| filtered(j, &|s: &Sample| s.q[m]);
+            let at = |j: usize| positions[m][j - window];
             let (before, now, after) = (at(j - 1), at(j), at(j + 1));
             q[m] = now;
             qd[m] = (after - before) / (2.0 * dt);
@@ -381,11 +381,7 @@ fn fit(
         x[(r, 1)] = qd_i;
         x[(r, 2)] = (qd_i / FRICTION_RAMP).clamp(-1.0, 1.0);
         x[(r, 3)] = known;
-        y[r] = h
-            .iter()
-            .enumerate()
-            .map(|(k, w)| w * duty(j + k - window))
-            .sum();
+        y[r] = duties[j - window];
     }
     let theta = x
         .clone()

@@ -20,7 +20,7 @@ pub mod moves;
 mod process;
 mod settings;
 
-pub use bus::{Bus, BusArm, OpenBus, TakenOver, open_bus, take_over};
+pub use bus::{Bus, BusArm, OpenBus, OpenClient, TakenOver, open_bus, open_client, take_over};
 pub use process::{BridgeConfig, BridgeStats, run};
 pub use settings::{BridgeSettings, Mode, MotorTable, ServoTable, StaleHold};
 

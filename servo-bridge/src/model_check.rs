@@ -17,7 +17,7 @@ use tellegen_herkulex::units::duty_from_pwm;
 use tellegen_port::Port;
 
 use crate::actuators::{Actuation, Servos};
-use crate::moves::{Mover, Wait};
+use crate::moves::{Mover, check_pose};
 use crate::{Error, Result};
 
 /// How the check moves and judges.
@@ -114,33 +114,18 @@ impl ModelCheck {
 }
 
 /// Check `model` against the arm behind `servos` (started, in the safe state): from where the
-/// arm is, move to each pose of `config` and back, in position mode, holding each; `wait(servos,
-/// t)` returns at time `t` on the port's clock (sleeping on a real port, advancing a lockstep
-/// simulation). Ends in the safe state; a fault on the way ends the check with an error.
+/// arm is, move to each pose of `config` and back, in position mode, holding each. Ends in the
+/// safe state; a fault on the way ends the check with an error.
 pub fn check_model<P: Port>(
     servos: &mut Servos<P>,
     model: &Model,
     joints: &[JointServo],
     motor: &Motor,
     config: &CheckConfig,
-    wait: impl Wait<P>,
 ) -> Result<ModelCheck> {
     let n = model.nv();
-    if let Some(p) = config.poses.iter().find(|p| p.len() != n) {
-        return Err(Error::Config(format!(
-            "pose {p:?}: {} values for the model's {n} joints",
-            p.len()
-        )));
-    }
     for p in &config.poses {
-        for (i, (x, j)) in p.iter().zip(&model.joints).enumerate() {
-            if !(j.limits.lower..=j.limits.upper).contains(x) {
-                return Err(Error::Config(format!(
-                    "pose {p:?}: joint {i} at {x} is outside its limits {}..={}",
-                    j.limits.lower, j.limits.upper
-                )));
-            }
-        }
+        check_pose(model, p)?;
     }
     // a model whose gravity does no work on the joints at these poses has nothing to show
     let mut data = Data::new(model);
@@ -156,7 +141,7 @@ pub fn check_model<P: Port>(
             config.floor
         )));
     }
-    let mut m = Mover::new(servos, config.rate_hz, wait, "check-model")?;
+    let mut m = Mover::new(servos, config.rate_hz, "check-model")?;
     let start = m.reading().q.clone();
     let mut poses = Vec::with_capacity(config.poses.len());
     let mut from = start.clone();
@@ -191,8 +176,8 @@ pub fn check_model<P: Port>(
 
 /// Hold `goal` for `samples` more cycles, averaging each joint's position and its servo's PWM
 /// and supply (one read of each per servo and cycle).
-fn sample<P: Port, W: Wait<P>>(
-    m: &mut Mover<P, W>,
+fn sample<P: Port>(
+    m: &mut Mover<P>,
     goal: &[f64],
     joints: &[JointServo],
     samples: u32,

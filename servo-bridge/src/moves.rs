@@ -1,22 +1,39 @@
 //! Slow moves of an arm on its servos' own position controllers, for the bring-up verbs that
-//! move it (`tellegen servos check-model`, `servos calibrate`): a cycle at a time on the port's
-//! clock, the servos keeping the envelope [`Servos::start`] set, any fault ending the move.
+//! move it (`tellegen servos check-model`, `calibrate`, `identify`): a cycle at a time on the
+//! port's clock ([`Port::idle_until`]: a real port sleeps, a lockstep simulation advances), the
+//! servos keeping the envelope [`Servos::start`] set, any fault ending the move.
 
 use tellegen_dynamics::Model;
-use tellegen_port::Port;
+use tellegen_port::{BusError, Port};
 
 use crate::actuators::{Actuation, Actuators, Reading, Servos};
 use crate::{Error, Result};
 
-/// Returns at a time on the port's clock: sleeping on a real port, advancing a lockstep
-/// simulation.
-pub trait Wait<P: Port>: FnMut(&mut Servos<P>, f64) -> Result<()> {}
-impl<P: Port, F: FnMut(&mut Servos<P>, f64) -> Result<()>> Wait<P> for F {}
+/// `pose` holds one value per joint of `model`, each within the joint's limits: a pose a
+/// bring-up verb may move the arm to.
+pub fn check_pose(model: &Model, pose: &[f64]) -> Result<()> {
+    let n = model.nv();
+    if pose.len() != n {
+        return Err(Error::Config(format!(
+            "pose {pose:?}: {} values for the model's {n} joints",
+            pose.len()
+        )));
+    }
+    for (i, (x, j)) in pose.iter().zip(&model.joints).enumerate() {
+        if !(j.limits.lower..=j.limits.upper).contains(x) {
+            return Err(Error::Config(format!(
+                "pose {pose:?}: joint {i} at {x} is outside its limits {}..={}",
+                j.limits.lower, j.limits.upper
+            )));
+        }
+    }
+    Ok(())
+}
 
 /// Servos (started, in any state) driven a cycle at a time.
-pub struct Mover<'s, P: Port, W: Wait<P>> {
+#[derive(Debug)]
+pub struct Mover<'s, P: Port> {
     servos: &'s mut Servos<P>,
-    wait: W,
     reading: Reading,
     /// The port-clock time of the next cycle [s].
     t: f64,
@@ -25,30 +42,13 @@ pub struct Mover<'s, P: Port, W: Wait<P>> {
     what: &'static str,
 }
 
-impl<P: Port, W: Wait<P>> std::fmt::Debug for Mover<'_, P, W> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Mover")
-            .field("what", &self.what)
-            .field("t", &self.t)
-            .field("dt", &self.dt)
-            .field("q", &self.reading.q)
-            .finish_non_exhaustive()
-    }
-}
-
-impl<'s, P: Port, W: Wait<P>> Mover<'s, P, W> {
+impl<'s, P: Port> Mover<'s, P> {
     /// At `rate_hz`, from now; reads the arm once, in the safe state (where it is).
-    pub fn new(
-        servos: &'s mut Servos<P>,
-        rate_hz: f64,
-        wait: W,
-        what: &'static str,
-    ) -> Result<Self> {
+    pub fn new(servos: &'s mut Servos<P>, rate_hz: f64, what: &'static str) -> Result<Self> {
         let t = servos.client().port().now();
         let n = servos.servos();
         let mut m = Mover {
             servos,
-            wait,
             reading: Reading::with_capacity(n, n),
             t,
             dt: 1.0 / rate_hz,
@@ -69,7 +69,8 @@ impl<'s, P: Port, W: Wait<P>> Mover<'s, P, W> {
 
     /// One cycle of `actuation`, at its time.
     pub fn step(&mut self, actuation: Actuation) -> Result<()> {
-        (self.wait)(self.servos, self.t)?;
+        let port = self.servos.client_mut().port_mut();
+        port.idle_until(self.t).map_err(BusError::Io)?;
         self.servos.cycle(actuation, self.dt, &mut self.reading)?;
         self.t += self.dt;
         if let Some(f) = &self.reading.fault {

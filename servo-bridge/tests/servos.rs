@@ -672,21 +672,7 @@ fn check_the_model_of(heavier: f64) -> tellegen_servo_bridge::model_check::Model
         ],
         ..CheckConfig::of(&model)
     };
-    let wait = |s: &mut Servos<SimPort>, t: f64| {
-        Ok(s.client_mut()
-            .port_mut()
-            .idle_until(t)
-            .map_err(tellegen_port::BusError::Io)?)
-    };
-    let check = check_model(
-        &mut s,
-        &model,
-        &settings.joints,
-        &settings.motor,
-        &config,
-        wait,
-    );
-    check.unwrap()
+    check_model(&mut s, &model, &settings.joints, &settings.motor, &config).unwrap()
 }
 
 #[test]
@@ -720,17 +706,12 @@ fn the_model_check_passes_the_right_model_and_catches_links_a_quarter_heavier() 
     let mut s = start(bus(SimBusConfig::default()), settings.clone()).unwrap();
     let model = paper_arm();
     let config = CheckConfig::of(&model);
-    let e = check_model(
-        &mut s,
-        &model,
-        &settings.joints,
-        &settings.motor,
-        &config,
-        |_, _| panic!("moved"),
-    )
-    .unwrap_err()
-    .to_string();
+    let asked = s.client().stats().requests;
+    let e = check_model(&mut s, &model, &settings.joints, &settings.motor, &config)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nothing to compare"), "{e}");
+    assert_eq!(s.client().stats().requests, asked, "the servos were driven");
 }
 
 #[test]
@@ -807,13 +788,7 @@ fn identify_finds_the_drives_as_they_are_and_an_inertia_a_fifth_above_the_models
         joints: vec![0, 2],
         ..IdentifyConfig::about(&model, pose.clone())
     };
-    let wait = |s: &mut Servos<SimPort>, t: f64| {
-        Ok(s.client_mut()
-            .port_mut()
-            .idle_until(t)
-            .map_err(tellegen_port::BusError::Io)?)
-    };
-    let fits = identify(&mut s, &model, &settings.joints, &config, wait).unwrap();
+    let fits = identify(&mut s, &model, &settings.joints, &config).unwrap();
     let mut data = tellegen_dynamics::Data::new(&built);
     let truth = tellegen_dynamics::mass_matrix(&built, &mut data, &pose)
         .unwrap()
@@ -845,18 +820,12 @@ fn a_calibration_check_refuses_joints_whose_limits_leave_no_room_from_zero() {
     joints[1].limits.lower = 0.1;
     let model = Model::new(&arm.name, joints, arm.gravity, arm.tool);
     let mut s = start(bus(SimBusConfig::default()), ServoSettings::direct(3)).unwrap();
-    let e = check_calibration(
-        &mut s,
-        &model,
-        0.2,
-        0.2,
-        50.0,
-        |_, _| panic!("moved"),
-        |_, _| true,
-    )
-    .unwrap_err()
-    .to_string();
+    let asked = s.client().stats().requests;
+    let e = check_calibration(&mut s, &model, 0.2, 0.2, 50.0, |_, _| true)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("joint 1: its limits 0.1..="), "{e}");
+    assert_eq!(s.client().stats().requests, asked, "the servos were driven");
 }
 
 #[test]

@@ -61,6 +61,15 @@ pub trait Port: Send + std::fmt::Debug {
     fn byte_time(&self) -> f64;
     /// The port's clock [s]: the wall clock for a real port, bus time for a lockstep simulation.
     fn now(&self) -> f64;
+    /// Let the port's clock reach `t` without traffic: a real port sleeps until then, a
+    /// lockstep simulation advances its bus time.
+    fn idle_until(&mut self, t: f64) -> io::Result<()> {
+        let ahead = t - self.now();
+        if ahead > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(ahead));
+        }
+        Ok(())
+    }
     /// Drive modem-control output `line` to `level` (asserted: `true`).
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()>;
     /// How long the host's adapter may hold a byte it received before the host can read it

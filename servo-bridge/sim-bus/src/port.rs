@@ -55,9 +55,19 @@ impl SimPort {
         self.pacing
     }
 
-    /// Let bus time pass until `t` without traffic (lockstep); with wall-clock pacing, sleep
-    /// until then.
-    pub fn idle_until(&mut self, t: f64) -> io::Result<()> {
+    fn catch_up(&mut self, t: f64) -> io::Result<()> {
+        self.bus.advance_to(t).map_err(io::Error::other)
+    }
+
+    fn wall(&self) -> f64 {
+        self.epoch.elapsed().as_secs_f64()
+    }
+}
+
+impl Port for SimPort {
+    /// Lockstep: bus time passes until `t` without traffic. Wall-clock pacing: sleeps until
+    /// then.
+    fn idle_until(&mut self, t: f64) -> io::Result<()> {
         if self.pacing == Pacing::WallClock {
             // sleep to just short of the deadline, then spin: a wake-up from sleep is late by
             // tens of microseconds, a byte at 666 666 baud lasts 15
@@ -72,16 +82,6 @@ impl SimPort {
         self.catch_up(t)
     }
 
-    fn catch_up(&mut self, t: f64) -> io::Result<()> {
-        self.bus.advance_to(t).map_err(io::Error::other)
-    }
-
-    fn wall(&self) -> f64 {
-        self.epoch.elapsed().as_secs_f64()
-    }
-}
-
-impl Port for SimPort {
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
         if self.pacing == Pacing::WallClock {
             self.catch_up(self.wall())?;

@@ -31,29 +31,20 @@ fn lockstep(config: SimBusConfig) -> Client<SimPort> {
     )
 }
 
-/// Letting time pass, in the port's own clock.
+/// Letting time pass, in the port's own clock ([`Port::idle_until`]).
 trait Wait {
     fn wait(&mut self, s: f64);
 }
 
-impl Wait for Client<SimPort> {
+impl<P: Port> Wait for Client<P> {
     fn wait(&mut self, s: f64) {
         let t = self.port().now() + s;
         self.port_mut().idle_until(t).unwrap();
     }
 }
 
-impl Wait for Client<SerialPort> {
-    fn wait(&mut self, s: f64) {
-        std::thread::sleep(Duration::from_secs_f64(s));
-    }
-}
-
 /// What every port must do the same.
-fn suite<P: Port>(c: &mut Client<P>)
-where
-    Client<P>: Wait,
-{
+fn suite<P: Port>(c: &mut Client<P>) {
     // identity and the power-up state
     assert_eq!(c.read(1, Memory::Eep, &reg::MODEL_NO1).unwrap().0, 0x01);
     for id in 1..=3 {

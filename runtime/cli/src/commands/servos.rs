@@ -9,7 +9,6 @@ use tellegen_servo_bridge::actuators::Servos;
 use tellegen_servo_bridge::bringup::{
     RegisterValue, SERVO_BAUDS, describe, register_map, scan, set_baud, set_id, write_checked,
 };
-use tellegen_sim_bus::SimPort;
 
 #[derive(clap::Subcommand, Debug)]
 pub enum Command {
@@ -346,7 +345,7 @@ fn scan_bus(a: ScanArgs) -> Result<()> {
 }
 
 fn check_model(a: CheckModelArgs) -> Result<()> {
-    use tellegen_servo_bridge::model_check::CheckConfig;
+    use tellegen_servo_bridge::model_check::{CheckConfig, check_model as check};
     use tellegen_servo_bridge::{TakenOver, take_over};
     let set = tellegen_launch::SetConfig::load_or_sim(Some(&a.config))?;
     let defaults = CheckConfig::of(&set.model);
@@ -365,6 +364,7 @@ fn check_model(a: CheckModelArgs) -> Result<()> {
     }
     let settings =
         tellegen_servo_bridge::actuators::ServoSettings::new(&set.bridge, set.model.nv());
+    let (joints, motor) = (&settings.joints, &settings.motor);
     println!(
         "servos check-model: {} poses in position mode, joints at most {} rad/s, from where the arm is",
         config.poses.len(),
@@ -372,8 +372,8 @@ fn check_model(a: CheckModelArgs) -> Result<()> {
     );
     let check = match take_over(&set.bridge, &set.model, &set.q0)? {
         TakenOver::Ideal(_) => bail!("bridge.bus = ideal: check-model needs servos"),
-        TakenOver::Sim(mut s) => run_check(&mut s, &set.model, &settings, &config, sim_wait)?,
-        TakenOver::Serial(mut s) => run_check(&mut s, &set.model, &settings, &config, serial_wait)?,
+        TakenOver::Sim(mut s) => check(&mut s, &set.model, joints, motor, &config)?,
+        TakenOver::Serial(mut s) => check(&mut s, &set.model, joints, motor, &config)?,
     };
     for p in &check.poses {
         println!("{p}");
@@ -390,39 +390,6 @@ fn check_model(a: CheckModelArgs) -> Result<()> {
     Ok(())
 }
 
-/// [`check_model`]'s run on servos behind any port.
-fn run_check<P: Port>(
-    servos: &mut Servos<P>,
-    model: &tellegen_dynamics::Model,
-    settings: &tellegen_servo_bridge::actuators::ServoSettings,
-    config: &tellegen_servo_bridge::model_check::CheckConfig,
-    wait: impl FnMut(&mut Servos<P>, f64) -> tellegen_servo_bridge::Result<()>,
-) -> Result<tellegen_servo_bridge::model_check::ModelCheck> {
-    Ok(tellegen_servo_bridge::model_check::check_model(
-        servos,
-        model,
-        &settings.joints,
-        &settings.motor,
-        config,
-        wait,
-    )?)
-}
-
-/// Until `t` on a simulated bus's clock (in this process, paced by the wall clock).
-fn sim_wait(s: &mut Servos<SimPort>, t: f64) -> tellegen_servo_bridge::Result<()> {
-    let port = s.client_mut().port_mut();
-    Ok(port.idle_until(t).map_err(tellegen_port::BusError::Io)?)
-}
-
-/// Until `t` on a serial port's clock.
-fn serial_wait(s: &mut Servos<SerialPort>, t: f64) -> tellegen_servo_bridge::Result<()> {
-    let ahead = t - s.client().port().now();
-    if ahead > 0.0 {
-        std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
-    }
-    Ok(())
-}
-
 /// Say `what` and wait for a line on stdin; the line.
 fn ask(what: &str) -> Result<String> {
     use std::io::{BufRead, Write};
@@ -436,25 +403,15 @@ fn ask(what: &str) -> Result<String> {
 }
 
 fn calibrate(a: CalibrateArgs) -> Result<()> {
-    use tellegen_servo_bridge::{OpenBus, open_bus};
+    use tellegen_servo_bridge::{OpenClient, open_client};
     if !(a.angle > 0.0 && a.speed > 0.0) {
         bail!("--angle and --speed must be positive");
     }
     let set = tellegen_launch::SetConfig::load_or_sim(Some(&a.config))?;
-    let joints = set.joints();
-    let arm = set.bus_arm(&joints);
-    let through = |p: &dyn Port, baud| ClientConfig::through_adapter(baud, p.adapter_latency());
-    let tables = match open_bus(&set.bridge.bus, &arm)? {
-        OpenBus::Ideal(_) => bail!("bridge.bus = ideal: calibrate needs servos"),
-        OpenBus::Sim(bus) => {
-            let port = SimPort::new(*bus, tellegen_sim_bus::Pacing::WallClock);
-            let config = through(&port, port.bus().config().baud);
-            calibrate_on(Client::new(port, config), &set, &a, sim_wait)?
-        }
-        OpenBus::Serial(port) => {
-            let config = through(&port, port.baud());
-            calibrate_on(Client::new(port, config), &set, &a, serial_wait)?
-        }
+    let tables = match open_client(&set.bridge, &set.model, &set.q0)? {
+        OpenClient::Ideal(_) => bail!("bridge.bus = ideal: calibrate needs servos"),
+        OpenClient::Sim(c) => calibrate_on(*c, &set, &a)?,
+        OpenClient::Serial(c) => calibrate_on(*c, &set, &a)?,
     };
     if a.write {
         write_tables(&a.config, &tables)?;
@@ -473,7 +430,6 @@ fn calibrate_on<P: Port>(
     mut c: Client<P>,
     set: &tellegen_launch::SetConfig,
     a: &CalibrateArgs,
-    wait: impl tellegen_servo_bridge::moves::Wait<P>,
 ) -> Result<Vec<tellegen_servo_bridge::ServoTable>> {
     use tellegen_servo_bridge::ServoTable;
     use tellegen_servo_bridge::calibrate::{calibrated, check_calibration, mean_positions};
@@ -537,27 +493,19 @@ fn calibrate_on<P: Port>(
     );
     let mut servos = Servos::start(c, settings, model.clone())?;
     let mut answer = Ok(());
-    check_calibration(
-        &mut servos,
-        model,
-        a.angle,
-        a.speed,
-        50.0,
-        wait,
-        |i, peak| {
-            let said = ask(&format!(
-                "joint {i} ({}) went to {peak:+.3} and back: in its positive sense? [y/n]",
-                names[i]
-            ));
-            match said {
-                Ok(s) => s.starts_with('y'),
-                Err(e) => {
-                    answer = Err(e);
-                    false
-                }
+    check_calibration(&mut servos, model, a.angle, a.speed, 50.0, |i, peak| {
+        let said = ask(&format!(
+            "joint {i} ({}) went to {peak:+.3} and back: in its positive sense? [y/n]",
+            names[i]
+        ));
+        match said {
+            Ok(s) => s.starts_with('y'),
+            Err(e) => {
+                answer = Err(e);
+                false
             }
-        },
-    )?;
+        }
+    })?;
     answer?;
     Ok(tables)
 }
@@ -619,8 +567,8 @@ fn identify(a: IdentifyArgs) -> Result<()> {
     );
     let fits = match take_over(&set.bridge, &set.model, &set.q0)? {
         TakenOver::Ideal(_) => bail!("bridge.bus = ideal: identify needs servos"),
-        TakenOver::Sim(mut s) => identify(&mut s, &set.model, &joints, &config, sim_wait)?,
-        TakenOver::Serial(mut s) => identify(&mut s, &set.model, &joints, &config, serial_wait)?,
+        TakenOver::Sim(mut s) => identify(&mut s, &set.model, &joints, &config)?,
+        TakenOver::Serial(mut s) => identify(&mut s, &set.model, &joints, &config)?,
     };
     for f in &fits {
         println!("{f}");
