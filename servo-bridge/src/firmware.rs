@@ -165,9 +165,7 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../models")
             .join(file);
-        let v = tellegen_dynamics::Validation {
-            allow_degenerate_bodies: true,
-        };
+        let v = tellegen_dynamics::Validation::default();
         tellegen_dynamics::load_model(&path, v).unwrap()
     }
 

@@ -54,7 +54,6 @@ fn dynamics_command_reproduces_the_reference_vectors() {
         let model = reference(file);
         let args = [
             "dynamics",
-            "--allow-degenerate-bodies",
             "--model",
             model.to_str().unwrap(),
             "--states",

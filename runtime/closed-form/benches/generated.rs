@@ -24,15 +24,7 @@ fn state<const N: usize>(seed: u64) -> [[f64; N]; 3] {
 
 fn bench(c: &mut Criterion) {
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
-    let load = |f: &str| {
-        load_model(
-            &models.join(f),
-            Validation {
-                allow_degenerate_bodies: true,
-            },
-        )
-        .unwrap()
-    };
+    let load = |f: &str| load_model(&models.join(f), Validation::default()).unwrap();
     let mut g = c.benchmark_group("closed-form");
     let [q, qd, qdd] = state::<3>(1);
     g.bench_function("paper-arm/generated", |b| {

@@ -59,13 +59,7 @@ fn main() {
     }
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
     for f in ["paper-arm.toml", "scara.toml", "puma560.toml"] {
-        let m = load_model(
-            &models.join(f),
-            Validation {
-                allow_degenerate_bodies: true,
-            },
-        )
-        .unwrap();
+        let m = load_model(&models.join(f), Validation::default()).unwrap();
         row(f.trim_end_matches(".toml"), &m);
     }
 }

@@ -160,6 +160,13 @@ pub fn derive(model: &Model, options: &Options) -> Result<ClosedForm> {
             limit: MAX_DOF,
         });
     }
+    if let Some(j) = model.joints.iter().find(|j| j.drive.armature != 0.0) {
+        return Err(Error::Armature {
+            model: model.name.clone(),
+            joint: j.name.clone(),
+            armature: j.drive.armature,
+        });
+    }
     let start = Instant::now();
     let mut symbols = Symbols::default();
     let ((tau, mass_matrix, rhs, reactions), arena) = with_arena(|| {

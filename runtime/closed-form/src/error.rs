@@ -15,6 +15,15 @@ pub enum Error {
          generated code (--format rust or c), which keeps the shared subexpressions"
     )]
     ExpansionTooLarge { element: String, limit: usize },
+    #[error(
+        "model `{model}`: joint `{joint}` has a rotor inertia (armature {armature} kg m^2); the \
+         closed form is the paper's, of rigid bodies only: give the model without it"
+    )]
+    Armature {
+        model: String,
+        joint: String,
+        armature: f64,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -13,9 +13,7 @@ use tellegen_dynamics::{
 
 fn models() -> Vec<(String, Model)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
-    let lenient = Validation {
-        allow_degenerate_bodies: true,
-    };
+    let lenient = Validation::default();
     let mut v = vec![
         (
             "n3-paper-arm".to_string(),

@@ -68,6 +68,12 @@ pub struct Data {
     pub bias: DVector<f64>,
     /// Joint accelerations of the last forward dynamics call.
     pub qdd: DVector<f64>,
+    /// `A(q)^-1` of the last [`crate::inverse_mass_matrix`] call (full symmetric).
+    pub inverse_mass_matrix: DMatrix<f64>,
+    /// The 6 x n Jacobian of the last [`crate::frame_jacobian`] call, rows `[linear; angular]`.
+    pub frame_jacobian: DMatrix<f64>,
+    /// The 3 x n Jacobian of the last [`crate::center_of_mass_jacobian`] call, world axes.
+    pub com_jacobian: DMatrix<f64>,
     /// Joint reactions of the last [`crate::joint_reactions`] call: the wrench from body i-1 (or
     /// the base) onto body i, in joint frame i, moment about the joint-frame origin `o_i`.
     pub reactions: Vec<Wrench>,
@@ -79,6 +85,8 @@ pub struct Data {
     pub(crate) art_tau: Vec<f64>,
     pub(crate) art_c: Vec<Motion>,
     pub(crate) zeros: DVector<f64>,
+    /// `L` and `D` of `A = L^T D L` (inverse mass matrix scratch).
+    pub(crate) ltdl: DMatrix<f64>,
     /// `X_i`: rotation of joint frame i into joint frame i-1 axes (mass-matrix scratch).
     pub(crate) local_rotation: Vec<Matrix3<f64>>,
     /// `X_i`: origin of joint frame i in joint frame i-1 [m] (mass-matrix scratch).
@@ -107,6 +115,10 @@ impl Data {
             bias: DVector::zeros(n),
             qdd: DVector::zeros(n),
             reactions: vec![Wrench::default(); n],
+            inverse_mass_matrix: DMatrix::zeros(n, n),
+            frame_jacobian: DMatrix::zeros(6, n),
+            com_jacobian: DMatrix::zeros(3, n),
+            ltdl: DMatrix::zeros(n, n),
             art_inertia: vec![Matrix6::zeros(); n],
             art_bias: vec![Vector6::zeros(); n],
             art_u: vec![Vector6::zeros(); n],

@@ -51,6 +51,12 @@ pub enum Error {
         index: usize,
         value: f64,
     },
+    /// A frame index past the model's frames.
+    #[error("frame {index} does not exist (the model has {count} frames)")]
+    UnknownFrame { index: usize, count: usize },
+    /// The centre of mass of a model whose moving bodies have no mass.
+    #[error("the moving bodies have no mass: the centre of mass is undefined")]
+    Massless,
     /// Forward dynamics met a joint whose articulated inertia about its axis is not positive
     /// (massless tip, or a degenerate body accepted with `allow_degenerate_bodies`).
     #[error(

@@ -11,7 +11,9 @@
 //! * [`graph`]: the energy graph, its incidence table and the matrices `U_b, P, E, U_c, P*`;
 //! * [`paper`]: the reference path, one function per equation of section 2;
 //! * the fast path (module `algo`, re-exported here): [`inverse_dynamics`], [`mass_matrix`],
-//!   [`bias`], [`forward_dynamics`], [`joint_reactions`], [`power_balance`].
+//!   [`bias`], [`forward_dynamics`], [`joint_reactions`], [`power_balance`],
+//!   [`inverse_mass_matrix`], and on named frames [`frame_placement`], [`frame_velocity`],
+//!   [`frame_jacobian`], [`center_of_mass`], [`center_of_mass_jacobian`].
 //!
 //! Units are SI. Frames are documented on [`model`] and [`Data`].
 
@@ -28,11 +30,13 @@ pub mod sample;
 pub mod spatial;
 
 pub use algo::{
-    PowerBalance, bias, forward_dynamics, forward_kinematics, gravity_torque, inverse_dynamics,
-    joint_reactions, kinetic_energy, mass_matrix, potential_energy, power_balance, tool_pose,
+    PowerBalance, Reference, Twist, bias, center_of_mass, center_of_mass_jacobian,
+    forward_dynamics, forward_kinematics, frame_jacobian, frame_placement, frame_velocity,
+    gravity_torque, inverse_dynamics, inverse_mass_matrix, joint_reactions, kinetic_energy,
+    mass_matrix, potential_energy, power_balance, tool_pose,
 };
 pub use data::{Data, ExternalWrench, Wrench};
 pub use error::{Error, Result};
 pub use graph::EnergyGraph;
 pub use load::load_model;
-pub use model::{Inertia, Joint, JointKind, Limits, Model, Validation};
+pub use model::{Drive, Frame, FrameKind, Inertia, Joint, JointKind, Limits, Model, Validation};

@@ -107,6 +107,32 @@ impl Inertia {
     }
 }
 
+/// The drive of a joint, beside the rigid bodies (Pinocchio's `model.armature`, `model.damping`,
+/// `model.friction`).
+///
+/// * `armature` enters the dynamics as Pinocchio has it: `armature_i q''_i` is added to the
+///   inverse dynamics, `armature_i` to the diagonal of the mass matrix (so to the forward
+///   dynamics) and `armature_i q'_i^2 / 2` to the kinetic energy. It is the rotor's inertia
+///   reflected through the gear, `J_rotor N^2` (kg m^2, or kg for a prismatic joint).
+/// * `damping` (viscous, N m s/rad) and `friction` (Coulomb, N m) are the URDF's `<dynamics>`:
+///   carried in the model and reported, but, as in Pinocchio's RNEA and ABA, not applied by the
+///   rigid-body algorithms (they are a drive model's, with their sign conventions at `q' = 0`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Drive {
+    pub armature: f64,
+    pub damping: f64,
+    pub friction: f64,
+}
+
+impl Drive {
+    /// No rotor, no losses.
+    pub const NONE: Drive = Drive {
+        armature: 0.0,
+        damping: 0.0,
+        friction: 0.0,
+    };
+}
+
 /// One joint and the body that follows it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Joint {
@@ -119,6 +145,33 @@ pub struct Joint {
     pub limits: Limits,
     /// Body i, rigidly attached to joint frame i.
     pub body: Inertia,
+    /// Rotor inertia and losses of the joint's drive.
+    pub drive: Drive,
+}
+
+/// What a [`Frame`] stands for in the file it came from (Pinocchio's frame types).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrameKind {
+    /// A moving joint's own frame (joint frame i).
+    Joint,
+    /// A link's frame (URDF `<link>`).
+    Body,
+    /// A fixed joint's frame (URDF `type="fixed"`): its child link's frame.
+    FixedJoint,
+    /// The tool frame of a DH or JSON model.
+    Tool,
+}
+
+/// A named frame rigidly attached to a body (or to the base).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Frame {
+    pub name: String,
+    pub kind: FrameKind,
+    /// The joint whose body carries the frame; `None`: the base (world frame).
+    pub parent: Option<usize>,
+    /// Pose of the frame in joint frame `parent` (or the world).
+    pub placement: Isometry3<f64>,
 }
 
 /// Where each part of a joint came from in its file, for error messages
@@ -133,6 +186,7 @@ pub struct FieldPaths {
     pub mass: String,
     pub com: String,
     pub inertia: String,
+    pub drive: String,
 }
 
 impl FieldPaths {
@@ -151,6 +205,7 @@ impl FieldPaths {
             mass: format!("{b}.mass"),
             com: format!("{b}.com"),
             inertia: format!("{b}.inertia"),
+            drive: prefix.to_owned(),
         }
     }
 }
@@ -165,17 +220,23 @@ pub struct JointSpec {
     pub placement_translation: Vector3<f64>,
     pub limits: Limits,
     pub body: Inertia,
+    pub drive: Drive,
     pub fields: FieldPaths,
 }
 
 /// How strictly bodies are checked.
+///
+/// Always refused: a negative or non-finite mass, a non-finite centre of mass or inertia, an
+/// inertia that is not symmetric or not positive semi-definite. Always accepted: massless links
+/// (a link without `<inertial>`), point masses and rods (semi-definite inertias). A body whose
+/// principal moments break the triangle inequality (the largest exceeds the sum of the others)
+/// is no rigid body on its own, but textbook models have them (Corke's PUMA 560 link 1: mass 0,
+/// inertia about one axis only) and Pinocchio loads them: it loads with a warning
+/// ([`Model::warnings`]), and is refused when `strict`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Validation {
-    /// Accept bodies that are not physical rigid bodies on their own: zero mass, or an inertia that
-    /// is only positive semi-definite or violates the triangle inequality. Such "bodies" appear in
-    /// textbook models (Corke's PUMA 560 link 1 is a massless link with inertia about one axis only).
-    /// Negative masses, negative principal moments and asymmetric tensors are always refused.
-    pub allow_degenerate_bodies: bool,
+    /// Refuse bodies that break the triangle inequality instead of warning.
+    pub strict: bool,
 }
 
 /// `R(q) = a + sin(q) b + (1 - cos q) c`: placement rotation times the Rodrigues rotation about the
@@ -193,6 +254,8 @@ pub(crate) struct JointCache {
     pub(crate) motion: JointMotion,
     /// Centre of mass of the body (joint frame), kept beside the kinematics for locality.
     pub(crate) com: Vector3<f64>,
+    /// [`Drive::armature`].
+    pub(crate) armature: f64,
 }
 
 /// A joint in its *axis frame*: joint frame i turned by a constant `Q_i` that takes `z` onto the
@@ -342,6 +405,12 @@ pub struct Model {
     pub gravity: Vector3<f64>,
     /// Tool (gripper) frame relative to the last joint frame; identity if the file gives none.
     pub tool: Isometry3<f64>,
+    /// Named frames: every joint's (named as the joint), and the file's links and fixed joints
+    /// (URDF) or its tool (DH, JSON: `tool`).
+    pub frames: Vec<Frame>,
+    /// What loaded but deserves a look (bodies accepted that are no rigid bodies on their own),
+    /// each naming file, field and value.
+    pub warnings: Vec<String>,
     pub(crate) cache: Vec<JointCache>,
     pub(crate) axis_chain: Vec<AxisJoint>,
 }
@@ -389,10 +458,13 @@ impl Model {
             ));
         }
         let mut joints = Vec::with_capacity(specs.len());
+        let mut warnings = Vec::new();
         for spec in specs {
-            joints.push(validate_joint(source, spec, validation)?);
+            joints.push(validate_joint(source, spec, validation, &mut warnings)?);
         }
-        Ok(Model::new(name, joints, gravity, tool))
+        let mut model = Model::new(name, joints, gravity, tool);
+        model.warnings = warnings;
+        Ok(model)
     }
 
     /// Build from already validated joints (used by generators of random test chains).
@@ -404,14 +476,85 @@ impl Model {
     ) -> Model {
         let cache = joints.iter().map(JointCache::new).collect();
         let axis_chain = AxisJoint::chain(&joints);
+        let mut frames: Vec<Frame> = joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| Frame {
+                name: j.name.clone(),
+                kind: FrameKind::Joint,
+                parent: Some(i),
+                placement: Isometry3::identity(),
+            })
+            .collect();
+        frames.push(Frame {
+            name: "tool".into(),
+            kind: FrameKind::Tool,
+            parent: joints.len().checked_sub(1),
+            placement: tool,
+        });
         Model {
             name: name.to_owned(),
             joints,
             gravity,
             tool,
+            frames,
+            warnings: Vec::new(),
             cache,
             axis_chain,
         }
+    }
+
+    /// The same model with rotor inertias `armature` (one per joint, in the order of `q`, kg m^2 or
+    /// kg), for formats that have no field for them (URDF). `source` names where they came from.
+    pub fn with_armature(self, source: &str, armature: &[f64]) -> Result<Model> {
+        if armature.len() != self.nv() {
+            return Err(Error::invalid(
+                source,
+                "armature",
+                format!("{armature:?}"),
+                format!("one value per joint: the model has {}", self.nv()),
+            ));
+        }
+        let mut joints = self.joints;
+        for (i, (j, &a)) in joints.iter_mut().zip(armature).enumerate() {
+            if !(a.is_finite() && a >= 0.0) {
+                return Err(Error::invalid(
+                    source,
+                    format!("armature[{i}]"),
+                    a,
+                    "must be a finite number >= 0",
+                ));
+            }
+            j.drive.armature = a;
+        }
+        let rebuilt = Model::new(&self.name, joints, self.gravity, self.tool);
+        Ok(Model {
+            frames: self.frames,
+            warnings: self.warnings,
+            ..rebuilt
+        })
+    }
+
+    /// The same model with the frames of its file (URDF links and fixed joints) in place of the
+    /// default ones (each joint's and `tool`).
+    pub(crate) fn with_frames(mut self, frames: Vec<Frame>) -> Model {
+        self.frames = frames;
+        self
+    }
+
+    /// The index of the frame `name` in [`Model::frames`] (the first of that name).
+    pub fn frame(&self, name: &str) -> Option<usize> {
+        self.frames.iter().position(|f| f.name == name)
+    }
+
+    /// The joint names in the order of `q` (the file's depth-first order, Pinocchio's).
+    pub fn joint_names(&self) -> impl Iterator<Item = &str> {
+        self.joints.iter().map(|j| j.name.as_str())
+    }
+
+    /// Whether any joint has a rotor inertia ([`Drive::armature`]).
+    pub fn has_armature(&self) -> bool {
+        self.joints.iter().any(|j| j.drive.armature != 0.0)
     }
 
     /// Number of degrees of freedom `n`.
@@ -451,11 +594,17 @@ impl JointCache {
                 JointKind::Revolute => JointMotion::Revolute,
             },
             com: j.body.com,
+            armature: j.drive.armature,
         }
     }
 }
 
-fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
+fn validate_joint(
+    source: &str,
+    s: JointSpec,
+    v: Validation,
+    warnings: &mut Vec<String>,
+) -> Result<Joint> {
     let f = &s.fields;
     if !finite_vec(&s.axis) {
         return Err(Error::invalid(
@@ -524,7 +673,23 @@ fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
             ));
         }
     }
-    validate_body(source, f, &s.body, v)?;
+    for (what, val) in [
+        ("armature", s.drive.armature),
+        ("damping", s.drive.damping),
+        ("friction", s.drive.friction),
+    ] {
+        if !(val.is_finite() && val >= 0.0) {
+            return Err(Error::invalid(
+                source,
+                format!("{}.{what}", f.drive),
+                val,
+                "must be a finite number >= 0",
+            ));
+        }
+    }
+    if let Some(w) = validate_body(source, f, &s.body, v)? {
+        warnings.push(w);
+    }
     let rotation = UnitQuaternion::from_matrix_eps(&r, 1e-15, 100, UnitQuaternion::identity());
     Ok(Joint {
         name: s.name,
@@ -533,17 +698,24 @@ fn validate_joint(source: &str, s: JointSpec, v: Validation) -> Result<Joint> {
         placement: Isometry3::from_parts(Translation3::from(s.placement_translation), rotation),
         limits: lim,
         body: s.body,
+        drive: s.drive,
     })
 }
 
-fn validate_body(source: &str, f: &FieldPaths, b: &Inertia, v: Validation) -> Result<()> {
-    if !b.mass.is_finite() || b.mass < 0.0 || (b.mass == 0.0 && !v.allow_degenerate_bodies) {
-        let reason = if b.mass == 0.0 {
-            "mass must be positive (a massless link is accepted only with `allow_degenerate_bodies` / --allow-degenerate-bodies)"
-        } else {
-            "mass must be a positive finite number"
-        };
-        return Err(Error::invalid(source, &f.mass, b.mass, reason));
+/// `Ok(Some(warning))`: accepted, but no rigid body on its own.
+fn validate_body(
+    source: &str,
+    f: &FieldPaths,
+    b: &Inertia,
+    v: Validation,
+) -> Result<Option<String>> {
+    if !b.mass.is_finite() || b.mass < 0.0 {
+        return Err(Error::invalid(
+            source,
+            &f.mass,
+            b.mass,
+            "mass must be a finite number >= 0",
+        ));
     }
     if !finite_vec(&b.com) {
         return Err(Error::invalid(
@@ -573,40 +745,37 @@ fn validate_body(source: &str, f: &FieldPaths, b: &Inertia, v: Validation) -> Re
         ));
     }
     let eig = i.symmetric_eigenvalues();
-    let (e_min, e_max) = (eig.min(), eig.max());
+    let e_max = eig.max();
     let tol = INERTIA_TOL * scale;
-    if e_min < -tol {
-        return Err(Error::invalid(
-            source,
-            &f.inertia,
-            fmt_mat(&i),
-            format!("not positive semi-definite (smallest principal moment {e_min:.6e})"),
-        ));
-    }
-    if v.allow_degenerate_bodies {
-        return Ok(());
-    }
-    if e_min <= tol {
+    if eig.min() < -tol {
         return Err(Error::invalid(
             source,
             &f.inertia,
             fmt_mat(&i),
             format!(
-                "not positive definite (smallest principal moment {e_min:.6e}); pass --allow-degenerate-bodies for idealised links"
+                "not positive semi-definite (smallest principal moment {:.6e})",
+                eig.min()
             ),
         ));
     }
-    let sum = eig.sum();
-    if 2.0 * e_max > sum + tol {
-        return Err(Error::invalid(
-            source,
-            &f.inertia,
-            fmt_mat(&i),
-            format!(
-                "principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle inequality (largest exceeds the sum of the others)",
-                eig[0], eig[1], eig[2]
-            ),
-        ));
+    if 2.0 * e_max > eig.sum() + tol {
+        let what = format!(
+            "principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle inequality (largest exceeds the sum of the others): no rigid body on its own",
+            eig[0], eig[1], eig[2]
+        );
+        if v.strict {
+            return Err(Error::invalid(
+                source,
+                &f.inertia,
+                fmt_mat(&i),
+                format!("{what} (refused under --strict)"),
+            ));
+        }
+        return Ok(Some(format!(
+            "{source}: field `{}` = {}: {what}; loaded as given",
+            f.inertia,
+            fmt_mat(&i)
+        )));
     }
-    Ok(())
+    Ok(None)
 }

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use crate::model::{Inertia, Joint, JointKind, Limits, Model};
+use crate::model::{Drive, Inertia, Joint, JointKind, Limits, Model};
 
 fn unit_vector(rng: &mut StdRng) -> Vector3<f64> {
     loop {
@@ -70,6 +70,7 @@ pub fn random_chain(n: usize, prismatic_share: f64, seed: u64) -> Model {
             ),
             limits: Limits::NONE,
             body: inertia(&mut rng),
+            drive: Drive::NONE,
         })
         .collect();
     Model::new(

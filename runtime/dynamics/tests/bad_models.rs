@@ -53,14 +53,6 @@ fn every_bad_model_gets_a_clear_error() {
             vec!["links[1]", "mass", "missing"],
         ),
         (
-            "zero-mass.toml",
-            dh(&format!(
-                "{rev}{}",
-                BODY.replace("mass = 1.0", "mass = 0.0")
-            )),
-            vec!["links[1].mass", "= 0", "positive"],
-        ),
-        (
             "negative-mass.toml",
             dh(&format!(
                 "{rev}{}",
@@ -96,14 +88,6 @@ fn every_bad_model_gets_a_clear_error() {
                 BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, -0.02]]")
             )),
             vec!["links[1].inertia", "positive semi-definite", "-0.02"],
-        ),
-        (
-            "triangle.toml",
-            dh(&format!(
-                "{rev}{}",
-                BODY.replace("[0.0, 0.0, 0.02]]", "[0.0, 0.0, 0.05]]")
-            )),
-            vec!["links[1].inertia", "triangle inequality"],
         ),
         (
             "helical.toml",
@@ -214,7 +198,7 @@ fn every_bad_model_gets_a_clear_error() {
             urdf(
                 r#"<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
             ),
-            vec!["link 'a'", "serial chain", "j1", "j2"],
+            vec!["link 'a'", "kinematic tree", "j1", "j2"],
         ),
         (
             "floating.urdf",
@@ -236,13 +220,6 @@ fn every_bad_model_gets_a_clear_error() {
                 r#"<joint name="j1" type="revolute"><parent link="a"/><child link="zz"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
             ),
             vec!["joint 'j1'", "zz", "no such link"],
-        ),
-        (
-            "massless.urdf",
-            urdf(
-                r#"<joint name="j1" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint>"#,
-            ),
-            vec!["link 'a' <inertial><mass>", "positive"],
         ),
         (
             "broken.urdf",
@@ -274,7 +251,7 @@ fn every_bad_model_gets_a_clear_error() {
         for f in fragments {
             assert!(msg.contains(f), "{name}: message lacks `{f}`: {msg}");
         }
-        if name.ends_with("zero-mass.toml") || name.ends_with("triangle.toml") {
+        if name.ends_with("indefinite.toml") {
             assert!(matches!(err, Error::Invalid { .. }));
         }
     }
@@ -285,33 +262,76 @@ fn every_bad_model_gets_a_clear_error() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A link without `<inertial>` is massless: the file loads (the inverse dynamics is defined), and
+/// where that makes the mass matrix singular the forward dynamics and `A^-1` name the joint.
 #[test]
-fn degenerate_bodies_are_accepted_only_when_asked() {
+fn a_massless_leaf_loads_and_forward_dynamics_names_its_joint() {
+    let dir = std::env::temp_dir().join(format!("tellegen-massless-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("massless.urdf");
+    std::fs::write(&path, urdf(r#"<joint name="j1" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint>"#)).unwrap();
+    let model = load_model(&path, Validation { strict: true }).unwrap();
+    assert_eq!(model.joints[0].body.mass, 0.0);
+    let mut data = tellegen_dynamics::Data::new(&model);
+    let tau = tellegen_dynamics::inverse_dynamics(&model, &mut data, &[0.3], &[1.0], &[2.0], None)
+        .unwrap();
+    assert_eq!(tau[0], 0.0);
+    let err = tellegen_dynamics::forward_dynamics(&model, &mut data, &[0.3], &[1.0], &[0.1], None)
+        .unwrap_err();
+    assert!(
+        matches!(&err, Error::Singular { joint: 0, name, .. } if name == "j1"),
+        "{err}"
+    );
+    let err = tellegen_dynamics::inverse_mass_matrix(&model, &mut data, &[0.3]).unwrap_err();
+    assert!(
+        matches!(&err, Error::Singular { joint: 0, name, .. } if name == "j1"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bodies_as_users_have_them_load_and_what_is_no_rigid_body_warns_or_is_refused_under_strict() {
     let dir = std::env::temp_dir().join(format!("tellegen-degenerate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("rotor.toml");
-    std::fs::write(&path, dh("type = \"revolute\"\nmass = 0.0\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.3]]\n")).unwrap();
-    assert!(load_model(&path, Validation::default()).is_err());
+    let strict = Validation { strict: true };
+    let body = |mass: &str, izz: &str| {
+        dh(&format!(
+            "type = \"revolute\"\nmass = {mass}\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, {izz}]]\n"
+        ))
+    };
+    // a massless link (no <inertial>): loads, nothing to warn about
+    std::fs::write(&path, body("0.0", "0.0")).unwrap();
+    let m = load_model(&path, strict).unwrap();
+    assert!(m.warnings.is_empty(), "{:?}", m.warnings);
+    // inertia about one axis only: no rigid body on its own; a warning naming file and field
+    std::fs::write(&path, body("0.0", "0.3")).unwrap();
+    let m = load_model(&path, Validation::default()).unwrap();
     assert!(
-        load_model(
-            &path,
-            Validation {
-                allow_degenerate_bodies: true
-            }
-        )
-        .is_ok()
+        m.warnings.len() == 1
+            && m.warnings[0].contains("rotor.toml")
+            && m.warnings[0].contains("links[1].inertia")
+            && m.warnings[0].contains("triangle inequality"),
+        "{:?}",
+        m.warnings
     );
-    // negative principal moments are refused even then
-    std::fs::write(&path, dh("type = \"revolute\"\nmass = 0.0\ncom = [0.0, 0.0, 0.0]\ninertia = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -0.3]]\n")).unwrap();
+    let err = load_model(&path, strict).unwrap_err().to_string();
     assert!(
-        load_model(
-            &path,
-            Validation {
-                allow_degenerate_bodies: true
-            }
-        )
-        .is_err()
+        err.contains("links[1].inertia") && err.contains("--strict"),
+        "{err}"
     );
+    // negative principal moments and negative masses are refused either way
+    for (mass, izz, field) in [
+        ("0.0", "-0.3", "links[1].inertia"),
+        ("-1.0", "0.3", "links[1].mass"),
+    ] {
+        std::fs::write(&path, body(mass, izz)).unwrap();
+        for v in [Validation::default(), strict] {
+            let err = load_model(&path, v).unwrap_err().to_string();
+            assert!(err.contains(field), "{err}");
+        }
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -82,9 +82,7 @@ fn paper_arm_in_all_three_formats() {
 
 #[test]
 fn puma_standard_dh_matches_the_joint_frame_json() {
-    let lenient = Validation {
-        allow_degenerate_bodies: true,
-    };
+    let lenient = Validation::default();
     let toml = load_model(&models_dir("puma560.toml"), lenient).unwrap();
     let json = load_model(&common::data("puma560.json"), lenient).unwrap();
     // the JSON has no tool frame; the DH table's last X_6 is the flange: compare without it

@@ -46,13 +46,7 @@ fn check(what: &str, file: &str, k: usize, got: &[f64], want: &[f64]) {
 /// The model of a reference file and its 20 samples.
 fn load(file: &str) -> (tellegen_dynamics::Model, Vec<Value>) {
     let path = common::data(file);
-    let model = load_model(
-        &path,
-        Validation {
-            allow_degenerate_bodies: true,
-        },
-    )
-    .unwrap();
+    let model = load_model(&path, Validation::default()).unwrap();
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     let samples = doc["samples"].as_array().unwrap().clone();
     assert_eq!(samples.len(), 20, "{file}");
@@ -166,25 +160,26 @@ fn placements_in_files_are_not_updated() {
     assert_eq!(vec_of(&p["translation"]), vec![0.0, 0.0, 0.0]);
     assert_eq!(s["joint_wrench_world"], s["joint_wrench_local"]);
     // whereas joint 1 of the PUMA sits 0.672 m above the world origin
-    let model = load_model(
-        &common::data("puma560.json"),
-        Validation {
-            allow_degenerate_bodies: true,
-        },
-    )
-    .unwrap();
+    let model = load_model(&common::data("puma560.json"), Validation::default()).unwrap();
     let mut data = Data::new(&model);
     tellegen_dynamics::forward_kinematics(&model, &mut data, &vec_of(&s["q"])).unwrap();
     assert!((data.origin[1].z - 0.67183).abs() < 1e-9);
 }
 
 #[test]
-fn puma_link_one_needs_the_degenerate_body_option() {
-    let err = load_model(&common::data("puma560.json"), Validation::default())
+fn puma_link_one_loads_with_a_warning_and_is_refused_under_strict() {
+    let path = common::data("puma560.json");
+    let model = load_model(&path, Validation::default()).unwrap();
+    assert!(
+        model.warnings.len() == 1 && model.warnings[0].contains("joints[0].body.inertia_com"),
+        "{:?}",
+        model.warnings
+    );
+    let err = load_model(&path, Validation { strict: true })
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("joints[0].body.mass") && err.contains("allow-degenerate-bodies"),
+        err.contains("joints[0].body.inertia_com") && err.contains("triangle inequality"),
         "{err}"
     );
 }

@@ -22,29 +22,31 @@ pub struct ModelArgs {
     /// Model file: DH table (.toml), URDF (.urdf) or joint-frame JSON (.json).
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
-    /// Accept idealised bodies (zero mass, inertia only semi-definite or violating the triangle
-    /// inequality), e.g. Corke's PUMA 560 link 1.
+    /// Refuse bodies that are no rigid bodies on their own (principal moments breaking the
+    /// triangle inequality, as Corke's PUMA 560 link 1) instead of loading them with a warning.
     #[arg(long)]
-    pub allow_degenerate_bodies: bool,
+    pub strict: bool,
 }
 
 impl ModelArgs {
     pub fn validation(&self) -> Validation {
         Validation {
-            allow_degenerate_bodies: self.allow_degenerate_bodies,
+            strict: self.strict,
         }
     }
 
-    /// Load `--model`, or the embedded paper arm when it is absent.
+    /// Load `--model`, or the embedded paper arm when it is absent; the model's warnings go to
+    /// standard error.
     pub fn load_or_paper_arm(&self) -> anyhow::Result<Model> {
-        match &self.model {
+        let model = match &self.model {
             Some(p) => load_model(p, self.validation())
-                .with_context(|| format!("loading model {}", p.display())),
-            None => Ok(tellegen_dynamics::load::builtin(
-                "paper-arm",
-                self.validation(),
-            )?),
+                .with_context(|| format!("loading model {}", p.display()))?,
+            None => tellegen_dynamics::load::builtin("paper-arm", self.validation())?,
+        };
+        for w in &model.warnings {
+            eprintln!("warning: {w}");
         }
+        Ok(model)
     }
 }
 

@@ -20,13 +20,7 @@ pub fn model(file: &str) -> Model {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../models")
         .join(file);
-    load_model(
-        &path,
-        Validation {
-            allow_degenerate_bodies: true,
-        },
-    )
-    .unwrap()
+    load_model(&path, Validation::default()).unwrap()
 }
 
 pub fn options(symbolic: bool) -> Options {

@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::model::Model;
 use crate::spatial::Motion;
 
-/// `1/2 sum_i (m_i |v_Ci|^2 + w_i . I_i w_i)` [J].
+/// `1/2 sum_i (m_i |v_Ci|^2 + w_i . I_i w_i + armature_i q'_i^2)` [J] (`q'^T A q' / 2`).
 pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<f64> {
     let n = model.nv();
     super::check("q", q, n)?;
@@ -18,7 +18,7 @@ pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> 
         update_inertia(model, data, i);
         v = v.add(&data.subspace[i].scale(qd[i]));
         data.velocity[i] = v;
-        e += 0.5 * v.dot(&data.inertia[i].mul(&v));
+        e += 0.5 * (v.dot(&data.inertia[i].mul(&v)) + model.cache[i].armature * qd[i] * qd[i]);
     }
     Ok(e)
 }

@@ -52,7 +52,7 @@ pub fn forward_dynamics<'d>(
         let s = data.subspace[i].to_vector();
         let ia = data.art_inertia[i];
         let u_vec = ia * s;
-        let d = s.dot(&u_vec);
+        let d = s.dot(&u_vec) + model.cache[i].armature;
         let scale = (0..6).map(|k| ia[(k, k)]).sum::<f64>();
         if d.is_nan() || d <= 1e-14 * scale {
             return Err(Error::Singular {

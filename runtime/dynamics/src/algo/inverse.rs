@@ -87,7 +87,8 @@ pub(crate) fn rnea(
     for i in (0..n).rev() {
         let f = data.joint_force[i].add(&child);
         data.joint_force[i] = f;
-        data.tau[i] = data.subspace[i].dot(&f);
+        // the rotor's inertia acts on the joint axis alone (Pinocchio's armature)
+        data.tau[i] = data.subspace[i].dot(&f) + model.cache[i].armature * qdd[i];
         child = f;
     }
 }

@@ -46,6 +46,11 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
     } else {
         world_frame(model, data, q);
     }
+    if model.has_armature() {
+        for (i, c) in model.cache.iter().enumerate() {
+            data.mass_matrix[(i, i)] += c.armature;
+        }
+    }
     Ok(&data.mass_matrix)
 }
 

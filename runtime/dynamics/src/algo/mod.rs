@@ -16,10 +16,14 @@
 //! | `forward.rs` | [`forward_dynamics`] | `q''` (articulated-body recursion) |
 //! | `power.rs` | [`power_balance`] | the orthogonality residual |
 //! | `energy.rs` | [`kinetic_energy`], [`potential_energy`] | energies |
+//! | `inverse_mass.rs` | [`inverse_mass_matrix`] | `A(q)^-1` |
+//! | `frames.rs` | [`frame_placement`], [`frame_velocity`], [`frame_jacobian`], [`center_of_mass`], [`center_of_mass_jacobian`] | named frames, centre of mass |
 
 mod energy;
 mod forward;
+mod frames;
 mod inverse;
+mod inverse_mass;
 mod kinematics;
 mod mass_matrix;
 mod power;
@@ -27,7 +31,12 @@ mod reactions;
 
 pub use energy::{kinetic_energy, potential_energy};
 pub use forward::forward_dynamics;
+pub use frames::{
+    Reference, Twist, center_of_mass, center_of_mass_jacobian, frame_jacobian, frame_placement,
+    frame_velocity,
+};
 pub use inverse::{bias, gravity_torque, inverse_dynamics};
+pub use inverse_mass::inverse_mass_matrix;
 pub use kinematics::{forward_kinematics, tool_pose};
 pub(crate) use kinematics::{mulv, rotate_symmetric, then_rz};
 pub use mass_matrix::mass_matrix;

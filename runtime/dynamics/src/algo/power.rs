@@ -7,6 +7,9 @@
 //! * branches `O0 -> C_{i-1,i}`: massless contact points, zero through variable (the base force on
 //!   branch 1 meets a fixed point, zero across rate) — they contribute nothing;
 //! * external chords `O0 -> C_i`: gravity `m_i g . v_Ci` and user loads;
+//! * the drives' rotors ([`crate::model::Drive::armature`], not in the paper): a rotor turning
+//!   with `q'_i` through its gear stores `armature_i q'_i^2 / 2`, a branch whose term is
+//!   `-armature_i q''_i q'_i`;
 //! * reaction chords: relative twist across joint i times the reaction wrench. For an ideal joint
 //!   only the drive component works, so their sum is `sum_i T_i q'_i` with the given `T`.
 //!
@@ -31,6 +34,8 @@ pub struct PowerBalance {
     pub gravity: f64,
     /// External chords carrying the user loads `f_ext`.
     pub external: f64,
+    /// The drives' rotors: `-sum armature_i q''_i q'_i`.
+    pub rotors: f64,
     /// Reaction chords: `sum T_i q'_i`.
     pub joints: f64,
     /// Sum over all edges.
@@ -76,6 +81,7 @@ pub fn power_balance(
         if let Some(ext) = f_ext {
             pb.external += ext[i].force.dot(&v_c) + ext[i].couple.dot(&w);
         }
+        pb.rotors -= model.cache[i].armature * qdd[i] * qd[i];
         pb.joints += tau[i] * qd[i];
     }
     let terms = [
@@ -83,6 +89,7 @@ pub fn power_balance(
         pb.branches_r,
         pb.gravity,
         pb.external,
+        pb.rotors,
         pb.joints,
     ];
     pb.residual = terms.iter().sum();

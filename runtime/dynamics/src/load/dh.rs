@@ -20,6 +20,9 @@
 //! mass = 0.18
 //! com = [0.075, 0.0, 0.0]        # in DH frame i
 //! inertia = [[4.81e-3, 0, 0], [0, 4.81e-2, 0], [0, 0, 4.81e-2]]   # about the COM, DH frame i axes
+//! armature = 0.0                 # optional: rotor inertia through the gear, J_rotor N^2 [kg m^2]
+//! damping = 0.0                  # optional: viscous [N m s/rad], carried, not applied
+//! friction = 0.0                 # optional: Coulomb [N m], carried, not applied
 //! ```
 //!
 //! * Modified: `T_{i-1,i} = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)`. The joint frame of the
@@ -36,7 +39,7 @@ use serde::Deserialize;
 
 use super::{deserialize_toml, isometry, mat3, rpy};
 use crate::error::{Error, Result};
-use crate::model::{FieldPaths, Inertia, JointKind, JointSpec, Limits, Model, Validation};
+use crate::model::{Drive, FieldPaths, Inertia, JointKind, JointSpec, Limits, Model, Validation};
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -91,6 +94,12 @@ struct Link {
     mass: f64,
     com: [f64; 3],
     inertia: [[f64; 3]; 3],
+    #[serde(default)]
+    armature: f64,
+    #[serde(default)]
+    damping: f64,
+    #[serde(default)]
+    friction: f64,
 }
 
 #[derive(Deserialize)]
@@ -238,6 +247,11 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
             placement_translation: placement.translation.vector,
             limits,
             body,
+            drive: Drive {
+                armature: l.armature,
+                damping: l.damping,
+                friction: l.friction,
+            },
             fields: FieldPaths::under(&format!("links[{i}]"), None),
         });
     }

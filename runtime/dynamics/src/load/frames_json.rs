@@ -8,7 +8,7 @@ use serde::Deserialize;
 
 use super::{deserialize_json, isometry, mat3};
 use crate::error::{Error, Result};
-use crate::model::{FieldPaths, Inertia, JointKind, JointSpec, Limits, Model, Validation};
+use crate::model::{Drive, FieldPaths, Inertia, JointKind, JointSpec, Limits, Model, Validation};
 
 #[derive(Deserialize)]
 struct File {
@@ -31,6 +31,13 @@ struct JsonJoint {
     placement: Placement,
     limits: JsonLimits,
     body: JsonBody,
+    /// Rotor inertia through the gear [kg m^2] (an extension of the schema; default 0).
+    #[serde(default)]
+    armature: f64,
+    #[serde(default)]
+    damping: f64,
+    #[serde(default)]
+    friction: f64,
 }
 
 #[derive(Deserialize)]
@@ -104,6 +111,11 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
                 mass: j.body.mass,
                 com: Vector3::from(j.body.com),
                 inertia_com: mat3(j.body.inertia_com),
+            },
+            drive: Drive {
+                armature: j.armature,
+                damping: j.damping,
+                friction: j.friction,
             },
             fields,
         });

@@ -1,21 +1,33 @@
-//! URDF serial chains (parsed with `urdf-rs`).
+//! URDF (parsed with `urdf-rs`): a serial chain of moving joints with frames beside it.
 //!
-//! The chain runs from the root link (the one link that is no joint's child) along the child
-//! joints; every link may have at most one child joint. `revolute`, `continuous` (revolute without
-//! limits) and `prismatic` joints become model joints; `fixed` joints are merged: a fixed child
-//! link's inertia is added to the body it hangs from (links fixed to the root are part of the
-//! base), and the fixed transform is folded into the next joint's placement, or into the tool
-//! frame after the last moving joint. Joint frame i of the model is the URDF child-link frame of
-//! moving joint i. `floating`, `planar` and `spherical` joints are refused.
+//! The links and joints form a tree rooted at the one link that is no joint's child. Its moving
+//! joints (`revolute`, `continuous` = revolute without limits, `prismatic`) must form one chain
+//! from the root: each hangs, through fixed joints only, from the body of the one before. Taken
+//! in depth-first order (Pinocchio's), they are the model's joints; joint frame i is the URDF
+//! child-link frame of moving joint i. Everything fixed is merged, wherever it hangs (beside the
+//! chain, at the base, at the tool): a link rigidly attached to body i adds its inertia to body i
+//! (links fixed to the root are the base and move nothing), and every link and every joint gives
+//! a named [`Frame`] on the body that carries it, as Pinocchio's parser makes them (`BODY`,
+//! `FIXED_JOINT`, `JOINT`). The tool frame ([`Model::tool`]) is the one leaf link fixed to the
+//! last body, if there is exactly one; otherwise the last joint frame (name a frame instead).
+//!
+//! Bodies as files have them: a link without `<inertial>` is massless. `<dynamics damping
+//! friction>` is read into [`Drive`]; URDF has no element for a rotor's inertia (the DH and JSON
+//! formats have `armature`). A `<mimic>` joint loads as an independent joint (Pinocchio's
+//! default). A tree of moving joints (two fingers on a hand, two arms on a torso) is refused,
+//! naming the link where it branches and the moving joints beyond; `floating`, `planar` and
+//! `spherical` joints are refused.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use urdf_rs::JointType;
 
 use super::{isometry, rpy};
 use crate::error::{Error, Result};
-use crate::model::{FieldPaths, Inertia, JointKind, JointSpec, Limits, Model, Validation};
+use crate::model::{
+    Drive, FieldPaths, Frame, FrameKind, Inertia, JointKind, JointSpec, Limits, Model, Validation,
+};
 
 fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     isometry(&rpy(p.rpy.0), Vector3::from(p.xyz.0))
@@ -34,6 +46,30 @@ fn link_inertia(l: &urdf_rs::Link) -> Inertia {
     .transformed(&pose(&l.inertial.origin))
 }
 
+fn fields(joint: &str, link: &str) -> FieldPaths {
+    FieldPaths {
+        joint: format!("joint '{joint}'"),
+        kind: format!("joint '{joint}' type"),
+        axis: format!("joint '{joint}' <axis xyz>"),
+        placement: format!("joint '{joint}' <origin>"),
+        limits: format!("joint '{joint}' <limit>"),
+        mass: format!("link '{link}' <inertial><mass>"),
+        com: format!("link '{link}' <inertial><origin>"),
+        inertia: format!("link '{link}' <inertial><inertia>"),
+        drive: format!("joint '{joint}' <dynamics>"),
+    }
+}
+
+/// Where the depth-first walk stands: a link, the joint it was reached through, the body
+/// carrying that joint's parent link (`None`: the base) and the link frame's pose in that body's
+/// joint frame (or the world).
+struct Visit<'a> {
+    link: &'a str,
+    via: Option<&'a urdf_rs::Joint>,
+    body: Option<usize>,
+    pose: Isometry3<f64>,
+}
+
 /// Parse a URDF document. Gravity is `[0, 0, -9.81]` (URDF has no gravity element).
 pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Model> {
     let robot = urdf_rs::read_from_string(text).map_err(|e| Error::Parse {
@@ -44,6 +80,8 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
     let links: HashMap<&str, &urdf_rs::Link> =
         robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    // the joint each link hangs from
+    let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     for j in &robot.joints {
         for (role, name) in [("parent", &j.parent.link), ("child", &j.child.link)] {
             if !links.contains_key(name.as_str()) {
@@ -55,15 +93,21 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
                 ));
             }
         }
+        if let Some(other) = parent_joint.insert(j.child.link.as_str(), j) {
+            return Err(Error::invalid(
+                source,
+                format!("link '{}'", j.child.link),
+                format!("child of joints '{}' and '{}'", other.name, j.name),
+                "a link can hang from one joint only (the joints form a closed loop)",
+            ));
+        }
         children.entry(j.parent.link.as_str()).or_default().push(j);
     }
-    let is_child: std::collections::HashSet<&str> =
-        robot.joints.iter().map(|j| j.child.link.as_str()).collect();
     let roots: Vec<&str> = robot
         .links
         .iter()
         .map(|l| l.name.as_str())
-        .filter(|n| !is_child.contains(n))
+        .filter(|n| !parent_joint.contains_key(n))
         .collect();
     let root = match roots.as_slice() {
         [r] => *r,
@@ -72,113 +116,209 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
                 source,
                 "<robot>",
                 format!("roots {roots:?}"),
-                "a serial chain needs exactly one root link",
+                "a robot needs exactly one root link (one link that is no joint's child)",
             ));
         }
     };
     let mut specs: Vec<JointSpec> = Vec::new();
-    // transform from the current body's frame to the current link's frame (fixed joints)
-    let mut fixed = Isometry3::identity();
-    let mut link = root;
-    let mut visited = 0usize;
-    loop {
-        visited += 1;
-        if visited > robot.links.len() {
+    let mut frames: Vec<Frame> = Vec::new();
+    // the link each moving joint hangs from (for the message on a tree)
+    let mut hangs_from: Vec<&str> = Vec::new();
+    let mut stack = vec![Visit {
+        link: root,
+        via: None,
+        body: None,
+        pose: Isometry3::identity(),
+    }];
+    let mut seen: HashSet<&str> = HashSet::new();
+    while let Some(Visit {
+        link,
+        via,
+        mut body,
+        pose: mut at,
+    }) = stack.pop()
+    {
+        if !seen.insert(link) {
             return Err(Error::invalid(
                 source,
-                "<robot>",
-                robot.name.clone(),
+                format!("link '{link}'"),
+                link,
                 "the joint graph has a cycle",
             ));
         }
-        let next = match children.get(link).map(Vec::as_slice) {
-            None | Some([]) => break,
-            Some([j]) => *j,
-            Some(many) => {
-                let names: Vec<&str> = many.iter().map(|j| j.name.as_str()).collect();
-                return Err(Error::invalid(
-                    source,
-                    format!("link '{link}'"),
-                    format!("child joints {names:?}"),
-                    "not a serial chain (a link has more than one child joint)",
-                ));
-            }
-        };
-        let origin = fixed * pose(&next.origin);
-        let child = links[next.child.link.as_str()];
-        let kind = match next.joint_type {
-            JointType::Revolute | JointType::Continuous => Some(JointKind::Revolute),
-            JointType::Prismatic => Some(JointKind::Prismatic),
-            JointType::Fixed => None,
-            ref other => {
-                return Err(Error::invalid(
-                    source,
-                    format!("joint '{}' type", next.name),
-                    format!("{other:?}").to_lowercase(),
-                    "unsupported joint type (revolute, continuous, prismatic, fixed)",
-                ));
-            }
-        };
-        match kind {
-            Some(kind) => {
-                let limits = if next.joint_type == JointType::Continuous {
-                    Limits::NONE
-                } else {
-                    let l = &next.limit;
-                    let positive = |x: f64| (x.is_finite() && x > 0.0).then_some(x);
-                    Limits {
-                        lower: l.lower,
-                        upper: l.upper,
-                        velocity: positive(l.velocity),
-                        acceleration: positive(l.acceleration),
-                        effort: positive(l.effort),
-                    }
-                };
-                let lname = &child.name;
-                specs.push(JointSpec {
-                    name: next.name.clone(),
-                    kind,
-                    axis: Vector3::from(next.axis.xyz.0),
-                    placement_rotation: origin.rotation.to_rotation_matrix().into_inner(),
-                    placement_translation: origin.translation.vector,
-                    limits,
-                    body: link_inertia(child),
-                    fields: FieldPaths {
-                        joint: format!("joint '{}'", next.name),
-                        kind: format!("joint '{}' type", next.name),
-                        axis: format!("joint '{}' <axis xyz>", next.name),
-                        placement: format!("joint '{}' <origin>", next.name),
-                        limits: format!("joint '{}' <limit>", next.name),
-                        mass: format!("link '{lname}' <inertial><mass>"),
-                        com: format!("link '{lname}' <inertial><origin>"),
-                        inertia: format!("link '{lname}' <inertial><inertia>"),
-                    },
-                });
-                fixed = Isometry3::identity();
-            }
-            None => {
-                if let Some(body) = specs.last_mut() {
-                    body.body = body.body.merged(&link_inertia(child).transformed(&origin));
+        let l = links[link];
+        match via.map(|j| (j, moving_kind(source, j))) {
+            Some((j, Some(kind))) => {
+                let kind = kind?;
+                if body != specs.len().checked_sub(1) {
+                    // the first moving joint beyond `body` was reached before this one
+                    let first = body.map_or(0, |b| b + 1);
+                    let branch = common_ancestor(&parent_joint, hangs_from[first], &j.parent.link);
+                    return Err(Error::invalid(
+                        source,
+                        format!("link '{branch}'"),
+                        format!(
+                            "moving joints '{}' and '{}' beyond it",
+                            specs[first].name, j.name
+                        ),
+                        "a kinematic tree, not a chain: the moving joints branch here (trees are not supported yet)",
+                    ));
                 }
-                fixed = origin;
+                specs.push(moving_spec(j, kind, l, &at));
+                hangs_from.push(&j.parent.link);
+                let index = specs.len() - 1;
+                frames.push(Frame {
+                    name: j.name.clone(),
+                    kind: FrameKind::Joint,
+                    parent: Some(index),
+                    placement: Isometry3::identity(),
+                });
+                (body, at) = (Some(index), Isometry3::identity());
+            }
+            fixed => {
+                if let Some((j, _)) = fixed {
+                    frames.push(Frame {
+                        name: j.name.clone(),
+                        kind: FrameKind::FixedJoint,
+                        parent: body,
+                        placement: at,
+                    });
+                }
+                // fixed to a body: part of it; fixed to the root: part of the base
+                if let Some(b) = body {
+                    specs[b].body = specs[b].body.merged(&link_inertia(l).transformed(&at));
+                }
             }
         }
-        link = child.name.as_str();
+        frames.push(Frame {
+            name: link.to_owned(),
+            kind: FrameKind::Body,
+            parent: body,
+            placement: at,
+        });
+        // pushed in reverse, popped in document order: depth-first, as Pinocchio numbers
+        for j in children.get(link).into_iter().flatten().rev() {
+            stack.push(Visit {
+                link: &j.child.link,
+                via: Some(j),
+                body,
+                pose: at * pose(&j.origin),
+            });
+        }
     }
     if specs.is_empty() {
         return Err(Error::invalid(
             source,
             "<robot>",
             robot.name.clone(),
-            "the chain has no moving joints (n = 0)",
+            "the robot has no moving joints (n = 0)",
         ));
     }
-    Model::from_specs(
+    let last = specs.len() - 1;
+    let tool = tool_frame(&frames, &children, last);
+    let model = Model::from_specs(
         source,
         &robot.name,
         specs,
         Vector3::new(0.0, 0.0, -9.81),
-        fixed,
+        tool,
         validation,
-    )
+    )?;
+    Ok(model.with_frames(frames))
+}
+
+/// `Some(kind)` for a moving joint, `None` for a fixed one; other types are refused.
+fn moving_kind(source: &str, j: &urdf_rs::Joint) -> Option<Result<JointKind>> {
+    match j.joint_type {
+        JointType::Revolute | JointType::Continuous => Some(Ok(JointKind::Revolute)),
+        JointType::Prismatic => Some(Ok(JointKind::Prismatic)),
+        JointType::Fixed => None,
+        ref other => Some(Err(Error::invalid(
+            source,
+            format!("joint '{}' type", j.name),
+            format!("{other:?}").to_lowercase(),
+            "unsupported joint type (revolute, continuous, prismatic, fixed)",
+        ))),
+    }
+}
+
+/// Moving joint `j` with its child link `child`, placed at `placement` in its parent body.
+fn moving_spec(
+    j: &urdf_rs::Joint,
+    kind: JointKind,
+    child: &urdf_rs::Link,
+    placement: &Isometry3<f64>,
+) -> JointSpec {
+    let limits = if j.joint_type == JointType::Continuous {
+        Limits::NONE
+    } else {
+        let l = &j.limit;
+        let positive = |x: f64| (x.is_finite() && x > 0.0).then_some(x);
+        Limits {
+            lower: l.lower,
+            upper: l.upper,
+            velocity: positive(l.velocity),
+            acceleration: positive(l.acceleration),
+            effort: positive(l.effort),
+        }
+    };
+    JointSpec {
+        name: j.name.clone(),
+        kind,
+        axis: Vector3::from(j.axis.xyz.0),
+        placement_rotation: placement.rotation.to_rotation_matrix().into_inner(),
+        placement_translation: placement.translation.vector,
+        limits,
+        body: link_inertia(child),
+        drive: j.dynamics.as_ref().map_or(Drive::NONE, |d| Drive {
+            armature: 0.0,
+            damping: d.damping,
+            friction: d.friction,
+        }),
+        fields: fields(&j.name, &child.name),
+    }
+}
+
+/// The one leaf link fixed to the last body, if there is exactly one; else the joint frame.
+fn tool_frame(
+    frames: &[Frame],
+    children: &HashMap<&str, Vec<&urdf_rs::Joint>>,
+    last: usize,
+) -> Isometry3<f64> {
+    let leaves: Vec<&Frame> = frames
+        .iter()
+        .filter(|f| {
+            f.kind == FrameKind::Body
+                && f.parent == Some(last)
+                && children.get(f.name.as_str()).is_none_or(Vec::is_empty)
+        })
+        .collect();
+    match leaves.as_slice() {
+        [leaf] => leaf.placement,
+        _ => Isometry3::identity(),
+    }
+}
+
+/// The nearest link above both `a` and `b` (each a link or one of its ancestors).
+fn common_ancestor<'a>(
+    parent_joint: &HashMap<&str, &'a urdf_rs::Joint>,
+    a: &'a str,
+    b: &'a str,
+) -> &'a str {
+    let mut above_a = vec![a];
+    let mut l = a;
+    while let Some(j) = parent_joint.get(l) {
+        l = &j.parent.link;
+        above_a.push(l);
+    }
+    let mut l = b;
+    loop {
+        if above_a.contains(&l) {
+            return l;
+        }
+        match parent_joint.get(l) {
+            Some(j) => l = &j.parent.link,
+            None => return l,
+        }
+    }
 }
