@@ -33,6 +33,9 @@ enum Offline {
     Graph(commands::graph::Args),
     /// Evaluate the dynamics of a model at given states (JSON in, JSON out), for checks from outside.
     Dynamics(commands::dynamics::Args),
+    /// A model's named frames at one state: placements, velocities, Jacobians (JSON), the centre
+    /// of mass and its Jacobian, energies, gravity torques.
+    Frames(commands::frames::Args),
     /// The equations of motion in closed form (text, LaTeX, or generated Rust / C).
     ClosedForm(commands::closed_form::Args),
     /// The paper's experiment (section 3): the 3-DoF arm moves its gripper from A to B in 2 s.
@@ -133,6 +136,7 @@ impl Offline {
         match self {
             Offline::Graph(a) => graph::run(a),
             Offline::Dynamics(a) => dynamics::run(a),
+            Offline::Frames(a) => frames::run(a),
             Offline::ClosedForm(a) => closed_form::run(a),
             Offline::CaseStudy(a) => case_study::run(a),
             Offline::Plot(a) => monitor::plot(a),

@@ -1,4 +1,4 @@
-//! The `tellegen` command from outside: `dynamics` against the reference vectors, `graph`,
+//! The `tellegen` command from outside: `dynamics` against the reference vectors, `frames`, `graph`,
 //! `closed-form` and `case-study`, plus bad input.
 
 use serde_json::{Value, json};
@@ -62,7 +62,18 @@ fn dynamics_command_reproduces_the_reference_vectors() {
         let out = run_ok(&args);
         let got: Value = serde_json::from_slice(&out.stdout)
             .unwrap_or_else(|e| panic!("{e}\n{}", describe(&args, &out)));
-        for (k, (g, s)) in got.as_array().unwrap().iter().zip(samples).enumerate() {
+        assert_eq!(
+            got["joint_names"].as_array().unwrap().len(),
+            doc["nv"].as_u64().unwrap() as usize,
+            "{file}: joint_names"
+        );
+        for (k, (g, s)) in got["states"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(samples)
+            .enumerate()
+        {
             close(&g["tau"], &s["tau_rnea"], &format!("{file}[{k}].tau"));
             close(
                 &g["mass_matrix"],
@@ -79,6 +90,67 @@ fn dynamics_command_reproduces_the_reference_vectors() {
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The paper arm's URDF: its links and fixed joints are named frames; the tool point sits where
+/// the link lengths put it, and its Jacobian column for joint 1 is `z x (p - o_1)`.
+#[test]
+fn frames_command_prints_placements_and_jacobians_of_named_frames() {
+    let urdf = root().join("models/paper-arm.urdf");
+    let urdf = urdf.to_str().unwrap();
+    let half_pi = std::f64::consts::FRAC_PI_2.to_string();
+    let q = format!("--q={half_pi},0,0");
+    let args = [
+        "frames", "--model", urdf, &q, "--frame", "tool", "--frame", "link2",
+    ];
+    let out = run_ok(&args);
+    let got: Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}\n{}", describe(&args, &out)));
+    assert_eq!(got["joint_names"], json!(["joint1", "joint2", "joint3"]));
+    let tool = &got["frames"][0];
+    assert_eq!(tool["name"], "tool");
+    assert_eq!(tool["joint"], "joint3");
+    close(
+        &tool["translation"],
+        &json!([0.0, 0.35, 0.15]),
+        "tool position",
+    );
+    // rows [vx, vy, vz, wx, wy, wz], column 0: joint 1 about z through (0, 0, 0.15)
+    let column0: Vec<Value> = tool["jacobian"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|row| row[0].clone())
+        .collect();
+    close(
+        &Value::Array(column0),
+        &json!([-0.35, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        "tool Jacobian, joint 1",
+    );
+    assert_eq!(got["frames"][1]["name"], "link2");
+    // bad input is named: an unknown frame lists the frames, a short q names the joints
+    let out = run(&["frames", "--model", urdf, "--frame", "nosuch"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("nosuch") && err.contains("gripper_mount"),
+        "{err}"
+    );
+    let out = run(&["frames", "--model", urdf, "--q", "0.1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("joint1, joint2, joint3"),
+        "{err}"
+    );
+    // a body that is no rigid body on its own loads with a warning on standard error
+    let puma = reference("puma560.json");
+    let out = run_ok(&["frames", "--model", puma.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning") && err.contains("joints[0].body.inertia_com"),
+        "{err}"
+    );
+    let out = run(&["frames", "--strict", "--model", puma.to_str().unwrap()]);
+    assert!(!out.status.success());
 }
 
 #[test]

@@ -1,7 +1,9 @@
 //! `tellegen dynamics --model FILE --states STATES.json`: for each state `{q, qd, qdd, tau}` the
 //! inverse dynamics of `(q, qd, qdd)`, the mass matrix, the bias `h = C q' + g`, the forward
 //! dynamics of `tau` and the joint reactions (`[fx, fy, fz, nx, ny, nz]` per joint, in the joint
-//! frame, moment about its origin, from body i-1 onto body i), as JSON on standard output.
+//! frame, moment about its origin, from body i-1 onto body i), as JSON on standard output:
+//! `{"model", "joint_names", "states": [...]}`, `joint_names` the order of `q` and of every
+//! vector (the file's depth-first order, Pinocchio's).
 
 use std::path::PathBuf;
 
@@ -25,6 +27,13 @@ struct State {
     qd: Vec<f64>,
     qdd: Vec<f64>,
     tau: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    model: &'a str,
+    joint_names: Vec<&'a str>,
+    states: Vec<Output>,
 }
 
 #[derive(Serialize)]
@@ -78,6 +87,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             reactions,
         });
     }
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    let report = Report {
+        model: &model.name,
+        joint_names: model.joint_names().collect(),
+        states: out,
+    };
+    println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }

@@ -5,6 +5,7 @@ pub mod certs;
 pub mod closed_form;
 pub mod daemon;
 pub mod dynamics;
+pub mod frames;
 pub mod graph;
 pub mod monitor;
 pub mod router;
