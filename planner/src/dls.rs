@@ -1,10 +1,12 @@
-//! Inverse kinematics for any chain: damped least squares on the tool point's position, with the
-//! joint limits enforced (Wampler 1986; Buss, "Introduction to inverse kinematics with Jacobian
-//! transpose, pseudoinverse and damped least squares methods", 2004).
+//! Inverse kinematics for any chain: damped least squares on the position of a named frame's
+//! origin (the tool frame by default), with the joint limits enforced (Wampler 1986; Buss,
+//! "Introduction to inverse kinematics with Jacobian transpose, pseudoinverse and damped least
+//! squares methods", 2004).
 //!
 //! Each iteration solves `dq = J^T (J J^T + lambda^2 I)^-1 e` for the position error `e` of the
-//! tool point, with `J` the 3 x n position Jacobian of the tool point in world axes (column `i`:
-//! `S_i.lin + S_i.ang x p`, the motion subspace of joint `i` about `O0` moved to the point `p`).
+//! frame origin, with `J` the linear rows of the frame's Jacobian in world axes
+//! ([`tellegen_dynamics::frame_jacobian`], local-world-aligned: column `i` is
+//! `S_i.lin + S_i.ang x p` for the joints that carry the frame, zero beyond).
 //! A joint at a limit whose step would push it further out is frozen (its column removed) and the
 //! step solved again, so the iterate never leaves the limits and the free joints do the work. The
 //! damping adapts as in Levenberg-Marquardt: a step that lowers the error is taken and `lambda`
@@ -13,7 +15,7 @@
 //! poses within the limits (as TRAC-IK does) and returns the first solution found.
 
 use nalgebra::{Matrix3, Vector3};
-use tellegen_dynamics::{Data, Model, forward_kinematics, tool_pose};
+use tellegen_dynamics::{Data, Model, Reference, frame_jacobian, frame_placement};
 
 use crate::PlanError;
 
@@ -43,23 +45,23 @@ impl Default for DlsOptions {
     }
 }
 
-/// The 3 x n position Jacobian of the world point `p` after [`forward_kinematics`], by columns.
-pub fn point_jacobian(data: &Data, p: &Vector3<f64>) -> Vec<Vector3<f64>> {
-    data.subspace
-        .iter()
-        .map(|s| s.lin + s.ang.cross(p))
-        .collect()
-}
-
-/// Joint coordinates within the limits that put the tool point at `target` (world frame), found
-/// from `q0` (the measured pose: the solution stays near it) or, failing that, from the restarts.
+/// Joint coordinates within the limits that put the origin of frame `frame` ([`Model::frames`];
+/// [`Model::tool_frame`] for the tool point) at `target` (world frame), found from `q0` (the
+/// measured pose: the solution stays near it) or, failing that, from the restarts.
 pub fn solve_position(
     model: &Model,
+    frame: usize,
     q0: &[f64],
     target: [f64; 3],
     opts: &DlsOptions,
 ) -> Result<Vec<f64>, PlanError> {
-    let first = descend(model, q0, target, opts);
+    if frame >= model.frames.len() {
+        return Err(PlanError::Invalid(format!(
+            "frame {frame}: the model has {} frames",
+            model.frames.len()
+        )));
+    }
+    let first = descend(model, frame, q0, target, opts);
     let Err(PlanError::NotReached { mut residual, .. }) = first else {
         return first;
     };
@@ -81,7 +83,7 @@ pub fn solve_position(
                 lo + (hi - lo) * uniform()
             })
             .collect();
-        match descend(model, &start, target, opts) {
+        match descend(model, frame, &start, target, opts) {
             Err(PlanError::NotReached { residual: r, .. }) => residual = residual.min(r),
             other => return other,
         }
@@ -97,6 +99,7 @@ pub fn solve_position(
 /// One damped-least-squares descent from `q0`.
 fn descend(
     model: &Model,
+    frame: usize,
     q0: &[f64],
     target: [f64; 3],
     opts: &DlsOptions,
@@ -122,9 +125,14 @@ fn descend(
     let mut q: Vec<f64> = (0..n).map(|i| q0[i].clamp(lower[i], upper[i])).collect();
     let mut data = Data::new(model);
     let mut error_at = |q: &[f64]| -> Result<(Vector3<f64>, Vec<Vector3<f64>>), PlanError> {
-        forward_kinematics(model, &mut data, q).map_err(|e| PlanError::Invalid(e.to_string()))?;
-        let p = tool_pose(model, &data).1;
-        Ok((target - p, point_jacobian(&data, &p)))
+        let invalid = |e: tellegen_dynamics::Error| PlanError::Invalid(e.to_string());
+        let j = frame_jacobian(model, &mut data, q, frame, Reference::LocalWorldAligned)
+            .map_err(invalid)?;
+        let columns = (0..n)
+            .map(|i| Vector3::new(j[(0, i)], j[(1, i)], j[(2, i)]))
+            .collect();
+        let p = frame_placement(model, &data, frame).map_err(invalid)?;
+        Ok((target - p.translation.vector, columns))
     };
     let (mut e, mut jac) = error_at(&q)?;
     let mut lambda = opts.damping;

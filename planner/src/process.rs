@@ -164,8 +164,20 @@ pub fn plan_task(model: &Model, q: &[f64], task: &Task) -> Result<Trapezoid, Pla
         Task::Reach {
             position,
             duration_s,
+            frame,
         } => {
-            let goal = solve_position(model, q, *position, &DlsOptions::default())?;
+            let frame = match frame {
+                None => model.tool_frame(),
+                Some(name) => model.frame(name).ok_or_else(|| {
+                    let all: Vec<&str> = model.frames.iter().map(|f| f.name.as_str()).collect();
+                    PlanError::Invalid(format!(
+                        "no frame `{name}` in model `{}` (its frames: {})",
+                        model.name,
+                        all.join(", ")
+                    ))
+                })?,
+            };
+            let goal = solve_position(model, frame, q, *position, &DlsOptions::default())?;
             Trapezoid::plan(q, &goal, *duration_s, &limits)
         }
     }

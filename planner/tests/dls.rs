@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use tellegen_dynamics::sample::random_chain;
 use tellegen_dynamics::{Data, Limits, Model, forward_kinematics, tool_pose};
 use tellegen_planner::PlanError;
-use tellegen_planner::dls::{DlsOptions, point_jacobian, solve_position};
+use tellegen_planner::dls::{DlsOptions, solve_position};
 
 /// A random chain with position limits (+-2.5 rad, +-0.3 m) and a tool offset.
 fn limited_chain(n: usize, seed: u64) -> Model {
@@ -58,30 +58,6 @@ fn pseudo_random(seed: u64, n: usize, scale: f64) -> Vec<f64> {
 }
 
 #[test]
-fn the_point_jacobian_matches_finite_differences() {
-    for (n, seed) in [(3, 1), (6, 2), (7, 3)] {
-        let model = limited_chain(n, seed);
-        let q = pseudo_random(seed, n, 1.0);
-        let mut d = Data::new(&model);
-        forward_kinematics(&model, &mut d, &q).unwrap();
-        let p = tool_pose(&model, &d).1;
-        let jac = point_jacobian(&d, &p);
-        let h = 1e-6;
-        for i in 0..n {
-            let (mut qp, mut qm) = (q.clone(), q.clone());
-            qp[i] += h;
-            qm[i] -= h;
-            let fd = (tool(&model, &qp) - tool(&model, &qm)) / (2.0 * h);
-            assert!(
-                (fd - jac[i]).norm() < 1e-7,
-                "n={n} column {i}: {fd:?} vs {:?}",
-                jac[i]
-            );
-        }
-    }
-}
-
-#[test]
 fn reachable_targets_are_reached_within_the_limits() {
     let mut reached = 0;
     for seed in 0..40u64 {
@@ -94,7 +70,13 @@ fn reachable_targets_are_reached_within_the_limits() {
             .collect();
         let target = tool(&model, &q_goal);
         let q0 = pseudo_random(seed + 1000, n, 1.5);
-        match solve_position(&model, &q0, target.into(), &DlsOptions::default()) {
+        match solve_position(
+            &model,
+            model.tool_frame(),
+            &q0,
+            target.into(),
+            &DlsOptions::default(),
+        ) {
             Ok(q) => {
                 reached += 1;
                 assert!((tool(&model, &q) - target).norm() <= 1e-6, "seed {seed}");
@@ -120,7 +102,14 @@ fn reachable_targets_are_reached_within_the_limits() {
 fn unreachable_targets_are_refused_with_the_residual() {
     let model = limited_chain(6, 7);
     let q0 = vec![0.0; 6];
-    let e = solve_position(&model, &q0, [50.0, 0.0, 0.0], &DlsOptions::default()).unwrap_err();
+    let e = solve_position(
+        &model,
+        model.tool_frame(),
+        &q0,
+        [50.0, 0.0, 0.0],
+        &DlsOptions::default(),
+    )
+    .unwrap_err();
     match &e {
         PlanError::NotReached { x, residual, .. } => {
             assert_eq!(*x, 50.0);
@@ -133,9 +122,21 @@ fn unreachable_targets_are_refused_with_the_residual() {
             .contains("did not reach (50.0000, 0.0000, 0.0000)"),
         "{e}"
     );
-    let bad = solve_position(&model, &q0, [f64::NAN, 0.0, 0.0], &DlsOptions::default());
+    let bad = solve_position(
+        &model,
+        model.tool_frame(),
+        &q0,
+        [f64::NAN, 0.0, 0.0],
+        &DlsOptions::default(),
+    );
     assert!(matches!(bad, Err(PlanError::Invalid(_))));
-    let bad = solve_position(&model, &[0.0; 5], [0.0; 3], &DlsOptions::default());
+    let bad = solve_position(
+        &model,
+        model.tool_frame(),
+        &[0.0; 5],
+        [0.0; 3],
+        &DlsOptions::default(),
+    );
     assert!(matches!(bad, Err(PlanError::Invalid(_))));
 }
 
@@ -151,6 +152,7 @@ fn a_reach_task_plans_a_trapezoid_to_the_point() {
     let task = tellegen_msgs::Task::Reach {
         position: target.into(),
         duration_s: 5.0,
+        frame: None,
     };
     let plan = tellegen_planner::process::plan_task(&model, &q, &task).unwrap();
     let end = plan.sample(plan.duration).q;
@@ -159,7 +161,63 @@ fn a_reach_task_plans_a_trapezoid_to_the_point() {
     let fast = tellegen_msgs::Task::Reach {
         position: target.into(),
         duration_s: 0.05,
+        frame: None,
     };
     let e = tellegen_planner::process::plan_task(&model, &q, &fast).unwrap_err();
     assert!(matches!(e, PlanError::TooShort { .. }), "{e}");
+}
+
+/// `move --point P --frame NAME`: the named frame's origin goes to the point (here the paper
+/// arm's `link3`, i.e. the third joint's axis, which only the first two joints move); a name the
+/// model lacks is refused with the model's frames.
+#[test]
+fn a_reach_moves_a_named_frame_to_the_point() {
+    let model = tellegen_dynamics::load_model(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.urdf"),
+        tellegen_dynamics::Validation::default(),
+    )
+    .unwrap();
+    let frame = model.frame("link3").unwrap();
+    let at = |q: &[f64]| {
+        let mut d = Data::new(&model);
+        forward_kinematics(&model, &mut d, q).unwrap();
+        tellegen_dynamics::frame_placement(&model, &d, frame)
+            .unwrap()
+            .translation
+            .vector
+    };
+    let target = at(&[0.5, -0.7, 0.0]);
+    let q = [0.0, 0.0, 0.3];
+    let end = solve_position(&model, frame, &q, target.into(), &DlsOptions::default()).unwrap();
+    assert!((at(&end) - target).norm() < 1e-6, "{end:?}");
+    // the tool is elsewhere: it was not the tool that was moved
+    assert!((tool(&model, &end) - target).norm() > 0.05);
+    // through a task, on the DH model of the same arm (its planner limits), by name
+    let model = tellegen_dynamics::load_model(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper-arm.toml"),
+        tellegen_dynamics::Validation::default(),
+    )
+    .unwrap();
+    let joint3 = model.frame("joint3").unwrap();
+    let mut d = Data::new(&model);
+    forward_kinematics(&model, &mut d, &[0.4, -0.6, 0.0]).unwrap();
+    let goal = tellegen_dynamics::frame_placement(&model, &d, joint3)
+        .unwrap()
+        .translation
+        .vector;
+    let reach = |frame: &str| tellegen_msgs::Task::Reach {
+        position: goal.into(),
+        duration_s: 20.0,
+        frame: Some(frame.into()),
+    };
+    let plan = tellegen_planner::process::plan_task(&model, &q, &reach("joint3")).unwrap();
+    let end = plan.sample(plan.duration).q;
+    forward_kinematics(&model, &mut d, &end).unwrap();
+    let p = tellegen_dynamics::frame_placement(&model, &d, joint3).unwrap();
+    assert!((p.translation.vector - goal).norm() < 1e-6);
+    let e = tellegen_planner::process::plan_task(&model, &q, &reach("nosuch")).unwrap_err();
+    assert!(
+        matches!(&e, PlanError::Invalid(m) if m.contains("nosuch") && m.contains("joint1, joint2, joint3, tool")),
+        "{e}"
+    );
 }

@@ -405,8 +405,8 @@ pub struct Model {
     pub gravity: Vector3<f64>,
     /// Tool (gripper) frame relative to the last joint frame; identity if the file gives none.
     pub tool: Isometry3<f64>,
-    /// Named frames: every joint's (named as the joint), and the file's links and fixed joints
-    /// (URDF) or its tool (DH, JSON: `tool`).
+    /// Named frames: every joint's (named as the joint), the file's links and fixed joints
+    /// (URDF), and the tool frame ([`Model::tool_frame`]).
     pub frames: Vec<Frame>,
     /// What loaded but deserves a look (bodies accepted that are no rigid bodies on their own),
     /// each naming file, field and value.
@@ -536,10 +536,22 @@ impl Model {
     }
 
     /// The same model with the frames of its file (URDF links and fixed joints) in place of the
-    /// default ones (each joint's and `tool`).
-    pub(crate) fn with_frames(mut self, frames: Vec<Frame>) -> Model {
+    /// joints' own; the tool frame stays, last.
+    pub(crate) fn with_frames(mut self, mut frames: Vec<Frame>) -> Model {
+        let tool = self.frames.swap_remove(self.tool_frame());
+        frames.push(tool);
         self.frames = frames;
         self
+    }
+
+    /// The index of the tool frame ([`FrameKind::Tool`], at [`Model::tool`] on the last body):
+    /// every model has one, named `tool` (a file's own frame of that name is found first by
+    /// [`Model::frame`]).
+    pub fn tool_frame(&self) -> usize {
+        self.frames
+            .iter()
+            .rposition(|f| f.kind == FrameKind::Tool)
+            .expect("Model::new adds the tool frame")
     }
 
     /// The index of the frame `name` in [`Model::frames`] (the first of that name).

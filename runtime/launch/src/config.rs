@@ -120,6 +120,8 @@ struct File {
     robot: String,
     #[serde(default = "builtin")]
     model: String,
+    /// Rotor inertias through the gears, one per joint (kg m^2): in place of the model file's.
+    armature: Option<Vec<f64>>,
     /// Unset: `auto`, or `zenoh` in a secured set (see [`control_loop_transport`]).
     transport: Option<Local>,
     #[serde(default)]
@@ -205,6 +207,15 @@ impl SetConfig {
             }
         }
         .map_err(|e| err("model", e.to_string()))?;
+        let model = match &f.armature {
+            Some(a) => model
+                .with_armature(source, a)
+                .map_err(|e| err("armature", e.to_string()))?,
+            None => model,
+        };
+        for w in &model.warnings {
+            tracing::warn!("{w}");
+        }
         let mut zenoh = f.zenoh;
         if let Some(d) = dir {
             zenoh.resolve_paths(d);

@@ -256,3 +256,30 @@ fn a_set_secured_without_access_control_is_refused() {
     assert_eq!(plain.transport.local, Local::Auto);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `armature = [...]` gives the model rotor inertias (URDF has no element for them); a wrong
+/// count or a negative value is refused by key.
+#[test]
+fn a_set_file_gives_the_model_its_rotor_inertias() {
+    let set = parse("robot = \"a\"\narmature = [0.01, 0.02, 0.005]\n").unwrap();
+    let a: Vec<f64> = set.model.joints.iter().map(|j| j.drive.armature).collect();
+    assert_eq!(a, [0.01, 0.02, 0.005]);
+    // the torque process's model is the set's: its inverse dynamics carry the rotors
+    let mut data = tellegen_dynamics::Data::new(&set.model);
+    let m = tellegen_dynamics::mass_matrix(&set.model, &mut data, &[0.1, 0.2, 0.3])
+        .unwrap()
+        .clone();
+    let bare = SetConfig::sim().unwrap().model;
+    let m0 = tellegen_dynamics::mass_matrix(&bare, &mut data, &[0.1, 0.2, 0.3]).unwrap();
+    assert!(((&m - m0)[(1, 1)] - 0.02).abs() < 1e-15);
+    for (body, needle) in [
+        (
+            "armature = [0.01, 0.02]\n",
+            "one value per joint: the model has 3",
+        ),
+        ("armature = [0.01, -0.02, 0.0]\n", "armature[1]"),
+    ] {
+        let e = parse(&format!("robot = \"a\"\n{body}")).unwrap_err();
+        assert!(e.contains("armature") && e.contains(needle), "{e}");
+    }
+}

@@ -22,7 +22,7 @@ pub use types::*;
 /// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot), [`RecoverRequest`] and
 /// [`RecoverReply`]. 5: `TorqueCommand::q_d` and `qd_d` (the goals of joints in position mode
 /// in a torque-mode set), `JointState::stale`.
-pub const WIRE_VERSION: u16 = 5;
+pub const WIRE_VERSION: u16 = 6;
 
 /// Length of the fixed prefix (version + kind).
 pub const PREFIX_LEN: usize = 3;

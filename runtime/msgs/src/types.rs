@@ -163,9 +163,14 @@ pub enum Task {
     Joints { q: Vec<f64>, duration_s: f64 },
     /// Stop at the current pose.
     Stop,
-    /// Move the tool point to `position` [m] (world frame) in `duration_s`, any chain (damped least
-    /// squares from the measured pose).
-    Reach { position: [f64; 3], duration_s: f64 },
+    /// Move the origin of frame `frame` (a name of the model's frames; `None`: the tool frame) to
+    /// `position` [m] (world frame) in `duration_s`, any chain (damped least squares from the
+    /// measured pose).
+    Reach {
+        position: [f64; 3],
+        duration_s: f64,
+        frame: Option<String>,
+    },
 }
 
 /// A task request (CLI / monitor -> planner queryable).

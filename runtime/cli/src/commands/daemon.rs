@@ -412,6 +412,10 @@ pub struct MoveArgs {
     /// Tool-point goal `x,y,z` in mm (world frame), any chain (damped least squares).
     #[arg(long, value_parser = super::parse_list::<3>, allow_hyphen_values = true, conflicts_with_all = ["to", "joints"])]
     point: Option<[f64; 3]>,
+    /// With `--point`: the named frame of the model whose origin goes there (default: the tool
+    /// frame); `tellegen frames --model FILE` lists them.
+    #[arg(long, requires = "point", value_name = "NAME")]
+    frame: Option<String>,
     /// Joint goal, comma-separated [rad or m].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     joints: Option<Vec<f64>>,
@@ -455,6 +459,7 @@ pub fn move_(a: MoveArgs, set: SetConfig) -> Result<()> {
         (None, Some(p), None) => Task::Reach {
             position: p.map(|v| v * 1e-3),
             duration_s: a.time,
+            frame: a.frame,
         },
         (None, None, Some(q)) => Task::Joints {
             q,
