@@ -1,5 +1,9 @@
 //! Inverse dynamics, mass matrix and forward dynamics, fast path, median ns per call:
-//! n = 3 (the paper arm), 6 (PUMA 560), 7, 15, 30, 60 (random revolute chains with random axes).
+//! n = 3 (the paper arm), 6 (PUMA 560), 7, 15, 30, 60 (random revolute chains with random axes),
+//! and the vendors' URDFs as example-robot-data ships them (found through
+//! `tests/oracle/pinocchio_oracle.py robots-dir`; left out with a note when python3 lacks the
+//! package), the UR5 also with rotor inertias. The same files go to
+//! `../shared/bench/pinocchio/run.sh` for the same-hour ratio.
 //! Run: `cargo bench -p tellegen-dynamics --bench dynamics`; medians go into BENCHMARKS.md.
 
 use std::hint::black_box;
@@ -27,7 +31,41 @@ fn models() -> Vec<(String, Model)> {
     for n in [7, 15, 30, 60] {
         v.push((format!("n{n}-random"), random_chain(n, 0.0, n as u64)));
     }
+    let puma = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/puma560.json");
+    v.push(("puma560-json".into(), load_model(&puma, lenient).unwrap()));
+    let Some(robots) = vendor_robots() else {
+        eprintln!("vendor URDFs left out: python3 has no example-robot-data");
+        return v;
+    };
+    for (name, file) in [
+        ("ur5_robot", "ur_description/urdf/ur5_robot.urdf"),
+        ("so101", "so_arm_description/urdf/so101.urdf"),
+        ("xarm7", "xarm_description/urdf/xarm7.urdf"),
+        ("z1", "z1_description/urdf/z1.urdf"),
+        ("kinova", "kinova_description/robots/kinova.urdf"),
+    ] {
+        let model = load_model(&robots.join(file), lenient).unwrap();
+        if name == "ur5_robot" {
+            let rotors = model
+                .clone()
+                .with_armature("bench", &[0.4, 0.3, 0.2, 0.05, 0.04, 0.03])
+                .unwrap();
+            v.push(("ur5_robot-armature".into(), rotors));
+        }
+        v.push((name.into(), model));
+    }
     v
+}
+
+fn vendor_robots() -> Option<std::path::PathBuf> {
+    let oracle = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/pinocchio_oracle.py");
+    let out = std::process::Command::new("python3")
+        .arg(oracle)
+        .arg("robots-dir")
+        .output()
+        .ok()?;
+    let dir = std::path::PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    (out.status.success() && dir.is_dir()).then_some(dir)
 }
 
 fn bench(c: &mut Criterion) {

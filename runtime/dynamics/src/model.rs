@@ -413,6 +413,8 @@ pub struct Model {
     pub warnings: Vec<String>,
     pub(crate) cache: Vec<JointCache>,
     pub(crate) axis_chain: Vec<AxisJoint>,
+    /// [`Model::has_armature`], taken once.
+    armature: bool,
 }
 
 const ROTATION_TOL: f64 = 1e-9;
@@ -494,6 +496,7 @@ impl Model {
         });
         Model {
             name: name.to_owned(),
+            armature: joints.iter().any(|j| j.drive.armature != 0.0),
             joints,
             gravity,
             tool,
@@ -566,7 +569,7 @@ impl Model {
 
     /// Whether any joint has a rotor inertia ([`Drive::armature`]).
     pub fn has_armature(&self) -> bool {
-        self.joints.iter().any(|j| j.drive.armature != 0.0)
+        self.armature
     }
 
     /// Number of degrees of freedom `n`.

@@ -170,8 +170,11 @@ fn placements_in_files_are_not_updated() {
 fn puma_link_one_loads_with_a_warning_and_is_refused_under_strict() {
     let path = common::data("puma560.json");
     let model = load_model(&path, Validation::default()).unwrap();
+    // link 1 (inertia about its axis only) and link 3 (0.086 > 0.066 + 0.0125)
     assert!(
-        model.warnings.len() == 1 && model.warnings[0].contains("joints[0].body.inertia_com"),
+        model.warnings.len() == 2
+            && model.warnings[0].contains("joints[0].body.inertia_com")
+            && model.warnings[1].contains("joints[2].body.inertia_com"),
         "{:?}",
         model.warnings
     );

@@ -71,8 +71,10 @@ fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
     {
         (*r, *p) = j.transform(qi);
     }
-    let (r, p) = (&data.local_rotation, &data.local_translation);
-    let a = data.mass_matrix.as_mut_slice();
+    // every slice cut to its known length: the indexing below then needs no bounds checks
+    let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
+    let chain = &chain[..n];
+    let a = &mut data.mass_matrix.as_mut_slice()[..n * n];
     // Frame 0 only ever needs one component (`S_0 . f`) of what reaches it, so the last hop of
     // every column and of the composite inertia computes that component alone.
     // I^c_i, axis frame i, about its origin
