@@ -58,7 +58,7 @@ pub enum Error {
     #[error("the moving bodies have no mass: the centre of mass is undefined")]
     Massless,
     /// Forward dynamics met a joint whose articulated inertia about its axis is not positive
-    /// (massless tip, or a degenerate body accepted with `allow_degenerate_bodies`).
+    /// (a massless tip, or a body whose inertia is only semi-definite).
     #[error(
         "joint {joint} (`{name}`): articulated inertia about the axis is {value:e}, not positive; the mass matrix is singular"
     )]

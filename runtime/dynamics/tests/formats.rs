@@ -89,3 +89,65 @@ fn puma_standard_dh_matches_the_joint_frame_json() {
     let toml_no_tool = Model::new("p", toml.joints.clone(), toml.gravity, json.tool);
     same_dynamics(&toml_no_tool, &json, "PUMA TOML vs JSON");
 }
+
+/// A URDF as vendors write them: a fixed `base` frame on the root, a massive sensor fixed
+/// *beside* the chain on link 1, a mimic joint, a massless `tool0` leaf. The sensor's mass joins
+/// link 1's body at its place, every link and joint is a frame, the mimic joint is a joint of its
+/// own (Pinocchio's default), and the one leaf fixed to the last body is the tool.
+#[test]
+fn side_frames_merge_into_the_body_that_carries_them() {
+    let inertial = |m: f64, x: f64| {
+        format!(
+            r#"<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>"#
+        )
+    };
+    let urdf = format!(
+        r#"<robot name="side">
+<link name="world"/><link name="base"/><link name="l1">{}</link><link name="sensor">{}</link>
+<link name="l2">{}</link><link name="tool0"/>
+<joint name="world_base" type="fixed"><parent link="world"/><child link="base"/><origin xyz="0 0 0.1"/></joint>
+<joint name="j1" type="revolute"><parent link="world"/><child link="l1"/><origin xyz="0 0 0.2"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/><dynamics damping="0.3" friction="0.05"/></joint>
+<joint name="sensor_mount" type="fixed"><parent link="l1"/><child link="sensor"/><origin xyz="0 0.1 0"/></joint>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="j1" multiplier="2"/></joint>
+<joint name="tool_mount" type="fixed"><parent link="l2"/><child link="tool0"/><origin xyz="0.25 0 0"/></joint>
+</robot>"#,
+        inertial(1.0, 0.1),
+        inertial(0.5, 0.0),
+        inertial(0.8, 0.1),
+    );
+    let model =
+        tellegen_dynamics::load::urdf::from_str(&urdf, "side.urdf", Validation::default()).unwrap();
+    assert_eq!(model.joint_names().collect::<Vec<_>>(), ["j1", "j2"]);
+    let body = &model.joints[0].body;
+    assert!((body.mass - 1.5).abs() < 1e-15);
+    // centre of mass of 1 kg at (0.1, 0, 0) and 0.5 kg at (0, 0.1, 0)
+    assert!((body.com - nalgebra::Vector3::new(0.1 / 1.5, 0.05 / 1.5, 0.0)).norm() < 1e-15);
+    assert_eq!(model.joints[0].drive.damping, 0.3);
+    assert_eq!(model.joints[0].drive.friction, 0.05);
+    for name in [
+        "world",
+        "base",
+        "world_base",
+        "j1",
+        "l1",
+        "sensor_mount",
+        "sensor",
+        "j2",
+        "l2",
+        "tool_mount",
+        "tool0",
+    ] {
+        assert!(model.frame(name).is_some(), "frame {name}");
+    }
+    let sensor = &model.frames[model.frame("sensor").unwrap()];
+    assert_eq!(sensor.parent, Some(0));
+    assert!(
+        (sensor.placement.translation.vector - nalgebra::Vector3::new(0.0, 0.1, 0.0)).norm()
+            < 1e-15
+    );
+    assert_eq!(model.frames[model.frame("base").unwrap()].parent, None);
+    assert!(
+        (model.tool.translation.vector - nalgebra::Vector3::new(0.25, 0.0, 0.0)).norm() < 1e-15
+    );
+    assert_eq!(model.frames[model.tool_frame()].name, "tool");
+}
