@@ -48,7 +48,11 @@ fn models() -> Vec<(String, Model)> {
         if name == "ur5_robot" {
             let rotors = model
                 .clone()
-                .with_armature("bench", &[0.4, 0.3, 0.2, 0.05, 0.04, 0.03])
+                .with_joint_values(
+                    "bench",
+                    tellegen_dynamics::JointValue::Armature,
+                    &[0.4, 0.3, 0.2, 0.05, 0.04, 0.03],
+                )
                 .unwrap();
             v.push(("ur5_robot-armature".into(), rotors));
         }

@@ -39,4 +39,6 @@ pub use data::{Data, ExternalWrench, Wrench};
 pub use error::{Error, Result};
 pub use graph::EnergyGraph;
 pub use load::load_model;
-pub use model::{Drive, Frame, FrameKind, Inertia, Joint, JointKind, Limits, Model, Validation};
+pub use model::{
+    Drive, Frame, FrameKind, Inertia, Joint, JointKind, JointValue, Limits, Model, Validation,
+};

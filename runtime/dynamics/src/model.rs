@@ -149,6 +149,25 @@ pub struct Joint {
     pub drive: Drive,
 }
 
+/// A per-joint value [`Model::with_joint_values`] sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointValue {
+    /// [`Drive::armature`] [kg m^2 or kg].
+    Armature,
+    /// [`Limits::acceleration`] [rad/s^2 or m/s^2].
+    Acceleration,
+}
+
+impl JointValue {
+    /// The key as a set file writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            JointValue::Armature => "armature",
+            JointValue::Acceleration => "acceleration",
+        }
+    }
+}
+
 /// What a [`Frame`] stands for in the file it came from (Pinocchio's frame types).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -507,28 +526,44 @@ impl Model {
         }
     }
 
-    /// The same model with rotor inertias `armature` (one per joint, in the order of `q`, kg m^2 or
-    /// kg), for formats that have no field for them (URDF). `source` names where they came from.
-    pub fn with_armature(self, source: &str, armature: &[f64]) -> Result<Model> {
-        if armature.len() != self.nv() {
+    /// The same model with per-joint values its file format lacks (URDF has no rotor inertia and
+    /// no acceleration limit), e.g. from a set file. `values` has one entry per joint, in the
+    /// order of `q`; `source` names where they came from in errors (`{source}: field
+    /// `{key}[i]``).
+    pub fn with_joint_values(self, source: &str, key: JointValue, values: &[f64]) -> Result<Model> {
+        if values.len() != self.nv() {
             return Err(Error::invalid(
                 source,
-                "armature",
-                format!("{armature:?}"),
+                key.name(),
+                format!("{values:?}"),
                 format!("one value per joint: the model has {}", self.nv()),
             ));
         }
         let mut joints = self.joints;
-        for (i, (j, &a)) in joints.iter_mut().zip(armature).enumerate() {
-            if !(a.is_finite() && a >= 0.0) {
-                return Err(Error::invalid(
-                    source,
-                    format!("armature[{i}]"),
-                    a,
-                    "must be a finite number >= 0",
-                ));
+        for (i, (j, &x)) in joints.iter_mut().zip(values).enumerate() {
+            let field = || format!("{}[{i}]", key.name());
+            match key {
+                JointValue::Armature if x.is_finite() && x >= 0.0 => j.drive.armature = x,
+                JointValue::Acceleration if x.is_finite() && x > 0.0 => {
+                    j.limits.acceleration = Some(x)
+                }
+                JointValue::Armature => {
+                    return Err(Error::invalid(
+                        source,
+                        field(),
+                        x,
+                        "must be a finite number >= 0",
+                    ));
+                }
+                JointValue::Acceleration => {
+                    return Err(Error::invalid(
+                        source,
+                        field(),
+                        x,
+                        "a limit must be a positive finite number",
+                    ));
+                }
             }
-            j.drive.armature = a;
         }
         let rebuilt = Model::new(&self.name, joints, self.gravity, self.tool);
         Ok(Model {

@@ -17,7 +17,8 @@ use tellegen_dynamics::{
 fn chain(n: usize, seed: u64) -> Model {
     let base = random_chain(n, 0.3, seed);
     let armature: Vec<f64> = (0..n).map(|i| 0.05 + 0.1 * i as f64).collect();
-    base.with_armature("test", &armature).unwrap()
+    base.with_joint_values("test", tellegen_dynamics::JointValue::Armature, &armature)
+        .unwrap()
 }
 
 fn frames(model: &Model) -> Vec<Frame> {

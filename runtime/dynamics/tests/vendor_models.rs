@@ -112,7 +112,9 @@ fn compare(file: &Path, armature: Option<&[f64]>) {
     let mut model = load_model(file, Validation::default()).unwrap_or_else(|e| panic!("{e}"));
     let mut args = vec![name.clone(), "7".into(), "4".into()];
     if let Some(a) = armature {
-        model = model.with_armature("test", a).unwrap();
+        model = model
+            .with_joint_values("test", tellegen_dynamics::JointValue::Armature, a)
+            .unwrap();
         args.push(a.iter().map(f64::to_string).collect::<Vec<_>>().join(","));
     }
     let args: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use tellegen_drive::JointServo;
-use tellegen_dynamics::{Model, Validation, load_model};
+use tellegen_dynamics::{JointValue, Model, Validation, load_model};
 use tellegen_msgs::RobotId;
 use tellegen_planner::PlannerSettings;
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
@@ -120,12 +120,12 @@ struct File {
     robot: String,
     #[serde(default = "builtin")]
     model: String,
-    /// Rotor inertias through the gears, one per joint (kg m^2): in place of the model file's.
-    armature: Option<Vec<f64>>,
     /// Unset: `auto`, or `zenoh` in a secured set (see [`control_loop_transport`]).
     transport: Option<Local>,
     #[serde(default)]
     shared_memory_trusts_same_user: bool,
+    #[serde(default)]
+    joints: JointsSection,
     #[serde(default)]
     zenoh: ZenohConfig,
     #[serde(default)]
@@ -141,6 +141,17 @@ struct File {
 
 fn builtin() -> String {
     "builtin:paper-arm".into()
+}
+
+/// `[joints]`: per-joint values in place of the model file's, one per joint in the order of `q`
+/// (URDF has no element for either).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointsSection {
+    /// Rotor inertias through the gears [kg m^2].
+    armature: Option<Vec<f64>>,
+    /// Acceleration limits [rad/s^2 or m/s^2] (the planner's trapezoids need them).
+    acceleration: Option<Vec<f64>>,
 }
 
 /// A checked set file.
@@ -207,12 +218,17 @@ impl SetConfig {
             }
         }
         .map_err(|e| err("model", e.to_string()))?;
-        let model = match &f.armature {
-            Some(a) => model
-                .with_armature(source, a)
-                .map_err(|e| err("armature", e.to_string()))?,
-            None => model,
-        };
+        let mut model = model;
+        for (key, values) in [
+            (JointValue::Armature, &f.joints.armature),
+            (JointValue::Acceleration, &f.joints.acceleration),
+        ] {
+            if let Some(v) = values {
+                model = model
+                    .with_joint_values(source, key, v)
+                    .map_err(|e| err(&format!("joints.{}", key.name()), e.to_string()))?;
+            }
+        }
         for w in &model.warnings {
             tracing::warn!("{w}");
         }

@@ -257,11 +257,22 @@ fn a_set_secured_without_access_control_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `armature = [...]` gives the model rotor inertias (URDF has no element for them); a wrong
-/// count or a negative value is refused by key.
+/// `[joints] armature = [...]` gives the model rotor inertias, `acceleration = [...]` the
+/// planner's limits (URDF has no element for either); a wrong count or a bad value is refused by
+/// key.
 #[test]
-fn a_set_file_gives_the_model_its_rotor_inertias() {
-    let set = parse("robot = \"a\"\narmature = [0.01, 0.02, 0.005]\n").unwrap();
+fn a_set_file_gives_the_model_its_rotor_inertias_and_acceleration_limits() {
+    let set = parse(
+        "robot = \"a\"\n[joints]\narmature = [0.01, 0.02, 0.005]\nacceleration = [3.0, 4.0, 5.0]\n",
+    )
+    .unwrap();
+    let acc: Vec<Option<f64>> = set
+        .model
+        .joints
+        .iter()
+        .map(|j| j.limits.acceleration)
+        .collect();
+    assert_eq!(acc, [Some(3.0), Some(4.0), Some(5.0)]);
     let a: Vec<f64> = set.model.joints.iter().map(|j| j.drive.armature).collect();
     assert_eq!(a, [0.01, 0.02, 0.005]);
     // the torque process's model is the set's: its inverse dynamics carry the rotors
@@ -272,14 +283,24 @@ fn a_set_file_gives_the_model_its_rotor_inertias() {
     let bare = SetConfig::sim().unwrap().model;
     let m0 = tellegen_dynamics::mass_matrix(&bare, &mut data, &[0.1, 0.2, 0.3]).unwrap();
     assert!(((&m - m0)[(1, 1)] - 0.02).abs() < 1e-15);
-    for (body, needle) in [
+    for (body, key, needle) in [
         (
             "armature = [0.01, 0.02]\n",
+            "joints.armature",
             "one value per joint: the model has 3",
         ),
-        ("armature = [0.01, -0.02, 0.0]\n", "armature[1]"),
+        (
+            "armature = [0.01, -0.02, 0.0]\n",
+            "joints.armature",
+            "armature[1]",
+        ),
+        (
+            "acceleration = [1.0, 0.0, 1.0]\n",
+            "joints.acceleration",
+            "acceleration[1]",
+        ),
     ] {
-        let e = parse(&format!("robot = \"a\"\n{body}")).unwrap_err();
-        assert!(e.contains("armature") && e.contains(needle), "{e}");
+        let e = parse(&format!("robot = \"a\"\n[joints]\n{body}")).unwrap_err();
+        assert!(e.contains(key) && e.contains(needle), "{e}");
     }
 }
