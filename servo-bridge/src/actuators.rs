@@ -12,7 +12,7 @@ use tellegen_herkulex::units::{
 };
 use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
-use tellegen_drive::{ArmSim, JointServo, Motor};
+use tellegen_drive::{ArmSim, Brake, JointServo, Motor};
 use tellegen_port::{BusError, Client, ModemLine, Port};
 
 use crate::firmware::{ServoEnvelope, gravity_free};
@@ -199,45 +199,41 @@ pub trait Actuators: Send + std::fmt::Debug {
     fn restore(&mut self) -> Result<()>;
 }
 
-/// The simulated arm driven by ideal torque actuators; the brake is `T = -b q'`.
+/// The simulated arm driven by ideal torque actuators; the brake is `T = -b q'` (stable for any
+/// `b`, see [`Brake`]).
 #[derive(Debug)]
 pub struct IdealArm {
     arm: ArmSim,
     max_step: f64,
-    brake_damping: f64,
+    brake: Brake,
 }
 
 impl IdealArm {
     pub fn new(model: Model, q0: &[f64], physics_hz: f64, brake_damping: f64) -> Result<IdealArm> {
+        let max_step = 1.0 / physics_hz;
         Ok(IdealArm {
+            brake: Brake::new(&model, brake_damping, max_step)?,
             arm: ArmSim::new(model, q0)?,
-            max_step: 1.0 / physics_hz,
-            brake_damping,
+            max_step,
         })
     }
 }
 
 impl Actuators for IdealArm {
     fn cycle(&mut self, actuation: Actuation, dt: f64, reading: &mut Reading) -> Result<()> {
-        let b = self.brake_damping;
-        let tau = match actuation {
-            Actuation::Torque { tau, .. } => Some(tau),
-            Actuation::Safe => None,
+        match actuation {
+            Actuation::Torque { tau, .. } => {
+                self.arm.advance(dt.min(0.1), self.max_step, |_, _, out| {
+                    out.copy_from_slice(tau)
+                })?
+            }
+            Actuation::Safe => self.brake.advance(&mut self.arm, dt.min(0.1))?,
             Actuation::Position { .. } => {
                 return Err(Error::Config(
                     "position actuation needs servos (a sim:// or serial:// bus)".into(),
                 ));
             }
-        };
-        self.arm
-            .advance(dt.min(0.1), self.max_step, |_, qd, out| match tau {
-                Some(t) => out.copy_from_slice(t),
-                None => {
-                    for (o, v) in out.iter_mut().zip(qd) {
-                        *o = -b * v;
-                    }
-                }
-            })?;
+        }
         let n = self.arm.q().len();
         reading.set_state(
             self.arm.q().iter().copied(),

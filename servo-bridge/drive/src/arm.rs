@@ -1,6 +1,6 @@
 //! The simulated arm: the dynamics core's forward dynamics integrated by classical Runge-Kutta.
 
-use tellegen_dynamics::{Data, Model, forward_dynamics};
+use tellegen_dynamics::{Data, JointValue, Model, forward_dynamics};
 
 use crate::{Error, Result};
 
@@ -144,5 +144,78 @@ impl ArmSim {
         }
         self.tau = t;
         r
+    }
+}
+
+/// Brakes on every joint of an [`ArmSim`], each a damper `T = -b q'`, integrated so that no
+/// damping makes the step unstable.
+///
+/// Held constant over an explicit step, a damper with `b dt / A_ii > 2` oscillates and diverges
+/// (a UR5's last joint, `A_55` = 0.0171 kg m^2, behind a 100 N m s brake at 1 kHz: `b dt / A_55`
+/// = 5.8, a factor of about 5 per step, then NaN). Here the damping is taken at the end of the step
+/// (linearly implicit Euler): `(A + b dt 1) q''= -b q' - h`, which is the forward dynamics of the
+/// same arm with `b dt` more rotor inertia on every joint. With `dt` the longest step, a shorter
+/// step stays stable too (the velocity shrinks by a factor in `[0, 1)` per step).
+#[derive(Debug, Clone)]
+pub struct Brake {
+    /// The arm with `b max_step` added to every joint's armature.
+    model: Model,
+    data: Data,
+    damping: f64,
+    max_step: f64,
+    tau: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+impl Brake {
+    /// Brakes of damping `b` [N m s/rad] on `model`'s joints, stepped at most `max_step` apart.
+    pub fn new(model: &Model, damping: f64, max_step: f64) -> Result<Brake> {
+        let armature: Vec<f64> = model
+            .joints
+            .iter()
+            .map(|j| j.drive.armature + damping * max_step)
+            .collect();
+        let braked = model
+            .clone()
+            .with_joint_values("brake", JointValue::Armature, &armature)
+            .map_err(|e| Error::Pose(e.to_string()))?;
+        let n = model.nv();
+        Ok(Brake {
+            data: Data::new(&braked),
+            model: braked,
+            damping,
+            max_step,
+            tau: vec![0.0; n],
+            qdd: vec![0.0; n],
+        })
+    }
+
+    /// Advance `arm` by `duration` with every joint braked (no allocation).
+    pub fn advance(&mut self, arm: &mut ArmSim, duration: f64) -> Result<()> {
+        if duration <= 0.0 {
+            return Ok(());
+        }
+        let steps = (duration / self.max_step).ceil().max(1.0) as usize;
+        let dt = duration / steps as f64;
+        for _ in 0..steps {
+            for (t, v) in self.tau.iter_mut().zip(&arm.qd) {
+                *t = -self.damping * v;
+            }
+            ArmSim::qdd(
+                &self.model,
+                &mut self.data,
+                &arm.q,
+                &arm.qd,
+                &self.tau,
+                &mut self.qdd,
+            )?;
+            // semi-implicit: the new velocity moves the joints
+            for ((q, v), a) in arm.q.iter_mut().zip(arm.qd.iter_mut()).zip(&self.qdd) {
+                *v += dt * a;
+                *q += dt * *v;
+            }
+            arm.t += dt;
+        }
+        Ok(())
     }
 }

@@ -13,7 +13,7 @@
 mod arm;
 pub mod motor;
 
-pub use arm::ArmSim;
+pub use arm::{ArmSim, Brake};
 pub use motor::{JointServo, Motor};
 
 /// Errors of the drive model.

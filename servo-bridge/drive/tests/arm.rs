@@ -1,7 +1,7 @@
 //! The simulated arm against physics: free motion keeps its energy, the brake only dissipates,
 //! and a constant torque from rest gives `q'' = A^-1 (T - h)` at the first instant.
 
-use tellegen_drive::ArmSim;
+use tellegen_drive::{ArmSim, Brake};
 use tellegen_dynamics::sample::random_chain;
 use tellegen_dynamics::{Data, forward_dynamics, kinetic_energy, potential_energy};
 
@@ -80,4 +80,39 @@ fn a_wrong_initial_pose_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("NaN"), "{e}");
+}
+
+/// A brake stiffer than an explicit step allows (the paper arm's last joint, A_22 = 0.0233 kg m^2,
+/// behind 100 N m s/rad at 1 kHz: b dt / A_22 = 4.3, past the explicit limit of 2) brings the arm to rest
+/// without oscillating or diverging (its energy only falls); a weak brake takes the time the
+/// damper's physics says.
+#[test]
+fn a_brake_of_any_damping_stops_the_arm_without_diverging() {
+    let model = tellegen_dynamics::load::builtin("paper-arm", Default::default())
+        .unwrap()
+        .with_gravity(Default::default());
+    for (damping, steps) in [(100.0, 50), (0.01, 2000)] {
+        let mut arm = ArmSim::new(model.clone(), &[0.1, 0.2, 0.3]).unwrap();
+        // spin the arm up, then brake it
+        arm.advance(0.2, 1e-3, |_, _, out| out.fill(0.5)).unwrap();
+        let e0 = energy(&arm);
+        assert!(e0 > 0.01, "{e0}");
+        let mut brake = Brake::new(arm.model(), damping, 1e-3).unwrap();
+        let mut last = e0;
+        for _ in 0..steps {
+            brake.advance(&mut arm, 1e-3).unwrap();
+            let e = energy(&arm);
+            assert!(
+                e.is_finite() && e <= last * (1.0 + 1e-9),
+                "{e} after {last}"
+            );
+            last = e;
+        }
+        // stiff: at rest within 50 ms; weak: 2 s of a 0.01 N m s damper leaves much of the spin
+        if damping > 1.0 {
+            assert!(last < 1e-6 * e0, "{last} of {e0}");
+        } else {
+            assert!(last > 0.05 * e0 && last < 0.999 * e0, "{last} of {e0}");
+        }
+    }
 }
