@@ -45,9 +45,12 @@ fn wrap(a: f64) -> f64 {
 impl Planar3R {
     /// Recognise a planar 3R arm: three revolute joints whose axes stay parallel to world z.
     pub fn from_model(model: &Model) -> Result<Self, PlanError> {
-        if model.nv() != 3 || model.joints.iter().any(|j| j.kind != JointKind::Revolute) {
+        if model.nv() != 3
+            || !model.is_chain()
+            || model.joints.iter().any(|j| j.kind != JointKind::Revolute)
+        {
             return Err(PlanError::NotPlanar3R(
-                "it needs exactly three revolute joints".into(),
+                "it needs a chain of exactly three revolute joints".into(),
             ));
         }
         let mut data = Data::new(model);

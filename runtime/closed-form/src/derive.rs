@@ -160,6 +160,7 @@ pub fn derive(model: &Model, options: &Options) -> Result<ClosedForm> {
             limit: MAX_DOF,
         });
     }
+    model.require_chain("the closed form")?;
     if let Some(j) = model.joints.iter().find(|j| j.drive.armature != 0.0) {
         return Err(Error::Armature {
             model: model.name.clone(),

@@ -24,6 +24,9 @@ pub enum Error {
         joint: String,
         armature: f64,
     },
+    /// A kinematic tree: the closed form is derived from the chain's energy graph.
+    #[error(transparent)]
+    Model(#[from] tellegen_dynamics::Error),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

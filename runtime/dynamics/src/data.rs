@@ -87,6 +87,13 @@ pub struct Data {
     pub(crate) zeros: DVector<f64>,
     /// `L` and `D` of `A = L^T D L` (inverse mass matrix scratch).
     pub(crate) ltdl: DMatrix<f64>,
+    /// Centre-of-mass Jacobian scratch: mass and first moment of the bodies in joint i's subtree.
+    pub(crate) subtree_mass: Vec<f64>,
+    pub(crate) subtree_moment: Vec<Vector3<f64>>,
+    /// Mass-matrix scratch: composite inertias, and the diagonal entry of each root joint that
+    /// its children add.
+    pub(crate) composite: Vec<RigidInertia>,
+    pub(crate) root_diagonal: Vec<f64>,
     /// `X_i`: rotation of joint frame i into joint frame i-1 axes (mass-matrix scratch).
     pub(crate) local_rotation: Vec<Matrix3<f64>>,
     /// `X_i`: origin of joint frame i in joint frame i-1 [m] (mass-matrix scratch).
@@ -119,6 +126,10 @@ impl Data {
             frame_jacobian: DMatrix::zeros(6, n),
             com_jacobian: DMatrix::zeros(3, n),
             ltdl: DMatrix::zeros(n, n),
+            subtree_mass: vec![0.0; n],
+            subtree_moment: vec![Vector3::zeros(); n],
+            composite: vec![RigidInertia::ZERO; n],
+            root_diagonal: vec![0.0; n],
             art_inertia: vec![Matrix6::zeros(); n],
             art_bias: vec![Vector6::zeros(); n],
             art_u: vec![Vector6::zeros(); n],

@@ -138,9 +138,13 @@ impl Drive {
 pub struct Joint {
     pub name: String,
     pub kind: JointKind,
+    /// The joint whose body this joint's body hangs from (`None`: the base), always before it
+    /// (`parent < i`): `i - 1` in a chain; a tree (two fingers on a hand) has joints with the same
+    /// parent.
+    pub parent: Option<usize>,
     /// Unit joint axis in joint frame i (`e_3^(i)` of the paper when it is the z axis).
     pub axis: Unit<Vector3<f64>>,
-    /// Pose of joint frame i relative to joint frame i-1 (or the world) at `q_i = 0`.
+    /// Pose of joint frame i relative to joint frame `parent` (or the world) at `q_i = 0`.
     pub placement: Isometry3<f64>,
     pub limits: Limits,
     /// Body i, rigidly attached to joint frame i.
@@ -234,6 +238,8 @@ impl FieldPaths {
 pub struct JointSpec {
     pub name: String,
     pub kind: JointKind,
+    /// See [`Joint::parent`]; must be before this joint.
+    pub parent: Option<usize>,
     pub axis: Vector3<f64>,
     pub placement_rotation: Matrix3<f64>,
     pub placement_translation: Vector3<f64>,
@@ -275,7 +281,12 @@ pub(crate) struct JointCache {
     pub(crate) com: Vector3<f64>,
     /// [`Drive::armature`].
     pub(crate) armature: f64,
+    /// [`Joint::parent`], [`NO_PARENT`] for the base.
+    pub(crate) parent: usize,
 }
+
+/// [`JointCache::parent`] of a joint on the base.
+pub(crate) const NO_PARENT: usize = usize::MAX;
 
 /// A joint in its *axis frame*: joint frame i turned by a constant `Q_i` that takes `z` onto the
 /// joint axis (`Q_{-1}` = identity), so that every joint turns about or slides along its own `z`
@@ -300,18 +311,22 @@ pub(crate) struct AxisJoint {
 }
 
 impl AxisJoint {
-    /// The chain in axis frames.
+    /// The joints in axis frames (each relative to its parent's axis frame).
     fn chain(joints: &[Joint]) -> Vec<AxisJoint> {
-        let mut q_parent = Matrix3::identity();
+        let turns: Vec<Matrix3<f64>> = joints
+            .iter()
+            .map(|j| z_onto(&j.axis.into_inner()))
+            .collect();
         joints
             .iter()
-            .map(|j| {
+            .zip(&turns)
+            .map(|(j, &q)| {
                 let a = j.axis.into_inner();
-                let q = z_onto(&a);
+                let q_parent = j.parent.map_or_else(Matrix3::identity, |p| turns[p]);
                 let r_pl = j.placement.rotation.to_rotation_matrix().into_inner();
                 let com = q.transpose() * j.body.com;
                 let inertia_com = q.transpose() * j.body.inertia_com * q;
-                let joint = AxisJoint {
+                AxisJoint {
                     rot: q_parent.transpose() * r_pl * q,
                     trans: q_parent.transpose() * j.placement.translation.vector,
                     slide: q_parent.transpose() * r_pl * a,
@@ -320,9 +335,7 @@ impl AxisJoint {
                     com,
                     inertia_com,
                     body: RigidInertia::new(j.body.mass, &com, &inertia_com),
-                };
-                q_parent = q;
-                joint
+                }
             })
             .collect()
     }
@@ -434,6 +447,10 @@ pub struct Model {
     pub(crate) axis_chain: Vec<AxisJoint>,
     /// [`Model::has_armature`], taken once.
     armature: bool,
+    /// [`Joint::parent`] per joint, [`NO_PARENT`] for the base.
+    pub(crate) parents: Vec<usize>,
+    /// [`Model::is_chain`], taken once.
+    chain: bool,
 }
 
 const ROTATION_TOL: f64 = 1e-9;
@@ -480,7 +497,17 @@ impl Model {
         }
         let mut joints = Vec::with_capacity(specs.len());
         let mut warnings = Vec::new();
-        for spec in specs {
+        for (i, spec) in specs.into_iter().enumerate() {
+            if let Some(p) = spec.parent
+                && p >= i
+            {
+                return Err(Error::invalid(
+                    source,
+                    format!("{}.parent", spec.fields.joint),
+                    p,
+                    format!("a joint comes after its parent: joint {i}'s parent must be below {i}"),
+                ));
+            }
             joints.push(validate_joint(source, spec, validation, &mut warnings)?);
         }
         let mut model = Model::new(name, joints, gravity, tool);
@@ -516,6 +543,14 @@ impl Model {
         Model {
             name: name.to_owned(),
             armature: joints.iter().any(|j| j.drive.armature != 0.0),
+            parents: joints
+                .iter()
+                .map(|j| j.parent.unwrap_or(NO_PARENT))
+                .collect(),
+            chain: joints
+                .iter()
+                .enumerate()
+                .all(|(i, j)| j.parent == i.checked_sub(1)),
             joints,
             gravity,
             tool,
@@ -602,6 +637,33 @@ impl Model {
         self.joints.iter().map(|j| j.name.as_str())
     }
 
+    /// Whether the joints form one chain (each hangs from the one before), as the paper's graph
+    /// and the closed form need; otherwise a tree.
+    pub fn is_chain(&self) -> bool {
+        self.chain
+    }
+
+    /// `Ok` for a chain; for a tree the error names the first joint that branches off, and `what`
+    /// takes chains only.
+    pub fn require_chain(&self, what: &'static str) -> Result<()> {
+        match self
+            .joints
+            .iter()
+            .enumerate()
+            .find(|(i, j)| j.parent != i.checked_sub(1))
+        {
+            None => Ok(()),
+            Some((_, j)) => Err(Error::NotAChain {
+                model: self.name.clone(),
+                joint: j.name.clone(),
+                parent: j
+                    .parent
+                    .map_or_else(|| "the base".to_owned(), |p| self.joints[p].name.clone()),
+                what,
+            }),
+        }
+    }
+
     /// Whether any joint has a rotor inertia ([`Drive::armature`]).
     pub fn has_armature(&self) -> bool {
         self.armature
@@ -645,6 +707,7 @@ impl JointCache {
             },
             com: j.body.com,
             armature: j.drive.armature,
+            parent: j.parent.unwrap_or(NO_PARENT),
         }
     }
 }
@@ -744,6 +807,7 @@ fn validate_joint(
     Ok(Joint {
         name: s.name,
         kind: s.kind,
+        parent: s.parent,
         axis: Unit::new_normalize(s.axis),
         placement: Isometry3::from_parts(Translation3::from(s.placement_translation), rotation),
         limits: lim,

@@ -593,6 +593,7 @@ pub fn drive_and_reactions<T: GraphScalar>(
 }
 
 fn check_len(model: &Model, args: &[(&'static str, &[f64])]) -> Result<()> {
+    model.require_chain("the paper's graph procedure")?;
     for (name, x) in args {
         if x.len() != model.nv() {
             return Err(Error::Dimension {

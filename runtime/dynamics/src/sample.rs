@@ -50,10 +50,40 @@ fn inertia(rng: &mut StdRng) -> Inertia {
 /// A random chain of `n` joints; `prismatic_share` in [0, 1] is the probability of a prismatic
 /// joint. Gravity `[0, 0, -9.81]`.
 pub fn random_chain(n: usize, prismatic_share: f64, seed: u64) -> Model {
+    random_model(n, prismatic_share, seed, false)
+}
+
+/// A random tree of `n` joints: each hangs from a random joint on the path from the joint before
+/// it back to the base, or (one in ten) from the base itself, so that the joints are numbered
+/// depth-first (every subtree contiguous, as Pinocchio's algorithms assume; ours need only
+/// parents before children); otherwise as [`random_chain`].
+pub fn random_tree(n: usize, prismatic_share: f64, seed: u64) -> Model {
+    random_model(n, prismatic_share, seed, true)
+}
+
+fn random_model(n: usize, prismatic_share: f64, seed: u64, tree: bool) -> Model {
     let mut rng = StdRng::seed_from_u64(seed);
+    let mut parents: Vec<Option<usize>> = Vec::with_capacity(n);
+    for i in 0..n {
+        let parent = match i {
+            0 => None,
+            _ if !tree => Some(i - 1),
+            _ if rng.random_bool(0.1) => None,
+            _ => {
+                // the path from joint i-1 back to its root
+                let mut path = vec![i - 1];
+                while let Some(p) = parents[*path.last().unwrap()] {
+                    path.push(p);
+                }
+                Some(path[rng.random_range(0..path.len())])
+            }
+        };
+        parents.push(parent);
+    }
     let joints = (0..n)
         .map(|i| Joint {
             name: format!("j{i}"),
+            parent: parents[i],
             kind: if rng.random_bool(prismatic_share) {
                 JointKind::Prismatic
             } else {
@@ -74,7 +104,7 @@ pub fn random_chain(n: usize, prismatic_share: f64, seed: u64) -> Model {
         })
         .collect();
     Model::new(
-        &format!("random{n}"),
+        &format!("random{}{n}", if tree { "-tree" } else { "" }),
         joints,
         Vector3::new(0.0, 0.0, -9.81),
         Isometry3::identity(),

@@ -147,7 +147,12 @@ fn every_bad_model_gets_a_clear_error() {
         (
             "json-parent.json",
             json_joint(r#"{"parent": 3}"#),
-            vec!["joints[0].parent", "3", "serial"],
+            vec!["joints[0].parent", "3", "after its parent"],
+        ),
+        (
+            "json-parent-negative.json",
+            json_joint(r#"{"parent": -2}"#),
+            vec!["joints[0].parent", "-2", "-1 (the base)"],
         ),
         (
             "json-axis.json",
@@ -192,13 +197,6 @@ fn every_bad_model_gets_a_clear_error() {
             "json-garbage.json",
             "\u{0}\u{1}not json".into(),
             vec!["json-garbage.json", "JSON"],
-        ),
-        (
-            "tree.urdf",
-            urdf(
-                r#"<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
-            ),
-            vec!["link 'a'", "kinematic tree", "j1", "j2"],
         ),
         (
             "floating.urdf",

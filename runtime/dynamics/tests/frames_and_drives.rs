@@ -1,21 +1,25 @@
-//! The algorithms against each other on random chains with rotor inertias (armature) and frames
-//! hung anywhere, without any outside oracle (`vendor_models.rs` has Pinocchio's):
+//! The algorithms against each other on random chains and trees with rotor inertias (armature)
+//! and frames hung anywhere, without any outside oracle (`vendor_models.rs` has Pinocchio's):
 //! `T = A q'' + h`, forward dynamics inverts it, `A^-1 A = 1`, the kinetic energy is
 //! `q'^T A q' / 2`, the orthogonality residual vanishes with the rotors as branches; a frame's
 //! Jacobian is the derivative of its placement and maps `q'` to its velocity in all three
 //! references; the centre-of-mass Jacobian is the derivative of the centre of mass.
 
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
-use tellegen_dynamics::sample::{random_chain, random_state};
+use tellegen_dynamics::sample::{random_chain, random_state, random_tree};
 use tellegen_dynamics::{
     Data, Frame, FrameKind, Model, Reference, bias, center_of_mass, center_of_mass_jacobian,
     forward_dynamics, forward_kinematics, frame_jacobian, frame_placement, frame_velocity,
     inverse_dynamics, inverse_mass_matrix, kinetic_energy, mass_matrix, power_balance,
 };
 
-/// A random chain with rotors on every joint and two extra frames on every body.
-fn chain(n: usize, seed: u64) -> Model {
-    let base = random_chain(n, 0.3, seed);
+/// A random chain (even seeds) or tree (odd seeds) with rotors on every joint.
+fn model(n: usize, seed: u64) -> Model {
+    let base = if seed.is_multiple_of(2) {
+        random_chain(n, 0.3, seed)
+    } else {
+        random_tree(n, 0.3, seed)
+    };
     let armature: Vec<f64> = (0..n).map(|i| 0.05 + 0.1 * i as f64).collect();
     base.with_joint_values("test", tellegen_dynamics::JointValue::Armature, &armature)
         .unwrap()
@@ -42,7 +46,7 @@ fn frames(model: &Model) -> Vec<Frame> {
 fn rotors_enter_inverse_and_forward_dynamics_mass_matrix_energy_and_power_balance() {
     for n in [1, 3, 6, 9, 14] {
         for seed in 0..3 {
-            let model = chain(n, 40 + seed);
+            let model = model(n, 40 + seed);
             let mut data = Data::new(&model);
             let (q, qd, qdd) = random_state(n, seed);
             let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None)
@@ -73,7 +77,11 @@ fn rotors_enter_inverse_and_forward_dynamics_mass_matrix_energy_and_power_balanc
             let pb = power_balance(&model, &mut data, &q, &qd, &qdd, tau.as_slice(), None).unwrap();
             assert!(pb.rotors != 0.0 && pb.relative < 1e-12, "n = {n}: {pb:?}");
             // without the rotors the same torques leave exactly their power unexplained
-            let bare = random_chain(n, 0.3, 40 + seed);
+            let bare = if seed.is_multiple_of(2) {
+                random_chain(n, 0.3, 40 + seed)
+            } else {
+                random_tree(n, 0.3, 40 + seed)
+            };
             let pb0 = power_balance(&bare, &mut data, &q, &qd, &qdd, tau.as_slice(), None).unwrap();
             assert!(
                 (pb0.residual + pb.rotors).abs() < 1e-9 * scale,
@@ -92,9 +100,9 @@ fn pose(model: &Model, data: &mut Data, q: &[f64], frame: usize) -> Isometry3<f6
 #[test]
 fn frame_jacobians_are_the_derivatives_of_the_placements_and_give_the_velocities() {
     let eps = 1e-6;
-    for n in [2, 5, 8] {
+    for n in [2, 5, 8, 9] {
         // the random chain's own frames (joints, tool) plus the side frames
-        let mut model = chain(n, 70 + n as u64);
+        let mut model = model(n, 70 + n as u64);
         let extra = frames(&model);
         model.frames.extend(extra);
         let mut data = Data::new(&model);
@@ -165,8 +173,8 @@ fn frame_jacobians_are_the_derivatives_of_the_placements_and_give_the_velocities
 #[test]
 fn the_centre_of_mass_jacobian_is_the_derivative_of_the_centre_of_mass() {
     let eps = 1e-6;
-    for n in [1, 4, 10] {
-        let model = chain(n, 90 + n as u64);
+    for n in [1, 4, 7, 10] {
+        let model = model(n, 90 + n as u64);
         let mut data = Data::new(&model);
         let (q, _, _) = random_state(n, 3);
         let c0 = center_of_mass(&model, &mut data, &q).unwrap();
@@ -180,4 +188,55 @@ fn the_centre_of_mass_jacobian_is_the_derivative_of_the_centre_of_mass() {
         let jc = center_of_mass_jacobian(&model, &mut data, &q).unwrap();
         assert!((jc - &fd).amax() < 1e-5, "n = {n}\n{jc}\n{fd}");
     }
+}
+
+/// Our algorithms need parents before children only, not Pinocchio's depth-first numbering
+/// (each subtree contiguous): joint 3 hangs from joint 1 after joint 2 hung from joint 0.
+#[test]
+fn a_tree_numbered_out_of_depth_first_order_is_consistent() {
+    let base = random_chain(6, 0.3, 11);
+    let parents = [None, Some(0), Some(0), Some(1), Some(2), Some(1)];
+    let joints = base
+        .joints
+        .iter()
+        .zip(parents)
+        .map(|(j, parent)| tellegen_dynamics::Joint {
+            parent,
+            ..j.clone()
+        })
+        .collect();
+    let model = Model::new("out-of-order", joints, base.gravity, base.tool);
+    assert!(!model.is_chain());
+    let mut data = Data::new(&model);
+    let (q, qd, qdd) = random_state(6, 5);
+    let tau = inverse_dynamics(&model, &mut data, &q, &qd, &qdd, None)
+        .unwrap()
+        .clone();
+    let a = mass_matrix(&model, &mut data, &q).unwrap().clone();
+    // joints 2 and 3 are in different branches: no coupling
+    assert_eq!(a[(2, 3)], 0.0);
+    assert!(a[(0, 3)] != 0.0 && a[(1, 5)] != 0.0);
+    let h = bias(&model, &mut data, &q, &qd).unwrap().clone();
+    let qdd_v = DVector::from_column_slice(&qdd);
+    assert!((&a * &qdd_v + &h - &tau).amax() < 1e-10 * tau.amax().max(1.0));
+    let back = forward_dynamics(&model, &mut data, &q, &qd, tau.as_slice(), None).unwrap();
+    assert!((back - &qdd_v).amax() < 1e-8 * qdd_v.amax());
+    let minv = inverse_mass_matrix(&model, &mut data, &q).unwrap();
+    assert!((minv * &a - DMatrix::identity(6, 6)).amax() < 1e-9);
+}
+
+/// The paper's graph procedure is a chain's: given a tree it says so, naming the joint that
+/// branches off, instead of computing a chain's answer.
+#[test]
+fn the_reference_path_refuses_a_tree_by_name() {
+    let model = random_tree(5, 0.0, 3);
+    let (q, qd, qdd) = random_state(5, 1);
+    let err = tellegen_dynamics::paper::inverse_dynamics(&model, &q, &qd, &qdd, None)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("kinematic tree") && err.contains("chains only"),
+        "{err}"
+    );
 }

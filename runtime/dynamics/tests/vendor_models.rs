@@ -3,7 +3,7 @@
 //! (`oracle/pinocchio_oracle.py`): inverse dynamics, the full symmetric mass matrix, the bias,
 //! forward dynamics, the joint reactions, the gravity torques, `A^-1`, the energies, the centre
 //! of mass and its Jacobian, and every frame's placement, velocity and Jacobian in Pinocchio's
-//! three reference frames, at 1e-9; with and without rotor inertias (armature).
+//! three reference frames, at 1e-9; with and without rotor inertias (armature); chains and trees.
 //!
 //! Needs `python3` with `pin==4.1.0` and `example-robot-data==6.0.0` (`.ci/run` installs them).
 //! Without them the test says so and passes, unless `TELLEGEN_REQUIRE_PINOCCHIO=1` (CI).
@@ -236,23 +236,82 @@ fn the_puma_560_agrees_with_pinocchio_with_and_without_armature() {
     compare(&puma, Some(&[1.14, 4.71, 0.827, 0.0348, 0.0375, 0.0344]));
 }
 
-/// The Panda's hand carries two moving fingers: a tree, refused until trees load, naming where
-/// it branches and the joints beyond.
+/// Trees: the Panda's hand with two fingers (one a mimic, loaded as a joint of its own, as
+/// Pinocchio does by default), Baxter's two arms on one torso, the Allegro hand's four fingers,
+/// TIAGo dual's two arms and its grippers.
+const TREES: [(&str, &str); 4] = [
+    (
+        "panda_description/urdf/panda.urdf",
+        "a hand with two fingers",
+    ),
+    ("baxter_description/urdf/baxter.urdf", "two arms on a torso"),
+    (
+        "allegro_hand_description/urdf/allegro_right_hand.urdf",
+        "four fingers",
+    ),
+    (
+        "tiago_description/robots/tiago_dual.urdf",
+        "two arms with grippers",
+    ),
+];
+
 #[test]
-fn the_panda_is_refused_as_a_tree_naming_its_hand_and_fingers() {
+fn vendor_trees_agree_with_pinocchio_on_the_same_files() {
     let Some(robots) = robots() else { return };
-    let err = load_model(
-        &robots.join("panda_description/urdf/panda.urdf"),
-        Validation::default(),
-    )
-    .unwrap_err()
-    .to_string();
-    for part in [
-        "panda_hand",
-        "panda_finger_joint1",
-        "panda_finger_joint2",
-        "kinematic tree",
-    ] {
-        assert!(err.contains(part), "{err}");
+    for (file, _) in TREES {
+        let model = load_model(&robots.join(file), Validation::default()).unwrap();
+        assert!(!model.is_chain(), "{file} is a tree");
+        compare(&robots.join(file), None);
     }
+}
+
+/// `model` in the joint-frame JSON schema (what `pinocchio_oracle.py` builds joint by joint).
+fn to_json(model: &tellegen_dynamics::Model) -> Value {
+    let m3 = |m: &nalgebra::Matrix3<f64>| -> Vec<Vec<f64>> {
+        (0..3)
+            .map(|r| (0..3).map(|c| m[(r, c)]).collect())
+            .collect()
+    };
+    let joints: Vec<Value> = model
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            serde_json::json!({
+                "index": i,
+                "name": j.name,
+                "type": j.kind,
+                "axis": j.axis.as_slice(),
+                "parent": j.parent.map_or(-1, |p| p as i64),
+                "placement": {
+                    "rotation": m3(&j.placement.rotation.to_rotation_matrix().into_inner()),
+                    "translation": j.placement.translation.vector.as_slice(),
+                },
+                "limits": {"lower": -10.0, "upper": 10.0},
+                "body": {
+                    "mass": j.body.mass,
+                    "com": j.body.com.as_slice(),
+                    "inertia_com": m3(&j.body.inertia_com),
+                },
+            })
+        })
+        .collect();
+    serde_json::json!({"robot": model.name, "gravity": model.gravity.as_slice(), "joints": joints})
+}
+
+/// Random trees (several bodies on one parent, several roots, prismatic joints), on both sides
+/// of the mass-matrix kernels' crossover (11 joints), against Pinocchio.
+#[test]
+fn random_trees_agree_with_pinocchio() {
+    let Some(_) = robots() else { return };
+    let dir = std::env::temp_dir().join(format!("tellegen-trees-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (n, seed) in [(4, 1), (9, 2), (13, 3), (24, 4)] {
+        let model = tellegen_dynamics::sample::random_tree(n, 0.2, seed);
+        assert!(!model.is_chain());
+        let path = dir.join(format!("tree{n}.json"));
+        std::fs::write(&path, to_json(&model).to_string()).unwrap();
+        compare(&path, None);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

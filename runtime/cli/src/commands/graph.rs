@@ -20,7 +20,11 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let n = match (args.joints, &args.model.model) {
         (Some(n), _) => n as usize,
-        (None, Some(_)) => args.model.load_or_paper_arm()?.nv(),
+        (None, Some(_)) => {
+            let model = args.model.load_or_paper_arm()?;
+            model.require_chain("`tellegen graph`")?;
+            model.nv()
+        }
         (None, None) => 3,
     };
     let g = EnergyGraph::new(n);

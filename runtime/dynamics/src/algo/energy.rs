@@ -4,19 +4,17 @@ use super::kinematics::{update_inertia, update_joint};
 use crate::data::Data;
 use crate::error::Result;
 use crate::model::Model;
-use crate::spatial::Motion;
 
 /// `1/2 sum_i (m_i |v_Ci|^2 + w_i . I_i w_i + armature_i q'_i^2)` [J] (`q'^T A q' / 2`).
 pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<f64> {
     let n = model.nv();
     super::check("q", q, n)?;
     super::check("qd", qd, n)?;
-    let mut v = Motion::ZERO;
     let mut e = 0.0;
     for i in 0..n {
         update_joint(model, data, i, q[i]);
         update_inertia(model, data, i);
-        v = v.add(&data.subspace[i].scale(qd[i]));
+        let v = super::parent_velocity(model, data, i).add(&data.subspace[i].scale(qd[i]));
         data.velocity[i] = v;
         e += 0.5 * (v.dot(&data.inertia[i].mul(&v)) + model.cache[i].armature * qd[i] * qd[i]);
     }

@@ -11,7 +11,7 @@ use nalgebra::{DVector, Vector6};
 use super::kinematics::{update_inertia, update_joint};
 use crate::data::{Data, ExternalWrench};
 use crate::error::{Error, Result};
-use crate::model::Model;
+use crate::model::{Model, NO_PARENT};
 use crate::spatial::{Force, Motion};
 
 /// Forward dynamics for drive torques `tau` (and optional external loads), into `data.qdd`.
@@ -28,10 +28,17 @@ pub fn forward_dynamics<'d>(
     super::check("qd", qd, n)?;
     super::check("tau", tau, n)?;
     super::check_external(f_ext, n)?;
-    let mut v_parent = Motion::ZERO;
+    // on a chain the parent is the joint before: its twist and acceleration stay in registers
+    let chain = model.is_chain();
+    let mut v_previous = Motion::ZERO;
     for i in 0..n {
         update_joint(model, data, i, q[i]);
         update_inertia(model, data, i);
+        let v_parent = if chain {
+            v_previous
+        } else {
+            super::parent_velocity(model, data, i)
+        };
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);
         let v = v_parent.add(&sv);
@@ -46,7 +53,7 @@ pub fn forward_dynamics<'d>(
         data.art_inertia[i] = inertia.to_matrix();
         data.art_bias[i] = p.to_vector();
         data.art_tau[i] = tau[i];
-        v_parent = v;
+        v_previous = v;
     }
     for i in (0..n).rev() {
         let s = data.subspace[i].to_vector();
@@ -65,23 +72,30 @@ pub fn forward_dynamics<'d>(
         data.art_u[i] = u_vec;
         data.art_d[i] = d;
         data.art_tau[i] = u;
-        if i > 0 {
+        let p = model.cache[i].parent;
+        if p != NO_PARENT {
             let ia_art = ia - u_vec * (u_vec.transpose() / d);
             let c = data.art_c[i].to_vector();
             let pa = data.art_bias[i] + ia_art * c + u_vec * (u / d);
-            data.art_inertia[i - 1] += ia_art;
-            data.art_bias[i - 1] += pa;
+            data.art_inertia[p] += ia_art;
+            data.art_bias[p] += pa;
         }
     }
     let g = model.gravity;
-    let mut a_parent = Vector6::new(0.0, 0.0, 0.0, -g.x, -g.y, -g.z);
+    let base = Vector6::new(0.0, 0.0, 0.0, -g.x, -g.y, -g.z);
+    let mut a_previous = base;
     for i in 0..n {
+        let a_parent = match model.cache[i].parent {
+            _ if chain => a_previous,
+            NO_PARENT => base,
+            p => data.acceleration[p].to_vector(),
+        };
         let a = a_parent + data.art_c[i].to_vector();
         let qdd = (data.art_tau[i] - data.art_u[i].dot(&a)) / data.art_d[i];
         data.qdd[i] = qdd;
         let a = a + data.subspace[i].to_vector() * qdd;
         data.acceleration[i] = Motion::from_vector(&a);
-        a_parent = a;
+        a_previous = a;
     }
     Ok(&data.qdd)
 }

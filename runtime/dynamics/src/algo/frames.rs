@@ -105,11 +105,10 @@ pub fn frame_velocity(
     super::check("q", q, n)?;
     super::check("qd", qd, n)?;
     check_frame(model, frame)?;
-    let mut v = Motion::ZERO;
     for i in 0..n {
         update_joint(model, data, i, q[i]);
-        v = v.add(&data.subspace[i].scale(qd[i]));
-        data.velocity[i] = v;
+        data.velocity[i] =
+            super::parent_velocity(model, data, i).add(&data.subspace[i].scale(qd[i]));
     }
     let (r, p) = placement_of(model, data, frame);
     let v = model.frames[frame]
@@ -130,18 +129,17 @@ pub fn frame_jacobian<'d>(
     super::forward_kinematics(model, data, q)?;
     check_frame(model, frame)?;
     let (r, p) = placement_of(model, data, frame);
-    let on_the_way = model.frames[frame].parent.map_or(0, |i| i + 1);
     let j = &mut data.frame_jacobian;
-    for (c, s) in data.subspace.iter().enumerate() {
-        let t = if c < on_the_way {
-            express(s, &r, &p, reference)
-        } else {
-            Twist::default()
-        };
+    j.fill(0.0);
+    // the joints on the way from the base to the frame's body: its ancestors
+    let mut on_the_way = model.frames[frame].parent;
+    while let Some(c) = on_the_way {
+        let t = express(&data.subspace[c], &r, &p, reference);
         for k in 0..3 {
             j[(k, c)] = t.linear[k];
             j[(k + 3, c)] = t.angular[k];
         }
+        on_the_way = model.joints[c].parent;
     }
     Ok(&data.frame_jacobian)
 }
@@ -169,8 +167,8 @@ pub fn center_of_mass(model: &Model, data: &mut Data, q: &[f64]) -> Result<Vecto
 /// The 3 x n Jacobian of the centre of mass at `q` (`c' = J q'`), world axes, into
 /// `data.com_jacobian`; fills the kinematics (Pinocchio: `jacobianCenterOfMass`).
 ///
-/// Column j is `(sum_{i>=j} m_i (S_j.lin + S_j.ang x C_i)) / m`: two suffix sums, the mass and
-/// the first moment of the bodies beyond joint j.
+/// Column j is `(sum_{i in subtree(j)} m_i (S_j.lin + S_j.ang x C_i)) / m`: two subtree sums (a
+/// suffix sum on a chain), the mass and the first moment of the bodies beyond joint j.
 pub fn center_of_mass_jacobian<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -178,15 +176,23 @@ pub fn center_of_mass_jacobian<'d>(
 ) -> Result<&'d DMatrix<f64>> {
     super::forward_kinematics(model, data, q)?;
     let total = total_mass(model)?;
-    let (mut m, mut h) = (0.0, Vector3::zeros());
-    for j in (0..model.nv()).rev() {
+    let n = model.nv();
+    // subtree mass and first moment per joint, children first
+    for j in 0..n {
         let mass = model.joints[j].body.mass;
-        m += mass;
-        h += data.com[j] * mass;
+        data.subtree_mass[j] = mass;
+        data.subtree_moment[j] = data.com[j] * mass;
+    }
+    for j in (0..n).rev() {
+        let (m, h) = (data.subtree_mass[j], data.subtree_moment[j]);
         let s = &data.subspace[j];
         let col = (s.lin * m + s.ang.cross(&h)) / total;
         for k in 0..3 {
             data.com_jacobian[(k, j)] = col[k];
+        }
+        if let Some(p) = model.joints[j].parent {
+            data.subtree_mass[p] += m;
+            data.subtree_moment[p] += h;
         }
     }
     Ok(&data.com_jacobian)

@@ -11,7 +11,7 @@ use nalgebra::DVector;
 use super::kinematics::update_joint;
 use crate::data::{Data, ExternalWrench};
 use crate::error::Result;
-use crate::model::Model;
+use crate::model::{Model, NO_PARENT};
 use crate::spatial::{Force, Motion};
 
 /// Inverse dynamics. Fills `data.tau` and `data.joint_force` (and the kinematics) and returns
@@ -45,8 +45,7 @@ pub(crate) fn rnea(
     with_gravity: bool,
 ) {
     let n = model.nv();
-    let mut v_parent = Motion::ZERO;
-    let mut a_parent = Motion {
+    let base = Motion {
         ang: nalgebra::Vector3::zeros(),
         lin: if with_gravity {
             -model.gravity
@@ -54,8 +53,16 @@ pub(crate) fn rnea(
             nalgebra::Vector3::zeros()
         },
     };
+    // on a chain the parent is the joint before: its twist and acceleration stay in registers
+    let chain = model.is_chain();
+    let (mut v_previous, mut a_previous) = (Motion::ZERO, base);
     for i in 0..n {
         update_joint(model, data, i, q[i]);
+        let (v_parent, a_parent) = match model.cache[i].parent {
+            _ if chain => (v_previous, a_previous),
+            NO_PARENT => (Motion::ZERO, base),
+            p => (data.velocity[p], data.acceleration[p]),
+        };
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);
         let v = v_parent.add(&sv);
@@ -80,16 +87,31 @@ pub(crate) fn rnea(
         data.velocity[i] = v;
         data.acceleration[i] = a;
         data.joint_force[i] = f;
-        v_parent = v;
-        a_parent = a;
+        (v_previous, a_previous) = (v, a);
     }
-    let mut child = Force::ZERO;
-    for i in (0..n).rev() {
-        let f = data.joint_force[i].add(&child);
-        data.joint_force[i] = f;
-        // the rotor's inertia acts on the joint axis alone (Pinocchio's armature)
-        data.tau[i] = data.subspace[i].dot(&f) + model.cache[i].armature * qdd[i];
-        child = f;
+    // Children come after their parents: from the last joint back, each joint's wrench is
+    // complete when it is reached, and is passed on to its parent (on a chain, in a register).
+    // (the rotor's inertia acts on the joint axis alone: Pinocchio's armature)
+    let drive = |data: &Data, i: usize, f: &Force| {
+        data.subspace[i].dot(f) + model.cache[i].armature * qdd[i]
+    };
+    if chain {
+        let mut child = Force::ZERO;
+        for i in (0..n).rev() {
+            let f = data.joint_force[i].add(&child);
+            data.joint_force[i] = f;
+            data.tau[i] = drive(data, i, &f);
+            child = f;
+        }
+    } else {
+        for i in (0..n).rev() {
+            let f = data.joint_force[i];
+            let p = model.cache[i].parent;
+            if p != NO_PARENT {
+                data.joint_force[p] = data.joint_force[p].add(&f);
+            }
+            data.tau[i] = drive(data, i, &f);
+        }
     }
 }
 

@@ -24,6 +24,7 @@ pub fn inverse_mass_matrix<'d>(
     let h = &mut data.ltdl;
     h.copy_from(&data.mass_matrix);
     let scale = (0..n).map(|k| h[(k, k)].abs()).fold(0.0, f64::max);
+    let parent = |i: usize| model.joints[i].parent;
     for k in (0..n).rev() {
         let d = h[(k, k)];
         if d.is_nan() || d <= 1e-14 * scale {
@@ -33,12 +34,17 @@ pub fn inverse_mass_matrix<'d>(
                 value: d,
             });
         }
-        for i in (0..k).rev() {
-            let a = h[(k, i)] / d;
-            for j in 0..=i {
-                h[(i, j)] -= a * h[(k, j)];
+        // over k's ancestors only: the tree keeps A's sparsity (no fill-in)
+        let mut i = parent(k);
+        while let Some(ii) = i {
+            let a = h[(k, ii)] / d;
+            let mut j = Some(ii);
+            while let Some(jj) = j {
+                h[(ii, jj)] -= a * h[(k, jj)];
+                j = parent(jj);
             }
-            h[(k, i)] = a;
+            h[(k, ii)] = a;
+            i = parent(ii);
         }
     }
     // column c of A^-1 solves A x = e_c: L^T z = e_c, D w = z, L x = w

@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::data::Data;
 use crate::error::Result;
-use crate::model::{JointCache, JointMotion, Model};
+use crate::model::{JointCache, JointMotion, Model, NO_PARENT};
 use crate::spatial::{Motion, RigidInertia};
 
 // 3x3 kernels written out on the named fields (`m<row><col>`): nalgebra's generic products and
@@ -62,7 +62,7 @@ pub(crate) fn then_rz(a: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
     )
 }
 
-/// Pose of joint frame i in joint frame i-1: `(R, p)`.
+/// Pose of joint frame i in its parent's joint frame: `(R, p)`.
 #[inline(always)]
 pub(crate) fn joint_transform(c: &JointCache, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
     match c.motion {
@@ -80,11 +80,11 @@ pub(crate) fn joint_transform(c: &JointCache, q: f64) -> (Matrix3<f64>, Vector3<
 pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
     let c = &model.cache[i];
     let (r_rel, p_rel) = joint_transform(c, q);
-    let (r, o) = if i == 0 {
+    let (r, o) = if c.parent == NO_PARENT {
         (r_rel, p_rel)
     } else {
-        let rp = &data.rotation[i - 1];
-        (mul3(rp, &r_rel), data.origin[i - 1] + mulv(rp, &p_rel))
+        let rp = &data.rotation[c.parent];
+        (mul3(rp, &r_rel), data.origin[c.parent] + mulv(rp, &p_rel))
     };
     let z = match c.motion {
         JointMotion::RevoluteZ => Vector3::new(r.m13, r.m23, r.m33),

@@ -23,12 +23,12 @@
 //! Both kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
 
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Vector3};
 
 use super::kinematics::{mul3, mulv, rotate_symmetric};
 use crate::data::Data;
 use crate::error::Result;
-use crate::model::Model;
+use crate::model::{Model, NO_PARENT};
 use crate::spatial::{Motion, RigidInertia};
 
 /// Chains up to this many joints take the joint-frame kernel.
@@ -42,7 +42,11 @@ const JOINT_FRAMES_MAX_DOF: usize = 11;
 pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>> {
     super::check("q", q, model.nv())?;
     if model.nv() <= JOINT_FRAMES_MAX_DOF {
-        joint_frames(model, data, q);
+        if model.is_chain() {
+            chain_frames(model, data, q);
+        } else {
+            tree_frames(model, data, q);
+        }
     } else {
         world_frame(model, data, q);
     }
@@ -54,8 +58,12 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
     Ok(&data.mass_matrix)
 }
 
+/// The joint-frame kernel on a chain: each joint's parent is the one before, so the composite
+/// inertia and every column are carried along in registers. The tree kernel below does the
+/// same sums through parent indices and per-body scratch; on chains it took 1.15-1.25x this one's
+/// time at n = 6-7 (interleaved A/B), hence both.
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
+fn chain_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
     let chain = &model.axis_chain;
     // frame 0's own pose in the base is never needed (S_0 is read in frame 0)
@@ -106,15 +114,85 @@ fn joint_frames(model: &Model, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// The joint-frame kernel on a tree: composite inertias per body, added to the parent's as they
+/// complete; each column carried up its own ancestors.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
+    let n = model.nv();
+    let chain = &model.axis_chain[..n];
+    let parent = &model.parents[..n];
+    // a root's own pose in the base is never needed (its S is read in its own frame)
+    for (((j, &qi), (r, p)), par) in chain
+        .iter()
+        .zip(q)
+        .zip(
+            data.local_rotation
+                .iter_mut()
+                .zip(data.local_translation.iter_mut()),
+        )
+        .zip(parent)
+    {
+        if *par != NO_PARENT {
+            (*r, *p) = j.transform(qi);
+        }
+    }
+    // every slice cut to its known length: the indexing below then needs no bounds checks
+    let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
+    let composite = &mut data.composite[..n];
+    for (c, j) in composite.iter_mut().zip(chain) {
+        *c = j.body;
+    }
+    let diagonal = &mut data.root_diagonal[..n];
+    diagonal.fill(0.0);
+    let a = &mut data.mass_matrix.as_mut_slice()[..n * n];
+    // A root only ever needs one component (`S . f`) of what reaches it, so the last hop of every
+    // column and of every composite inertia computes that component alone. Entries of joints of
+    // which neither is the other's ancestor are zero and never written.
+    for i in (0..n).rev() {
+        // I^c_i, axis frame i, about its origin: complete, its children added
+        let joint = &chain[i];
+        let ci = composite[i];
+        let mut f = joint.column(&ci);
+        a[i * n + i] = joint.project(&f) + diagonal[i];
+        let (mut c, mut k) = (i, parent[i]);
+        while k != NO_PARENT {
+            let v = if parent[k] == NO_PARENT {
+                chain[k].project_from_child(&f, &r[c], &p[c])
+            } else {
+                // frame c -> frame k
+                f = f.to_parent(&r[c], &p[c]);
+                chain[k].project(&f)
+            };
+            a[i * n + k] = v;
+            a[k * n + i] = v;
+            (c, k) = (k, parent[k]);
+        }
+        let k = parent[i];
+        if k != NO_PARENT {
+            if parent[k] == NO_PARENT {
+                diagonal[k] += chain[k].diagonal_from_child(&ci, &r[i], &p[i]);
+            } else {
+                composite[k] = composite[k].add(&ci.to_parent(&r[i], &p[i]));
+            }
+        }
+    }
+}
+
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
-    // world poses of the axis frames, the parent's carried along
-    let (mut r_parent, mut o_parent) = (Matrix3::identity(), Vector3::zeros());
+    // world poses of the axis frames (in local_rotation / local_translation here)
     for (i, (joint, &qi)) in model.axis_chain.iter().zip(q).enumerate() {
         let (r_rel, p_rel) = joint.transform(qi);
-        let r = mul3(&r_parent, &r_rel);
-        let o = o_parent + mulv(&r_parent, &p_rel);
+        let (r, o) = match model.parents[i] {
+            NO_PARENT => (r_rel, p_rel),
+            k => {
+                let (r_parent, o_parent) = (&data.local_rotation[k], &data.local_translation[k]);
+                (mul3(r_parent, &r_rel), o_parent + mulv(r_parent, &p_rel))
+            }
+        };
+        data.local_rotation[i] = r;
+        data.local_translation[i] = o;
         let z = Vector3::new(r.m13, r.m23, r.m33);
         let s = Motion::joint(joint.prismatic, &z, &o);
         data.subspace[i] = s;
@@ -130,7 +208,6 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
         {
             lanes[c * n + i] = x;
         }
-        (r_parent, o_parent) = (r, o);
     }
     let lanes = data.subspace_lanes.as_slice();
     let (s0, rest) = lanes.split_at(n);
@@ -139,27 +216,42 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let (s3, rest) = rest.split_at(n);
     let (s4, s5) = rest.split_at(n);
     let a = data.mass_matrix.as_mut_slice();
-    // I^c_i, world axes, about O0
-    let mut composite = RigidInertia::ZERO;
+    // I^c_i, world axes, about O0: each body's own, its children's added as they complete
+    let composite = &mut data.composite[..n];
+    composite.copy_from_slice(&data.inertia[..n]);
+    let chain_like = model.is_chain();
     for i in (0..n).rev() {
-        composite = composite.add(&data.inertia[i]);
-        let f = composite.mul(&data.subspace[i]);
-        // column i, rows 0..=i: S_j . F_i, vectorised over j
-        let column = a[i * n..=i * n + i]
-            .iter_mut()
-            .zip(&s0[..=i])
-            .zip(&s1[..=i])
-            .zip(&s2[..=i])
-            .zip(&s3[..=i])
-            .zip(&s4[..=i])
-            .zip(&s5[..=i]);
-        for ((((((v, w0), w1), w2), v0), v1), v2) in column {
-            *v = w0 * f.ang.x
-                + w1 * f.ang.y
-                + w2 * f.ang.z
-                + v0 * f.lin.x
-                + v1 * f.lin.y
-                + v2 * f.lin.z;
+        let ci = composite[i];
+        let f = ci.mul(&data.subspace[i]);
+        if chain_like {
+            // column i, rows 0..=i (every earlier joint an ancestor): S_j . F_i, vectorised
+            let column = a[i * n..=i * n + i]
+                .iter_mut()
+                .zip(&s0[..=i])
+                .zip(&s1[..=i])
+                .zip(&s2[..=i])
+                .zip(&s3[..=i])
+                .zip(&s4[..=i])
+                .zip(&s5[..=i]);
+            for ((((((v, w0), w1), w2), v0), v1), v2) in column {
+                *v = w0 * f.ang.x
+                    + w1 * f.ang.y
+                    + w2 * f.ang.z
+                    + v0 * f.lin.x
+                    + v1 * f.lin.y
+                    + v2 * f.lin.z;
+            }
+        } else {
+            // rows i and its ancestors; the others stay zero
+            let mut k = i;
+            while k != NO_PARENT {
+                a[i * n + k] = data.subspace[k].dot(&f);
+                k = model.parents[k];
+            }
+        }
+        let k = model.parents[i];
+        if k != NO_PARENT {
+            composite[k] = composite[k].add(&ci);
         }
     }
     // mirror: row i of the lower triangle is column i of the upper one
@@ -174,26 +266,38 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
 #[cfg(all(test, feature = "sample"))]
 mod tests {
     use super::*;
-    use crate::sample::{random_chain, random_state};
+    use crate::sample::{random_chain, random_state, random_tree};
 
-    /// The two kernels against each other on random chains with prismatic joints, on both sides
-    /// of the crossover.
+    /// The kernels against each other on random chains and trees with prismatic joints, on both
+    /// sides of the crossover: the world-frame one, the tree one (chains are trees), and on chains
+    /// the chain one.
     #[test]
-    fn joint_frames_and_world_frame_agree() {
+    fn the_kernels_agree() {
         for n in 1..=14 {
-            for seed in 0..3u64 {
-                let model = random_chain(n, 0.3, 500 + 10 * n as u64 + seed);
+            for seed in 0..6u64 {
+                let model = if seed < 3 {
+                    random_chain(n, 0.3, 500 + 10 * n as u64 + seed)
+                } else {
+                    random_tree(n, 0.3, 500 + 10 * n as u64 + seed)
+                };
                 let (q, _, _) = random_state(n, seed);
                 let mut data = Data::new(&model);
-                joint_frames(&model, &mut data, &q);
-                let a = data.mass_matrix.clone();
                 world_frame(&model, &mut data, &q);
-                let b = &data.mass_matrix;
-                let err = (&a - b).abs().max() / b.abs().max();
-                assert!(
-                    err < 1e-12,
-                    "n = {n}, seed {seed}: relative difference {err:e}"
-                );
+                let b = data.mass_matrix.clone();
+                let mut kernels: Vec<fn(&Model, &mut Data, &[f64])> = vec![tree_frames];
+                if model.is_chain() {
+                    kernels.push(chain_frames);
+                }
+                for kernel in kernels {
+                    let mut data = Data::new(&model);
+                    kernel(&model, &mut data, &q);
+                    let a = &data.mass_matrix;
+                    let err = (a - &b).abs().max() / b.abs().max();
+                    assert!(
+                        err < 1e-12,
+                        "n = {n}, seed {seed}: relative difference {err:e}"
+                    );
+                }
             }
         }
     }

@@ -43,8 +43,19 @@ pub use mass_matrix::mass_matrix;
 pub use power::{PowerBalance, power_balance};
 pub use reactions::joint_reactions;
 
-use crate::data::ExternalWrench;
+use crate::data::{Data, ExternalWrench};
 use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::spatial::Motion;
+
+/// The twist of joint i's parent body from `data.velocity` (zero for the base).
+#[inline(always)]
+pub(crate) fn parent_velocity(model: &Model, data: &Data, i: usize) -> Motion {
+    match model.cache[i].parent {
+        crate::model::NO_PARENT => Motion::ZERO,
+        p => data.velocity[p],
+    }
+}
 
 /// Check the length and finiteness of an input vector.
 pub(crate) fn check(argument: &'static str, x: &[f64], n: usize) -> Result<()> {

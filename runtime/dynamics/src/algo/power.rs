@@ -60,14 +60,18 @@ pub fn power_balance(
     }
     super::check_external(f_ext, n)?;
     let mut pb = PowerBalance::default();
-    let mut v = Motion::ZERO;
-    let mut a = Motion::ZERO;
     for i in 0..n {
         update_joint(model, data, i, q[i]);
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);
-        v = v.add(&sv);
-        a = a.add(&s.scale(qdd[i])).add(&v.cross(&sv));
+        let (v_parent, a_parent) = match model.cache[i].parent {
+            crate::model::NO_PARENT => (Motion::ZERO, Motion::ZERO),
+            p => (data.velocity[p], data.acceleration[p]),
+        };
+        let v = v_parent.add(&sv);
+        let a = a_parent.add(&s.scale(qdd[i])).add(&v.cross(&sv));
+        data.velocity[i] = v;
+        data.acceleration[i] = a;
         let body = &model.joints[i].body;
         let c = data.com[i];
         let r = data.rotation[i];

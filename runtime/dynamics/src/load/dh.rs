@@ -242,6 +242,7 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         specs.push(JointSpec {
             name: l.name.clone().unwrap_or_else(|| format!("joint{}", i + 1)),
             kind: l.kind,
+            parent: i.checked_sub(1),
             axis: Vector3::z(),
             placement_rotation: r,
             placement_translation: placement.translation.vector,

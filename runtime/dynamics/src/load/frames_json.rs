@@ -81,22 +81,25 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
                 format!("joints must be listed in order; expected {i}"),
             ));
         }
-        if j.parent != i as i64 - 1 {
-            return Err(Error::invalid(
-                source,
-                format!("{prefix}.parent"),
-                j.parent,
-                format!(
-                    "only serial chains are supported: the parent of joint {i} must be {}",
-                    i as i64 - 1
-                ),
-            ));
-        }
+        // -1: the base; otherwise an earlier joint (checked with the other joints)
+        let parent = match j.parent {
+            -1 => None,
+            p if p >= 0 => Some(p as usize),
+            p => {
+                return Err(Error::invalid(
+                    source,
+                    format!("{prefix}.parent"),
+                    p,
+                    "the parent is -1 (the base) or the index of an earlier joint",
+                ));
+            }
+        };
         let mut fields = FieldPaths::under(&prefix, Some("body"));
         fields.inertia = format!("{prefix}.body.inertia_com");
         specs.push(JointSpec {
             name: j.name,
             kind: j.kind,
+            parent,
             axis: Vector3::from(j.axis),
             placement_rotation: mat3(j.placement.rotation),
             placement_translation: Vector3::from(j.placement.translation),

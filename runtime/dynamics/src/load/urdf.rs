@@ -1,22 +1,23 @@
-//! URDF (parsed with `urdf-rs`): a serial chain of moving joints with frames beside it.
+//! URDF (parsed with `urdf-rs`): a tree of moving joints with frames beside it.
 //!
 //! The links and joints form a tree rooted at the one link that is no joint's child. Its moving
-//! joints (`revolute`, `continuous` = revolute without limits, `prismatic`) must form one chain
-//! from the root: each hangs, through fixed joints only, from the body of the one before. Taken
-//! in depth-first order (Pinocchio's), they are the model's joints; joint frame i is the URDF
-//! child-link frame of moving joint i. Everything fixed is merged, wherever it hangs (beside the
-//! chain, at the base, at the tool): a link rigidly attached to body i adds its inertia to body i
-//! (links fixed to the root are the base and move nothing), and every link and every joint gives
-//! a named [`Frame`] on the body that carries it, as Pinocchio's parser makes them (`BODY`,
-//! `FIXED_JOINT`, `JOINT`). The tool frame ([`Model::tool`]) is the one leaf link fixed to the
-//! last body, if there is exactly one; otherwise the last joint frame (name a frame instead).
+//! joints (`revolute`, `continuous` = revolute without limits, `prismatic`) are the model's
+//! joints, numbered depth-first with each link's child joints in the order of their names (as
+//! urdfdom keeps them and Pinocchio numbers them, so that `q` means the same to both); each
+//! hangs from the body of the nearest moving joint above it ([`crate::Joint::parent`]; a chain
+//! when that is always the one before). Joint frame i is the URDF child-link frame of moving
+//! joint i. Everything fixed is merged, wherever it hangs (beside the chain, at the base, at the
+//! tool): a link rigidly attached to body i adds its inertia to body i (links fixed to the root
+//! are the base and move nothing), and every link and every joint gives a named [`Frame`] on the
+//! body that carries it, as Pinocchio's parser makes them (`BODY`, `FIXED_JOINT`, `JOINT`). The
+//! tool frame ([`Model::tool`]) is the one leaf link fixed to the last body, if there is exactly
+//! one; otherwise the last joint frame (name a frame instead).
 //!
 //! Bodies as files have them: a link without `<inertial>` is massless. `<dynamics damping
 //! friction>` is read into [`Drive`]; URDF has no element for a rotor's inertia (the DH and JSON
-//! formats have `armature`). A `<mimic>` joint loads as an independent joint (Pinocchio's
-//! default). A tree of moving joints (two fingers on a hand, two arms on a torso) is refused,
-//! naming the link where it branches and the moving joints beyond; `floating`, `planar` and
-//! `spherical` joints are refused.
+//! formats have `armature`, a set file `[joints] armature`). A `<mimic>` joint loads as an
+//! independent joint (Pinocchio's default). `floating`, `planar` and `spherical` joints are
+//! refused.
 
 use std::collections::{HashMap, HashSet};
 
@@ -103,6 +104,11 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         }
         children.entry(j.parent.link.as_str()).or_default().push(j);
     }
+    // urdfdom keeps a link's child joints in the order of their names, and Pinocchio numbers the
+    // joints depth-first in that order: so do we, so that `q` means the same to both
+    for list in children.values_mut() {
+        list.sort_by(|a, b| a.name.cmp(&b.name));
+    }
     let roots: Vec<&str> = robot
         .links
         .iter()
@@ -122,8 +128,6 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
     };
     let mut specs: Vec<JointSpec> = Vec::new();
     let mut frames: Vec<Frame> = Vec::new();
-    // the link each moving joint hangs from (for the message on a tree)
-    let mut hangs_from: Vec<&str> = Vec::new();
     let mut stack = vec![Visit {
         link: root,
         via: None,
@@ -149,23 +153,7 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         let l = links[link];
         match via.map(|j| (j, moving_kind(source, j))) {
             Some((j, Some(kind))) => {
-                let kind = kind?;
-                if body != specs.len().checked_sub(1) {
-                    // the first moving joint beyond `body` was reached before this one
-                    let first = body.map_or(0, |b| b + 1);
-                    let branch = common_ancestor(&parent_joint, hangs_from[first], &j.parent.link);
-                    return Err(Error::invalid(
-                        source,
-                        format!("link '{branch}'"),
-                        format!(
-                            "moving joints '{}' and '{}' beyond it",
-                            specs[first].name, j.name
-                        ),
-                        "a kinematic tree, not a chain: the moving joints branch here (trees are not supported yet)",
-                    ));
-                }
-                specs.push(moving_spec(j, kind, l, &at));
-                hangs_from.push(&j.parent.link);
+                specs.push(moving_spec(j, kind?, body, l, &at));
                 let index = specs.len() - 1;
                 frames.push(Frame {
                     name: j.name.clone(),
@@ -196,7 +184,7 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
             parent: body,
             placement: at,
         });
-        // pushed in reverse, popped in document order: depth-first, as Pinocchio numbers
+        // pushed in reverse, popped in name order: depth-first, as Pinocchio numbers
         for j in children.get(link).into_iter().flatten().rev() {
             stack.push(Visit {
                 link: &j.child.link,
@@ -242,10 +230,12 @@ fn moving_kind(source: &str, j: &urdf_rs::Joint) -> Option<Result<JointKind>> {
     }
 }
 
-/// Moving joint `j` with its child link `child`, placed at `placement` in its parent body.
+/// Moving joint `j` with its child link `child`, placed at `placement` in its parent body
+/// `parent` (`None`: the base).
 fn moving_spec(
     j: &urdf_rs::Joint,
     kind: JointKind,
+    parent: Option<usize>,
     child: &urdf_rs::Link,
     placement: &Isometry3<f64>,
 ) -> JointSpec {
@@ -265,6 +255,7 @@ fn moving_spec(
     JointSpec {
         name: j.name.clone(),
         kind,
+        parent,
         axis: Vector3::from(j.axis.xyz.0),
         placement_rotation: placement.rotation.to_rotation_matrix().into_inner(),
         placement_translation: placement.translation.vector,
@@ -296,29 +287,5 @@ fn tool_frame(
     match leaves.as_slice() {
         [leaf] => leaf.placement,
         _ => Isometry3::identity(),
-    }
-}
-
-/// The nearest link above both `a` and `b` (each a link or one of its ancestors).
-fn common_ancestor<'a>(
-    parent_joint: &HashMap<&str, &'a urdf_rs::Joint>,
-    a: &'a str,
-    b: &'a str,
-) -> &'a str {
-    let mut above_a = vec![a];
-    let mut l = a;
-    while let Some(j) = parent_joint.get(l) {
-        l = &j.parent.link;
-        above_a.push(l);
-    }
-    let mut l = b;
-    loop {
-        if above_a.contains(&l) {
-            return l;
-        }
-        match parent_joint.get(l) {
-            Some(j) => l = &j.parent.link,
-            None => return l,
-        }
     }
 }
