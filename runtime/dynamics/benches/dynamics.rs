@@ -2,7 +2,8 @@
 //! n = 3 (the paper arm), 6 (PUMA 560), 7, 15, 30, 60 (random revolute chains with random axes),
 //! and the vendors' URDFs as example-robot-data ships them (found through
 //! `tests/oracle/pinocchio_oracle.py robots-dir`; left out with a note when python3 lacks the
-//! package), the UR5 also with rotor inertias. The same files go to
+//! package), the UR5 also with rotor inertias; the trees among them (Panda with its fingers,
+//! Baxter, the Allegro hand, TIAGo dual). The same files go to
 //! `../shared/bench/pinocchio/run.sh` for the same-hour ratio.
 //! Run: `cargo bench -p tellegen-dynamics --bench dynamics`; medians go into BENCHMARKS.md.
 
@@ -43,6 +44,11 @@ fn models() -> Vec<(String, Model)> {
         ("xarm7", "xarm_description/urdf/xarm7.urdf"),
         ("z1", "z1_description/urdf/z1.urdf"),
         ("kinova", "kinova_description/robots/kinova.urdf"),
+        // trees
+        ("panda", "panda_description/urdf/panda.urdf"),
+        ("baxter", "baxter_description/urdf/baxter.urdf"),
+        ("allegro_right_hand", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
+        ("tiago_dual", "tiago_description/robots/tiago_dual.urdf"),
     ] {
         let model = load_model(&robots.join(file), lenient).unwrap();
         if name == "ur5_robot" {
