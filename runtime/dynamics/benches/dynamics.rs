@@ -47,7 +47,10 @@ fn models() -> Vec<(String, Model)> {
         // trees
         ("panda", "panda_description/urdf/panda.urdf"),
         ("baxter", "baxter_description/urdf/baxter.urdf"),
-        ("allegro_right_hand", "allegro_hand_description/urdf/allegro_right_hand.urdf"),
+        (
+            "allegro_right_hand",
+            "allegro_hand_description/urdf/allegro_right_hand.urdf",
+        ),
         ("tiago_dual", "tiago_description/robots/tiago_dual.urdf"),
     ] {
         let model = load_model(&robots.join(file), lenient).unwrap();

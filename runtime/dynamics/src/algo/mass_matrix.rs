@@ -58,6 +58,28 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
     Ok(&data.mass_matrix)
 }
 
+/// Each joint's axis frame in its parent's at `q`, into `data.local_rotation` /
+/// `local_translation`. A root's own pose in the base is never needed (its `S` is read in its own
+/// frame), so it is not computed: on a chain, joint 0's.
+#[inline(always)]
+fn local_transforms(model: &Model, data: &mut Data, q: &[f64]) {
+    let frames = data
+        .local_rotation
+        .iter_mut()
+        .zip(data.local_translation.iter_mut());
+    for (((j, &qi), (r, p)), par) in model
+        .axis_chain
+        .iter()
+        .zip(q)
+        .zip(frames)
+        .zip(&model.parents)
+    {
+        if *par != NO_PARENT {
+            (*r, *p) = j.transform(qi);
+        }
+    }
+}
+
 /// The joint-frame kernel on a chain: each joint's parent is the one before, so the composite
 /// inertia and every column are carried along in registers. The tree kernel below does the
 /// same sums through parent indices and per-body scratch; on chains it took 1.15-1.25x this one's
@@ -66,19 +88,7 @@ pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&
 fn chain_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
     let chain = &model.axis_chain;
-    // frame 0's own pose in the base is never needed (S_0 is read in frame 0)
-    for ((j, &qi), (r, p)) in chain
-        .iter()
-        .zip(q)
-        .zip(
-            data.local_rotation
-                .iter_mut()
-                .zip(data.local_translation.iter_mut()),
-        )
-        .skip(1)
-    {
-        (*r, *p) = j.transform(qi);
-    }
+    local_transforms(model, data, q);
     // every slice cut to its known length: the indexing below then needs no bounds checks
     let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
     let chain = &chain[..n];
@@ -121,21 +131,7 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
     let chain = &model.axis_chain[..n];
     let parent = &model.parents[..n];
-    // a root's own pose in the base is never needed (its S is read in its own frame)
-    for (((j, &qi), (r, p)), par) in chain
-        .iter()
-        .zip(q)
-        .zip(
-            data.local_rotation
-                .iter_mut()
-                .zip(data.local_translation.iter_mut()),
-        )
-        .zip(parent)
-    {
-        if *par != NO_PARENT {
-            (*r, *p) = j.transform(qi);
-        }
-    }
+    local_transforms(model, data, q);
     // every slice cut to its known length: the indexing below then needs no bounds checks
     let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
     let composite = &mut data.composite[..n];
