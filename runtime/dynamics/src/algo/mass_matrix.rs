@@ -20,10 +20,15 @@
 //! form takes 0.93x the world form's time at n = 11 (0.96x the instructions), 0.97x at 12
 //! (1.01x), 1.00x at 13 (1.06x) and 1.21x at 15.
 //!
-//! Both kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
+//! A tree takes the joint-frame form at every size (`tree_frames`): each column walks its own
+//! ancestors only, and a tree's paths to the base are short beside `n`. Callgrind, instructions a
+//! call against the world form (written for trees for the measurement): Baxter (19 joints) 12367
+//! / 15659, the Allegro hand (16) 6556 / 11637, TIAGo dual (101) 98357 / 134821.
+//!
+//! The kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::kinematics::{mul3, mulv, rotate_symmetric};
 use crate::data::Data;
@@ -41,12 +46,10 @@ const JOINT_FRAMES_MAX_DOF: usize = 11;
 /// [`super::forward_kinematics`] when they are needed.
 pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>> {
     super::check("q", q, model.nv())?;
-    if model.nv() <= JOINT_FRAMES_MAX_DOF {
-        if model.is_chain() {
-            chain_frames(model, data, q);
-        } else {
-            tree_frames(model, data, q);
-        }
+    if !model.is_chain() {
+        tree_frames(model, data, q);
+    } else if model.nv() <= JOINT_FRAMES_MAX_DOF {
+        chain_frames(model, data, q);
     } else {
         world_frame(model, data, q);
     }
@@ -177,18 +180,12 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
-    // world poses of the axis frames (in local_rotation / local_translation here)
+    // world poses of the axis frames, the parent's carried along
+    let (mut r_parent, mut o_parent) = (Matrix3::identity(), Vector3::zeros());
     for (i, (joint, &qi)) in model.axis_chain.iter().zip(q).enumerate() {
         let (r_rel, p_rel) = joint.transform(qi);
-        let (r, o) = match model.parents[i] {
-            NO_PARENT => (r_rel, p_rel),
-            k => {
-                let (r_parent, o_parent) = (&data.local_rotation[k], &data.local_translation[k]);
-                (mul3(r_parent, &r_rel), o_parent + mulv(r_parent, &p_rel))
-            }
-        };
-        data.local_rotation[i] = r;
-        data.local_translation[i] = o;
+        let r = mul3(&r_parent, &r_rel);
+        let o = o_parent + mulv(&r_parent, &p_rel);
         let z = Vector3::new(r.m13, r.m23, r.m33);
         let s = Motion::joint(joint.prismatic, &z, &o);
         data.subspace[i] = s;
@@ -204,6 +201,7 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
         {
             lanes[c * n + i] = x;
         }
+        (r_parent, o_parent) = (r, o);
     }
     let lanes = data.subspace_lanes.as_slice();
     let (s0, rest) = lanes.split_at(n);
@@ -212,42 +210,27 @@ fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let (s3, rest) = rest.split_at(n);
     let (s4, s5) = rest.split_at(n);
     let a = data.mass_matrix.as_mut_slice();
-    // I^c_i, world axes, about O0: each body's own, its children's added as they complete
-    let composite = &mut data.composite[..n];
-    composite.copy_from_slice(&data.inertia[..n]);
-    let chain_like = model.is_chain();
+    // I^c_i, world axes, about O0
+    let mut composite = RigidInertia::ZERO;
     for i in (0..n).rev() {
-        let ci = composite[i];
-        let f = ci.mul(&data.subspace[i]);
-        if chain_like {
-            // column i, rows 0..=i (every earlier joint an ancestor): S_j . F_i, vectorised
-            let column = a[i * n..=i * n + i]
-                .iter_mut()
-                .zip(&s0[..=i])
-                .zip(&s1[..=i])
-                .zip(&s2[..=i])
-                .zip(&s3[..=i])
-                .zip(&s4[..=i])
-                .zip(&s5[..=i]);
-            for ((((((v, w0), w1), w2), v0), v1), v2) in column {
-                *v = w0 * f.ang.x
-                    + w1 * f.ang.y
-                    + w2 * f.ang.z
-                    + v0 * f.lin.x
-                    + v1 * f.lin.y
-                    + v2 * f.lin.z;
-            }
-        } else {
-            // rows i and its ancestors; the others stay zero
-            let mut k = i;
-            while k != NO_PARENT {
-                a[i * n + k] = data.subspace[k].dot(&f);
-                k = model.parents[k];
-            }
-        }
-        let k = model.parents[i];
-        if k != NO_PARENT {
-            composite[k] = composite[k].add(&ci);
+        composite = composite.add(&data.inertia[i]);
+        let f = composite.mul(&data.subspace[i]);
+        // column i, rows 0..=i: S_j . F_i, vectorised over j
+        let column = a[i * n..=i * n + i]
+            .iter_mut()
+            .zip(&s0[..=i])
+            .zip(&s1[..=i])
+            .zip(&s2[..=i])
+            .zip(&s3[..=i])
+            .zip(&s4[..=i])
+            .zip(&s5[..=i]);
+        for ((((((v, w0), w1), w2), v0), v1), v2) in column {
+            *v = w0 * f.ang.x
+                + w1 * f.ang.y
+                + w2 * f.ang.z
+                + v0 * f.lin.x
+                + v1 * f.lin.y
+                + v2 * f.lin.z;
         }
     }
     // mirror: row i of the lower triangle is column i of the upper one
@@ -264,24 +247,39 @@ mod tests {
     use super::*;
     use crate::sample::{random_chain, random_state, random_tree};
 
-    /// The kernels against each other on random chains and trees with prismatic joints, on both
-    /// sides of the crossover: the world-frame one, the tree one (chains are trees), and on chains
-    /// the chain one.
+    /// The kernels against each other on random chains with prismatic joints, on both sides of
+    /// the crossover (the world-frame one, the chain one, the tree one: chains are trees), and the
+    /// tree kernel on random trees against the inverse dynamics' columns
+    /// (`A e_j = ID(q, 0, e_j) - ID(q, 0, 0)`).
     #[test]
     fn the_kernels_agree() {
         for n in 1..=14 {
             for seed in 0..6u64 {
-                let model = if seed < 3 {
-                    random_chain(n, 0.3, 500 + 10 * n as u64 + seed)
-                } else {
+                let tree = seed >= 3;
+                let model = if tree {
                     random_tree(n, 0.3, 500 + 10 * n as u64 + seed)
+                } else {
+                    random_chain(n, 0.3, 500 + 10 * n as u64 + seed)
                 };
                 let (q, _, _) = random_state(n, seed);
                 let mut data = Data::new(&model);
-                world_frame(&model, &mut data, &q);
-                let b = data.mass_matrix.clone();
+                let b = if tree {
+                    let zeros = vec![0.0; n];
+                    let g = crate::inverse_dynamics(&model, &mut data, &q, &zeros, &zeros, None)
+                        .unwrap()
+                        .clone();
+                    DMatrix::from_fn(n, n, |r, c| {
+                        let mut e = zeros.clone();
+                        e[c] = 1.0;
+                        crate::inverse_dynamics(&model, &mut data, &q, &zeros, &e, None).unwrap()[r]
+                            - g[r]
+                    })
+                } else {
+                    world_frame(&model, &mut data, &q);
+                    data.mass_matrix.clone()
+                };
                 let mut kernels: Vec<fn(&Model, &mut Data, &[f64])> = vec![tree_frames];
-                if model.is_chain() {
+                if !tree {
                     kernels.push(chain_frames);
                 }
                 for kernel in kernels {
