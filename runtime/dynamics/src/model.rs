@@ -182,7 +182,7 @@ pub enum FrameKind {
     Body,
     /// A fixed joint's frame (URDF `type="fixed"`): its child link's frame.
     FixedJoint,
-    /// The tool frame of a DH or JSON model.
+    /// The tool frame ([`Model::tool_frame`]; every model has one).
     Tool,
 }
 
@@ -281,7 +281,7 @@ pub(crate) struct JointCache {
     pub(crate) com: Vector3<f64>,
     /// [`Drive::armature`].
     pub(crate) armature: f64,
-    /// [`Joint::parent`], [`NO_PARENT`] for the base.
+    /// [`Joint::parent`], [`NO_PARENT`] for the base (kept beside the kinematics for locality).
     pub(crate) parent: usize,
 }
 
@@ -411,6 +411,11 @@ impl AxisJoint {
     }
 }
 
+/// The first joint that does not hang from the one before it (`None`: a chain).
+fn first_branch(joints: &[Joint]) -> Option<usize> {
+    (0..joints.len()).find(|&i| joints[i].parent != i.checked_sub(1))
+}
+
 /// A rotation that takes `z` onto the unit vector `a`.
 fn z_onto(a: &Vector3<f64>) -> Matrix3<f64> {
     Rotation3::rotation_between(&Vector3::z(), a)
@@ -447,8 +452,6 @@ pub struct Model {
     pub(crate) axis_chain: Vec<AxisJoint>,
     /// [`Model::has_armature`], taken once.
     armature: bool,
-    /// [`Joint::parent`] per joint, [`NO_PARENT`] for the base.
-    pub(crate) parents: Vec<usize>,
     /// [`Model::is_chain`], taken once.
     chain: bool,
 }
@@ -543,14 +546,7 @@ impl Model {
         Model {
             name: name.to_owned(),
             armature: joints.iter().any(|j| j.drive.armature != 0.0),
-            parents: joints
-                .iter()
-                .map(|j| j.parent.unwrap_or(NO_PARENT))
-                .collect(),
-            chain: joints
-                .iter()
-                .enumerate()
-                .all(|(i, j)| j.parent == i.checked_sub(1)),
+            chain: first_branch(&joints).is_none(),
             joints,
             gravity,
             tool,
@@ -576,27 +572,15 @@ impl Model {
         }
         let mut joints = self.joints;
         for (i, (j, &x)) in joints.iter_mut().zip(values).enumerate() {
-            let field = || format!("{}[{i}]", key.name());
+            let field = format!("{}[{i}]", key.name());
             match key {
-                JointValue::Armature if x.is_finite() && x >= 0.0 => j.drive.armature = x,
-                JointValue::Acceleration if x.is_finite() && x > 0.0 => {
-                    j.limits.acceleration = Some(x)
-                }
                 JointValue::Armature => {
-                    return Err(Error::invalid(
-                        source,
-                        field(),
-                        x,
-                        "must be a finite number >= 0",
-                    ));
+                    check_drive(source, field, x)?;
+                    j.drive.armature = x;
                 }
                 JointValue::Acceleration => {
-                    return Err(Error::invalid(
-                        source,
-                        field(),
-                        x,
-                        "a limit must be a positive finite number",
-                    ));
+                    check_limit(source, field, x)?;
+                    j.limits.acceleration = Some(x);
                 }
             }
         }
@@ -646,14 +630,9 @@ impl Model {
     /// `Ok` for a chain; for a tree the error names the first joint that branches off, and `what`
     /// takes chains only.
     pub fn require_chain(&self, what: &'static str) -> Result<()> {
-        match self
-            .joints
-            .iter()
-            .enumerate()
-            .find(|(i, j)| j.parent != i.checked_sub(1))
-        {
+        match first_branch(&self.joints).map(|i| &self.joints[i]) {
             None => Ok(()),
-            Some((_, j)) => Err(Error::NotAChain {
+            Some(j) => Err(Error::NotAChain {
                 model: self.name.clone(),
                 joint: j.name.clone(),
                 parent: j
@@ -775,15 +754,8 @@ fn validate_joint(
         ("acceleration", lim.acceleration),
         ("effort", lim.effort),
     ] {
-        if let Some(x) = val
-            && !(x.is_finite() && x > 0.0)
-        {
-            return Err(Error::invalid(
-                source,
-                format!("{}.{what}", f.limits),
-                x,
-                "a limit must be a positive finite number",
-            ));
+        if let Some(x) = val {
+            check_limit(source, format!("{}.{what}", f.limits), x)?;
         }
     }
     for (what, val) in [
@@ -791,14 +763,7 @@ fn validate_joint(
         ("damping", s.drive.damping),
         ("friction", s.drive.friction),
     ] {
-        if !(val.is_finite() && val >= 0.0) {
-            return Err(Error::invalid(
-                source,
-                format!("{}.{what}", f.drive),
-                val,
-                "must be a finite number >= 0",
-            ));
-        }
+        check_drive(source, format!("{}.{what}", f.drive), val)?;
     }
     if let Some(w) = validate_body(source, f, &s.body, v)? {
         warnings.push(w);
@@ -814,6 +779,34 @@ fn validate_joint(
         body: s.body,
         drive: s.drive,
     })
+}
+
+/// A velocity, acceleration or effort limit: positive and finite.
+fn check_limit(source: &str, field: String, x: f64) -> Result<()> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            source,
+            field,
+            x,
+            "a limit must be a positive finite number",
+        ))
+    }
+}
+
+/// A drive's armature, damping or friction: finite and not negative.
+fn check_drive(source: &str, field: String, x: f64) -> Result<()> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            source,
+            field,
+            x,
+            "must be a finite number >= 0",
+        ))
+    }
 }
 
 /// `Ok(Some(warning))`: accepted, but no rigid body on its own.
@@ -885,11 +878,13 @@ fn validate_body(
                 format!("{what} (refused under --strict)"),
             ));
         }
-        return Ok(Some(format!(
-            "{source}: field `{}` = {}: {what}; loaded as given",
-            f.inertia,
-            fmt_mat(&i)
-        )));
+        let warning = Error::invalid(
+            source,
+            &f.inertia,
+            fmt_mat(&i),
+            format!("{what}; loaded as given"),
+        );
+        return Ok(Some(warning.to_string()));
     }
     Ok(None)
 }

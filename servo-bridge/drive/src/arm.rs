@@ -18,6 +18,12 @@ fn check_pose(q: &[f64], n: usize) -> Result<()> {
     Ok(())
 }
 
+/// `duration` cut into the fewest equal steps no longer than `max_step`: `(count, length)`.
+fn substeps(duration: f64, max_step: f64) -> (usize, f64) {
+    let steps = (duration / max_step).ceil().max(1.0) as usize;
+    (steps, duration / steps as f64)
+}
+
 /// The arm's state `(q, q')` at simulated time `t`, advanced under drive torques held constant over
 /// each step (zero-order hold, as a servo applies its last command).
 #[derive(Debug, Clone)]
@@ -130,8 +136,7 @@ impl ArmSim {
         if duration <= 0.0 {
             return Ok(());
         }
-        let steps = (duration / max_step).ceil().max(1.0) as usize;
-        let dt = duration / steps as f64;
+        let (steps, dt) = substeps(duration, max_step);
         // (taken out of `self` for the step; an empty Vec in its place does not allocate)
         let mut t = std::mem::take(&mut self.tau);
         let mut r = Ok(());
@@ -177,8 +182,7 @@ impl Brake {
             .collect();
         let braked = model
             .clone()
-            .with_joint_values("brake", JointValue::Armature, &armature)
-            .map_err(|e| Error::Pose(e.to_string()))?;
+            .with_joint_values("brake", JointValue::Armature, &armature)?;
         let n = model.nv();
         Ok(Brake {
             data: Data::new(&braked),
@@ -195,8 +199,7 @@ impl Brake {
         if duration <= 0.0 {
             return Ok(());
         }
-        let steps = (duration / self.max_step).ceil().max(1.0) as usize;
-        let dt = duration / steps as f64;
+        let (steps, dt) = substeps(duration, self.max_step);
         for _ in 0..steps {
             for (t, v) in self.tau.iter_mut().zip(&arm.qd) {
                 *t = -self.damping * v;

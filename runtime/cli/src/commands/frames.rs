@@ -8,7 +8,7 @@ use anyhow::{Context, bail};
 use serde::Serialize;
 use tellegen_dynamics::{
     Data, Reference, center_of_mass, center_of_mass_jacobian, frame_jacobian, frame_placement,
-    frame_velocity, gravity_torque, kinetic_energy, potential_energy,
+    gravity_torque, kinetic_energy, potential_energy,
 };
 
 #[derive(clap::Args, Debug)]
@@ -77,6 +77,15 @@ struct Report<'a> {
     gravity_torques: Vec<f64>,
 }
 
+/// A model whose moving bodies are all massless has no centre of mass: `None`, not an error.
+fn unless_massless<T>(r: tellegen_dynamics::Result<T>) -> anyhow::Result<Option<T>> {
+    match r {
+        Ok(x) => Ok(Some(x)),
+        Err(tellegen_dynamics::Error::Massless) => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}
+
 fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
@@ -120,32 +129,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut frames = Vec::with_capacity(selected.len());
     for i in selected {
         let f = &model.frames[i];
-        let jacobian = rows(frame_jacobian(&model, &mut data, &q, i, reference)?);
+        // the velocity is J q' (frame_velocity's own, tested equal), without a second pass
+        let j = frame_jacobian(&model, &mut data, &q, i, reference)?;
+        let v = j * nalgebra::DVector::from_column_slice(&qd);
+        let jacobian = rows(j);
         let p = frame_placement(&model, &data, i)?;
         let r = p.rotation.to_rotation_matrix().into_inner();
-        let v = frame_velocity(&model, &mut data, &q, &qd, i, reference)?;
         frames.push(FrameOut {
             name: &f.name,
             kind: f.kind,
             joint: f.parent.map(|j| names[j]),
             rotation: std::array::from_fn(|a| std::array::from_fn(|b| r[(a, b)])),
             translation: p.translation.vector.into(),
-            velocity: [
-                v.linear.x,
-                v.linear.y,
-                v.linear.z,
-                v.angular.x,
-                v.angular.y,
-                v.angular.z,
-            ],
+            velocity: std::array::from_fn(|k| v[k]),
             jacobian,
         });
     }
-    // a model whose moving bodies are all massless has no centre of mass
-    let com = center_of_mass(&model, &mut data, &q).ok().map(Into::into);
-    let com_jacobian = center_of_mass_jacobian(&model, &mut data, &q)
-        .ok()
-        .map(rows);
+    let com = unless_massless(center_of_mass(&model, &mut data, &q).map(Into::into))?;
+    let com_jacobian = unless_massless(center_of_mass_jacobian(&model, &mut data, &q).map(rows))?;
     let report = Report {
         model: &model.name,
         joint_names: names.clone(),

@@ -58,10 +58,10 @@ pub(crate) fn rnea(
     let (mut v_previous, mut a_previous) = (Motion::ZERO, base);
     for i in 0..n {
         update_joint(model, data, i, q[i]);
-        let (v_parent, a_parent) = match model.cache[i].parent {
-            _ if chain => (v_previous, a_previous),
-            NO_PARENT => (Motion::ZERO, base),
-            p => (data.velocity[p], data.acceleration[p]),
+        let (v_parent, a_parent) = if chain {
+            (v_previous, a_previous)
+        } else {
+            super::parent_motion(model, data, i, &base)
         };
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);

@@ -80,11 +80,12 @@ pub(crate) fn joint_transform(c: &JointCache, q: f64) -> (Matrix3<f64>, Vector3<
 pub(crate) fn update_joint(model: &Model, data: &mut Data, i: usize, q: f64) {
     let c = &model.cache[i];
     let (r_rel, p_rel) = joint_transform(c, q);
-    let (r, o) = if c.parent == NO_PARENT {
-        (r_rel, p_rel)
-    } else {
-        let rp = &data.rotation[c.parent];
-        (mul3(rp, &r_rel), data.origin[c.parent] + mulv(rp, &p_rel))
+    let (r, o) = match c.parent {
+        NO_PARENT => (r_rel, p_rel),
+        p => {
+            let rp = &data.rotation[p];
+            (mul3(rp, &r_rel), data.origin[p] + mulv(rp, &p_rel))
+        }
     };
     let z = match c.motion {
         JointMotion::RevoluteZ => Vector3::new(r.m13, r.m23, r.m33),

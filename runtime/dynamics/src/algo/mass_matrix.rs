@@ -70,14 +70,8 @@ fn local_transforms(model: &Model, data: &mut Data, q: &[f64]) {
         .local_rotation
         .iter_mut()
         .zip(data.local_translation.iter_mut());
-    for (((j, &qi), (r, p)), par) in model
-        .axis_chain
-        .iter()
-        .zip(q)
-        .zip(frames)
-        .zip(&model.parents)
-    {
-        if *par != NO_PARENT {
+    for (((j, &qi), (r, p)), c) in model.axis_chain.iter().zip(q).zip(frames).zip(&model.cache) {
+        if c.parent != NO_PARENT {
             (*r, *p) = j.transform(qi);
         }
     }
@@ -133,7 +127,8 @@ fn chain_frames(model: &Model, data: &mut Data, q: &[f64]) {
 fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
     let chain = &model.axis_chain[..n];
-    let parent = &model.parents[..n];
+    let cache = &model.cache[..n];
+    let parent = |k: usize| cache[k].parent;
     local_transforms(model, data, q);
     // every slice cut to its known length: the indexing below then needs no bounds checks
     let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
@@ -153,9 +148,9 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
         let ci = composite[i];
         let mut f = joint.column(&ci);
         a[i * n + i] = joint.project(&f) + diagonal[i];
-        let (mut c, mut k) = (i, parent[i]);
+        let (mut c, mut k) = (i, parent(i));
         while k != NO_PARENT {
-            let v = if parent[k] == NO_PARENT {
+            let v = if parent(k) == NO_PARENT {
                 chain[k].project_from_child(&f, &r[c], &p[c])
             } else {
                 // frame c -> frame k
@@ -164,11 +159,11 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
             };
             a[i * n + k] = v;
             a[k * n + i] = v;
-            (c, k) = (k, parent[k]);
+            (c, k) = (k, parent(k));
         }
-        let k = parent[i];
+        let k = parent(i);
         if k != NO_PARENT {
-            if parent[k] == NO_PARENT {
+            if parent(k) == NO_PARENT {
                 diagonal[k] += chain[k].diagonal_from_child(&ci, &r[i], &p[i]);
             } else {
                 composite[k] = composite[k].add(&ci.to_parent(&r[i], &p[i]));

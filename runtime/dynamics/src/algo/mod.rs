@@ -51,9 +51,22 @@ use crate::spatial::Motion;
 /// The twist of joint i's parent body from `data.velocity` (zero for the base).
 #[inline(always)]
 pub(crate) fn parent_velocity(model: &Model, data: &Data, i: usize) -> Motion {
+    parent_motion(model, data, i, &Motion::ZERO).0
+}
+
+/// The twist and acceleration of joint i's parent body from `data.velocity` and
+/// `data.acceleration`; for the base, zero and `base` (the base's acceleration: `-g` where
+/// gravity enters as one).
+#[inline(always)]
+pub(crate) fn parent_motion(
+    model: &Model,
+    data: &Data,
+    i: usize,
+    base: &Motion,
+) -> (Motion, Motion) {
     match model.cache[i].parent {
-        crate::model::NO_PARENT => Motion::ZERO,
-        p => data.velocity[p],
+        crate::model::NO_PARENT => (Motion::ZERO, *base),
+        p => (data.velocity[p], data.acceleration[p]),
     }
 }
 

@@ -64,10 +64,7 @@ pub fn power_balance(
         update_joint(model, data, i, q[i]);
         let s = data.subspace[i];
         let sv = s.scale(qd[i]);
-        let (v_parent, a_parent) = match model.cache[i].parent {
-            crate::model::NO_PARENT => (Motion::ZERO, Motion::ZERO),
-            p => (data.velocity[p], data.acceleration[p]),
-        };
+        let (v_parent, a_parent) = super::parent_motion(model, data, i, &Motion::ZERO);
         let v = v_parent.add(&sv);
         let a = a_parent.add(&s.scale(qdd[i])).add(&v.cross(&sv));
         data.velocity[i] = v;
