@@ -225,6 +225,39 @@ fn graph_command_prints_figure8_and_writes_dot() {
     assert!(!out.status.success());
 }
 
+/// A vendor's tree: the Panda's graph hangs both fingers' contact points from the hand (body 7).
+#[test]
+fn graph_command_prints_a_trees_graph() {
+    let panda = root().join("models/panda.urdf");
+    let out = run_ok(&["graph", "--model", panda.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("a 9-joint tree (1 on the base): 19 vertices, 44 edges (18 branches, 17 reaction chords, 9 external chords)"),
+        "{text}"
+    );
+    assert!(text.contains("9 panda_finger_joint2 (on 7)"), "{text}");
+    let row = |label: &str| -> Vec<String> {
+        let line = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(label))
+            .unwrap_or_else(|| panic!("no row {label}: {text}"));
+        line.split_whitespace().skip(1).map(str::to_owned).collect()
+    };
+    // C7 leaves its own chord (31), joint 8's parent side (32) and joint 9's (34)
+    let c7 = row("C7");
+    let leaving: Vec<usize> = (0..c7.len())
+        .filter(|&c| c7[c] == "1")
+        .map(|c| c + 1)
+        .collect();
+    assert_eq!(leaving, [31, 32, 34]);
+    let c79 = row("C7,9");
+    let entering: Vec<usize> = (0..c79.len())
+        .filter(|&c| c79[c] == "-1")
+        .map(|c| c + 1)
+        .collect();
+    assert_eq!(entering, [17, 34, 35]);
+}
+
 #[test]
 fn closed_form_command_prints_the_paper_arm_and_refuses_bad_options() {
     let out = run_ok(&["closed-form", "--symbolic-params"]);

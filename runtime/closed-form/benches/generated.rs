@@ -4,7 +4,8 @@
 use std::hint::black_box;
 use std::path::Path;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use tellegen_dynamics::sample::random_state;
 use tellegen_dynamics::{Data, Validation, inverse_dynamics, load_model};
 
@@ -16,34 +17,37 @@ mod paper_arm {
 mod puma560 {
     include!("../tests/generated/puma560.rs");
 }
+#[allow(clippy::all, unused_parens, dead_code)]
+mod panda {
+    include!("../tests/generated/panda.rs");
+}
 
-fn state<const N: usize>(seed: u64) -> [[f64; N]; 3] {
-    let (q, qd, qdd) = random_state(N, seed);
-    [q, qd, qdd].map(|v| v.try_into().unwrap())
+/// A generated inverse dynamics of N joints.
+type Generated<const N: usize> = fn(&[f64; N], &[f64; N], &[f64; N]) -> [f64; N];
+
+/// The generated code and the fast path of one model file, at one random state.
+fn pair<const N: usize>(g: &mut BenchmarkGroup<'_, WallTime>, file: &str, generated: Generated<N>) {
+    let name = file.split('.').next().unwrap();
+    let (q, qd, qdd) = random_state(N, 1);
+    let [q, qd, qdd]: [[f64; N]; 3] = [q, qd, qdd].map(|v| v.try_into().unwrap());
+    g.bench_function(format!("{name}/generated"), |b| {
+        b.iter(|| generated(black_box(&q), &qd, &qdd))
+    });
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models")
+        .join(file);
+    let model = load_model(&path, Validation::default()).unwrap();
+    let mut data = Data::new(&model);
+    g.bench_function(format!("{name}/fast-path"), |b| {
+        b.iter(|| inverse_dynamics(&model, &mut data, black_box(&q), &qd, &qdd, None).unwrap()[0])
+    });
 }
 
 fn bench(c: &mut Criterion) {
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
-    let load = |f: &str| load_model(&models.join(f), Validation::default()).unwrap();
     let mut g = c.benchmark_group("closed-form");
-    let [q, qd, qdd] = state::<3>(1);
-    g.bench_function("paper-arm/generated", |b| {
-        b.iter(|| paper_arm::inverse_dynamics(black_box(&q), &qd, &qdd))
-    });
-    let model = load("paper-arm.toml");
-    let mut data = Data::new(&model);
-    g.bench_function("paper-arm/fast-path", |b| {
-        b.iter(|| inverse_dynamics(&model, &mut data, black_box(&q), &qd, &qdd, None).unwrap()[0])
-    });
-    let [q, qd, qdd] = state::<6>(1);
-    g.bench_function("puma560/generated", |b| {
-        b.iter(|| puma560::inverse_dynamics(black_box(&q), &qd, &qdd))
-    });
-    let model = load("puma560.toml");
-    let mut data = Data::new(&model);
-    g.bench_function("puma560/fast-path", |b| {
-        b.iter(|| inverse_dynamics(&model, &mut data, black_box(&q), &qd, &qdd, None).unwrap()[0])
-    });
+    pair(&mut g, "paper-arm.toml", paper_arm::inverse_dynamics);
+    pair(&mut g, "puma560.toml", puma560::inverse_dynamics);
+    pair(&mut g, "panda.urdf", panda::inverse_dynamics);
     g.finish();
 }
 

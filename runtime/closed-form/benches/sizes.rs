@@ -58,8 +58,8 @@ fn main() {
         row("random", &random_chain(n, 0.0, 70 + n as u64));
     }
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
-    for f in ["paper-arm.toml", "scara.toml", "puma560.toml"] {
+    for f in ["paper-arm.toml", "scara.toml", "puma560.toml", "panda.urdf"] {
         let m = load_model(&models.join(f), Validation::default()).unwrap();
-        row(f.trim_end_matches(".toml"), &m);
+        row(f.split('.').next().unwrap(), &m);
     }
 }

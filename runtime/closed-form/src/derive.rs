@@ -43,7 +43,7 @@ pub struct ClosedForm {
     pub mass_matrix: Vec<u32>,
     /// `B(q, q', T) = T - h(q, q')`.
     pub rhs: Vec<u32>,
-    /// Joint reactions at `C_{i-1,i}`, joint frame i: `[fx, fy, fz, nx, ny, nz]` per joint
+    /// Joint reactions at `C_{p(i),i}` (`C_{i-1,i}` in a chain), joint frame i: `[fx, fy, fz, nx, ny, nz]` per joint
     /// (same convention as `tellegen_dynamics::joint_reactions`).
     pub reactions: Vec<[u32; 6]>,
     /// Wall time of the derivation.
@@ -114,6 +114,7 @@ fn parameters(model: &Model, options: &Options, symbols: &mut Symbols) -> Parame
             let inertia_com = Matrix3::from_fn(|r, c| upper[r.min(c)][r.max(c)]);
             paper::JointParameters {
                 kind: j.kind,
+                parent: j.parent,
                 axis: j.axis.into_inner().map(snap),
                 rotation: j
                     .placement
@@ -141,8 +142,9 @@ fn parameters(model: &Model, options: &Options, symbols: &mut Symbols) -> Parame
 /// never depend on `q_1`. Gravity does not either when the first joint is prismatic (a uniform
 /// field does the same work wherever the chain is) or revolute about an axis parallel to
 /// gravity. In those cases the derivation sets `q_1 = 0` and the world-frame terms of the
-/// procedure lose a rotation; `A` is derived with `q_1 = 0` in every case. The generated-code
-/// tests evaluate at random `q_1` and check against the numeric core.
+/// procedure lose a rotation; `A` is derived with `q_1 = 0` in every case. In a tree the first
+/// joint moves its own subtree only, and nothing outside it depends on `q_1` at all. The
+/// generated-code tests evaluate at random `q_1` and check against the numeric core.
 pub fn first_coordinate_free(model: &Model) -> bool {
     let j = &model.joints[0];
     let axis = j.placement.rotation * j.axis.into_inner();
@@ -160,7 +162,6 @@ pub fn derive(model: &Model, options: &Options) -> Result<ClosedForm> {
             limit: MAX_DOF,
         });
     }
-    model.require_chain("the closed form")?;
     if let Some(j) = model.joints.iter().find(|j| j.drive.armature != 0.0) {
         return Err(Error::Armature {
             model: model.name.clone(),

@@ -1,6 +1,7 @@
 //! The generated C, compiled with the system C compiler (`cc -std=c99 -Wall -Wextra -Werror`)
 //! and run on random states: torques, `A`, `B` and the reactions agree with the numeric core to
-//! 1e-12, for the paper arm, the PUMA 560 and the SCARA with a prismatic joint.
+//! 1e-12, for the paper arm, the PUMA 560, the SCARA with a prismatic joint and the Franka Panda
+//! with its two fingers (a tree).
 
 mod common;
 
@@ -138,4 +139,9 @@ fn puma560_in_c() {
 #[test]
 fn scara_in_c() {
     check("scara.toml");
+}
+
+#[test]
+fn panda_with_its_fingers_in_c() {
+    check("panda.urdf");
 }

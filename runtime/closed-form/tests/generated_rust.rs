@@ -1,8 +1,9 @@
 //! The generated Rust, compiled as part of this test: the checked-in files are what the
 //! generator makes today (regenerate with `TELLEGEN_BLESS=1 cargo test -p
 //! tellegen-closed-form --test generated_rust`), and they agree with the numeric core to 1e-12
-//! at random states (random first coordinate included), for the paper arm, the PUMA 560 and
-//! a SCARA with a prismatic joint; with symbolic parameters, the paper arm agrees with the
+//! at random states (random first coordinate included), for the paper arm, the PUMA 560, a
+//! SCARA with a prismatic joint and the Franka Panda with its two fingers (a tree: both finger
+//! joints hang from the hand on joint 7); with symbolic parameters, the paper arm agrees with the
 //! paper's corrected closed form (`tellegen_dynamics::paper3r`) at random parameters.
 
 mod common;
@@ -21,7 +22,7 @@ macro_rules! generated {
         }
     )*};
 }
-generated!(paper_arm, puma560, scara, paper_arm_symbolic);
+generated!(paper_arm, puma560, scara, panda, paper_arm_symbolic);
 
 /// The printed closed form of the paper arm (the docs quote these files).
 #[test]
@@ -145,6 +146,19 @@ fn scara_with_a_prismatic_joint_agrees_with_the_numeric_core() {
             a: scara::mass_matrix,
             b: scara::rhs,
             reactions: scara::reactions,
+        },
+    );
+}
+
+#[test]
+fn panda_with_its_fingers_agrees_with_the_numeric_core() {
+    agree(
+        "panda.urdf",
+        Generated {
+            tau: panda::inverse_dynamics,
+            a: panda::mass_matrix,
+            b: panda::rhs,
+            reactions: panda::reactions,
         },
     );
 }

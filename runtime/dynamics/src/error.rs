@@ -51,17 +51,6 @@ pub enum Error {
         index: usize,
         value: f64,
     },
-    /// A kinematic tree given to what takes chains only (the paper's graph procedure, the closed
-    /// form, the graph printout): the energy graph of a tree is not built yet.
-    #[error(
-        "model `{model}` is a kinematic tree (joint `{joint}` hangs from `{parent}`, not from the joint before it): {what} takes chains only"
-    )]
-    NotAChain {
-        model: String,
-        joint: String,
-        parent: String,
-        what: &'static str,
-    },
     /// A frame index past the model's frames.
     #[error("frame {index} does not exist (the model has {count} frames)")]
     UnknownFrame { index: usize, count: usize },

@@ -621,26 +621,10 @@ impl Model {
         self.joints.iter().map(|j| j.name.as_str())
     }
 
-    /// Whether the joints form one chain (each hangs from the one before), as the paper's graph
-    /// and the closed form need; otherwise a tree.
+    /// Whether the joints form one chain (each hangs from the one before), the paper's case;
+    /// otherwise a tree (the fast path takes chains by a faster kernel).
     pub fn is_chain(&self) -> bool {
         self.chain
-    }
-
-    /// `Ok` for a chain; for a tree the error names the first joint that branches off, and `what`
-    /// takes chains only.
-    pub fn require_chain(&self, what: &'static str) -> Result<()> {
-        match first_branch(&self.joints).map(|i| &self.joints[i]) {
-            None => Ok(()),
-            Some(j) => Err(Error::NotAChain {
-                model: self.name.clone(),
-                joint: j.name.clone(),
-                parent: j
-                    .parent
-                    .map_or_else(|| "the base".to_owned(), |p| self.joints[p].name.clone()),
-                what,
-            }),
-        }
     }
 
     /// Whether any joint has a rotor inertia ([`Drive::armature`]).

@@ -10,15 +10,20 @@
 //! running these same functions on symbols. The model's numbers enter through [`Parameters`],
 //! the joint coordinates through [`Coordinate`] (a revolute joint by its cosine and sine).
 //!
+//! The same functions take chains and trees: the graph's matrices carry the topology
+//! ([`crate::graph`]), and a tree's equations are the chain's with them.
+//!
 //! Conventions (the consistent form, see the deviations in [`crate::graph`]):
 //! * across variables: G_p branches carry positions of the vertices from `O0` (their rates are
 //!   velocities), G_p chords the local vectors `rho_k = x(head) - x(tail)`; G_r carries angular
-//!   velocities, a contact vertex `C_{i-1,i}` moving with link i-1;
-//! * through variables: branch `O0 -> C_i` the D'Alembert force/torque, branch 1 the base reaction
-//!   on link 1, a reaction chord `C_i -> contact` minus the force (G_p) and minus the pure moment
-//!   about the contact point (G_r) exerted on link i there; external chords the loads on `C_i`.
+//!   velocities, a contact vertex `C_{p(i),i}` moving with its parent body `p(i)`;
+//! * through variables: branch `O0 -> C_i` the D'Alembert force/torque, the branch of a joint on
+//!   the base its base reaction, a reaction chord `C_i -> contact` minus the force (G_p) and minus
+//!   the pure moment about the contact point (G_r) exerted on link i there; external chords the
+//!   loads on `C_i`.
 //! * vectors in world axes; index vectors are 0-based in code (vertex `k` of the paper is entry
-//!   `k-1` of a branch vector, chord `2n+k` is entry `k-1` of a chord vector).
+//!   `k-1` of a branch vector, the k-th reaction chord is entry `k-1` of a chord vector, and the
+//!   cut-set unknowns are in the graph's slot order, [`crate::graph`]).
 
 use std::ops::Neg;
 
@@ -78,6 +83,8 @@ fn coordinates(q: &[f64]) -> Vec<Coordinate<f64>> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointParameters<T> {
     pub kind: JointKind,
+    /// The parent joint ([`crate::Joint::parent`]): `None` on the base.
+    pub parent: Option<usize>,
     /// Unit joint axis, joint frame i.
     pub axis: Vector3<f64>,
     /// Placement rotation of joint frame i in frame i-1 at `q_i = 0`.
@@ -109,6 +116,7 @@ impl<T: GraphScalar> Parameters<T> {
                 .iter()
                 .map(|j| JointParameters {
                     kind: j.kind,
+                    parent: j.parent,
                     axis: j.axis.into_inner(),
                     rotation: j.placement.rotation.to_rotation_matrix().into_inner(),
                     translation: j.placement.translation.vector.map(|x| c(&x)),
@@ -124,6 +132,12 @@ impl<T: GraphScalar> Parameters<T> {
     pub fn nv(&self) -> usize {
         self.joints.len()
     }
+
+    /// The energy graph of these joints.
+    pub fn graph(&self) -> EnergyGraph {
+        let parents: Vec<Option<usize>> = self.joints.iter().map(|j| j.parent).collect();
+        EnergyGraph::tree(&parents)
+    }
 }
 
 /// Every across and through variable of both graphs for one state.
@@ -135,7 +149,7 @@ pub struct GraphVariables<T = f64> {
     pub axis: Vec<Vector3<T>>,
     /// G_p branch across variables: positions of the 2n vertices.
     pub x_b_p: Vec<Vector3<T>>,
-    /// G_p chord across variables `rho_k` (2n-1).
+    /// G_p chord across variables `rho_k`, one per reaction chord (`2n-1` in a chain).
     pub x_c_p: Vec<Vector3<T>>,
     /// Rates of the above.
     pub xd_b_p: Vec<Vector3<T>>,
@@ -147,7 +161,8 @@ pub struct GraphVariables<T = f64> {
     pub xd_c_r: Vec<Vector3<T>>,
     pub xdd_b_r: Vec<Vector3<T>>,
     pub xdd_c_r: Vec<Vector3<T>>,
-    /// Through variables: branches (entry 0 = base reaction on branch 1), chords, external chords.
+    /// Through variables: branches (the entry of a joint on the base: its base reaction; in a
+    /// chain entry 0, branch 1), reaction chords, external chords.
     pub y_b_p: Vec<Vector3<T>>,
     pub y_c_p: Vec<Vector3<T>>,
     pub y_e_p: Vec<Vector3<T>>,
@@ -197,36 +212,70 @@ fn apply<T: GraphScalar>(m: &DMatrix<f64>, x: &[Vector3<T>]) -> Vec<Vector3<T>> 
 /// One 3-vector per branch or chord.
 type Stacked<T> = Vec<Vector3<T>>;
 
-/// `[first; rest]`.
-fn prepend<T: GraphScalar>(first: Vector3<T>, rest: &[Vector3<T>]) -> Vec<Vector3<T>> {
-    std::iter::once(first).chain(rest.iter().copied()).collect()
-}
-
-/// The graph matrices a call needs.
-struct Matrices {
+/// The graph matrices of one topology, and where its chords and base branches stand among the
+/// cut-set unknowns (the slots of [`crate::graph`]).
+#[derive(Debug, Clone)]
+pub struct GraphMatrices {
     /// `P^-T` (lower triangular, entries +-1), by a general dense inverse.
-    p_hat_inv_t: DMatrix<f64>,
+    pub p_hat_inv_t: DMatrix<f64>,
     /// `P^-1`.
-    p_hat_inv: DMatrix<f64>,
-    p_star_t: DMatrix<f64>,
-    p_star: DMatrix<f64>,
-    e: DMatrix<f64>,
+    pub p_hat_inv: DMatrix<f64>,
+    pub p_star_t: DMatrix<f64>,
+    pub p_star: DMatrix<f64>,
+    pub e: DMatrix<f64>,
+    /// Slot of each reaction chord.
+    chord_slots: Vec<usize>,
+    /// The joints on the base (0-based), in order; joint i's base branch is slot `2i`.
+    roots: Vec<usize>,
+    /// Per joint, the index of its body's chord and of its parent-side chord.
+    body_chord: Vec<usize>,
+    parent_chord: Vec<Option<usize>>,
 }
 
-impl Matrices {
-    fn new(n: usize) -> Self {
-        let graph = EnergyGraph::new(n);
+impl GraphMatrices {
+    pub fn new(graph: &EnergyGraph) -> Self {
         let p_hat_inv = graph
             .p_hat()
             .try_inverse()
             .expect("P^ of an energy graph is invertible");
-        Matrices {
+        let n = graph.n;
+        GraphMatrices {
             p_hat_inv_t: p_hat_inv.transpose(),
             p_hat_inv,
             p_star_t: graph.p_star().transpose(),
             p_star: graph.p_star(),
             e: graph.e(),
+            chord_slots: graph.chord_slots(),
+            roots: (0..n).filter(|&i| graph.parents[i].is_none()).collect(),
+            body_chord: (0..n).map(|i| graph.body_chord(i)).collect(),
+            parent_chord: (0..n).map(|i| graph.parent_chord(i)).collect(),
         }
+    }
+
+    /// Number of reaction chords.
+    pub fn chords(&self) -> usize {
+        self.chord_slots.len()
+    }
+
+    /// The slot vector: one entry per base branch of [`Self::roots`] (`bases`, in that order) and
+    /// per reaction chord.
+    fn slots<T: GraphScalar>(&self, bases: &[Vector3<T>], chords: &[Vector3<T>]) -> Stacked<T> {
+        let mut u = vec![Vector3::zeros(); 2 * self.body_chord.len()];
+        for (&i, b) in self.roots.iter().zip(bases) {
+            u[2 * i] = *b;
+        }
+        for (&s, c) in self.chord_slots.iter().zip(chords) {
+            u[s] = *c;
+        }
+        u
+    }
+
+    /// The inverse of [`Self::slots`]: `(bases, chords)`.
+    fn unslot<T: GraphScalar>(&self, u: &[Vector3<T>]) -> (Stacked<T>, Stacked<T>) {
+        (
+            self.roots.iter().map(|&i| u[2 * i]).collect(),
+            self.chord_slots.iter().map(|&s| u[s]).collect(),
+        )
     }
 }
 
@@ -252,11 +301,10 @@ pub fn link_orientations<T: GraphScalar>(
     p: &Parameters<T>,
     x: &[Coordinate<T>],
 ) -> (Vec<Matrix3<T>>, Vec<Vector3<T>>) {
-    let mut r = Matrix3::identity();
-    let mut rot = Vec::with_capacity(x.len());
+    let mut rot: Vec<Matrix3<T>> = Vec::with_capacity(x.len());
     let mut axes = Vec::with_capacity(x.len());
     for (j, xi) in p.joints.iter().zip(x) {
-        r *= constant(&j.rotation);
+        let mut r = j.parent.map_or_else(Matrix3::identity, |i| rot[i]) * constant(&j.rotation);
         if j.kind == JointKind::Revolute {
             r *= axis_rotation(&j.axis, xi);
         }
@@ -266,15 +314,16 @@ pub fn link_orientations<T: GraphScalar>(
     (rot, axes)
 }
 
-/// (9) for G_p positions: the chord across variables `rho_k` (world), and the position of the
-/// base contact point `C_{0,1}` (the across variable of branch 1).
+/// (9) for G_p positions: the chord across variables `rho_k` (world), and the positions of the
+/// contact points of the joints on the base (the across variables of their branches; in a chain
+/// `C_{0,1}` on branch 1). Returns `(bases, rho)`.
 pub fn eq9_chord_vectors<T: GraphScalar>(
     p: &Parameters<T>,
+    m: &GraphMatrices,
     x: &[Coordinate<T>],
     rot: &[Matrix3<T>],
-) -> (Vector3<T>, Vec<Vector3<T>>) {
-    let n = p.nv();
-    // placement translation of joint i+1 in frame i, moved along its axis if prismatic
+) -> (Stacked<T>, Stacked<T>) {
+    // placement translation of joint i in its parent's frame, moved along its axis if prismatic
     let offset = |i: usize| {
         let j = &p.joints[i];
         match j.kind {
@@ -284,68 +333,69 @@ pub fn eq9_chord_vectors<T: GraphScalar>(
             }
         }
     };
-    let base = offset(0);
-    let mut rho = Vec::with_capacity(2 * n - 1);
-    for i in 0..n {
-        let c = rot[i] * p.joints[i].com;
-        rho.push(-c); // chord C_i -> C_{i-1,i}
-        if i + 1 < n {
-            rho.push(rot[i] * offset(i + 1) - c); // chord C_i -> C_{i,i+1}
+    // the mass centres from the joints' origins, world axes (a parent's is there before its child)
+    let mut centre: Vec<Vector3<T>> = Vec::with_capacity(p.nv());
+    let mut rho = vec![Vector3::zeros(); m.chords()];
+    for (i, j) in p.joints.iter().enumerate() {
+        if let (Some(k), Some(parent)) = (m.parent_chord[i], j.parent) {
+            rho[k] = rot[parent] * offset(i) - centre[parent]; // chord C_p(i) -> C_{p(i),i}
         }
+        centre.push(rot[i] * j.com);
+        rho[m.body_chord[i]] = -centre[i]; // chord C_i -> C_{p(i),i}
     }
-    (base, rho)
+    (m.roots.iter().map(|&i| offset(i)).collect(), rho)
 }
 
 /// (28) for G_p and (30) for G_r: branch across variables from the chord ones,
-/// `X_b = -P^-T [X_b,1; X_c]` (the across variable of branch 1 is an input: the base point).
+/// `X_b = -P^-T [X_b,roots; X_c]` in slot order (the across variables of the base branches are
+/// inputs: the base points).
 pub fn eq28_30_branch_across<T: GraphScalar>(
-    p_hat_inv_t: &DMatrix<f64>,
-    first: Vector3<T>,
+    m: &GraphMatrices,
+    bases: &[Vector3<T>],
     chords: &[Vector3<T>],
 ) -> Vec<Vector3<T>> {
-    apply(&(-p_hat_inv_t), &prepend(first, chords))
+    apply(&(-&m.p_hat_inv_t), &m.slots(bases, chords))
 }
 
-/// (31)-(32): chord across rates of G_r, `X'_c^r = -S Q'` (chord `C_i -> C_{i-1,i}` carries
-/// `w_{i-1} - w_i = -q'_i e_3^(i)` for a revolute joint; the other chords are zero).
+/// (31)-(32): chord across rates of G_r, `X'_c^r = -S Q'` (chord `C_i -> C_{p(i),i}` carries
+/// `w_{p(i)} - w_i = -q'_i e_3^(i)` for a revolute joint; the other chords are zero).
 /// The sign is the paper's `S Q'` with the chord directions of Figure 3.
 pub fn eq31_32_joint_rates<T: GraphScalar>(
     p: &Parameters<T>,
+    m: &GraphMatrices,
     axes: &[Vector3<T>],
     qd: &[T],
 ) -> Vec<Vector3<T>> {
-    let n = p.nv();
-    let mut x = vec![Vector3::zeros(); 2 * n - 1];
-    for i in 0..n {
-        if p.joints[i].kind == JointKind::Revolute {
-            x[2 * i] = -axes[i] * qd[i];
+    let mut x = vec![Vector3::zeros(); m.chords()];
+    for (i, j) in p.joints.iter().enumerate() {
+        if j.kind == JointKind::Revolute {
+            x[m.body_chord[i]] = -axes[i] * qd[i];
         }
     }
     x
 }
 
-/// Sliding of prismatic joints: joint i's contact point moves along `e_3^(i)` relative to link
-/// i-1, which shows on branch 1 (i = 1) or on chord `C_{i-1} -> C_{i-1,i}`. Returns the branch-1
-/// entry and the chord entries (zero for revolute joints). This extends (20), which the paper
-/// gives for revolute joints only.
+/// Sliding of prismatic joints: joint i's contact point moves along `e_3^(i)` relative to its
+/// parent body, which shows on its base branch (a joint on the base) or on its parent-side chord
+/// `C_{p(i)} -> C_{p(i),i}`. Returns the base-branch entries and the chord entries (zero for
+/// revolute joints). This extends (20), which the paper gives for revolute joints only.
 fn sliding<T: GraphScalar>(
     p: &Parameters<T>,
+    m: &GraphMatrices,
     axes: &[Vector3<T>],
     rate: &[T],
-) -> (Vector3<T>, Vec<Vector3<T>>) {
-    let n = p.nv();
-    let mut chords = vec![Vector3::zeros(); 2 * n - 1];
-    let mut first = Vector3::zeros();
-    for i in 0..n {
-        if p.joints[i].kind == JointKind::Prismatic {
-            if i == 0 {
-                first = axes[0] * rate[0];
-            } else {
-                chords[2 * i - 1] = axes[i] * rate[i];
-            }
+) -> (Stacked<T>, Stacked<T>) {
+    let slide = |i: usize| match p.joints[i].kind {
+        JointKind::Prismatic => axes[i] * rate[i],
+        JointKind::Revolute => Vector3::zeros(),
+    };
+    let mut chords = vec![Vector3::zeros(); m.chords()];
+    for i in 0..p.nv() {
+        if let Some(k) = m.parent_chord[i] {
+            chords[k] = slide(i);
         }
     }
-    (first, chords)
+    (m.roots.iter().map(|&i| slide(i)).collect(), chords)
 }
 
 /// (20): G_p chord across rates from G_r branch ones, `rho'_k = w_tail(k) x rho_k` with
@@ -417,24 +467,25 @@ pub fn eq18_terminal_torques<T: GraphScalar>(
 }
 
 /// (25): `[Y_1; Y_c] = P^-1 (Y_b' - E Y_e)` with `Y_b'` the branch through variables whose
-/// branch-1 entry (the unknown base force) is moved to the left. Returns `(Y_1, Y_c)`.
+/// base-branch entries (the unknown base forces; in a chain branch 1's) are moved to the left.
+/// Returns `(Y_bases, Y_c)`: the base forces of the joints on the base, and the chords'.
 pub fn eq25_cut_set<T: GraphScalar>(
-    p_hat_inv: &DMatrix<f64>,
-    e: &DMatrix<f64>,
+    m: &GraphMatrices,
     y_b: &[Vector3<T>],
     y_e: &[Vector3<T>],
     extra: Option<&[Vector3<T>]>,
-) -> (Vector3<T>, Vec<Vector3<T>>) {
-    let e_y = apply(e, y_e);
+) -> (Stacked<T>, Stacked<T>) {
+    let e_y = apply(&m.e, y_e);
     let mut rhs: Vec<Vector3<T>> = y_b.iter().zip(&e_y).map(|(b, e)| b - e).collect();
     if let Some(x) = extra {
         for (r, x) in rhs.iter_mut().zip(x) {
             *r -= x;
         }
     }
-    rhs[0] = Vector3::zeros();
-    let u = apply(p_hat_inv, &rhs);
-    (u[0], u[1..].to_vec())
+    for &i in &m.roots {
+        rhs[2 * i] = Vector3::zeros();
+    }
+    m.unslot(&apply(&m.p_hat_inv, &rhs))
 }
 
 /// (19): the moments of the G_p chord through variables about the mass centres,
@@ -448,15 +499,13 @@ pub fn eq19_connection_moments<T: GraphScalar>(
 
 /// (27): `[Y_1^r; Y_c^r] = P^-1 (Y_b^r' - E Y_e^r - P* (rho x Y_c^p))`.
 pub fn eq27_cut_set_torques<T: GraphScalar>(
-    p_hat_inv: &DMatrix<f64>,
-    e: &DMatrix<f64>,
-    p_star: &DMatrix<f64>,
+    m: &GraphMatrices,
     y_b_r: &[Vector3<T>],
     y_e_r: &[Vector3<T>],
     connection: &[Vector3<T>],
-) -> (Vector3<T>, Vec<Vector3<T>>) {
-    let extra = apply(p_star, connection);
-    eq25_cut_set(p_hat_inv, e, y_b_r, y_e_r, Some(&extra))
+) -> (Stacked<T>, Stacked<T>) {
+    let extra = apply(&m.p_star, connection);
+    eq25_cut_set(m, y_b_r, y_e_r, Some(&extra))
 }
 
 /// External loads on the mass centres, world frame: a force and a couple per link.
@@ -486,28 +535,31 @@ pub fn solve_graph<T: GraphScalar>(
     f_ext: Option<&[Load<T>]>,
 ) -> GraphVariables<T> {
     let n = p.nv();
-    let m = Matrices::new(n);
+    let m = GraphMatrices::new(&p.graph());
     let revolute = |i: usize| p.joints[i].kind == JointKind::Revolute;
     let (rot, axes) = link_orientations(p, x);
+    let still = vec![Vector3::zeros(); m.roots.len()];
     // positions
-    let (base, x_c_p) = eq9_chord_vectors(p, x, &rot);
-    let x_b_p = eq28_30_branch_across(&m.p_hat_inv_t, base, &x_c_p);
+    let (bases, x_c_p) = eq9_chord_vectors(p, &m, x, &rot);
+    let x_b_p = eq28_30_branch_across(&m, &bases, &x_c_p);
     // velocities: G_r first (31)-(32), (30); then G_p through the connection (20), (28)
-    let xd_c_r = eq31_32_joint_rates(p, &axes, qd);
-    let xd_b_r = eq28_30_branch_across(&m.p_hat_inv_t, Vector3::zeros(), &xd_c_r);
-    let (slide0, slide) = sliding(p, &axes, qd);
+    let xd_c_r = eq31_32_joint_rates(p, &m, &axes, qd);
+    let xd_b_r = eq28_30_branch_across(&m, &still, &xd_c_r);
+    let (slide_bases, slide) = sliding(p, &m, &axes, qd);
     let xd_c_p = eq20_connection_rates(&m.p_star_t, &x_c_p, &xd_b_r, &slide);
-    let xd_b_p = eq28_30_branch_across(&m.p_hat_inv_t, slide0, &xd_c_p);
+    let xd_b_p = eq28_30_branch_across(&m, &slide_bases, &xd_c_p);
     // accelerations: the time derivatives of the same relations. The axis of joint i is fixed in
-    // link i-1, whose angular velocity is that of the contact vertex C_{i-1,i}.
-    let mut xdd_c_r = eq31_32_joint_rates(p, &axes, qdd);
+    // its parent body, whose angular velocity is that of the contact vertex C_{p(i),i} (entry 2i).
+    let mut xdd_c_r = eq31_32_joint_rates(p, &m, &axes, qdd);
     for i in (0..n).filter(|&i| revolute(i)) {
-        xdd_c_r[2 * i] -= xd_b_r[2 * i].cross(&axes[i]) * qd[i];
+        xdd_c_r[m.body_chord[i]] -= xd_b_r[2 * i].cross(&axes[i]) * qd[i];
     }
-    let xdd_b_r = eq28_30_branch_across(&m.p_hat_inv_t, Vector3::zeros(), &xdd_c_r);
-    let (slide_d0, mut slide_d) = sliding(p, &axes, qdd);
-    for i in (1..n).filter(|&i| !revolute(i)) {
-        slide_d[2 * i - 1] += xd_b_r[2 * i].cross(&axes[i]) * qd[i];
+    let xdd_b_r = eq28_30_branch_across(&m, &still, &xdd_c_r);
+    let (slide_d_bases, mut slide_d) = sliding(p, &m, &axes, qdd);
+    for i in (0..n).filter(|&i| !revolute(i)) {
+        if let Some(k) = m.parent_chord[i] {
+            slide_d[k] += xd_b_r[2 * i].cross(&axes[i]) * qd[i];
+        }
     }
     let w_tail = apply(&m.p_star_t, &xd_b_r);
     let xdd_c_p: Vec<Vector3<T>> = eq20_connection_rates(&m.p_star_t, &x_c_p, &xdd_b_r, &slide_d)
@@ -515,7 +567,7 @@ pub fn solve_graph<T: GraphScalar>(
         .enumerate()
         .map(|(k, a)| a + w_tail[k].cross(&xd_c_p[k]))
         .collect();
-    let xdd_b_p = eq28_30_branch_across(&m.p_hat_inv_t, slide_d0, &xdd_c_p);
+    let xdd_b_p = eq28_30_branch_across(&m, &slide_d_bases, &xdd_c_p);
     // terminal equations and external chords
     let y_b_p = eq17_terminal_forces(p, &xdd_b_p);
     let y_b_r = eq18_terminal_torques(p, &rot, &xd_b_r, &xdd_b_r);
@@ -529,14 +581,15 @@ pub fn solve_graph<T: GraphScalar>(
         .map(|i| f_ext.map_or(Vector3::zeros(), |f| f[i].couple))
         .collect();
     // cut-set equations
-    let (y1_p, y_c_p) = eq25_cut_set(&m.p_hat_inv, &m.e, &y_b_p, &y_e_p, None);
+    let (base_p, y_c_p) = eq25_cut_set(&m, &y_b_p, &y_e_p, None);
     let connection = eq19_connection_moments(&x_c_p, &y_c_p);
-    let (y1_r, y_c_r) =
-        eq27_cut_set_torques(&m.p_hat_inv, &m.e, &m.p_star, &y_b_r, &y_e_r, &connection);
+    let (base_r, y_c_r) = eq27_cut_set_torques(&m, &y_b_r, &y_e_r, &connection);
     let mut y_b_p = y_b_p;
     let mut y_b_r = y_b_r;
-    y_b_p[0] = y1_p;
-    y_b_r[0] = y1_r;
+    for (k, &i) in m.roots.iter().enumerate() {
+        y_b_p[2 * i] = base_p[k];
+        y_b_r[2 * i] = base_r[k];
+    }
     GraphVariables {
         rotation: rot,
         axis: axes,
@@ -559,8 +612,8 @@ pub fn solve_graph<T: GraphScalar>(
     }
 }
 
-/// The reaction at one contact point `C_{i-1,i}`: force and moment exerted on link i by link
-/// i-1, in joint frame i (see [`crate::joint_reactions`]).
+/// The reaction at one contact point `C_{p(i),i}`: force and moment exerted on link i by its
+/// parent `p(i)` (or the base), in joint frame i (see [`crate::joint_reactions`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reaction<T> {
     pub force: Vector3<T>,
@@ -568,17 +621,18 @@ pub struct Reaction<T> {
 }
 
 /// (32) applied to the through variables, step 7: drive torques are the projections of the
-/// reactions at `C_{i-1,i}` on the joint axes; the reactions themselves in joint frames.
+/// reactions at `C_{p(i),i}` on the joint axes; the reactions themselves in joint frames.
 pub fn drive_and_reactions<T: GraphScalar>(
     p: &Parameters<T>,
     v: &GraphVariables<T>,
 ) -> (Vec<T>, Vec<Reaction<T>>) {
     let n = p.nv();
+    let graph = p.graph();
     let mut tau = Vec::with_capacity(n);
     let mut reactions = Vec::with_capacity(n);
     for i in 0..n {
-        let force = -v.y_c_p[2 * i];
-        let moment = -v.y_c_r[2 * i];
+        let force = -v.y_c_p[graph.body_chord(i)];
+        let moment = -v.y_c_r[graph.body_chord(i)];
         tau.push(match p.joints[i].kind {
             JointKind::Revolute => v.axis[i].dot(&moment),
             JointKind::Prismatic => v.axis[i].dot(&force),
@@ -593,7 +647,6 @@ pub fn drive_and_reactions<T: GraphScalar>(
 }
 
 fn check_len(model: &Model, args: &[(&'static str, &[f64])]) -> Result<()> {
-    model.require_chain("the paper's graph procedure")?;
     for (name, x) in args {
         if x.len() != model.nv() {
             return Err(Error::Dimension {
@@ -637,24 +690,25 @@ pub fn inverse_dynamics(
 /// column (one column per joint).
 pub fn eq33_mass_matrix_of<T: GraphScalar>(p: &Parameters<T>, x: &[Coordinate<T>]) -> DMatrix<T> {
     let n = p.nv();
-    let m = Matrices::new(n);
+    let m = GraphMatrices::new(&p.graph());
     let (rot, axes) = link_orientations(p, x);
-    let (_, rho) = eq9_chord_vectors(p, x, &rot);
+    let (_, rho) = eq9_chord_vectors(p, &m, x, &rot);
     let nb = 2 * n;
     let columns: Vec<(Stacked<T>, Stacked<T>)> = (0..n)
         .map(|i| {
-            // [0; S] and the sliding matrix Sigma: block entries indexed like the columns of P^
+            // [0; S] and the sliding matrix Sigma, in slot order (the columns of P^): joint i
+            // turns its body's chord (slot 2i+1) and slides its parent's side (slot 2i)
             let mut s = vec![Vector3::zeros(); nb];
             let mut sigma = vec![Vector3::zeros(); nb];
             match p.joints[i].kind {
                 JointKind::Revolute => s[2 * i + 1] = axes[i],
-                JointKind::Prismatic => sigma[if i == 0 { 0 } else { 2 * i }] = axes[i],
+                JointKind::Prismatic => sigma[2 * i] = axes[i],
             }
             let j_w = apply(&m.p_hat_inv_t, &s);
             let w_tail = apply(&m.p_star_t, &j_w);
             let mut v = sigma;
-            for (k, (r, w)) in rho.iter().zip(&w_tail).enumerate() {
-                v[k + 1] -= r.cross(w);
+            for ((r, w), &slot) in rho.iter().zip(&w_tail).zip(&m.chord_slots) {
+                v[slot] -= r.cross(w);
             }
             let j_v = apply(&m.p_hat_inv_t, &v).into_iter().map(|x| -x).collect();
             (j_w, j_v)

@@ -224,19 +224,3 @@ fn a_tree_numbered_out_of_depth_first_order_is_consistent() {
     let minv = inverse_mass_matrix(&model, &mut data, &q).unwrap();
     assert!((minv * &a - DMatrix::identity(6, 6)).amax() < 1e-9);
 }
-
-/// The paper's graph procedure is a chain's: given a tree it says so, naming the joint that
-/// branches off, instead of computing a chain's answer.
-#[test]
-fn the_reference_path_refuses_a_tree_by_name() {
-    let model = random_tree(5, 0.0, 3);
-    let (q, qd, qdd) = random_state(5, 1);
-    let err = tellegen_dynamics::paper::inverse_dynamics(&model, &q, &qd, &qdd, None)
-        .err()
-        .unwrap()
-        .to_string();
-    assert!(
-        err.contains("kinematic tree") && err.contains("chains only"),
-        "{err}"
-    );
-}

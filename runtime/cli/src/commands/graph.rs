@@ -1,4 +1,4 @@
-//! `tellegen graph`: the energy graph of a chain.
+//! `tellegen graph`: the energy graph of a chain or a tree.
 
 use std::path::PathBuf;
 
@@ -7,7 +7,8 @@ use tellegen_dynamics::EnergyGraph;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Number of joints (default: that of --model, or 3 for the paper's arm).
+    /// Number of joints of a chain (default: the graph of --model, or a 3-joint chain, the
+    /// paper's arm).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=200))]
     joints: Option<u32>,
     #[command(flatten)]
@@ -18,24 +19,37 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let n = match (args.joints, &args.model.model) {
-        (Some(n), _) => n as usize,
+    let (g, names) = match (args.joints, &args.model.model) {
+        (Some(n), _) => (EnergyGraph::new(n as usize), None),
         (None, Some(_)) => {
             let model = args.model.load_or_paper_arm()?;
-            model.require_chain("`tellegen graph`")?;
-            model.nv()
+            let names: Vec<String> = model.joint_names().map(str::to_owned).collect();
+            (EnergyGraph::of(&model), Some(names))
         }
-        (None, None) => 3,
+        (None, None) => (EnergyGraph::new(3), None),
     };
-    let g = EnergyGraph::new(n);
+    let n = g.n;
+    let shape = if g.is_chain() {
+        format!("a {n}-joint chain")
+    } else {
+        let roots = g.parents.iter().filter(|p| p.is_none()).count();
+        format!("a {n}-joint tree ({roots} on the base)")
+    };
     println!(
-        "energy graph of a {n}-joint chain: {} vertices, {} edges ({} branches, {} reaction chords, {} external chords)",
+        "energy graph of {shape}: {} vertices, {} edges ({} branches, {} reaction chords, {} external chords)",
         g.vertex_count(),
         g.edge_count(),
         2 * n,
-        2 * n - 1,
+        g.reaction_chord_count(),
         n
     );
+    if let Some(names) = names {
+        println!("joints (C_i is the mass centre of the body joint i moves):");
+        for (i, name) in names.iter().enumerate() {
+            let on = g.parents[i].map_or_else(|| "the base".to_owned(), |p| format!("{}", p + 1));
+            println!("  {:>3} {name} (on {on})", i + 1);
+        }
+    }
     println!("incidence (+1 leaves, -1 enters; [2i] = external force on C_i):");
     print!("{}", g.table());
     if let Some(path) = args.dot {

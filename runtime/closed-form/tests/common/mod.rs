@@ -9,10 +9,11 @@ use tellegen_closed_form::{Options, ParamClass, derive};
 use tellegen_dynamics::{Model, Validation, load_model};
 
 /// `(module, model file, symbolic parameters)`.
-pub const CHECKED_IN: [(&str, &str, bool); 4] = [
+pub const CHECKED_IN: [(&str, &str, bool); 5] = [
     ("paper_arm", "paper-arm.toml", false),
     ("puma560", "puma560.toml", false),
     ("scara", "scara.toml", false),
+    ("panda", "panda.urdf", false),
     ("paper_arm_symbolic", "paper-arm.toml", true),
 ];
 
