@@ -3,7 +3,8 @@
 //! and the vendors' URDFs as example-robot-data ships them (found through
 //! `tests/oracle/pinocchio_oracle.py robots-dir`; left out with a note when python3 lacks the
 //! package), the UR5 also with rotor inertias; the trees among them (Panda with its fingers,
-//! Baxter, the Allegro hand, TIAGo dual). The same files go to
+//! Baxter, the Allegro hand, TIAGo dual), and random trees of 10 to 200 bodies (`tree-scaling`,
+//! the trees whose instructions per body `tests/tree_scaling.rs` counts). The same files go to
 //! `../shared/bench/pinocchio/run.sh` for the same-hour ratio.
 //! Run: `cargo bench -p tellegen-dynamics --bench dynamics`; medians go into BENCHMARKS.md.
 
@@ -11,7 +12,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use tellegen_dynamics::sample::{random_chain, random_state};
+use tellegen_dynamics::sample::{random_chain, random_state, random_tree};
 use tellegen_dynamics::{
     Data, Model, Validation, forward_dynamics, inverse_dynamics, load_model, mass_matrix,
 };
@@ -31,6 +32,13 @@ fn models() -> Vec<(String, Model)> {
     ];
     for n in [7, 15, 30, 60] {
         v.push((format!("n{n}-random"), random_chain(n, 0.0, n as u64)));
+    }
+    // the scaling of the tree kernels: the random trees of tests/tree_scaling.rs
+    for n in [10, 20, 50, 100, 200] {
+        v.push((
+            format!("tree-scaling-n{n}"),
+            random_tree(n, 0.0, 1000 + n as u64),
+        ));
     }
     let puma = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/puma560.json");
     v.push(("puma560-json".into(), load_model(&puma, lenient).unwrap()));
