@@ -29,7 +29,7 @@ fn counted_calls(algorithm: &str, n: usize) -> f64 {
         .unwrap()
         .clone();
     let mut sum = 0.0;
-    let mut run = |data: &mut Data| match algorithm {
+    let run = |data: &mut Data| match algorithm {
         "inverse" => inverse_dynamics(&model, data, black_box(&q), &qd, &qdd, None).unwrap()[0],
         "forward" => {
             forward_dynamics(&model, data, black_box(&q), &qd, tau.as_slice(), None).unwrap()[0]
