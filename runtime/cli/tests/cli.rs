@@ -199,6 +199,47 @@ fn dynamics_command_names_bad_input() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--mimic coupled`: the Panda's second finger follows the first, so the dynamics has 8
+/// coordinates and the reactions stay 9, one per joint.
+#[test]
+fn dynamics_command_couples_mimic_joints_on_request() {
+    let dir = std::env::temp_dir().join(format!("tellegen-mimic-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let panda = root().join("models/panda.urdf");
+    let state = |n: usize| json!([{"q": vec![0.1; n], "qd": vec![0.2; n], "qdd": vec![0.3; n], "tau": vec![0.0; n]}]);
+    for (mode, n) in [("independent", 9), ("coupled", 8)] {
+        let states = dir.join(format!("{mode}.json"));
+        std::fs::write(&states, state(n).to_string()).unwrap();
+        let args = [
+            "dynamics",
+            "--model",
+            panda.to_str().unwrap(),
+            "--mimic",
+            mode,
+            "--states",
+            states.to_str().unwrap(),
+        ];
+        let out = run_ok(&args);
+        let got: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(got["joint_names"].as_array().unwrap().len(), n, "{mode}");
+        assert_eq!(
+            got["reaction_joints"].as_array().unwrap().len(),
+            9,
+            "{mode}"
+        );
+        let s = &got["states"][0];
+        assert_eq!(s["tau"].as_array().unwrap().len(), n, "{mode}");
+        assert_eq!(s["reactions"].as_array().unwrap().len(), 9, "{mode}");
+        // a state of the other size is refused by name
+        let other = if n == 9 { 8 } else { 9 };
+        std::fs::write(&states, state(other).to_string()).unwrap();
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("state [0]"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn graph_command_prints_figure8_and_writes_dot() {
     let dot = std::env::temp_dir().join(format!("tellegen-graph-{}.dot", std::process::id()));

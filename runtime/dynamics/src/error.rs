@@ -51,6 +51,9 @@ pub enum Error {
         index: usize,
         value: f64,
     },
+    /// Mimic joints asked to be coupled where the file's `<mimic>` cannot be.
+    #[error("model `{model}`: its mimic joints cannot be coupled: {reason}")]
+    Uncoupled { model: String, reason: String },
     /// A frame index past the model's frames.
     #[error("frame {index} does not exist (the model has {count} frames)")]
     UnknownFrame { index: usize, count: usize },

@@ -13,11 +13,14 @@
 //! * the fast path (module `algo`, re-exported here): [`inverse_dynamics`], [`mass_matrix`],
 //!   [`bias`], [`forward_dynamics`], [`joint_reactions`], [`power_balance`],
 //!   [`inverse_mass_matrix`], and on named frames [`frame_placement`], [`frame_velocity`],
-//!   [`frame_jacobian`], [`center_of_mass`], [`center_of_mass_jacobian`].
+//!   [`frame_jacobian`], [`center_of_mass`], [`center_of_mass_jacobian`];
+//! * [`coupled`]: the same in the independent coordinates of a model whose mimic joints follow
+//!   their sources (on request; by default every joint is independent).
 //!
 //! Units are SI. Frames are documented on [`model`] and [`Data`].
 
 mod algo;
+pub mod coupled;
 pub mod data;
 pub mod error;
 pub mod graph;
@@ -40,5 +43,6 @@ pub use error::{Error, Result};
 pub use graph::EnergyGraph;
 pub use load::load_model;
 pub use model::{
-    Drive, Frame, FrameKind, Inertia, Joint, JointKind, JointValue, Limits, Model, Validation,
+    Drive, Frame, FrameKind, Inertia, Joint, JointKind, JointValue, Limits, Mimic, Model,
+    Validation,
 };

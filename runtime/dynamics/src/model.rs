@@ -107,6 +107,17 @@ impl Inertia {
     }
 }
 
+/// A mimic joint (URDF `<mimic>`): joint `joint` follows joint `source`,
+/// `q_joint = multiplier q_source + offset` (indices into [`Model::joints`]; the source is no
+/// mimic itself).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Mimic {
+    pub joint: usize,
+    pub source: usize,
+    pub multiplier: f64,
+    pub offset: f64,
+}
+
 /// The drive of a joint, beside the rigid bodies (Pinocchio's `model.armature`, `model.damping`,
 /// `model.friction`).
 ///
@@ -448,6 +459,13 @@ pub struct Model {
     /// What loaded but deserves a look (bodies accepted that are no rigid bodies on their own),
     /// each naming file, field and value.
     pub warnings: Vec<String>,
+    /// The file's mimic joints (URDF `<mimic>`). The algorithms take every joint as independent
+    /// (Pinocchio's default); [`crate::coupled::Coupled`] makes them follow their sources.
+    pub mimics: Vec<Mimic>,
+    /// The file's `<mimic>` elements that cannot be coupled, each naming file, field and value
+    /// (also among the warnings): their joints load as independent, and
+    /// [`crate::coupled::Coupled::new`] refuses the model.
+    pub unusable_mimics: Vec<String>,
     pub(crate) cache: Vec<JointCache>,
     pub(crate) axis_chain: Vec<AxisJoint>,
     /// [`Model::has_armature`], taken once.
@@ -552,6 +570,8 @@ impl Model {
             tool,
             frames,
             warnings: Vec::new(),
+            mimics: Vec::new(),
+            unusable_mimics: Vec::new(),
             cache,
             axis_chain,
         }
@@ -588,12 +608,40 @@ impl Model {
         Ok(Model {
             frames: self.frames,
             warnings: self.warnings,
+            mimics: self.mimics,
+            unusable_mimics: self.unusable_mimics,
             ..rebuilt
         })
     }
 
     /// The same model with the frames of its file (URDF links and fixed joints) in place of the
     /// joints' own; the tool frame stays, last.
+    /// The same model with these mimic joints ([`Model::mimics`]), checked: joint and source
+    /// are joints of the model, a source mimics nothing, a joint mimics one source at most, the
+    /// multiplier and offset are finite. `source` names the input in errors.
+    pub fn with_mimics(mut self, source: &str, mimics: Vec<Mimic>) -> Result<Model> {
+        let n = self.nv();
+        for (k, m) in mimics.iter().enumerate() {
+            let field = format!("mimics[{k}]");
+            let reason = if m.joint >= n || m.source >= n {
+                Some(format!("the model has joints 0..{n}"))
+            } else if mimics.iter().any(|o| o.joint == m.source) {
+                Some("its source is a mimic itself".into())
+            } else if mimics[..k].iter().any(|o| o.joint == m.joint) {
+                Some("the joint mimics another source already".into())
+            } else if !(m.multiplier.is_finite() && m.offset.is_finite()) {
+                Some("the multiplier and the offset must be finite".into())
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                return Err(Error::invalid(source, field, format!("{m:?}"), reason));
+            }
+        }
+        self.mimics = mimics;
+        Ok(self)
+    }
+
     pub(crate) fn with_frames(mut self, mut frames: Vec<Frame>) -> Model {
         let tool = self.frames.swap_remove(self.tool_frame());
         frames.push(tool);

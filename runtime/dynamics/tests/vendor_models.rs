@@ -265,6 +265,55 @@ fn vendor_trees_agree_with_pinocchio_on_the_same_files() {
     }
 }
 
+/// The Panda with its second finger coupled to the first (`<mimic>`), against Pinocchio's
+/// `buildModelFromUrdf(..., mimic=True)`: the inverse dynamics, mass matrix, bias and gravity in
+/// the 8 independent coordinates, and our forward dynamics against Pinocchio's `A` and `h`
+/// (Pinocchio 4.1 has no `aba` with mimic joints).
+#[test]
+fn mimic_joints_coupled_agree_with_pinocchio() {
+    use tellegen_dynamics::coupled::{self, Coupled, CoupledData};
+    if robots().is_none() {
+        return;
+    }
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/panda.urdf");
+    let name = file.display().to_string();
+    let model = load_model(&file, Validation::default()).unwrap();
+    assert_eq!(
+        model.mimics.len(),
+        1,
+        "panda_finger_joint2 mimics panda_finger_joint1"
+    );
+    let c = Coupled::new(model).unwrap();
+    let mut d = CoupledData::new(&c);
+    let out: Value =
+        serde_json::from_slice(&oracle(&["--mimic", &name, "3", "4"]).expect("the oracle runs"))
+            .unwrap();
+    let names: Vec<&str> = c.joint_names().collect();
+    assert_eq!(
+        names,
+        strings(&out["joint_names"]),
+        "the independent coordinates"
+    );
+    for (k, s) in out["states"].as_array().unwrap().iter().enumerate() {
+        let at = |what: &str| format!("coupled Panda, state {k}: {what}");
+        let v = |key: &str| numbers(&s[key]);
+        let (q, qd, qdd) = (v("q"), v("qd"), v("qdd"));
+        let tau = coupled::inverse_dynamics(&c, &mut d, &q, &qd, &qdd, None).unwrap();
+        close(tau.as_slice(), &s["rnea"], &at("rnea"));
+        let tau = tau.clone();
+        let a = coupled::mass_matrix(&c, &mut d, &q).unwrap();
+        close(&rows(a), &s["mass_matrix"], &at("crba"));
+        let h = coupled::bias(&c, &mut d, &q, &qd).unwrap();
+        close(h.as_slice(), &s["bias"], &at("nonLinearEffects"));
+        let zeros = vec![0.0; c.nv()];
+        let g = coupled::bias(&c, &mut d, &q, &zeros).unwrap();
+        close(g.as_slice(), &s["gravity"], &at("gravity"));
+        // forward dynamics recovers q'' from Pinocchio's torques
+        let back = coupled::forward_dynamics(&c, &mut d, &q, &qd, tau.as_slice(), None).unwrap();
+        close(back.as_slice(), &s["qdd"], &at("forward dynamics of rnea"));
+    }
+}
+
 /// `model` in the joint-frame JSON schema (what `pinocchio_oracle.py` builds joint by joint).
 fn to_json(model: &tellegen_dynamics::Model) -> Value {
     let m3 = |m: &nalgebra::Matrix3<f64>| -> Vec<Vec<f64>> {

@@ -16,7 +16,11 @@
 //! Bodies as files have them: a link without `<inertial>` is massless. `<dynamics damping
 //! friction>` is read into [`Drive`]; URDF has no element for a rotor's inertia (the DH and JSON
 //! formats have `armature`, a set file `[joints] armature`). A `<mimic>` joint loads as an
-//! independent joint (Pinocchio's default). `floating`, `planar` and `spherical` joints are
+//! independent joint (Pinocchio's default) and is recorded in [`Model::mimics`], so that
+//! [`crate::coupled::Coupled`] can make it follow its source on request; its source must be a
+//! moving joint that mimics nothing itself. One that cannot be coupled (a source that does not
+//! exist, as in example-robot-data's `alex_psyonic_hands.urdf`) still loads, independent, with a
+//! warning, and the coupling refuses the model ([`Model::unusable_mimics`]). `floating`, `planar` and `spherical` joints are
 //! refused.
 
 use std::collections::{HashMap, HashSet};
@@ -27,7 +31,8 @@ use urdf_rs::JointType;
 use super::{isometry, rpy};
 use crate::error::{Error, Result};
 use crate::model::{
-    Drive, FieldPaths, Frame, FrameKind, Inertia, JointKind, JointSpec, Limits, Model, Validation,
+    Drive, FieldPaths, Frame, FrameKind, Inertia, JointKind, JointSpec, Limits, Mimic, Model,
+    Validation,
 };
 
 fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
@@ -127,6 +132,8 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         }
     };
     let mut specs: Vec<JointSpec> = Vec::new();
+    // the URDF joint of each spec, for the mimics
+    let mut moving: Vec<&urdf_rs::Joint> = Vec::new();
     let mut frames: Vec<Frame> = Vec::new();
     let mut stack = vec![Visit {
         link: root,
@@ -154,6 +161,7 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         match via.map(|j| (j, moving_kind(source, j))) {
             Some((j, Some(kind))) => {
                 specs.push(moving_spec(j, kind?, body, l, &at));
+                moving.push(j);
                 let index = specs.len() - 1;
                 frames.push(Frame {
                     name: j.name.clone(),
@@ -202,6 +210,7 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
             "the robot has no moving joints (n = 0)",
         ));
     }
+    let (mimics, unusable) = mimics(source, &moving);
     let last = specs.len() - 1;
     let tool = tool_frame(&frames, &children, last);
     let model = Model::from_specs(
@@ -212,7 +221,64 @@ pub fn from_str(text: &str, source: &str, validation: Validation) -> Result<Mode
         tool,
         validation,
     )?;
-    Ok(model.with_frames(frames))
+    let mut model = model.with_frames(frames).with_mimics(source, mimics)?;
+    model.warnings.extend(unusable.iter().cloned());
+    model.unusable_mimics = unusable;
+    Ok(model)
+}
+
+/// The `<mimic>` elements of the moving joints, by joint index, and those that cannot be
+/// coupled (each an error naming file, field and value: the joint stays independent).
+fn mimics(source: &str, moving: &[&urdf_rs::Joint]) -> (Vec<Mimic>, Vec<String>) {
+    let index: HashMap<&str, usize> = moving
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (j.name.as_str(), i))
+        .collect();
+    let (mut out, mut unusable) = (Vec::new(), Vec::new());
+    for (i, j) in moving.iter().enumerate() {
+        let Some(m) = &j.mimic else { continue };
+        let (multiplier, offset) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+        let refuse = |field: String, value: &dyn std::fmt::Display, reason: &str| {
+            Error::invalid(source, field, value, reason).to_string()
+        };
+        let from = index.get(m.joint.as_str()).copied();
+        let problem = match from {
+            None => Some(refuse(
+                format!("joint '{}' <mimic joint>", j.name),
+                &m.joint,
+                "no moving joint of that name (a mimic follows a revolute, continuous or prismatic joint)",
+            )),
+            Some(f) if f == i || moving[f].mimic.is_some() => Some(refuse(
+                format!("joint '{}' <mimic joint>", j.name),
+                &m.joint,
+                "a mimic must follow a joint that mimics nothing itself",
+            )),
+            _ => [("multiplier", multiplier), ("offset", offset)]
+                .into_iter()
+                .find(|(_, x)| !x.is_finite())
+                .map(|(what, x)| {
+                    refuse(
+                        format!("joint '{}' <mimic {what}>", j.name),
+                        &x,
+                        "not a finite number",
+                    )
+                }),
+        };
+        match (problem, from) {
+            (Some(p), _) => unusable.push(format!(
+                "{p}; the joint loads as independent and the mimics cannot be coupled"
+            )),
+            (None, Some(source)) => out.push(Mimic {
+                joint: i,
+                source,
+                multiplier,
+                offset,
+            }),
+            (None, None) => unreachable!("a mimic without a source is a problem above"),
+        }
+    }
+    (out, unusable)
 }
 
 /// `Some(kind)` for a moving joint, `None` for a fixed one; other types are refused.

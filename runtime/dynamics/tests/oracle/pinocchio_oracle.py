@@ -3,6 +3,7 @@
 
 usage: pinocchio_oracle.py robots-dir
        pinocchio_oracle.py MODEL SEED COUNT [ARMATURE,...]
+       pinocchio_oracle.py --mimic URDF SEED COUNT
 
 The first form prints the folder of example-robot-data's robots (the vendors' files as they ship).
 The second loads MODEL with Pinocchio (a URDF through its own parser; a JSON model in the
@@ -12,6 +13,10 @@ rnea, crba (full symmetric), nonLinearEffects, aba, the joint wrenches data.f (l
 [force; moment]), computeGeneralizedGravity, computeMinverse (symmetrised), kinetic energy
 (computeKineticEnergy, and v^T M v / 2 of crba's M), potential energy, centerOfMass and jacobianCenterOfMass, and for every frame its placement,
 spatial velocity and Jacobian in the three reference frames.
+
+The third loads the URDF with its mimic joints coupled (buildModelFromUrdf(..., mimic=True)) and
+prints, in the independent coordinates, rnea, crba (full symmetric), nonLinearEffects and
+computeGeneralizedGravity: the algorithms Pinocchio 4.1 runs on mimic joints.
 
 q is given per joint as an angle (or a displacement): a continuous joint, which Pinocchio
 represents by (cos, sin), is converted here.
@@ -43,9 +48,49 @@ def from_json(path):
     return m
 
 
+def configuration(m, joints, angles):
+    """Pinocchio's q of one angle (or displacement) per coordinate; a continuous joint is (cos, sin)."""
+    qpin = np.zeros(m.nq)
+    for k, j in enumerate(joints):
+        if j.nq == 2:
+            qpin[j.idx_q:j.idx_q + 2] = [np.cos(angles[k]), np.sin(angles[k])]
+        else:
+            qpin[j.idx_q] = angles[k]
+    return qpin
+
+
+def mimic_main(path, seed, count):
+    m = pin.buildModelFromUrdf(path, mimic=True)
+    d = m.createData()
+    rng = np.random.default_rng(seed)
+    # the independent joints: those with coordinates of their own
+    ids = [i for i in range(1, m.njoints) if m.joints[i].nq > 0]
+    joints = [m.joints[i] for i in ids]
+    out = {"joint_names": [m.names[i] for i in ids], "states": []}
+    for _ in range(count):
+        angles = rng.uniform(-np.pi, np.pi, m.nv)
+        qpin = configuration(m, joints, angles)
+        v = rng.uniform(-1, 1, m.nv)
+        a = rng.uniform(-1, 1, m.nv)
+        M = pin.crba(m, d, qpin)
+        out["states"].append({
+            "q": angles.tolist(),
+            "qd": v.tolist(),
+            "qdd": a.tolist(),
+            "rnea": pin.rnea(m, d, qpin, v, a).tolist(),
+            "mass_matrix": (np.triu(M) + np.triu(M, 1).T).tolist(),
+            "bias": pin.nonLinearEffects(m, d, qpin, v).tolist(),
+            "gravity": pin.computeGeneralizedGravity(m, d, qpin).tolist(),
+        })
+    json.dump(out, sys.stdout)
+
+
 def main():
     if sys.argv[1] == "robots-dir":
         print(robots_dir())
+        return
+    if sys.argv[1] == "--mimic":
+        mimic_main(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))
         return
     path, seed, count = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     m = pin.buildModelFromUrdf(path) if path.endswith(".urdf") else from_json(path)
@@ -66,12 +111,7 @@ def main():
     }
     for _ in range(count):
         angles = rng.uniform(-np.pi, np.pi, m.nv)
-        qpin = np.zeros(m.nq)
-        for k, j in enumerate(joints):
-            if j.nq == 2:
-                qpin[j.idx_q:j.idx_q + 2] = [np.cos(angles[k]), np.sin(angles[k])]
-            else:
-                qpin[j.idx_q] = angles[k]
+        qpin = configuration(m, joints, angles)
         v = rng.uniform(-1, 1, m.nv)
         a = rng.uniform(-1, 1, m.nv)
         tau = rng.uniform(-1, 1, m.nv)
