@@ -422,6 +422,41 @@ impl AxisJoint {
     }
 }
 
+/// Trees whose subtrees hold at least this many joints on average take the mass matrix's block
+/// kernel (BENCHMARKS.md, paired runs: the Panda, mean subtree 4.9, 0.92x the other kernel's
+/// time; Baxter, 4.7, 0.88-0.94x; TIAGo dual, 9.2, 0.75-0.85x; the Allegro hand, 2.5, 1.15-1.27x).
+const BLOCK_MEAN_SUBTREE: usize = 4;
+
+/// [`preorder_subtrees`] of a tree deep enough for the block kernel.
+fn block_subtrees(joints: &[Joint]) -> Option<Vec<usize>> {
+    let n = joints.len();
+    let end = preorder_subtrees(joints)?;
+    let total: usize = end.iter().enumerate().map(|(i, e)| e - i).sum();
+    (first_branch(joints).is_some() && total >= BLOCK_MEAN_SUBTREE * n).then_some(end)
+}
+
+/// Each joint's subtree end if the joints are numbered depth-first (preorder: every subtree is
+/// the contiguous range `i..end[i]`), else `None`. Preorder holds when each joint's parent is on
+/// the path from the joint before it back to the base.
+pub(crate) fn preorder_subtrees(joints: &[Joint]) -> Option<Vec<usize>> {
+    for (j, joint) in joints.iter().enumerate().skip(1) {
+        if let Some(p) = joint.parent {
+            let mut k = Some(j - 1);
+            while k.is_some_and(|k| k != p) {
+                k = k.and_then(|k| joints[k].parent);
+            }
+            k?;
+        }
+    }
+    let mut end: Vec<usize> = (1..=joints.len()).collect();
+    for j in (0..joints.len()).rev() {
+        if let Some(p) = joints[j].parent {
+            end[p] = end[p].max(end[j]);
+        }
+    }
+    Some(end)
+}
+
 /// The first joint that does not hang from the one before it (`None`: a chain).
 fn first_branch(joints: &[Joint]) -> Option<usize> {
     (0..joints.len()).find(|&i| joints[i].parent != i.checked_sub(1))
@@ -472,6 +507,10 @@ pub struct Model {
     armature: bool,
     /// [`Model::is_chain`], taken once.
     chain: bool,
+    /// For a deep tree numbered depth-first (every subtree the contiguous range `i..end[i]`, as
+    /// URDF trees load), each subtree's end, for the mass matrix's block kernel; `None` for
+    /// chains, shallow trees and trees numbered otherwise (see [`block_subtrees`]).
+    pub(crate) subtree_end: Option<Vec<usize>>,
 }
 
 const ROTATION_TOL: f64 = 1e-9;
@@ -565,6 +604,7 @@ impl Model {
             name: name.to_owned(),
             armature: joints.iter().any(|j| j.drive.armature != 0.0),
             chain: first_branch(&joints).is_none(),
+            subtree_end: block_subtrees(&joints),
             joints,
             gravity,
             tool,

@@ -24,6 +24,12 @@
 //! ancestors only, and a tree's paths to the base are short beside `n`. Callgrind, instructions a
 //! call against the world form (written for trees for the measurement): Baxter (19 joints) 12367
 //! / 15659, the Allegro hand (16) 6556 / 11637, TIAGo dual (101) 98357 / 134821.
+//! A deep tree numbered depth-first (subtrees of 4 joints or more on average) takes the same
+//! transforms as blocks (`tree_blocks`, Pinocchio's layout): each subtree's columns are
+//! contiguous, kept as structure of arrays, and moved to the parent's frame several columns per
+//! instruction (more instructions, less time). Paired runs against `tree_frames`: the Panda (mean
+//! subtree 4.9) 0.92x its time, Baxter (4.7) 0.88-0.94x, TIAGo dual (9.2) 0.75-0.85x, but the
+//! Allegro hand (2.5) 1.15-1.27x, which keeps `tree_frames` (BENCHMARKS.md).
 //!
 //! The kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
@@ -46,7 +52,9 @@ const JOINT_FRAMES_MAX_DOF: usize = 11;
 /// [`super::forward_kinematics`] when they are needed.
 pub fn mass_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>> {
     super::check("q", q, model.nv())?;
-    if !model.is_chain() {
+    if let Some(end) = &model.subtree_end {
+        tree_blocks(model, data, q, end);
+    } else if !model.is_chain() {
         tree_frames(model, data, q);
     } else if model.nv() <= JOINT_FRAMES_MAX_DOF {
         chain_frames(model, data, q);
@@ -172,6 +180,133 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// The joint-frame kernel on a tree numbered depth-first (Pinocchio's `crba`): the columns of
+/// joint i's subtree are the contiguous block `i..end[i]`, kept as structure of arrays (one lane
+/// per wrench component, `data.subspace_lanes`); at joint i the block is in frame i, row i of `A`
+/// over the subtree is one lane (`S_i` is `z`), and the whole block moves to the parent's frame
+/// in one vectorised pass. The same transforms as [`tree_frames`], several columns per
+/// instruction.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn tree_blocks(model: &Model, data: &mut Data, q: &[f64], end: &[usize]) {
+    let n = model.nv();
+    let chain = &model.axis_chain[..n];
+    let cache = &model.cache[..n];
+    let end = &end[..n];
+    let parent = |k: usize| cache[k].parent;
+    local_transforms(model, data, q);
+    let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
+    let composite = &mut data.composite[..n];
+    for (c, j) in composite.iter_mut().zip(chain) {
+        *c = j.body;
+    }
+    let diagonal = &mut data.root_diagonal[..n];
+    diagonal.fill(0.0);
+    let a = &mut data.mass_matrix.as_mut_slice()[..n * n];
+    let lanes = &mut data.subspace_lanes.as_mut_slice()[..6 * n];
+    let (ax, rest) = lanes.split_at_mut(n);
+    let (ay, rest) = rest.split_at_mut(n);
+    let (az, rest) = rest.split_at_mut(n);
+    let (lx, rest) = rest.split_at_mut(n);
+    let (ly, lz) = rest.split_at_mut(n);
+    for i in (0..n).rev() {
+        let joint = &chain[i];
+        let ci = composite[i];
+        let f = joint.column(&ci);
+        (ax[i], ay[i], az[i]) = (f.ang.x, f.ang.y, f.ang.z);
+        (lx[i], ly[i], lz[i]) = (f.lin.x, f.lin.y, f.lin.z);
+        let e = end[i].min(n);
+        // row i over the subtree: S_i . F_c, the block being in frame i
+        let row = if joint.prismatic {
+            &lz[i..e]
+        } else {
+            &az[i..e]
+        };
+        for (c, &v) in (i..e).zip(row) {
+            a[c * n + i] = v;
+            a[i * n + c] = v;
+        }
+        a[i * n + i] += diagonal[i];
+        let k = parent(i);
+        if k == NO_PARENT {
+            continue;
+        }
+        let (rot, pos) = (&r[i], &p[i]);
+        let block = [
+            &mut ax[i..e],
+            &mut ay[i..e],
+            &mut az[i..e],
+            &mut lx[i..e],
+            &mut ly[i..e],
+            &mut lz[i..e],
+        ];
+        if parent(k) == NO_PARENT {
+            // a root reads one component of what reaches it: that lane alone
+            diagonal[k] += chain[k].diagonal_from_child(&ci, rot, pos);
+            project_to_root(chain[k].prismatic, rot, pos, block);
+        } else {
+            composite[k] = composite[k].add(&ci.to_parent(rot, pos));
+            block_to_parent(rot, pos, block);
+        }
+    }
+}
+
+/// `F <- X^* F` for a block of wrenches as lanes `[ang x, y, z, lin x, y, z]`: `lin' = R lin`,
+/// `ang' = R ang + p x lin'`. Indexed over lanes cut to one length, so that the loop needs no
+/// bounds checks and vectorises across columns.
+#[inline(always)]
+fn block_to_parent(r: &Matrix3<f64>, p: &Vector3<f64>, [ax, ay, az, lx, ly, lz]: [&mut [f64]; 6]) {
+    let len = ax.len();
+    let (ay, az, lx, ly, lz) = (
+        &mut ay[..len],
+        &mut az[..len],
+        &mut lx[..len],
+        &mut ly[..len],
+        &mut lz[..len],
+    );
+    for c in 0..len {
+        let (x, y, z) = (lx[c], ly[c], lz[c]);
+        let l0 = r.m11 * x + r.m12 * y + r.m13 * z;
+        let l1 = r.m21 * x + r.m22 * y + r.m23 * z;
+        let l2 = r.m31 * x + r.m32 * y + r.m33 * z;
+        let (x, y, z) = (ax[c], ay[c], az[c]);
+        ax[c] = r.m11 * x + r.m12 * y + r.m13 * z + (p.y * l2 - p.z * l1);
+        ay[c] = r.m21 * x + r.m22 * y + r.m23 * z + (p.z * l0 - p.x * l2);
+        az[c] = r.m31 * x + r.m32 * y + r.m33 * z + (p.x * l1 - p.y * l0);
+        (lx[c], ly[c], lz[c]) = (l0, l1, l2);
+    }
+}
+
+/// The one lane of `X^* F` a root joint reads (`lin z` if prismatic, else `ang z`; see
+/// `AxisJoint::project_from_child`), written in place of that lane.
+#[inline(always)]
+fn project_to_root(
+    prismatic: bool,
+    r: &Matrix3<f64>,
+    p: &Vector3<f64>,
+    [ax, ay, az, lx, ly, lz]: [&mut [f64]; 6],
+) {
+    let len = ax.len();
+    let (ay, az, lx, ly, lz) = (
+        &mut ay[..len],
+        &mut az[..len],
+        &mut lx[..len],
+        &mut ly[..len],
+        &mut lz[..len],
+    );
+    if prismatic {
+        for c in 0..len {
+            lz[c] = r.m31 * lx[c] + r.m32 * ly[c] + r.m33 * lz[c];
+        }
+    } else {
+        for c in 0..len {
+            let (x, y, z) = (lx[c], ly[c], lz[c]);
+            let l0 = r.m11 * x + r.m12 * y + r.m13 * z;
+            let l1 = r.m21 * x + r.m22 * y + r.m23 * z;
+            az[c] = r.m31 * ax[c] + r.m32 * ay[c] + r.m33 * az[c] + p.x * l1 - p.y * l0;
+        }
+    }
+}
+
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn world_frame(model: &Model, data: &mut Data, q: &[f64]) {
     let n = model.nv();
@@ -243,8 +378,8 @@ mod tests {
     use crate::sample::{random_chain, random_state, random_tree};
 
     /// The kernels against each other on random chains with prismatic joints, on both sides of
-    /// the crossover (the world-frame one, the chain one, the tree one: chains are trees), and the
-    /// tree kernel on random trees against the inverse dynamics' columns
+    /// the crossover (the world-frame one, the chain one, the two tree ones: chains are trees),
+    /// and the tree kernels on random trees against the inverse dynamics' columns
     /// (`A e_j = ID(q, 0, e_j) - ID(q, 0, 0)`).
     #[test]
     fn the_kernels_agree() {
@@ -273,7 +408,11 @@ mod tests {
                     world_frame(&model, &mut data, &q);
                     data.mass_matrix.clone()
                 };
-                let mut kernels: Vec<fn(&Model, &mut Data, &[f64])> = vec![tree_frames];
+                let mut kernels: Vec<fn(&Model, &mut Data, &[f64])> =
+                    vec![tree_frames, |m, d, q| {
+                        let end = crate::model::preorder_subtrees(&m.joints).expect("depth-first");
+                        tree_blocks(m, d, q, &end)
+                    }];
                 if !tree {
                     kernels.push(chain_frames);
                 }
