@@ -424,7 +424,7 @@ impl AxisJoint {
 
 /// Trees whose subtrees hold at least this many joints on average take the mass matrix's block
 /// kernel (BENCHMARKS.md, paired runs: the Panda, mean subtree 4.9, 0.92x the other kernel's
-/// time; Baxter, 4.7, 0.88-0.94x; TIAGo dual, 9.2, 0.75-0.85x; the Allegro hand, 2.5, 1.15-1.27x).
+/// time; Baxter, 4.7, 0.88-0.94x; TIAGo dual, 9.2, 0.75-0.90x; the Allegro hand, 2.5, 1.15-1.27x).
 const BLOCK_MEAN_SUBTREE: usize = 4;
 
 /// [`preorder_subtrees`] of a tree deep enough for the block kernel.

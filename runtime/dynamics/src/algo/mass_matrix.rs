@@ -28,7 +28,7 @@
 //! transforms as blocks (`tree_blocks`, Pinocchio's layout): each subtree's columns are
 //! contiguous, kept as structure of arrays, and moved to the parent's frame several columns per
 //! instruction (more instructions, less time). Paired runs against `tree_frames`: the Panda (mean
-//! subtree 4.9) 0.92x its time, Baxter (4.7) 0.88-0.94x, TIAGo dual (9.2) 0.75-0.85x, but the
+//! subtree 4.9) 0.92x its time, Baxter (4.7) 0.88-0.94x, TIAGo dual (9.2) 0.75-0.90x, but the
 //! Allegro hand (2.5) 1.15-1.27x, which keeps `tree_frames` (BENCHMARKS.md).
 //!
 //! The kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
