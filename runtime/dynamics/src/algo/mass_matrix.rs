@@ -85,6 +85,17 @@ fn local_transforms(model: &Model, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// The tree kernels' start: the local transforms, every composite inertia its own body's, no
+/// root diagonal yet.
+#[inline(always)]
+fn tree_start(model: &Model, data: &mut Data, q: &[f64]) {
+    local_transforms(model, data, q);
+    for (c, j) in data.composite.iter_mut().zip(&model.axis_chain) {
+        *c = j.body;
+    }
+    data.root_diagonal.fill(0.0);
+}
+
 /// The joint-frame kernel on a chain: each joint's parent is the one before, so the composite
 /// inertia and every column are carried along in registers. The tree kernel below does the
 /// same sums through parent indices and per-body scratch; on chains it took 1.15-1.25x this one's
@@ -137,15 +148,11 @@ fn tree_frames(model: &Model, data: &mut Data, q: &[f64]) {
     let chain = &model.axis_chain[..n];
     let cache = &model.cache[..n];
     let parent = |k: usize| cache[k].parent;
-    local_transforms(model, data, q);
+    tree_start(model, data, q);
     // every slice cut to its known length: the indexing below then needs no bounds checks
     let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
     let composite = &mut data.composite[..n];
-    for (c, j) in composite.iter_mut().zip(chain) {
-        *c = j.body;
-    }
     let diagonal = &mut data.root_diagonal[..n];
-    diagonal.fill(0.0);
     let a = &mut data.mass_matrix.as_mut_slice()[..n * n];
     // A root only ever needs one component (`S . f`) of what reaches it, so the last hop of every
     // column and of every composite inertia computes that component alone. Entries of joints of
@@ -193,14 +200,10 @@ fn tree_blocks(model: &Model, data: &mut Data, q: &[f64], end: &[usize]) {
     let cache = &model.cache[..n];
     let end = &end[..n];
     let parent = |k: usize| cache[k].parent;
-    local_transforms(model, data, q);
+    tree_start(model, data, q);
     let (r, p) = (&data.local_rotation[..n], &data.local_translation[..n]);
     let composite = &mut data.composite[..n];
-    for (c, j) in composite.iter_mut().zip(chain) {
-        *c = j.body;
-    }
     let diagonal = &mut data.root_diagonal[..n];
-    diagonal.fill(0.0);
     let a = &mut data.mass_matrix.as_mut_slice()[..n * n];
     let lanes = &mut data.subspace_lanes.as_mut_slice()[..6 * n];
     let (ax, rest) = lanes.split_at_mut(n);
