@@ -5,7 +5,7 @@
 //! * the torque the model predicts for the planned motion, `T_pred = ID(q_d, q_d', q_d'')` (the
 //!   computed-torque feedforward; the command adds the feedback on the tracking error);
 //! * the arm's pose, measured and planned: the world origin `O0`, the joint-frame origins
-//!   `C_{i-1,i}` and the tool point, world frame [m];
+//!   `C_{i-1,i}` and the tool point, world frame \[m\];
 //! * the paths of the tool point since the current task began, planned and measured.
 
 use std::collections::BTreeMap;
@@ -18,16 +18,16 @@ use tellegen_msgs::TaskState;
 
 use crate::view::{Robot, View};
 
-/// The robot counts as disconnected after this long without a message [s].
+/// The robot counts as disconnected after this long without a message \[s\].
 pub const SILENT_AFTER_S: f64 = 1.0;
 
 /// Points kept per path (the oldest go first).
 pub const PATH_POINTS: usize = 1000;
 
-/// A path grows by a point when the tool moved at least this far [m].
+/// A path grows by a point when the tool moved at least this far \[m\].
 pub const PATH_STEP_M: f64 = 1e-3;
 
-/// A point for drawing [m], rounded to 0.1 mm (short JSON: a frame goes out many times a second).
+/// A point for drawing \[m\], rounded to 0.1 mm (short JSON: a frame goes out many times a second).
 pub type Point = [f32; 3];
 
 #[derive(Debug, Clone, Serialize)]
@@ -83,7 +83,7 @@ pub struct JointRow {
     pub qd_plan: Option<f64>,
     pub tau_cmd: Option<f64>,
     pub tau_pred: Option<f64>,
-    /// `|F|` [N] and `|N|` [N m] of the joint reaction.
+    /// `|F|` \[N\] and `|N|` [N m] of the joint reaction.
     pub force: Option<f64>,
     pub moment: Option<f64>,
 }

@@ -1,5 +1,5 @@
 //! `tellegen dashboard`: the live web dashboard. A read-only Zenoh peer feeds a [`View`]; every
-//! `1 / rate_hz` a [`Frame`] (JSON) is made from it and pushed to every browser over server-sent
+//! `1 / rate_hz` a [`Frame`](crate::frame::Frame) (JSON) is made from it and pushed to every browser over server-sent
 //! events. The page (`dashboards/web/`, embedded in the binary, no external assets) draws the plots,
 //! the arm and the tables itself on canvas.
 //!

@@ -22,9 +22,9 @@ use crate::PlanError;
 /// Settings of [`solve_position`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DlsOptions {
-    /// Initial damping `lambda` [m]: larger is more robust near singularities, slower to converge.
+    /// Initial damping `lambda` \[m\]: larger is more robust near singularities, slower to converge.
     pub damping: f64,
-    /// Position error at which the solution is accepted [m].
+    /// Position error at which the solution is accepted \[m\].
     pub tolerance: f64,
     pub max_iterations: usize,
     /// Largest joint step per iteration [rad or m].

@@ -24,9 +24,9 @@ use crate::profile::{JointLimits, minimum_time};
 /// A planar 3R arm extracted from a model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Planar3R {
-    /// Link lengths: joint 1 -> joint 2 -> joint 3 -> gripper point [m].
+    /// Link lengths: joint 1 -> joint 2 -> joint 3 -> gripper point \[m\].
     pub lengths: [f64; 3],
-    /// Direction of link i at `q = 0` relative to link i-1 [rad].
+    /// Direction of link i at `q = 0` relative to link i-1 \[rad\].
     pub offsets: [f64; 3],
     /// `+1` if the axis points along world `+z`, `-1` along `-z`.
     pub signs: [f64; 3],
@@ -169,9 +169,9 @@ impl Planar3R {
 pub struct Resolution {
     pub start: [f64; 3],
     pub goal: [f64; 3],
-    /// Last-link directions at start and goal [rad].
+    /// Last-link directions at start and goal \[rad\].
     pub phi: [f64; 2],
-    /// Minimum feasible time of the synchronised trapezoid between them [s].
+    /// Minimum feasible time of the synchronised trapezoid between them \[s\].
     pub minimum_time: f64,
 }
 

@@ -55,9 +55,9 @@ impl JointLimits {
 pub struct Trapezoid {
     pub start: Vec<f64>,
     pub delta: Vec<f64>,
-    /// Task time `T` [s].
+    /// Task time `T` \[s\].
     pub duration: f64,
-    /// Length of the acceleration (and deceleration) phase `t_a` [s].
+    /// Length of the acceleration (and deceleration) phase `t_a` \[s\].
     pub accel_time: f64,
 }
 

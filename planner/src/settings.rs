@@ -11,16 +11,16 @@ use tellegen_transport::setting::{Invalid, in_range};
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSettings {
-    /// Setpoint rate [Hz].
+    /// Setpoint rate \[Hz\].
     pub rate_hz: f64,
     /// Largest joint error at which a task counts as completed [rad or m].
     pub settle_tolerance: f64,
     /// How long every joint must stay within the settle tolerance before a task counts as
-    /// completed [s]: the arm settled at its goal, not passing through the tolerance.
+    /// completed \[s\]: the arm settled at its goal, not passing through the tolerance.
     pub settle_time_s: f64,
-    /// How long after the planned end the joints may take to settle [s].
+    /// How long after the planned end the joints may take to settle \[s\].
     pub settle_timeout_s: f64,
-    /// How old the newest joint state may be [ms]: a task is planned and called completed only
+    /// How old the newest joint state may be \[ms\]: a task is planned and called completed only
     /// on a fresher one, and a running task whose joint states stopped arriving for longer is
     /// aborted.
     pub state_timeout_ms: f64,

@@ -29,7 +29,7 @@ pub enum Actuation<'a> {
         q: &'a [f64],
         qd: &'a [f64],
     },
-    /// Follow joint positions `q` [rad] moving at `qd` [rad/s] (position mode).
+    /// Follow joint positions `q` \[rad\] moving at `qd` [rad/s] (position mode).
     Position { q: &'a [f64], qd: &'a [f64] },
     /// The safe state.
     Safe,
@@ -102,7 +102,7 @@ pub enum Fault {
 }
 
 impl ServoReading {
-    /// Its supply as last read [V] (`otherwise` before any reading: a servo reads 0 V only
+    /// Its supply as last read \[V\] (`otherwise` before any reading: a servo reads 0 V only
     /// without power, and then drives nothing).
     pub fn supply_volts(&self, otherwise: f64) -> f64 {
         match self.voltage_raw {
@@ -418,7 +418,7 @@ impl ServoSettings {
 const CONDITION_LEN: u8 = 4;
 
 /// The time of the bridge's longest cycle with `n` servos at `baud` (8N1, 10 bit times per
-/// byte) through an adapter that holds received bytes up to `adapter_latency` [s]
+/// byte) through an adapter that holds received bytes up to `adapter_latency` \[s\]
 /// ([`tellegen_port::Port::adapter_latency`]; 0: the wire time alone): a position read of each
 /// servo (request and ACK), the S_JOG, and the round-robin condition read. Behind an FTDI
 /// adapter each reply is handed over when its latency timer next expires, so each read takes

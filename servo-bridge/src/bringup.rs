@@ -22,7 +22,7 @@ pub struct Found {
     /// EEP Version1, Version2 (the firmware).
     pub version: (u8, u8),
     pub status: Status,
-    /// Its supply [V].
+    /// Its supply \[V\].
     pub volts: f64,
     /// Its Temperature register [raw: the manual gives no conversion].
     pub temperature_raw: u8,

@@ -28,7 +28,7 @@ pub enum Bus {
     Serial {
         path: String,
         baud: u32,
-        /// The adapter's latency timer [s] where the port does not tell (`ftdi_latency_ms=`).
+        /// The adapter's latency timer \[s\] where the port does not tell (`ftdi_latency_ms=`).
         ftdi_latency: Option<f64>,
     },
 }
@@ -43,7 +43,7 @@ impl Bus {
         }
     }
 
-    /// The host adapter's latency a simulated bus models [s] (`ftdi_latency_ms=`); 0 otherwise
+    /// The host adapter's latency a simulated bus models \[s\] (`ftdi_latency_ms=`); 0 otherwise
     /// (a real port's is read when it opens).
     pub fn adapter_latency(&self) -> f64 {
         match self {
@@ -159,7 +159,7 @@ pub struct BusArm<'a> {
     pub joints: &'a [JointServo],
     /// Initial pose of a simulated arm [rad or m].
     pub q0: &'a [f64],
-    /// Integration rate of a simulated arm [Hz].
+    /// Integration rate of a simulated arm \[Hz\].
     pub physics_hz: f64,
     /// Brake damping of the ideal arm's safe state [N m s/rad or N s/m].
     pub brake_damping: f64,

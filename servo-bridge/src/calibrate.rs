@@ -18,11 +18,11 @@ use crate::{Error, Result};
 /// Reads averaged per servo for a calibration's pose.
 pub const POSE_READS: u32 = 10;
 
-/// The least a joint must be moved by hand for its direction to be read [rad]: 10 degrees,
+/// The least a joint must be moved by hand for its direction to be read \[rad\]: 10 degrees,
 /// beyond any doubt of the readings' quantisation (0.33 degrees a count).
 pub const LEAST_MOVE: f64 = 0.1745;
 
-/// Servo `ids`' Calibrated Positions [counts], each the mean of [`POSE_READS`] reads.
+/// Servo `ids`' Calibrated Positions \[counts\], each the mean of [`POSE_READS`] reads.
 pub fn mean_positions<P: Port>(c: &mut Client<P>, ids: &[u8]) -> Result<Vec<f64>, BusError> {
     let mut sum = vec![0.0; ids.len()];
     for _ in 0..POSE_READS {
@@ -34,7 +34,7 @@ pub fn mean_positions<P: Port>(c: &mut Client<P>, ids: &[u8]) -> Result<Vec<f64>
     Ok(sum.into_iter().map(|s| s / f64::from(POSE_READS)).collect())
 }
 
-/// Joint `i`'s mapping from its servo's positions [counts] at the reference pose (`zero`, the
+/// Joint `i`'s mapping from its servo's positions \[counts\] at the reference pose (`zero`, the
 /// joint at 0) and with the joint moved by hand in its positive sense (`moved`): its zero (to a
 /// tenth of a count) and direction; the id and the gear of `table`.
 pub fn calibrated(

@@ -41,7 +41,7 @@ pub struct ServoEnvelope {
     pub torque_policy: u8,
 }
 
-/// The factory range of Min / Max Position: the potentiometer's usable span [counts].
+/// The factory range of Min / Max Position: the potentiometer's usable span \[counts\].
 pub const FACTORY_RANGE: (u16, u16) = (reg::MIN_POSITION.default, reg::MAX_POSITION.default);
 
 impl ServoEnvelope {

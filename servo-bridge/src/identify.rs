@@ -34,14 +34,14 @@ pub struct IdentifyConfig {
     pub pose: Vec<f64>,
     /// The joints to identify (indices).
     pub joints: Vec<usize>,
-    /// Amplitude of the slow sine [rad or m]; a sine [`FAST`] times as fast with a third of it is
+    /// Amplitude of the slow sine [rad or m]; a sine `FAST` (1.7) times as fast with a third of it is
     /// added. Less where the joint's velocity limit asks for it.
     pub amplitude: f64,
-    /// Period of the slow sine [s].
+    /// Period of the slow sine \[s\].
     pub period_s: f64,
-    /// How long each joint is excited [s] (the first period is not fitted: the servo's start).
+    /// How long each joint is excited \[s\] (the first period is not fitted: the servo's start).
     pub duration_s: f64,
-    /// Cycle rate [Hz]: the samples' rate.
+    /// Cycle rate \[Hz\]: the samples' rate.
     pub rate_hz: f64,
 }
 
@@ -97,7 +97,7 @@ impl std::fmt::Display for DriveFit {
     }
 }
 
-/// Half-width of the low-pass window [s]. Noise in a regressor (here the accelerations
+/// Half-width of the low-pass window \[s\]. Noise in a regressor (here the accelerations
 /// differentiated from quantised positions) shrinks its coefficient in a least-squares fit;
 /// a window this long keeps that under a few per cent at any sample rate (at 0.05 s the inertia
 /// came out 30 % low).

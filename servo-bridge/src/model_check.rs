@@ -28,11 +28,11 @@ pub struct CheckConfig {
     /// The fastest a joint is moved between poses [rad/s or m/s] (less where the model's
     /// velocity limit is lower).
     pub speed: f64,
-    /// How long a pose is held before the servos' PWM is read [s].
+    /// How long a pose is held before the servos' PWM is read \[s\].
     pub settle_s: f64,
     /// Cycles the PWM and position are averaged over, one read of each servo per cycle.
     pub samples: u32,
-    /// Cycle rate of the moves and holds [Hz].
+    /// Cycle rate of the moves and holds \[Hz\].
     pub rate_hz: f64,
     /// A joint passes when its held torque is within `floor + share |g|` of the model's
     /// gravity torque `g` [N m or N; share: 0..1].

@@ -102,9 +102,9 @@ pub struct BridgeStats {
     /// Of those, holds of a late command (`bridge.stale_hold`).
     pub holds: u64,
     /// Longest delay from a command's deadline (`command_timeout_ms`, `brake_after_ms`) to the
-    /// action it called for [us].
+    /// action it called for \[us\].
     pub max_safe_latency_us: f64,
-    /// The oldest a followed command was at a cycle [us]: how close the stream came to the
+    /// The oldest a followed command was at a cycle \[us\]: how close the stream came to the
     /// command timeout.
     pub max_command_age_us: f64,
     /// The loop's cycles, overruns and timing (a cycle: decide, actuate, measure, publish).

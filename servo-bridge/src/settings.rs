@@ -49,15 +49,15 @@ pub struct BridgeSettings {
     /// The bus, by URL ([`Bus`]).
     pub bus: Bus,
     pub mode: Mode,
-    /// Cycle rate [Hz]: on a servo bus one cycle reads every servo's position and writes one
+    /// Cycle rate \[Hz\]: on a servo bus one cycle reads every servo's position and writes one
     /// S_JOG, so the bus's baud rate bounds it ([`BridgeSettings::validate`]).
     pub rate_hz: f64,
-    /// Integration rate of a simulated arm and its servo drives [Hz].
+    /// Integration rate of a simulated arm and its servo drives \[Hz\].
     pub physics_hz: f64,
-    /// A command older than this [ms] from its arrival is held (`stale_hold`): the first stage
+    /// A command older than this \[ms\] from its arrival is held (`stale_hold`): the first stage
     /// of the stale response.
     pub command_timeout_ms: f64,
-    /// A command older than this [ms] from its arrival puts the actuators in the safe state:
+    /// A command older than this \[ms\] from its arrival puts the actuators in the safe state:
     /// the second stage (at least `command_timeout_ms`).
     pub brake_after_ms: f64,
     /// How a late command is held until `brake_after_ms`.
@@ -293,7 +293,7 @@ impl BridgeSettings {
     }
 
     /// The rate one the bus carries: the longest cycle of `n` servos at `baud` through an
-    /// adapter of `adapter_latency` [s] fits a period.
+    /// adapter of `adapter_latency` \[s\] fits a period.
     pub fn check_rate(&self, n: usize, baud: u32, adapter_latency: f64) -> Result<(), Invalid> {
         let cycle = worst_cycle_time(baud, n, adapter_latency);
         if self.period() >= cycle {

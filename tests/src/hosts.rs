@@ -27,7 +27,7 @@ struct BatchIp {
     stdout: std::io::BufReader<std::process::ChildStdout>,
 }
 
-/// When a cable was pulled or plugged: between these two Unix times [ns].
+/// When a cable was pulled or plugged: between these two Unix times \[ns\].
 #[derive(Debug, Clone, Copy)]
 pub struct Plugged {
     pub before_ns: u64,

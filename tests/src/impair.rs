@@ -72,7 +72,7 @@ pub struct DirectionStats {
     pub dropped: u64,
     /// Not sent: the socket refused (the receiver gone, or no socket towards the target).
     pub failed: u64,
-    /// How late datagrams left beyond the delay: mean and maximum [us].
+    /// How late datagrams left beyond the delay: mean and maximum \[us\].
     pub late_mean_us: f64,
     pub late_max_us: f64,
 }

@@ -359,7 +359,7 @@ pub fn fault_to_safe_ms(log: &str, since_ns: u64) -> Vec<(u8, f64)> {
     first.into_iter().collect()
 }
 
-/// `up`'s report of where the gripper ended: the distance from the goal [mm] and the line.
+/// `up`'s report of where the gripper ended: the distance from the goal \[mm\] and the line.
 pub fn gripper_miss(log: &str) -> (f64, &str) {
     let end = log
         .lines()
@@ -374,7 +374,7 @@ pub fn gripper_miss(log: &str) -> (f64, &str) {
     (miss, end)
 }
 
-/// `up`'s largest tracking error [rad].
+/// `up`'s largest tracking error \[rad\].
 pub fn tracking_error(log: &str) -> f64 {
     log.lines()
         .find_map(|l| l.strip_prefix("up: tracking error max "))
@@ -384,7 +384,7 @@ pub fn tracking_error(log: &str) -> f64 {
 }
 
 /// How far from its goal the case study's gripper may end for the servos' readings to tell
-/// [mm]: one position count (0.325 deg) at each of the three joints moves it up to 3.3 mm at B
+/// \[mm\]: one position count (0.325 deg) at each of the three joints moves it up to 3.3 mm at B
 /// (the joints' axes 0.31, 0.17 and 0.10 m from it), and the settled computed-torque loop hunts
 /// by about a count (the simulated gear has no friction).
 pub const RESOLVED_MM: f64 = 3.5;

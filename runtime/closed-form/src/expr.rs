@@ -3,7 +3,7 @@
 //! (constants folded, `0` and `1` dropped, negations pulled outward, commutative operands
 //! ordered). [`Expr`] is a `Copy` handle into the arena of the current thread, which is what
 //! lets the reference path's generic code (`nalgebra` matrices of `Expr`) run on symbols: see
-//! [`derive`](crate::derive) for the one place that opens an arena.
+//! [`derive`](fn@crate::derive) for the one place that opens an arena.
 
 use std::cell::RefCell;
 use std::collections::HashMap;

@@ -9,7 +9,7 @@
 //!   in `cq_i`, `sq_i`, `q'_i`, `q''_i`, `T_i` and the model parameters (each class symbolic
 //!   or a number, [`Options`]);
 //! * [`poly`]: the canonical expanded form (like terms collected, `sq_i^2 = 1 - cq_i^2`);
-//! * [`print`]: text and LaTeX in the paper's notation (`M_i = sum_{j>=i} m_j`);
+//! * [`print`](mod@print): text and LaTeX in the paper's notation (`M_i = sum_{j>=i} m_j`);
 //! * [`codegen`]: Rust and C functions for the inverse dynamics, `A`, `B` and the reactions,
 //!   one assignment per shared subexpression.
 

@@ -43,9 +43,9 @@ pub struct ExternalWrench {
 pub struct Data {
     /// `R_world_i`: rotation of joint frame i (after the joint motion) into world axes.
     pub rotation: Vec<Matrix3<f64>>,
-    /// `o_i`: origin of joint frame i = contact point `C_{i-1,i}` of the paper, world [m].
+    /// `o_i`: origin of joint frame i = contact point `C_{i-1,i}` of the paper, world \[m\].
     pub origin: Vec<Vector3<f64>>,
-    /// `C_i`: centre of mass of body i, world [m].
+    /// `C_i`: centre of mass of body i, world \[m\].
     pub com: Vec<Vector3<f64>>,
     /// Joint axis `e_3^(i)` in world axes.
     pub axis: Vec<Vector3<f64>>,

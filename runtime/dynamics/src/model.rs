@@ -54,9 +54,9 @@ impl Limits {
 /// Mass properties of one body.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Inertia {
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
-    /// Centre of mass `C_i` in joint frame i [m].
+    /// Centre of mass `C_i` in joint frame i \[m\].
     pub com: Vector3<f64>,
     /// Inertia tensor about the centre of mass, in the axes of joint frame i [kg m^2].
     pub inertia_com: Matrix3<f64>,
@@ -620,7 +620,7 @@ impl Model {
     /// The same model with per-joint values its file format lacks (URDF has no rotor inertia and
     /// no acceleration limit), e.g. from a set file. `values` has one entry per joint, in the
     /// order of `q`; `source` names where they came from in errors (`{source}: field
-    /// `{key}[i]``).
+    /// `{key}\[i\]``).
     pub fn with_joint_values(self, source: &str, key: JointValue, values: &[f64]) -> Result<Model> {
         if values.len() != self.nv() {
             return Err(Error::invalid(

@@ -2,7 +2,7 @@
 //!
 //! Nothing here is fast and nothing is clever: every across and through variable of both graphs
 //! is formed explicitly from the graph matrices of [`crate::graph`] (`P^-1` is a general dense
-//! inverse, applied entry by entry), so that the fast path of [`crate::algo`] can be checked
+//! inverse, applied entry by entry), so that the fast path (module `algo`) can be checked
 //! against it (`tests/reference_path.rs`, agreement 1e-12).
 //!
 //! The procedure is generic over its number type ([`GraphScalar`]): `f64` here, and symbolic

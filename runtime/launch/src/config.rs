@@ -41,9 +41,9 @@ pub struct ConfigError {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSection {
-    /// [mm]
+    /// \[mm\]
     pub start: Option<[f64; 2]>,
-    /// [mm]
+    /// \[mm\]
     pub to: [f64; 2],
     pub time_s: f64,
     /// What `up --once` accepts as success besides the task's completion.
@@ -55,11 +55,11 @@ pub struct TaskSection {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Tolerance {
-    /// Largest `|q_d - q|` against the newest setpoint during the task [rad]. The case study
+    /// Largest `|q_d - q|` against the newest setpoint during the task \[rad\]. The case study
     /// on an idle host tracks within 0.005 rad; a host that stalls the loops for milliseconds
     /// costs a few hundredths.
     pub tracking_rad: f64,
-    /// Largest distance of the gripper from the goal at the end [mm]. `Completed` already means
+    /// Largest distance of the gripper from the goal at the end \[mm\]. `Completed` already means
     /// every joint within `planner.settle_tolerance` of its goal; the case study ends 0.2-0.3 mm
     /// from B on the simulated bus.
     pub goal_mm: f64,

@@ -23,16 +23,16 @@ pub struct LockstepConfig {
     pub model: Model,
     /// The motion; the arm starts at rest at `plan.start`.
     pub plan: Trapezoid,
-    /// Time simulated after the plan ends [s].
+    /// Time simulated after the plan ends \[s\].
     pub settle: f64,
     /// A simulated bus (`sim://`).
     pub bus: Bus,
-    /// Integration rate of the simulated arm [Hz].
+    /// Integration rate of the simulated arm \[Hz\].
     pub physics_hz: f64,
     pub servos: ServoSettings,
-    /// Bridge cycle rate [Hz].
+    /// Bridge cycle rate \[Hz\].
     pub rate_hz: f64,
-    /// Closed-loop natural frequency of the computed-torque law [rad/s].
+    /// Closed-loop natural frequency of the computed-torque law \[rad/s\].
     pub omega: f64,
     pub law: ControlLaw,
 }
@@ -83,21 +83,21 @@ impl LockstepConfig {
 /// One bridge cycle of the run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
-    /// Bus time [s] from the start of the motion.
+    /// Bus time \[s\] from the start of the motion.
     pub t: f64,
-    /// Planned joint positions [rad].
+    /// Planned joint positions \[rad\].
     pub q_d: Vec<f64>,
-    /// Joint positions as the bridge measured them (quantised, tracked) [rad].
+    /// Joint positions as the bridge measured them (quantised, tracked) \[rad\].
     pub q: Vec<f64>,
-    /// The arm's true joint positions [rad].
+    /// The arm's true joint positions \[rad\].
     pub q_true: Vec<f64>,
-    /// Joint velocities as the bridge estimated them [rad/s].
+    /// Joint velocities as the bridge estimated them \[rad/s\].
     pub qd: Vec<f64>,
-    /// The arm's true joint velocities [rad/s].
+    /// The arm's true joint velocities \[rad/s\].
     pub qd_true: Vec<f64>,
-    /// Commanded joint torques [N m].
+    /// Commanded joint torques \[N m\].
     pub tau: Vec<f64>,
-    /// Joint torques the servos' drives applied over the last physics step [N m].
+    /// Joint torques the servos' drives applied over the last physics step \[N m\].
     pub tau_applied: Vec<f64>,
 }
 
@@ -106,7 +106,7 @@ pub struct Sample {
 pub struct LockstepRun {
     pub samples: Vec<Sample>,
     pub bus: SimBusStats,
-    /// Largest `|q_d - q_true|` over joints and cycles [rad].
+    /// Largest `|q_d - q_true|` over joints and cycles \[rad\].
     pub max_error: f64,
     /// The servos as last read.
     pub servos: Vec<ServoReading>,

@@ -38,7 +38,7 @@ pub struct Tracking {
     pub max_error: f64,
     /// Largest `|T_i|` of the torque commands during the task, per joint [N m or N].
     pub peak_torque: Vec<f64>,
-    /// Task time of each peak (the newest setpoint's) [s].
+    /// Task time of each peak (the newest setpoint's) \[s\].
     pub peak_time: Vec<f64>,
     /// Joint states compared.
     pub samples: u64,
@@ -53,7 +53,7 @@ pub struct Tracking {
 }
 
 impl Outcome {
-    /// Where the gripper ended and how far from the set's goal: `((x, y) [mm], distance [mm])`.
+    /// Where the gripper ended and how far from the set's goal: `((x, y) \[mm\], distance \[mm\])`.
     /// `None` without a task, a joint state, or a planar 3R arm.
     pub fn gripper(&self, set: &SetConfig) -> Option<([f64; 2], f64)> {
         let goal = set.task.as_ref()?.to;
@@ -214,7 +214,7 @@ mod tests {
         }
     }
 
-    /// The joints with the gripper at `to` [mm].
+    /// The joints with the gripper at `to` \[mm\].
     fn at(set: &SetConfig, to: [f64; 2]) -> Vec<f64> {
         let arm = Planar3R::from_model(&set.model).unwrap();
         let limits = tellegen_planner::profile::JointLimits::of_model(&set.model).unwrap();

@@ -26,7 +26,7 @@ pub struct Header {
     pub instance: u16,
     /// Per-sender, per-key sequence number, starting at 0.
     pub seq: u64,
-    /// Monotonic send time [ns].
+    /// Monotonic send time \[ns\].
     pub stamp_ns: u64,
 }
 
@@ -34,7 +34,7 @@ pub struct Header {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct JointState {
     pub header: Header,
-    /// Time of the measurement [ns] (bus clock of the bridge).
+    /// Time of the measurement \[ns\] (bus clock of the bridge).
     pub measured_ns: u64,
     pub q: Vec<f64>,
     pub qd: Vec<f64>,
@@ -50,7 +50,7 @@ pub struct Setpoint {
     pub header: Header,
     /// Task the setpoint belongs to.
     pub task: u64,
-    /// Time the setpoint is for [ns].
+    /// Time the setpoint is for \[ns\].
     pub t_ns: u64,
     /// The setpoint lease the planner holds ([`crate::keys::setpoint_lease`]; 0: none): its
     /// consumer follows only setpoints that carry the current one.
@@ -157,14 +157,14 @@ pub struct ServoStatus {
 /// A task for the planner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum Task {
-    /// Move the gripper to `(x, y)` [m] in the plane of motion in `duration_s`.
+    /// Move the gripper to `(x, y)` \[m\] in the plane of motion in `duration_s`.
     MoveTo { x: f64, y: f64, duration_s: f64 },
     /// Move the joints to `q` in `duration_s`.
     Joints { q: Vec<f64>, duration_s: f64 },
     /// Stop at the current pose.
     Stop,
     /// Move the origin of frame `frame` (a name of the model's frames; `None`: the tool frame) to
-    /// `position` [m] (world frame) in `duration_s`, any chain (damped least squares from the
+    /// `position` \[m\] (world frame) in `duration_s`, any chain (damped least squares from the
     /// measured pose).
     Reach {
         position: [f64; 3],
@@ -214,7 +214,7 @@ pub struct Heartbeat {
     pub header: Header,
     pub rate_hz: f64,
     pub overruns: u64,
-    /// 99th percentile of the loop's work per cycle over the last second [us] (0: not measured).
+    /// 99th percentile of the loop's work per cycle over the last second \[us\] (0: not measured).
     pub loop_p99_us: f64,
 }
 

@@ -34,12 +34,12 @@ impl From<ControlLaw> for ControlMode {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TorqueSettings {
-    /// Control rate [Hz].
+    /// Control rate \[Hz\].
     pub rate_hz: f64,
     pub mode: ControlLaw,
     /// Closed-loop natural frequency [rad/s] of the critically damped error dynamics.
     pub omega: f64,
-    /// No joint state newer than this [ms]: stop commanding. No setpoint newer than this: hold
+    /// No joint state newer than this \[ms\]: stop commanding. No setpoint newer than this: hold
     /// the pose measured then.
     pub stale_after_ms: f64,
     /// Run the loop thread under `SCHED_FIFO` where permitted (else a warning).

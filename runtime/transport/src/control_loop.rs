@@ -87,7 +87,7 @@ impl Tick<'_> {
     }
 }
 
-/// Median, 99th percentile and maximum [us].
+/// Median, 99th percentile and maximum \[us\].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Percentiles {
     pub p50_us: f64,

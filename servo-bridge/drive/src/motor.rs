@@ -19,7 +19,7 @@ pub struct Motor {
     pub stall_torque: f64,
     /// Output speed at full duty and zero torque [rad/s].
     pub no_load_speed: f64,
-    /// The supply the two are given at [V].
+    /// The supply the two are given at \[V\].
     pub nominal_voltage: f64,
 }
 
@@ -80,7 +80,7 @@ pub struct JointServo {
     pub id: u8,
     /// +1 or -1: the servo's positive sense along the joint's.
     pub direction: f64,
-    /// Calibrated position at joint coordinate 0 [counts].
+    /// Calibrated position at joint coordinate 0 \[counts\].
     pub zero_counts: f64,
     /// Servo revolutions per joint revolution (1 = the servo horn is the joint).
     pub gear: f64,
@@ -118,12 +118,12 @@ impl JointServo {
         Ok(())
     }
 
-    /// Servo shaft angle from the centre [rad] of joint coordinate `q`.
+    /// Servo shaft angle from the centre \[rad\] of joint coordinate `q`.
     pub fn servo_angle(&self, q: f64) -> f64 {
         self.direction * self.gear * q + self.zero_offset_rad()
     }
 
-    /// Joint coordinate of servo shaft angle `theta` (from the centre) [rad].
+    /// Joint coordinate of servo shaft angle `theta` (from the centre) \[rad\].
     pub fn joint_angle(&self, theta: f64) -> f64 {
         (theta - self.zero_offset_rad()) / (self.direction * self.gear)
     }

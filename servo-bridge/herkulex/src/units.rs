@@ -14,16 +14,16 @@ pub const CENTRE_COUNTS: u16 = 512;
 pub const MAX_COUNTS: u16 = 1023;
 /// Radians per position count.
 pub const RAD_PER_COUNT: f64 = DEG_PER_COUNT * std::f64::consts::PI / 180.0;
-/// One tick of the servo's clock (playtime unit, Differential Position period) [s].
+/// One tick of the servo's clock (playtime unit, Differential Position period) \[s\].
 pub const TICK_S: f64 = 0.0112;
-/// Largest playtime [ticks].
+/// Largest playtime \[ticks\].
 pub const MAX_PLAYTIME: u8 = 254;
 /// Largest PWM duty magnitude (the JOG value in continuous-rotation mode).
 pub const MAX_PWM: u16 = 1023;
 /// Volts per raw Voltage count.
 pub const VOLTS_PER_COUNT: f64 = 0.074;
 
-/// Angle of a calibrated position [rad] (0 at the centre).
+/// Angle of a calibrated position \[rad\] (0 at the centre).
 pub fn rad_from_counts(counts: u16) -> f64 {
     (f64::from(counts) - f64::from(CENTRE_COUNTS)) * RAD_PER_COUNT
 }
@@ -69,7 +69,7 @@ pub fn playtime_from_secs(s: f64) -> Result<u8, EncodeError> {
     }
 }
 
-/// Duration of a playtime [s].
+/// Duration of a playtime \[s\].
 pub fn secs_from_playtime(ticks: u8) -> f64 {
     f64::from(ticks) * TICK_S
 }
@@ -92,7 +92,7 @@ pub fn duty_from_pwm(pwm: i16) -> f64 {
     f64::from(pwm) / f64::from(MAX_PWM)
 }
 
-/// Supply voltage of a raw Voltage reading [V].
+/// Supply voltage of a raw Voltage reading \[V\].
 pub fn volts_from_raw(raw: u8) -> f64 {
     f64::from(raw) * VOLTS_PER_COUNT
 }

@@ -66,7 +66,7 @@ pub struct ClientConfig {
     pub ack_policy: u8,
 }
 
-/// A full-speed USB frame [s]: a USB adapter hands bytes over at frame boundaries.
+/// A full-speed USB frame \[s\]: a USB adapter hands bytes over at frame boundaries.
 pub const USB_FRAME_S: f64 = 1e-3;
 
 impl ClientConfig {
@@ -80,7 +80,7 @@ impl ClientConfig {
     }
 
     /// [`ClientConfig::at_baud`] for a port whose adapter holds received bytes up to `latency`
-    /// [s] ([`crate::Port::adapter_latency`]): each reply may come that much, and a USB frame,
+    /// \[s\] ([`crate::Port::adapter_latency`]): each reply may come that much, and a USB frame,
     /// later.
     pub fn through_adapter(baud: u32, latency: f64) -> ClientConfig {
         let mut c = ClientConfig::at_baud(baud);

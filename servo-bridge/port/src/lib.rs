@@ -59,7 +59,7 @@ pub trait Port: Send + std::fmt::Debug {
     fn clear_input(&mut self) -> io::Result<usize>;
     /// Seconds one byte occupies the wire.
     fn byte_time(&self) -> f64;
-    /// The port's clock [s]: the wall clock for a real port, bus time for a lockstep simulation.
+    /// The port's clock \[s\]: the wall clock for a real port, bus time for a lockstep simulation.
     fn now(&self) -> f64;
     /// Let the port's clock reach `t` without traffic: a real port sleeps until then, a
     /// lockstep simulation advances its bus time.
@@ -73,7 +73,7 @@ pub trait Port: Send + std::fmt::Debug {
     /// Drive modem-control output `line` to `level` (asserted: `true`).
     fn set_line(&mut self, line: ModemLine, level: bool) -> io::Result<()>;
     /// How long the host's adapter may hold a byte it received before the host can read it
-    /// [s]: an FTDI chip's latency timer; 0 for a UART that passes each byte on as it comes.
+    /// \[s\]: an FTDI chip's latency timer; 0 for a UART that passes each byte on as it comes.
     fn adapter_latency(&self) -> f64 {
         0.0
     }
@@ -125,7 +125,7 @@ impl SerialPort {
         Ok(port)
     }
 
-    /// The latency timer of the FTDI adapter behind `path` [ms], if it is one (the `ftdi_sio`
+    /// The latency timer of the FTDI adapter behind `path` \[ms\], if it is one (the `ftdi_sio`
     /// driver's `latency_timer` in sysfs; `path` may be a symbolic link such as
     /// `/dev/serial/by-id/...`). Such an adapter hands received bytes to the host when its timer
     /// expires (16 ms by default) or its 62-byte packet fills, so each reply of the bus can wait
@@ -134,7 +134,7 @@ impl SerialPort {
         latency_timer_in(Path::new(USB_SERIAL_DEVICES), Path::new(path))
     }
 
-    /// Take the adapter's latency to be `latency` [s] where it did not tell its own (a pty
+    /// Take the adapter's latency to be `latency` \[s\] where it did not tell its own (a pty
     /// standing for an FTDI adapter); an FTDI adapter's own, read at open, stays.
     pub fn assume_adapter_latency(&mut self, latency: f64) {
         if self.adapter_latency == 0.0 {

@@ -38,13 +38,13 @@ use crate::{Error, Result};
 pub struct SimBusConfig {
     /// Baud rate of the wire (8N1: 10 bit times per byte).
     pub baud: u32,
-    /// Delay from a request's last byte to the first byte of its ACK [s]. The HerkuleX manual
+    /// Delay from a request's last byte to the first byte of its ACK \[s\]. The HerkuleX manual
     /// gives none; the default, 25 us, is what was measured on a servo of the same class (ROBOTIS
     /// AX-12 with return delay 0: 18-24 us, Xevelabs' USB2AX protocol notes).
     pub reply_delay: f64,
-    /// Additional delay before every ACK [s] (a bad-bus knob).
+    /// Additional delay before every ACK \[s\] (a bad-bus knob).
     pub extra_latency: f64,
-    /// Physics rate [Hz], at least 1000.
+    /// Physics rate \[Hz\], at least 1000.
     pub physics_hz: f64,
     /// Probability that a byte is corrupted on the wire, either direction.
     pub corrupt: f64,
@@ -62,13 +62,13 @@ pub struct SimBusConfig {
     pub ids: Option<Vec<u8>>,
     /// The servos' supply through a watchdog relay (`watchdog=dtr@10`): held by a retriggerable
     /// monostable on the adapter's modem line, it drops when the line has not changed for the
-    /// time given [s], and closes again at the next change (docs/hardware.md). Stands in for
+    /// time given \[s\], and closes again at the next change (docs/hardware.md). Stands in for
     /// the relay where the bridge's port is the simulated bus itself: a pseudo-terminal has no
     /// modem lines.
     pub watchdog: Option<(ModemLine, f64)>,
-    /// The servos' supply [V] (`supply_v=`): the drive's voltage is the duty times it.
+    /// The servos' supply \[V\] (`supply_v=`): the drive's voltage is the duty times it.
     pub supply_v: f64,
-    /// The host's adapter, an FTDI USB-serial chip with this latency timer [s]
+    /// The host's adapter, an FTDI USB-serial chip with this latency timer \[s\]
     /// (`ftdi_latency_ms=`; none: the host's UART sees each byte as it arrives). See [`Ftdi`].
     pub ftdi_latency: Option<f64>,
 }
@@ -269,7 +269,7 @@ pub struct SimBusStats {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Release {
     pub id: u8,
-    /// Bus time [s].
+    /// Bus time \[s\].
     pub at_s: f64,
     /// The same as ns since the Unix epoch, when the bus is paced by the wall clock.
     pub unix_ns: Option<u64>,
@@ -293,7 +293,7 @@ const WIRE_ROOM: usize = 4096;
 /// its phase the bus's start. Bytes from the host go out at once (bulk OUT within the frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ftdi {
-    /// Latency timer [s].
+    /// Latency timer \[s\].
     pub latency: f64,
     /// When the bytes in the chip's buffer go to the host [s], and how many there are.
     flush_at: f64,
@@ -514,7 +514,7 @@ impl SimBus {
         }
     }
 
-    /// Bus time [s].
+    /// Bus time \[s\].
     pub fn now(&self) -> f64 {
         self.now
     }

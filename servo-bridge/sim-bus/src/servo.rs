@@ -169,7 +169,7 @@ pub const SUPPLY_RAW: u8 = 100;
 pub const AMBIENT_TEMPERATURE_RAW: u8 = 80;
 
 impl SimServo {
-    /// A servo with factory defaults and id `id`, powered up at rest at shaft angle `theta` [rad].
+    /// A servo with factory defaults and id `id`, powered up at rest at shaft angle `theta` \[rad\].
     pub fn new(id: u8, theta: f64) -> SimServo {
         let mut eep = [0u8; reg::EEP_SIZE];
         for r in reg::ALL {
@@ -216,7 +216,7 @@ impl SimServo {
     }
 
     /// The id it answers to (RAM 0).
-    /// Its supply [V] (what its Voltage register reads).
+    /// Its supply \[V\] (what its Voltage register reads).
     pub fn supply_volts(&self) -> f64 {
         f64::from(self.supply_raw) * tellegen_herkulex::units::VOLTS_PER_COUNT
     }
@@ -307,7 +307,7 @@ impl SimServo {
     }
 
     /// Handle a request addressed to `pid` (this servo's id or broadcast) at time `now`, the
-    /// shaft at `theta` [rad]; the ACK to send, if the ACK policy asks for one.
+    /// shaft at `theta` \[rad\]; the ACK to send, if the ACK policy asks for one.
     pub fn handle(&mut self, pid: u8, request: &Request, now: f64, theta: f64) -> Option<Ack> {
         let mut read = None;
         let me = self.id();
@@ -451,7 +451,7 @@ impl SimServo {
         }
     }
 
-    /// One physics step of `dt` at time `now`, shaft at `theta` [rad] turning at `omega`
+    /// One physics step of `dt` at time `now`, shaft at `theta` \[rad\] turning at `omega`
     /// [rad/s]: the conditions are checked, the controller runs and the registers are updated.
     /// Returns what the drive applies over the step.
     pub fn step(&mut self, now: f64, dt: f64, theta: f64, omega: f64) -> Drive {

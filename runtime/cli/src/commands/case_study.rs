@@ -20,7 +20,7 @@ use tellegen_planner::profile::{JointLimits, Trapezoid};
 
 use tellegen_dashboards::figure::{Panel, figure};
 
-/// The paper's reported peak torques [N m] and their time [s] (section 3.2.2).
+/// The paper's reported peak torques \[N m\] and their time \[s\] (section 3.2.2).
 pub const PAPER_PEAKS: [f64; 3] = [0.4367, 0.0490, 0.0846];
 pub const PAPER_PEAK_TIME: f64 = 0.4;
 
@@ -34,14 +34,14 @@ pub struct Args {
     /// Goal point of the gripper, `x,y` in mm.
     #[arg(long, default_value = "269,155", value_parser = super::parse_list::<2>, allow_hyphen_values = true)]
     to: [f64; 2],
-    /// Task time [s].
+    /// Task time \[s\].
     #[arg(long, default_value_t = 2.0)]
     time: f64,
     /// Gravity `gx,gy,gz` in m/s^2 (default: the model's; the paper arm's joint axes are vertical,
     /// so gravity gives no drive torque). E.g. `0,-9.81,0` moves the arm in a vertical plane.
     #[arg(long, value_parser = super::parse_list::<3>, allow_hyphen_values = true)]
     gravity: Option<[f64; 3]>,
-    /// Sampling rate of the evaluation [Hz].
+    /// Sampling rate of the evaluation \[Hz\].
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Output directory for the figures and the CSV.

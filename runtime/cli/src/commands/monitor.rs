@@ -32,7 +32,7 @@ pub struct RecordArgs {
     /// Key expressions to record (default: every monitoring key of the set's robot and its
     /// torque commands).
     keys: Vec<String>,
-    /// Longest time a message waits in memory before it is in the file [ms].
+    /// Longest time a message waits in memory before it is in the file \[ms\].
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(10..=60_000))]
     flush_ms: u64,
 }
@@ -82,7 +82,7 @@ pub struct ReplayArgs {
     /// Also republish torque commands and e-stops (never next to a live arm).
     #[arg(long)]
     allow_commands: bool,
-    /// Longest wait for a subscriber before the clock starts [s].
+    /// Longest wait for a subscriber before the clock starts \[s\].
     #[arg(long, default_value_t = 5.0)]
     wait: f64,
 }

@@ -10,7 +10,7 @@ use super::daemon::serve;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Set file (TOML): its [zenoh] tls, access_control and listen. Default: the embedded
+    /// Set file (TOML): its \[zenoh\] tls, access_control and listen. Default: the embedded
     /// simulated set.
     #[arg(long, value_name = "FILE")]
     pub(crate) config: Option<std::path::PathBuf>,

@@ -5,7 +5,7 @@ use crate::data::Data;
 use crate::error::Result;
 use crate::model::Model;
 
-/// `1/2 sum_i (m_i |v_Ci|^2 + w_i . I_i w_i + armature_i q'_i^2)` [J] (`q'^T A q' / 2`).
+/// `1/2 sum_i (m_i |v_Ci|^2 + w_i . I_i w_i + armature_i q'_i^2)` \[J\] (`q'^T A q' / 2`).
 pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> Result<f64> {
     let n = model.nv();
     super::check("q", q, n)?;
@@ -21,7 +21,7 @@ pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], qd: &[f64]) -> 
     Ok(e)
 }
 
-/// `-sum_i m_i g . C_i` [J] (zero at the world origin).
+/// `-sum_i m_i g . C_i` \[J\] (zero at the world origin).
 pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> Result<f64> {
     super::forward_kinematics(model, data, q)?;
     Ok(model

@@ -150,7 +150,7 @@ fn total_mass(model: &Model) -> Result<f64> {
     if m > 0.0 { Ok(m) } else { Err(Error::Massless) }
 }
 
-/// The centre of mass of the moving bodies at `q`, world [m]; fills the kinematics
+/// The centre of mass of the moving bodies at `q`, world \[m\]; fills the kinematics
 /// (Pinocchio: `centerOfMass`).
 pub fn center_of_mass(model: &Model, data: &mut Data, q: &[f64]) -> Result<Vector3<f64>> {
     super::forward_kinematics(model, data, q)?;

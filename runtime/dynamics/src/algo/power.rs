@@ -22,7 +22,7 @@ use crate::error::Result;
 use crate::model::Model;
 use crate::spatial::Motion;
 
-/// Edge sums of the orthogonality principle [W].
+/// Edge sums of the orthogonality principle \[W\].
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct PowerBalance {
     /// G_p branches to the mass centres: `sum v_Ci . (-m_i a_Ci)` (minus the translational

@@ -1,4 +1,4 @@
-//! Model loaders. All formats produce the same [`Model`](crate::Model):
+//! Model loaders. All formats produce the same [`Model`]:
 //!
 //! | extension | format | module |
 //! |---|---|---|
