@@ -1,7 +1,7 @@
 //! # tellegen-planner
 //!
-//! Inverse kinematics and joint trajectories that enforce the joint limits. Pure computation, no
-//! IO: the planner process (issue 3) wraps it.
+//! Inverse kinematics and joint trajectories that enforce the joint limits. The computation
+//! ([`dls`], [`ik`], [`profile`]) is pure, without IO; [`process`] is the planner process around it.
 //!
 //! * [`dls`]: damped-least-squares inverse kinematics of the tool point for any chain, within the
 //!   joint limits;
