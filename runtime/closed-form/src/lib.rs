@@ -1,6 +1,6 @@
 //! # tellegen-closed-form
 //!
-//! The equations of motion `A(q) q'' = B(q, q', T)` of an open chain in closed form, derived by
+//! The equations of motion `A(q) q'' = B(q, q', T)` of an open chain or a kinematic tree in closed form, derived by
 //! the paper's graph procedure itself: the reference path of `tellegen_dynamics::paper`, generic
 //! over its scalar, is run on symbols ([`expr::Expr`], a hash-consed expression graph that
 //! folds constants and shares common subexpressions as it is built).
