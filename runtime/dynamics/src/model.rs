@@ -357,7 +357,7 @@ impl AxisJoint {
         if self.prismatic {
             (self.rot, self.trans + self.slide * q)
         } else {
-            (crate::algo::then_rz(&self.rot, q), self.trans)
+            (crate::spatial::then_rz(&self.rot, q), self.trans)
         }
     }
 
@@ -396,7 +396,7 @@ impl AxisJoint {
             i.m
         } else {
             let r3 = Vector3::new(r.m31, r.m32, r.m33);
-            let zz = r3.dot(&crate::algo::mulv(&i.i_o, &r3));
+            let zz = r3.dot(&crate::spatial::mulv(&i.i_o, &r3));
             let u_x = r.m11 * i.h.x + r.m12 * i.h.y + r.m13 * i.h.z + 0.5 * i.m * p.x;
             let u_y = r.m21 * i.h.x + r.m22 * i.h.y + r.m23 * i.h.z + 0.5 * i.m * p.y;
             zz + 2.0 * (u_x * p.x + u_y * p.y)

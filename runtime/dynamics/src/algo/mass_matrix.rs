@@ -36,11 +36,10 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-use super::kinematics::{mul3, mulv, rotate_symmetric};
 use crate::data::Data;
 use crate::error::Result;
 use crate::model::{Model, NO_PARENT};
-use crate::spatial::{Motion, RigidInertia};
+use crate::spatial::{Motion, RigidInertia, mul3, mulv, rotate_symmetric};
 
 /// Chains up to this many joints take the joint-frame kernel.
 const JOINT_FRAMES_MAX_DOF: usize = 11;

@@ -38,7 +38,6 @@ pub use frames::{
 pub use inverse::{bias, gravity_torque, inverse_dynamics};
 pub use inverse_mass::inverse_mass_matrix;
 pub use kinematics::{forward_kinematics, tool_pose};
-pub(crate) use kinematics::{mulv, rotate_symmetric, then_rz};
 pub use mass_matrix::mass_matrix;
 pub use power::{PowerBalance, power_balance};
 pub use reactions::joint_reactions;
