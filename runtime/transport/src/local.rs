@@ -19,8 +19,39 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 
-use crate::node::{Buffers, Incoming, filled};
+use crossbeam_queue::ArrayQueue;
+
 use crate::{Error, Result};
+
+/// Encoded messages' buffers, handed back by whoever consumed them to whoever fills the next:
+/// the transport's threads and a control loop pass the same few buffers round instead of
+/// allocating one per message.
+pub(crate) type Buffers = Arc<ArrayQueue<Vec<u8>>>;
+
+/// A buffer from `pool` (a new one only while the pool is empty: at start, or after a burst)
+/// holding `bytes`.
+pub(crate) fn filled(pool: &Buffers, bytes: &[u8]) -> Vec<u8> {
+    let mut buf = pool.pop().unwrap_or_default();
+    buf.clear();
+    buf.extend_from_slice(bytes);
+    buf
+}
+
+/// Which transport delivered a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Path {
+    Zenoh,
+    Local,
+}
+
+/// An encoded message on its way from a transport to a [`Subscriber`].
+#[derive(Debug)]
+pub(crate) struct Incoming {
+    pub bytes: Vec<u8>,
+    pub path: Path,
+    /// When the receiving thread (Zenoh's callback, the iceoryx2 listener) had it.
+    pub at: std::time::Instant,
+}
 
 /// The thread-safe flavour: publishers live inside tokio tasks.
 type Svc = ipc_threadsafe::Service;
@@ -277,7 +308,7 @@ impl LocalNode {
                                 drop(sample);
                                 match tx.try_send(Incoming {
                                     bytes,
-                                    path: crate::node::Path::Local,
+                                    path: Path::Local,
                                     at: std::time::Instant::now(),
                                 }) {
                                     Ok(()) => {}

@@ -15,7 +15,7 @@ use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::sample::{Sample, SampleKind};
 
-use crate::local::{LocalNode, LocalPublisher, LocalSubscription};
+use crate::local::{Buffers, Incoming, LocalNode, LocalPublisher, LocalSubscription, Path, filled};
 use crate::{Error, Local, Result, TransportConfig};
 use tellegen_msgs::DecodeError;
 
@@ -66,20 +66,6 @@ impl Stamp {
         header.seq = seq;
         header.stamp_ns = self.now_ns();
     }
-}
-
-/// Encoded messages' buffers, handed back by whoever consumed them to whoever fills the next:
-/// the transport's threads and a control loop pass the same few buffers round instead of
-/// allocating one per message.
-pub(crate) type Buffers = Arc<ArrayQueue<Vec<u8>>>;
-
-/// A buffer from `pool` (a new one only while the pool is empty: at start, or after a burst)
-/// holding `bytes`.
-pub(crate) fn filled(pool: &Buffers, bytes: &[u8]) -> Vec<u8> {
-    let mut buf = pool.pop().unwrap_or_default();
-    buf.clear();
-    buf.extend_from_slice(bytes);
-    buf
 }
 
 impl std::fmt::Debug for Node {
@@ -568,22 +554,6 @@ impl<T: Message> Publisher<T> {
         }
         Ok(bytes)
     }
-}
-
-/// Which transport delivered a message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Path {
-    Zenoh,
-    Local,
-}
-
-/// An encoded message on its way from a transport to a [`Subscriber`].
-#[derive(Debug)]
-pub(crate) struct Incoming {
-    pub bytes: Vec<u8>,
-    pub path: Path,
-    /// When the receiving thread (Zenoh's callback, the iceoryx2 listener) had it.
-    pub at: std::time::Instant,
 }
 
 #[derive(Debug, Default)]
