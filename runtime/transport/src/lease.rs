@@ -31,7 +31,7 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
-use crate::node::request;
+use crate::query::request;
 use crate::{Error, Key, Node, PeerEvent, Result};
 
 /// Whether a message stamped with `token` carries the lease whose current token is `current`

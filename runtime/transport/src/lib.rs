@@ -21,12 +21,16 @@ pub mod lease;
 mod local;
 mod node;
 pub mod pki;
+mod publisher;
+mod query;
 pub mod realtime;
 pub mod router;
 pub mod rundir;
 pub mod setting;
+mod subscriber;
 mod tally;
 mod ticker;
+mod watchdog;
 
 pub use config::{
     Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
@@ -34,15 +38,16 @@ pub use config::{
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
 pub use lease::{Grantor, Holder};
 pub use local::{MAX_LOCAL_PAYLOAD, ScopeHeld, ShmScope, remove_stale_resources};
-pub use node::{
-    LoopPublisher, Node, PeerEvent, Publisher, Queryable, Request, Stamp, Subscriber,
-    SubscriberStats, Watchdog,
-};
+pub use node::{Node, Stamp};
+pub use publisher::{LoopPublisher, Publisher};
+pub use query::{Queryable, Request};
 pub use realtime::Deadlines;
 pub use rundir::{ClaimWatch, RunDir};
+pub use subscriber::{Subscriber, SubscriberStats};
 pub use tally::Tally;
 pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;
+pub use watchdog::{PeerEvent, Watchdog};
 
 /// Errors of the transport.
 #[derive(Debug, thiserror::Error)]
