@@ -61,8 +61,13 @@ impl ClaimWatch {
 }
 
 /// How long a claimant tries again while its role's lock is taken, before it calls the role
-/// claimed: longer than a [`ClaimWatch`] holds it.
-const CLAIM_PATIENCE: std::time::Duration = std::time::Duration::from_millis(5);
+/// claimed: longer than a [`ClaimWatch`] holds it, a scheduler's time slice included (a watcher
+/// descheduled between its lock and its unlock holds the lock for a slice: with both cores busy,
+/// 5 ms of patience refused up to 5 claims in 200 against a watcher looking without pause); and
+/// at least this many tries, for a claimant that the scheduler holds back itself. Only a claim
+/// that is refused waits it out, at start-up.
+const CLAIM_PATIENCE: std::time::Duration = std::time::Duration::from_millis(50);
+const CLAIM_TRIES: u32 = 25;
 
 /// The file that holds an engaged protective stop: its reason, one line.
 const STOP_FILE: &str = "stop";
@@ -101,11 +106,13 @@ impl RunDir {
         let (mut file, path) = self.lock_file(&format!("{role}.lock"))?;
         let until = std::time::Instant::now() + CLAIM_PATIENCE;
         let mut attempt = file.try_lock();
+        let mut tries = 1;
         while matches!(attempt, Err(std::fs::TryLockError::WouldBlock))
-            && std::time::Instant::now() < until
+            && (tries < CLAIM_TRIES || std::time::Instant::now() < until)
         {
             std::thread::sleep(std::time::Duration::from_micros(200));
             attempt = file.try_lock();
+            tries += 1;
         }
         match attempt {
             Ok(()) => {
