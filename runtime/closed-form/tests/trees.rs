@@ -4,6 +4,9 @@
 //! for the torques, `A`, `B` and the reactions. The generated code of a tree (the Panda) is
 //! tested in `generated_rust.rs` and `generated_c.rs`; this covers the trees no file ships.
 
+mod common;
+
+use common::rel_err;
 use tellegen_closed_form::expr::Node;
 use tellegen_closed_form::{ClosedForm, Options, Symbol, derive};
 use tellegen_dynamics::sample::{random_state, random_tree};
@@ -32,15 +35,6 @@ fn evaluate(cf: &ClosedForm, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) ->
         v.push(x);
     }
     v
-}
-
-fn rel_err(a: &[f64], b: &[f64]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    let scale = b.iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / scale
 }
 
 fn agrees(model: &Model) {

@@ -178,28 +178,20 @@ pub fn inverse_dynamics<'d>(
 ) -> Result<&'d DVector<f64>> {
     c.check(&[("q", q), ("qd", qd), ("qdd", qdd)])?;
     d.expand(c, q, qd, qdd);
-    reduced_inverse_dynamics(c, d, f_ext, Output::Torques)?;
+    let state = (d.q.as_slice(), d.qd.as_slice(), d.qdd.as_slice());
+    reduced_inverse_dynamics(c, &mut d.data, state, f_ext, &mut d.tau)?;
     Ok(&d.tau)
 }
 
-/// Where [`reduced_inverse_dynamics`] writes.
-enum Output {
-    Torques,
-    Bias,
-}
-
-/// `G^T T` of the expanded state `d.q, d.qd, d.qdd` into `d.tau` or `d.bias`.
+/// `G^T T` of the expanded state `d.q, d.qd, d.qdd` into `out` (`d.tau` or `d.bias`).
 fn reduced_inverse_dynamics(
     c: &Coupled,
-    d: &mut CoupledData,
+    data: &mut Data,
+    (q, qd, qdd): (&[f64], &[f64], &[f64]),
     f_ext: Option<&[ExternalWrench]>,
-    into: Output,
+    out: &mut DVector<f64>,
 ) -> Result<()> {
-    let tau = crate::inverse_dynamics(&c.model, &mut d.data, &d.q, &d.qd, &d.qdd, f_ext)?;
-    let out = match into {
-        Output::Torques => &mut d.tau,
-        Output::Bias => &mut d.bias,
-    };
+    let tau = crate::inverse_dynamics(&c.model, data, q, qd, qdd, f_ext)?;
     c.reduce(tau.as_slice(), out);
     Ok(())
 }
@@ -247,7 +239,8 @@ pub fn forward_dynamics<'d>(
     c.rates(qd, &mut d.qd);
     d.qdd.fill(0.0);
     // h_c with the loads
-    reduced_inverse_dynamics(c, d, f_ext, Output::Bias)?;
+    let state = (d.q.as_slice(), d.qd.as_slice(), d.qdd.as_slice());
+    reduced_inverse_dynamics(c, &mut d.data, state, f_ext, &mut d.bias)?;
     for ((x, t), h) in d.qdd_c.iter_mut().zip(tau).zip(&d.bias) {
         *x = t - h;
     }
