@@ -319,6 +319,31 @@ pub(crate) struct AxisJoint {
     pub(crate) inertia_com: Matrix3<f64>,
     /// Inertia about the axis-frame origin, axis-frame axes.
     pub(crate) body: RigidInertia,
+    /// `Some(k)` when the joint's axis is axis `k` of its parent's axis frame (`rot`'s column 2
+    /// is `+-e_k`, so row `k` of the joint's transform is `+-e_z` at every `q` and its other rows
+    /// have no `z` entry): the URDFs' quarter-turn placements. Those entries are then exact, and
+    /// the mass matrix moves wrenches across the joint with 5 multiplications a vector instead
+    /// of 9.
+    pub(crate) aligned_row: Option<usize>,
+}
+
+/// Entries of an axis-frame rotation this close to 0 or +-1 are rounding (a quarter turn made
+/// exact where it loads, then held as a quaternion), and are made exact.
+const ALIGNED_EPS: f64 = 1e-12;
+
+/// The row `k` along which `rot`'s column 2 lies, with that column and row made exact.
+fn align(rot: &mut Matrix3<f64>) -> Option<usize> {
+    let k = (0..3).find(|&k| (rot[(k, 2)].abs() - 1.0).abs() < ALIGNED_EPS)?;
+    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+    let zeros = [(a, 2), (b, 2), (k, 0), (k, 1)];
+    if zeros.iter().any(|&e| rot[e].abs() >= ALIGNED_EPS) {
+        return None;
+    }
+    for e in zeros {
+        rot[e] = 0.0;
+    }
+    rot[(k, 2)] = rot[(k, 2)].signum();
+    Some(k)
 }
 
 impl AxisJoint {
@@ -337,8 +362,10 @@ impl AxisJoint {
                 let r_pl = j.placement.rotation.to_rotation_matrix().into_inner();
                 let com = q.transpose() * j.body.com;
                 let inertia_com = q.transpose() * j.body.inertia_com * q;
+                let mut rot = q_parent.transpose() * r_pl * q;
+                let aligned_row = align(&mut rot);
                 AxisJoint {
-                    rot: q_parent.transpose() * r_pl * q,
+                    rot,
                     trans: q_parent.transpose() * j.placement.translation.vector,
                     slide: q_parent.transpose() * r_pl * a,
                     prismatic: j.kind == JointKind::Prismatic,
@@ -346,6 +373,7 @@ impl AxisJoint {
                     com,
                     inertia_com,
                     body: RigidInertia::new(j.body.mass, &com, &inertia_com),
+                    aligned_row,
                 }
             })
             .collect()

@@ -213,8 +213,15 @@ impl RigidInertia {
     /// origin: `I_O = I_P + 2 (u . p) 1 - (u p^T + p u^T)` with `u = h + m p / 2`).
     #[inline(always)]
     pub fn to_parent(&self, r: &Matrix3<f64>, p: &Vector3<f64>) -> RigidInertia {
-        let h = mulv(r, &self.h);
-        let i_p = rotate_symmetric(r, &self.i_o);
+        self.rotated_to_parent(r, p)
+    }
+
+    /// [`Self::to_parent`] for any [`Rotate`] (a general matrix or an [`Aligned`] one).
+    #[inline(always)]
+    pub(crate) fn rotated_to_parent(&self, r: &impl Rotate, p: &Vector3<f64>) -> RigidInertia {
+        let [hx, hy, hz] = r.turn(self.h.x, self.h.y, self.h.z);
+        let h = Vector3::new(hx, hy, hz);
+        let i_p = r.rotate_symmetric(&self.i_o);
         let u = h + p * (0.5 * self.m);
         let d = 2.0 * u.dot(p);
         let xy = u.x * p.y + p.x * u.y;
@@ -311,6 +318,91 @@ pub(crate) fn then_rz(a: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
         co * a.m32 - s * a.m31,
         a.m33,
     )
+}
+
+/// A rotation as the mass matrix's kernels apply it, to vectors given by components and to
+/// symmetric matrices.
+pub(crate) trait Rotate {
+    /// `R (x, y, z)`.
+    fn turn(&self, x: f64, y: f64, z: f64) -> [f64; 3];
+    /// `R S R^T` for a symmetric `S`.
+    fn rotate_symmetric(&self, s: &Matrix3<f64>) -> Matrix3<f64>;
+}
+
+impl Rotate for Matrix3<f64> {
+    #[inline(always)]
+    fn turn(&self, x: f64, y: f64, z: f64) -> [f64; 3] {
+        [
+            self.m11 * x + self.m12 * y + self.m13 * z,
+            self.m21 * x + self.m22 * y + self.m23 * z,
+            self.m31 * x + self.m32 * y + self.m33 * z,
+        ]
+    }
+
+    #[inline(always)]
+    fn rotate_symmetric(&self, s: &Matrix3<f64>) -> Matrix3<f64> {
+        rotate_symmetric(self, s)
+    }
+}
+
+/// A rotation whose row `K` is `(0, 0, sign)` and whose other rows `a = K+1`, `b = K+2` (mod 3)
+/// have no `z` entry: a joint's transform `R_0 Rz(q)` when its axis is axis `K` of the parent's
+/// frame (`AxisJoint::aligned_row`). A vector turns with 5 multiplications instead of 9, a
+/// symmetric matrix with 14 instead of 33.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Aligned<const K: usize> {
+    sign: f64,
+    /// Row `a`'s first two entries.
+    ra: [f64; 2],
+    /// Row `b`'s first two entries.
+    rb: [f64; 2],
+}
+
+impl<const K: usize> Aligned<K> {
+    const A: usize = (K + 1) % 3;
+    const B: usize = (K + 2) % 3;
+
+    /// The aligned part of `r`; its other entries must be the zeros described above.
+    #[inline(always)]
+    pub(crate) fn of(r: &Matrix3<f64>) -> Self {
+        Aligned {
+            sign: r[(K, 2)],
+            ra: [r[(Self::A, 0)], r[(Self::A, 1)]],
+            rb: [r[(Self::B, 0)], r[(Self::B, 1)]],
+        }
+    }
+}
+
+impl<const K: usize> Rotate for Aligned<K> {
+    #[inline(always)]
+    fn turn(&self, x: f64, y: f64, z: f64) -> [f64; 3] {
+        let mut v = [0.0; 3];
+        v[K] = self.sign * z;
+        v[Self::A] = self.ra[0] * x + self.ra[1] * y;
+        v[Self::B] = self.rb[0] * x + self.rb[1] * y;
+        v
+    }
+
+    /// `T_KK = S_zz`; `T_Ka = sign (r_a . S_{xy,z})`; the in-plane block `T_ab = r_a . (S_xy r_b)`
+    /// and `T_bb = tr S_xy - T_aa` (the plane's trace is invariant).
+    #[inline(always)]
+    fn rotate_symmetric(&self, s: &Matrix3<f64>) -> Matrix3<f64> {
+        let ([a0, a1], [b0, b1]) = (self.ra, self.rb);
+        let v = [s.m11 * a0 + s.m12 * a1, s.m21 * a0 + s.m22 * a1];
+        let aa = a0 * v[0] + a1 * v[1];
+        let ab = b0 * v[0] + b1 * v[1];
+        let bb = s.m11 + s.m22 - aa;
+        let ka = self.sign * (a0 * s.m31 + a1 * s.m32);
+        let kb = self.sign * (b0 * s.m31 + b1 * s.m32);
+        let mut t = Matrix3::zeros();
+        t[(K, K)] = s.m33;
+        t[(Self::A, Self::A)] = aa;
+        t[(Self::B, Self::B)] = bb;
+        (t[(Self::A, Self::B)], t[(Self::B, Self::A)]) = (ab, ab);
+        (t[(K, Self::A)], t[(Self::A, K)]) = (ka, ka);
+        (t[(K, Self::B)], t[(Self::B, K)]) = (kb, kb);
+        t
+    }
 }
 
 /// `R S R^T` for a symmetric `S` and a rotation `R` (rows `r_a`): `T_ab = r_a . (S r_b)` for the

@@ -29,7 +29,11 @@
 //! contiguous, kept as structure of arrays, and moved to the parent's frame several columns per
 //! instruction (more instructions, less time). Paired runs against `tree_frames`: the Panda (mean
 //! subtree 4.9) 0.92x its time, Baxter (4.7) 0.88-0.94x, TIAGo dual (9.2) 0.75-0.90x, but the
-//! Allegro hand (2.5) 1.15-1.27x, which keeps `tree_frames` (BENCHMARKS.md).
+//! Allegro hand (2.5) 1.15-1.27x, which keeps `tree_frames` (BENCHMARKS.md). Across a joint
+//! whose axis is an axis of its parent's frame (the URDFs' quarter-turn placements,
+//! `AxisJoint::aligned_row`) the block kernel turns vectors and inertias with the zeros left out
+//! (`spatial::Aligned`): 5 multiplications a vector instead of 9; paired runs 0.80-0.86x the
+//! time on the Panda and Baxter.
 //!
 //! The kernels are compiled twice, for baseline x86-64 and for AVX2 + FMA, and the better one
 //! for the running CPU is picked at the first call.
@@ -39,7 +43,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 use crate::data::Data;
 use crate::error::Result;
 use crate::model::{Model, NO_PARENT};
-use crate::spatial::{Motion, RigidInertia, mul3, mulv, rotate_symmetric};
+use crate::spatial::{Aligned, Motion, RigidInertia, Rotate, mul3, mulv, rotate_symmetric};
 
 /// Chains up to this many joints take the joint-frame kernel.
 const JOINT_FRAMES_MAX_DOF: usize = 11;
@@ -246,17 +250,31 @@ fn tree_blocks(model: &Model, data: &mut Data, q: &[f64], end: &[usize]) {
             diagonal[k] += chain[k].diagonal_from_child(&ci, rot, pos);
             project_to_root(chain[k].prismatic, rot, pos, block);
         } else {
-            composite[k] = composite[k].add(&ci.to_parent(rot, pos));
-            block_to_parent(rot, pos, block);
+            match joint.aligned_row {
+                Some(0) => to_parent(&Aligned::<0>::of(rot), pos, &ci, &mut composite[k], block),
+                Some(1) => to_parent(&Aligned::<1>::of(rot), pos, &ci, &mut composite[k], block),
+                Some(2) => to_parent(&Aligned::<2>::of(rot), pos, &ci, &mut composite[k], block),
+                _ => to_parent(rot, pos, &ci, &mut composite[k], block),
+            }
         }
     }
 }
 
-/// `F <- X^* F` for a block of wrenches as lanes `[ang x, y, z, lin x, y, z]`: `lin' = R lin`,
-/// `ang' = R ang + p x lin'`. Indexed over lanes cut to one length, so that the loop needs no
-/// bounds checks and vectorises across columns.
+/// Across a joint at pose `(r, p)` in its parent's frame: the composite inertia `ci` added to the
+/// parent's, and `F <- X^* F` for the block of wrenches as lanes `[ang x, y, z, lin x, y, z]`
+/// (`lin' = R lin`, `ang' = R ang + p x lin'`). The lanes are indexed cut to one length, so that
+/// the loop needs no bounds checks and vectorises across columns.
 #[inline(always)]
-fn block_to_parent(r: &Matrix3<f64>, p: &Vector3<f64>, [ax, ay, az, lx, ly, lz]: [&mut [f64]; 6]) {
+fn to_parent(
+    r: &(impl Rotate + Copy),
+    p: &Vector3<f64>,
+    ci: &RigidInertia,
+    parent: &mut RigidInertia,
+    [ax, ay, az, lx, ly, lz]: [&mut [f64]; 6],
+) {
+    *parent = parent.add(&ci.rotated_to_parent(r, p));
+    // by value: its entries then stay in registers across the loop
+    let (r, p) = (*r, *p);
     let len = ax.len();
     let (ay, az, lx, ly, lz) = (
         &mut ay[..len],
@@ -266,14 +284,11 @@ fn block_to_parent(r: &Matrix3<f64>, p: &Vector3<f64>, [ax, ay, az, lx, ly, lz]:
         &mut lz[..len],
     );
     for c in 0..len {
-        let (x, y, z) = (lx[c], ly[c], lz[c]);
-        let l0 = r.m11 * x + r.m12 * y + r.m13 * z;
-        let l1 = r.m21 * x + r.m22 * y + r.m23 * z;
-        let l2 = r.m31 * x + r.m32 * y + r.m33 * z;
-        let (x, y, z) = (ax[c], ay[c], az[c]);
-        ax[c] = r.m11 * x + r.m12 * y + r.m13 * z + (p.y * l2 - p.z * l1);
-        ay[c] = r.m21 * x + r.m22 * y + r.m23 * z + (p.z * l0 - p.x * l2);
-        az[c] = r.m31 * x + r.m32 * y + r.m33 * z + (p.x * l1 - p.y * l0);
+        let [l0, l1, l2] = r.turn(lx[c], ly[c], lz[c]);
+        let [w0, w1, w2] = r.turn(ax[c], ay[c], az[c]);
+        ax[c] = w0 + (p.y * l2 - p.z * l1);
+        ay[c] = w1 + (p.z * l0 - p.x * l2);
+        az[c] = w2 + (p.x * l1 - p.y * l0);
         (lx[c], ly[c], lz[c]) = (l0, l1, l2);
     }
 }
@@ -383,16 +398,31 @@ mod tests {
     /// the crossover (the world-frame one, the chain one, the two tree ones: chains are trees),
     /// and the tree kernels on random trees against the inverse dynamics' columns
     /// (`A e_j = ID(q, 0, e_j) - ID(q, 0, 0)`).
+    ///
+    /// Seeds 6-8 are random trees with the URDFs' quarter turns: every other joint's axis a
+    /// coordinate axis and its placement a quarter-turn `rpy`, so that the kernels' aligned
+    /// transforms (`AxisJoint::aligned_row`) meet general ones.
     #[test]
     fn the_kernels_agree() {
+        let mut aligned = 0;
         for n in 1..=14 {
-            for seed in 0..6u64 {
+            for seed in 0..9u64 {
                 let tree = seed >= 3;
                 let model = if tree {
                     random_tree(n, 0.3, 500 + 10 * n as u64 + seed)
                 } else {
                     random_chain(n, 0.3, 500 + 10 * n as u64 + seed)
                 };
+                let model = if seed >= 6 {
+                    quarter_turns(model, seed)
+                } else {
+                    model
+                };
+                aligned += model
+                    .axis_chain
+                    .iter()
+                    .filter(|j| j.aligned_row.is_some())
+                    .count();
                 let (q, _, _) = random_state(n, seed);
                 let mut data = Data::new(&model);
                 let b = if tree {
@@ -430,5 +460,30 @@ mod tests {
                 }
             }
         }
+        assert!(aligned > 50, "{aligned} aligned joints");
+    }
+
+    /// Every other joint of `model` turned onto a coordinate axis and placed by a quarter-turn
+    /// `rpy` (as a URDF loads it).
+    fn quarter_turns(model: Model, seed: u64) -> Model {
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let joints = model
+            .joints
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut j)| {
+                if (i as u64 + seed).is_multiple_of(2) {
+                    let k = (i * 7 + seed as usize) % 6;
+                    let mut axis = Vector3::zeros();
+                    axis[k % 3] = if k < 3 { 1.0 } else { -1.0 };
+                    j.axis = nalgebra::Unit::new_normalize(axis);
+                    let turns = [i % 4, (i / 2 + 1) % 4, (i / 3 + seed as usize) % 4];
+                    let r = crate::load::rpy(turns.map(|t| t as f64 * quarter));
+                    j.placement.rotation = nalgebra::UnitQuaternion::from_matrix(&r);
+                }
+                j
+            })
+            .collect();
+        Model::new(&model.name, joints, model.gravity, model.tool)
     }
 }
