@@ -82,8 +82,26 @@ where
     Ok(())
 }
 
+/// The figures' one typeface, shipped: DejaVu Sans cut to Latin, Greek, punctuation, arrows and
+/// mathematical operators (`fonts/README.md`), so that drawing text needs no system fonts.
+const FONT: &[u8] = include_bytes!("../fonts/DejaVuSans-subset.ttf");
+
+/// Registers [`FONT`] as the `sans-serif` the figures name, once per process.
+fn register_font() -> Result<()> {
+    static REGISTERED: std::sync::OnceLock<std::result::Result<(), String>> =
+        std::sync::OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+                .map_err(|_| "the shipped font fonts/DejaVuSans-subset.ttf is invalid".to_owned())
+        })
+        .clone()
+        .map_err(Error::Plot)
+}
+
 /// Write `stem.png` and `stem.svg`.
 pub fn figure(stem: &Path, title: &str, panels: &[Panel]) -> Result<()> {
+    register_font()?;
     let size = (1000, 360 * panels.len() as u32);
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");

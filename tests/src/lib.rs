@@ -16,6 +16,27 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// Whether `python3` can import `module`, a Python package a test uses as an independent
+/// client or reader (not a Rust dependency: the README's bare machine may lack it). When it
+/// cannot, this prints `SKIPPED: ...` with the package to install and returns false, and the
+/// test leaves that check out; with `TELLEGEN_REQUIRE_PYTHON` set (CI, which installs the
+/// packages) it fails instead.
+pub fn python_has(module: &str, package: &str) -> bool {
+    let found = Command::new("python3")
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|out| out.status.success());
+    if !found {
+        let why = format!("python3 cannot import `{module}` (pip install {package})");
+        assert!(
+            std::env::var_os("TELLEGEN_REQUIRE_PYTHON").is_none(),
+            "TELLEGEN_REQUIRE_PYTHON is set but {why}"
+        );
+        eprintln!("SKIPPED: {why}; the check that needs it did not run");
+    }
+    found
+}
+
 /// A binary under test.
 #[derive(Debug, Clone)]
 pub struct Binary {

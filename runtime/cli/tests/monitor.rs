@@ -1,7 +1,7 @@
 //! Monitoring a running set: `tellegen top --once` shows its processes and joints while the
 //! arm moves; `tellegen mirror` republishes the topics as JSON at its rate limit; `tellegen
 //! record` joins the case-study set read-only and writes an MCAP file, which an independent
-//! reader (the Python `mcap` package) reads; `tellegen plot` draws it; a recorder killed with
+//! reader (the Python `mcap` package; SKIPPED without it, unless `TELLEGEN_REQUIRE_PYTHON`) reads; `tellegen plot` draws it; a recorder killed with
 //! SIGKILL mid-motion leaves a file that reads up to its last flushed chunk, with the damage
 //! located.
 
@@ -156,34 +156,35 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
     assert!(rec.messages.iter().all(|m| m.payload().is_some()));
 
     // an independent reader
-    let out = std::process::Command::new("python3")
-        .arg(root().join("dashboards/tests/read_mcap.py"))
-        .arg(&file)
-        .output()
-        .expect("python3 (CI installs the `mcap` package)");
-    assert!(
-        out.status.success(),
-        "python mcap reader: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(
-        py["counts"]["tellegen.JointState"],
-        count("tellegen.JointState")
-    );
-    assert_eq!(py["summary_messages"], rec.messages.len());
-    assert_eq!(
-        py["encodings"]["tellegen.TorqueCommand"],
-        serde_json::json!(["jsonschema", "json"])
-    );
-    assert_eq!(
-        py["first"]["tellegen.JointState"]["q"]
-            .as_array()
-            .unwrap()
-            .len(),
-        3
-    );
-
+    if tellegen_e2e::python_has("mcap", "mcap") {
+        let out = std::process::Command::new("python3")
+            .arg(root().join("dashboards/tests/read_mcap.py"))
+            .arg(&file)
+            .output()
+            .expect("python3");
+        assert!(
+            out.status.success(),
+            "python mcap reader: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(
+            py["counts"]["tellegen.JointState"],
+            count("tellegen.JointState")
+        );
+        assert_eq!(py["summary_messages"], rec.messages.len());
+        assert_eq!(
+            py["encodings"]["tellegen.TorqueCommand"],
+            serde_json::json!(["jsonschema", "json"])
+        );
+        assert_eq!(
+            py["first"]["tellegen.JointState"]["q"]
+                .as_array()
+                .unwrap()
+                .len(),
+            3
+        );
+    }
     // the killed recorder's file: what it flushed, and where it stops
     let cut = read(&killed).unwrap();
     let damage = cut
