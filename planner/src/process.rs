@@ -372,7 +372,9 @@ pub async fn run(
                 let lease = token.load(Ordering::Acquire);
                 if lease == 0 {
                     if !unleased_reported {
-                        tracing::warn!("no setpoints: waiting for the setpoint lease");
+                        // at start, until the consumer answers (its refusal or silence warns
+                        // elsewhere)
+                        tracing::info!("no setpoints: waiting for the setpoint lease");
                         unleased_reported = true;
                     }
                 } else {
@@ -396,7 +398,8 @@ pub async fn run(
             }
         }
     }
-    drop(lease);
+    // an orderly stop: the lease given back, so that its consumer does not read a lost planner
+    lease.release().await;
     node.close().await?;
     Ok(())
 }

@@ -146,7 +146,7 @@ async fn tasks_run_to_completion_and_infeasible_ones_are_rejected() {
         loop {
             while let Some(sp) = setpoints.try_recv() {
                 // every setpoint carries the lease
-                let lease = grantor.current().load(std::sync::atomic::Ordering::Acquire);
+                let lease = grantor.view().current();
                 assert!(lease != 0 && sp.lease == lease, "{} vs {lease}", sp.lease);
                 last_q = sp.q.clone();
             }

@@ -18,7 +18,7 @@ use std::fmt::Write as _;
 use std::future::Future;
 use std::mem::take;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
@@ -27,12 +27,11 @@ use tellegen_msgs::{
     ActuatorState, EStop, Heartbeat, JointState, RecoverReply, RecoverRequest, ServoStatus,
     Setpoint, Source, TorqueCommand, keys,
 };
-use tellegen_transport::lease;
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::setting::Invalid;
 use tellegen_transport::{
-    ClaimWatch, Cycle, Grantor, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId,
-    RunDir, Stamp, Subscriber, Tally, Tick, TransportConfig, Wake,
+    ClaimWatch, Cycle, Grantor, LeaseView, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node,
+    RobotId, RunDir, Stamp, Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
 use crate::actuators::{Actuation, Actuators, Fault, Reading, SafeState};
@@ -162,6 +161,9 @@ impl std::fmt::Display for Why<'_> {
         match self.0 {
             Safe::NoCommand => f.write_str("no command received yet"),
             Safe::Hold => f.write_str("commands late: holding"),
+            Safe::Lost if self.1.given_back => {
+                f.write_str("the commander stopped (it gave its lease back)")
+            }
             Safe::Lost => f.write_str("the commander is gone (its lease ended)"),
             Safe::Stale => f.write_str("commands stopped"),
             Safe::Rejected => write!(f, "command refused: {}", self.1.refused),
@@ -213,16 +215,19 @@ struct Inputs {
     refused_now: bool,
     /// Commands refused in all.
     rejected: u64,
-    /// The lease's current token (0: nobody holds it), and the commands ignored for not carrying
-    /// it.
-    lease: Arc<AtomicU64>,
-    /// In position mode, the setpoint lease's (one planner per robot), and the setpoints ignored
+    /// The lease, and the commands ignored for not carrying it (those of a holder that gave it
+    /// back are ignored uncounted: sent as it stopped).
+    lease: LeaseView,
+    /// In position mode, the setpoint lease (one planner per robot), and the setpoints ignored
     /// for not carrying it.
-    setpoint_lease: Option<Arc<AtomicU64>>,
+    setpoint_lease: Option<LeaseView>,
     unleased_setpoints: Tally,
     /// The lease the newest valid torque command carried (`None`: its sender is known to be
     /// gone).
     held_lease: Option<u64>,
+    /// Whether the lease of the newest command was given back by its holder
+    /// ([`LeaseView::given_back`]): an orderly stop, not a lost commander.
+    given_back: bool,
     foreign: Tally,
     /// The commands ignored for answering no recent joint state, and how many joint states back
     /// a command may answer (`ceil(command timeout / period) + 1`).
@@ -237,8 +242,8 @@ impl Inputs {
     fn new(
         stamp: &Stamp,
         n: usize,
-        lease: Arc<AtomicU64>,
-        setpoint_lease: Option<Arc<AtomicU64>>,
+        lease: LeaseView,
+        setpoint_lease: Option<LeaseView>,
         max_lag: u64,
     ) -> Inputs {
         Inputs {
@@ -276,6 +281,7 @@ impl Inputs {
             setpoint_lease,
             unleased_setpoints: Tally::default(),
             held_lease: None,
+            given_back: false,
             foreign: Tally::default(),
             late: Tally::default(),
             max_lag,
@@ -320,9 +326,10 @@ impl Inputs {
         while let Some(at) = ports.commands.try_recv_into(&mut self.command) {
             if mode == Mode::Torque {
                 let c = &self.command;
-                let lease = self.lease.load(Ordering::Acquire);
-                if !lease::carries(lease, c.lease) {
-                    self.foreign.note(Some(&c.header));
+                if !self.lease.carries(c.lease) {
+                    if !self.lease.given_back(c.lease) {
+                        self.foreign.note(Some(&c.header));
+                    }
                     continue;
                 }
                 if !published.is_some_and(|p| c.state_seq <= p && p - c.state_seq <= self.max_lag) {
@@ -340,18 +347,18 @@ impl Inputs {
                 let (tau, q, qd) = (take(&mut c.tau), take(&mut c.q_d), take(&mut c.qd_d));
                 self.offer(valid, Some(&tau), &q, &qd, at);
                 (self.command.tau, self.command.q_d, self.command.qd_d) = (tau, q, qd);
-                self.held_lease = Some(lease);
+                self.held_lease = Some(self.lease.current());
             }
         }
         while let Some(at) = ports.setpoints.try_recv_into(&mut self.setpoint) {
             if mode == Mode::Position {
                 let s = &self.setpoint;
-                let lease = self
-                    .setpoint_lease
-                    .as_ref()
-                    .map(|l| l.load(Ordering::Acquire));
-                if lease.is_some_and(|l| !lease::carries(l, s.lease)) {
-                    self.unleased_setpoints.note(Some(&s.header));
+                if let Some(l) = &self.setpoint_lease
+                    && !l.carries(s.lease)
+                {
+                    if !l.given_back(s.lease) {
+                        self.unleased_setpoints.note(Some(&s.header));
+                    }
                     continue;
                 }
                 let why = &mut self.refused;
@@ -527,8 +534,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     let mut inputs = Inputs::new(
         &stamp,
         n,
-        grantor.current(),
-        setpoint_grantor.as_ref().map(Grantor::current),
+        grantor.view(),
+        setpoint_grantor.as_ref().map(Grantor::view),
         max_lag,
     );
     // a stop engaged before this process started holds (it is released on purpose only)
@@ -831,6 +838,11 @@ impl Cycle for BridgeLoop {
         let brake_at = arrived.map(|t| t + self.brake_after);
         let late = hold_at.filter(|d| now > *d);
         let expired = brake_at.filter(|d| now > *d);
+        // the lease of the newest command given back by its holder: an orderly stop (kept
+        // once its command is forgotten, until a command of another lease comes)
+        if let Some(held) = self.inputs.held_lease {
+            self.inputs.given_back = self.inputs.lease.given_back(held);
+        }
         // the torque process on this host ended (the kernel released its claim): its lease
         // goes with it at once, before its liveliness token is seen to vanish
         if let Some(w) = &self.torque_claim
@@ -839,7 +851,9 @@ impl Cycle for BridgeLoop {
         {
             let held = w.held();
             if self.torque_claimed && !held && self.inputs.held_lease.is_some() {
-                tracing::warn!("the torque process on this host has ended");
+                if !self.inputs.given_back {
+                    tracing::warn!("the torque process on this host has ended");
+                }
                 self.inputs.held_lease = None;
             }
             self.torque_claimed = held;
@@ -847,7 +861,7 @@ impl Cycle for BridgeLoop {
         // the lease lapsed or passed on since the command held arrived: its sender is gone
         let lost = self.mode == Mode::Torque
             && arrived.is_some()
-            && self.inputs.held_lease != Some(self.inputs.lease.load(Ordering::Acquire));
+            && self.inputs.held_lease != Some(self.inputs.lease.current());
         let refused = std::mem::take(&mut self.inputs.refused_now);
         let wanted = match (self.inputs.estop, refused, &self.fault, arrived) {
             (true, ..) => Some(Safe::EStop),
@@ -887,14 +901,19 @@ impl Cycle for BridgeLoop {
                         let late = now.duration_since(d).as_secs_f64() * 1e6;
                         self.stats.max_safe_latency_us = self.stats.max_safe_latency_us.max(late);
                     }
+                    let why_text = Why(why, &self.inputs);
                     match (why, self.stale_hold) {
-                        (Safe::Hold, _) | (Safe::Lost, StaleHold::Position) => {
-                            tracing::warn!("actuators holding: {}", Why(why, &self.inputs))
+                        // the commander stopped in order: nothing went wrong
+                        (Safe::Lost, StaleHold::Position) if self.inputs.given_back => {
+                            tracing::info!("actuators holding: {why_text}")
                         }
-                        _ => tracing::warn!(
-                            "actuators to the safe state: {}",
-                            Why(why, &self.inputs)
-                        ),
+                        (Safe::Lost, _) if self.inputs.given_back => {
+                            tracing::info!("actuators to the safe state: {why_text}")
+                        }
+                        (Safe::Hold, _) | (Safe::Lost, StaleHold::Position) => {
+                            tracing::warn!("actuators holding: {why_text}")
+                        }
+                        _ => tracing::warn!("actuators to the safe state: {why_text}"),
                     }
                 }
                 None => tracing::info!("actuators following commands"),

@@ -304,6 +304,7 @@ async fn command_for(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_once() {
+    // (and a commander that stops in order gives its lease back: braked at once, said so)
     let _one = ONE_BRIDGE.lock().await;
     let robot = RobotId::new("bridge-stale").unwrap();
     // stages far apart, so that the test's own scheduling cannot blur them
@@ -319,14 +320,21 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         .await
         .unwrap();
     // the commander on a node of its own: closing it is its process ending
-    let commander = Node::open(
-        &TransportConfig::peer(&free_tcp_endpoint().unwrap(), &[hub]),
-        robot.clone(),
-        Source::Torque,
-        1,
-    )
-    .await
-    .unwrap();
+    let open_commander = |instance| {
+        let endpoint = free_tcp_endpoint().unwrap();
+        let (robot, hub) = (robot.clone(), hub.clone());
+        async move {
+            Node::open(
+                &TransportConfig::peer(&endpoint, &[hub]),
+                robot,
+                Source::Torque,
+                instance,
+            )
+            .await
+            .unwrap()
+        }
+    };
+    let commander = open_commander(1).await;
     let states = commander
         .subscriber::<JointState>(&keys::joint_state(&robot))
         .await
@@ -346,11 +354,24 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     let gone = Instant::now();
     commander.close().await.unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
+    // the next commander stops in order: it gives its lease back, then its process ends
+    let commander = open_commander(2).await;
+    let states = commander
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let lease = Holder::acquire(&commander, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    command_for(&commander, &states, &lease, follow).await;
+    let stopping = Instant::now();
+    lease.release().await;
+    commander.close().await.unwrap();
+    tokio::time::sleep(Duration::from_millis(100)).await;
     stop_tx.send(()).unwrap();
     let stats = bridge.await.unwrap().unwrap();
     println!("bridge: {stats}");
     let mut seen = Vec::new();
-    let mut lost_after = None;
+    let (mut lost_after, mut released_after) = (None, None);
     let mut a = ActuatorState {
         header: node.header(0),
         safe: None,
@@ -361,11 +382,17 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         if doing.contains("commander is gone") && lost_after.is_none() {
             lost_after = Some(at.saturating_duration_since(gone));
         }
+        if doing.contains("gave its lease back") && released_after.is_none() {
+            released_after = Some(at.saturating_duration_since(stopping));
+        }
         if seen.last() != Some(&doing) {
             seen.push(doing);
         }
     }
-    println!("actions: {seen:?}; commander gone -> braked after {lost_after:?}");
+    println!(
+        "actions: {seen:?}; commander gone -> braked after {lost_after:?}; lease given back -> \
+         braked after {released_after:?}"
+    );
     let want = [
         "no command received yet",
         "following",
@@ -375,6 +402,8 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         "commands stopped",
         "following",
         "the commander is gone (its lease ended)",
+        "following",
+        "the commander stopped (it gave its lease back)",
     ];
     // in this order (a loaded host may make the test's own stream late now and then: a hold
     // more, never a brake more)
@@ -390,9 +419,14 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         1,
         "{seen:?}"
     );
-    // the holds, the brake after the second, the gone commander's brake
+    // the holds, the brake after the second, the gone commander's brake, the stopped one's
     assert!(stats.holds >= 2, "{stats}");
-    assert_eq!(stats.safe_entries, stats.holds + 2, "{stats}");
+    assert_eq!(stats.safe_entries, stats.holds + 3, "{stats}");
+    // a command in flight as its sender gave the lease back is not a foreign one
+    assert!(
+        stats.to_string().contains(" 0 without the lease"),
+        "{stats}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -161,7 +161,10 @@ fn logging(access_controlled: bool) {
             tracing_subscriber::fmt::layer()
                 .with_writer(std::io::stderr)
                 .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-                .with_filter(filter),
+                .with_filter(filter)
+                .with_filter(tracing_subscriber::filter::filter_fn(|meta| {
+                    !tellegen_transport::closing_noise(meta)
+                })),
         )
         .with(access_controlled.then(tellegen_transport::access_log::refusals))
         .init();

@@ -21,8 +21,9 @@ pub use types::*;
 /// conversion the servo's manual does not give). 3: `TorqueCommand::lease` and the lease's
 /// messages ([`LeaseRequest`], [`LeaseReply`]). 4: `Setpoint::lease` (one planner per robot), [`RecoverRequest`] and
 /// [`RecoverReply`]. 5: `TorqueCommand::q_d` and `qd_d` (the goals of joints in position mode
-/// in a torque-mode set), `JointState::stale`.
-pub const WIRE_VERSION: u16 = 6;
+/// in a torque-mode set), `JointState::stale`. 6: `Task::Reach` carries the frame. 7:
+/// `LeaseRequest::release` (a holder that stops gives its lease back).
+pub const WIRE_VERSION: u16 = 7;
 
 /// Length of the fixed prefix (version + kind).
 pub const PREFIX_LEN: usize = 3;

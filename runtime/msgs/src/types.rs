@@ -93,11 +93,13 @@ pub struct TorqueCommand {
 
 /// A request for the lease that makes its holder the one process commanding a robot (torque
 /// process -> bridge, on [`crate::keys::torque_lease`]). `token` 0 asks for a new lease; the
-/// holder's own token renews it, which the holder does several times per lease term.
+/// holder's own token renews it, which the holder does several times per lease term. With
+/// `release`, the holder gives the lease back as it stops (an orderly end, not a lost commander).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct LeaseRequest {
     pub header: Header,
     pub token: u64,
+    pub release: bool,
 }
 
 /// The grantor's answer: the lease the requester now holds (a random token, never 0), or 0 and

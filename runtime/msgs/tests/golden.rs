@@ -35,7 +35,7 @@ fn joint_state_bytes() {
     let bytes = encode(&m);
     // prefix | header | measured_ns 300 | q: len 2, 0.5, -1.0 | qd: len 1, 0.0 | stale: len 2,
     // false, true
-    let want = "06 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
+    let want = "07 00 01 04 61 72 6d 31 02 02 05 87 94 eb dc 03 ac 02 \
                 02 00 00 00 00 00 00 e0 3f 00 00 00 00 00 00 f0 bf 01 00 00 00 00 00 00 00 00 \
                 02 00 01";
     assert_eq!(
@@ -52,7 +52,7 @@ fn every_type_has_a_pinned_encoding() {
         (
             13,
             encode(&RecoverRequest { header: h.clone() }),
-            "06 00 0d 04 61 72 6d 31 02 02 01 87 94 eb dc 03",
+            "07 00 0d 04 61 72 6d 31 02 02 01 87 94 eb dc 03",
         ),
         (
             14,
@@ -62,7 +62,7 @@ fn every_type_has_a_pinned_encoding() {
                 refused: None,
             }),
             // report "ok" (length 2) | refused None
-            "06 00 0e 04 61 72 6d 31 02 02 01 87 94 eb dc 03 02 6f 6b 00",
+            "07 00 0e 04 61 72 6d 31 02 02 01 87 94 eb dc 03 02 6f 6b 00",
         ),
         (
             2,
@@ -76,7 +76,7 @@ fn every_type_has_a_pinned_encoding() {
                 qdd: vec![],
             }),
             // task 7 | t_ns 300 (varint ac 02) | lease 5 | q: one f64 | qd, qdd empty
-            "06 00 02 04 61 72 6d 31 02 02 01 87 94 eb dc 03 07 ac 02 05 01 00 00 00 00 00 00 f8 3f 00 00",
+            "07 00 02 04 61 72 6d 31 02 02 01 87 94 eb dc 03 07 ac 02 05 01 00 00 00 00 00 00 f8 3f 00 00",
         ),
         (
             3,
@@ -91,7 +91,7 @@ fn every_type_has_a_pinned_encoding() {
             }),
             // mode 0 | state_seq 9 | lease 300 (varint ac 02) | tau: one f64 | q_d: one f64 |
             // qd_d empty
-            "06 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f \
+            "07 00 03 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 09 ac 02 01 00 00 00 00 00 00 f8 3f \
              01 00 00 00 00 00 00 f0 bf 00",
         ),
         (
@@ -99,8 +99,10 @@ fn every_type_has_a_pinned_encoding() {
             encode(&LeaseRequest {
                 header: h.clone(),
                 token: 300,
+                release: true,
             }),
-            "06 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02",
+            // token 300 | release
+            "07 00 0b 04 61 72 6d 31 02 02 01 87 94 eb dc 03 ac 02 01",
         ),
         (
             12,
@@ -110,7 +112,7 @@ fn every_type_has_a_pinned_encoding() {
                 refused: Some("x".into()),
             }),
             // token 0 | refused: Some (1), "x"
-            "06 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
+            "07 00 0c 04 61 72 6d 31 02 02 01 87 94 eb dc 03 00 01 01 78",
         ),
         (
             9,
@@ -119,7 +121,7 @@ fn every_type_has_a_pinned_encoding() {
                 engaged: true,
                 reason: "x".into(),
             }),
-            "06 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
+            "07 00 09 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78",
         ),
         (
             10,
@@ -129,7 +131,7 @@ fn every_type_has_a_pinned_encoding() {
                 estop: None,
             }),
             // safe: Some (1), "x" | estop: None (0)
-            "06 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
+            "07 00 0a 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 01 78 00",
         ),
         (
             7,
@@ -138,7 +140,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 3,
                 state: TaskState::Completed,
             }),
-            "06 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
+            "07 00 07 04 61 72 6d 31 02 02 01 87 94 eb dc 03 03 03",
         ),
         (
             6,
@@ -147,7 +149,7 @@ fn every_type_has_a_pinned_encoding() {
                 id: 4,
                 task: Task::Stop,
             }),
-            "06 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
+            "07 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 04 02",
         ),
         (
             6,
@@ -161,7 +163,7 @@ fn every_type_has_a_pinned_encoding() {
                     frame: None,
                 },
             }),
-            "06 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+            "07 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
              00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
              00 00 00 00 00 00 00 40 00",
         ),
@@ -177,7 +179,7 @@ fn every_type_has_a_pinned_encoding() {
                     frame: Some("tool0".into()),
                 },
             }),
-            "06 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
+            "07 00 06 04 61 72 6d 31 02 02 01 87 94 eb dc 03 05 03 \
              00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00 00 00 00 00 00 00 e0 bf \
              00 00 00 00 00 00 00 40 01 05 74 6f 6f 6c 30",
         ),
@@ -194,7 +196,7 @@ fn every_type_has_a_pinned_encoding() {
                 timeouts: 0,
                 torque_on: false,
             }),
-            "06 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
+            "07 00 05 04 61 72 6d 31 02 02 01 87 94 eb dc 03 01 50 00 00 00 00 00 00 00 00 40 00 ac 02 00 00",
         ),
     ];
     for (kind, bytes, want) in cases {

@@ -18,8 +18,8 @@ use tellegen_msgs::{
 };
 use tellegen_transport::realtime::LOOP_PRIORITY;
 use tellegen_transport::{
-    Cycle, Grantor, Holder, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node, RobotId, RunDir,
-    Subscriber, Tally, Tick, TransportConfig, Wake,
+    Cycle, Grantor, Holder, LeaseView, LoopHandle, LoopPublisher, LoopSpec, LoopTiming, Node,
+    RobotId, RunDir, Subscriber, Tally, Tick, TransportConfig, Wake,
 };
 
 use crate::{Controller, Error, Result, TorqueSettings};
@@ -91,9 +91,7 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
     // and one planner: the setpoint lease, which this process grants when it follows setpoints,
     // once it holds the torque lease (a second torque process, refused that, never grants it)
-    let setpoint_lease = config
-        .grants_setpoint_lease
-        .then(|| Arc::new(AtomicU64::new(0)));
+    let setpoint_lease = config.grants_setpoint_lease.then(LeaseView::default);
     let body = TorqueLoop {
         estops: node.subscriber(&keys::estop(&robot)).await?,
         estop: EStop {
@@ -183,14 +181,14 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
     };
     let token = lease.token();
     let grant_setpoints = async {
-        let Some(current) = setpoint_lease else {
+        let Some(view) = setpoint_lease else {
             return std::future::pending().await;
         };
         while token.load(Ordering::Acquire) == 0 {
             tokio::time::sleep(std::time::Duration::from_millis(5)).await;
         }
         let key = keys::setpoint_lease(&robot);
-        let _grantor = Grantor::serve_into(&node, &key, current).await?;
+        let _grantor = Grantor::serve_into(&node, &key, view).await?;
         std::future::pending::<Result<std::convert::Infallible>>().await
     };
     // the body's own error as it is, the runner's (start, panic) as `Error::Loop`
@@ -201,7 +199,8 @@ pub async fn run(config: TorqueConfig, shutdown: impl Future<Output = ()>) -> Re
         Err(e) = grant_setpoints => return Err(e),
     };
     tracing::info!(%stats, "torque process stopped");
-    drop(lease);
+    // an orderly stop: the lease given back, so that the bridge does not read a lost commander
+    lease.release().await;
     node.close().await?;
     match refusal.try_recv() {
         Ok(e) => Err(e.into()),
@@ -267,7 +266,7 @@ struct TorqueLoop {
     unleased_reported: bool,
     /// The setpoint lease this process grants (one planner per robot; `None` in position mode,
     /// where the bridge follows the setpoints), and the setpoints ignored for not carrying it.
-    setpoint_lease: Option<Arc<AtomicU64>>,
+    setpoint_lease: Option<LeaseView>,
     unleased_setpoints: Tally,
     /// The joint states with a joint whose reading the bridge lost or refuted (its value the
     /// bridge's prediction): commanded on as they are, and counted.
@@ -327,12 +326,8 @@ impl Cycle for TorqueLoop {
             )
         });
         // one planner per robot: the setpoint lease this process grants, where it does
-        let lease = self
-            .setpoint_lease
-            .as_ref()
-            .map(|l| l.load(Ordering::Acquire));
-        let leased =
-            |s: &Setpoint| lease.is_none_or(|l| tellegen_transport::lease::carries(l, s.lease));
+        let lease = self.setpoint_lease.as_ref();
+        let leased = |s: &Setpoint| lease.is_none_or(|l| l.carries(s.lease));
         let ok_setpoint = |s: &Setpoint| {
             leased(s)
                 && s.q.len() == n
@@ -351,7 +346,8 @@ impl Cycle for TorqueLoop {
                         "setpoint with {} joints (or not finite) dropped, the model has {n}",
                         s.q.len()
                     )
-                } else {
+                } else if !lease.is_some_and(|l| l.given_back(s.lease)) {
+                    // (a stopped planner's last setpoints are not foreign)
                     unleased.note(Some(&s.header));
                 }
             });
@@ -378,7 +374,8 @@ impl Cycle for TorqueLoop {
             self.stats.stale_cycles += 1;
             if !self.stale_reported {
                 match self.state.at {
-                    None => tracing::warn!("not commanding: no joint state received yet"),
+                    // at start, the first joint state a few bridge periods away
+                    None => tracing::info!("not commanding: no joint state received yet"),
                     Some(t) => tracing::warn!(
                         "not commanding: no joint state for {:.1} ms (limit {:.1} ms)",
                         ms(start.duration_since(t)),
@@ -403,7 +400,8 @@ impl Cycle for TorqueLoop {
         let lease = self.lease.load(Ordering::Acquire);
         if lease == 0 {
             if !self.unleased_reported {
-                tracing::warn!("not commanding: waiting for the bridge's lease");
+                // at start, until the bridge answers (its refusal or silence warns elsewhere)
+                tracing::info!("not commanding: waiting for the bridge's lease");
                 self.unleased_reported = true;
             }
             self.holding = false;

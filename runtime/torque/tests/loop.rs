@@ -129,7 +129,7 @@ async fn commands_follow_the_control_law_hold_without_setpoints_and_stop_on_stal
     })
     .await
     .expect("a torque command");
-    let lease = grantor.current().load(std::sync::atomic::Ordering::Acquire);
+    let lease = grantor.view().current();
     assert!(lease != 0 && got.lease == lease, "{} vs {lease}", got.lease);
     // a second torque process for the robot is refused, naming the one that holds the lease
     let second = run(

@@ -7,11 +7,13 @@
 //! renewal for a [`Grantor::TERM`], or its process's liveliness token vanished: a crashed holder's
 //! successor need not wait out the term); otherwise it is refused, naming the holder. A request with
 //! the current token renews it. The grantor's loop reads the current token
-//! ([`Grantor::current`], 0 while nobody holds it) and applies only the commands that carry it.
+//! ([`Grantor::view`], 0 while nobody holds it) and applies only the commands that carry it.
 //!
 //! The [`Holder`] (the torque process, the planner) asks for the lease until it is granted and renews it
 //! several times per term; its loop stamps every command with [`Holder::token`] (0: no lease,
-//! command nothing). It keeps a token only as long as the grantor does at most (a term from the
+//! command nothing). A holder that stops gives the lease back ([`Holder::release`]): the grantor
+//! records the token as released on purpose ([`LeaseView::given_back`]), so that its loop can tell
+//! an orderly end from a lost commander. It keeps a token only as long as the grantor does at most (a term from the
 //! last request it sent that was granted), and takes a new one when a restarted grantor no
 //! longer knows its old one. A holder refused for longer than a term meets a live holder: it
 //! reports it ([`Holder::refused`]), and its process stops with that message.
@@ -32,12 +34,40 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use crate::query::request;
-use crate::{Error, Key, Node, PeerEvent, Result};
+use crate::{Error, Key, Node, PeerEvent, Result, Stamp};
 
 /// Whether a message stamped with `token` carries the lease whose current token is `current`
 /// (0: nobody holds it, and nothing carries it).
 pub fn carries(current: u64, token: u64) -> bool {
     current != 0 && token == current
+}
+
+/// A lease as the loop that applies its holder's messages reads it, without locks: the current
+/// token and the one its holder last gave back. Made before the [`Grantor`] that keeps it
+/// ([`Grantor::serve_into`]); until then nothing carries it.
+#[derive(Debug, Clone, Default)]
+pub struct LeaseView {
+    current: Arc<AtomicU64>,
+    released: Arc<AtomicU64>,
+}
+
+impl LeaseView {
+    /// The current token (0: nobody holds the lease).
+    pub fn current(&self) -> u64 {
+        self.current.load(Ordering::Acquire)
+    }
+
+    /// Whether a message stamped with `token` carries the lease ([`carries`]).
+    pub fn carries(&self, token: u64) -> bool {
+        carries(self.current(), token)
+    }
+
+    /// Whether `token` is the lease its holder gave back ([`Holder::release`]): a message of a
+    /// holder that stopped in order (one still in flight as it stopped, or the last one it
+    /// sent), not a foreign one.
+    pub fn given_back(&self, token: u64) -> bool {
+        token != 0 && token == self.released.load(Ordering::Acquire)
+    }
 }
 
 /// Who holds the lease, since when it was last renewed.
@@ -93,7 +123,7 @@ fn new_token() -> u64 {
 /// Grants the lease on one key (see the module).
 #[derive(Debug)]
 pub struct Grantor {
-    current: Arc<AtomicU64>,
+    view: LeaseView,
     task: JoinHandle<()>,
 }
 
@@ -103,23 +133,24 @@ impl Grantor {
 
     /// Serve the lease on `key` from `node`'s session.
     pub async fn serve(node: &Node, key: &Key<LeaseRequest>) -> Result<Grantor> {
-        Grantor::serve_into(node, key, Arc::new(AtomicU64::new(0))).await
+        Grantor::serve_into(node, key, LeaseView::default()).await
     }
 
-    /// [`Grantor::serve`], the current token kept in `current` (made before the grantor: a
-    /// loop that starts first reads 0 until it serves).
+    /// [`Grantor::serve`], keeping `view` (made before the grantor: a loop that starts first
+    /// reads no lease until it serves).
     pub async fn serve_into(
         node: &Node,
         key: &Key<LeaseRequest>,
-        current: Arc<AtomicU64>,
+        view: LeaseView,
     ) -> Result<Grantor> {
         let queryable = node.queryable::<LeaseRequest, LeaseReply>(key).await?;
         // a holder whose session ends (a crash closes its links) loses the lease at once: its
         // restarted successor commands without waiting out the term
         let peers = node.watchdog().await?;
         let robot = node.robot().clone();
-        current.store(0, Ordering::Release);
-        let shared = current.clone();
+        view.current.store(0, Ordering::Release);
+        let shared = view.current.clone();
+        let given_back = view.released.clone();
         let stamp = node.stamp();
         let key = key.as_str().to_owned();
         let task = tokio::spawn(async move {
@@ -153,6 +184,22 @@ impl Grantor {
                     }
                 };
                 let req = request.body();
+                seq += 1;
+                if req.release {
+                    // the holder stops: its lease ends now, on purpose
+                    if let Some(h) = held.take_if(|h| h.token == req.token) {
+                        tracing::info!(%key, "lease given back by {}/{}", keys::source_name(h.source), h.instance);
+                        given_back.store(h.token, Ordering::Release);
+                        shared.store(0, Ordering::Release);
+                    }
+                    let reply = LeaseReply {
+                        header: stamp.header(seq),
+                        token: 0,
+                        refused: None,
+                    };
+                    let _ = request.reply(&reply).await;
+                    continue;
+                }
                 let before = held.as_ref().map(|h| h.token);
                 let answer = decide(&mut held, &req.header, req.token, Instant::now());
                 if let (Ok(t), Some(h)) = (&answer, &held)
@@ -164,7 +211,6 @@ impl Grantor {
                     tracing::warn!(%key, "lease refused to {}/{}: held by {holder}", keys::source_name(req.header.source), req.header.instance);
                 }
                 shared.store(held.as_ref().map_or(0, |h| h.token), Ordering::Release);
-                seq += 1;
                 let reply = LeaseReply {
                     header: stamp.header(seq),
                     token: *answer.as_ref().unwrap_or(&0),
@@ -173,12 +219,12 @@ impl Grantor {
                 let _ = request.reply(&reply).await;
             }
         });
-        Ok(Grantor { current, task })
+        Ok(Grantor { view, task })
     }
 
-    /// The current token, 0 while nobody holds the lease: read by the loop that applies commands.
-    pub fn current(&self) -> Arc<AtomicU64> {
-        self.current.clone()
+    /// The lease as the loop that applies commands reads it.
+    pub fn view(&self) -> LeaseView {
+        self.view.clone()
     }
 }
 
@@ -195,6 +241,10 @@ pub struct Holder {
     /// The holder that keeps the lease, once this one gives up.
     refused: watch::Receiver<Option<String>>,
     key: Key<LeaseRequest>,
+    session: zenoh::Session,
+    stamp: Stamp,
+    /// The requests' sequence number, the last one sent.
+    seq: Arc<AtomicU64>,
     task: JoinHandle<()>,
 }
 
@@ -210,17 +260,19 @@ impl Holder {
         let stamp = node.stamp();
         let session = node.session().clone();
         let lease = key.clone();
+        let seq = Arc::new(AtomicU64::new(0));
+        let sent_seq = seq.clone();
         let task = tokio::spawn(async move {
             let mut held: Option<(u64, Instant)> = None;
             let mut refused_since: Option<Instant> = None;
             let mut silent = false;
-            let mut seq = 0;
             loop {
-                seq += 1;
+                let seq = sent_seq.fetch_add(1, Ordering::AcqRel) + 1;
                 let sent = Instant::now();
                 let req = LeaseRequest {
                     header: stamp.header(seq),
                     token: held.map_or(0, |(t, _)| t),
+                    release: false,
                 };
                 match request::<LeaseRequest, LeaseReply>(&session, &lease, &req, Grantor::TERM)
                     .await
@@ -266,7 +318,33 @@ impl Holder {
             token,
             refused,
             key: key.clone(),
+            session: node.session().clone(),
+            stamp: node.stamp(),
+            seq,
             task,
+        }
+    }
+
+    /// Stop renewing and give the lease back (an orderly stop: the grantor's side then reads
+    /// the end as released, not as a lost commander). Waits for the grantor's answer a renewal
+    /// period at most; without one the lease lapses or goes with this process's liveliness.
+    pub async fn release(self) {
+        self.task.abort();
+        let token = self.token.swap(0, Ordering::AcqRel);
+        if token == 0 {
+            return;
+        }
+        let req = LeaseRequest {
+            header: self
+                .stamp
+                .header(self.seq.fetch_add(1, Ordering::AcqRel) + 1),
+            token,
+            release: true,
+        };
+        let answer =
+            request::<LeaseRequest, LeaseReply>(&self.session, &self.key, &req, Holder::RENEW);
+        if let Err(e) = answer.await {
+            tracing::debug!(key = %self.key, "the lease given back without an answer: {e}");
         }
     }
 

@@ -36,9 +36,9 @@ pub use config::{
     Local, Mode, TlsConfig, TransportConfig, ZenohConfig, free_endpoint_like, free_tcp_endpoint,
 };
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
-pub use lease::{Grantor, Holder};
+pub use lease::{Grantor, Holder, LeaseView};
 pub use local::{MAX_LOCAL_PAYLOAD, ScopeHeld, ShmScope, remove_stale_resources};
-pub use node::{Node, Stamp};
+pub use node::{Node, Stamp, closing_noise};
 pub use publisher::{LoopPublisher, Publisher};
 pub use query::{Queryable, Request};
 pub use realtime::Deadlines;

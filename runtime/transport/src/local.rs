@@ -17,6 +17,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use iceoryx2::node::NodeCleanupFailure;
 use iceoryx2::prelude::*;
 
 use crossbeam_queue::ArrayQueue;
@@ -160,6 +161,11 @@ pub fn remove_stale_resources(scope: Option<&ShmScope>) -> Result<usize> {
             let id = format!("{view:?}");
             match view.try_remove_stale_resources() {
                 Ok(()) => cleaned += 1,
+                // another process of the set got there first: done, not a failure
+                Err(
+                    NodeCleanupFailure::ResourcesAlreadyCleanedUp
+                    | NodeCleanupFailure::AnotherInstanceIsCleaningUpTheNode,
+                ) => {}
                 Err(e) => failures.push(format!("{id}: {e:?}")),
             }
         }

@@ -3,7 +3,7 @@
 
 use std::collections::VecDeque;
 use std::marker::PhantomData;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -332,6 +332,19 @@ impl Node {
 
     /// Close the session (the liveliness token goes with it).
     pub async fn close(self) -> Result<()> {
+        CLOSING.store(true, Ordering::Release);
         self.session.close().await.map_err(Error::zenoh)
     }
+}
+
+/// Set once this process closes a session ([`Node::close`], at its end).
+static CLOSING: AtomicBool = AtomicBool::new(false);
+
+/// Whether `meta` is Zenoh's own session log while this process closes its session, for a log
+/// filter to leave out: Zenoh 1.10 empties a session's key-expression tables before it closes
+/// its links (`close_inner` in `zenoh/src/api/session.rs`), and logs each message that a peer
+/// sent in between as an ERROR, "Received Data for unknown expr_id: N". Nothing is lost that the
+/// closing process would still have read.
+pub fn closing_noise(meta: &tracing::Metadata<'_>) -> bool {
+    meta.target() == "zenoh::api::session" && CLOSING.load(Ordering::Acquire)
 }

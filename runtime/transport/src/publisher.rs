@@ -57,6 +57,22 @@ pub(crate) struct Handoff {
     pub(crate) dropped: u64,
     /// The key and the transport, for messages.
     pub(crate) what: String,
+    /// The sender thread, joined on drop: what was handed over is out before the session that
+    /// carries it may close.
+    pub(crate) thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Handoff {
+    fn drop(&mut self) {
+        // the only sender gone, the thread puts what is queued and ends
+        let (closed, _) = std::sync::mpsc::sync_channel(0);
+        drop(std::mem::replace(&mut self.tx, closed));
+        if let Some(thread) = self.thread.take()
+            && thread.join().is_err()
+        {
+            tracing::warn!("{}: the sender thread panicked", self.what);
+        }
+    }
 }
 
 impl Handoff {
@@ -72,7 +88,7 @@ impl Handoff {
         let spare: Buffers = Arc::new(ArrayQueue::new(LOOP_QUEUE));
         let back = spare.clone();
         let thread_what = what.clone();
-        std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
                 match priority {
@@ -102,6 +118,7 @@ impl Handoff {
             made: false,
             dropped: 0,
             what,
+            thread: Some(thread),
         })
     }
 

@@ -496,14 +496,15 @@ impl SimBus {
                 } else {
                     "free"
                 };
-                match r.unix_ns {
-                    Some(ns) => tracing::warn!(
-                        "sim bus: servo {} torque {what} at bus time {t:.6} s (unix_ns {ns})",
-                        r.id
-                    ),
-                    None => {
-                        tracing::warn!("sim bus: servo {} torque {what} at bus time {t:.6} s", r.id)
-                    }
+                let at = match r.unix_ns {
+                    Some(ns) => format!("at bus time {t:.6} s (unix_ns {ns})"),
+                    None => format!("at bus time {t:.6} s"),
+                };
+                // with a status error, the servo's own torque policy (a fault); else the host
+                if servo.status().error.is_empty() {
+                    tracing::info!("sim bus: servo {} torque {what} {at}", r.id);
+                } else {
+                    tracing::warn!("sim bus: servo {} torque {what} {at}", r.id);
                 }
                 if self.releases.len() == RELEASES_KEPT {
                     self.releases.pop_front();
