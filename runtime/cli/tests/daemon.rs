@@ -81,6 +81,22 @@ fn up_once(robot: &str, transport: &str) -> String {
     assert!(miss < tellegen_e2e::RESOLVED_MM, "{end}");
     assert!(log.contains("up: servo status errors: none"), "{log}");
     assert!(log.contains("peak drive torques"), "{log}");
+    // a good run starts and stops in order: no WARN or ERROR, but those a loaded host's late
+    // loops may cause (a hold, a command late for its joint state, a stalled stream)
+    let timing = [
+        "actuators holding: commands late",
+        "ignored, answering no recent joint state",
+        "no joint state for",
+        "no setpoint for",
+        "the transport falls behind this loop",
+        "real-time scheduling is not permitted",
+    ];
+    let noisy: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains(" WARN ") || l.contains(" ERROR "))
+        .filter(|l| !timing.iter().any(|t| l.contains(t)))
+        .collect();
+    assert!(noisy.is_empty(), "a good run warned: {noisy:#?}");
     log
 }
 

@@ -123,11 +123,13 @@ pub fn bind_to_launcher() -> Result<bool> {
 
 /// Start `role`; as a peer it listens like the `hub` (the launcher's session) and connects to it,
 /// as a client (`hub` None) it reaches the set's routers only.
+/// `realtime_refused`: the launcher said already that real-time scheduling is not permitted.
 fn spawn(
     launch: &Launch,
     role: Role,
     hub: Option<&str>,
     exits: mpsc::Sender<Exit>,
+    realtime_refused: bool,
 ) -> Result<Running> {
     let mut cmd = tokio::process::Command::new(&launch.exe);
     cmd.arg(role.name());
@@ -146,6 +148,9 @@ fn spawn(
             free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
         cmd.args(["--listen", &listen, "--connect", hub]);
         socket = socket_path(&listen);
+    }
+    if realtime_refused {
+        cmd.env(tellegen_transport::realtime::REALTIME_REFUSED_ENV, "1");
     }
     cmd.env(LAUNCHER_PID_ENV, std::process::id().to_string())
         .stdin(Stdio::null())
@@ -200,6 +205,17 @@ fn spawn(
 /// Run the set until `shutdown` (or, with `once`, until the task ends).
 pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<Outcome> {
     let set = &launch.set;
+    // real-time scheduling refused: said once here, not once per loop of each child
+    let wants_realtime = (launch.roles.contains(&Role::Torque) && set.torque.realtime)
+        || (launch.roles.contains(&Role::Bridge) && set.bridge.realtime);
+    let realtime_refused = wants_realtime
+        && match tellegen_transport::realtime::realtime_permitted() {
+            Ok(()) => false,
+            Err(notice) => {
+                tracing::warn!("{notice}");
+                true
+            }
+        };
     let mut shm = None;
     if let Some(dir) = &launch.run_dir {
         // one process per role and robot on a host: refused here, naming the running one,
@@ -305,7 +321,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         for role in Role::ALL.into_iter().filter(|r| launch.roles.contains(r)).chain(remote) {
             let local = launch.roles.contains(&role);
             if local {
-                running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone())?);
+                running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
             } else {
                 eprintln!("[up] waiting for the {} of another host", role.name());
             }
@@ -364,7 +380,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                     eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
                     // what it left in shared memory goes before it opens its node again
                     tellegen_transport::remove_stale_resources(shm.as_ref())?;
-                    running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone())?);
+                    running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
                     // a new planner knows no task: the set's task goes on or ends per policy
                     if let (Role::Planner, Some(t), Some(id), None) = (role, &set.task, task_id, &outcome.task) {
                         match set.restart.task {

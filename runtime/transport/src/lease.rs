@@ -245,6 +245,8 @@ pub struct Holder {
     stamp: Stamp,
     /// The requests' sequence number, the last one sent.
     seq: Arc<AtomicU64>,
+    /// Asks the renewing task to end after its request in flight ([`Holder::release`]).
+    stop: Arc<tokio::sync::Notify>,
     task: JoinHandle<()>,
 }
 
@@ -262,6 +264,8 @@ impl Holder {
         let lease = key.clone();
         let seq = Arc::new(AtomicU64::new(0));
         let sent_seq = seq.clone();
+        let stop = Arc::new(tokio::sync::Notify::new());
+        let stopped = stop.clone();
         let task = tokio::spawn(async move {
             let mut held: Option<(u64, Instant)> = None;
             let mut refused_since: Option<Instant> = None;
@@ -311,7 +315,10 @@ impl Holder {
                     held = None;
                     shared.store(0, Ordering::Release);
                 }
-                tokio::time::sleep_until(sent + Holder::RENEW).await;
+                tokio::select! {
+                    _ = tokio::time::sleep_until(sent + Holder::RENEW) => {}
+                    _ = stopped.notified() => break,
+                }
             }
         });
         Holder {
@@ -321,6 +328,7 @@ impl Holder {
             session: node.session().clone(),
             stamp: node.stamp(),
             seq,
+            stop,
             task,
         }
     }
@@ -328,8 +336,10 @@ impl Holder {
     /// Stop renewing and give the lease back (an orderly stop: the grantor's side then reads
     /// the end as released, not as a lost commander). Waits for the grantor's answer a renewal
     /// period at most; without one the lease lapses or goes with this process's liveliness.
-    pub async fn release(self) {
-        self.task.abort();
+    pub async fn release(mut self) {
+        // the request in flight answered first: its reply must not meet a closed channel
+        self.stop.notify_one();
+        let _ = (&mut self.task).await;
         let token = self.token.swap(0, Ordering::AcqRel);
         if token == 0 {
             return;

@@ -152,26 +152,39 @@ fn config_of(scope: Option<&ShmScope>) -> Result<Config> {
 
 /// Remove what crashed processes left behind (their nodes' shared memory and port entries) in
 /// `scope`. Returns how many dead nodes were cleaned up.
+///
+/// A node whose process is still ending (its own drop removing the same files) can fail with an
+/// internal error: the dead nodes are listed again after [`CLEANUP_RETRY`], and only what fails
+/// then is reported.
 pub fn remove_stale_resources(scope: Option<&ShmScope>) -> Result<usize> {
     let config = config_of(scope)?;
     let mut cleaned = 0;
     let mut failures = Vec::new();
-    iceoryx2::node::Node::<Svc>::list(&config, |state| {
-        if let NodeState::Dead(view) = state {
-            let id = format!("{view:?}");
-            match view.try_remove_stale_resources() {
-                Ok(()) => cleaned += 1,
-                // another process of the set got there first: done, not a failure
-                Err(
-                    NodeCleanupFailure::ResourcesAlreadyCleanedUp
-                    | NodeCleanupFailure::AnotherInstanceIsCleaningUpTheNode,
-                ) => {}
-                Err(e) => failures.push(format!("{id}: {e:?}")),
-            }
+    for attempt in 0..2 {
+        if attempt > 0 {
+            std::thread::sleep(CLEANUP_RETRY);
         }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| err("listing iceoryx2 nodes", e))?;
+        failures.clear();
+        iceoryx2::node::Node::<Svc>::list(&config, |state| {
+            if let NodeState::Dead(view) = state {
+                let id = format!("{view:?}");
+                match view.try_remove_stale_resources() {
+                    Ok(()) => cleaned += 1,
+                    // another process of the set got there first: done, not a failure
+                    Err(
+                        NodeCleanupFailure::ResourcesAlreadyCleanedUp
+                        | NodeCleanupFailure::AnotherInstanceIsCleaningUpTheNode,
+                    ) => {}
+                    Err(e) => failures.push(format!("{id}: {e:?}")),
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| err("listing iceoryx2 nodes", e))?;
+        if failures.is_empty() {
+            break;
+        }
+    }
     for f in failures {
         tracing::warn!("could not remove the stale iceoryx2 resources of dead node {f}");
     }
@@ -180,6 +193,9 @@ pub fn remove_stale_resources(scope: Option<&ShmScope>) -> Result<usize> {
     }
     Ok(cleaned)
 }
+
+/// How long [`remove_stale_resources`] waits before it tries a failed node again.
+const CLEANUP_RETRY: std::time::Duration = std::time::Duration::from_millis(50);
 
 impl LocalNode {
     /// Clean up after dead nodes (unless another process of the scope does), then create this

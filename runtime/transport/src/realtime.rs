@@ -104,8 +104,34 @@ pub fn precise_sleeps() {
     }
 }
 
+/// Set (by the launcher, for the processes it starts) when it has said already that real-time
+/// scheduling is not permitted: they then log their own refusal at INFO, so that a set says it
+/// once.
+pub const REALTIME_REFUSED_ENV: &str = "TELLEGEN_REALTIME_REFUSED";
+
+/// Whether this process may run threads under `SCHED_FIFO` at [`LOOP_PRIORITY`]: tried on a
+/// thread of its own, which then ends (the caller's scheduling is untouched). The error is the
+/// notice to show: what was refused and how to allow it.
+pub fn realtime_permitted() -> Result<(), String> {
+    std::thread::scope(|s| s.spawn(|| promote_current_thread(LOOP_PRIORITY)).join())
+        .unwrap_or_else(|_| Err("the probe thread panicked".into()))
+        .map_err(|e| refusal_notice(&e))
+}
+
+/// The one line a refusal of real-time scheduling gets: what, its effect, how to allow it.
+fn refusal_notice(error: &str) -> String {
+    format!(
+        "real-time scheduling is not permitted ({error}): the control loops run at normal \
+         priority and can be late on a busy host. To allow it, give the user an rtprio limit of \
+         {SERVO_FIRMWARE_PRIORITY} (`USER - rtprio {SERVO_FIRMWARE_PRIORITY}` in \
+         /etc/security/limits.conf, then log in again), or the binary the capability \
+         (`setcap cap_sys_nice+ep $(command -v tellegen)`), or run as root"
+    )
+}
+
 /// [`promote_current_thread`] to `priority` if one is given, with a warning (not an error) when
-/// the system refuses: the loop then runs at normal priority. Precise sleeps either way.
+/// the system refuses: the loop then runs at normal priority (at INFO where the launcher said so
+/// already, [`REALTIME_REFUSED_ENV`]). Precise sleeps either way.
 pub fn promote_or_warn(priority: Option<u8>, what: &str) {
     let Some(p) = priority else {
         precise_sleeps();
@@ -113,6 +139,9 @@ pub fn promote_or_warn(priority: Option<u8>, what: &str) {
     };
     match promote_current_thread(p) {
         Ok(()) => tracing::info!("{what}: real-time scheduling (SCHED_FIFO {p})"),
-        Err(e) => tracing::warn!("{what}: running without real-time scheduling: {e}"),
+        Err(e) if std::env::var_os(REALTIME_REFUSED_ENV).is_some() => {
+            tracing::info!("{what}: running without real-time scheduling: {e}")
+        }
+        Err(e) => tracing::warn!("{what}: {}", refusal_notice(&e)),
     }
 }
