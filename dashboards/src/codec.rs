@@ -3,11 +3,7 @@
 //! client without the Rust types can read them. One table, [`KINDS`], lists every message type.
 
 use serde_json::Value;
-use tellegen_msgs::{
-    ActuatorState, DecodeError, EStop, Heartbeat, JointReactions, JointState, LeaseReply,
-    LeaseRequest, Message, RecoverReply, RecoverRequest, ServoStatus, Setpoint, TaskRequest,
-    TaskStatus, TorqueCommand, decode, encode, peek_kind,
-};
+use tellegen_msgs::{DecodeError, Message, decode, encode, peek_kind};
 
 /// One message type of the wire format.
 #[derive(Debug)]
@@ -43,36 +39,25 @@ impl Kind {
 }
 
 macro_rules! kinds {
-    ($($t:ty),* $(,)?) => {
-        /// Every message type of the wire format.
+    ($($name:ident = $kind:literal),* $(,)?) => {
+        /// Every message type of the wire format (`tellegen_msgs::message_table`).
         pub const KINDS: &[Kind] = &[$(Kind {
-            kind: <$t as Message>::KIND,
-            name: <$t as Message>::NAME,
-            schema: || serde_json::to_value(schemars::schema_for!($t)).expect("a schema is JSON"),
-            to_json: |b| {
-                decode::<$t>(b).map(|m| serde_json::to_value(m).expect("a message is JSON"))
+            kind: <tellegen_msgs::$name as Message>::KIND,
+            name: <tellegen_msgs::$name as Message>::NAME,
+            schema: || {
+                serde_json::to_value(schemars::schema_for!(tellegen_msgs::$name))
+                    .expect("a schema is JSON")
             },
-            from_json: |v| serde_json::from_value::<$t>(v).map(|m| encode(&m)),
+            to_json: |b| {
+                decode::<tellegen_msgs::$name>(b)
+                    .map(|m| serde_json::to_value(m).expect("a message is JSON"))
+            },
+            from_json: |v| serde_json::from_value::<tellegen_msgs::$name>(v).map(|m| encode(&m)),
         }),*];
     };
 }
 
-kinds!(
-    JointState,
-    Setpoint,
-    TorqueCommand,
-    JointReactions,
-    ServoStatus,
-    TaskRequest,
-    TaskStatus,
-    Heartbeat,
-    EStop,
-    ActuatorState,
-    LeaseRequest,
-    LeaseReply,
-    RecoverRequest,
-    RecoverReply,
-);
+tellegen_msgs::message_table!(kinds);
 
 /// The message type of a wire payload (its version checked).
 pub fn kind_of(payload: &[u8]) -> Result<&'static Kind, DecodeError> {

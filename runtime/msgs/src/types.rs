@@ -255,19 +255,30 @@ macro_rules! messages {
     };
 }
 
-messages! {
-    JointState = 1,
-    Setpoint = 2,
-    TorqueCommand = 3,
-    JointReactions = 4,
-    ServoStatus = 5,
-    TaskRequest = 6,
-    TaskStatus = 7,
-    Heartbeat = 8,
-    EStop = 9,
-    ActuatorState = 10,
-    LeaseRequest = 11,
-    LeaseReply = 12,
-    RecoverRequest = 13,
-    RecoverReply = 14,
+/// The one list of the wire format's message types with their kind bytes: `message_table!(m)`
+/// calls the macro `m!` with it (`Type = kind, ...`). Here it implements [`Message`]; the
+/// dashboards build their JSON table from it (`tellegen_dashboards::codec::KINDS`). A new
+/// message type is added here, and only here.
+#[macro_export]
+macro_rules! message_table {
+    ($m:ident) => {
+        $m! {
+            JointState = 1,
+            Setpoint = 2,
+            TorqueCommand = 3,
+            JointReactions = 4,
+            ServoStatus = 5,
+            TaskRequest = 6,
+            TaskStatus = 7,
+            Heartbeat = 8,
+            EStop = 9,
+            ActuatorState = 10,
+            LeaseRequest = 11,
+            LeaseReply = 12,
+            RecoverRequest = 13,
+            RecoverReply = 14,
+        }
+    };
 }
+
+message_table!(messages);
