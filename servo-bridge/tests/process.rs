@@ -73,6 +73,18 @@ async fn bridge_of(
     (node, hub, bridge, stop_tx)
 }
 
+/// A commander on `node`: the joint states it answers, and the bridge's lease, granted.
+async fn commander_on(node: &Node) -> (tellegen_transport::Subscriber<JointState>, Holder) {
+    let robot = node.robot().clone();
+    let states = node
+        .subscriber::<JointState>(&keys::joint_state(&robot))
+        .await
+        .unwrap();
+    let lease = Holder::acquire(node, &keys::torque_lease(&robot));
+    granted(&lease).await;
+    (states, lease)
+}
+
 /// Wait until `lease` holds a token.
 async fn granted(lease: &Holder) {
     let token = lease.token();
@@ -97,13 +109,8 @@ async fn only_the_lease_holders_recent_commands_are_applied_saturated_to_the_dri
         ..BridgeSettings::default()
     };
     let (node, _, bridge, stop_tx) = bridge(&robot, settings).await;
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
+    let (states, lease) = commander_on(&node).await;
     let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
-    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
-    granted(&lease).await;
     let token = lease.token();
     // for every joint state over 0.5 s: the holder's command (5 N m on joint 0, each sense in
     // turn: four times the drive's stall torque), one with another lease, one answering the
@@ -187,12 +194,7 @@ async fn a_leased_command_with_a_bad_value_is_refused_and_a_position_joints_goal
         .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
         .await
         .unwrap();
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
-    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
-    granted(&lease).await;
+    let (states, lease) = commander_on(&node).await;
     let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
     let mut data = tellegen_dynamics::Data::new(&model);
     // over 0.5 s, answering the joint states in turn: a good command (gravity compensated at
@@ -302,6 +304,9 @@ async fn command_for(
     }
 }
 
+/// Commands a stopped commander sends after it gave its lease back.
+const IN_FLIGHT: u64 = 3;
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_once() {
     // (and a commander that stops in order gives its lease back: braked at once, said so)
@@ -319,28 +324,24 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
         .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
         .await
         .unwrap();
-    // the commander on a node of its own: closing it is its process ending
+    // a commander on a node of its own, granted the lease: closing it is its process ending
     let open_commander = |instance| {
         let endpoint = free_tcp_endpoint().unwrap();
         let (robot, hub) = (robot.clone(), hub.clone());
         async move {
-            Node::open(
+            let node = Node::open(
                 &TransportConfig::peer(&endpoint, &[hub]),
                 robot,
                 Source::Torque,
                 instance,
             )
             .await
-            .unwrap()
+            .unwrap();
+            let (states, lease) = commander_on(&node).await;
+            (node, states, lease)
         }
     };
-    let commander = open_commander(1).await;
-    let states = commander
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
-    let lease = Holder::acquire(&commander, &keys::torque_lease(&robot));
-    granted(&lease).await;
+    let (commander, states, lease) = open_commander(1).await;
     let follow = Duration::from_millis(200);
     command_for(&commander, &states, &lease, follow).await;
     // late by 100 ms: held, not braked
@@ -355,16 +356,29 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     commander.close().await.unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
     // the next commander stops in order: it gives its lease back, then its process ends
-    let commander = open_commander(2).await;
-    let states = commander
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
-    let lease = Holder::acquire(&commander, &keys::torque_lease(&robot));
-    granted(&lease).await;
+    let (commander, states, lease) = open_commander(2).await;
     command_for(&commander, &states, &lease, follow).await;
     let stopping = Instant::now();
+    let given_back = lease.token().load(Ordering::Acquire);
     lease.release().await;
+    // three of its commands still in flight after its lease went back
+    let commands = commander
+        .publisher(&keys::torque_command(&robot))
+        .await
+        .unwrap();
+    for _ in 0..IN_FLIGHT {
+        let s = states.recv().await.unwrap();
+        let c = TorqueCommand {
+            header: commander.header(commands.next_seq()),
+            mode: ControlMode::ComputedTorque,
+            state_seq: s.header.seq,
+            lease: given_back,
+            tau: vec![0.0; 3],
+            q_d: s.q.clone(),
+            qd_d: vec![0.0; 3],
+        };
+        commands.put(&c).await.unwrap();
+    }
     commander.close().await.unwrap();
     tokio::time::sleep(Duration::from_millis(100)).await;
     stop_tx.send(()).unwrap();
@@ -422,11 +436,9 @@ async fn a_late_command_is_held_then_braked_and_a_gone_commander_is_braked_at_on
     // the holds, the brake after the second, the gone commander's brake, the stopped one's
     assert!(stats.holds >= 2, "{stats}");
     assert_eq!(stats.safe_entries, stats.holds + 3, "{stats}");
-    // a command in flight as its sender gave the lease back is not a foreign one
-    assert!(
-        stats.to_string().contains(" 0 without the lease"),
-        "{stats}"
-    );
+    // commands in flight as their sender gave the lease back are not foreign ones (the lost
+    // commander's last command may be: it was not given back)
+    assert!(stats.foreign < IN_FLIGHT, "{stats}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -454,12 +466,7 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
         .subscriber::<ActuatorState>(&keys::actuator_state(&robot))
         .await
         .unwrap();
-    let states = node
-        .subscriber::<JointState>(&keys::joint_state(&robot))
-        .await
-        .unwrap();
-    let lease = Holder::acquire(&node, &keys::torque_lease(&robot));
-    granted(&lease).await;
+    let (states, lease) = commander_on(&node).await;
     let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
     let mut data = tellegen_dynamics::Data::new(&model);
     // gravity compensated, a PD law along a smooth 0.6 s lift, then at the pose until the arm

@@ -447,10 +447,12 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     if let Some(m) = monitor.take() {
         outcome.tracking = m.tracking; // stopped mid-task
     }
-    // planner first (no new setpoints), bridge last (it brakes once commands stop)
+    // planner first (no new setpoints), bridge last (it brakes once commands stop); a process
+    // that ends while another is being stopped keeps its own exit status
+    let mut ended = Vec::new();
     for role in Role::ALL.iter().rev() {
         if let Some(r) = running.iter().find(|r| r.role == *role) {
-            if let Some(status) = stop(r, &mut exits).await {
+            if let Some(status) = stop(r, &mut exits, &mut ended).await {
                 eprintln!("[up] {} did not stop cleanly: {status}", role.name());
                 outcome.deaths.push((*role, status));
             }
@@ -611,7 +613,26 @@ fn exit_status(status: &std::io::Result<ExitStatus>) -> String {
 
 /// SIGTERM, then SIGKILL if the process has not exited within 5 s. `None` if it exited
 /// cleanly; else how it ended (an error exit, a crash before the signal, the SIGKILL).
-async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) -> Option<String> {
+/// SIGTERM to `r`, then its exit (SIGKILL after 5 s): `None` if it ended well, else how. The
+/// exits of other processes that come meanwhile go to `ended`, where their own stop finds them.
+async fn stop(
+    r: &Running,
+    exits: &mut mpsc::Receiver<Exit>,
+    ended: &mut Vec<Exit>,
+) -> Option<String> {
+    let stopped = |status: &std::io::Result<std::process::ExitStatus>| {
+        tracing::info!(
+            role = r.role.name(),
+            ?status,
+            up_s = r.started.elapsed().as_secs_f64(),
+            "stopped"
+        );
+        (!matches!(status, Ok(s) if s.success())).then(|| exit_status(status))
+    };
+    if let Some(i) = ended.iter().position(|(role, _)| *role == r.role) {
+        let (_, status) = ended.swap_remove(i);
+        return stopped(&status);
+    }
     let _ = kill(r.pid, Signal::SIGTERM);
     let deadline = tokio::time::sleep(Duration::from_secs(5));
     tokio::pin!(deadline);
@@ -619,9 +640,9 @@ async fn stop(r: &Running, exits: &mut mpsc::Receiver<Exit>) -> Option<String> {
         tokio::select! {
             Some((role, status)) = exits.recv() => {
                 if role == r.role {
-                    tracing::info!(role = role.name(), ?status, up_s = r.started.elapsed().as_secs_f64(), "stopped");
-                    return (!matches!(&status, Ok(s) if s.success())).then(|| exit_status(&status));
+                    return stopped(&status);
                 }
+                ended.push((role, status));
             }
             _ = &mut deadline => {
                 eprintln!("[up] {} ignored SIGTERM for 5 s: killing it", r.role.name());

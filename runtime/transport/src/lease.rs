@@ -337,9 +337,15 @@ impl Holder {
     /// the end as released, not as a lost commander). Waits for the grantor's answer a renewal
     /// period at most; without one the lease lapses or goes with this process's liveliness.
     pub async fn release(mut self) {
-        // the request in flight answered first: its reply must not meet a closed channel
+        // the request in flight answered first: its reply must not meet a closed channel (a
+        // renewal period at most: a grantor that is gone answers nothing)
         self.stop.notify_one();
-        let _ = (&mut self.task).await;
+        if tokio::time::timeout(Holder::RENEW, &mut self.task)
+            .await
+            .is_err()
+        {
+            self.task.abort();
+        }
         let token = self.token.swap(0, Ordering::AcqRel);
         if token == 0 {
             return;

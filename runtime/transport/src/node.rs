@@ -346,5 +346,10 @@ static CLOSING: AtomicBool = AtomicBool::new(false);
 /// sent in between as an ERROR, "Received Data for unknown expr_id: N". Nothing is lost that the
 /// closing process would still have read.
 pub fn closing_noise(meta: &tracing::Metadata<'_>) -> bool {
-    meta.target() == "zenoh::api::session" && CLOSING.load(Ordering::Acquire)
+    meta.target() == "zenoh::api::session" && closing()
+}
+
+/// Whether this process has begun to close its session ([`Node::close`]).
+pub(crate) fn closing() -> bool {
+    CLOSING.load(Ordering::Acquire)
 }

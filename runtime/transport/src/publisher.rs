@@ -57,22 +57,6 @@ pub(crate) struct Handoff {
     pub(crate) dropped: u64,
     /// The key and the transport, for messages.
     pub(crate) what: String,
-    /// The sender thread, joined on drop: what was handed over is out before the session that
-    /// carries it may close.
-    pub(crate) thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Drop for Handoff {
-    fn drop(&mut self) {
-        // the only sender gone, the thread puts what is queued and ends
-        let (closed, _) = std::sync::mpsc::sync_channel(0);
-        drop(std::mem::replace(&mut self.tx, closed));
-        if let Some(thread) = self.thread.take()
-            && thread.join().is_err()
-        {
-            tracing::warn!("{}: the sender thread panicked", self.what);
-        }
-    }
 }
 
 impl Handoff {
@@ -88,7 +72,7 @@ impl Handoff {
         let spare: Buffers = Arc::new(ArrayQueue::new(LOOP_QUEUE));
         let back = spare.clone();
         let thread_what = what.clone();
-        let thread = std::thread::Builder::new()
+        std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
                 match priority {
@@ -105,7 +89,10 @@ impl Handoff {
                 while let Ok(bytes) = rx.recv() {
                     if let Err(e) = put(&bytes) {
                         failed += 1;
-                        if failed == 1 || failed.is_multiple_of(1000) {
+                        // (a put that meets the session this process is closing is no fault)
+                        if crate::node::closing() {
+                            tracing::debug!("{thread_what}: put failed as the session closes: {e}");
+                        } else if failed == 1 || failed.is_multiple_of(1000) {
                             tracing::warn!("{thread_what}: put failed ({failed} in all): {e}");
                         }
                     }
@@ -118,7 +105,6 @@ impl Handoff {
             made: false,
             dropped: 0,
             what,
-            thread: Some(thread),
         })
     }
 
