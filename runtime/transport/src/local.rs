@@ -154,7 +154,7 @@ fn config_of(scope: Option<&ShmScope>) -> Result<Config> {
 /// `scope`. Returns how many dead nodes were cleaned up.
 ///
 /// A node whose process is still ending (its own drop removing the same files) can fail with an
-/// internal error: the dead nodes are listed again after [`CLEANUP_RETRY`], and only what fails
+/// internal error: the dead nodes are listed again after 50 ms, and only what fails
 /// then is reported.
 pub fn remove_stale_resources(scope: Option<&ShmScope>) -> Result<usize> {
     let config = config_of(scope)?;
