@@ -1,17 +1,4 @@
-//! # tellegen-planner
-//!
-//! Inverse kinematics and joint trajectories that enforce the joint limits. The computation
-//! ([`dls`], [`ik`], [`profile`]) is pure, without IO; [`process`] is the planner process around it.
-//!
-//! * [`dls`]: damped-least-squares inverse kinematics of the tool point for any chain, within the
-//!   joint limits;
-//! * [`ik`]: closed-form inverse kinematics of the paper's planar 3R arm with the redundancy
-//!   resolved by a stated criterion (minimum feasible task time under the trapezoid limits);
-//! * [`process`]: the planner process, `run(config, shutdown)`: tasks over a Zenoh queryable,
-//!   setpoints at the control rate, task status;
-//! * [`profile`]: synchronised trapezoidal velocity profiles (all joints share the acceleration
-//!   phase, so the motion is a straight line in joint space) that enforce velocity, acceleration
-//!   and position limits, or refuse the task with the reason and the minimum feasible time.
+#![doc = include_str!("../README.md")]
 
 pub mod dls;
 pub mod ik;

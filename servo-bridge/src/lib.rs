@@ -1,12 +1,4 @@
-//! # tellegen-servo-bridge
-//!
-//! The bridge between the runtime and the arm's actuators, the last process before the servos:
-//! it publishes the measured joint state and applies the torque process's commands (or the
-//! planner's setpoints), falling back to a safe state (brake or torque off) on stale or invalid
-//! commands, on faults and on e-stop. The bus behind it is chosen by a URL ([`Bus`], opened by
-//! [`open_bus`]): the simulated arm with ideal torque actuators, the simulated HerkuleX bus
-//! ([`tellegen_sim_bus`]) or a real one on a serial port ([`tellegen_port`]); what it drives is
-//! behind one trait ([`actuators::Actuators`]).
+#![doc = include_str!("../README.md")]
 
 pub mod actuators;
 pub mod bringup;

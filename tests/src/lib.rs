@@ -1,6 +1,4 @@
-//! The process-level test harness: runs a built binary (the tests pass `env!("CARGO_BIN_EXE_...")`,
-//! so the binary comes from the same `cargo test` build) and on failure prints the command, its
-//! exit status and everything it wrote.
+#![doc = include_str!("../README.md")]
 
 pub mod hosts;
 pub mod impair;

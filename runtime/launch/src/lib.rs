@@ -1,7 +1,4 @@
-//! # tellegen-launch
-//!
-//! The daemon set in one TOML file ([`SetConfig`], embedded default [`config::SIM_TOML`]) and the
-//! launcher that runs it ([`launcher::run`]).
+#![doc = include_str!("../README.md")]
 
 pub mod config;
 pub mod launcher;

@@ -1,15 +1,4 @@
-//! # tellegen-msgs
-//!
-//! The one place where the runtime's messages are defined: their types ([`types`]), their key
-//! expressions with the payload type each carries ([`keys`]), and their wire format
-//! ([`encode`] / [`decode`]).
-//!
-//! ## Wire format (version [`WIRE_VERSION`])
-//! `[wire version: u16 LE][kind: u8][postcard body]`. The body is the message struct in postcard
-//! (varint integers, little-endian `f64`, length-prefixed sequences and strings). [`decode`]
-//! rejects another version, another kind, a malformed body and trailing bytes, each with its own
-//! [`DecodeError`]. The golden vectors in `tests/golden.rs` pin the format: changing them is a
-//! protocol change (bump [`WIRE_VERSION`]), not a test update.
+#![doc = include_str!("../README.md")]
 
 pub mod keys;
 pub mod types;

@@ -1,16 +1,4 @@
-//! # tellegen-torque
-//!
-//! The torque process. Every control period it takes the newest measured joint state and the
-//! newest setpoint and publishes a torque command and the joint reactions:
-//!
-//! * computed torque: `T = A(q)(q''_d + Kp e + Kd e') + h(q, q')`, `e = q_d - q`, evaluated as one
-//!   inverse-dynamics call at the commanded acceleration `q''_d + Kp e + Kd e'`;
-//! * feedforward: `T = A(q_d) q''_d + h(q_d, q'_d)`.
-//!
-//! Without a setpoint it holds the first measured pose; when setpoints stop for `stale_after`
-//! (the planner is lost) it holds the pose measured then, and follows them again when they
-//! return. Without a joint state newer than `stale_after` it publishes nothing (the bridge's own
-//! command timeout then puts the servos in their safe state) and says why, once per episode.
+#![doc = include_str!("../README.md")]
 
 mod control;
 mod process;

@@ -1,18 +1,4 @@
-//! # tellegen-transport
-//!
-//! Typed publish/subscribe of [`tellegen_msgs`] messages over Zenoh, with the control-loop topics
-//! also over iceoryx2 shared memory between processes of one host ([`Local`]): a [`Node`] is one process's
-//! session (robot id, source, instance); [`Publisher<T>`] and [`Subscriber<T>`] carry only the
-//! payload type of their [`Key<T>`]; payloads that do not decode are counted and dropped, never a
-//! panic. Every node announces itself with a liveliness token on
-//! `tellegen/<robot>/ctl/alive/<source>/<instance>`; a [`Watchdog`] reports peers appearing and
-//! vanishing. On TLS links each process presents the certificate of its identity ([`pki`]), which
-//! the set's Zenoh access control names; [`access_log`] logs what it refuses.
-//!
-//! Control loops run on [`control_loop`]'s runner ([`LoopHandle`], a [`Cycle`] per loop: its own
-//! thread, deadlines, timing in bounded memory) and talk through [`Subscriber::try_recv_into`]
-//! and [`LoopPublisher::put_now`], which neither wait nor allocate. [`setting`] holds what the set
-//! file's sections share: the error naming a key.
+#![doc = include_str!("../README.md")]
 
 pub mod access_log;
 mod config;

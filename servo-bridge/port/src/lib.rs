@@ -1,9 +1,4 @@
-//! # tellegen-port
-//!
-//! IO at the edge of a HerkuleX bus: the byte pipe with its own clock ([`Port`]), the real serial
-//! port behind it ([`SerialPort`]), and the host's transactions over any port ([`Client`]: a
-//! bounded wait, retries, counters). The simulated bus (`tellegen-sim-bus`) implements the same
-//! trait, so the client and the bridge above it are one code path, tested against both.
+#![doc = include_str!("../README.md")]
 
 use std::io;
 use std::path::Path;

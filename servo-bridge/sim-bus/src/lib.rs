@@ -1,12 +1,4 @@
-//! # tellegen-sim-bus
-//!
-//! The simulated HerkuleX bus: byte-level emulated DRS-0101 servos ([`SimServo`]) on one wire
-//! with its timing ([`SimBus`]), their drives moving the arm through the dynamics core
-//! ([`tellegen_drive`]). A host reaches it through the same [`tellegen_port::Port`] as a real
-//! serial port: in this process ([`SimPort`], in lockstep or paced by the wall clock), or from
-//! any serial client through a pseudo-terminal ([`PtyBus`], `tellegen sim-bus --pty`).
-//!
-//! The bus is configured by the query of a `sim://` URL ([`SimBusConfig::from_query`]).
+#![doc = include_str!("../README.md")]
 
 mod bus;
 mod port;

@@ -1,14 +1,4 @@
-//! Counting the allocations of chosen threads, from another thread.
-//!
-//! A test installs [`CountingAllocator`] as its global allocator, finds the threads it wants to
-//! watch by their names in `/proc/self/task` ([`threads_named`]), gives their ids to [`watch`] and
-//! reads [`Slot::count`] whenever it likes: at cycle 1 000 of a control loop, and at cycle 6 000.
-//! Allocations and reallocations count; frees do not.
-//!
-//! A thread learns its id on its first allocation (a `gettid` kept in a thread-local): nothing in
-//! the allocator allocates, takes a lock, or asks `std::thread` who it is, but for the first
-//! allocation of a watched thread, whose backtrace it keeps ([`Slot::first`]) so that a failing
-//! test says where the loop allocated.
+#![doc = include_str!("../README.md")]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::backtrace::Backtrace;
