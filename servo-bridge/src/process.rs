@@ -452,7 +452,7 @@ const RECOVER_ANSWER: Duration = Duration::from_secs(5);
 
 /// How long a recovery may take to bring every joint back inside its limits; then the limits
 /// are restored whatever (a joint still outside breaches the envelope again).
-pub const RECOVERY_TIME: Duration = Duration::from_secs(30);
+pub(crate) const RECOVERY_TIME: Duration = Duration::from_secs(30);
 
 /// Past a command's stale deadline when the loop wakes for it (sleeps end a little late, never
 /// early, but `now > deadline` must hold).

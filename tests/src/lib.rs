@@ -1,4 +1,6 @@
 #![doc = include_str!("../README.md")]
+// a `pub` item is part of the crate's API, reachable from its root
+#![warn(unreachable_pub)]
 
 pub mod hosts;
 pub mod impair;

@@ -200,7 +200,7 @@ const CLEANUP_RETRY: std::time::Duration = std::time::Duration::from_millis(50);
 impl LocalNode {
     /// Clean up after dead nodes (unless another process of the scope does), then create this
     /// process's node in `scope`.
-    pub fn open(name: &str, scope: Option<&ShmScope>) -> Result<Self> {
+    pub(crate) fn open(name: &str, scope: Option<&ShmScope>) -> Result<Self> {
         set_log_level_from_env_or(LogLevel::Warn);
         if scope.is_none_or(|s| s.clean_stale) {
             remove_stale_resources(scope)?;
@@ -225,12 +225,12 @@ impl LocalNode {
     /// Start reader threads (and the senders of loop publishers) under `SCHED_FIFO` at
     /// `priority` from now on: in a process whose control loop runs real-time, a sample for the
     /// loop must not wait behind normal threads.
-    pub fn set_reader_priority(&mut self, priority: Option<u8>) {
+    pub(crate) fn set_reader_priority(&mut self, priority: Option<u8>) {
         self.reader_priority = priority;
     }
 
     /// The priority of [`LocalNode::set_reader_priority`].
-    pub fn reader_priority(&self) -> Option<u8> {
+    pub(crate) fn reader_priority(&self) -> Option<u8> {
         self.reader_priority
     }
 
@@ -268,7 +268,7 @@ impl LocalNode {
             .map_err(|e| err(&format!("iceoryx2 event service `{name}`"), e))
     }
 
-    pub fn publisher(&self, name: &str) -> Result<LocalPublisher> {
+    pub(crate) fn publisher(&self, name: &str) -> Result<LocalPublisher> {
         let publisher = self
             .pubsub(name)?
             .publisher_builder()
@@ -290,7 +290,7 @@ impl LocalNode {
 
     /// Start a reader thread that forwards every sample of `name` into `tx`, in buffers taken
     /// from `spare`.
-    pub fn subscribe(
+    pub(crate) fn subscribe(
         &self,
         name: &str,
         tx: flume::Sender<Incoming>,
@@ -364,7 +364,7 @@ pub(crate) struct LocalPublisher {
 }
 
 impl LocalPublisher {
-    pub fn send(&self, bytes: &[u8]) -> Result<()> {
+    pub(crate) fn send(&self, bytes: &[u8]) -> Result<()> {
         if bytes.len() > MAX_LOCAL_PAYLOAD {
             return Err(Error::Local(format!(
                 "`{}`: a {}-byte message exceeds the {MAX_LOCAL_PAYLOAD}-byte shared-memory slot",
