@@ -78,6 +78,13 @@ struct Held {
     renewed: Instant,
 }
 
+/// The holder as logs name it: `torque/0`.
+impl std::fmt::Display for Held {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", keys::source_name(self.source), self.instance)
+    }
+}
+
 /// What the grantor answers `req` at `now`, updating `held`.
 fn decide(held: &mut Option<Held>, req: &Header, token: u64, now: Instant) -> Result<u64, String> {
     match held {
@@ -86,12 +93,8 @@ fn decide(held: &mut Option<Held>, req: &Header, token: u64, now: Instant) -> Re
                 h.renewed = now;
                 Ok(token)
             } else {
-                Err(format!(
-                    "{}/{} (renewed {:.0} ms ago)",
-                    keys::source_name(h.source),
-                    h.instance,
-                    now.duration_since(h.renewed).as_secs_f64() * 1e3
-                ))
+                let ago = now.duration_since(h.renewed).as_secs_f64() * 1e3;
+                Err(format!("{h} (renewed {ago:.0} ms ago)"))
             }
         }
         _ => {
@@ -169,7 +172,7 @@ impl Grantor {
                         if let (PeerEvent::Lost(alive), Some(h)) = (&event, &held)
                             && *alive == keys::alive(&robot, h.source, h.instance)
                         {
-                            tracing::warn!(%key, "the holder of the lease, {}/{}, is gone: commands refused until it is granted again", keys::source_name(h.source), h.instance);
+                            tracing::warn!(%key, "the holder of the lease, {h}, is gone: commands refused until it is granted again");
                             held = None;
                             shared.store(0, Ordering::Release);
                         }
@@ -177,7 +180,7 @@ impl Grantor {
                     }
                     _ = tokio::time::sleep_until(lapse.unwrap_or_else(Instant::now)), if lapse.is_some() => {
                         if let Some(h) = held.take() {
-                            tracing::warn!(%key, "the lease of {}/{} lapsed: commands refused until it is granted again", keys::source_name(h.source), h.instance);
+                            tracing::warn!(%key, "the lease of {h} lapsed: commands refused until it is granted again");
                         }
                         shared.store(0, Ordering::Release);
                         continue;
@@ -188,7 +191,7 @@ impl Grantor {
                 if req.release {
                     // the holder stops: its lease ends now, on purpose
                     if let Some(h) = held.take_if(|h| h.token == req.token) {
-                        tracing::info!(%key, "lease given back by {}/{}", keys::source_name(h.source), h.instance);
+                        tracing::info!(%key, "lease given back by {h}");
                         given_back.store(h.token, Ordering::Release);
                         shared.store(0, Ordering::Release);
                     }
@@ -205,7 +208,7 @@ impl Grantor {
                 if let (Ok(t), Some(h)) = (&answer, &held)
                     && before != Some(*t)
                 {
-                    tracing::info!(%key, "lease granted to {}/{}", keys::source_name(h.source), h.instance);
+                    tracing::info!(%key, "lease granted to {h}");
                 }
                 if let Err(holder) = &answer {
                     tracing::warn!(%key, "lease refused to {}/{}: held by {holder}", keys::source_name(req.header.source), req.header.instance);
