@@ -12,14 +12,17 @@
 //! goes out again every second, so that a monitor that joins later learns how it ended.
 
 use std::future::Future;
-use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{
     EStop, Heartbeat, JointState, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
 };
-use tellegen_transport::{Holder, Node, RobotId, RunDir, TransportConfig};
+use tellegen_transport::{
+    Holder, Node, Publisher, Request, RobotId, RunDir, Subscriber, TransportConfig,
+};
 
 use crate::dls::{DlsOptions, solve_position};
 use crate::ik::{Planar3R, resolve_goal};
@@ -260,6 +263,171 @@ fn progress(
     }
 }
 
+/// The planner's loop between the events it answers (`run`'s `select!`): its ports and what it
+/// keeps from one event to the next.
+struct Planning<'a> {
+    config: &'a PlannerConfig,
+    node: &'a Node,
+    states: Subscriber<JointState>,
+    setpoints: Publisher<Setpoint>,
+    statuses: Publisher<TaskStatus>,
+    heartbeats: Publisher<Heartbeat>,
+    /// The setpoint lease's token (0: not granted yet), and whether its absence was said.
+    token: Arc<AtomicU64>,
+    unleased_reported: bool,
+    /// The protective stop's reason while it is engaged.
+    stopped: Option<String>,
+    measured: Option<Measured>,
+    active: Option<Active>,
+    ticks: u64,
+}
+
+impl Planning<'_> {
+    /// Publish task `id`'s `state`.
+    async fn status(&self, id: u64, state: TaskState) -> Result<(), ProcessError> {
+        let header = self.node.header(self.statuses.next_seq());
+        let status = TaskStatus { header, id, state };
+        Ok(self.statuses.put(&status).await?)
+    }
+
+    /// An e-stop message ([`on_estop`]).
+    async fn on_estop(&mut self, e: EStop) -> Result<(), ProcessError> {
+        match on_estop(&mut self.stopped, &mut self.active, e) {
+            Some(s) => self.status(s.id, s.state).await,
+            None => Ok(()),
+        }
+    }
+
+    /// A task: planned from the newest measured joints (waiting a little for the first), then
+    /// accepted (superseding a running task) or rejected with the reason.
+    async fn on_task(&mut self, req: Request<TaskRequest, TaskStatus>) -> Result<(), ProcessError> {
+        let (id, task) = (req.body().id, req.body().task.clone());
+        let (model, settings) = (&self.config.model, &self.config.settings);
+        if self.measured.is_none() {
+            // just started: the first joint state is a few bridge periods away
+            let first = tokio::time::timeout(FIRST_STATE_WAIT, self.states.recv()).await;
+            if let Ok(Ok(s)) = first
+                && s.q.len() == model.nv()
+            {
+                self.measured = Some(Measured::of(s.q));
+            }
+        }
+        let usable = match &self.stopped {
+            Some(reason) => Err(format!("stopped: {reason}")),
+            None => Measured::usable(&self.measured, settings.state_timeout()),
+        };
+        let state = match usable.map(|q| plan_task(model, q, &task)) {
+            Err(reason) => TaskState::Rejected {
+                reason,
+                minimum_time_s: None,
+            },
+            Ok(Ok(plan)) => {
+                let duration_s = plan.duration;
+                if let Some(old) = self.active.take().filter(|a| a.ended.is_none()) {
+                    let reason = format!("superseded by task {id}");
+                    self.status(old.id, TaskState::Aborted { reason }).await?;
+                }
+                tracing::info!(id, ?task, duration_s, "task accepted");
+                self.active = Some(Active {
+                    id,
+                    plan,
+                    started: Instant::now(),
+                    settling_since: None,
+                    ended: None,
+                });
+                TaskState::Accepted { duration_s }
+            }
+            Ok(Err(e)) => {
+                let minimum_time_s = match &e {
+                    PlanError::TooShort { minimum, .. } => Some(*minimum),
+                    _ => None,
+                };
+                tracing::warn!(id, "task rejected: {e}");
+                TaskState::Rejected {
+                    reason: e.to_string(),
+                    minimum_time_s,
+                }
+            }
+        };
+        let header = self.node.header(self.statuses.next_seq());
+        req.reply(&TaskStatus { header, id, state }).await?;
+        Ok(())
+    }
+
+    /// One tick: the heartbeat (once a second, with the last task's end again), the newest
+    /// joint state, the running task's setpoint (with the lease) and its progress.
+    async fn on_tick(&mut self) -> Result<(), ProcessError> {
+        let (n, settings) = (self.config.model.nv(), &self.config.settings);
+        self.ticks += 1;
+        if self
+            .ticks
+            .is_multiple_of((settings.rate_hz.round() as u64).max(1))
+        {
+            let header = self.node.header(self.heartbeats.next_seq());
+            let beat = Heartbeat {
+                header,
+                rate_hz: settings.rate_hz,
+                overruns: 0,
+                loop_p99_us: 0.0,
+            };
+            self.heartbeats.put(&beat).await?;
+            // once a second, how the last task ended: for monitors that join later
+            if let Some(a) = &self.active
+                && let Some(state) = &a.ended
+            {
+                self.status(a.id, state.clone()).await?;
+            }
+        }
+        while let Some(s) = self.states.try_recv() {
+            if s.q.len() == n {
+                self.measured = Some(Measured::of(s.q));
+            }
+        }
+        let Some(a) = self.active.as_mut() else {
+            return Ok(());
+        };
+        let t = a.started.elapsed().as_secs_f64();
+        let sp = a.plan.sample(t);
+        let lease = self.token.load(Ordering::Acquire);
+        if lease == 0 {
+            if !self.unleased_reported {
+                // at start, until the consumer answers (its refusal or silence warns elsewhere)
+                tracing::info!("no setpoints: waiting for the setpoint lease");
+                self.unleased_reported = true;
+            }
+        } else {
+            if self.unleased_reported {
+                tracing::info!("the setpoint lease granted: setpoints out");
+                self.unleased_reported = false;
+            }
+            let setpoint = Setpoint {
+                header: self.node.header(self.setpoints.next_seq()),
+                task: a.id,
+                t_ns: (t * 1e9) as u64,
+                lease,
+                q: sp.q,
+                qd: sp.qd,
+                qdd: sp.qdd,
+            };
+            self.setpoints.put(&setpoint).await?;
+        }
+        if a.ended.is_some() {
+            return Ok(());
+        }
+        let usable = Measured::usable(&self.measured, settings.state_timeout());
+        let report = self.ticks.is_multiple_of(10);
+        let Some(state) = progress(&a.plan, t, usable, settings, report, &mut a.settling_since)
+        else {
+            return Ok(());
+        };
+        if !matches!(state, TaskState::Running { .. }) {
+            a.ended = Some(state.clone());
+        }
+        let id = a.id;
+        self.status(id, state).await
+    }
+}
+
 /// Run the planner until `shutdown` completes.
 pub async fn run(
     config: PlannerConfig,
@@ -268,7 +436,6 @@ pub async fn run(
     config.settings.validate(&config.model)?;
     let settings = &config.settings;
     let robot = config.robot.clone();
-    let n = config.model.nv();
     let node = Node::open(
         &config.transport,
         robot.clone(),
@@ -282,120 +449,46 @@ pub async fn run(
     let tasks = node
         .queryable::<TaskRequest, TaskStatus>(&keys::task(&robot))
         .await?;
-    let setpoint_pub = node.publisher(&keys::setpoint(&robot)).await?;
+    let setpoints = node.publisher(&keys::setpoint(&robot)).await?;
     // one planner per robot: the setpoints count only with the lease their consumer grants
     let lease = Holder::acquire(&node, &keys::setpoint_lease(&robot));
-    let token = lease.token();
     let refused = lease.refused();
     tokio::pin!(refused);
-    let mut unleased_reported = false;
-    let status_pub = node.publisher(&keys::task_status(&robot)).await?;
-    let heartbeat_pub = node
+    let statuses = node.publisher(&keys::task_status(&robot)).await?;
+    let heartbeats = node
         .publisher(&keys::heartbeat(&robot, Source::Planner))
         .await?;
     let mut ticker = tellegen_transport::Ticker::new(settings.period())
         .map_err(|e| ProcessError::Config(format!("cannot start the ticker thread: {e}")))?;
     let estops = node.subscriber::<EStop>(&keys::estop(&robot)).await?;
     // a stop engaged before this process started holds (it is released on purpose only)
-    let mut stopped = RunDir::engaged_stop(config.run_dir.as_ref())?;
+    let stopped = RunDir::engaged_stop(config.run_dir.as_ref())?;
     if let Some(reason) = &stopped {
         tracing::warn!("the protective stop is engaged ({reason}): tasks are refused");
     }
-    let mut measured: Option<Measured> = None;
-    let mut active: Option<Active> = None;
-    let mut ticks = 0u64;
+    let mut planning = Planning {
+        config: &config,
+        node: &node,
+        states,
+        setpoints,
+        statuses,
+        heartbeats,
+        token: lease.token(),
+        unleased_reported: false,
+        stopped,
+        measured: None,
+        active: None,
+        ticks: 0,
+    };
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
             _ = &mut shutdown => break,
             // a live holder of the lease ends this process: it is not the robot's planner
             e = &mut refused => return Err(e.into()),
-            e = estops.recv() => {
-                let e = e?;
-                if let Some(s) = on_estop(&mut stopped, &mut active, e) {
-                    status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), ..s }).await?;
-                }
-            }
-            req = tasks.recv() => {
-                let req = req?;
-                let (id, task) = (req.body().id, req.body().task.clone());
-                if measured.is_none() {
-                    // just started: the first joint state is a few bridge periods away
-                    let first = tokio::time::timeout(FIRST_STATE_WAIT, states.recv()).await;
-                    if let Ok(Ok(s)) = first && s.q.len() == n {
-                        measured = Some(Measured::of(s.q));
-                    }
-                }
-                let usable = match &stopped {
-                    Some(reason) => Err(format!("stopped: {reason}")),
-                    None => Measured::usable(&measured, settings.state_timeout()),
-                };
-                let state = match usable {
-                    Err(reason) => TaskState::Rejected { reason, minimum_time_s: None },
-                    Ok(q) => match plan_task(&config.model, q, &task) {
-                        Ok(plan) => {
-                            let duration_s = plan.duration;
-                            if let Some(old) = active.take().filter(|a| a.ended.is_none()) {
-                                let s = TaskStatus { header: node.header(status_pub.next_seq()), id: old.id, state: TaskState::Aborted { reason: format!("superseded by task {id}") } };
-                                status_pub.put(&s).await?;
-                            }
-                            tracing::info!(id, ?task, duration_s, "task accepted");
-                            active = Some(Active { id, plan, started: Instant::now(), settling_since: None, ended: None });
-                            TaskState::Accepted { duration_s }
-                        }
-                        Err(e) => {
-                            let minimum_time_s = match &e { PlanError::TooShort { minimum, .. } => Some(*minimum), _ => None };
-                            tracing::warn!(id, "task rejected: {e}");
-                            TaskState::Rejected { reason: e.to_string(), minimum_time_s }
-                        }
-                    },
-                };
-                req.reply(&TaskStatus { header: node.header(status_pub.next_seq()), id, state }).await?;
-            }
-            _ = ticker.tick() => {
-                ticks += 1;
-                if ticks.is_multiple_of((settings.rate_hz.round() as u64).max(1)) {
-                    heartbeat_pub.put(&Heartbeat { header: node.header(heartbeat_pub.next_seq()), rate_hz: settings.rate_hz, overruns: 0, loop_p99_us: 0.0 }).await?;
-                    // once a second, how the last task ended: for monitors that join later
-                    if let Some(a) = &active && let Some(state) = &a.ended {
-                        status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state: state.clone() }).await?;
-                    }
-                }
-                while let Some(s) = states.try_recv() {
-                    if s.q.len() == n {
-                        measured = Some(Measured::of(s.q));
-                    }
-                }
-                let Some(a) = active.as_mut() else { continue };
-                let t = a.started.elapsed().as_secs_f64();
-                let sp = a.plan.sample(t);
-                let lease = token.load(Ordering::Acquire);
-                if lease == 0 {
-                    if !unleased_reported {
-                        // at start, until the consumer answers (its refusal or silence warns
-                        // elsewhere)
-                        tracing::info!("no setpoints: waiting for the setpoint lease");
-                        unleased_reported = true;
-                    }
-                } else {
-                    if unleased_reported {
-                        tracing::info!("the setpoint lease granted: setpoints out");
-                        unleased_reported = false;
-                    }
-                    setpoint_pub.put(&Setpoint { header: node.header(setpoint_pub.next_seq()), task: a.id, t_ns: (t * 1e9) as u64, lease, q: sp.q, qd: sp.qd, qdd: sp.qdd }).await?;
-                }
-                if a.ended.is_some() {
-                    continue;
-                }
-                let usable = Measured::usable(&measured, settings.state_timeout());
-                let state = progress(&a.plan, t, usable, settings, ticks.is_multiple_of(10), &mut a.settling_since);
-                if let Some(state) = state {
-                    if !matches!(state, TaskState::Running { .. }) {
-                        a.ended = Some(state.clone());
-                    }
-                    status_pub.put(&TaskStatus { header: node.header(status_pub.next_seq()), id: a.id, state }).await?;
-                }
-            }
+            e = estops.recv() => planning.on_estop(e?).await?,
+            req = tasks.recv() => planning.on_task(req?).await?,
+            _ = ticker.tick() => planning.on_tick().await?,
         }
     }
     // an orderly stop: the lease given back, so that its consumer does not read a lost planner
