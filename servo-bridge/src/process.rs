@@ -347,7 +347,8 @@ impl Inputs {
                 let (tau, q, qd) = (take(&mut c.tau), take(&mut c.q_d), take(&mut c.qd_d));
                 self.offer(valid, Some(&tau), &q, &qd, at);
                 (self.command.tau, self.command.q_d, self.command.qd_d) = (tau, q, qd);
-                self.held_lease = Some(self.lease.current());
+                // the token it carried, which the check above found current
+                self.held_lease = Some(self.command.lease);
             }
         }
         while let Some(at) = ports.setpoints.try_recv_into(&mut self.setpoint) {

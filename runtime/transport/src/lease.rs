@@ -188,31 +188,26 @@ impl Grantor {
                 };
                 let req = request.body();
                 seq += 1;
-                if req.release {
-                    // the holder stops: its lease ends now, on purpose
+                let answer = if req.release {
+                    // the holder stops: its lease ends now, on purpose (answered with no token)
                     if let Some(h) = held.take_if(|h| h.token == req.token) {
                         tracing::info!(%key, "lease given back by {h}");
                         given_back.store(h.token, Ordering::Release);
-                        shared.store(0, Ordering::Release);
                     }
-                    let reply = LeaseReply {
-                        header: stamp.header(seq),
-                        token: 0,
-                        refused: None,
-                    };
-                    let _ = request.reply(&reply).await;
-                    continue;
-                }
-                let before = held.as_ref().map(|h| h.token);
-                let answer = decide(&mut held, &req.header, req.token, Instant::now());
-                if let (Ok(t), Some(h)) = (&answer, &held)
-                    && before != Some(*t)
-                {
-                    tracing::info!(%key, "lease granted to {h}");
-                }
-                if let Err(holder) = &answer {
-                    tracing::warn!(%key, "lease refused to {}/{}: held by {holder}", keys::source_name(req.header.source), req.header.instance);
-                }
+                    Ok(0)
+                } else {
+                    let before = held.as_ref().map(|h| h.token);
+                    let answer = decide(&mut held, &req.header, req.token, Instant::now());
+                    if let (Ok(t), Some(h)) = (&answer, &held)
+                        && before != Some(*t)
+                    {
+                        tracing::info!(%key, "lease granted to {h}");
+                    }
+                    if let Err(holder) = &answer {
+                        tracing::warn!(%key, "lease refused to {}/{}: held by {holder}", keys::source_name(req.header.source), req.header.instance);
+                    }
+                    answer
+                };
                 shared.store(held.as_ref().map_or(0, |h| h.token), Ordering::Release);
                 let reply = LeaseReply {
                     header: stamp.header(seq),
