@@ -9,6 +9,7 @@ use tellegen_herkulex::packet::OVERHEAD;
 use tellegen_herkulex::registers::{self as reg, Memory};
 use tellegen_herkulex::units::{
     RAD_PER_COUNT, TICK_S, counts_from_rad, duty_from_pwm, rad_from_counts,
+    rad_per_s_from_differential,
 };
 use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
@@ -334,25 +335,34 @@ impl Tracker {
         (z - self.last).abs() <= self.max_speed * dt + self.floor
     }
 
+    /// A velocity reading `v` (the servo's Differential Position) is within what the drive can
+    /// turn, plus the gate's floor over one of the servo's ticks (a NaN never is): the high
+    /// byte's bit 0, which the checksum does not see, is 256 counts per tick (128 rad/s).
+    pub fn believable_speed(&self, v: f64) -> bool {
+        v.abs() <= self.max_speed + self.floor / TICK_S
+    }
+
     /// Resume at reading `z`, taken `dt` after the last one believed, a gap too long for the
-    /// prediction (the joint may have been driven, or have fallen, meanwhile): at `z`, moving
-    /// at the mean speed over the gap. Refuted (`false`, nothing changed) as [`Tracker::update`]
+    /// prediction (the joint may have been driven, or have fallen, or been braked meanwhile):
+    /// at `z`, moving at `measured` (the servo's own velocity reading) or, without one, at the
+    /// mean speed over the gap. Refuted (`false`, nothing changed) as [`Tracker::update`]
     /// refutes.
-    pub fn resume(&mut self, z: f64, dt: f64) -> bool {
+    pub fn resume(&mut self, z: f64, dt: f64, measured: Option<f64>) -> bool {
         if !self.believable(z, dt) {
             return false;
         }
-        self.qd = (z - self.last) / dt;
+        self.qd = measured.unwrap_or((z - self.last) / dt);
         self.q = z;
         self.last = z;
         true
     }
 
-    /// Start again at rest at reading `z`: the readings have disagreed with the last one
-    /// believed for so long that it, not they, is taken to be wrong.
-    pub fn restart(&mut self, z: f64) {
+    /// Start again at reading `z`, moving at `measured` (at rest without one): the readings
+    /// have disagreed with the last one believed for so long that it, not they, is taken to be
+    /// wrong.
+    pub fn restart(&mut self, z: f64, measured: Option<f64>) {
         self.q = z;
-        self.qd = 0.0;
+        self.qd = measured.unwrap_or(0.0);
         self.last = z;
     }
 }
@@ -450,7 +460,8 @@ pub const START_ATTEMPTS: u32 = 5;
 /// Servos on a HerkuleX bus.
 ///
 /// Each cycle: one RAM_READ of Calibrated Position (2 bytes) per servo, the fewest bytes the
-/// protocol allows for a state (it has no multi-servo read), then one S_JOG for all: PWM from
+/// protocol allows for a state (it has no multi-servo read; after a lost or refuted stretch the
+/// read spans Differential Position too, see `read_states`), then one S_JOG for all: PWM from
 /// the motor model in torque mode, goal positions with a playtime of one cycle in position
 /// mode. The safe state is a broadcast RAM_WRITE of Torque Control, repeated every cycle while
 /// it lasts (broadcasts are not acknowledged). Every `status_every` cycles one servo's Torque
@@ -776,6 +787,14 @@ impl<P: Port> Servos<P> {
 
     /// `dt`: the cycle's period [s]; a reading that comes more than `lost_after` periods after
     /// the last one believed resumes the tracker there ([`Tracker::resume`]).
+    ///
+    /// Where the tracker is to start again from a reading (a resume, or a restart after
+    /// `lost_after` refuted readings) the read spans the servo's Differential Position as well
+    /// (RAM 58..=63 in one read, 4 bytes more): the velocity it starts with is then the servo's
+    /// own, not the mean over the gap (a joint braked at the end of the gap would otherwise be
+    /// taken to move on) or zero. A velocity reading beyond what the drive can turn refutes the
+    /// whole frame. Steady cycles read Calibrated Position alone: the tracker's velocity is
+    /// finer there than the register's 0.51 rad/s per count.
     fn read_states(&mut self, dt: f64) -> Result<Option<Fault>> {
         let gap = f64::from(self.settings.lost_after) * dt;
         self.predicted_acceleration();
@@ -783,20 +802,45 @@ impl<P: Port> Servos<P> {
         for k in 0..self.settings.joints.len() {
             let j = self.settings.joints[k];
             let before = self.client.stats().frame_errors;
+            let starting_again = self.client.port().now() - self.read_at[k] > gap
+                || self.misses[k] + 1 >= self.settings.lost_after;
+            let last = match starting_again {
+                true => &reg::DIFFERENTIAL_POSITION,
+                false => &reg::CALIBRATED_POSITION,
+            };
             // one attempt: a lost reading is made up by the tracker's prediction
-            let read = self
-                .client
-                .without_retries(|c| c.read(j.id, Memory::Ram, &reg::CALIBRATED_POSITION));
+            let read = self.client.without_retries(|c| {
+                c.read_span(j.id, Memory::Ram, &reg::CALIBRATED_POSITION, last)
+            });
             self.servos[k].frame_errors += (self.client.stats().frame_errors - before) as u32;
+            let read = read.and_then(|(reply, status)| {
+                let value = |r: &reg::Register| {
+                    reply.value(Memory::Ram, r).ok_or(BusError::ShortRead {
+                        id: j.id,
+                        register: r.name,
+                        len: reply.bytes.len(),
+                        expected: r.size,
+                    })
+                };
+                let counts = value(&reg::CALIBRATED_POSITION)?;
+                let velocity = match starting_again {
+                    true => Some(value(&reg::DIFFERENTIAL_POSITION)? as i16),
+                    false => None,
+                };
+                Ok((counts, velocity, status))
+            });
             match read {
-                Ok((counts, status)) => {
+                Ok((counts, velocity, status)) => {
                     let z = j.joint_angle(rad_from_counts(counts & 0x03FF));
+                    let v = velocity.map(|d| j.joint_speed(rad_per_s_from_differential(d)));
                     let at = self.client.port().now();
                     let since = at - self.read_at[k];
-                    let believed = match since > gap {
-                        true => self.trackers[k].resume(z, since),
-                        false => self.trackers[k].update(Some(z), since, self.qdd[k]),
-                    };
+                    let plausible = v.is_none_or(|v| self.trackers[k].believable_speed(v));
+                    let believed = plausible
+                        && match since > gap {
+                            true => self.trackers[k].resume(z, since, v),
+                            false => self.trackers[k].update(Some(z), since, self.qdd[k]),
+                        };
                     if believed {
                         self.misses[k] = 0;
                         self.read_at[k] = at;
@@ -807,14 +851,15 @@ impl<P: Port> Servos<P> {
                         tracing::debug!(
                             id = j.id,
                             reading = z,
+                            velocity = v,
                             believed = self.trackers[k].q,
                             after_s = since,
                             "position reading refuted"
                         );
                         self.servos[k].frame_errors += 1;
                         self.misses[k] += 1;
-                        if self.misses[k] >= self.settings.lost_after {
-                            self.trackers[k].restart(z);
+                        if self.misses[k] >= self.settings.lost_after && plausible {
+                            self.trackers[k].restart(z, v);
                             self.read_at[k] = at;
                         }
                     }
@@ -896,31 +941,15 @@ impl<P: Port> Servos<P> {
     /// RAM 3..=23, Torque Policy to Max Position; no reply: not known, `false`).
     fn lost_its_envelope(&mut self, k: usize) -> Result<bool> {
         let id = self.settings.joints[k].id;
-        let from = reg::TORQUE_POLICY.ram.unwrap_or(3);
-        let to = reg::MAX_POSITION.ram.unwrap_or(22) + 1;
-        let request = Request::Read {
-            memory: Memory::Ram,
-            addr: from,
-            len: to - from + 1,
-        };
-        let ack = match self.client.without_retries(|c| c.transact(id, &request)) {
-            Ok(ack) => ack,
-            Err(BusError::NoReply { .. }) => return Ok(false),
+        let read = self.client.without_retries(|c| {
+            c.read_span(id, Memory::Ram, &reg::TORQUE_POLICY, &reg::MAX_POSITION)
+        });
+        let reply = match read {
+            Ok((reply, _)) => reply,
+            Err(BusError::NoReply { .. } | BusError::NotAnswered { .. }) => return Ok(false),
             Err(e) => return Err(e.into()),
         };
-        let Some(bytes) = ack
-            .as_ref()
-            .and_then(|a| a.read.as_ref())
-            .map(|r| r.bytes.as_slice())
-        else {
-            return Ok(false);
-        };
-        let at = |r: &reg::Register| {
-            let a = usize::from(r.ram.unwrap_or(0) - from);
-            bytes
-                .get(a..a + usize::from(r.size))
-                .and_then(|b| r.value(b))
-        };
+        let at = |r: &reg::Register| reply.value(Memory::Ram, r);
         let e = &self.firmware[k];
         Ok([
             (&reg::TORQUE_POLICY, u16::from(e.torque_policy)),
@@ -1193,9 +1222,23 @@ mod tests {
         // after a gap, resumed at the reading, moving at the mean speed over it; a jump the
         // drive cannot make in the gap is refuted as ever
         let mut t = tracker(0.0);
-        assert!(!t.resume(5.0, 0.1));
-        assert!(t.resume(-0.3, 0.1));
+        assert!(!t.resume(5.0, 0.1, None));
+        assert!(t.resume(-0.3, 0.1, None));
         assert_eq!(t.q, -0.3);
         assert!((t.qd + 3.0).abs() < 1e-12, "{t:?}");
+        // with the servo's velocity reading, moving at that (braked at the end of the gap: at
+        // rest), and the same on a restart
+        assert!(t.resume(-0.5, 0.1, Some(0.0)));
+        assert_eq!((t.q, t.qd), (-0.5, 0.0));
+        t.restart(0.2, Some(1.5));
+        assert_eq!((t.q, t.qd), (0.2, 1.5));
+        t.restart(0.1, None);
+        assert_eq!((t.q, t.qd), (0.1, 0.0));
+        // a velocity reading beyond the drive's reach (the high byte's bit 0 flipped: 256
+        // counts per tick) is not believable; the drive's own top speed is
+        let top = t.max_speed;
+        assert!(t.believable_speed(-top));
+        assert!(!t.believable_speed(rad_per_s_from_differential(256)));
+        assert!(!t.believable_speed(f64::NAN));
     }
 }

@@ -534,9 +534,11 @@ fn a_joint_that_moved_between_start_up_and_the_first_cycle_is_believed_where_it_
     );
     assert!(fallen < -0.1, "the arm did not fall: {fallen}");
     // read where it is (the cycle's later reads take bus time the arm falls on), not refuted
-    // as a jump the drive cannot make in one period; falling, not at rest
+    // as a jump the drive cannot make in one period; falling as fast as it falls (the servo's
+    // Differential Position, read with the position after the gap: the mean speed over the
+    // gap, 0.46 rad in 0.3 s, is 1.5 rad/s), within the register's 0.51 rad/s per count
     assert!((r.q[0] - fallen).abs() < 0.05, "{} vs {fallen}", r.q[0]);
-    assert!(r.qd[0] < 0.0, "{}", r.qd[0]);
+    assert!((r.qd[0] - falling).abs() < 0.3, "{} vs {falling}", r.qd[0]);
     assert_eq!(r.servos[0].frame_errors, 0, "{:?}", r.servos[0]);
     assert_eq!(r.fault, None);
 }

@@ -6,7 +6,7 @@ use bitflags::bitflags;
 
 use crate::error::{EncodeError, ParseError};
 use crate::packet::{Command, Data, Kind, MAX_DATA, MAX_ID, OVERHEAD, Packet};
-use crate::registers::Memory;
+use crate::registers::{Memory, Register};
 use crate::status::Status;
 use crate::units::{MAX_COUNTS, MAX_PWM};
 
@@ -404,6 +404,14 @@ fn parse_jog(
 pub struct ReadReply {
     pub addr: u8,
     pub bytes: RegisterBytes,
+}
+
+impl ReadReply {
+    /// The value of register `r` of `memory` in these bytes, if the read spanned it.
+    pub fn value(&self, memory: Memory, r: &Register) -> Option<u16> {
+        let at = usize::from(r.addr(memory)?.checked_sub(self.addr)?);
+        r.value(self.bytes.get(at..at + usize::from(r.size))?)
+    }
 }
 
 /// An ACK, as a servo sends it and the host receives it.

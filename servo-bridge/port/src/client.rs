@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use tellegen_herkulex::registers::{Memory, Register};
-use tellegen_herkulex::{Ack, Command, Decoder, Request, Status};
+use tellegen_herkulex::{Ack, Command, Decoder, ReadReply, Request, Status};
 
 use crate::Port;
 
@@ -311,24 +311,44 @@ impl<P: Port> Client<P> {
         memory: Memory,
         r: &Register,
     ) -> Result<(u16, Status), BusError> {
-        let addr = r.addr(memory).ok_or(BusError::NoAddress {
+        let (reply, status) = self.read_span(id, memory, r, r)?;
+        let value = reply.value(memory, r).ok_or(BusError::ShortRead {
+            id,
             register: r.name,
-            memory,
+            len: reply.bytes.len(),
+            expected: r.size,
         })?;
+        Ok((value, status))
+    }
+
+    /// Read registers `first` to `last` of `memory` (and what lies between) from servo `id` in
+    /// one request: the bytes read ([`ReadReply::value`] picks a register out) and the servo's
+    /// status. The reply may be shorter than asked (a servo's answer is not checked here).
+    pub fn read_span(
+        &mut self,
+        id: u8,
+        memory: Memory,
+        first: &Register,
+        last: &Register,
+    ) -> Result<(ReadReply, Status), BusError> {
+        let address = |r: &Register| {
+            r.addr(memory).ok_or(BusError::NoAddress {
+                register: r.name,
+                memory,
+            })
+        };
+        let (addr, end) = (address(first)?, address(last)? + last.size);
         let request = Request::Read {
             memory,
             addr,
-            len: r.size,
+            len: end.saturating_sub(addr),
         };
         let ack = self.reply(id, &request)?;
-        let bytes = ack.read.map(|x| x.bytes).unwrap_or_default();
-        let value = r.value(&bytes).ok_or(BusError::ShortRead {
-            id,
-            register: r.name,
-            len: bytes.len(),
-            expected: r.size,
-        })?;
-        Ok((value, ack.status))
+        let reply = ack.read.unwrap_or(ReadReply {
+            addr,
+            bytes: Default::default(),
+        });
+        Ok((reply, ack.status))
     }
 
     /// Write register `r` of `memory` of servo `id` (the ACK, if the policy gives one, is awaited

@@ -229,6 +229,27 @@ fn continuous_rotation_reaches_the_motor_model_speed() {
     let counts_per_tick = expected * TICK_S / tellegen_herkulex::units::RAD_PER_COUNT;
     assert_eq!(diff as i16, counts_per_tick.round() as i16);
     assert!(status.detail.contains(StatusDetail::MOVING));
+    // position and velocity in one read, as the bridge reads them after a gap: the span's
+    // registers picked out of it, a register outside it not
+    let (span, _) = c
+        .read_span(
+            1,
+            Memory::Ram,
+            &reg::CALIBRATED_POSITION,
+            &reg::DIFFERENTIAL_POSITION,
+        )
+        .unwrap();
+    assert_eq!((span.addr, span.bytes.len()), (58, 6));
+    assert_eq!(
+        span.value(Memory::Ram, &reg::DIFFERENTIAL_POSITION)
+            .map(|d| d as i16),
+        Some(counts_per_tick.round() as i16)
+    );
+    let (position, _) = c.read(1, Memory::Ram, &reg::CALIBRATED_POSITION).unwrap();
+    let spanned = span.value(Memory::Ram, &reg::CALIBRATED_POSITION).unwrap();
+    assert!(spanned.abs_diff(position) < 20, "{spanned} vs {position}");
+    assert_eq!(span.value(Memory::Ram, &reg::PWM), None);
+    assert_eq!(span.value(Memory::Ram, &reg::VOLTAGE), None);
     assert_eq!(
         c.read(1, Memory::Ram, &reg::CURRENT_CONTROL_MODE)
             .unwrap()
