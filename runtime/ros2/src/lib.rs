@@ -1,0 +1,22 @@
+#![doc = include_str!("../README.md")]
+// a `pub` item is part of the crate's API, reachable from its root
+#![warn(unreachable_pub)]
+
+pub mod cdr;
+pub mod interface;
+pub mod msg;
+pub mod wire;
+
+/// What can go wrong between the set and the ROS domain.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    #[error("CDR: {0}")]
+    Cdr(#[source] cdr_encoding::Error),
+    #[error("CDR payload: encapsulation header {found:02x?}, expected CDR_LE 00 01 00 00")]
+    Encapsulation { found: [u8; 4] },
+    #[error("CDR payload of {len} bytes, shorter than its 4-byte encapsulation header")]
+    Short { len: usize },
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

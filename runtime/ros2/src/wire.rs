@@ -1,0 +1,261 @@
+//! rmw_zenoh's wire, as its Jazzy release (0.2.10) writes it and its design document
+//! (`docs/design.md`) describes it: the key expression of a topic, the liveliness tokens that
+//! make a node and its publishers visible to `ros2 node list` / `ros2 topic list`, an entity's
+//! GID, QoS in the tokens' compact form, and the attachment of every sample.
+
+use xxhash_rust::xxh3::xxh3_128;
+
+use crate::interface::Interface;
+
+/// The prefix of every liveliness token (a hermetic namespace: `*` and `**` do not match it).
+pub const ADMIN_SPACE: &str = "@ros2_lv";
+
+/// The key expression of `topic` (a fully qualified ROS name, `/joint_states`) of type
+/// `interface` in `domain`: `<domain>/<name without its leading and trailing />/<DDS type
+/// name>/<RIHS01 hash>`.
+pub fn topic_key(domain: u32, topic: &str, interface: &Interface) -> String {
+    format!(
+        "{domain}/{}/{}/{}",
+        topic.trim_matches('/'),
+        interface.dds_name(),
+        interface.rihs01()
+    )
+}
+
+/// A ROS name with each `/` replaced by `%` (an empty one is `%`), as tokens carry names: a key
+/// expression cannot hold an empty chunk.
+pub fn mangle(name: &str) -> String {
+    match name.is_empty() {
+        true => "%".to_owned(),
+        false => name.replace('/', "%"),
+    }
+}
+
+/// Reliability of a publisher (rmw's `RMW_QOS_POLICY_RELIABILITY_*` values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reliability {
+    Reliable = 1,
+    BestEffort = 2,
+}
+
+/// Durability (`RMW_QOS_POLICY_DURABILITY_*`): a transient-local publisher keeps its last
+/// samples for subscribers that come later.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    TransientLocal = 1,
+    Volatile = 2,
+}
+
+/// The QoS of a publisher, as far as the role sets it: the history is `KEEP_LAST` of `depth`,
+/// deadline, lifespan and liveliness lease are infinite, liveliness automatic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    pub reliability: Reliability,
+    pub durability: Durability,
+    pub depth: usize,
+}
+
+impl Qos {
+    /// `rclcpp::SensorDataQoS`'s shape for streams: best effort, volatile, the newest 5.
+    pub const SENSOR_DATA: Qos = Qos {
+        reliability: Reliability::BestEffort,
+        durability: Durability::Volatile,
+        depth: 5,
+    };
+    /// ROS's default profile (`rmw_qos_profile_default`): reliable, volatile, 10 deep.
+    pub const DEFAULT: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 10,
+    };
+    /// What `/robot_description` and `/tf_static` use: reliable, transient local, the last one.
+    pub const LATCHED: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::TransientLocal,
+        depth: 1,
+    };
+
+    /// rmw_zenoh's compact form (`qos_to_keyexpr`): each policy left empty where it is
+    /// rmw_zenoh's default (reliable, volatile, keep last 42, infinite durations, automatic
+    /// liveliness): `reliability:durability:history,depth:deadline s,ns:lifespan
+    /// s,ns:liveliness,lease s,ns`.
+    pub fn keyexpr(&self) -> String {
+        const DEFAULT_DEPTH: usize = 42;
+        let reliability = match self.reliability {
+            Reliability::Reliable => String::new(),
+            other => (other as u8).to_string(),
+        };
+        let durability = match self.durability {
+            Durability::Volatile => String::new(),
+            other => (other as u8).to_string(),
+        };
+        let depth = match self.depth {
+            DEFAULT_DEPTH => String::new(),
+            other => other.to_string(),
+        };
+        format!("{reliability}:{durability}:,{depth}:,:,:,,")
+    }
+}
+
+/// A node of the ROS graph: where its entities' tokens say they live.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Node {
+    pub domain: u32,
+    /// The Zenoh session's id, as it prints itself (lowercase hex).
+    pub zid: String,
+    /// The node's id within the session.
+    pub id: u32,
+    /// The SROS enclave (`/` for none, as rcl sets it).
+    pub enclave: String,
+    /// The namespace (`/` for none).
+    pub namespace: String,
+    pub name: String,
+}
+
+impl Node {
+    /// `@ros2_lv/<domain>/<zid>/<node id>/<node id>/NN/<enclave>/<namespace>/<name>`.
+    pub fn token(&self) -> String {
+        self.entity_prefix(self.id, "NN")
+    }
+
+    /// The token of publisher `id` (unique within the node) of `topic` with `interface` and
+    /// `qos`: the node's token with entity id and kind `MP`, then `<mangled topic>/<DDS type
+    /// name>/<RIHS01 hash>/<qos>`.
+    pub fn publisher_token(&self, id: u32, topic: &str, interface: &Interface, qos: Qos) -> String {
+        format!(
+            "{}/{}/{}/{}/{}",
+            self.entity_prefix(id, "MP"),
+            mangle(topic),
+            interface.dds_name(),
+            interface.rihs01(),
+            qos.keyexpr()
+        )
+    }
+
+    fn entity_prefix(&self, id: u32, kind: &str) -> String {
+        format!(
+            "{ADMIN_SPACE}/{}/{}/{}/{id}/{kind}/{}/{}/{}",
+            self.domain,
+            self.zid,
+            self.id,
+            mangle(&self.enclave),
+            mangle(&self.namespace),
+            mangle(&self.name)
+        )
+    }
+}
+
+/// An entity's GID: XXH3's 128-bit hash of its liveliness token, the low 64 bits first, each
+/// half little-endian (rmw_zenoh's `Entity`, on the little-endian hosts it runs on).
+pub fn gid(token: &str) -> [u8; 16] {
+    let hash = xxh3_128(token.as_bytes());
+    let mut gid = [0; 16];
+    gid[..8].copy_from_slice(&(hash as u64).to_le_bytes());
+    gid[8..].copy_from_slice(&((hash >> 64) as u64).to_le_bytes());
+    gid
+}
+
+/// Bytes of a sample's attachment.
+pub const ATTACHMENT_LEN: usize = 8 + 8 + 1 + 16;
+
+/// The attachment of every sample (rmw_zenoh's `AttachmentData`, as Zenoh's serializer writes
+/// it): the publisher's sequence number, the source timestamp in nanoseconds since the Unix
+/// epoch, each as a little-endian `int64`, then the GID as a sequence: its length (16, one
+/// LEB128 byte) and its 16 bytes.
+pub fn attachment(sequence: i64, source_timestamp_ns: i64, gid: &[u8; 16]) -> [u8; ATTACHMENT_LEN] {
+    let mut out = [0; ATTACHMENT_LEN];
+    out[..8].copy_from_slice(&sequence.to_le_bytes());
+    out[8..16].copy_from_slice(&source_timestamp_ns.to_le_bytes());
+    out[16] = 16;
+    out[17..].copy_from_slice(gid);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interface::STRING;
+
+    // rmw_zenoh's docs/design.md (0.12.0) lists the tokens of demo_nodes_cpp's talker and
+    // listener: each is rebuilt here from its parts
+    const TALKER_ZID: &str = "8b20917502ee955ac4476e0266340d5c";
+
+    fn talker() -> Node {
+        Node {
+            domain: 0,
+            zid: TALKER_ZID.to_owned(),
+            id: 0,
+            enclave: "/".to_owned(),
+            namespace: "/".to_owned(),
+            name: "talker".to_owned(),
+        }
+    }
+
+    #[test]
+    fn keys_and_tokens_are_those_rmw_zenoh_documents() {
+        assert_eq!(
+            topic_key(0, "/chatter", &STRING),
+            "0/chatter/std_msgs::msg::dds_::String_/\
+             RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+        );
+        assert_eq!(
+            topic_key(0, "/robot1/chatter", &STRING),
+            "0/robot1/chatter/std_msgs::msg::dds_::String_/\
+             RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+        );
+        let listener = Node {
+            zid: "aac3178e146ba6f1fc6e6a4085e77f21".to_owned(),
+            name: "listener".to_owned(),
+            ..talker()
+        };
+        assert_eq!(
+            listener.token(),
+            "@ros2_lv/0/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+        );
+        // the talker's publisher: reliable, volatile, depth 7 (rclcpp's demo sets it)
+        let qos = Qos {
+            depth: 7,
+            ..Qos::DEFAULT
+        };
+        assert_eq!(
+            talker().publisher_token(10, "/chatter", &STRING, qos),
+            "@ros2_lv/0/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/\
+             std_msgs::msg::dds_::String_/\
+             RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,7:,:,:,,"
+        );
+    }
+
+    #[test]
+    fn qos_is_written_against_rmw_zenohs_defaults() {
+        assert_eq!(Qos::DEFAULT.keyexpr(), "::,10:,:,:,,");
+        assert_eq!(Qos::SENSOR_DATA.keyexpr(), "2::,5:,:,:,,");
+        assert_eq!(Qos::LATCHED.keyexpr(), ":1:,1:,:,:,,");
+        let default_depth = Qos {
+            depth: 42,
+            ..Qos::DEFAULT
+        };
+        assert_eq!(default_depth.keyexpr(), "::,:,:,:,,");
+    }
+
+    #[test]
+    fn the_attachment_is_laid_out_as_rmw_zenoh_documents_it() {
+        let gid = gid(&talker().token());
+        let a = attachment(3, 1_700_000_000_123_456_789, &gid);
+        assert_eq!(a.len(), 33);
+        assert_eq!(i64::from_le_bytes(a[..8].try_into().unwrap()), 3);
+        assert_eq!(
+            i64::from_le_bytes(a[8..16].try_into().unwrap()),
+            1_700_000_000_123_456_789
+        );
+        assert_eq!((a[16], &a[17..]), (16, &gid[..]));
+        // XXH3-128 of the empty input, a published test vector of xxHash
+        // (0x99aa06d3014798d86001c324468d497f): low half first
+        assert_eq!(
+            super::gid(""),
+            [
+                0x7f, 0x49, 0x8d, 0x46, 0x24, 0xc3, 0x01, 0x60, 0xd8, 0x98, 0x47, 0x01, 0xd3, 0x06,
+                0xaa, 0x99
+            ]
+        );
+    }
+}
