@@ -3,6 +3,7 @@
 #![warn(unreachable_pub)]
 
 pub mod cdr;
+pub mod domain;
 pub mod interface;
 pub mod msg;
 pub mod wire;
@@ -17,6 +18,8 @@ pub enum Error {
     Encapsulation { found: [u8; 4] },
     #[error("CDR payload of {len} bytes, shorter than its 4-byte encapsulation header")]
     Short { len: usize },
+    #[error("zenoh (ROS domain session): {0}")]
+    Zenoh(#[source] zenoh::Error),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

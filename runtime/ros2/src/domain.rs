@@ -1,0 +1,133 @@
+//! A session on the ROS domain: a ROS 2 node as rmw_zenoh makes one (its liveliness token),
+//! and publishers that put CDR samples with rmw_zenoh's attachment on its keys, each announced
+//! by its own token, so that `ros2 node list`, `ros2 topic list` and `ros2 topic echo` on a
+//! host with rmw_zenoh see them.
+
+use std::marker::PhantomData;
+
+use zenoh::liveliness::LivelinessToken;
+use zenoh::qos::CongestionControl;
+
+use crate::msg::RosMessage;
+use crate::wire::{self, Qos};
+use crate::{Error, Result, cdr};
+
+/// A ROS 2 node on its own Zenoh session.
+#[derive(Debug)]
+pub struct Domain {
+    session: zenoh::Session,
+    node: wire::Node,
+    _token: LivelinessToken,
+    /// The id of the node's next entity (rmw_zenoh counts a context's entities from 1).
+    next_id: u32,
+}
+
+impl Domain {
+    /// Open a session with `config` (rmw_zenoh's nodes are peers that connect to the router,
+    /// `tcp/localhost:7447`, and then to each other) and declare node `name` in `namespace`
+    /// (`/` for none) of ROS domain `domain`.
+    pub async fn open(
+        config: zenoh::Config,
+        domain: u32,
+        namespace: &str,
+        name: &str,
+    ) -> Result<Domain> {
+        let session = zenoh::open(config).await.map_err(Error::Zenoh)?;
+        let node = wire::Node {
+            domain,
+            zid: session.zid().to_string(),
+            id: 0,
+            enclave: "/".to_owned(),
+            namespace: namespace.to_owned(),
+            name: name.to_owned(),
+        };
+        let token = session
+            .liveliness()
+            .declare_token(node.token())
+            .await
+            .map_err(Error::Zenoh)?;
+        Ok(Domain {
+            session,
+            node,
+            _token: token,
+            next_id: 1,
+        })
+    }
+
+    /// The node as its token describes it.
+    pub fn node(&self) -> &wire::Node {
+        &self.node
+    }
+
+    /// A publisher of `topic` (a fully qualified name, `/joint_states`) with `qos`. A full
+    /// queue drops samples rather than blocking the role (a subscriber that falls behind loses
+    /// samples, as with rmw_zenoh's own publishers at `KEEP_LAST`).
+    pub async fn publisher<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+    ) -> Result<Publisher<M>> {
+        let id = self.next_id;
+        self.next_id += 1;
+        let key = wire::topic_key(self.node.domain, topic, M::INTERFACE);
+        let token_key = self.node.publisher_token(id, topic, M::INTERFACE, qos);
+        let publisher = self
+            .session
+            .declare_publisher(key)
+            .congestion_control(CongestionControl::Drop)
+            .await
+            .map_err(Error::Zenoh)?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(&token_key)
+            .await
+            .map_err(Error::Zenoh)?;
+        Ok(Publisher {
+            gid: wire::gid(&token_key),
+            publisher,
+            _token: token,
+            sequence: 1,
+            payload: Vec::new(),
+            _message: PhantomData,
+        })
+    }
+
+    /// Close the session: its tokens vanish, and with them the node from the ROS graph.
+    pub async fn close(self) -> Result<()> {
+        self.session.close().await.map_err(Error::Zenoh)
+    }
+}
+
+/// A publisher of messages `M` on the ROS domain.
+#[derive(Debug)]
+pub struct Publisher<M> {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _token: LivelinessToken,
+    gid: [u8; 16],
+    /// The next sample's sequence number (rmw_zenoh counts from 1).
+    sequence: i64,
+    /// The last sample's payload, whose capacity the next reuses.
+    payload: Vec<u8>,
+    _message: PhantomData<fn(&M)>,
+}
+
+impl<M: RosMessage> Publisher<M> {
+    /// Its GID (what `ros2 topic info --verbose` shows).
+    pub fn gid(&self) -> [u8; 16] {
+        self.gid
+    }
+
+    /// Publish `message`, stamped `source_timestamp_ns` (nanoseconds since the Unix epoch) in
+    /// its attachment.
+    pub async fn put(&mut self, message: &M, source_timestamp_ns: i64) -> Result<()> {
+        cdr::encode(message, &mut self.payload)?;
+        let attachment = wire::attachment(self.sequence, source_timestamp_ns, &self.gid);
+        self.sequence += 1;
+        self.publisher
+            .put(self.payload.as_slice())
+            .attachment(attachment.as_slice())
+            .await
+            .map_err(Error::Zenoh)
+    }
+}
