@@ -4,6 +4,7 @@
 
 pub mod cdr;
 pub mod domain;
+pub mod frames;
 pub mod interface;
 pub mod msg;
 pub mod wire;
