@@ -81,6 +81,9 @@ enum SetCommand {
     /// The live web dashboard of a running set (plots, the arm, servo and process status),
     /// read-only.
     Dashboard(commands::monitor::DashboardArgs),
+    /// The arm on a ROS 2 domain, read-only, as rmw_zenoh's nodes see it: joint states, /tf,
+    /// /robot_description, reactions and diagnostics of a running set.
+    Ros2(commands::ros2::Args),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
     /// A Zenoh router joining the hosts of a set (peers and clients connect to it by their set
@@ -104,6 +107,7 @@ impl SetCommand {
             SetCommand::Top(a) => a.conn.config(),
             SetCommand::Mirror(a) => a.conn.config(),
             SetCommand::Dashboard(a) => a.remote.config.as_deref(),
+            SetCommand::Ros2(a) => a.conn.config(),
             SetCommand::SimBus(a) => a.config.as_deref(),
             SetCommand::Router(a) => a.config.as_deref(),
         }
@@ -124,6 +128,7 @@ impl SetCommand {
             SetCommand::Top(a) => monitor::top(a, set),
             SetCommand::Mirror(a) => monitor::mirror(a, set),
             SetCommand::Dashboard(a) => monitor::dashboard(a, set),
+            SetCommand::Ros2(a) => commands::ros2::run(a, set),
             SetCommand::SimBus(a) => commands::sim_bus::run(a, set),
             SetCommand::Router(a) => commands::router::run(a, set),
         }

@@ -161,6 +161,8 @@ pub struct SetConfig {
     pub source: String,
     pub robot: RobotId,
     pub model: Model,
+    /// The file the model came from (`None`: a built-in model).
+    pub model_file: Option<PathBuf>,
     pub transport: TransportConfig,
     /// `shared_memory_trusts_same_user`: a secured set may run its control loop over shared
     /// memory, which every process of this user can read and write.
@@ -210,14 +212,17 @@ impl SetConfig {
         let mut f: File = serde_path_to_error::deserialize(de)
             .map_err(|e| err(&e.path().to_string(), e.inner().message().to_owned()))?;
         let robot = RobotId::new(&f.robot).map_err(|e| err("robot", e.to_string()))?;
-        let model = match f.model.strip_prefix("builtin:") {
-            Some(name) => tellegen_dynamics::load::builtin(name, Validation::default()),
+        let (model, model_file) = match f.model.strip_prefix("builtin:") {
+            Some(name) => (
+                tellegen_dynamics::load::builtin(name, Validation::default()),
+                None,
+            ),
             None => {
                 let p = dir.map_or_else(|| PathBuf::from(&f.model), |d| d.join(&f.model));
-                load_model(&p, Validation::default())
+                (load_model(&p, Validation::default()), Some(p))
             }
-        }
-        .map_err(|e| err("model", e.to_string()))?;
+        };
+        let model = model.map_err(|e| err("model", e.to_string()))?;
         let mut model = model;
         for (key, values) in [
             (JointValue::Armature, &f.joints.armature),
@@ -267,6 +272,7 @@ impl SetConfig {
             source: source.to_owned(),
             robot,
             model,
+            model_file,
             transport: TransportConfig {
                 local,
                 zenoh,

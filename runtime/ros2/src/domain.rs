@@ -5,11 +5,14 @@
 
 use std::marker::PhantomData;
 
+use std::time::Duration;
+
 use zenoh::liveliness::LivelinessToken;
-use zenoh::qos::CongestionControl;
+use zenoh::qos::{CongestionControl, Reliability};
+use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
 use crate::msg::RosMessage;
-use crate::wire::{self, Qos};
+use crate::wire::{self, Durability, Qos};
 use crate::{Error, Result, cdr};
 
 /// A ROS 2 node on its own Zenoh session.
@@ -59,9 +62,12 @@ impl Domain {
         &self.node
     }
 
-    /// A publisher of `topic` (a fully qualified name, `/joint_states`) with `qos`. A full
-    /// queue drops samples rather than blocking the role (a subscriber that falls behind loses
-    /// samples, as with rmw_zenoh's own publishers at `KEEP_LAST`).
+    /// A publisher of `topic` (a fully qualified name, `/joint_states`) with `qos`, made as
+    /// rmw_zenoh makes it: a Zenoh advanced publisher, reliable or best effort as asked, that
+    /// drops samples rather than block when a subscriber falls behind (rmw_zenoh blocks only
+    /// for `KEEP_ALL`); a transient-local one keeps its last `depth` samples for subscribers
+    /// that come later (a cache they query, announced through liveliness), and a reliable one
+    /// of those sends a sporadic heartbeat every 500 ms so that they can tell a sample missed.
     pub async fn publisher<M: RosMessage>(
         &mut self,
         topic: &str,
@@ -71,12 +77,27 @@ impl Domain {
         self.next_id += 1;
         let key = wire::topic_key(self.node.domain, topic, M::INTERFACE);
         let token_key = self.node.publisher_token(id, topic, M::INTERFACE, qos);
-        let publisher = self
+        let reliability = match qos.reliability {
+            wire::Reliability::Reliable => Reliability::Reliable,
+            wire::Reliability::BestEffort => Reliability::BestEffort,
+        };
+        let mut builder = self
             .session
             .declare_publisher(key)
             .congestion_control(CongestionControl::Drop)
-            .await
-            .map_err(Error::Zenoh)?;
+            .reliability(reliability)
+            .advanced();
+        if qos.durability == Durability::TransientLocal {
+            builder = builder
+                .cache(CacheConfig::default().max_samples(qos.depth))
+                .publisher_detection();
+            if qos.reliability == wire::Reliability::Reliable {
+                builder = builder.sample_miss_detection(
+                    MissDetectionConfig::default().sporadic_heartbeat(Duration::from_millis(500)),
+                );
+            }
+        }
+        let publisher = builder.await.map_err(Error::Zenoh)?;
         let token = self
             .session
             .liveliness()
@@ -102,7 +123,7 @@ impl Domain {
 /// A publisher of messages `M` on the ROS domain.
 #[derive(Debug)]
 pub struct Publisher<M> {
-    publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: AdvancedPublisher<'static>,
     _token: LivelinessToken,
     gid: [u8; 16],
     /// The next sample's sequence number (rmw_zenoh counts from 1).
@@ -126,7 +147,7 @@ impl<M: RosMessage> Publisher<M> {
         self.sequence += 1;
         self.publisher
             .put(self.payload.as_slice())
-            .attachment(attachment.as_slice())
+            .attachment(attachment)
             .await
             .map_err(Error::Zenoh)
     }

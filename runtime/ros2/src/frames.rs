@@ -29,6 +29,10 @@ pub struct Links {
     /// The root link (the TF parent of every other link).
     pub root: String,
     pub links: Vec<Link>,
+    /// Per joint, the link that is its joint frame (in a URDF its child link; the root where
+    /// none is: a joint frame that no link of the file coincides with), the frame of its
+    /// reaction wrench.
+    pub joint_frames: Vec<String>,
 }
 
 /// The root link of a generated description.
@@ -52,13 +56,25 @@ impl Links {
         let bodies =
             || (0..model.frames.len()).filter(|&k| model.frames[k].kind == FrameKind::Body);
         match bodies().find(|&k| is_root(&model.frames[k])) {
-            Some(root) => Links {
-                root: model.frames[root].name.clone(),
-                links: bodies()
-                    .filter(|&k| k != root)
-                    .map(|k| link(k, model.frames[k].name.clone()))
-                    .collect(),
-            },
+            Some(root) => {
+                let root = model.frames[root].name.clone();
+                let joint_frames = (0..model.nv())
+                    .map(|i| {
+                        bodies()
+                            .map(|k| &model.frames[k])
+                            .find(|f| f.parent == Some(i) && f.placement == Isometry3::identity())
+                            .map_or_else(|| root.clone(), |f| f.name.clone())
+                    })
+                    .collect();
+                Links {
+                    links: bodies()
+                        .filter(|&k| model.frames[k].name != root)
+                        .map(|k| link(k, model.frames[k].name.clone()))
+                        .collect(),
+                    root,
+                    joint_frames,
+                }
+            }
             None => {
                 let mut links: Vec<Link> = (0..model.frames.len())
                     .filter(|&k| model.frames[k].kind == FrameKind::Joint)
@@ -72,6 +88,7 @@ impl Links {
                 Links {
                     root: GENERATED_ROOT.to_owned(),
                     links,
+                    joint_frames: (0..model.nv()).map(|i| generated_link(model, i)).collect(),
                 }
             }
         }

@@ -7,6 +7,7 @@ pub mod domain;
 pub mod frames;
 pub mod interface;
 pub mod msg;
+pub mod role;
 pub mod wire;
 
 /// What can go wrong between the set and the ROS domain.
@@ -19,8 +20,10 @@ pub enum Error {
     Encapsulation { found: [u8; 4] },
     #[error("CDR payload of {len} bytes, shorter than its 4-byte encapsulation header")]
     Short { len: usize },
-    #[error("zenoh (ROS domain session): {0}")]
+    #[error("zenoh: {0}")]
     Zenoh(#[source] zenoh::Error),
+    #[error(transparent)]
+    Transport(tellegen_transport::Error),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -4,6 +4,7 @@
 //! GID, QoS in the tokens' compact form, and the attachment of every sample.
 
 use xxhash_rust::xxh3::xxh3_128;
+use zenoh::bytes::ZBytes;
 
 use crate::interface::Interface;
 
@@ -158,17 +159,12 @@ pub fn gid(token: &str) -> [u8; 16] {
 /// Bytes of a sample's attachment.
 pub const ATTACHMENT_LEN: usize = 8 + 8 + 1 + 16;
 
-/// The attachment of every sample (rmw_zenoh's `AttachmentData`, as Zenoh's serializer writes
-/// it): the publisher's sequence number, the source timestamp in nanoseconds since the Unix
-/// epoch, each as a little-endian `int64`, then the GID as a sequence: its length (16, one
-/// LEB128 byte) and its 16 bytes.
-pub fn attachment(sequence: i64, source_timestamp_ns: i64, gid: &[u8; 16]) -> [u8; ATTACHMENT_LEN] {
-    let mut out = [0; ATTACHMENT_LEN];
-    out[..8].copy_from_slice(&sequence.to_le_bytes());
-    out[8..16].copy_from_slice(&source_timestamp_ns.to_le_bytes());
-    out[16] = 16;
-    out[17..].copy_from_slice(gid);
-    out
+/// The attachment of every sample (rmw_zenoh's `AttachmentData`, through Zenoh's serializer):
+/// the publisher's sequence number, the source timestamp in nanoseconds since the Unix epoch,
+/// each a little-endian `int64`, then the GID as a sequence: its length (16, one LEB128 byte)
+/// and its 16 bytes.
+pub fn attachment(sequence: i64, source_timestamp_ns: i64, gid: &[u8; 16]) -> ZBytes {
+    zenoh_ext::z_serialize(&(sequence, source_timestamp_ns, *gid))
 }
 
 #[cfg(test)]
@@ -241,7 +237,8 @@ mod tests {
     fn the_attachment_is_laid_out_as_rmw_zenoh_documents_it() {
         let gid = gid(&talker().token());
         let a = attachment(3, 1_700_000_000_123_456_789, &gid);
-        assert_eq!(a.len(), 33);
+        let a = a.to_bytes();
+        assert_eq!(a.len(), ATTACHMENT_LEN);
         assert_eq!(i64::from_le_bytes(a[..8].try_into().unwrap()), 3);
         assert_eq!(
             i64::from_le_bytes(a[8..16].try_into().unwrap()),

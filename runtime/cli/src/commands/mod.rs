@@ -8,6 +8,7 @@ pub mod dynamics;
 pub mod frames;
 pub mod graph;
 pub mod monitor;
+pub mod ros2;
 pub mod router;
 pub mod servos;
 pub mod sim_bus;

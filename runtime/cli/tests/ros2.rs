@@ -1,0 +1,239 @@
+//! The arm on a ROS 2 domain: `tellegen ros2` beside a running case-study set republishes it
+//! as rmw_zenoh's nodes see a ROS 2 node. A Zenoh router stands for `rmw_zenohd` (no ROS install
+//! is at hand), and a late-joining subscriber of another implementation (Zenoh's Python binding,
+//! with `rosbags` decoding the CDR from its own message definitions) connects to it as an
+//! rmw_zenoh node would: it finds the node's and the publishers' liveliness tokens, gets the
+//! transient-local `/robot_description` it came too late for, and the joint states, transforms,
+//! reactions and diagnostics as they stream. SKIPPED without the two Python packages, unless
+//! `TELLEGEN_REQUIRE_PYTHON`.
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use tellegen_dynamics::Validation;
+use tellegen_e2e::{Binary, case_study_toml, free_port, python_has, signal, temp_dir};
+use tellegen_ros2::interface::{self, Interface};
+use tellegen_ros2::wire;
+
+fn tellegen() -> Binary {
+    Binary::new(env!("CARGO_BIN_EXE_tellegen"))
+}
+
+/// The late joiner: prints one JSON object with what it found.
+const SUBSCRIBER: &str = r#"
+import json, sys, time
+import zenoh, zenoh.ext
+from rosbags.typesys import Stores, get_typestore
+router, keys = sys.argv[1], json.loads(sys.argv[2])
+ts = get_typestore(Stores.ROS2_JAZZY)
+conf = zenoh.Config()
+conf.insert_json5("mode", '"peer"')
+conf.insert_json5("connect/endpoints", json.dumps([router]))
+conf.insert_json5("scouting/multicast/enabled", "false")
+s = zenoh.open(conf)
+latched = zenoh.ext.HistoryConfig(detect_late_publishers=True)
+subs = {}
+for topic, (key, typ, durable) in keys.items():
+    if durable:
+        subs[topic] = (zenoh.ext.declare_advanced_subscriber(s, key, history=latched), typ)
+    else:
+        subs[topic] = (s.declare_subscriber(key), typ)
+seen, attachments = {}, {}
+deadline = time.time() + 30
+while time.time() < deadline and len(seen) < len(subs):
+    idle = True
+    for topic, (sub, typ) in subs.items():
+        x = sub.try_recv()
+        if x is None or topic in seen:
+            continue
+        idle = False
+        m = ts.deserialize_cdr(x.payload.to_bytes(), typ)
+        attachments[topic] = x.attachment.to_bytes().hex()
+        if typ == "sensor_msgs/msg/JointState":
+            seen[topic] = {"name": list(m.name), "position": m.position.tolist(),
+                           "velocity": m.velocity.tolist(), "effort": m.effort.tolist(),
+                           "sec": m.header.stamp.sec}
+        elif typ == "tf2_msgs/msg/TFMessage":
+            seen[topic] = [(t.header.frame_id, t.child_frame_id) for t in m.transforms]
+        elif typ == "std_msgs/msg/String":
+            seen[topic] = m.data
+        elif typ == "geometry_msgs/msg/WrenchStamped":
+            seen[topic] = {"frame": m.header.frame_id, "fz": m.wrench.force.z}
+        elif typ == "diagnostic_msgs/msg/DiagnosticArray":
+            seen[topic] = [(st.level, st.name, st.message) for st in m.status]
+    if idle:
+        time.sleep(0.005)
+tokens = sorted(str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**") if r.ok)
+print(json.dumps({"seen": seen, "tokens": tokens, "attachments": attachments}))
+s.close()
+"#;
+
+#[test]
+fn a_late_ros_node_sees_the_arm_through_a_router() {
+    if !python_has("zenoh", "eclipse-zenoh") || !python_has("rosbags", "rosbags") {
+        return;
+    }
+    let tmp = temp_dir("ros2");
+    let set = tmp.join("set.toml");
+    // a slow motion, so that the arm moves while the subscriber watches
+    let text = case_study_toml("e2e-ros2", "zenoh").replace("time_s = 2.0", "time_s = 8.0");
+    std::fs::write(&set, text).unwrap();
+    let set = set.to_str().unwrap();
+    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
+    router.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("router: listening")
+    });
+    let mut up = tellegen().spawn(&["up", "--config", set]);
+    let line = up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("joining the set: --connect")
+    });
+    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    let mut ros2 = tellegen().spawn(&[
+        "ros2",
+        "--config",
+        set,
+        "--connect",
+        &endpoint,
+        "--domain-connect",
+        &router_ep,
+    ]);
+    let started = ros2.wait_for(Duration::from_secs(20), |l| l.starts_with("ros2: node"));
+    assert!(
+        started.contains("/tellegen_e2e_ros2 on ROS domain 0"),
+        "{started}"
+    );
+
+    let topics: [(&str, &Interface, bool); 7] = [
+        ("/joint_states", &interface::JOINT_STATE, false),
+        ("/tf", &interface::TF_MESSAGE, false),
+        ("/tf_static", &interface::TF_MESSAGE, true),
+        ("/robot_description", &interface::STRING, true),
+        ("/diagnostics", &interface::DIAGNOSTIC_ARRAY, false),
+        (
+            "/tellegen/e2e_ros2/reactions/joint2",
+            &interface::WRENCH_STAMPED,
+            false,
+        ),
+        (
+            "/tellegen/e2e_ros2/reactions/joint1",
+            &interface::WRENCH_STAMPED,
+            false,
+        ),
+    ];
+    let keys: serde_json::Map<String, serde_json::Value> = topics
+        .iter()
+        .map(|(topic, i, durable)| {
+            let key = wire::topic_key(0, topic, i);
+            (topic.to_string(), serde_json::json!([key, i.name, durable]))
+        })
+        .collect();
+    let python = Command::new("python3")
+        .args([
+            "-c",
+            SUBSCRIBER,
+            &router_ep,
+            &serde_json::Value::Object(keys).to_string(),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = python.wait_with_output().unwrap();
+    if !out.status.success() {
+        ros2.fail(&format!(
+            "the Python subscriber failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let found: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let seen = &found["seen"];
+    for (topic, ..) in &topics {
+        if seen.get(*topic).is_none() {
+            ros2.fail(&format!("nothing on {topic}: {found:#}"));
+        }
+    }
+    // the model's URDF, as a late joiner gets it from the publisher's cache: the paper arm has
+    // none, so it is generated, and it loads back as a 3-joint arm
+    let urdf = seen["/robot_description"].as_str().unwrap();
+    let model =
+        tellegen_dynamics::load::urdf::from_str(urdf, "robot_description", Validation::default())
+            .unwrap();
+    assert_eq!(model.nv(), 3);
+    // no link is fixed to the paper arm's base: an empty static transform, delivered all the same
+    assert_eq!(seen["/tf_static"], serde_json::json!([]));
+    let joints = &seen["/joint_states"];
+    assert_eq!(
+        joints["name"],
+        serde_json::json!(["joint1", "joint2", "joint3"])
+    );
+    for field in ["position", "velocity", "effort"] {
+        let v = joints[field].as_array().unwrap();
+        assert_eq!(v.len(), 3, "{field}: {joints}");
+        assert!(
+            v.iter().all(|x| x.as_f64().is_some_and(f64::is_finite)),
+            "{joints}"
+        );
+    }
+    assert!(
+        joints["sec"].as_i64().unwrap() > 1_700_000_000,
+        "a wall-clock stamp: {joints}"
+    );
+    assert_eq!(
+        seen["/tf"],
+        serde_json::json!([
+            ["base", "joint1_link"],
+            ["base", "joint2_link"],
+            ["base", "joint3_link"],
+            ["base", "tool"]
+        ])
+    );
+    assert_eq!(
+        seen["/tellegen/e2e_ros2/reactions/joint2"]["frame"],
+        "joint2_link"
+    );
+    let diagnostics = seen["/diagnostics"].to_string();
+    for name in ["tellegen/e2e-ros2: servo 1", "tellegen/e2e-ros2: actuators"] {
+        assert!(diagnostics.contains(name), "{diagnostics}");
+    }
+    // every sample carries rmw_zenoh's attachment: 8 + 8 + 1 + 16 bytes, the GID's length 16
+    for (topic, a) in found["attachments"].as_object().unwrap() {
+        let a = a.as_str().unwrap();
+        assert_eq!(a.len(), 2 * wire::ATTACHMENT_LEN, "{topic}: {a}");
+        assert_eq!(&a[32..34], "10", "{topic}: {a}");
+    }
+    // the node and its 8 publishers (5 topics, a reaction per joint), as `ros2 node list` and
+    // `ros2 topic list` would read them
+    let tokens: Vec<&str> = found["tokens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap())
+        .collect();
+    assert_eq!(tokens.len(), 9, "{tokens:#?}");
+    assert!(
+        tokens
+            .iter()
+            .any(|t| t.ends_with("/NN/%/%/tellegen_e2e_ros2")),
+        "{tokens:#?}"
+    );
+    assert!(
+        tokens.iter().any(|t| t.contains(
+            "/MP/%/%/tellegen_e2e_ros2/%robot_description/std_msgs::msg::dds_::String_/"
+        ) && t.ends_with("/:1:,1:,:,:,,")),
+        "{tokens:#?}"
+    );
+
+    signal(ros2.pid(), "-TERM");
+    let (status, log) = ros2.finish(Duration::from_secs(20));
+    assert!(status.success(), "{log}");
+    assert!(log.contains("joint states received"), "{log}");
+    signal(up.pid(), "-TERM");
+    let _ = up.finish(Duration::from_secs(30));
+    signal(router.pid(), "-TERM");
+    let _ = router.finish(Duration::from_secs(10));
+}
