@@ -106,6 +106,9 @@ pub struct BridgeStats {
     /// The oldest a followed command was at a cycle \[us\]: how close the stream came to the
     /// command timeout.
     pub max_command_age_us: f64,
+    /// Early wake-ups, for a command that might have gone stale before the next deadline, that
+    /// found a newer one: no bus cycle then (the loop's timing counts them as cycles).
+    pub early_idle: u64,
     /// The loop's cycles, overruns and timing (a cycle: decide, actuate, measure, publish).
     pub timing: LoopTiming,
 }
@@ -115,8 +118,9 @@ impl std::fmt::Display for BridgeStats {
         let t = &self.timing;
         write!(
             f,
-            "{} cycles, {} commands applied ({} saturated; oldest followed {:.0} us), {} refused, {} without the lease, {} late, {} safe actions ({} holds; longest stale-to-action {:.0} us), {} overruns, {}",
+            "{} cycles ({} of them early wake-ups with nothing to do), {} commands applied ({} saturated; oldest followed {:.0} us), {} refused, {} without the lease, {} late, {} safe actions ({} holds; longest stale-to-action {:.0} us), {} overruns, {}",
             t.cycles,
+            self.early_idle,
             self.commands,
             self.saturated,
             self.max_command_age_us,
@@ -593,6 +597,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
         );
     }
     let body = BridgeLoop {
+        bus_cycled_at: None,
         reading: Reading::with_capacity(n, actuators.servos()),
         actuators,
         model: config.model.clone(),
@@ -666,6 +671,8 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
 /// The actuator loop: the actuators, the ports, and every message it reads or writes, made once.
 struct BridgeLoop {
     actuators: Box<dyn Actuators>,
+    /// When the last bus cycle began (an early wake-up with nothing to do makes none).
+    bus_cycled_at: Option<Instant>,
     model: Model,
     mode: Mode,
     /// Each joint's mode ([`BridgeSettings::modes`]).
@@ -712,6 +719,24 @@ struct BridgeLoop {
 }
 
 impl BridgeLoop {
+    /// When the next cycle is due: a command that goes stale before the grid's next deadline
+    /// wakes the loop at that moment (the safe state does not wait for the grid), a breach at
+    /// once.
+    fn wake(
+        &self,
+        now: Instant,
+        hold_at: Option<Instant>,
+        brake_at: Option<Instant>,
+        breached: bool,
+    ) -> Wake {
+        match (self.safe, hold_at, brake_at) {
+            _ if breached => Wake::At(now),
+            (None, Some(d), _) => Wake::At(d + STALE_SLACK),
+            (Some(Safe::Hold | Safe::Lost), _, Some(d)) if d > now => Wake::At(d + STALE_SLACK),
+            _ => Wake::Grid,
+        }
+    }
+
     /// The actuator state, on change (the reasons written anew) and every
     /// [`ACTUATOR_STATE_EVERY`] (as it was).
     fn publish_actuator_state(&mut self, now: Instant, changed: bool) -> Result<()> {
@@ -881,6 +906,14 @@ impl Cycle for BridgeLoop {
             _ => None,
         };
         let changed = wanted != self.safe;
+        if !tick.on_grid && !changed {
+            // woken early for a command that might have gone stale, and a newer one came (or
+            // the safe state it would bring holds already): no bus cycle off the grid, or the
+            // bus runs as fast as its transactions allow whenever commands arrive just after
+            // the bridge's deadline (measured: 720 cycles a second at 500 Hz)
+            self.stats.early_idle += 1;
+            return Ok(self.wake(now, hold_at, brake_at, false));
+        }
         if changed {
             let holding = matches!(self.safe, Some(Safe::Hold | Safe::Lost));
             self.safe = wanted;
@@ -964,7 +997,11 @@ impl Cycle for BridgeLoop {
                 self.stats.max_command_age_us = self.stats.max_command_age_us.max(age);
             }
         }
-        let dt = tick.since_last.as_secs_f64();
+        let dt = self
+            .bus_cycled_at
+            .map_or(tick.since_last, |t| now.duration_since(t))
+            .as_secs_f64();
+        self.bus_cycled_at = Some(now);
         self.actuators.cycle(actuation, dt, &mut self.reading)?;
         if self.reading.fault != self.fault {
             if let Some(f) = &self.reading.fault {
@@ -989,15 +1026,7 @@ impl Cycle for BridgeLoop {
         p.state.put_now(js);
         self.state_seq = Some(js.header.seq);
         self.publish_status(tick)?;
-        // a command that goes stale before the next cycle wakes the loop at that moment: the
-        // safe state does not wait for the grid
-        Ok(match (self.safe, hold_at, brake_at) {
-            // the safe state at once, not at the next deadline
-            _ if breached => Wake::At(now),
-            (None, Some(d), _) => Wake::At(d + STALE_SLACK),
-            (Some(Safe::Hold | Safe::Lost), _, Some(d)) if d > now => Wake::At(d + STALE_SLACK),
-            _ => Wake::Grid,
-        })
+        Ok(self.wake(now, hold_at, brake_at, breached))
     }
 
     /// The actuators go with the loop: their `Drop` leaves them in the safe state.

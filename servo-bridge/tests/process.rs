@@ -570,3 +570,58 @@ async fn a_late_command_on_an_arm_gravity_loads_is_held_at_its_pose_by_the_servo
     drop(lease);
     node.close().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_answered_at_once_do_not_make_the_bridge_cycle_faster_than_its_rate() {
+    let _one = ONE_BRIDGE.lock().await;
+    let robot = RobotId::new("bridge-rate").unwrap();
+    // the defaults: 500 Hz, a command goes stale 3 ms after it came. A command answering a
+    // joint state at once comes less than a millisecond after the bridge's deadline, so it
+    // goes stale before the deadline after next: the bridge wakes early for it, and by then
+    // the next command has come. Before, that early wake-up made a bus cycle (and a joint
+    // state) every time: 720 a second where the bus allowed it.
+    let settings = BridgeSettings {
+        bus: Bus::Ideal,
+        ..BridgeSettings::default()
+    };
+    let period_ns = 1e9 / settings.rate_hz;
+    let (node, _, bridge, stop_tx) = bridge(&robot, settings).await;
+    let (states, lease) = commander_on(&node).await;
+    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
+    let (mut first, mut last, mut count) = (None, 0u64, 0u64);
+    let until = Instant::now() + Duration::from_millis(1000);
+    while Instant::now() < until {
+        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
+            .await
+            .expect("joint states")
+            .unwrap();
+        let c = TorqueCommand {
+            header: node.header(commands.next_seq()),
+            mode: ControlMode::ComputedTorque,
+            state_seq: s.header.seq,
+            lease: lease.token().load(Ordering::Acquire),
+            tau: vec![0.0; 3],
+            q_d: s.q.clone(),
+            qd_d: vec![0.0; 3],
+        };
+        commands.put(&c).await.unwrap();
+        first.get_or_insert(s.header.stamp_ns);
+        last = s.header.stamp_ns;
+        count += 1;
+    }
+    stop_tx.send(()).unwrap();
+    let stats = bridge.await.unwrap().unwrap();
+    let span = (last - first.unwrap()) as f64;
+    println!(
+        "bridge: {stats}; {count} joint states over {:.3} s",
+        span * 1e-9
+    );
+    // one joint state per bus cycle, one bus cycle per deadline at most, and one more for the
+    // hold at the start (a subscriber may miss some: only the upper bound is the bridge's)
+    assert!(
+        count as f64 <= span / period_ns + 3.0,
+        "{count} joint states in {span} ns at {period_ns} ns a period: {stats}"
+    );
+    drop(lease);
+    node.close().await.unwrap();
+}
