@@ -68,9 +68,6 @@ pub struct Ros2Report {
     pub published: u64,
     /// Set messages that did not decode (skipped).
     pub undecodable: u64,
-    /// Joint states received again (a sequence number already seen: Zenoh can deliver a
-    /// sample twice while the peers' links change), not published twice.
-    pub duplicates: u64,
     /// Diagnostics published.
     pub diagnostics: u64,
 }
@@ -79,9 +76,9 @@ impl std::fmt::Display for Ros2Report {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} joint states received ({} of them again), {} published on /joint_states; {} \
-             diagnostics; {} set messages that did not decode",
-            self.joint_states, self.duplicates, self.published, self.diagnostics, self.undecodable
+            "{} joint states received, {} published on /joint_states; {} diagnostics; {} set \
+             messages that did not decode",
+            self.joint_states, self.published, self.diagnostics, self.undecodable
         )
     }
 }
@@ -181,7 +178,6 @@ pub async fn run(
         every: config.rate_hz.map(|hz| Duration::from_secs_f64(1.0 / hz)),
         last_joints: None,
         last_reactions: None,
-        last_seq: None,
     };
     let mut diagnostics = tokio::time::interval(Duration::from_secs(1));
     tokio::pin!(shutdown);
@@ -255,8 +251,6 @@ struct State {
     every: Option<Duration>,
     last_joints: Option<Instant>,
     last_reactions: Option<Instant>,
-    /// The newest joint state's sender and sequence number.
-    last_seq: Option<(u16, u64)>,
 }
 
 /// The wall clock now, as a ROS time and in nanoseconds since the Unix epoch.
@@ -303,18 +297,6 @@ impl State {
             return Ok(());
         };
         self.report.joint_states += 1;
-        let seq = (m.header.instance, m.header.seq);
-        // a bridge that restarted counts from 0 again: only an older number of the same
-        // bridge, within a second of its newest, is one seen before
-        if let Some((instance, newest)) = self.last_seq
-            && instance == seq.0
-            && seq.1 <= newest
-            && newest - seq.1 < 1000
-        {
-            self.report.duplicates += 1;
-            return Ok(());
-        }
-        self.last_seq = Some(seq);
         let n = model.nv();
         if m.q.len() != n || m.qd.len() != n || !due(self.every, &mut self.last_joints) {
             return Ok(());
