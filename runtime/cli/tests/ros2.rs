@@ -237,3 +237,70 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
     signal(router.pid(), "-TERM");
     let _ = router.finish(Duration::from_secs(10));
 }
+
+#[test]
+fn a_set_with_a_ros2_section_runs_the_role_as_one_of_its_processes() {
+    let tmp = temp_dir("ros2-section");
+    let router_port = free_port();
+    let router_ep = format!("tcp/127.0.0.1:{router_port}");
+    let set = tmp.join("set.toml");
+    let text = format!(
+        "{}[ros2]\nconnect = [\"{router_ep}\"]\nrate_hz = 100.0\n",
+        case_study_toml("e2e-ros2s", "auto")
+    );
+    std::fs::write(&set, text).unwrap();
+    let set = set.to_str().unwrap();
+    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
+    router.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("router: listening")
+    });
+    // a ROS-side subscriber through the router, as a node would be
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let session = rt.block_on(async {
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"peer\"".to_owned()),
+            ("connect/endpoints", format!("[\"{router_ep}\"]")),
+            ("scouting/multicast/enabled", "false".to_owned()),
+        ] {
+            c.insert_json5(k, &v).unwrap();
+        }
+        zenoh::open(c).await.unwrap()
+    });
+    let key = wire::topic_key(0, "/joint_states", &interface::JOINT_STATE);
+    let joints = rt.block_on(async { session.declare_subscriber(key).await.unwrap() });
+    let mut up = tellegen().spawn(&["up", "--once", "--config", set]);
+    let started = up.wait_for(Duration::from_secs(60), |l| l.starts_with("[up] ros2:"));
+    assert!(
+        started.contains(&format!("ROS domain 0 through {router_ep}")),
+        "{started}"
+    );
+    up.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("[ros2] ros2: node")
+    });
+    let sample = rt.block_on(async {
+        tokio::time::timeout(Duration::from_secs(20), joints.recv_async()).await
+    });
+    if sample.is_err() {
+        up.fail("no joint state on the ROS domain");
+    }
+    let (status, log) = up.finish(Duration::from_secs(60));
+    assert!(status.success(), "{log}");
+    // stopped with the set, first, in order: its report
+    let report = log
+        .lines()
+        .find(|l| l.starts_with("[ros2] ros2: ") && l.contains("joint states received"))
+        .unwrap_or_else(|| panic!("no report of the role:\n{log}"));
+    let published: u64 = report
+        .split(", ")
+        .nth(1)
+        .and_then(|p| p.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{report}"));
+    // at most 100 a second (`rate_hz`), the case study running for a few seconds
+    assert!(published > 50, "{report}");
+    assert!(log.contains("up: ok     processes: none died"), "{log}");
+    rt.block_on(async { session.close().await.unwrap() });
+    signal(router.pid(), "-TERM");
+    let _ = router.finish(Duration::from_secs(10));
+}

@@ -113,6 +113,70 @@ impl Default for RestartSection {
     }
 }
 
+/// `[ros2]`: the arm on a ROS 2 domain (docs/ros2.md), a process of the set; the flags of
+/// `tellegen ros2` override each key.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2Section {
+    /// Where the domain's router listens (`rmw_zenohd`'s default).
+    pub connect: Vec<String>,
+    /// Where the node listens for the domain's other nodes.
+    pub listen: Vec<String>,
+    /// `ROS_DOMAIN_ID`.
+    pub domain_id: u32,
+    /// The node's namespace.
+    pub namespace: String,
+    /// The node's name (default `tellegen_<robot>`).
+    pub node: Option<String>,
+    /// Joint states, transforms and reactions at most this often [Hz] (default: each one).
+    pub rate_hz: Option<f64>,
+}
+
+impl Default for Ros2Section {
+    fn default() -> Self {
+        Ros2Section {
+            connect: vec!["tcp/localhost:7447".into()],
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            domain_id: 0,
+            namespace: "/".into(),
+            node: None,
+            rate_hz: None,
+        }
+    }
+}
+
+impl Ros2Section {
+    /// What can be checked without a network: the namespace, the rate, the domain id (0 to
+    /// 232, as ROS 2 allows on Linux), a router to connect to.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        if !self.namespace.starts_with('/') {
+            return Err(Invalid::new(
+                "ros2.namespace",
+                format!("{:?}: a ROS namespace starts with `/`", self.namespace),
+            ));
+        }
+        if let Some(hz) = self.rate_hz.filter(|hz| !(hz.is_finite() && *hz > 0.0)) {
+            return Err(Invalid::new(
+                "ros2.rate_hz",
+                format!("{hz}: must be a positive rate"),
+            ));
+        }
+        if self.domain_id > 232 {
+            return Err(Invalid::new(
+                "ros2.domain_id",
+                format!("{}: ROS 2 domain ids go from 0 to 232", self.domain_id),
+            ));
+        }
+        if self.connect.is_empty() {
+            return Err(Invalid::new(
+                "ros2.connect",
+                "empty: the node needs the domain's router",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The file as written.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -137,6 +201,7 @@ struct File {
     task: Option<TaskSection>,
     #[serde(default)]
     restart: RestartSection,
+    ros2: Option<Ros2Section>,
 }
 
 fn builtin() -> String {
@@ -174,6 +239,8 @@ pub struct SetConfig {
     pub q0: Vec<f64>,
     pub task: Option<TaskSection>,
     pub restart: RestartSection,
+    /// `[ros2]`: the launcher starts the ros2 role beside the planner.
+    pub ros2: Option<Ros2Section>,
 }
 
 impl SetConfig {
@@ -266,6 +333,9 @@ impl SetConfig {
                 .map_err(invalid)?;
             in_range("task.tolerance.goal_mm", tol.goal_mm, 1e-6, 1e4).map_err(invalid)?;
         }
+        if let Some(r) = &f.ros2 {
+            r.validate().map_err(invalid)?;
+        }
         check_together(&f.torque, &f.planner, &f.bridge, &model).map_err(invalid)?;
         let q0 = initial_pose(&f.bridge, f.task.as_ref(), &model).map_err(invalid)?;
         Ok(SetConfig {
@@ -285,6 +355,7 @@ impl SetConfig {
             q0,
             task: f.task,
             restart: f.restart,
+            ros2: f.ros2,
         })
     }
 

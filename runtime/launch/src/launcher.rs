@@ -35,12 +35,16 @@ pub enum Role {
     Bridge,
     Torque,
     Planner,
+    /// The arm on a ROS 2 domain (`[ros2]`), read-only: started beside the planner once the
+    /// set is live, not waited for, not restarted (the set goes on without it; its death
+    /// counts as one).
+    Ros2,
 }
 
 impl Role {
     pub const ALL: [Role; 3] = [Role::Bridge, Role::Torque, Role::Planner];
 
-    /// The role named `name` (`bridge`, `torque`, `planner`).
+    /// The control role named `name` (`bridge`, `torque`, `planner`).
     pub fn from_name(name: &str) -> Option<Role> {
         Role::ALL.into_iter().find(|r| r.name() == name)
     }
@@ -51,6 +55,7 @@ impl Role {
             Role::Bridge => "bridge",
             Role::Torque => "torque",
             Role::Planner => "planner",
+            Role::Ros2 => "ros2",
         }
     }
 }
@@ -337,6 +342,10 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         }
         eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
         let submits = launch.roles.contains(&Role::Planner);
+        if let (Some(r), true) = (&set.ros2, submits) {
+            running.push(spawn(&launch, Role::Ros2, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
+            eprintln!("[up] ros2: the arm on ROS domain {} through {}", r.domain_id, r.connect.join(", "));
+        }
         // the set's task is task 1, submitted by the planner's launcher, followed by every one
         let mut task_id = None;
         if let Some(t) = &set.task {
@@ -355,6 +364,17 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
             tokio::select! {
                 _ = &mut shutdown => return Ok(()),
                 Some((role, status)) = exits.recv() => {
+                    if role == Role::Ros2 {
+                        running.retain(|r| {
+                            if r.role == role {
+                                r.forget();
+                            }
+                            r.role != role
+                        });
+                        eprintln!("[up] ros2 exited: {status:?} (the set goes on, off the ROS domain)");
+                        outcome.deaths.push((role, exit_status(&status)));
+                        continue;
+                    }
                     let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
                     running.retain(|r| {
                         if r.role == role {
@@ -450,7 +470,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
     // planner first (no new setpoints), bridge last (it brakes once commands stop); a process
     // that ends while another is being stopped keeps its own exit status
     let mut ended = Vec::new();
-    for role in Role::ALL.iter().rev() {
+    for role in std::iter::once(&Role::Ros2).chain(Role::ALL.iter().rev()) {
         if let Some(r) = running.iter().find(|r| r.role == *role) {
             if let Some(status) = stop(r, &mut exits, &mut ended).await {
                 eprintln!("[up] {} did not stop cleanly: {status}", role.name());

@@ -7,7 +7,7 @@ pub mod launcher;
 pub mod lockstep;
 pub mod outcome;
 
-pub use config::{ConfigError, SetConfig};
+pub use config::{ConfigError, Ros2Section, SetConfig};
 pub use launcher::{Launch, Role};
 pub use outcome::{Outcome, Tracking, Verdict};
 

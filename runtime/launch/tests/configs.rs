@@ -304,3 +304,22 @@ fn a_set_file_gives_the_model_its_rotor_inertias_and_acceleration_limits() {
         assert!(e.contains(key) && e.contains(needle), "{e}");
     }
 }
+
+#[test]
+fn a_ros2_section_is_checked_key_by_key_and_defaults_to_rmw_zenohds_router() {
+    let set = parse("robot = \"a\"\n[ros2]\n").unwrap();
+    let r = set.ros2.expect("the section");
+    assert_eq!(r.connect, ["tcp/localhost:7447"]);
+    assert_eq!((r.domain_id, r.namespace.as_str()), (0, "/"));
+    assert!(parse("robot = \"a\"\n").unwrap().ros2.is_none());
+    for (body, key) in [
+        ("namespace = \"arm\"", "ros2.namespace"),
+        ("rate_hz = -1.0", "ros2.rate_hz"),
+        ("domain_id = 300", "ros2.domain_id"),
+        ("connect = []", "ros2.connect"),
+        ("domain = 3", "domain"),
+    ] {
+        let e = parse(&format!("robot = \"a\"\n[ros2]\n{body}\n")).unwrap_err();
+        assert!(e.contains(key), "{body}: {e}");
+    }
+}

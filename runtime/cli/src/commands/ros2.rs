@@ -8,45 +8,57 @@ use tellegen_transport::{Mode, ZenohConfig};
 
 use super::daemon::{Conn, serve};
 
+/// Each option in place of the set file's `[ros2]` key (docs/ros2.md), whose defaults it
+/// shows.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub(crate) conn: Conn,
-    /// Where the ROS domain's Zenoh router listens (repeatable; rmw_zenohd's default).
-    #[arg(long, value_name = "ENDPOINT", default_value = "tcp/localhost:7447")]
+    /// Where the ROS domain's Zenoh router listens (repeatable) [default: tcp/localhost:7447,
+    /// rmw_zenohd's].
+    #[arg(long, value_name = "ENDPOINT")]
     domain_connect: Vec<String>,
     /// Where the node listens for the domain's other nodes (rmw_zenoh's nodes connect to each
-    /// other directly once the router told them of each other; default: an ephemeral TCP port
-    /// on loopback).
-    #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:0")]
+    /// other directly once the router told them of each other) [default: tcp/127.0.0.1:0].
+    #[arg(long, value_name = "ENDPOINT")]
     domain_listen: Vec<String>,
-    /// `ROS_DOMAIN_ID` (default: the environment's `ROS_DOMAIN_ID`, else 0).
+    /// `ROS_DOMAIN_ID` [default: the environment's `ROS_DOMAIN_ID`, else the set file's, else
+    /// 0].
     #[arg(long, value_name = "ID")]
     domain_id: Option<u32>,
-    /// The node's namespace.
-    #[arg(long, default_value = "/")]
-    namespace: String,
-    /// The node's name (default: `tellegen_<robot>`).
+    /// The node's namespace [default: /].
+    #[arg(long)]
+    namespace: Option<String>,
+    /// The node's name [default: tellegen_<robot>].
     #[arg(long)]
     node: Option<String>,
-    /// Publish joint states, transforms and reactions at most this often [Hz] (default: each
-    /// one the bridge sends).
+    /// Publish joint states, transforms and reactions at most this often [Hz] [default: each
+    /// one the bridge sends].
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
 }
 
 pub fn run(a: Args, set: SetConfig) -> Result<()> {
-    if let Some(hz) = a.rate {
-        anyhow::ensure!(
-            hz.is_finite() && hz > 0.0,
-            "--rate {hz}: must be a positive rate"
-        );
+    let from_environment = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) => Some(
+            v.trim()
+                .parse()
+                .with_context(|| format!("ROS_DOMAIN_ID={v}: not a domain id (0 to 232)"))?,
+        ),
+        Err(_) => None,
+    };
+    let mut ros2 = set.ros2.clone().unwrap_or_default();
+    if !a.domain_connect.is_empty() {
+        ros2.connect = a.domain_connect;
     }
-    anyhow::ensure!(
-        a.namespace.starts_with('/'),
-        "--namespace {}: a ROS namespace starts with `/`",
-        a.namespace
-    );
+    if !a.domain_listen.is_empty() {
+        ros2.listen = a.domain_listen;
+    }
+    ros2.domain_id = a.domain_id.or(from_environment).unwrap_or(ros2.domain_id);
+    ros2.namespace = a.namespace.unwrap_or(ros2.namespace);
+    ros2.node = a.node.or(ros2.node);
+    ros2.rate_hz = a.rate.or(ros2.rate_hz);
+    ros2.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
     let (set, transport) = a.conn.remote(set, "monitor")?;
     let description = match &set.model_file {
         Some(p)
@@ -57,25 +69,17 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         }
         _ => None,
     };
-    let domain_id = match (a.domain_id, std::env::var("ROS_DOMAIN_ID")) {
-        (Some(id), _) => id,
-        (None, Ok(v)) => v
-            .trim()
-            .parse()
-            .with_context(|| format!("ROS_DOMAIN_ID={v}: not a domain id (0 to 232)"))?,
-        (None, Err(_)) => 0,
-    };
     // rmw_zenoh's session default: a peer that finds the others through the router, no
     // multicast
     let domain = ZenohConfig {
         mode: Mode::Peer,
-        connect: a.domain_connect.clone(),
-        listen: a.domain_listen.clone(),
+        connect: ros2.connect.clone(),
+        listen: ros2.listen.clone(),
         ..ZenohConfig::default()
     };
     let config = Ros2Config {
         set: transport.zenoh,
-        node: a
+        node: ros2
             .node
             .clone()
             .unwrap_or_else(|| Ros2Config::default_node(&set.robot)),
@@ -83,9 +87,9 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         model: set.model,
         description,
         domain,
-        domain_id,
-        namespace: a.namespace,
-        rate_hz: a.rate,
+        domain_id: ros2.domain_id,
+        namespace: ros2.namespace,
+        rate_hz: ros2.rate_hz,
     };
     let report = serve(|stop| async move {
         let ready = |d: &tellegen_ros2::domain::Domain| {
@@ -96,7 +100,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
                 format_args!("/{}", n.name),
                 n.domain,
                 n.zid,
-                a.domain_connect.join(", ")
+                ros2.connect.join(", ")
             );
         };
         Ok(role::run(config, ready, stop).await?)
