@@ -115,7 +115,12 @@ fn main() {
             })
             .await
             .unwrap();
-        let key = wire::topic_key(0, "/joint_states", &interface::JOINT_STATE);
+        let key = wire::topic_key(
+            0,
+            "/joint_states",
+            &interface::JOINT_STATE,
+            wire::Distro::Jazzy,
+        );
         let ros_sub = from_ros.declare_subscriber(key).await.unwrap();
         tokio::time::sleep(Duration::from_millis(500)).await;
         // what queued up meanwhile is not the role's latency

@@ -127,7 +127,7 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
     let keys: serde_json::Map<String, serde_json::Value> = topics
         .iter()
         .map(|(topic, i, durable)| {
-            let key = wire::topic_key(0, topic, i);
+            let key = wire::topic_key(0, topic, i, wire::Distro::Jazzy);
             (topic.to_string(), serde_json::json!([key, i.name, durable]))
         })
         .collect();
@@ -267,7 +267,12 @@ fn a_set_with_a_ros2_section_runs_the_role_as_one_of_its_processes() {
         }
         zenoh::open(c).await.unwrap()
     });
-    let key = wire::topic_key(0, "/joint_states", &interface::JOINT_STATE);
+    let key = wire::topic_key(
+        0,
+        "/joint_states",
+        &interface::JOINT_STATE,
+        wire::Distro::Jazzy,
+    );
     let joints = rt.block_on(async { session.declare_subscriber(key).await.unwrap() });
     let mut up = tellegen().spawn(&["up", "--once", "--config", set]);
     let started = up.wait_for(Duration::from_secs(60), |l| l.starts_with("[up] ros2:"));

@@ -18,6 +18,7 @@ use tellegen_planner::PlannerSettings;
 use tellegen_planner::ik::{Planar3R, resolve_point_to_point};
 use tellegen_planner::process::PlannerConfig;
 use tellegen_planner::profile::JointLimits;
+use tellegen_ros2::wire::Distro;
 use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, Mode};
 use tellegen_torque::{TorqueConfig, TorqueSettings};
 use tellegen_transport::setting::{Invalid, in_range};
@@ -124,6 +125,8 @@ pub struct Ros2Section {
     pub listen: Vec<String>,
     /// `ROS_DOMAIN_ID`.
     pub domain_id: u32,
+    /// Whose rmw_zenoh the wire follows: `jazzy` (and later) or `humble` (no type hashes).
+    pub distro: Distro,
     /// The node's namespace.
     pub namespace: String,
     /// The node's name (default `tellegen_<robot>`).
@@ -138,6 +141,7 @@ impl Default for Ros2Section {
             connect: vec!["tcp/localhost:7447".into()],
             listen: vec!["tcp/127.0.0.1:0".into()],
             domain_id: 0,
+            distro: Distro::Jazzy,
             namespace: "/".into(),
             node: None,
             rate_hz: None,

@@ -311,6 +311,12 @@ fn a_ros2_section_is_checked_key_by_key_and_defaults_to_rmw_zenohds_router() {
     let r = set.ros2.expect("the section");
     assert_eq!(r.connect, ["tcp/localhost:7447"]);
     assert_eq!((r.domain_id, r.namespace.as_str()), (0, "/"));
+    assert_eq!(r.distro, tellegen_ros2::wire::Distro::Jazzy);
+    let humble = parse("robot = \"a\"\n[ros2]\ndistro = \"humble\"\n").unwrap();
+    assert_eq!(
+        humble.ros2.unwrap().distro,
+        tellegen_ros2::wire::Distro::Humble
+    );
     assert!(parse("robot = \"a\"\n").unwrap().ros2.is_none());
     for (body, key) in [
         ("namespace = \"arm\"", "ros2.namespace"),
@@ -318,6 +324,7 @@ fn a_ros2_section_is_checked_key_by_key_and_defaults_to_rmw_zenohds_router() {
         ("domain_id = 300", "ros2.domain_id"),
         ("connect = []", "ros2.connect"),
         ("domain = 3", "domain"),
+        ("distro = \"foxy\"", "distro"),
     ] {
         let e = parse(&format!("robot = \"a\"\n[ros2]\n{body}\n")).unwrap_err();
         assert!(e.contains(key), "{body}: {e}");

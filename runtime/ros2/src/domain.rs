@@ -12,7 +12,7 @@ use zenoh::qos::{CongestionControl, Reliability};
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
 use crate::msg::RosMessage;
-use crate::wire::{self, Durability, Qos};
+use crate::wire::{self, Distro, Durability, Qos};
 use crate::{Error, Result, cdr};
 
 /// A ROS 2 node on its own Zenoh session.
@@ -28,10 +28,11 @@ pub struct Domain {
 impl Domain {
     /// Open a session with `config` (rmw_zenoh's nodes are peers that connect to the router,
     /// `tcp/localhost:7447`, and then to each other) and declare node `name` in `namespace`
-    /// (`/` for none) of ROS domain `domain`.
+    /// (`/` for none) of ROS domain `domain`, on the wire of `distro`'s rmw_zenoh.
     pub async fn open(
         config: zenoh::Config,
         domain: u32,
+        distro: Distro,
         namespace: &str,
         name: &str,
     ) -> Result<Domain> {
@@ -43,6 +44,7 @@ impl Domain {
             enclave: "/".to_owned(),
             namespace: namespace.to_owned(),
             name: name.to_owned(),
+            distro,
         };
         let token = session
             .liveliness()
@@ -75,7 +77,7 @@ impl Domain {
     ) -> Result<Publisher<M>> {
         let id = self.next_id;
         self.next_id += 1;
-        let key = wire::topic_key(self.node.domain, topic, M::INTERFACE);
+        let key = self.node.topic_key(topic, M::INTERFACE);
         let token_key = self.node.publisher_token(id, topic, M::INTERFACE, qos);
         let reliability = match qos.reliability {
             wire::Reliability::Reliable => Reliability::Reliable,

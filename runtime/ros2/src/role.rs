@@ -28,7 +28,7 @@ use crate::msg::{
     DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, StringMsg, TfMessage, Time,
     Vector3, Wrench, WrenchStamped,
 };
-use crate::wire::{Durability, Qos, Reliability};
+use crate::wire::{Distro, Durability, Qos, Reliability};
 use crate::{Error, Result};
 
 /// What the role reads and where it publishes.
@@ -46,6 +46,8 @@ pub struct Ros2Config {
     pub domain: ZenohConfig,
     /// `ROS_DOMAIN_ID`.
     pub domain_id: u32,
+    /// Whose rmw_zenoh the wire follows.
+    pub distro: Distro,
     /// The node's namespace (`/` for none) and name.
     pub namespace: String,
     pub node: String,
@@ -115,6 +117,7 @@ pub async fn run(
     let mut domain = Domain::open(
         config.domain.to_zenoh().map_err(Error::Transport)?,
         config.domain_id,
+        config.distro,
         &config.namespace,
         &config.node,
     )

@@ -11,15 +11,36 @@ use crate::interface::Interface;
 /// The prefix of every liveliness token (a hermetic namespace: `*` and `**` do not match it).
 pub const ADMIN_SPACE: &str = "@ros2_lv";
 
+/// The ROS 2 distribution whose rmw_zenoh the wire follows: they differ in the type hash only.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Distro {
+    /// Jazzy and later (Kilted, Rolling): REP-2016's RIHS01 hashes.
+    #[default]
+    Jazzy,
+    /// Humble, which has no type hashes: its rmw_zenoh (0.1.x) writes `TypeHashNotSupported`.
+    Humble,
+}
+
+impl Distro {
+    /// The type hash of `interface` in keys and tokens.
+    pub fn type_hash(self, interface: &Interface) -> String {
+        match self {
+            Distro::Jazzy => interface.rihs01(),
+            Distro::Humble => "TypeHashNotSupported".to_owned(),
+        }
+    }
+}
+
 /// The key expression of `topic` (a fully qualified ROS name, `/joint_states`) of type
 /// `interface` in `domain`: `<domain>/<name without its leading and trailing />/<DDS type
-/// name>/<RIHS01 hash>`.
-pub fn topic_key(domain: u32, topic: &str, interface: &Interface) -> String {
+/// name>/<type hash>`.
+pub fn topic_key(domain: u32, topic: &str, interface: &Interface, distro: Distro) -> String {
     format!(
         "{domain}/{}/{}/{}",
         topic.trim_matches('/'),
         interface.dds_name(),
-        interface.rihs01()
+        distro.type_hash(interface)
     )
 }
 
@@ -111,9 +132,15 @@ pub struct Node {
     /// The namespace (`/` for none).
     pub namespace: String,
     pub name: String,
+    pub distro: Distro,
 }
 
 impl Node {
+    /// The key expression of `topic` of type `interface` ([`topic_key`] in the node's domain).
+    pub fn topic_key(&self, topic: &str, interface: &Interface) -> String {
+        topic_key(self.domain, topic, interface, self.distro)
+    }
+
     /// `@ros2_lv/<domain>/<zid>/<node id>/<node id>/NN/<enclave>/<namespace>/<name>`.
     pub fn token(&self) -> String {
         self.entity_prefix(self.id, "NN")
@@ -128,7 +155,7 @@ impl Node {
             self.entity_prefix(id, "MP"),
             mangle(topic),
             interface.dds_name(),
-            interface.rihs01(),
+            self.distro.type_hash(interface),
             qos.keyexpr()
         )
     }
@@ -184,18 +211,19 @@ mod tests {
             enclave: "/".to_owned(),
             namespace: "/".to_owned(),
             name: "talker".to_owned(),
+            distro: Distro::Jazzy,
         }
     }
 
     #[test]
     fn keys_and_tokens_are_those_rmw_zenoh_documents() {
         assert_eq!(
-            topic_key(0, "/chatter", &STRING),
+            topic_key(0, "/chatter", &STRING, Distro::Jazzy),
             "0/chatter/std_msgs::msg::dds_::String_/\
              RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
         );
         assert_eq!(
-            topic_key(0, "/robot1/chatter", &STRING),
+            topic_key(0, "/robot1/chatter", &STRING, Distro::Jazzy),
             "0/robot1/chatter/std_msgs::msg::dds_::String_/\
              RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
         );
@@ -218,6 +246,24 @@ mod tests {
             "@ros2_lv/0/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/\
              std_msgs::msg::dds_::String_/\
              RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,7:,:,:,,"
+        );
+    }
+
+    #[test]
+    fn humble_writes_no_type_hash() {
+        // rmw_zenoh's Humble release (0.1.9): `TypeHashNotSupported` in keys and tokens
+        assert_eq!(
+            topic_key(2, "/chatter", &STRING, Distro::Humble),
+            "2/chatter/std_msgs::msg::dds_::String_/TypeHashNotSupported"
+        );
+        let humble = Node {
+            distro: Distro::Humble,
+            ..talker()
+        };
+        assert!(
+            humble
+                .publisher_token(10, "/chatter", &STRING, Qos::DEFAULT)
+                .ends_with("/std_msgs::msg::dds_::String_/TypeHashNotSupported/::,10:,:,:,,")
         );
     }
 

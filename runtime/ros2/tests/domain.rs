@@ -10,7 +10,7 @@ use std::time::Duration;
 use tellegen_ros2::domain::Domain;
 use tellegen_ros2::interface::JOINT_STATE;
 use tellegen_ros2::msg::{Header, JointState, Time};
-use tellegen_ros2::wire::{self, Qos};
+use tellegen_ros2::wire::{self, Distro, Qos};
 use tellegen_transport::free_tcp_endpoint;
 
 const SUBSCRIBER: &str = r#"
@@ -64,12 +64,14 @@ async fn another_zenoh_sees_the_node_its_publisher_and_the_samples_as_rmw_zenoh_
     ] {
         config.insert_json5(key, &value).unwrap();
     }
-    let mut domain = Domain::open(config, 0, "/", "tellegen_arm1").await.unwrap();
+    let mut domain = Domain::open(config, 0, Distro::Jazzy, "/", "tellegen_arm1")
+        .await
+        .unwrap();
     let mut joints = domain
         .publisher::<JointState>("/joint_states", Qos::SENSOR_DATA)
         .await
         .unwrap();
-    let key = wire::topic_key(0, "/joint_states", &JOINT_STATE);
+    let key = wire::topic_key(0, "/joint_states", &JOINT_STATE, Distro::Jazzy);
     let mut child = Command::new("python3")
         .args(["-c", SUBSCRIBER, &endpoint, &key])
         .stdout(Stdio::piped())

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result};
 use tellegen_launch::SetConfig;
 use tellegen_ros2::role::{self, Ros2Config};
+use tellegen_ros2::wire::Distro;
 use tellegen_transport::{Mode, ZenohConfig};
 
 use super::daemon::{Conn, serve};
@@ -26,6 +27,10 @@ pub struct Args {
     /// 0].
     #[arg(long, value_name = "ID")]
     domain_id: Option<u32>,
+    /// Whose rmw_zenoh the wire follows: jazzy (and later) or humble (no type hashes)
+    /// [default: jazzy].
+    #[arg(long, value_parser = parse_distro)]
+    distro: Option<Distro>,
     /// The node's namespace [default: /].
     #[arg(long)]
     namespace: Option<String>,
@@ -56,6 +61,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     }
     ros2.domain_id = a.domain_id.or(from_environment).unwrap_or(ros2.domain_id);
     ros2.namespace = a.namespace.unwrap_or(ros2.namespace);
+    ros2.distro = a.distro.unwrap_or(ros2.distro);
     ros2.node = a.node.or(ros2.node);
     ros2.rate_hz = a.rate.or(ros2.rate_hz);
     ros2.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -88,6 +94,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         description,
         domain,
         domain_id: ros2.domain_id,
+        distro: ros2.distro,
         namespace: ros2.namespace,
         rate_hz: ros2.rate_hz,
     };
@@ -107,4 +114,11 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     })?;
     println!("ros2: {report}");
     Ok(())
+}
+
+/// A distribution as the set file names it (`Distro`'s serde names, the one list).
+fn parse_distro(s: &str) -> Result<Distro, String> {
+    use serde::Deserialize;
+    use serde::de::value::{Error, StrDeserializer};
+    Distro::deserialize(StrDeserializer::<Error>::new(s)).map_err(|e| e.to_string())
 }
