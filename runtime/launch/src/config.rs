@@ -131,7 +131,7 @@ pub struct Ros2Section {
     pub namespace: String,
     /// The node's name (default `tellegen_<robot>`).
     pub node: Option<String>,
-    /// Joint states, transforms and reactions at most this often [Hz] (default: each one).
+    /// Joint states, transforms and reactions at most this often \[Hz\] (default: each one).
     pub rate_hz: Option<f64>,
 }
 

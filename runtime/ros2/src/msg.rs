@@ -1,5 +1,5 @@
 //! The ROS 2 messages the role publishes, as Rust types whose fields follow their
-//! [`Interface`](crate::interface::Interface)s in order, so that serde's field order is CDR's.
+//! [`Interface`]s in order, so that serde's field order is CDR's.
 
 use serde::{Deserialize, Serialize};
 

@@ -15,30 +15,30 @@ use super::daemon::{Conn, serve};
 pub struct Args {
     #[command(flatten)]
     pub(crate) conn: Conn,
-    /// Where the ROS domain's Zenoh router listens (repeatable) [default: tcp/localhost:7447,
-    /// rmw_zenohd's].
+    /// Where the ROS domain's Zenoh router listens (repeatable; default: tcp/localhost:7447,
+    /// rmw_zenohd's).
     #[arg(long, value_name = "ENDPOINT")]
     domain_connect: Vec<String>,
     /// Where the node listens for the domain's other nodes (rmw_zenoh's nodes connect to each
-    /// other directly once the router told them of each other) [default: tcp/127.0.0.1:0].
+    /// other directly once the router told them of each other; default: tcp/127.0.0.1:0).
     #[arg(long, value_name = "ENDPOINT")]
     domain_listen: Vec<String>,
-    /// `ROS_DOMAIN_ID` [default: the environment's `ROS_DOMAIN_ID`, else the set file's, else
-    /// 0].
+    /// `ROS_DOMAIN_ID` (default: the environment's `ROS_DOMAIN_ID`, else the set file's, else
+    /// 0).
     #[arg(long, value_name = "ID")]
     domain_id: Option<u32>,
-    /// Whose rmw_zenoh the wire follows: jazzy (and later) or humble (no type hashes)
-    /// [default: jazzy].
+    /// Whose rmw_zenoh the wire follows: jazzy (and later) or humble (no type hashes; default:
+    /// jazzy).
     #[arg(long, value_parser = parse_distro)]
     distro: Option<Distro>,
-    /// The node's namespace [default: /].
+    /// The node's namespace (default: /).
     #[arg(long)]
     namespace: Option<String>,
-    /// The node's name [default: tellegen_<robot>].
+    /// The node's name (default: `tellegen_<robot>`).
     #[arg(long)]
     node: Option<String>,
-    /// Publish joint states, transforms and reactions at most this often [Hz] [default: each
-    /// one the bridge sends].
+    /// Publish joint states, transforms and reactions at most this often \[Hz\] (default: each
+    /// one the bridge sends).
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
 }
