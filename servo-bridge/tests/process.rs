@@ -280,11 +280,12 @@ async fn command_for(
     states: &tellegen_transport::Subscriber<JointState>,
     lease: &Holder,
     d: Duration,
-) {
+) -> Answered {
     let commands = node
         .publisher(&keys::torque_command(node.robot()))
         .await
         .unwrap();
+    let mut answered = Answered::default();
     let until = Instant::now() + d;
     while Instant::now() < until {
         let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
@@ -301,7 +302,20 @@ async fn command_for(
             qd_d: vec![0.0; 3],
         };
         commands.put(&c).await.unwrap();
+        answered.first_ns.get_or_insert(s.header.stamp_ns);
+        answered.last_ns = s.header.stamp_ns;
+        answered.count += 1;
     }
+    answered
+}
+
+/// The joint states [`command_for`] answered: how many, the first's and the last's send time
+/// (the bridge's clock) \[ns\].
+#[derive(Debug, Default)]
+struct Answered {
+    count: u64,
+    first_ns: Option<u64>,
+    last_ns: u64,
 }
 
 /// Commands a stopped commander sends after it gave its lease back.
@@ -587,31 +601,13 @@ async fn commands_answered_at_once_do_not_make_the_bridge_cycle_faster_than_its_
     let period_ns = 1e9 / settings.rate_hz;
     let (node, _, bridge, stop_tx) = bridge(&robot, settings).await;
     let (states, lease) = commander_on(&node).await;
-    let commands = node.publisher(&keys::torque_command(&robot)).await.unwrap();
-    let (mut first, mut last, mut count) = (None, 0u64, 0u64);
-    let until = Instant::now() + Duration::from_millis(1000);
-    while Instant::now() < until {
-        let s = tokio::time::timeout(Duration::from_secs(1), states.recv())
-            .await
-            .expect("joint states")
-            .unwrap();
-        let c = TorqueCommand {
-            header: node.header(commands.next_seq()),
-            mode: ControlMode::ComputedTorque,
-            state_seq: s.header.seq,
-            lease: lease.token().load(Ordering::Acquire),
-            tau: vec![0.0; 3],
-            q_d: s.q.clone(),
-            qd_d: vec![0.0; 3],
-        };
-        commands.put(&c).await.unwrap();
-        first.get_or_insert(s.header.stamp_ns);
-        last = s.header.stamp_ns;
-        count += 1;
-    }
+    let answered = command_for(&node, &states, &lease, Duration::from_millis(1000)).await;
     stop_tx.send(()).unwrap();
     let stats = bridge.await.unwrap().unwrap();
-    let span = (last - first.unwrap()) as f64;
+    let (count, span) = (
+        answered.count,
+        (answered.last_ns - answered.first_ns.unwrap()) as f64,
+    );
     println!(
         "bridge: {stats}; {count} joint states over {:.3} s",
         span * 1e-9

@@ -22,15 +22,11 @@ fn tellegen() -> Binary {
 }
 
 fn session(endpoint: &str) -> zenoh::Config {
-    let mut c = zenoh::Config::default();
-    for (k, v) in [
-        ("mode", "\"peer\"".to_owned()),
-        ("connect/endpoints", format!("[\"{endpoint}\"]")),
-        ("scouting/multicast/enabled", "false".to_owned()),
-    ] {
-        c.insert_json5(k, &v).unwrap();
-    }
-    c
+    let peer = tellegen_transport::ZenohConfig {
+        connect: vec![endpoint.to_owned()],
+        ..tellegen_transport::ZenohConfig::default()
+    };
+    peer.to_zenoh().unwrap()
 }
 
 /// CPU time (user + system) of `pid` so far [s], at the kernel's 100 ticks per second.

@@ -14,6 +14,7 @@ use tellegen_dynamics::Validation;
 use tellegen_e2e::{Binary, case_study_toml, free_port, python_has, signal, temp_dir};
 use tellegen_ros2::interface::{self, Interface};
 use tellegen_ros2::wire;
+use tellegen_transport::ZenohConfig;
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -257,15 +258,11 @@ fn a_set_with_a_ros2_section_runs_the_role_as_one_of_its_processes() {
     // a ROS-side subscriber through the router, as a node would be
     let rt = tokio::runtime::Runtime::new().unwrap();
     let session = rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", "\"peer\"".to_owned()),
-            ("connect/endpoints", format!("[\"{router_ep}\"]")),
-            ("scouting/multicast/enabled", "false".to_owned()),
-        ] {
-            c.insert_json5(k, &v).unwrap();
-        }
-        zenoh::open(c).await.unwrap()
+        let peer = ZenohConfig {
+            connect: vec![router_ep.clone()],
+            ..ZenohConfig::default()
+        };
+        zenoh::open(peer.to_zenoh().unwrap()).await.unwrap()
     });
     let key = wire::topic_key(
         0,

@@ -11,7 +11,7 @@ use tellegen_ros2::domain::Domain;
 use tellegen_ros2::interface::JOINT_STATE;
 use tellegen_ros2::msg::{Header, JointState, Time};
 use tellegen_ros2::wire::{self, Distro, Qos};
-use tellegen_transport::free_tcp_endpoint;
+use tellegen_transport::{ZenohConfig, free_tcp_endpoint};
 
 const SUBSCRIBER: &str = r#"
 import json, sys, time
@@ -56,14 +56,7 @@ async fn another_zenoh_sees_the_node_its_publisher_and_the_samples_as_rmw_zenoh_
         return;
     }
     let endpoint = free_tcp_endpoint().unwrap();
-    let mut config = zenoh::Config::default();
-    for (key, value) in [
-        ("mode", "\"peer\"".to_owned()),
-        ("listen/endpoints", format!("[\"{endpoint}\"]")),
-        ("scouting/multicast/enabled", "false".to_owned()),
-    ] {
-        config.insert_json5(key, &value).unwrap();
-    }
+    let config = ZenohConfig::peer(&endpoint, &[]).to_zenoh().unwrap();
     let mut domain = Domain::open(config, 0, Distro::Jazzy, "/", "tellegen_arm1")
         .await
         .unwrap();
