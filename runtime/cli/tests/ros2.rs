@@ -306,3 +306,90 @@ fn a_set_with_a_ros2_section_runs_the_role_as_one_of_its_processes() {
     signal(router.pid(), "-TERM");
     let _ = router.finish(Duration::from_secs(10));
 }
+
+/// The ROS 2 node of another implementation (`tests/ros2-peer`, ZettaScale's hiroz), if built.
+fn ros2_peer() -> Option<std::path::PathBuf> {
+    let peer = tellegen_e2e::root().join("tests/ros2-peer/target/release/tellegen-ros2-peer");
+    if peer.exists() {
+        return Some(peer);
+    }
+    let why = "tests/ros2-peer is not built (cargo build --release --manifest-path \
+               tests/ros2-peer/Cargo.toml)";
+    assert!(
+        std::env::var_os("TELLEGEN_REQUIRE_ROS2_PEER").is_none(),
+        "TELLEGEN_REQUIRE_ROS2_PEER is set but {why}"
+    );
+    eprintln!("SKIPPED: {why}; the check that needs it did not run");
+    None
+}
+
+#[test]
+fn a_ros2_node_of_another_implementation_hears_the_arm() {
+    let Some(peer) = ros2_peer() else { return };
+    let tmp = temp_dir("ros2-peer");
+    let set = tmp.join("set.toml");
+    std::fs::write(&set, case_study_toml("e2e-ros2p", "auto")).unwrap();
+    let set = set.to_str().unwrap();
+    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
+    router.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("router: listening")
+    });
+    let mut up = tellegen().spawn(&["up", "--config", set]);
+    let line = up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("joining the set: --connect")
+    });
+    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
+    up.wait_for(Duration::from_secs(30), |l| {
+        l.contains("all 3 processes live")
+    });
+    let mut ros2 = tellegen().spawn(&[
+        "ros2",
+        "--config",
+        set,
+        "--connect",
+        &endpoint,
+        "--domain-connect",
+        &router_ep,
+    ]);
+    ros2.wait_for(Duration::from_secs(20), |l| l.starts_with("ros2: node"));
+    let out = Command::new(&peer)
+        .args([router_ep.as_str(), "5"])
+        .output()
+        .unwrap();
+    if !out.status.success() {
+        ros2.fail(&format!(
+            "the hiroz node failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 5, "{lines:?}");
+    for m in &lines {
+        // its own message definitions and type hash matched ours, and its CDR decoder read ours
+        assert_eq!(
+            m["name"],
+            serde_json::json!(["joint1", "joint2", "joint3"]),
+            "{m}"
+        );
+        for field in ["position", "velocity", "effort"] {
+            let v = m[field].as_array().unwrap();
+            assert_eq!(v.len(), 3, "{m}");
+            assert!(
+                v.iter().all(|x| x.as_f64().is_some_and(f64::is_finite)),
+                "{m}"
+            );
+        }
+        assert!(m["sec"].as_i64().unwrap() > 1_700_000_000, "{m}");
+    }
+    signal(ros2.pid(), "-TERM");
+    let (status, log) = ros2.finish(Duration::from_secs(20));
+    assert!(status.success(), "{log}");
+    signal(up.pid(), "-TERM");
+    let _ = up.finish(Duration::from_secs(30));
+    signal(router.pid(), "-TERM");
+    let _ = router.finish(Duration::from_secs(10));
+}
