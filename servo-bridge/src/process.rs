@@ -598,6 +598,7 @@ pub async fn run(config: BridgeConfig, shutdown: impl Future<Output = ()>) -> Re
     }
     let body = BridgeLoop {
         bus_cycled_at: None,
+        heartbeat_due: false,
         reading: Reading::with_capacity(n, actuators.servos()),
         actuators,
         model: config.model.clone(),
@@ -673,6 +674,8 @@ struct BridgeLoop {
     actuators: Box<dyn Actuators>,
     /// When the last bus cycle began (an early wake-up with nothing to do makes none).
     bus_cycled_at: Option<Instant>,
+    /// A second of timing completed at such a wake-up: its heartbeat goes with the next cycle.
+    heartbeat_due: bool,
     model: Model,
     mode: Mode,
     /// Each joint's mode ([`BridgeSettings::modes`]).
@@ -779,7 +782,7 @@ impl BridgeLoop {
             msg.torque_on = s.torque_on;
             publisher.put_now(msg);
         }
-        if tick.second_completed {
+        if std::mem::take(&mut self.heartbeat_due) || tick.second_completed {
             self.beat.overruns = tick.overruns();
             self.beat.loop_p99_us = tick.last_second().work.p99_us;
             p.heartbeat.put_now(&mut self.beat);
@@ -912,6 +915,8 @@ impl Cycle for BridgeLoop {
             // bus runs as fast as its transactions allow whenever commands arrive just after
             // the bridge's deadline (measured: 720 cycles a second at 500 Hz)
             self.stats.early_idle += 1;
+            // a second that completed here is reported at the next bus cycle
+            self.heartbeat_due |= tick.second_completed;
             return Ok(self.wake(now, hold_at, brake_at, false));
         }
         if changed {

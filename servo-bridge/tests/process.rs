@@ -612,10 +612,11 @@ async fn commands_answered_at_once_do_not_make_the_bridge_cycle_faster_than_its_
         "bridge: {stats}; {count} joint states over {:.3} s",
         span * 1e-9
     );
-    // one joint state per bus cycle, one bus cycle per deadline at most, and one more for the
-    // hold at the start (a subscriber may miss some: only the upper bound is the bridge's)
+    // one joint state per bus cycle, one bus cycle per deadline at most, and one more for each
+    // safe action (a hold of a late command acts at once; a subscriber may miss some: only the
+    // upper bound is the bridge's)
     assert!(
-        count as f64 <= span / period_ns + 3.0,
+        count as f64 <= span / period_ns + 2.0 + stats.safe_entries as f64,
         "{count} joint states in {span} ns at {period_ns} ns a period: {stats}"
     );
     drop(lease);

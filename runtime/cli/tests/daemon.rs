@@ -142,7 +142,12 @@ fn recovered_but_failed(up: &mut tellegen_e2e::Running, role: &str) -> String {
         )),
         "{log}"
     );
-    assert!(log.contains("the run failed: processes\n"), "{log}");
+    // the last line but for a backtrace (with RUST_BACKTRACE set)
+    assert!(
+        log.lines()
+            .any(|l| l.ends_with("the run failed: processes")),
+        "{log}"
+    );
     log
 }
 

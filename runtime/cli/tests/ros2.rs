@@ -65,8 +65,11 @@ while time.time() < deadline and len(seen) < len(subs):
     if idle:
         time.sleep(0.005)
 tokens = sorted(str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**") if r.ok)
-print(json.dumps({"seen": seen, "tokens": tokens, "attachments": attachments}))
-s.close()
+print(json.dumps({"seen": seen, "tokens": tokens, "attachments": attachments}), flush=True)
+try:
+    s.close()
+except zenoh.ZError:
+    pass  # a close that times out on a loaded machine says nothing about the wire
 "#;
 
 #[test]

@@ -108,6 +108,14 @@ fn socket_path(endpoint: &str) -> Option<PathBuf> {
 
 type Exit = (Role, std::io::Result<ExitStatus>);
 
+/// A process that ends by itself (an exit status, not a signal) within this of its start is
+/// restarted after [`RESTART_PAUSE`]: a bus
+/// that vanished fails every bridge at once, and three restarts within milliseconds would end
+/// the run before the planner has seen the joint states stop (its `state_timeout_ms`, 100 ms)
+/// and aborted the task, which the run's outcome reports.
+const CRASH_LOOP: Duration = Duration::from_secs(1);
+const RESTART_PAUSE: Duration = Duration::from_millis(250);
+
 /// Set by the launcher in its children's environment: its process id.
 pub const LAUNCHER_PID_ENV: &str = "TELLEGEN_LAUNCHER_PID";
 
@@ -376,6 +384,9 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         continue;
                     }
                     let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
+                    // how long it ran: a process that ends as it starts is restarted after a
+                    // pause, not in a burst that spends the restarts before the set has noticed
+                    let lived = running.iter().find(|r| r.role == role).map(|r| r.started.elapsed());
                     running.retain(|r| {
                         if r.role == role {
                             r.forget();
@@ -397,6 +408,11 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         return Err(Error::Launch(format!("{} exited ({status:?}) after {} restarts (max_restarts)", role.name(), outcome.restarts[i])));
                     }
                     outcome.restarts[i] += 1;
+                    // (one killed from outside, by a signal, is restarted at once: its arm waits)
+                    let ended_itself = matches!(&status, Ok(s) if s.code().is_some());
+                    if ended_itself && lived.is_some_and(|l| l < CRASH_LOOP) {
+                        tokio::time::sleep(RESTART_PAUSE).await;
+                    }
                     eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
                     // what it left in shared memory goes before it opens its node again
                     tellegen_transport::remove_stale_resources(shm.as_ref())?;
