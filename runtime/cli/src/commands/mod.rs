@@ -3,6 +3,7 @@
 pub mod case_study;
 pub mod certs;
 pub mod closed_form;
+pub mod connection;
 pub mod daemon;
 pub mod dynamics;
 pub mod frames;

@@ -9,7 +9,7 @@ use tellegen_msgs::keys;
 
 use tellegen_launch::SetConfig;
 
-use super::daemon::{Conn, Remote, serve};
+use super::connection::{Conn, Remote, serve};
 
 /// What the monitors subscribe to: the monitoring keys of one robot (or all) and its torque
 /// commands, which they show and never send.

@@ -7,7 +7,7 @@ use tellegen_ros2::role::{self, Ros2Config};
 use tellegen_ros2::wire::Distro;
 use tellegen_transport::{Mode, ZenohConfig};
 
-use super::daemon::{Conn, serve};
+use super::connection::{Conn, serve};
 
 /// Each option in place of the set file's `[ros2]` key (docs/ros2.md), whose defaults it
 /// shows.

@@ -6,7 +6,7 @@
 use anyhow::Result;
 use tellegen_launch::SetConfig;
 
-use super::daemon::serve;
+use super::connection::serve;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {

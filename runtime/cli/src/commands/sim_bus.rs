@@ -89,7 +89,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
             }
         }
     });
-    super::daemon::serve(|stop| async {
+    super::connection::serve(|stop| async {
         stop.await;
         Ok(())
     })?;
