@@ -14,7 +14,7 @@ use tellegen_herkulex::units::{
 use tellegen_herkulex::{BROADCAST, Jog, Jogs, Request, Set, Status, StatusError};
 
 use tellegen_drive::{ArmSim, Brake, JointServo, Motor};
-use tellegen_port::{BusError, Client, ModemLine, Port};
+use tellegen_port::{BusError, Client, ModemLine, Port, register_value};
 
 use crate::firmware::{ServoEnvelope, gravity_free};
 use crate::{BridgeSettings, Error, Mode, Result};
@@ -814,14 +814,7 @@ impl<P: Port> Servos<P> {
             });
             self.servos[k].frame_errors += (self.client.stats().frame_errors - before) as u32;
             let read = read.and_then(|(reply, status)| {
-                let value = |r: &reg::Register| {
-                    reply.value(Memory::Ram, r).ok_or(BusError::ShortRead {
-                        id: j.id,
-                        register: r.name,
-                        len: reply.bytes.len(),
-                        expected: r.size,
-                    })
-                };
+                let value = |r: &reg::Register| register_value(&reply, j.id, Memory::Ram, r);
                 let counts = value(&reg::CALIBRATED_POSITION)?;
                 let velocity = match starting_again {
                     true => Some(value(&reg::DIFFERENTIAL_POSITION)? as i16),

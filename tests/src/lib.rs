@@ -426,3 +426,81 @@ pub fn sim_bus_pty(tellegen: &Binary, args: &[&str]) -> (Running, String) {
         .to_owned();
     (sim, path)
 }
+
+/// The case study's set of `robot` (`tellegen up`), a Zenoh router standing for `rmw_zenohd`,
+/// and `tellegen ros2` beside the set publishing through the router: what the ROS 2 tests and
+/// bench run against. Started in that order, each waited for; [`RosSet::stop`] ends them.
+#[derive(Debug)]
+pub struct RosSet {
+    pub router: Running,
+    pub up: Running,
+    pub ros2: Running,
+    /// Where the router listens (a ROS node connects there).
+    pub router_endpoint: String,
+    /// Where the set's clients connect.
+    pub set_endpoint: String,
+    /// The line in which `tellegen ros2` named its node.
+    pub started: String,
+}
+
+impl RosSet {
+    /// The set's task stretched to `time_s` seconds, on `transport`, its file in `dir`.
+    pub fn start(
+        tellegen: &Binary,
+        dir: &Path,
+        robot: &str,
+        transport: &str,
+        time_s: f64,
+    ) -> RosSet {
+        let file = dir.join("set.toml");
+        let text = case_study_toml(robot, transport)
+            .replace("time_s = 2.0", &format!("time_s = {time_s:?}"));
+        std::fs::write(&file, text).expect("writing the set file");
+        let set = file.to_str().expect("a UTF-8 path");
+        let router_endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let mut router = tellegen.spawn(&["router", "--listen", &router_endpoint]);
+        router.wait_for(std::time::Duration::from_secs(20), |l| {
+            l.starts_with("router: listening")
+        });
+        let mut up = tellegen.spawn(&["up", "--config", set]);
+        let line = up.wait_for(std::time::Duration::from_secs(30), |l| {
+            l.contains("joining the set: --connect")
+        });
+        let set_endpoint = line.rsplit(' ').next().unwrap_or_default().to_owned();
+        up.wait_for(std::time::Duration::from_secs(30), |l| {
+            l.contains("all 3 processes live")
+        });
+        let mut ros2 = tellegen.spawn(&[
+            "ros2",
+            "--config",
+            set,
+            "--connect",
+            &set_endpoint,
+            "--domain-connect",
+            &router_endpoint,
+        ]);
+        let started = ros2.wait_for(std::time::Duration::from_secs(20), |l| {
+            l.starts_with("ros2: node")
+        });
+        RosSet {
+            router,
+            up,
+            ros2,
+            router_endpoint,
+            set_endpoint,
+            started,
+        }
+    }
+
+    /// SIGTERM to the role, the set and the router in turn: the role's exit and every line it
+    /// wrote.
+    pub fn stop(mut self) -> (std::process::ExitStatus, String) {
+        signal(self.ros2.pid(), "-TERM");
+        let ended = self.ros2.finish(std::time::Duration::from_secs(20));
+        signal(self.up.pid(), "-TERM");
+        let _ = self.up.finish(std::time::Duration::from_secs(30));
+        signal(self.router.pid(), "-TERM");
+        let _ = self.router.finish(std::time::Duration::from_secs(10));
+        ended
+    }
+}

@@ -12,7 +12,7 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use tellegen_e2e::{Binary, case_study_toml, free_port, signal, temp_dir};
+use tellegen_e2e::{Binary, RosSet, temp_dir};
 use tellegen_msgs::{RobotId, keys};
 use tellegen_ros2::msg::JointState;
 use tellegen_ros2::{cdr, interface, wire};
@@ -52,38 +52,10 @@ fn main() {
         .position(|a| a == "--seconds")
         .and_then(|i| args.get(i + 1))
         .map_or(5.0, |s| s.parse().unwrap());
-    let tmp = temp_dir("bench-ros2");
-    let set = tmp.join("set.toml");
     let robot = "bench-ros2";
-    std::fs::write(
-        &set,
-        case_study_toml(robot, "auto").replace("time_s = 2.0", "time_s = 8.0"),
-    )
-    .unwrap();
-    let set = set.to_str().unwrap();
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
-    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
-    router.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("router: listening")
-    });
-    let mut up = tellegen().spawn(&["up", "--config", set]);
-    let line = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("joining the set: --connect")
-    });
-    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
-    up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
-    });
-    let mut ros2 = tellegen().spawn(&[
-        "ros2",
-        "--config",
-        set,
-        "--connect",
-        &endpoint,
-        "--domain-connect",
-        &router_ep,
-    ]);
-    ros2.wait_for(Duration::from_secs(20), |l| l.starts_with("ros2: node"));
+    let set = RosSet::start(&tellegen(), &temp_dir("bench-ros2"), robot, "auto", 8.0);
+    let (endpoint, router_ep) = (set.set_endpoint.clone(), set.router_endpoint.clone());
+    let pid = set.ros2.pid();
 
     let rt = tokio::runtime::Runtime::new().unwrap();
     let (latencies, matched, missed, cpu, set_rate) = rt.block_on(async {
@@ -121,7 +93,7 @@ fn main() {
         tokio::time::sleep(Duration::from_millis(500)).await;
         // what queued up meanwhile is not the role's latency
         while let Ok(Some(_)) = ros_sub.try_recv() {}
-        let (cpu0, t0) = (cpu_s(ros2.pid()), Instant::now());
+        let (cpu0, t0) = (cpu_s(pid), Instant::now());
         let set0 = from_set_count.load(std::sync::atomic::Ordering::Relaxed);
         let (mut latencies, mut matched, mut missed) = (Vec::new(), 0u64, 0u64);
         while t0.elapsed().as_secs_f64() < seconds {
@@ -146,7 +118,7 @@ fn main() {
             }
         }
         let elapsed = t0.elapsed().as_secs_f64();
-        let cpu = (cpu_s(ros2.pid()) - cpu0) / elapsed;
+        let cpu = (cpu_s(pid) - cpu0) / elapsed;
         let set_rate =
             (from_set_count.load(std::sync::atomic::Ordering::Relaxed) - set0) as f64 / elapsed;
         (latencies, matched, missed, cpu, set_rate)
@@ -168,11 +140,6 @@ fn main() {
         );
     }
     println!("  the role's CPU: {:.1} % of one core", cpu * 100.0);
-    signal(ros2.pid(), "-TERM");
-    let (_, log) = ros2.finish(Duration::from_secs(20));
+    let (_, log) = set.stop();
     println!("  {}", log.lines().last().unwrap_or(""));
-    signal(up.pid(), "-TERM");
-    let _ = up.finish(Duration::from_secs(30));
-    signal(router.pid(), "-TERM");
-    let _ = router.finish(Duration::from_secs(10));
 }

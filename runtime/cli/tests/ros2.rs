@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use tellegen_dynamics::Validation;
-use tellegen_e2e::{Binary, case_study_toml, free_port, python_has, signal, temp_dir};
+use tellegen_e2e::{Binary, RosSet, case_study_toml, free_port, python_has, signal, temp_dir};
 use tellegen_ros2::interface::{self, Interface};
 use tellegen_ros2::wire;
 use tellegen_transport::ZenohConfig;
@@ -77,38 +77,12 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
     if !python_has("zenoh", "eclipse-zenoh") || !python_has("rosbags", "rosbags") {
         return;
     }
-    let tmp = temp_dir("ros2");
-    let set = tmp.join("set.toml");
     // a slow motion, so that the arm moves while the subscriber watches
-    let text = case_study_toml("e2e-ros2", "zenoh").replace("time_s = 2.0", "time_s = 8.0");
-    std::fs::write(&set, text).unwrap();
-    let set = set.to_str().unwrap();
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
-    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
-    router.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("router: listening")
-    });
-    let mut up = tellegen().spawn(&["up", "--config", set]);
-    let line = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("joining the set: --connect")
-    });
-    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
-    up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
-    });
-    let mut ros2 = tellegen().spawn(&[
-        "ros2",
-        "--config",
-        set,
-        "--connect",
-        &endpoint,
-        "--domain-connect",
-        &router_ep,
-    ]);
-    let started = ros2.wait_for(Duration::from_secs(20), |l| l.starts_with("ros2: node"));
+    let mut set = RosSet::start(&tellegen(), &temp_dir("ros2"), "e2e-ros2", "zenoh", 8.0);
     assert!(
-        started.contains("/tellegen_e2e_ros2 on ROS domain 0"),
-        "{started}"
+        set.started.contains("/tellegen_e2e_ros2 on ROS domain 0"),
+        "{}",
+        set.started
     );
 
     let topics: [(&str, &Interface, bool); 7] = [
@@ -139,7 +113,7 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
         .args([
             "-c",
             SUBSCRIBER,
-            &router_ep,
+            &set.router_endpoint,
             &serde_json::Value::Object(keys).to_string(),
         ])
         .stdin(Stdio::null())
@@ -149,7 +123,7 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
         .unwrap();
     let out = python.wait_with_output().unwrap();
     if !out.status.success() {
-        ros2.fail(&format!(
+        set.ros2.fail(&format!(
             "the Python subscriber failed: {}",
             String::from_utf8_lossy(&out.stderr)
         ));
@@ -158,7 +132,7 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
     let seen = &found["seen"];
     for (topic, ..) in &topics {
         if seen.get(*topic).is_none() {
-            ros2.fail(&format!("nothing on {topic}: {found:#}"));
+            set.ros2.fail(&format!("nothing on {topic}: {found:#}"));
         }
     }
     // the model's URDF, as a late joiner gets it from the publisher's cache: the paper arm has
@@ -232,14 +206,9 @@ fn a_late_ros_node_sees_the_arm_through_a_router() {
         "{tokens:#?}"
     );
 
-    signal(ros2.pid(), "-TERM");
-    let (status, log) = ros2.finish(Duration::from_secs(20));
+    let (status, log) = set.stop();
     assert!(status.success(), "{log}");
     assert!(log.contains("joint states received"), "{log}");
-    signal(up.pid(), "-TERM");
-    let _ = up.finish(Duration::from_secs(30));
-    signal(router.pid(), "-TERM");
-    let _ = router.finish(Duration::from_secs(10));
 }
 
 #[test]
@@ -329,39 +298,19 @@ fn ros2_peer() -> Option<std::path::PathBuf> {
 #[test]
 fn a_ros2_node_of_another_implementation_hears_the_arm() {
     let Some(peer) = ros2_peer() else { return };
-    let tmp = temp_dir("ros2-peer");
-    let set = tmp.join("set.toml");
-    std::fs::write(&set, case_study_toml("e2e-ros2p", "auto")).unwrap();
-    let set = set.to_str().unwrap();
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
-    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
-    router.wait_for(Duration::from_secs(20), |l| {
-        l.starts_with("router: listening")
-    });
-    let mut up = tellegen().spawn(&["up", "--config", set]);
-    let line = up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("joining the set: --connect")
-    });
-    let endpoint = line.rsplit(' ').next().unwrap().to_owned();
-    up.wait_for(Duration::from_secs(30), |l| {
-        l.contains("all 3 processes live")
-    });
-    let mut ros2 = tellegen().spawn(&[
-        "ros2",
-        "--config",
-        set,
-        "--connect",
-        &endpoint,
-        "--domain-connect",
-        &router_ep,
-    ]);
-    ros2.wait_for(Duration::from_secs(20), |l| l.starts_with("ros2: node"));
+    let mut set = RosSet::start(
+        &tellegen(),
+        &temp_dir("ros2-peer"),
+        "e2e-ros2p",
+        "auto",
+        2.0,
+    );
     let out = Command::new(&peer)
-        .args([router_ep.as_str(), "5"])
+        .args([set.router_endpoint.as_str(), "5"])
         .output()
         .unwrap();
     if !out.status.success() {
-        ros2.fail(&format!(
+        set.ros2.fail(&format!(
             "the hiroz node failed: {}",
             String::from_utf8_lossy(&out.stderr)
         ));
@@ -388,11 +337,6 @@ fn a_ros2_node_of_another_implementation_hears_the_arm() {
         }
         assert!(m["sec"].as_i64().unwrap() > 1_700_000_000, "{m}");
     }
-    signal(ros2.pid(), "-TERM");
-    let (status, log) = ros2.finish(Duration::from_secs(20));
+    let (status, log) = set.stop();
     assert!(status.success(), "{log}");
-    signal(up.pid(), "-TERM");
-    let _ = up.finish(Duration::from_secs(30));
-    signal(router.pid(), "-TERM");
-    let _ = router.finish(Duration::from_secs(10));
 }

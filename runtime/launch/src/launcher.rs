@@ -109,12 +109,20 @@ fn socket_path(endpoint: &str) -> Option<PathBuf> {
 type Exit = (Role, std::io::Result<ExitStatus>);
 
 /// A process that ends by itself (an exit status, not a signal) within this of its start is
-/// restarted after [`RESTART_PAUSE`]: a bus
-/// that vanished fails every bridge at once, and three restarts within milliseconds would end
-/// the run before the planner has seen the joint states stop (its `state_timeout_ms`, 100 ms)
-/// and aborted the task, which the run's outcome reports.
+/// restarted after [`RESTART_PAUSE`]: a bus that vanished fails every bridge at once, and three
+/// restarts within milliseconds would end the run before the planner has seen the joint states
+/// stop (its `state_timeout_ms`, 100 ms) and aborted the task, which the run's outcome reports.
 const CRASH_LOOP: Duration = Duration::from_secs(1);
+/// See [`CRASH_LOOP`].
 const RESTART_PAUSE: Duration = Duration::from_millis(250);
+
+/// `role`'s process has exited: it leaves `running` (its socket removed); how long it ran.
+fn ended(running: &mut Vec<Running>, role: Role) -> Option<Duration> {
+    let k = running.iter().position(|r| r.role == role)?;
+    let r = running.remove(k);
+    r.forget();
+    Some(r.started.elapsed())
+}
 
 /// Set by the launcher in its children's environment: its process id.
 pub const LAUNCHER_PID_ENV: &str = "TELLEGEN_LAUNCHER_PID";
@@ -372,27 +380,13 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
             tokio::select! {
                 _ = &mut shutdown => return Ok(()),
                 Some((role, status)) = exits.recv() => {
+                    let lived = ended(&mut running, role);
                     if role == Role::Ros2 {
-                        running.retain(|r| {
-                            if r.role == role {
-                                r.forget();
-                            }
-                            r.role != role
-                        });
                         eprintln!("[up] ros2 exited: {status:?} (the set goes on, off the ROS domain)");
                         outcome.deaths.push((role, exit_status(&status)));
                         continue;
                     }
                     let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
-                    // how long it ran: a process that ends as it starts is restarted after a
-                    // pause, not in a burst that spends the restarts before the set has noticed
-                    let lived = running.iter().find(|r| r.role == role).map(|r| r.started.elapsed());
-                    running.retain(|r| {
-                        if r.role == role {
-                            r.forget();
-                        }
-                        r.role != role
-                    });
                     let failed = !matches!(&status, Ok(s) if s.success());
                     eprintln!("[up] {} exited: {status:?}", role.name());
                     outcome.deaths.push((role, exit_status(&status)));
@@ -408,7 +402,9 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         return Err(Error::Launch(format!("{} exited ({status:?}) after {} restarts (max_restarts)", role.name(), outcome.restarts[i])));
                     }
                     outcome.restarts[i] += 1;
-                    // (one killed from outside, by a signal, is restarted at once: its arm waits)
+                    // a process that ends as it starts is restarted after a pause, not in a
+                    // burst that spends the restarts before the set has noticed; one killed
+                    // from outside, by a signal, at once: its arm waits
                     let ended_itself = matches!(&status, Ok(s) if s.code().is_some());
                     if ended_itself && lived.is_some_and(|l| l < CRASH_LOOP) {
                         tokio::time::sleep(RESTART_PAUSE).await;
@@ -647,10 +643,9 @@ fn exit_status(status: &std::io::Result<ExitStatus>) -> String {
     }
 }
 
-/// SIGTERM, then SIGKILL if the process has not exited within 5 s. `None` if it exited
-/// cleanly; else how it ended (an error exit, a crash before the signal, the SIGKILL).
-/// SIGTERM to `r`, then its exit (SIGKILL after 5 s): `None` if it ended well, else how. The
-/// exits of other processes that come meanwhile go to `ended`, where their own stop finds them.
+/// SIGTERM to `r`, then its exit (SIGKILL after 5 s): `None` if it exited cleanly, else how it
+/// ended (an error exit, a crash before the signal, the SIGKILL). The exits of other processes
+/// that come meanwhile go to `ended`, where their own stop finds them.
 async fn stop(
     r: &Running,
     exits: &mut mpsc::Receiver<Exit>,

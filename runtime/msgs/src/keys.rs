@@ -119,7 +119,6 @@ impl Plane {
 /// The key expressions a read-only monitor subscribes to: every plane but `cmd`, and of `ctl`
 /// only the heartbeats.
 pub fn monitor_wildcards(robot: Option<&RobotId>) -> Vec<String> {
-    let r = robot.map_or("*", RobotId::as_str);
     let mut v: Vec<String> = [
         Plane::State,
         Plane::Setpoint,
@@ -130,8 +129,14 @@ pub fn monitor_wildcards(robot: Option<&RobotId>) -> Vec<String> {
     .iter()
     .map(|p| p.wildcard(robot))
     .collect();
-    v.push(format!("{ROOT}/{r}/ctl/heartbeat/*"));
+    v.push(heartbeat_wildcard(robot));
     v
+}
+
+/// Every process's heartbeat ([`heartbeat`]) of one robot or (`None`) of all of them.
+pub fn heartbeat_wildcard(robot: Option<&RobotId>) -> String {
+    let r = robot.map_or("*", RobotId::as_str);
+    format!("{ROOT}/{r}/{}/heartbeat/*", Plane::Ctl.as_str())
 }
 
 /// A key expression carrying payloads of type `T`.

@@ -56,17 +56,23 @@ pub struct Ros2Config {
 }
 
 impl Ros2Config {
-    /// The node's default name: `tellegen_<robot>` (a ROS name: `-` becomes `_`).
+    /// The node's default name: `tellegen_<robot>`.
     pub fn default_node(robot: &RobotId) -> String {
-        format!("tellegen_{}", robot.as_str().replace('-', "_"))
+        format!("tellegen_{}", ros_name(robot))
     }
+}
+
+/// A robot id as a ROS name may carry it: `-` becomes `_`.
+fn ros_name(robot: &RobotId) -> String {
+    robot.as_str().replace('-', "_")
 }
 
 /// What the role did.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Ros2Report {
-    /// Joint states received from the set, and published on `/joint_states`.
+    /// Joint states received from the set.
     pub joint_states: u64,
+    /// Of those, published on `/joint_states` (all of them without a rate limit).
     pub published: u64,
     /// Set messages that did not decode (skipped).
     pub undecodable: u64,
@@ -111,7 +117,7 @@ pub async fn run(
     let commands = subscribe(keys::torque_command(robot).as_str().to_owned()).await?;
     let reactions = subscribe(keys::reactions(robot).as_str().to_owned()).await?;
     let servos = subscribe(keys::Plane::Servo.wildcard(Some(robot))).await?;
-    let heartbeats = subscribe(format!("{}/{robot}/ctl/heartbeat/*", keys::ROOT)).await?;
+    let heartbeats = subscribe(keys::heartbeat_wildcard(Some(robot))).await?;
     let actuators = subscribe(keys::actuator_state(robot).as_str().to_owned()).await?;
 
     let mut domain = Domain::open(
@@ -142,11 +148,7 @@ pub async fn run(
     let model = &config.model;
     let mut p_reactions = Vec::with_capacity(model.nv());
     for joint in &model.joints {
-        let topic = format!(
-            "/tellegen/{}/reactions/{}",
-            robot.as_str().replace('-', "_"),
-            joint.name
-        );
+        let topic = format!("/tellegen/{}/reactions/{}", ros_name(robot), joint.name);
         p_reactions.push(
             domain
                 .publisher::<WrenchStamped>(&topic, Qos::DEFAULT)

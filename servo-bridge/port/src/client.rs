@@ -312,13 +312,7 @@ impl<P: Port> Client<P> {
         r: &Register,
     ) -> Result<(u16, Status), BusError> {
         let (reply, status) = self.read_span(id, memory, r, r)?;
-        let value = reply.value(memory, r).ok_or(BusError::ShortRead {
-            id,
-            register: r.name,
-            len: reply.bytes.len(),
-            expected: r.size,
-        })?;
-        Ok((value, status))
+        Ok((register_value(&reply, id, memory, r)?, status))
     }
 
     /// Read registers `first` to `last` of `memory` (and what lies between) from servo `id` in
@@ -381,4 +375,20 @@ impl<P: Port> Client<P> {
             ack_policy: self.config.ack_policy,
         })
     }
+}
+
+/// Register `r` of `memory` out of `reply`, a read that servo `id` answered
+/// ([`Client::read_span`]): a reply too short to hold it is [`BusError::ShortRead`].
+pub fn register_value(
+    reply: &ReadReply,
+    id: u8,
+    memory: Memory,
+    r: &Register,
+) -> Result<u16, BusError> {
+    reply.value(memory, r).ok_or(BusError::ShortRead {
+        id,
+        register: r.name,
+        len: reply.bytes.len(),
+        expected: r.size,
+    })
 }

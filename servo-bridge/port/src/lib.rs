@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 pub mod client;
 
-pub use client::{BusError, Client, ClientConfig, ClientStats, USB_FRAME_S};
+pub use client::{BusError, Client, ClientConfig, ClientStats, USB_FRAME_S, register_value};
 
 /// The most bytes one [`Port::read`] appends.
 pub const READ_CHUNK: usize = 256;
