@@ -31,6 +31,8 @@ pub enum Error {
     },
     #[error("plot: {0}")]
     Plot(String),
+    #[error("ROS 2: {0}")]
+    Ros2(#[from] tellegen_ros2::Error),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

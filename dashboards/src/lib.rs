@@ -12,6 +12,7 @@ pub mod plots;
 pub mod record;
 pub mod recording;
 pub mod replay;
+pub mod ros2_recording;
 pub mod top;
 pub mod view;
 pub mod web;

@@ -1,4 +1,5 @@
-//! MCAP recordings of the runtime's messages.
+//! MCAP recordings of the runtime's messages (profile `tellegen`; the ROS 2 form is
+//! [`crate::ros2_recording`], written through the same [`McapFile`]).
 //!
 //! Every message is stored as JSON (`message_encoding = "json"`) on a channel named by its key
 //! expression, with its type's JSON schema (`tellegen.<Type>`, `schema_encoding =
@@ -28,55 +29,44 @@ pub const SCHEMA_ENCODING: &str = "jsonschema";
 /// Payloads that did not decode, as received.
 pub const RAW_ENCODING: &str = "tellegen-wire";
 
-/// Writes a recording.
-pub struct RecordWriter {
+/// An MCAP file being written, whatever its profile: zstd chunks, each closed at the latest
+/// `flush_every` after its first message (so that a recorder killed at any moment leaves a file
+/// that reads up to its last closed chunk), a sequence number per channel.
+pub struct McapFile {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
-    channels: HashMap<(String, bool), u16>,
-    schemas: HashMap<u8, u16>,
     sequence: HashMap<u16, u32>,
     flush_every: Duration,
     last_flush: Instant,
-    /// Messages written, and of those kept raw.
-    pub written: u64,
-    pub raw: u64,
 }
 
-impl std::fmt::Debug for RecordWriter {
+impl std::fmt::Debug for McapFile {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "RecordWriter({}, {} written)",
-            self.path.display(),
-            self.written
-        )
+        write!(f, "McapFile({})", self.path.display())
     }
 }
 
-impl RecordWriter {
-    pub fn create(path: &Path, flush_every: Duration) -> Result<Self> {
+impl McapFile {
+    /// A new file at `path` with MCAP profile `profile` (`tellegen`, `ros2`).
+    pub fn create(path: &Path, profile: &str, flush_every: Duration) -> Result<McapFile> {
         let file = File::create(path).map_err(|source| Error::Io {
             path: path.to_owned(),
             source,
         })?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
-            .profile("tellegen")
+            .profile(profile)
             .create(BufWriter::new(file))
             .map_err(|source| Error::Write {
                 path: path.to_owned(),
                 source,
             })?;
-        Ok(RecordWriter {
+        Ok(McapFile {
             path: path.to_owned(),
             writer,
-            channels: HashMap::new(),
-            schemas: HashMap::new(),
             sequence: HashMap::new(),
             flush_every,
             last_flush: Instant::now(),
-            written: 0,
-            raw: 0,
         })
     }
 
@@ -84,6 +74,100 @@ impl RecordWriter {
         r.map_err(|source| Error::Write {
             path: self.path.clone(),
             source,
+        })
+    }
+
+    /// A schema named `name` in `encoding` (`jsonschema`, `ros2msg`): its id.
+    pub fn schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> Result<u16> {
+        let r = self.writer.add_schema(name, encoding, data);
+        self.mcap(r)
+    }
+
+    /// A channel of `topic` with `schema` (0: none) and `message_encoding`: its id.
+    pub fn channel(
+        &mut self,
+        schema: u16,
+        topic: &str,
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> Result<u16> {
+        let r = self
+            .writer
+            .add_channel(schema, topic, message_encoding, metadata);
+        self.mcap(r)
+    }
+
+    /// A metadata record `name`.
+    pub fn metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) -> Result<()> {
+        let r = self.writer.write_metadata(&mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata,
+        });
+        self.mcap(r)
+    }
+
+    /// One message on `channel`, received at `log_time_ns` and stamped `publish_time_ns` (ns).
+    pub fn message(
+        &mut self,
+        channel: u16,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        let seq = self.sequence.entry(channel).or_default();
+        *seq = seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *seq,
+            log_time: log_time_ns,
+            publish_time: publish_time_ns,
+        };
+        let r = self.writer.write_to_known_channel(&header, data);
+        self.mcap(r)?;
+        if self.last_flush.elapsed() >= self.flush_every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the current chunk and writes it out: everything so far survives a crash.
+    pub fn flush(&mut self) -> Result<()> {
+        self.last_flush = Instant::now();
+        let r = self.writer.flush();
+        self.mcap(r)
+    }
+
+    /// Writes the summary and the footer.
+    pub fn finish(mut self) -> Result<()> {
+        let r = self.writer.finish().map(|_| ());
+        self.mcap(r)
+    }
+}
+
+/// Writes a recording of the runtime's own messages (profile `tellegen`, JSON).
+pub struct RecordWriter {
+    file: McapFile,
+    channels: HashMap<(String, bool), u16>,
+    schemas: HashMap<u8, u16>,
+    /// Messages written, and of those kept raw.
+    pub written: u64,
+    pub raw: u64,
+}
+
+impl std::fmt::Debug for RecordWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "RecordWriter({:?}, {} written)", self.file, self.written)
+    }
+}
+
+impl RecordWriter {
+    pub fn create(path: &Path, flush_every: Duration) -> Result<Self> {
+        Ok(RecordWriter {
+            file: McapFile::create(path, "tellegen", flush_every)?,
+            channels: HashMap::new(),
+            schemas: HashMap::new(),
+            written: 0,
+            raw: 0,
         })
     }
 
@@ -98,10 +182,7 @@ impl RecordWriter {
                     Some(&s) => s,
                     None => {
                         let data = serde_json::to_vec(&k.schema()).expect("a schema is JSON");
-                        let r = self
-                            .writer
-                            .add_schema(&k.schema_name(), SCHEMA_ENCODING, &data);
-                        let s = self.mcap(r)?;
+                        let s = self.file.schema(&k.schema_name(), SCHEMA_ENCODING, &data)?;
                         self.schemas.insert(k.kind, s);
                         s
                     }
@@ -110,10 +191,9 @@ impl RecordWriter {
             }
             None => (0, RAW_ENCODING),
         };
-        let r = self
-            .writer
-            .add_channel(schema, topic, encoding, &BTreeMap::new());
-        let id = self.mcap(r)?;
+        let id = self
+            .file
+            .channel(schema, topic, encoding, &BTreeMap::new())?;
         self.channels.insert(key, id);
         Ok(id)
     }
@@ -136,34 +216,20 @@ impl RecordWriter {
                 (self.channel(topic, None)?, payload.to_vec(), log_time_ns)
             }
         };
-        let seq = self.sequence.entry(channel).or_default();
-        *seq = seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: *seq,
-            log_time: log_time_ns,
-            publish_time,
-        };
-        let r = self.writer.write_to_known_channel(&header, &data);
-        self.mcap(r)?;
+        self.file
+            .message(channel, log_time_ns, publish_time, &data)?;
         self.written += 1;
-        if self.last_flush.elapsed() >= self.flush_every {
-            self.flush()?;
-        }
         Ok(())
     }
 
     /// Closes the current chunk and writes it out: everything so far survives a crash.
     pub fn flush(&mut self) -> Result<()> {
-        self.last_flush = Instant::now();
-        let r = self.writer.flush();
-        self.mcap(r)
+        self.file.flush()
     }
 
     /// Writes the summary and the footer.
-    pub fn finish(mut self) -> Result<()> {
-        let r = self.writer.finish().map(|_| ());
-        self.mcap(r)
+    pub fn finish(self) -> Result<()> {
+        self.file.finish()
     }
 }
 

@@ -42,6 +42,9 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         r
     };
     let mut whole = record(&endpoint, &file, &["--flush-ms", "200"]);
+    // the same run as a ROS 2 bag
+    let bag = tmp.join("ros2.mcap");
+    let mut ros2 = record(&endpoint, &bag, &["--profile", "ros2"]);
     let mut victim = record(&endpoint, &killed, &["--flush-ms", "100"]);
     // the JSON mirror at 20 Hz per key, and a recorder of what it publishes
     let mut mirror = tellegen().spawn(&[
@@ -100,6 +103,7 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         "{log}"
     );
     signal(whole.pid(), "-INT");
+    signal(ros2.pid(), "-INT");
     signal(json_rec.pid(), "-INT");
     let mirror_secs = mirror_start.elapsed().as_secs_f64();
     signal(mirror.pid(), "-INT");
@@ -185,6 +189,10 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
             3
         );
     }
+    let (status, bag_log) = ros2.finish(Duration::from_secs(20));
+    assert!(status.success(), "{bag_log}");
+    ros2_bag_reads_as_ros2_tools_read_it(&bag, &rec);
+
     // the killed recorder's file: what it flushed, and where it stops
     let cut = read(&killed).unwrap();
     let damage = cut
@@ -290,4 +298,127 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
         span(&rec)
     );
     std::fs::remove_dir_all(&tmp).unwrap();
+}
+
+/// The ROS 2 recording of the same run, read by Foxglove's ROS 2 decoder for MCAP from the
+/// schemas in the file: every topic with its type and QoS, and the joint states those of the
+/// JSON recording `rec`, value for value.
+fn ros2_bag_reads_as_ros2_tools_read_it(
+    bag: &std::path::Path,
+    rec: &tellegen_dashboards::recording::Recording,
+) {
+    if !tellegen_e2e::python_has("mcap_ros2", "mcap-ros2-support") {
+        return;
+    }
+    let out = std::process::Command::new("python3")
+        .arg(root().join("dashboards/tests/read_ros2_bag.py"))
+        .arg(bag)
+        .output()
+        .expect("python3");
+    assert!(
+        out.status.success(),
+        "python mcap-ros2 reader: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(py["profile"], "ros2");
+    assert_eq!(py["metadata"]["rosbag2"]["ros_distro"], "jazzy");
+    let count = |topic: &str| py["counts"][topic].as_u64().unwrap_or(0);
+    let joint_states = count("/joint_states");
+    assert!(joint_states > 500, "{}", py["counts"]);
+    assert_eq!(count("/tf"), joint_states, "{}", py["counts"]);
+    assert_eq!(count("/robot_description"), 1);
+    assert_eq!(count("/tf_static"), 1);
+    assert!(count("/diagnostics") >= 2, "{}", py["counts"]);
+    for joint in ["joint1", "joint2", "joint3"] {
+        let topic = format!("/tellegen/e2e_record/reactions/{joint}");
+        assert!(count(&topic) > 100, "{topic}: {}", py["counts"]);
+        assert_eq!(py["reactions"][&topic], format!("{joint}_link"));
+    }
+    for (topic, ty) in [
+        ("/joint_states", "sensor_msgs/msg/JointState"),
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+        ("/tf_static", "tf2_msgs/msg/TFMessage"),
+        ("/robot_description", "std_msgs/msg/String"),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+    ] {
+        assert_eq!(
+            py["types"][topic],
+            serde_json::json!([ty, "ros2msg", "cdr"])
+        );
+    }
+    let durability = |topic: &str| {
+        let offer = py["qos"][topic].as_str().unwrap_or_default();
+        offer
+            .lines()
+            .find_map(|l| l.trim().strip_prefix("durability: "))
+            .map(str::to_owned)
+    };
+    assert_eq!(
+        durability("/robot_description").as_deref(),
+        Some("transient_local")
+    );
+    assert_eq!(durability("/tf_static").as_deref(), Some("transient_local"));
+    assert_eq!(durability("/joint_states").as_deref(), Some("volatile"));
+    assert!(
+        py["description"]
+            .as_str()
+            .is_some_and(|d| d.contains("<robot") && d.contains("joint3")),
+        "{}",
+        py["description"]
+    );
+    let links: Vec<&str> = py["tf"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t[1].as_str().unwrap())
+        .collect();
+    assert_eq!(links, ["joint1_link", "joint2_link", "joint3_link", "tool"]);
+    // efforts once the torque commands flow
+    assert!(py["joint_states_with_effort"].as_u64().unwrap() > joint_states / 2);
+    // the servos and the processes in the diagnostics
+    let names = py["diagnostics"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .to_string();
+    assert!(
+        names.contains("servo 3") && names.contains("bridge"),
+        "{names}"
+    );
+    // value for value the joint states the JSON recording holds (both recorders ran from before
+    // the motion to after it; a handful may fall on either side of a recorder's start or stop)
+    let measured: std::collections::HashSet<Vec<u64>> = rec
+        .messages
+        .iter()
+        .filter(|m| m.schema == "tellegen.JointState")
+        .filter_map(|m| m.json())
+        .map(|j| {
+            j["q"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap().to_bits())
+                .collect()
+        })
+        .collect();
+    let positions = py["positions"].as_array().unwrap();
+    let unmatched = positions
+        .iter()
+        .filter(|p| {
+            let bits: Vec<u64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap().to_bits())
+                .collect();
+            !measured.contains(&bits)
+        })
+        .count();
+    assert!(
+        unmatched <= 20,
+        "{unmatched} of {} ROS joint states are not in the JSON recording",
+        positions.len()
+    );
 }

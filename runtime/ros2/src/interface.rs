@@ -53,6 +53,31 @@ impl Element {
             Element::String => 17,
         }
     }
+
+    /// Its name in a `.msg` file (a nested type is written by its package and name).
+    const fn msg_name(self) -> &'static str {
+        match self {
+            Element::Int8 => "int8",
+            Element::UInt8 => "uint8",
+            Element::Int16 => "int16",
+            Element::UInt16 => "uint16",
+            Element::Int32 => "int32",
+            Element::UInt32 => "uint32",
+            Element::Int64 => "int64",
+            Element::UInt64 => "uint64",
+            Element::Float32 => "float32",
+            Element::Float64 => "float64",
+            Element::Bool => "bool",
+            Element::Byte => "byte",
+            Element::String => "string",
+            Element::Nested(nested) => nested.name,
+        }
+    }
+}
+
+/// `std_msgs/msg/Header` as a `.msg` file refers to it: `std_msgs/Header`.
+fn short_name(name: &str) -> String {
+    name.replacen("/msg/", "/", 1)
 }
 
 /// How many elements a field holds.
@@ -246,6 +271,49 @@ impl Interface {
             hash.push_str(&format!("{byte:02x}"));
         }
         hash
+    }
+
+    /// The type's message definition as MCAP's `ros2msg` schema encoding and rosbag2 write
+    /// it: the fields as a `.msg` file declares them (`float64[] position`,
+    /// `std_msgs/Header header`), then each type it refers to, once, after a line of 80 `=`
+    /// and `MSG: std_msgs/Header`. Comments, constants and defaults are left out: they do not
+    /// change the CDR.
+    pub fn definition(&self) -> String {
+        let mut referenced = Vec::new();
+        self.collect_referenced(&mut referenced);
+        let mut text = self.fields_as_msg();
+        let mut written = vec![self.name];
+        for nested in referenced {
+            if written.contains(&nested.name) {
+                continue;
+            }
+            written.push(nested.name);
+            text.push_str(&"=".repeat(80));
+            text.push_str("\nMSG: ");
+            text.push_str(&short_name(nested.name));
+            text.push('\n');
+            text.push_str(&nested.fields_as_msg());
+        }
+        text
+    }
+
+    /// One line per field, as in a `.msg` file.
+    fn fields_as_msg(&self) -> String {
+        let mut text = String::new();
+        for field in self.fields {
+            let element = match field.element {
+                Element::Nested(nested) => short_name(nested.name),
+                e => e.msg_name().to_owned(),
+            };
+            let shape = match field.shape {
+                Shape::One => String::new(),
+                Shape::Array(n) => format!("[{n}]"),
+                Shape::BoundedSequence(n) => format!("[<={n}]"),
+                Shape::Sequence => "[]".to_owned(),
+            };
+            text.push_str(&format!("{element}{shape} {}\n", field.name));
+        }
+        text
     }
 
     fn collect_referenced(&self, into: &mut Vec<&'static Interface>) {

@@ -8,6 +8,7 @@ pub mod frames;
 pub mod interface;
 pub mod msg;
 pub mod role;
+pub mod translate;
 pub mod wire;
 
 /// What can go wrong between the set and the ROS domain.

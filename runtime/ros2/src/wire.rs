@@ -96,6 +96,35 @@ impl Qos {
         durability: Durability::TransientLocal,
         depth: 1,
     };
+    /// What `/tf` broadcasters use (tf2's `DynamicBroadcasterQoS`): reliable, 100 deep.
+    pub const TF: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 100,
+    };
+
+    /// The offer as rosbag2 records it in a channel's `offered_qos_profiles` (its metadata
+    /// version 9, Jazzy's: policies by name, durations as `sec` / `nsec`, infinite as rmw's
+    /// `RMW_DURATION_INFINITE`): a YAML list of this one profile, which `ros2 bag play`
+    /// offers again, so that a transient-local topic stays latched in the replay.
+    pub fn rosbag2_offer(&self) -> String {
+        const INFINITE: &str = "\n    sec: 9223372036\n    nsec: 854775807";
+        let reliability = match self.reliability {
+            Reliability::Reliable => "reliable",
+            Reliability::BestEffort => "best_effort",
+        };
+        let durability = match self.durability {
+            Durability::TransientLocal => "transient_local",
+            Durability::Volatile => "volatile",
+        };
+        format!(
+            "- history: keep_last\n  depth: {}\n  reliability: {reliability}\n  durability: \
+             {durability}\n  deadline:{INFINITE}\n  lifespan:{INFINITE}\n  liveliness: \
+             automatic\n  liveliness_lease_duration:{INFINITE}\n  \
+             avoid_ros_namespace_conventions: false\n",
+            self.depth
+        )
+    }
 
     /// rmw_zenoh's compact form (`qos_to_keyexpr`): each policy left empty where it is
     /// rmw_zenoh's default (reliable, volatile, keep last 42, infinite durations, automatic

@@ -236,3 +236,50 @@ fn a_payload_decodes_back_and_a_foreign_header_is_named() {
         .to_string();
     assert!(e.contains("2 bytes"), "{e}");
 }
+
+#[test]
+fn every_definition_parses_in_rosbags_to_the_type_its_hash_names() {
+    if !rosbags() {
+        return;
+    }
+    // each interface's `ros2msg` text (what a ROS 2 recording carries as its schema), parsed
+    // section by section into an empty type store: the type it defines hashes as the Jazzy
+    // store's does
+    let input: Vec<serde_json::Value> = ALL
+        .iter()
+        .map(|i| serde_json::json!([i.name, i.definition()]))
+        .collect();
+    let theirs = python(
+        r#"import json, re, sys
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+jazzy = get_typestore(Stores.ROS2_JAZZY)
+for name, text in json.load(sys.stdin):
+    store = get_typestore(Stores.EMPTY)
+    types = {}
+    for i, section in enumerate(re.split(r"^={80}$", text, flags=re.M)):
+        section = section.strip("\n")
+        this = name
+        if i > 0:
+            first, section = section.split("\n", 1)
+            assert first.startswith("MSG: "), first
+            pkg, msg = first[5:].split("/")
+            this = f"{pkg}/msg/{msg}"
+        types.update(get_types_from_msg(section, this))
+    store.register(types)
+    print(name, store.hash_rihs01(name), jazzy.hash_rihs01(name))
+"#,
+        &serde_json::Value::Array(input).to_string(),
+    );
+    let mut checked = 0;
+    for (line, interface) in theirs.lines().zip(ALL) {
+        let hash = interface.rihs01();
+        assert_eq!(
+            line,
+            format!("{} {hash} {hash}", interface.name),
+            "{}",
+            interface.definition()
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, ALL.len());
+}

@@ -30,38 +30,70 @@ pub struct RecordArgs {
     #[arg(long, short = 'o', value_name = "FILE")]
     output: PathBuf,
     /// Key expressions to record (default: every monitoring key of the set's robot and its
-    /// torque commands).
+    /// torque commands; not with `--profile ros2`).
+    #[arg(conflicts_with = "profile")]
     keys: Vec<String>,
+    /// What the file holds: `tellegen`, the set's messages as they are (JSON); `ros2`, the
+    /// arm as the `ros2` role publishes it (CDR with `ros2msg` schemas: a ROS 2 bag that
+    /// Foxglove, Rerun and `ros2 bag play` open).
+    #[arg(long, value_enum, default_value_t = RecordProfile::Tellegen)]
+    profile: RecordProfile,
     /// Longest time a message waits in memory before it is in the file \[ms\].
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(10..=60_000))]
     flush_ms: u64,
 }
 
+/// The MCAP profiles `record` writes.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecordProfile {
+    Tellegen,
+    Ros2,
+}
+
 pub fn record(a: RecordArgs, set: SetConfig) -> Result<()> {
     let (set, transport) = a.conn.remote(set, "monitor")?;
-    let keys = if a.keys.is_empty() {
-        watched(Some(&set.robot))
-    } else {
-        a.keys
+    let kind = a.profile;
+    let profile = match kind {
+        RecordProfile::Tellegen => record::Profile::Tellegen {
+            keys: match a.keys.is_empty() {
+                true => watched(Some(&set.robot)),
+                false => a.keys,
+            },
+        },
+        RecordProfile::Ros2 => {
+            record::Profile::Ros2(Box::new(tellegen_dashboards::ros2_recording::Ros2Profile {
+                description: super::ros2::description(&set)?,
+                namespace: set.ros2.clone().unwrap_or_default().namespace,
+                robot: set.robot.clone(),
+                model: set.model.clone(),
+            }))
+        }
+    };
+    let what = match &profile {
+        record::Profile::Tellegen { keys } => keys.join(" "),
+        record::Profile::Ros2(p) => format!("robot {} as ROS 2 topics", p.robot),
     };
     let config = record::RecordConfig {
         zenoh: transport.zenoh,
-        keys: keys.clone(),
+        profile,
         output: a.output.clone(),
         flush_every: Duration::from_millis(a.flush_ms),
     };
     let report = serve(|stop| async move {
         let ready = || {
             println!(
-                "recording {} to {} (Ctrl-C to stop)",
-                keys.join(" "),
+                "recording {what} to {} (Ctrl-C to stop)",
                 a.output.display()
             )
         };
         Ok(record::run(config, ready, stop).await?)
     })?;
+    let undecoded = match kind {
+        RecordProfile::Tellegen => "kept raw",
+        RecordProfile::Ros2 => "left out",
+    };
     println!(
-        "wrote {} messages ({} kept raw: they did not decode)",
+        "wrote {} messages ({} {undecoded}: they did not decode)",
         report.written, report.raw
     );
     Ok(())

@@ -66,15 +66,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     ros2.rate_hz = a.rate.or(ros2.rate_hz);
     ros2.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
     let (set, transport) = a.conn.remote(set, "monitor")?;
-    let description = match &set.model_file {
-        Some(p)
-            if p.extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("urdf")) =>
-        {
-            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-        }
-        _ => None,
-    };
+    let description = description(&set)?;
     // rmw_zenoh's session default: a peer that finds the others through the router, no
     // multicast
     let domain = ZenohConfig {
@@ -114,6 +106,21 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     })?;
     println!("ros2: {report}");
     Ok(())
+}
+
+/// The URDF text of the set's model file, if it is one (else the description is generated).
+pub(crate) fn description(set: &SetConfig) -> Result<Option<String>> {
+    match &set.model_file {
+        Some(p)
+            if p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("urdf")) =>
+        {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Ok(Some(text))
+        }
+        _ => Ok(None),
+    }
 }
 
 /// A distribution as the set file names it (`Distro`'s serde names, the one list).
