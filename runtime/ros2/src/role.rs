@@ -35,7 +35,7 @@ pub struct Ros2Config {
     pub robot: RobotId,
     pub model: Model,
     /// The URDF text of the model's file, published as it is; `None`: a model from a DH table
-    /// or a JSON frame list, whose URDF is generated ([`urdf`]).
+    /// or a JSON frame list, whose URDF is generated ([`crate::frames::urdf`]).
     pub description: Option<String>,
     /// The session on the ROS domain (rmw_zenoh's router listens on `tcp/localhost:7447`).
     pub domain: ZenohConfig,
