@@ -31,6 +31,11 @@ pub enum Error {
     },
     #[error("plot: {0}")]
     Plot(String),
+    #[error("Foxglove: {what}: {source}")]
+    Foxglove {
+        what: String,
+        source: foxglove::FoxgloveError,
+    },
     #[error("ROS 2: {0}")]
     Ros2(#[from] tellegen_ros2::Error),
 }

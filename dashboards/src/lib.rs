@@ -5,6 +5,7 @@
 pub mod codec;
 pub mod error;
 pub mod figure;
+pub mod foxglove;
 pub mod frame;
 pub mod listen;
 pub mod mirror;

@@ -84,6 +84,9 @@ enum SetCommand {
     /// The arm on a ROS 2 domain, read-only, as rmw_zenoh's nodes see it: joint states, /tf,
     /// /robot_description, reactions and diagnostics of a running set.
     Ros2(commands::ros2::Args),
+    /// The arm live in the Foxglove app (its WebSocket protocol): transforms, the URDF, joint
+    /// states, torques, reactions and diagnostics of a running set, read-only.
+    Foxglove(commands::foxglove::Args),
     /// The simulated HerkuleX bus behind a pseudo-terminal (`--pty`), for any serial client.
     SimBus(commands::sim_bus::Args),
     /// A Zenoh router joining the hosts of a set (peers and clients connect to it by their set
@@ -108,6 +111,7 @@ impl SetCommand {
             SetCommand::Mirror(a) => a.conn.config(),
             SetCommand::Dashboard(a) => a.remote.config.as_deref(),
             SetCommand::Ros2(a) => a.conn.config(),
+            SetCommand::Foxglove(a) => a.remote.config.as_deref(),
             SetCommand::SimBus(a) => a.config.as_deref(),
             SetCommand::Router(a) => a.config.as_deref(),
         }
@@ -129,6 +133,7 @@ impl SetCommand {
             SetCommand::Mirror(a) => monitor::mirror(a, set),
             SetCommand::Dashboard(a) => monitor::dashboard(a, set),
             SetCommand::Ros2(a) => commands::ros2::run(a, set),
+            SetCommand::Foxglove(a) => commands::foxglove::run(a, set),
             SetCommand::SimBus(a) => commands::sim_bus::run(a, set),
             SetCommand::Router(a) => commands::router::run(a, set),
         }

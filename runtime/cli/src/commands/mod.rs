@@ -6,6 +6,7 @@ pub mod closed_form;
 pub mod connection;
 pub mod daemon;
 pub mod dynamics;
+pub mod foxglove;
 pub mod frames;
 pub mod graph;
 pub mod monitor;
