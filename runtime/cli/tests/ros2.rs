@@ -340,3 +340,250 @@ fn a_ros2_node_of_another_implementation_hears_the_arm() {
     let (status, log) = set.stop();
     assert!(status.success(), "{log}");
 }
+
+/// A ROS 2 commander of another implementation: a Zenoh client of the secured domain's router
+/// presenting the certificate of `identity` (a client: every message goes through the router,
+/// whose access control knows it by its certificate; a peer's direct link to the role's
+/// listener matched no subject of the role's access control under Zenoh 1.10 and got nothing), which reads the arm's pose from /joint_states, sends
+/// `trajectory` (joint names; per point the offsets from the measured pose and the time from
+/// start) encoded by `rosbags` from its own definitions, on the key `rosbags`' hash names, then
+/// watches /joint_states for `watch` seconds and prints the pose it started from, the last
+/// point's target and the last pose measured.
+const COMMANDER: &str = r#"
+import json, sys, time
+import numpy as np
+import zenoh
+from rosbags.typesys import Stores, get_typestore
+router, pki, identity, robot, spec, watch = sys.argv[1:7]
+spec, watch = json.loads(spec), float(watch)
+ts = get_typestore(Stores.ROS2_JAZZY)
+conf = zenoh.Config()
+conf.insert_json5("mode", '"client"')
+conf.insert_json5("connect/endpoints", json.dumps([router]))
+conf.insert_json5("scouting/multicast/enabled", "false")
+tls = "transport/link/tls/"
+conf.insert_json5(tls + "root_ca_certificate", json.dumps(f"{pki}/ca.pem"))
+for side in ("connect", "listen"):
+    conf.insert_json5(tls + side + "_certificate", json.dumps(f"{pki}/{identity}.pem"))
+    conf.insert_json5(tls + side + "_private_key", json.dumps(f"{pki}/{identity}.key"))
+conf.insert_json5(tls + "enable_mtls", "true")
+s = zenoh.open(conf)
+def key(topic, typ):
+    return f"0/{topic}/{typ.replace('/', '::').replace('::msg::', '::msg::dds_::')}_/{ts.hash_rihs01(typ)}"
+states = s.declare_subscriber(key("joint_states", "sensor_msgs/msg/JointState"))
+x, deadline = None, time.time() + 20
+while x is None and time.time() < deadline:
+    x = states.try_recv() or time.sleep(0.01)
+if x is None:
+    sys.exit(f"{identity}: no joint state on the domain in 20 s")
+first = ts.deserialize_cdr(x.payload.to_bytes(), "sensor_msgs/msg/JointState")
+q0 = dict(zip(first.name, first.position.tolist()))
+T = ts.types
+Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+Duration, Point = T["builtin_interfaces/msg/Duration"], T["trajectory_msgs/msg/JointTrajectoryPoint"]
+empty = np.array([], dtype=np.float64)
+points, target = [], None
+for offsets, t in spec["points"]:
+    target = [q0.get(n, 0.0) + d for n, d in zip(spec["names"], offsets)]
+    points.append(Point(positions=np.array(target), velocities=empty, accelerations=empty,
+                        effort=empty, time_from_start=Duration(sec=int(t), nanosec=int(t % 1 * 1e9))))
+msg = T["trajectory_msgs/msg/JointTrajectory"](
+    header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""), joint_names=spec["names"], points=points)
+topic = f"tellegen/{robot}/joint_trajectory"
+# the role's subscription token first: then the put reaches it
+deadline = time.time() + 10
+while time.time() < deadline and not [r for r in s.liveliness().get(f"@ros2_lv/0/**/MS/**/%{topic.replace('/', '%')}/**") if r.ok]:
+    time.sleep(0.1)
+s.put(key(topic, "trajectory_msgs/msg/JointTrajectory"), bytes(ts.serialize_cdr(msg, "trajectory_msgs/msg/JointTrajectory")))
+last = first
+end = time.time() + watch
+while time.time() < end:
+    x = states.try_recv()
+    if x is None:
+        time.sleep(0.01)
+        continue
+    last = ts.deserialize_cdr(x.payload.to_bytes(), "sensor_msgs/msg/JointState")
+print(json.dumps({"start": [q0.get(n, 0.0) for n in spec["names"]], "target": target,
+                  "last": dict(zip(last.name, last.position.tolist()))}), flush=True)
+try:
+    s.close()
+except zenoh.ZError:
+    pass
+"#;
+
+/// The domain's access control: every node of the domain (a certificate of its authority) may
+/// join the graph and publish the arm's topics; only `operator` (and the role itself) may put
+/// a joint trajectory.
+const DOMAIN_ACL: &str = r#"{
+  access_control: {
+    enabled: true,
+    default_permission: "deny",
+    rules: [
+      { id: "graph", permission: "allow", flows: ["egress", "ingress"],
+        messages: ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
+                   "liveliness_query", "declare_liveliness_subscriber"],
+        key_exprs: ["**", "@ros2_lv/**"] },
+      { id: "arm", permission: "allow", flows: ["egress", "ingress"], messages: ["put"],
+        key_exprs: ["*/joint_states/**", "*/tf/**", "*/tf_static/**", "*/robot_description/**",
+                    "*/diagnostics/**", "*/tellegen/*/reactions/**"] },
+      { id: "commands", permission: "allow", flows: ["egress", "ingress"], messages: ["put"],
+        key_exprs: ["*/tellegen/*/joint_trajectory/**"] },
+    ],
+    subjects: [
+      { id: "nodes", cert_common_names: ["ros2", "router", "operator", "viewer"] },
+      { id: "commanders", cert_common_names: ["ros2", "router", "operator"] },
+    ],
+    policies: [
+      { rules: ["graph", "arm"], subjects: ["nodes"] },
+      { rules: ["commands"], subjects: ["commanders"] },
+    ],
+  },
+}
+"#;
+
+#[test]
+fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
+    if !python_has("zenoh", "eclipse-zenoh") || !python_has("rosbags", "rosbags") {
+        return;
+    }
+    let tmp = temp_dir("ros2-commands");
+    let pki = tmp.join("pki");
+    let pki_str = pki.to_str().unwrap();
+    tellegen().run_ok(&[
+        "certs", "--out", pki_str, "ros2", "router", "operator", "viewer",
+    ]);
+    std::fs::write(tmp.join("domain-acl.json5"), DOMAIN_ACL).unwrap();
+    let router_ep = format!("tls/127.0.0.1:{}", free_port());
+    // the domain's router (standing for rmw_zenohd under rmw_zenoh's security configuration)
+    let domain = tmp.join("domain.toml");
+    std::fs::write(
+        &domain,
+        "robot = \"domain\"\n[zenoh]\naccess_control = \"domain-acl.json5\"\n[zenoh.tls]\ndir = \"pki\"\n",
+    )
+    .unwrap();
+    let mut router = tellegen().spawn(&[
+        "router",
+        "--config",
+        domain.to_str().unwrap(),
+        "--listen",
+        &router_ep,
+    ]);
+    router.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("router: listening")
+    });
+    // a plain TCP domain takes no commands
+    let open = tmp.join("open.toml");
+    std::fs::write(
+        &open,
+        format!(
+            "{}[ros2]\ncommands = true\n",
+            case_study_toml("e2e-ros2o", "auto")
+        ),
+    )
+    .unwrap();
+    let refused = tellegen().run(&["up", "--once", "--config", open.to_str().unwrap()]);
+    assert!(!refused.status.success());
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        why.contains("ros2.commands") && why.contains("secured domain"),
+        "{why}"
+    );
+
+    let set = tmp.join("set.toml");
+    let text = format!(
+        "{}[ros2]\ncommands = true\nconnect = [\"{router_ep}\"]\nlisten = [\"tls/127.0.0.1:0\"]\n\
+         access_control = \"domain-acl.json5\"\n[ros2.tls]\ndir = \"pki\"\n",
+        case_study_toml("e2e-ros2c", "auto")
+    );
+    std::fs::write(&set, text).unwrap();
+    let mut up = tellegen().spawn(&["up", "--config", set.to_str().unwrap()]);
+    let node = up.wait_for(Duration::from_secs(60), |l| {
+        l.starts_with("[ros2] ros2: node")
+    });
+    assert!(node.contains("taking joint trajectories"), "{node}");
+    up.wait_for(Duration::from_secs(30), |l| l.contains("task 1: Completed"));
+
+    let command = |identity: &str, spec: serde_json::Value, watch: f64| {
+        let out = Command::new("python3")
+            .args([
+                "-c",
+                COMMANDER,
+                &router_ep,
+                pki_str,
+                identity,
+                "e2e_ros2c",
+                &spec.to_string(),
+                &watch.to_string(),
+            ])
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "the commander {identity}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let names = ["joint1", "joint2", "joint3"];
+    let offsets = |a: f64, c: f64| serde_json::json!([a, 0.0, c]);
+    // the largest motion of a joint named first in the trajectory, from its start
+    let moved = |r: &serde_json::Value| {
+        let (a, b) = (r["last"]["joint1"].as_f64(), r["start"][0].as_f64());
+        (a.unwrap() - b.unwrap()).abs()
+    };
+    // a node of the domain that may watch but not command: its trajectory never arrives
+    let viewer = command(
+        "viewer",
+        serde_json::json!({"names": names, "points": [[offsets(0.3, -0.3), 1.5]]}),
+        3.0,
+    );
+    assert!(moved(&viewer) < 0.01, "the viewer moved the arm: {viewer}");
+    // the operator's trajectory that names a joint the arm does not have: refused
+    let bad = command(
+        "operator",
+        serde_json::json!({"names": ["joint1", "joint2", "elbow"], "points": [[offsets(0.3, -0.3), 1.5]]}),
+        2.0,
+    );
+    assert!(
+        moved(&bad) < 0.01,
+        "a refused trajectory moved the arm: {bad}"
+    );
+    // the operator's two points, in a different joint order than the model's
+    let good = command(
+        "operator",
+        serde_json::json!({
+            "names": ["joint3", "joint1", "joint2"],
+            "points": [[[-0.1, 0.1, 0.0], 1.5], [[-0.2, 0.15, 0.0], 3.0]],
+        }),
+        6.0,
+    );
+    println!("the operator's trajectory: {good}");
+    let target = good["target"].as_array().unwrap();
+    for (k, name) in ["joint3", "joint1", "joint2"].iter().enumerate() {
+        let (q, want) = (
+            good["last"][name].as_f64().unwrap(),
+            target[k].as_f64().unwrap(),
+        );
+        assert!(
+            (q - want).abs() < 0.02,
+            "{name}: at {q}, sent to {want}: {good}"
+        );
+    }
+    signal(up.pid(), "-INT");
+    let (_, log) = up.finish(Duration::from_secs(60));
+    assert!(
+        log.contains("joint trajectory refused: joint `elbow` is none of the model's joints"),
+        "{log}"
+    );
+    let report = log
+        .lines()
+        .find(|l| l.starts_with("[ros2] ros2: ") && l.contains("; commands: "))
+        .unwrap_or_else(|| panic!("no commands report:\n{log}"));
+    assert!(
+        report.contains("2 trajectories received, 1 refused; 2 points completed, 0 failed"),
+        "{report}"
+    );
+    signal(router.pid(), "-TERM");
+    let _ = router.finish(Duration::from_secs(10));
+}

@@ -22,7 +22,7 @@ use tellegen_ros2::wire::Distro;
 use tellegen_servo_bridge::{BridgeConfig, BridgeSettings, Bus, Mode};
 use tellegen_torque::{TorqueConfig, TorqueSettings};
 use tellegen_transport::setting::{Invalid, in_range};
-use tellegen_transport::{Local, TransportConfig, ZenohConfig};
+use tellegen_transport::{Local, Mode as ZenohMode, TlsConfig, TransportConfig, ZenohConfig};
 
 /// The embedded default set: the paper's arm on the simulated bus running the case study.
 pub const SIM_TOML: &str = include_str!("../../../configs/sim.toml");
@@ -133,6 +133,17 @@ pub struct Ros2Section {
     pub node: Option<String>,
     /// Joint states, transforms and reactions at most this often \[Hz\] (default: each one).
     pub rate_hz: Option<f64>,
+    /// Take joint trajectories from the domain (default false): only on a domain secured with
+    /// mutual TLS (`[ros2.tls]`) and access control (`access_control`), as rmw_zenoh's security
+    /// configuration secures one; a plain TCP domain is open to every local user.
+    pub commands: bool,
+    /// The domain's certificates (`ca.pem`, `<identity>.pem`, `<identity>.key`; relative to
+    /// the set file).
+    pub tls: Option<TlsConfig>,
+    /// The domain's Zenoh access-control file (JSON5, as the set's; relative to the set file).
+    pub access_control: Option<PathBuf>,
+    /// The identity the node presents on the domain's TLS links (default `ros2`).
+    pub identity: Option<String>,
 }
 
 impl Default for Ros2Section {
@@ -145,6 +156,10 @@ impl Default for Ros2Section {
             namespace: "/".into(),
             node: None,
             rate_hz: None,
+            commands: false,
+            tls: None,
+            access_control: None,
+            identity: None,
         }
     }
 }
@@ -177,7 +192,49 @@ impl Ros2Section {
                 "empty: the node needs the domain's router",
             ));
         }
-        Ok(())
+        let secured = matches!(&self.tls, Some(t) if t.mutual) && self.access_control.is_some();
+        if self.commands && !secured {
+            return Err(Invalid::new(
+                "ros2.commands",
+                "commands from ROS 2 need a secured domain: `[ros2.tls]` with mutual TLS and \
+                 `access_control` in `[ros2]`, on tls/ or quic/ endpoints (a plain TCP domain is \
+                 open to every user of the host)",
+            ));
+        }
+        if self.tls.is_some() && self.access_control.is_none() {
+            return Err(Invalid::new(
+                "ros2.access_control",
+                "a domain secured with `[ros2.tls]` needs its access control too",
+            ));
+        }
+        self.domain()
+            .check()
+            .map_err(|e| Invalid::new("ros2", e.to_string()))
+    }
+
+    /// Make the certificate and access-control paths relative to `dir`, as the set's are.
+    pub fn resolve_paths(&mut self, dir: &Path) {
+        let mut paths = ZenohConfig {
+            tls: self.tls.take(),
+            access_control: self.access_control.take(),
+            ..ZenohConfig::default()
+        };
+        paths.resolve_paths(dir);
+        (self.tls, self.access_control) = (paths.tls, paths.access_control);
+    }
+
+    /// The node's session on the domain: a peer (rmw_zenoh's default) that connects to the
+    /// router, on the domain's TLS and access control where the section has them.
+    pub fn domain(&self) -> ZenohConfig {
+        ZenohConfig {
+            mode: ZenohMode::Peer,
+            connect: self.connect.clone(),
+            listen: self.listen.clone(),
+            tls: self.tls.clone(),
+            access_control: self.access_control.clone(),
+            identity: Some(self.identity.clone().unwrap_or_else(|| "ros2".to_owned())),
+            ..ZenohConfig::default()
+        }
     }
 }
 
@@ -337,7 +394,10 @@ impl SetConfig {
                 .map_err(invalid)?;
             in_range("task.tolerance.goal_mm", tol.goal_mm, 1e-6, 1e4).map_err(invalid)?;
         }
-        if let Some(r) = &f.ros2 {
+        if let Some(r) = &mut f.ros2 {
+            if let Some(d) = dir {
+                r.resolve_paths(d);
+            }
             r.validate().map_err(invalid)?;
         }
         check_together(&f.torque, &f.planner, &f.bridge, &model).map_err(invalid)?;

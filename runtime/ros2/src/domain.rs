@@ -7,12 +7,16 @@ use std::marker::PhantomData;
 
 use std::time::Duration;
 
+use serde::de::DeserializeOwned;
+use zenoh::handlers::{RingChannel, RingChannelHandler};
 use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Subscriber;
 use zenoh::qos::{CongestionControl, Reliability};
+use zenoh::sample::Sample;
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
 use crate::msg::RosMessage;
-use crate::wire::{self, Distro, Durability, Qos};
+use crate::wire::{self, Distro, Durability, Entity, Qos};
 use crate::{Error, Result, cdr};
 
 /// A ROS 2 node on its own Zenoh session.
@@ -75,10 +79,11 @@ impl Domain {
         topic: &str,
         qos: Qos,
     ) -> Result<Publisher<M>> {
-        let id = self.next_id;
-        self.next_id += 1;
+        let id = self.next_id();
         let key = self.node.topic_key(topic, M::INTERFACE);
-        let token_key = self.node.publisher_token(id, topic, M::INTERFACE, qos);
+        let token_key = self
+            .node
+            .entity_token(id, Entity::Publisher, topic, M::INTERFACE, qos);
         let reliability = match qos.reliability {
             wire::Reliability::Reliable => Reliability::Reliable,
             wire::Reliability::BestEffort => Reliability::BestEffort,
@@ -116,9 +121,64 @@ impl Domain {
         })
     }
 
+    fn next_id(&mut self) -> u32 {
+        let id = self.next_id;
+        self.next_id += 1;
+        id
+    }
+
+    /// A subscription to `topic` with `qos` as rmw_zenoh makes one (the liveliness token that
+    /// `ros2 topic info` counts, a Zenoh subscriber on the topic's key), its samples queued up
+    /// to `qos.depth` (the oldest dropped beyond: a keep-last history).
+    pub async fn subscription<M: RosMessage + DeserializeOwned>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+    ) -> Result<Subscription<M>> {
+        let id = self.next_id();
+        let key = self.node.topic_key(topic, M::INTERFACE);
+        let token_key = self
+            .node
+            .entity_token(id, Entity::Subscription, topic, M::INTERFACE, qos);
+        let subscriber = self
+            .session
+            .declare_subscriber(key)
+            .with(RingChannel::new(qos.depth.max(1)))
+            .await
+            .map_err(Error::Zenoh)?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(&token_key)
+            .await
+            .map_err(Error::Zenoh)?;
+        Ok(Subscription {
+            subscriber,
+            _token: token,
+            _message: PhantomData,
+        })
+    }
+
     /// Close the session: its tokens vanish, and with them the node from the ROS graph.
     pub async fn close(self) -> Result<()> {
         self.session.close().await.map_err(Error::Zenoh)
+    }
+}
+
+/// A subscription to messages `M` on the ROS domain.
+#[derive(Debug)]
+pub struct Subscription<M> {
+    subscriber: Subscriber<RingChannelHandler<Sample>>,
+    _token: LivelinessToken,
+    _message: PhantomData<fn() -> M>,
+}
+
+impl<M: RosMessage + DeserializeOwned> Subscription<M> {
+    /// The next sample, decoded (`Err` for one that does not decode: its CDR and why), or `None`
+    /// once the session closed.
+    pub async fn recv(&self) -> Option<Result<M>> {
+        let sample = self.subscriber.recv_async().await.ok()?;
+        Some(cdr::decode(&sample.payload().to_bytes()))
     }
 }
 

@@ -128,6 +128,11 @@ pub const TIME: Interface = Interface {
     fields: &[one("sec", Element::Int32), one("nanosec", Element::UInt32)],
 };
 
+pub const DURATION: Interface = Interface {
+    name: "builtin_interfaces/msg/Duration",
+    fields: &[one("sec", Element::Int32), one("nanosec", Element::UInt32)],
+};
+
 pub const HEADER: Interface = Interface {
     name: "std_msgs/msg/Header",
     fields: &[
@@ -149,6 +154,26 @@ pub const JOINT_STATE: Interface = Interface {
         sequence("position", Element::Float64),
         sequence("velocity", Element::Float64),
         sequence("effort", Element::Float64),
+    ],
+};
+
+pub const JOINT_TRAJECTORY_POINT: Interface = Interface {
+    name: "trajectory_msgs/msg/JointTrajectoryPoint",
+    fields: &[
+        sequence("positions", Element::Float64),
+        sequence("velocities", Element::Float64),
+        sequence("accelerations", Element::Float64),
+        sequence("effort", Element::Float64),
+        one("time_from_start", Element::Nested(&DURATION)),
+    ],
+};
+
+pub const JOINT_TRAJECTORY: Interface = Interface {
+    name: "trajectory_msgs/msg/JointTrajectory",
+    fields: &[
+        one("header", Element::Nested(&HEADER)),
+        sequence("joint_names", Element::String),
+        sequence("points", Element::Nested(&JOINT_TRAJECTORY_POINT)),
     ],
 };
 
@@ -426,9 +451,10 @@ impl serde_json::ser::Formatter for PythonJson {
     }
 }
 
-/// Every type the role publishes, with the types they refer to.
+/// Every type the role publishes or takes, with the types they refer to.
 pub const ALL: &[&Interface] = &[
     &TIME,
+    &DURATION,
     &HEADER,
     &STRING,
     &JOINT_STATE,
@@ -442,6 +468,8 @@ pub const ALL: &[&Interface] = &[
     &KEY_VALUE,
     &DIAGNOSTIC_STATUS,
     &DIAGNOSTIC_ARRAY,
+    &JOINT_TRAJECTORY_POINT,
+    &JOINT_TRAJECTORY,
 ];
 
 #[cfg(test)]

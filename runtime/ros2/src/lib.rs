@@ -3,6 +3,7 @@
 #![warn(unreachable_pub)]
 
 pub mod cdr;
+pub mod commands;
 pub mod domain;
 pub mod frames;
 pub mod interface;
@@ -25,6 +26,8 @@ pub enum Error {
     Zenoh(#[source] zenoh::Error),
     #[error(transparent)]
     Transport(tellegen_transport::Error),
+    #[error("the commands' task ended: {0}")]
+    Commands(#[source] tokio::task::JoinError),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -27,6 +27,20 @@ impl Time {
     }
 }
 
+/// `builtin_interfaces/msg/Duration`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Duration {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Duration {
+    /// In seconds (a negative duration is negative).
+    pub fn as_secs_f64(&self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nanosec) * 1e-9
+    }
+}
+
 /// `std_msgs/msg/Header`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Header {
@@ -147,6 +161,25 @@ pub struct DiagnosticArray {
     pub status: Vec<DiagnosticStatus>,
 }
 
+/// `trajectory_msgs/msg/JointTrajectoryPoint`: per joint of the trajectory's `joint_names`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointTrajectoryPoint {
+    pub positions: Vec<f64>,
+    pub velocities: Vec<f64>,
+    pub accelerations: Vec<f64>,
+    pub effort: Vec<f64>,
+    /// When the point is to be reached, from the trajectory's start.
+    pub time_from_start: Duration,
+}
+
+/// `trajectory_msgs/msg/JointTrajectory`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointTrajectory {
+    pub header: Header,
+    pub joint_names: Vec<String>,
+    pub points: Vec<JointTrajectoryPoint>,
+}
+
 macro_rules! ros_message {
     ($($ty:ty => $interface:ident),* $(,)?) => {
         $(impl RosMessage for $ty {
@@ -161,4 +194,5 @@ ros_message! {
     TfMessage => TF_MESSAGE,
     WrenchStamped => WRENCH_STAMPED,
     DiagnosticArray => DIAGNOSTIC_ARRAY,
+    JointTrajectory => JOINT_TRAJECTORY,
 }

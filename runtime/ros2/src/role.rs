@@ -17,11 +17,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use tellegen_dynamics::Model;
-use tellegen_msgs::RobotId;
-use tellegen_transport::ZenohConfig;
+use tellegen_msgs::{RobotId, Source};
+use tellegen_transport::{Local, Node, TransportConfig, ZenohConfig};
 
+use crate::commands::CommandReport;
 use crate::domain::Domain;
-use crate::msg::{DiagnosticArray, JointState, StringMsg, TfMessage, Time, WrenchStamped};
+use crate::msg::{
+    DiagnosticArray, JointState, JointTrajectory, StringMsg, TfMessage, Time, WrenchStamped,
+};
 use crate::translate::{Stream, Topics, Translated, Translator, ros_name, unix_now};
 use crate::wire::{Distro, Qos};
 use crate::{Error, Result};
@@ -48,6 +51,10 @@ pub struct Ros2Config {
     pub node: String,
     /// Joint states, transforms and reactions at most this often \[Hz\]; `None`: each one.
     pub rate_hz: Option<f64>,
+    /// Take joint trajectories on `/tellegen/<robot>/joint_trajectory` ([`crate::commands`]):
+    /// only on a secured domain (mutual TLS and access control: the caller checks it), and
+    /// `set` must carry an identity that may send tasks.
+    pub commands: bool,
 }
 
 impl Ros2Config {
@@ -56,6 +63,10 @@ impl Ros2Config {
         format!("tellegen_{}", ros_name(robot))
     }
 }
+
+/// The instance of the `cli` source that the role's commands go out as (`tellegen move` is
+/// instance 0).
+pub const COMMANDS_INSTANCE: u16 = 2;
 
 /// What the role did.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -70,6 +81,8 @@ pub struct Ros2Report {
     pub diagnostics: u64,
     /// Set messages that arrived while a queue of [`QUEUE`] waited to be published (dropped).
     pub dropped: u64,
+    /// The commands from ROS 2, when taken.
+    pub commands: Option<CommandReport>,
 }
 
 /// The set's messages waiting to be published, at most (a ROS side that falls behind loses the
@@ -83,7 +96,11 @@ impl std::fmt::Display for Ros2Report {
             "{} joint states received, {} published on /joint_states; {} diagnostics; {} set \
              messages that did not decode, {} dropped behind a full queue",
             self.joint_states, self.published, self.diagnostics, self.undecodable, self.dropped
-        )
+        )?;
+        match &self.commands {
+            Some(c) => write!(f, "; commands: {c}"),
+            None => Ok(()),
+        }
     }
 }
 
@@ -152,6 +169,39 @@ pub async fn run(
         );
     }
 
+    let (stop_commands, commands_stopped) = tokio::sync::oneshot::channel::<()>();
+    let commands = match config.commands {
+        true => {
+            let topic = format!("/tellegen/{}/joint_trajectory", ros_name(robot));
+            let subscription = domain
+                .subscription::<JointTrajectory>(&topic, Qos::DEFAULT)
+                .await?;
+            // a second session on the set, the planner's client: it connects where the first
+            // does and listens nowhere (the first holds the role's endpoint)
+            let transport = TransportConfig {
+                local: Local::Zenoh,
+                zenoh: ZenohConfig {
+                    listen: Vec::new(),
+                    ..config.set.clone()
+                },
+                shm: None,
+            };
+            let node = Node::open(&transport, robot.clone(), Source::Cli, COMMANDS_INSTANCE)
+                .await
+                .map_err(Error::Transport)?;
+            let model = config.model.clone();
+            let stopped = async {
+                let _ = commands_stopped.await;
+            };
+            Some(tokio::spawn(crate::commands::follow(
+                node,
+                model,
+                subscription,
+                stopped,
+            )))
+        }
+        false => None,
+    };
     let mut translator = Translator::new(robot, config.model, config.rate_hz);
     let unix_ns = unix_now();
     let (description, fixed) =
@@ -193,6 +243,10 @@ pub async fn run(
         }
     }
     drop(subscribers);
+    let _ = stop_commands.send(());
+    if let Some(commands) = commands {
+        report.commands = Some(commands.await.map_err(Error::Commands)??);
+    }
     let counts = translator.counts();
     report.joint_states = counts.joint_states;
     report.undecodable = counts.undecodable;

@@ -148,6 +148,13 @@ impl Qos {
     }
 }
 
+/// The kinds of a node's entities that the role declares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Entity {
+    Publisher,
+    Subscription,
+}
+
 /// A node of the ROS graph: where its entities' tokens say they live.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Node {
@@ -175,13 +182,24 @@ impl Node {
         self.entity_prefix(self.id, "NN")
     }
 
-    /// The token of publisher `id` (unique within the node) of `topic` with `interface` and
-    /// `qos`: the node's token with entity id and kind `MP`, then `<mangled topic>/<DDS type
-    /// name>/<RIHS01 hash>/<qos>`.
-    pub fn publisher_token(&self, id: u32, topic: &str, interface: &Interface, qos: Qos) -> String {
+    /// The token of entity `id` (unique within the node), a publisher or a subscription of
+    /// `topic` with `interface` and `qos`: the node's token with the entity's id and kind (`MP`,
+    /// `MS`), then `<mangled topic>/<DDS type name>/<RIHS01 hash>/<qos>`.
+    pub fn entity_token(
+        &self,
+        id: u32,
+        entity: Entity,
+        topic: &str,
+        interface: &Interface,
+        qos: Qos,
+    ) -> String {
+        let kind = match entity {
+            Entity::Publisher => "MP",
+            Entity::Subscription => "MS",
+        };
         format!(
             "{}/{}/{}/{}/{}",
-            self.entity_prefix(id, "MP"),
+            self.entity_prefix(id, kind),
             mangle(topic),
             interface.dds_name(),
             self.distro.type_hash(interface),
@@ -271,10 +289,17 @@ mod tests {
             ..Qos::DEFAULT
         };
         assert_eq!(
-            talker().publisher_token(10, "/chatter", &STRING, qos),
+            talker().entity_token(10, Entity::Publisher, "/chatter", &STRING, qos),
             "@ros2_lv/0/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/\
              std_msgs::msg::dds_::String_/\
              RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,7:,:,:,,"
+        );
+        // the listener's subscription: reliable, volatile, depth 10
+        assert_eq!(
+            listener.entity_token(10, Entity::Subscription, "/chatter", &STRING, Qos::DEFAULT),
+            "@ros2_lv/0/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/\
+             std_msgs::msg::dds_::String_/\
+             RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18/::,10:,:,:,,"
         );
     }
 
@@ -291,7 +316,7 @@ mod tests {
         };
         assert!(
             humble
-                .publisher_token(10, "/chatter", &STRING, Qos::DEFAULT)
+                .entity_token(10, Entity::Publisher, "/chatter", &STRING, Qos::DEFAULT)
                 .ends_with("/std_msgs::msg::dds_::String_/TypeHashNotSupported/::,10:,:,:,,")
         );
     }

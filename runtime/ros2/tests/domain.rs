@@ -10,7 +10,7 @@ use std::time::Duration;
 use tellegen_ros2::domain::Domain;
 use tellegen_ros2::interface::JOINT_STATE;
 use tellegen_ros2::msg::{Header, JointState, Time};
-use tellegen_ros2::wire::{self, Distro, Qos};
+use tellegen_ros2::wire::{self, Distro, Entity, Qos};
 use tellegen_transport::{ZenohConfig, free_tcp_endpoint};
 
 const SUBSCRIBER: &str = r#"
@@ -109,7 +109,13 @@ async fn another_zenoh_sees_the_node_its_publisher_and_the_samples_as_rmw_zenoh_
         .iter()
         .map(|t| t.as_str().unwrap())
         .collect();
-    let publisher = node.publisher_token(1, "/joint_states", &JOINT_STATE, Qos::SENSOR_DATA);
+    let publisher = node.entity_token(
+        1,
+        Entity::Publisher,
+        "/joint_states",
+        &JOINT_STATE,
+        Qos::SENSOR_DATA,
+    );
     assert_eq!(tokens, [node.token().as_str(), publisher.as_str()]);
     assert!(
         node.token()

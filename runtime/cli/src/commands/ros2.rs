@@ -5,7 +5,6 @@ use anyhow::{Context, Result};
 use tellegen_launch::SetConfig;
 use tellegen_ros2::role::{self, Ros2Config};
 use tellegen_ros2::wire::Distro;
-use tellegen_transport::{Mode, ZenohConfig};
 
 use super::connection::{Conn, serve};
 
@@ -41,6 +40,10 @@ pub struct Args {
     /// one the bridge sends).
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
+    /// Take joint trajectories on /tellegen/<robot>/joint_trajectory (the set file's `[ros2]
+    /// commands`): only on a domain the set file secures (`[ros2.tls]`, `access_control`).
+    #[arg(long)]
+    commands: bool,
 }
 
 pub fn run(a: Args, set: SetConfig) -> Result<()> {
@@ -64,17 +67,16 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
     ros2.distro = a.distro.unwrap_or(ros2.distro);
     ros2.node = a.node.or(ros2.node);
     ros2.rate_hz = a.rate.or(ros2.rate_hz);
+    ros2.commands |= a.commands;
     ros2.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let (set, transport) = a.conn.remote(set, "monitor")?;
-    let description = description(&set)?;
-    // rmw_zenoh's session default: a peer that finds the others through the router, no
-    // multicast
-    let domain = ZenohConfig {
-        mode: Mode::Peer,
-        connect: ros2.connect.clone(),
-        listen: ros2.listen.clone(),
-        ..ZenohConfig::default()
+    // commands go to the planner as tasks, which a secured set grants `cli` (and the launcher)
+    let identity = match ros2.commands {
+        true => "cli",
+        false => "monitor",
     };
+    let (set, transport) = a.conn.remote(set, identity)?;
+    let description = description(&set)?;
+    let domain = ros2.domain();
     let config = Ros2Config {
         set: transport.zenoh,
         node: ros2
@@ -89,17 +91,22 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
         distro: ros2.distro,
         namespace: ros2.namespace,
         rate_hz: ros2.rate_hz,
+        commands: ros2.commands,
     };
     let report = serve(|stop| async move {
         let ready = |d: &tellegen_ros2::domain::Domain| {
             let n = d.node();
             println!(
-                "ros2: node {}{} on ROS domain {} (session {}), connecting to {}",
+                "ros2: node {}{} on ROS domain {} (session {}), connecting to {}{}",
                 n.namespace.trim_end_matches('/'),
                 format_args!("/{}", n.name),
                 n.domain,
                 n.zid,
-                ros2.connect.join(", ")
+                ros2.connect.join(", "),
+                match ros2.commands {
+                    true => "; taking joint trajectories",
+                    false => "; read-only",
+                }
             );
         };
         Ok(role::run(config, ready, stop).await?)
