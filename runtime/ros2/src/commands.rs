@@ -286,3 +286,92 @@ pub async fn follow(
     node.close().await.map_err(crate::Error::Transport)?;
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::{Duration as RosDuration, JointTrajectoryPoint};
+    use tellegen_dynamics::Validation;
+
+    fn point(positions: &[f64], t: f64) -> JointTrajectoryPoint {
+        JointTrajectoryPoint {
+            positions: positions.to_vec(),
+            time_from_start: RosDuration {
+                sec: t.trunc() as i32,
+                nanosec: (t.fract() * 1e9).round() as u32,
+            },
+            ..JointTrajectoryPoint::default()
+        }
+    }
+
+    fn trajectory(names: &[&str], points: Vec<JointTrajectoryPoint>) -> JointTrajectory {
+        JointTrajectory {
+            joint_names: names.iter().map(|n| n.to_string()).collect(),
+            points,
+            ..JointTrajectory::default()
+        }
+    }
+
+    #[test]
+    fn points_become_steps_in_the_models_joint_order_and_bad_ones_are_named() {
+        let model = tellegen_dynamics::load::builtin("paper-arm", Validation::default()).unwrap();
+        let t = trajectory(
+            &["joint3", "joint1", "joint2"],
+            vec![point(&[0.3, 0.1, 0.2], 1.5), point(&[0.6, 0.4, 0.5], 4.0)],
+        );
+        assert_eq!(
+            steps(&model, &t).unwrap(),
+            [
+                Step {
+                    q: vec![0.1, 0.2, 0.3],
+                    duration_s: 1.5
+                },
+                Step {
+                    q: vec![0.4, 0.5, 0.6],
+                    duration_s: 2.5
+                },
+            ]
+        );
+        assert_eq!(steps(&model, &trajectory(&[], vec![])).unwrap(), []);
+        let all = ["joint1", "joint2", "joint3"];
+        let cases = [
+            (
+                trajectory(&["joint1", "joint2"], vec![point(&[0.0, 0.0], 1.0)]),
+                TrajectoryError::MissingJoint("joint3".into()),
+            ),
+            (
+                trajectory(&["joint1", "joint1", "joint3"], vec![]),
+                TrajectoryError::DuplicateJoint("joint1".into()),
+            ),
+            (
+                trajectory(&all, vec![point(&[0.0, 0.0], 1.0)]),
+                TrajectoryError::Positions {
+                    point: 0,
+                    len: 2,
+                    expected: 3,
+                },
+            ),
+            (
+                trajectory(&all, vec![point(&[0.0, f64::NAN, 0.0], 1.0)]),
+                TrajectoryError::NotFinite {
+                    point: 0,
+                    joint: "joint2".into(),
+                    value: f64::NAN,
+                },
+            ),
+            (
+                trajectory(&all, vec![point(&[0.0; 3], 1.0), point(&[0.0; 3], 1.0)]),
+                TrajectoryError::NotIncreasing {
+                    point: 1,
+                    time_s: 1.0,
+                    previous_s: 1.0,
+                },
+            ),
+        ];
+        for (t, expected) in cases {
+            let e = steps(&model, &t).unwrap_err();
+            // NaN != NaN: compare what they say
+            assert_eq!(e.to_string(), expected.to_string());
+        }
+    }
+}
