@@ -15,6 +15,7 @@ use zenoh::qos::{CongestionControl, Reliability};
 use zenoh::sample::Sample;
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
+use crate::interface::Interface;
 use crate::msg::RosMessage;
 use crate::wire::{self, Distro, Durability, Entity, Qos};
 use crate::{Error, Result, cdr};
@@ -79,11 +80,7 @@ impl Domain {
         topic: &str,
         qos: Qos,
     ) -> Result<Publisher<M>> {
-        let id = self.next_id();
-        let key = self.node.topic_key(topic, M::INTERFACE);
-        let token_key = self
-            .node
-            .entity_token(id, Entity::Publisher, topic, M::INTERFACE, qos);
+        let (key, token_key) = self.entity(Entity::Publisher, topic, M::INTERFACE, qos);
         let reliability = match qos.reliability {
             wire::Reliability::Reliable => Reliability::Reliable,
             wire::Reliability::BestEffort => Reliability::BestEffort,
@@ -121,10 +118,19 @@ impl Domain {
         })
     }
 
-    fn next_id(&mut self) -> u32 {
+    /// A new entity of the node: the key of its topic and its liveliness token.
+    fn entity(
+        &mut self,
+        entity: Entity,
+        topic: &str,
+        interface: &Interface,
+        qos: Qos,
+    ) -> (String, String) {
         let id = self.next_id;
         self.next_id += 1;
-        id
+        let key = self.node.topic_key(topic, interface);
+        let token = self.node.entity_token(id, entity, topic, interface, qos);
+        (key, token)
     }
 
     /// A subscription to `topic` with `qos` as rmw_zenoh makes one (the liveliness token that
@@ -135,11 +141,7 @@ impl Domain {
         topic: &str,
         qos: Qos,
     ) -> Result<Subscription<M>> {
-        let id = self.next_id();
-        let key = self.node.topic_key(topic, M::INTERFACE);
-        let token_key = self
-            .node
-            .entity_token(id, Entity::Subscription, topic, M::INTERFACE, qos);
+        let (key, token_key) = self.entity(Entity::Subscription, topic, M::INTERFACE, qos);
         let subscriber = self
             .session
             .declare_subscriber(key)
