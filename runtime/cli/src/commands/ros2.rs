@@ -40,7 +40,7 @@ pub struct Args {
     /// one the bridge sends).
     #[arg(long, value_name = "HZ")]
     rate: Option<f64>,
-    /// Take joint trajectories on /tellegen/<robot>/joint_trajectory (the set file's `[ros2]
+    /// Take joint trajectories on `/tellegen/<robot>/joint_trajectory` (the set file's `[ros2]
     /// commands`): only on a domain the set file secures (`[ros2.tls]`, `access_control`).
     #[arg(long)]
     commands: bool,
