@@ -341,10 +341,10 @@ fn a_ros2_node_of_another_implementation_hears_the_arm() {
     assert!(status.success(), "{log}");
 }
 
-/// A ROS 2 commander of another implementation: a Zenoh client of the secured domain's router
-/// presenting the certificate of `identity` (a client: every message goes through the router,
-/// whose access control knows it by its certificate; a peer's direct link to the role's
-/// listener matched no subject of the role's access control under Zenoh 1.10 and got nothing), which reads the arm's pose from /joint_states, sends
+/// A ROS 2 commander of another implementation: a Zenoh peer of the secured domain, as an
+/// rmw_zenoh node is, presenting the certificate of `identity` and listening on TLS only (a
+/// peer listens on plain TCP by default, and the role's link to that listener would carry no
+/// certificate: no subject of the access control, nothing allowed), which reads the arm's pose from /joint_states, sends
 /// `trajectory` (joint names; per point the offsets from the measured pose and the time from
 /// start) encoded by `rosbags` from its own definitions, on the key `rosbags`' hash names, then
 /// watches /joint_states for `watch` seconds and prints the pose it started from, the last
@@ -358,7 +358,8 @@ router, pki, identity, robot, spec, watch = sys.argv[1:7]
 spec, watch = json.loads(spec), float(watch)
 ts = get_typestore(Stores.ROS2_JAZZY)
 conf = zenoh.Config()
-conf.insert_json5("mode", '"client"')
+conf.insert_json5("mode", '"peer"')
+conf.insert_json5("listen/endpoints", '["tls/127.0.0.1:0"]')
 conf.insert_json5("connect/endpoints", json.dumps([router]))
 conf.insert_json5("scouting/multicast/enabled", "false")
 tls = "transport/link/tls/"
