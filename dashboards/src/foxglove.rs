@@ -182,8 +182,6 @@ pub async fn run(
     };
     frame_transforms(&fixed, &mut latched.fixed);
 
-    let keys: Vec<String> = Stream::ALL.iter().map(|s| s.key(&robot)).collect();
-    let mut listener = listen(&config.zenoh, &keys).await?;
     let server = WebSocketServer::new()
         .name(format!("tellegen {robot}"))
         .bind(config.listen.ip().to_string(), config.listen.port())
@@ -195,6 +193,9 @@ pub async fn run(
             what: format!("listening on {}", config.listen),
             source,
         })?;
+    // the port first: a taken one is an error before the set is joined
+    let keys: Vec<String> = Stream::ALL.iter().map(|s| s.key(&robot)).collect();
+    let mut listener = listen(&config.zenoh, &keys).await?;
     ready(SocketAddr::new(config.listen.ip(), server.port()));
 
     let mut report = FoxgloveReport::default();
