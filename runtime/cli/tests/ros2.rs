@@ -571,6 +571,35 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
             "{name}: at {q}, sent to {want}: {good}"
         );
     }
+    // and a ROS 2 node of another implementation (hiroz, its own message types, hash and CDR)
+    // sends one point, as `operator`
+    let mut trajectories = 2;
+    if let Some(peer) = ros2_peer() {
+        let out = Command::new(peer)
+            .args([&router_ep, "command", pki_str, "operator", "e2e_ros2c"])
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "the hiroz commander: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let hiroz: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        println!("hiroz's trajectory: {hiroz}");
+        let (target, last) = (
+            hiroz["target"].as_array().unwrap(),
+            hiroz["last"].as_array().unwrap(),
+        );
+        for (want, q) in target.iter().zip(last) {
+            let (want, q) = (want.as_f64().unwrap(), q.as_f64().unwrap());
+            assert!(
+                (q - want).abs() < 0.02,
+                "hiroz sent the arm to {want}, it is at {q}: {hiroz}"
+            );
+        }
+        trajectories += 1;
+    }
     signal(up.pid(), "-INT");
     let (_, log) = up.finish(Duration::from_secs(60));
     assert!(
@@ -581,8 +610,11 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
         .lines()
         .find(|l| l.starts_with("[ros2] ros2: ") && l.contains("; commands: "))
         .unwrap_or_else(|| panic!("no commands report:\n{log}"));
+    let points = trajectories; // the operator's two points and hiroz's one
     assert!(
-        report.contains("2 trajectories received, 1 refused; 2 points completed, 0 failed"),
+        report.contains(&format!(
+            "{trajectories} trajectories received, 1 refused; {points} points completed, 0 failed"
+        )),
         "{report}"
     );
     signal(router.pid(), "-TERM");
