@@ -28,8 +28,8 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::RobotId;
 use tellegen_ros2::interface::{self, Interface};
 use tellegen_ros2::msg::{RosMessage, TfMessage, Time};
-use tellegen_ros2::translate::{Stream, Topics, Translated, Translator, unix_now};
-use tellegen_transport::ZenohConfig;
+use tellegen_ros2::translate::{Stream, Topics, Translated, Translator};
+use tellegen_transport::{ZenohConfig, unix_now_ns};
 
 use crate::error::{Error, Result};
 use crate::listen::listen;
@@ -168,7 +168,7 @@ pub async fn run(
     let mut translator = Translator::new(&robot, config.model, config.rate_hz);
     let (description, fixed) = translator.latched(
         config.description.as_deref(),
-        Time::from_unix_ns(unix_now()),
+        Time::from_unix_ns(unix_now_ns()),
     );
     let mut buffer = Vec::new();
     cdr(&description, &mut buffer)?;
@@ -216,7 +216,6 @@ pub async fn run(
                             frame_transforms(moving, &mut transforms);
                             tf.log_with_meta(&transforms, log_time(m.unix_ns));
                         }
-                        report.sent += 1;
                     }
                     Translated::Reactions(wrenches) => {
                         for (w, channel) in wrenches.iter().zip(&reactions) {
@@ -227,7 +226,7 @@ pub async fn run(
                 }
             }
             _ = second.tick() => {
-                let now = unix_now();
+                let now = unix_now_ns();
                 cdr(&translator.diagnostics(&robot, Time::from_unix_ns(now)), &mut buffer)?;
                 log_raw(&diagnostics, &buffer, now);
             }
@@ -239,6 +238,7 @@ pub async fn run(
     listener.close().await?;
     let counts = translator.counts();
     report.joint_states = counts.joint_states;
+    report.sent = counts.translated;
     report.undecodable = counts.undecodable;
     Ok(report)
 }

@@ -2,7 +2,7 @@
 //! every sample queued (unbounded: a tool keeps up or grows, it does not drop) with its key and
 //! receive time.
 
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use tellegen_transport::ZenohConfig;
 use tokio::sync::mpsc::UnboundedReceiver;
@@ -57,9 +57,7 @@ pub async fn listen(zenoh: &ZenohConfig, keys: &[String]) -> Result<Listener> {
             .callback(move |sample| {
                 let _ = tx.send(Incoming {
                     topic: sample.key_expr().as_str().to_owned(),
-                    unix_ns: SystemTime::now()
-                        .duration_since(UNIX_EPOCH)
-                        .map_or(0, |d| d.as_nanos() as u64),
+                    unix_ns: tellegen_transport::unix_now_ns(),
                     at: Instant::now(),
                     payload: sample.payload().to_bytes().into_owned(),
                 });

@@ -6,8 +6,8 @@ use std::future::Future;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use tellegen_ros2::translate::{Stream, unix_now};
-use tellegen_transport::ZenohConfig;
+use tellegen_ros2::translate::Stream;
+use tellegen_transport::{ZenohConfig, unix_now_ns};
 
 use crate::error::Result;
 use crate::listen::listen;
@@ -71,7 +71,7 @@ impl Writer {
     fn every_second(&mut self) -> Result<()> {
         match self {
             Writer::Tellegen(_) => Ok(()),
-            Writer::Ros2(w) => w.diagnostics(unix_now()),
+            Writer::Ros2(w) => w.diagnostics(unix_now_ns()),
         }
     }
 

@@ -122,7 +122,7 @@ impl Ros2Writer {
                 .collect::<Result<_>>()?,
         };
         let translator = Translator::new(&profile.robot, profile.model, None);
-        let now = tellegen_ros2::translate::unix_now();
+        let now = tellegen_transport::unix_now_ns();
         let (description_msg, fixed) =
             translator.latched(profile.description.as_deref(), Time::from_unix_ns(now));
         let mut out = Out {

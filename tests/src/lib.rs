@@ -37,6 +37,28 @@ pub fn python_has(module: &str, package: &str) -> bool {
     found
 }
 
+/// Runs the Python script `script` (a path from the repository's root) with `args`, as an
+/// independent client or reader, and reads the one JSON value it prints; a failing script
+/// fails the test with its standard error.
+pub fn python_json(script: &str, args: &[&std::ffi::OsStr]) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(root().join(script))
+        .args(args)
+        .output()
+        .expect("python3 starts");
+    assert!(
+        out.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{script} printed no JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
 /// A binary under test.
 #[derive(Debug, Clone)]
 pub struct Binary {

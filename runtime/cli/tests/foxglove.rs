@@ -7,11 +7,10 @@
 //! joint states with their torques, reactions and diagnostics. A second client gets the URDF
 //! again. SKIPPED without the Python packages, unless `TELLEGEN_REQUIRE_PYTHON`.
 
-use std::process::Command;
 use std::time::Duration;
 
 use tellegen_dynamics::{Data, Validation, forward_kinematics};
-use tellegen_e2e::{Binary, case_study_toml, python_has, root, signal, temp_dir};
+use tellegen_e2e::{Binary, case_study_toml, python_has, python_json, signal, temp_dir};
 use tellegen_ros2::frames::Links;
 use tellegen_ros2::msg::{TfMessage, Time};
 
@@ -21,17 +20,7 @@ fn tellegen() -> Binary {
 
 /// One run of the Python client against `url`: its summary.
 fn client(url: &str) -> serde_json::Value {
-    let out = Command::new("python3")
-        .arg(root().join("dashboards/tests/foxglove_client.py"))
-        .arg(url)
-        .output()
-        .expect("python3");
-    assert!(
-        out.status.success(),
-        "Foxglove client: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the client's JSON")
+    python_json("dashboards/tests/foxglove_client.py", &[url.as_ref()])
 }
 
 #[test]

@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use tellegen_dashboards::recording::read;
-use tellegen_e2e::{Binary, case_study_toml, free_port, root, signal, temp_dir};
+use tellegen_e2e::{Binary, case_study_toml, free_port, python_json, signal, temp_dir};
 
 fn tellegen() -> Binary {
     Binary::new(env!("CARGO_BIN_EXE_tellegen"))
@@ -161,17 +161,7 @@ fn a_recording_of_the_case_study_reads_everywhere_and_survives_sigkill() {
 
     // an independent reader
     if tellegen_e2e::python_has("mcap", "mcap") {
-        let out = std::process::Command::new("python3")
-            .arg(root().join("dashboards/tests/read_mcap.py"))
-            .arg(&file)
-            .output()
-            .expect("python3");
-        assert!(
-            out.status.success(),
-            "python mcap reader: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let py = python_json("dashboards/tests/read_mcap.py", &[file.as_os_str()]);
         assert_eq!(
             py["counts"]["tellegen.JointState"],
             count("tellegen.JointState")
@@ -310,17 +300,7 @@ fn ros2_bag_reads_as_ros2_tools_read_it(
     if !tellegen_e2e::python_has("mcap_ros2", "mcap-ros2-support") {
         return;
     }
-    let out = std::process::Command::new("python3")
-        .arg(root().join("dashboards/tests/read_ros2_bag.py"))
-        .arg(bag)
-        .output()
-        .expect("python3");
-    assert!(
-        out.status.success(),
-        "python mcap-ros2 reader: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let py: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let py = python_json("dashboards/tests/read_ros2_bag.py", &[bag.as_os_str()]);
     assert_eq!(py["profile"], "ros2");
     assert_eq!(py["metadata"]["rosbag2"]["ros_distro"], "jazzy");
     let count = |topic: &str| py["counts"][topic].as_u64().unwrap_or(0);
@@ -394,31 +374,26 @@ fn ros2_bag_reads_as_ros2_tools_read_it(
         .iter()
         .filter(|m| m.schema == "tellegen.JointState")
         .filter_map(|m| m.json())
-        .map(|j| {
-            j["q"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap().to_bits())
-                .collect()
-        })
+        .map(|j| bits(&j["q"]))
         .collect();
     let positions = py["positions"].as_array().unwrap();
     let unmatched = positions
         .iter()
-        .filter(|p| {
-            let bits: Vec<u64> = p
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap().to_bits())
-                .collect();
-            !measured.contains(&bits)
-        })
+        .filter(|p| !measured.contains(&bits(p)))
         .count();
     assert!(
         unmatched <= 20,
         "{unmatched} of {} ROS joint states are not in the JSON recording",
         positions.len()
     );
+}
+
+/// A JSON array of numbers as their bits: equal exactly when the numbers are.
+fn bits(numbers: &serde_json::Value) -> Vec<u64> {
+    numbers
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap().to_bits())
+        .collect()
 }

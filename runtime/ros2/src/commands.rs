@@ -143,7 +143,6 @@ const TASK_ANSWER: Duration = Duration::from_secs(5);
 /// The follower of the trajectories: the steps left and the task running.
 struct Follower<'a> {
     node: &'a Node,
-    robot: &'a tellegen_msgs::RobotId,
     steps: VecDeque<Step>,
     /// The task of the step running.
     running: Option<u64>,
@@ -163,7 +162,7 @@ impl Follower<'_> {
         };
         let reply: Result<TaskStatus, _> = self
             .node
-            .request(&keys::task(self.robot), &req, TASK_ANSWER)
+            .request(&keys::task(self.node.robot()), &req, TASK_ANSWER)
             .await;
         match reply.map(|s| s.state) {
             Ok(TaskState::Accepted { .. }) => Some(id),
@@ -254,18 +253,16 @@ pub async fn follow(
     subscription: Subscription<JointTrajectory>,
     shutdown: impl std::future::Future<Output = ()>,
 ) -> crate::Result<CommandReport> {
-    let robot = node.robot().clone();
     let statuses = node
-        .subscriber::<TaskStatus>(&keys::task_status(&robot))
+        .subscriber::<TaskStatus>(&keys::task_status(node.robot()))
         .await
         .map_err(crate::Error::Transport)?;
     let mut follower = Follower {
         node: &node,
-        robot: &robot,
         steps: VecDeque::new(),
         running: None,
         // ids no earlier command used: the Unix time in microseconds, counting up
-        next_id: crate::translate::unix_now() / 1000,
+        next_id: tellegen_transport::unix_now_ns() / 1000,
         report: CommandReport::default(),
     };
     tokio::pin!(shutdown);

@@ -102,12 +102,7 @@ impl Domain {
             }
         }
         let publisher = builder.await.map_err(Error::Zenoh)?;
-        let token = self
-            .session
-            .liveliness()
-            .declare_token(&token_key)
-            .await
-            .map_err(Error::Zenoh)?;
+        let token = self.token(&token_key).await?;
         Ok(Publisher {
             gid: wire::gid(&token_key),
             publisher,
@@ -133,6 +128,16 @@ impl Domain {
         (key, token)
     }
 
+    /// Declare an entity's liveliness token, once the entity itself is declared (as rmw_zenoh
+    /// orders them: a token never announces an entity that is not there yet).
+    async fn token(&self, token_key: &str) -> Result<LivelinessToken> {
+        self.session
+            .liveliness()
+            .declare_token(token_key)
+            .await
+            .map_err(Error::Zenoh)
+    }
+
     /// A subscription to `topic` with `qos` as rmw_zenoh makes one (the liveliness token that
     /// `ros2 topic info` counts, a Zenoh subscriber on the topic's key), its samples queued up
     /// to `qos.depth` (the oldest dropped beyond: a keep-last history).
@@ -148,12 +153,7 @@ impl Domain {
             .with(RingChannel::new(qos.depth.max(1)))
             .await
             .map_err(Error::Zenoh)?;
-        let token = self
-            .session
-            .liveliness()
-            .declare_token(&token_key)
-            .await
-            .map_err(Error::Zenoh)?;
+        let token = self.token(&token_key).await?;
         Ok(Subscription {
             subscriber,
             _token: token,

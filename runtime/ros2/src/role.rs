@@ -18,14 +18,14 @@ use std::time::Duration;
 
 use tellegen_dynamics::Model;
 use tellegen_msgs::{RobotId, Source};
-use tellegen_transport::{Local, Node, TransportConfig, ZenohConfig};
+use tellegen_transport::{Local, Node, TransportConfig, ZenohConfig, unix_now_ns};
 
 use crate::commands::CommandReport;
 use crate::domain::Domain;
 use crate::msg::{
     DiagnosticArray, JointState, JointTrajectory, StringMsg, TfMessage, Time, WrenchStamped,
 };
-use crate::translate::{Stream, Topics, Translated, Translator, ros_name, unix_now};
+use crate::translate::{Stream, Topics, Translated, Translator, ros_name};
 use crate::wire::{Distro, Qos};
 use crate::{Error, Result};
 
@@ -126,7 +126,7 @@ pub async fn run(
                 let m = (
                     s.key_expr().as_str().to_owned(),
                     s.payload().to_bytes().into_owned(),
-                    unix_now(),
+                    unix_now_ns(),
                 );
                 if tx.try_send(m).is_err() {
                     dropped.fetch_add(1, Ordering::Relaxed);
@@ -172,9 +172,8 @@ pub async fn run(
     let (stop_commands, commands_stopped) = tokio::sync::oneshot::channel::<()>();
     let commands = match config.commands {
         true => {
-            let topic = format!("/tellegen/{}/joint_trajectory", ros_name(robot));
             let subscription = domain
-                .subscription::<JointTrajectory>(&topic, Qos::DEFAULT)
+                .subscription::<JointTrajectory>(&topics.joint_trajectory, Qos::DEFAULT)
                 .await?;
             // a second session on the set, the planner's client: it connects where the first
             // does and listens nowhere (the first holds the role's endpoint)
@@ -203,7 +202,7 @@ pub async fn run(
         false => None,
     };
     let mut translator = Translator::new(robot, config.model, config.rate_hz);
-    let unix_ns = unix_now();
+    let unix_ns = unix_now_ns();
     let (description, fixed) =
         translator.latched(config.description.as_deref(), Time::from_unix_ns(unix_ns));
     p_description.put(&description, unix_ns as i64).await?;
@@ -222,7 +221,6 @@ pub async fn run(
                     Translated::Nothing => {}
                     Translated::Joints { joints, tf } => {
                         p_joints.put(joints, unix_ns as i64).await?;
-                        report.published += 1;
                         if let Some(tf) = tf {
                             p_tf.put(tf, unix_ns as i64).await?;
                         }
@@ -235,7 +233,7 @@ pub async fn run(
                 }
             }
             _ = diagnostics.tick() => {
-                let unix_ns = unix_now();
+                let unix_ns = unix_now_ns();
                 let array = translator.diagnostics(robot, Time::from_unix_ns(unix_ns));
                 p_diagnostics.put(&array, unix_ns as i64).await?;
                 report.diagnostics += 1;
@@ -249,6 +247,7 @@ pub async fn run(
     }
     let counts = translator.counts();
     report.joint_states = counts.joint_states;
+    report.published = counts.translated;
     report.undecodable = counts.undecodable;
     report.dropped = dropped.load(Ordering::Relaxed);
     domain.close().await?;

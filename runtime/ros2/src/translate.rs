@@ -15,7 +15,7 @@
 //! clock at which they were received.
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use tellegen_dynamics::{Data, Model, forward_kinematics};
 use tellegen_msgs::{Message, RobotId, keys};
@@ -72,6 +72,9 @@ pub struct Topics {
     pub diagnostics: String,
     /// Per joint, its reaction wrench: `/tellegen/<robot>/reactions/<joint>`.
     pub reactions: Vec<String>,
+    /// The trajectories the role takes when it takes commands ([`crate::commands`]):
+    /// `/tellegen/<robot>/joint_trajectory`.
+    pub joint_trajectory: String,
 }
 
 impl Topics {
@@ -91,6 +94,7 @@ impl Topics {
                 .iter()
                 .map(|j| format!("/tellegen/{}/reactions/{}", ros_name(robot), j.name))
                 .collect(),
+            joint_trajectory: format!("/tellegen/{}/joint_trajectory", ros_name(robot)),
         }
     }
 }
@@ -195,10 +199,6 @@ impl Translator {
             last_joints: None,
             last_reactions: None,
         }
-    }
-
-    pub fn model(&self) -> &Model {
-        &self.model
     }
 
     pub fn counts(&self) -> &Counts {
@@ -396,13 +396,6 @@ impl Translator {
             status,
         }
     }
-}
-
-/// The wall clock now, in nanoseconds since the Unix epoch.
-pub fn unix_now() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Whether a message now is due, `every` after the `last` one (each one without a rate).

@@ -26,7 +26,7 @@ pub use config::{
 pub use control_loop::{Cycle, LoopError, LoopHandle, LoopSpec, LoopTiming, Tick, Wake};
 pub use lease::{Grantor, Holder, LeaseView};
 pub use local::{MAX_LOCAL_PAYLOAD, ScopeHeld, ShmScope, remove_stale_resources};
-pub use node::{Node, Stamp, closing_noise};
+pub use node::{Node, Stamp, closing_noise, unix_now_ns};
 pub use publisher::{LoopPublisher, Publisher};
 pub use query::{Queryable, Request};
 pub use realtime::Deadlines;

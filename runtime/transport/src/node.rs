@@ -19,6 +19,14 @@ use crate::subscriber::{Counters, SUBSCRIBER_QUEUE, Subscriber};
 use crate::watchdog::Watchdog;
 use crate::{Error, Local, Result, TransportConfig};
 
+/// The wall clock now, in nanoseconds since the Unix epoch (0 for a clock set before it): the
+/// receive times of recordings and monitors, and the stamps of ROS messages.
+pub fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// One process's connection: a Zenoh session (and an iceoryx2 node unless the control loop is
 /// Zenoh only) plus who it is.
 pub struct Node {
