@@ -279,6 +279,59 @@ fn a_set_with_a_ros2_section_runs_the_role_as_one_of_its_processes() {
     let _ = router.finish(Duration::from_secs(10));
 }
 
+#[test]
+fn a_killed_launcher_takes_its_ros2_role_with_it() {
+    let tmp = temp_dir("ros2-orphan");
+    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let set = tmp.join("set.toml");
+    let text = format!(
+        "{}[ros2]\nconnect = [\"{router_ep}\"]\n",
+        case_study_toml("e2e-ros2k", "auto")
+    );
+    std::fs::write(&set, text).unwrap();
+    let mut router = tellegen().spawn(&["router", "--listen", &router_ep]);
+    router.wait_for(Duration::from_secs(20), |l| {
+        l.starts_with("router: listening")
+    });
+    let mut up = tellegen().spawn(&["up", "--config", set.to_str().unwrap()]);
+    up.wait_for(Duration::from_secs(60), |l| {
+        l.starts_with("[ros2] ros2: node")
+    });
+    // every process of the set, by the pid the launcher logged
+    let log = up.log_so_far();
+    let pids: Vec<(String, u32)> = log
+        .lines()
+        .filter_map(|l| {
+            let role = l.split("started role=\"").nth(1)?.split('"').next()?;
+            let pid = l.split(" pid=").nth(1)?.trim().parse().ok()?;
+            Some((role.to_owned(), pid))
+        })
+        .collect();
+    assert!(pids.iter().any(|(r, _)| r == "ros2"), "{log}");
+    assert_eq!(pids.len(), 4, "{pids:?}\n{log}");
+    signal(up.pid(), "-KILL");
+    let _ = up.finish(Duration::from_secs(10));
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    // a zombie has ended (nobody may reap it here)
+    let alive = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+            s.rsplit(')')
+                .next()
+                .is_some_and(|r| !r.trim_start().starts_with('Z'))
+        })
+    };
+    while pids.iter().any(|&(_, p)| alive(p)) && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let left: Vec<_> = pids.iter().filter(|&&(_, p)| alive(p)).collect();
+    for (_, p) in &left {
+        signal(*p, "-KILL");
+    }
+    assert!(left.is_empty(), "outlived the killed launcher: {left:?}");
+    signal(router.pid(), "-TERM");
+    let _ = router.finish(Duration::from_secs(10));
+}
+
 /// The ROS 2 node of another implementation (`tests/ros2-peer`, ZettaScale's hiroz), if built.
 fn ros2_peer() -> Option<std::path::PathBuf> {
     let peer = tellegen_e2e::root().join("tests/ros2-peer/target/release/tellegen-ros2-peer");

@@ -47,6 +47,10 @@ pub struct Args {
 }
 
 pub fn run(a: Args, set: SetConfig) -> Result<()> {
+    // as a process of a set, it ends with the launcher, as the set's other processes do: a
+    // role that outlived it would go on answering for the arm on the ROS domain (and, taking
+    // commands, sending tasks to whatever set runs there next)
+    tellegen_launch::launcher::bind_to_launcher()?;
     let from_environment = match std::env::var("ROS_DOMAIN_ID") {
         Ok(v) => Some(
             v.trim()
