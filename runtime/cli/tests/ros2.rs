@@ -465,23 +465,97 @@ except zenoh.ZError:
     pass
 "#;
 
+/// hiroz's action client of `FollowJointTrajectory` (its own types and hashes from
+/// control_msgs' definitions) sends its three goals as `operator` (`tests/ros2-peer`'s `action`
+/// mode), and each ends as it should: two points reached within their goal tolerance with
+/// feedback on the way, a goal naming a joint the arm lacks refused, a slow goal canceled with
+/// the arm stopped where it was. True once checked.
+fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) -> bool {
+    let out = Command::new(peer)
+        .args([router, "action", pki, "operator", "e2e_ros2c"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the hiroz action client: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    println!("hiroz's goals: {r}");
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let goal = &r["goal"];
+    // SUCCESSFUL, STATUS_SUCCEEDED
+    assert_eq!(
+        (goal["error_code"].as_i64(), goal["status"].as_i64()),
+        (Some(0), Some(4)),
+        "{r}"
+    );
+    // 3 s of motion at 10 Hz
+    assert!(goal["feedbacks"].as_i64().unwrap() >= 15, "{r}");
+    assert!(f(&goal["last_error"]).abs() < 0.05, "{r}");
+    for (want, q) in goal["target"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(goal["last"].as_array().unwrap())
+    {
+        assert!(
+            (f(want) - f(q)).abs() < 0.02,
+            "the goal's last point {want}, the arm at {q}: {r}"
+        );
+    }
+    assert_eq!(r["refused"], serde_json::json!(true), "{r}");
+    let cancel = &r["cancel"];
+    // ERROR_NONE with the goal in goals_canceling; its result SUCCESSFUL, STATUS_CANCELED
+    assert_eq!(
+        (cancel["return_code"].as_i64(), cancel["canceling"].as_i64()),
+        (Some(0), Some(1)),
+        "{r}"
+    );
+    assert_eq!(
+        (cancel["error_code"].as_i64(), cancel["status"].as_i64()),
+        (Some(0), Some(5)),
+        "{r}"
+    );
+    let (far, after, later) = (
+        f(&cancel["far"][0]),
+        f(&cancel["after"][0]),
+        f(&cancel["later"][0]),
+    );
+    assert!((far - after).abs() > 0.2, "the canceled goal ran on: {r}");
+    assert!(
+        (later - after).abs() < 0.005,
+        "the arm did not stop at the cancel: {r}"
+    );
+    true
+}
+
 /// The domain's access control: every node of the domain (a certificate of its authority) may
-/// join the graph and publish the arm's topics; only `operator` (and the role itself) may put
-/// a joint trajectory.
+/// join the graph and publish the arm's topics (the action's feedback and status among them);
+/// only `operator` (and the role itself) may put a joint trajectory or call the
+/// `FollowJointTrajectory` action's services.
 const DOMAIN_ACL: &str = r#"{
   access_control: {
     enabled: true,
     default_permission: "deny",
     rules: [
       { id: "graph", permission: "allow", flows: ["egress", "ingress"],
-        messages: ["declare_subscriber", "declare_queryable", "query", "reply", "liveliness_token",
+        messages: ["declare_subscriber", "declare_queryable", "liveliness_token",
                    "liveliness_query", "declare_liveliness_subscriber"],
         key_exprs: ["**", "@ros2_lv/**"] },
-      { id: "arm", permission: "allow", flows: ["egress", "ingress"], messages: ["put"],
+      { id: "arm", permission: "allow", flows: ["egress", "ingress"],
+        messages: ["put", "query", "reply"],
         key_exprs: ["*/joint_states/**", "*/tf/**", "*/tf_static/**", "*/robot_description/**",
-                    "*/diagnostics/**", "*/tellegen/*/reactions/**"] },
+                    "*/diagnostics/**", "*/tellegen/*/reactions/**",
+                    "*/tellegen/*/follow_joint_trajectory/_action/feedback/**",
+                    "*/tellegen/*/follow_joint_trajectory/_action/status/**"] },
       { id: "commands", permission: "allow", flows: ["egress", "ingress"], messages: ["put"],
         key_exprs: ["*/tellegen/*/joint_trajectory/**"] },
+      { id: "goals", permission: "allow", flows: ["egress", "ingress"], messages: ["query", "reply"],
+        key_exprs: ["*/tellegen/*/follow_joint_trajectory/_action/send_goal/**",
+                    "*/tellegen/*/follow_joint_trajectory/_action/cancel_goal/**",
+                    "*/tellegen/*/follow_joint_trajectory/_action/get_result/**"] },
     ],
     subjects: [
       { id: "nodes", cert_common_names: ["ros2", "router", "operator", "viewer"] },
@@ -489,7 +563,7 @@ const DOMAIN_ACL: &str = r#"{
     ],
     policies: [
       { rules: ["graph", "arm"], subjects: ["nodes"] },
-      { rules: ["commands"], subjects: ["commanders"] },
+      { rules: ["commands", "goals"], subjects: ["commanders"] },
     ],
   },
 }
@@ -626,9 +700,9 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
     }
     // and a ROS 2 node of another implementation (hiroz, its own message types, hash and CDR)
     // sends one point, as `operator`
-    let mut trajectories = 2;
+    let (mut trajectories, mut goals) = (2, false);
     if let Some(peer) = ros2_peer() {
-        let out = Command::new(peer)
+        let out = Command::new(&peer)
             .args([&router_ep, "command", pki_str, "operator", "e2e_ros2c"])
             .stdin(Stdio::null())
             .output()
@@ -652,6 +726,7 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
             );
         }
         trajectories += 1;
+        goals = follow_joint_trajectory(&peer, &router_ep, pki_str);
     }
     signal(up.pid(), "-INT");
     let (_, log) = up.finish(Duration::from_secs(60));
@@ -663,13 +738,24 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
         .lines()
         .find(|l| l.starts_with("[ros2] ros2: ") && l.contains("; commands: "))
         .unwrap_or_else(|| panic!("no commands report:\n{log}"));
-    let points = trajectories; // the operator's two points and hiroz's one
+    // the operator's two points, hiroz's one, and the goal's two
+    let points = trajectories + if goals { 2 } else { 0 };
     assert!(
         report.contains(&format!(
             "{trajectories} trajectories received, 1 refused; {points} points completed, 0 failed"
         )),
         "{report}"
     );
+    if goals {
+        assert!(
+            report.contains("; 3 goals received, 1 refused, 1 succeeded, 1 canceled, 0 aborted"),
+            "{report}"
+        );
+        assert!(
+            log.contains("refused: joint `elbow` is none of the model's joints"),
+            "{log}"
+        );
+    }
     signal(router.pid(), "-TERM");
     let _ = router.finish(Duration::from_secs(10));
 }

@@ -15,8 +15,11 @@ use zenoh::qos::{CongestionControl, Reliability};
 use zenoh::sample::Sample;
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::query::{Query, Queryable};
+
 use crate::interface::Interface;
-use crate::msg::RosMessage;
+use crate::msg::{RosMessage, RosService};
 use crate::wire::{self, Distro, Durability, Entity, Qos};
 use crate::{Error, Result, cdr};
 
@@ -161,6 +164,32 @@ impl Domain {
         })
     }
 
+    /// A server of service `name` (a fully qualified name, `/arm/_action/send_goal`) as
+    /// rmw_zenoh makes one: a complete queryable on the service's key, announced by its token;
+    /// requests are queued up to `qos.depth` (beyond, Zenoh's channel blocks the session's
+    /// callback as rmw_zenoh's does not: the server must keep up).
+    pub async fn service_server<S: RosService>(
+        &mut self,
+        name: &str,
+        qos: Qos,
+    ) -> Result<ServiceServer<S>> {
+        let (key, token_key) = self.entity(Entity::ServiceServer, name, &S::SERVICE.service, qos);
+        let queryable = self
+            .session
+            .declare_queryable(key.clone())
+            .complete(true)
+            .with(FifoChannel::new(qos.depth.max(1)))
+            .await
+            .map_err(Error::Zenoh)?;
+        let token = self.token(&token_key).await?;
+        Ok(ServiceServer {
+            key,
+            queryable,
+            _token: token,
+            _service: PhantomData,
+        })
+    }
+
     /// Close the session: its tokens vanish, and with them the node from the ROS graph.
     pub async fn close(self) -> Result<()> {
         self.session.close().await.map_err(Error::Zenoh)
@@ -181,6 +210,62 @@ impl<M: RosMessage + DeserializeOwned> Subscription<M> {
     pub async fn recv(&self) -> Option<Result<M>> {
         let sample = self.subscriber.recv_async().await.ok()?;
         Some(cdr::decode(&sample.payload().to_bytes()))
+    }
+}
+
+/// A server of service `S` on the ROS domain.
+#[derive(Debug)]
+pub struct ServiceServer<S> {
+    key: String,
+    queryable: Queryable<FifoChannelHandler<Query>>,
+    _token: LivelinessToken,
+    _service: PhantomData<fn() -> S>,
+}
+
+impl<S: RosService> ServiceServer<S> {
+    /// The next request, decoded, or `None` once the session closed. A request that does not
+    /// decode, or comes without rmw_zenoh's attachment (its client could not match a reply to
+    /// it), is `Err` and gets no reply.
+    pub async fn recv(&self) -> Option<Result<Request<S>>> {
+        let query = self.queryable.recv_async().await.ok()?;
+        let Some((sequence, _, gid)) = query.attachment().and_then(wire::parse_attachment) else {
+            return Some(Err(Error::Attachment {
+                key: self.key.clone(),
+            }));
+        };
+        let payload = query.payload().map(|p| p.to_bytes()).unwrap_or_default();
+        Some(cdr::decode(&payload).map(|request| Request {
+            request,
+            key: self.key.clone(),
+            query,
+            sequence,
+            gid,
+        }))
+    }
+}
+
+/// A request to a service `S`, to be answered once.
+#[derive(Debug)]
+pub struct Request<S: RosService> {
+    pub request: S::Request,
+    key: String,
+    query: Query,
+    sequence: i64,
+    gid: [u8; 16],
+}
+
+impl<S: RosService> Request<S> {
+    /// Reply with `response`, the request's sequence number and its client's GID in the
+    /// attachment (as rmw_zenoh's `send_response`), stamped now.
+    pub async fn reply(self, response: &S::Response) -> Result<()> {
+        let mut payload = Vec::new();
+        cdr::encode(response, &mut payload)?;
+        let now = tellegen_transport::unix_now_ns() as i64;
+        self.query
+            .reply(self.key, payload)
+            .attachment(wire::attachment(self.sequence, now, &self.gid))
+            .await
+            .map_err(Error::Zenoh)
     }
 }
 

@@ -23,6 +23,8 @@ pub enum Element {
     UInt64,
     Float32,
     Float64,
+    /// `char` (in `service_msgs/msg/ServiceEventInfo`'s `char[16] client_gid`).
+    Char,
     Bool,
     /// `byte` (an octet, not a number).
     Byte,
@@ -48,6 +50,11 @@ impl Element {
             Element::UInt64 => 9,
             Element::Float32 => 10,
             Element::Float64 => 11,
+            // rosidl reads a `.msg` `char` as `uint8` (its IDL alias), and hashes it so:
+            // with FIELD_TYPE_CHAR (13) service_msgs/msg/ServiceEventInfo, and with it every
+            // service's hash, comes out differently from ROS's (rmw_zenoh's documented
+            // AddTwoInts key, in the tests); rosbags 0.11.9 writes 13
+            Element::Char => 3,
             Element::Bool => 15,
             Element::Byte => 16,
             Element::String => 17,
@@ -67,6 +74,7 @@ impl Element {
             Element::UInt64 => "uint64",
             Element::Float32 => "float32",
             Element::Float64 => "float64",
+            Element::Char => "char",
             Element::Bool => "bool",
             Element::Byte => "byte",
             Element::String => "string",
@@ -78,6 +86,22 @@ impl Element {
 /// `std_msgs/msg/Header` as a `.msg` file refers to it: `std_msgs/Header`.
 fn short_name(name: &str) -> String {
     name.replacen("/msg/", "/", 1)
+}
+
+const fn array(name: &'static str, element: Element, n: u64) -> Field {
+    Field {
+        name,
+        element,
+        shape: Shape::Array(n),
+    }
+}
+
+const fn at_most(name: &'static str, element: Element, n: u64) -> Field {
+    Field {
+        name,
+        element,
+        shape: Shape::BoundedSequence(n),
+    }
 }
 
 /// How many elements a field holds.
@@ -257,6 +281,256 @@ pub const DIAGNOSTIC_ARRAY: Interface = Interface {
         sequence("status", Element::Nested(&DIAGNOSTIC_STATUS)),
     ],
 };
+
+pub const TWIST: Interface = Interface {
+    name: "geometry_msgs/msg/Twist",
+    fields: &[
+        one("linear", Element::Nested(&VECTOR3)),
+        one("angular", Element::Nested(&VECTOR3)),
+    ],
+};
+
+pub const MULTI_DOF_JOINT_TRAJECTORY_POINT: Interface = Interface {
+    name: "trajectory_msgs/msg/MultiDOFJointTrajectoryPoint",
+    fields: &[
+        sequence("transforms", Element::Nested(&TRANSFORM)),
+        sequence("velocities", Element::Nested(&TWIST)),
+        sequence("accelerations", Element::Nested(&TWIST)),
+        one("time_from_start", Element::Nested(&DURATION)),
+    ],
+};
+
+pub const MULTI_DOF_JOINT_TRAJECTORY: Interface = Interface {
+    name: "trajectory_msgs/msg/MultiDOFJointTrajectory",
+    fields: &[
+        one("header", Element::Nested(&HEADER)),
+        sequence("joint_names", Element::String),
+        sequence("points", Element::Nested(&MULTI_DOF_JOINT_TRAJECTORY_POINT)),
+    ],
+};
+
+pub const UUID: Interface = Interface {
+    name: "unique_identifier_msgs/msg/UUID",
+    fields: &[array("uuid", Element::UInt8, 16)],
+};
+
+pub const GOAL_INFO: Interface = Interface {
+    name: "action_msgs/msg/GoalInfo",
+    fields: &[
+        one("goal_id", Element::Nested(&UUID)),
+        one("stamp", Element::Nested(&TIME)),
+    ],
+};
+
+pub const GOAL_STATUS: Interface = Interface {
+    name: "action_msgs/msg/GoalStatus",
+    fields: &[
+        one("goal_info", Element::Nested(&GOAL_INFO)),
+        one("status", Element::Int8),
+    ],
+};
+
+pub const GOAL_STATUS_ARRAY: Interface = Interface {
+    name: "action_msgs/msg/GoalStatusArray",
+    fields: &[sequence("status_list", Element::Nested(&GOAL_STATUS))],
+};
+
+pub const SERVICE_EVENT_INFO: Interface = Interface {
+    name: "service_msgs/msg/ServiceEventInfo",
+    fields: &[
+        one("event_type", Element::UInt8),
+        one("stamp", Element::Nested(&TIME)),
+        array("client_gid", Element::Char, 16),
+        one("sequence_number", Element::Int64),
+    ],
+};
+
+/// A service type as REP-2016 describes it (and rmw_zenoh keys it): a type of the service's
+/// name whose fields are its request, its response, and its event
+/// (`service_msgs/msg/ServiceEventInfo`, then at most one request and one response).
+#[derive(Debug)]
+pub struct Service {
+    /// The service type (`action_msgs/srv/CancelGoal`), by whose name and hash a server's key
+    /// and token go.
+    pub service: Interface,
+    pub request: &'static Interface,
+    pub response: &'static Interface,
+}
+
+/// A service's description: the service `$name`, with its event type.
+macro_rules! service {
+    ($name:literal, $request:ident, $response:ident) => {{
+        const EVENT: Interface = Interface {
+            name: concat!($name, "_Event"),
+            fields: &[
+                one("info", Element::Nested(&SERVICE_EVENT_INFO)),
+                at_most("request", Element::Nested(&$request), 1),
+                at_most("response", Element::Nested(&$response), 1),
+            ],
+        };
+        Service {
+            service: Interface {
+                name: $name,
+                fields: &[
+                    one("request_message", Element::Nested(&$request)),
+                    one("response_message", Element::Nested(&$response)),
+                    one("event_message", Element::Nested(&EVENT)),
+                ],
+            },
+            request: &$request,
+            response: &$response,
+        }
+    }};
+}
+
+pub const CANCEL_GOAL_REQUEST: Interface = Interface {
+    name: "action_msgs/srv/CancelGoal_Request",
+    fields: &[one("goal_info", Element::Nested(&GOAL_INFO))],
+};
+
+pub const CANCEL_GOAL_RESPONSE: Interface = Interface {
+    name: "action_msgs/srv/CancelGoal_Response",
+    fields: &[
+        one("return_code", Element::Int8),
+        sequence("goals_canceling", Element::Nested(&GOAL_INFO)),
+    ],
+};
+
+pub const CANCEL_GOAL: Service = service!(
+    "action_msgs/srv/CancelGoal",
+    CANCEL_GOAL_REQUEST,
+    CANCEL_GOAL_RESPONSE
+);
+
+/// `control_msgs/msg/JointTolerance` (control_msgs 5.8.0, Jazzy's).
+pub const JOINT_TOLERANCE: Interface = Interface {
+    name: "control_msgs/msg/JointTolerance",
+    fields: &[
+        one("name", Element::String),
+        one("position", Element::Float64),
+        one("velocity", Element::Float64),
+        one("acceleration", Element::Float64),
+    ],
+};
+
+/// `control_msgs/msg/JointComponentTolerance` (control_msgs 5.8.0).
+pub const JOINT_COMPONENT_TOLERANCE: Interface = Interface {
+    name: "control_msgs/msg/JointComponentTolerance",
+    fields: &[
+        one("joint_name", Element::String),
+        one("component", Element::UInt16),
+        one("position", Element::Float64),
+        one("velocity", Element::Float64),
+        one("acceleration", Element::Float64),
+    ],
+};
+
+/// The goal of `control_msgs/action/FollowJointTrajectory` as control_msgs 5.8.0 (Jazzy)
+/// declares it. (Kilted's 6.x adds `index` and `multi_dof_index` to the feedback, which
+/// changes its hashes: a Kilted client does not match this server.)
+pub const FJT_GOAL: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_Goal",
+    fields: &[
+        one("trajectory", Element::Nested(&JOINT_TRAJECTORY)),
+        one(
+            "multi_dof_trajectory",
+            Element::Nested(&MULTI_DOF_JOINT_TRAJECTORY),
+        ),
+        sequence("path_tolerance", Element::Nested(&JOINT_TOLERANCE)),
+        sequence(
+            "component_path_tolerance",
+            Element::Nested(&JOINT_COMPONENT_TOLERANCE),
+        ),
+        sequence("goal_tolerance", Element::Nested(&JOINT_TOLERANCE)),
+        sequence(
+            "component_goal_tolerance",
+            Element::Nested(&JOINT_COMPONENT_TOLERANCE),
+        ),
+        one("goal_time_tolerance", Element::Nested(&DURATION)),
+    ],
+};
+
+pub const FJT_RESULT: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_Result",
+    fields: &[
+        one("error_code", Element::Int32),
+        one("error_string", Element::String),
+    ],
+};
+
+pub const FJT_FEEDBACK: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_Feedback",
+    fields: &[
+        one("header", Element::Nested(&HEADER)),
+        sequence("joint_names", Element::String),
+        one("desired", Element::Nested(&JOINT_TRAJECTORY_POINT)),
+        one("actual", Element::Nested(&JOINT_TRAJECTORY_POINT)),
+        one("error", Element::Nested(&JOINT_TRAJECTORY_POINT)),
+        sequence("multi_dof_joint_names", Element::String),
+        one(
+            "multi_dof_desired",
+            Element::Nested(&MULTI_DOF_JOINT_TRAJECTORY_POINT),
+        ),
+        one(
+            "multi_dof_actual",
+            Element::Nested(&MULTI_DOF_JOINT_TRAJECTORY_POINT),
+        ),
+        one(
+            "multi_dof_error",
+            Element::Nested(&MULTI_DOF_JOINT_TRAJECTORY_POINT),
+        ),
+    ],
+};
+
+/// What the action's `feedback` topic carries: the goal's id and its feedback.
+pub const FJT_FEEDBACK_MESSAGE: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_FeedbackMessage",
+    fields: &[
+        one("goal_id", Element::Nested(&UUID)),
+        one("feedback", Element::Nested(&FJT_FEEDBACK)),
+    ],
+};
+
+pub const FJT_SEND_GOAL_REQUEST: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_SendGoal_Request",
+    fields: &[
+        one("goal_id", Element::Nested(&UUID)),
+        one("goal", Element::Nested(&FJT_GOAL)),
+    ],
+};
+
+pub const FJT_SEND_GOAL_RESPONSE: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_SendGoal_Response",
+    fields: &[
+        one("accepted", Element::Bool),
+        one("stamp", Element::Nested(&TIME)),
+    ],
+};
+
+pub const FJT_SEND_GOAL: Service = service!(
+    "control_msgs/action/FollowJointTrajectory_SendGoal",
+    FJT_SEND_GOAL_REQUEST,
+    FJT_SEND_GOAL_RESPONSE
+);
+
+pub const FJT_GET_RESULT_REQUEST: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_GetResult_Request",
+    fields: &[one("goal_id", Element::Nested(&UUID))],
+};
+
+pub const FJT_GET_RESULT_RESPONSE: Interface = Interface {
+    name: "control_msgs/action/FollowJointTrajectory_GetResult_Response",
+    fields: &[
+        one("status", Element::Int8),
+        one("result", Element::Nested(&FJT_RESULT)),
+    ],
+};
+
+pub const FJT_GET_RESULT: Service = service!(
+    "control_msgs/action/FollowJointTrajectory_GetResult",
+    FJT_GET_RESULT_REQUEST,
+    FJT_GET_RESULT_RESPONSE
+);
 
 impl Interface {
     /// The name the DDS type carries, which rmw_zenoh puts in its keys:
@@ -470,6 +744,29 @@ pub const ALL: &[&Interface] = &[
     &DIAGNOSTIC_ARRAY,
     &JOINT_TRAJECTORY_POINT,
     &JOINT_TRAJECTORY,
+    &TWIST,
+    &MULTI_DOF_JOINT_TRAJECTORY_POINT,
+    &MULTI_DOF_JOINT_TRAJECTORY,
+    &UUID,
+    &GOAL_INFO,
+    &GOAL_STATUS,
+    &GOAL_STATUS_ARRAY,
+];
+
+/// The types of the `FollowJointTrajectory` action that are not in the Jazzy store of
+/// `rosbags` (services and control_msgs): the hiroz peer's action client, which computes them
+/// from control_msgs' own `.action` file, is their check.
+pub const ACTION: &[&Interface] = &[
+    &SERVICE_EVENT_INFO,
+    &CANCEL_GOAL.service,
+    &JOINT_TOLERANCE,
+    &JOINT_COMPONENT_TOLERANCE,
+    &FJT_GOAL,
+    &FJT_RESULT,
+    &FJT_FEEDBACK,
+    &FJT_FEEDBACK_MESSAGE,
+    &FJT_SEND_GOAL.service,
+    &FJT_GET_RESULT.service,
 ];
 
 #[cfg(test)]
@@ -488,6 +785,119 @@ mod tests {
         assert_eq!(
             JOINT_STATE.dds_name(),
             "sensor_msgs::msg::dds_::JointState_"
+        );
+    }
+
+    #[test]
+    fn service_hashes_are_those_of_ros_2() {
+        // rmw_zenoh's docs/design.md (0.12.0): `2/add_two_ints/example_interfaces::srv::dds_::
+        // AddTwoInts_/RIHS01_e118de6b...`
+        const REQUEST: Interface = Interface {
+            name: "example_interfaces/srv/AddTwoInts_Request",
+            fields: &[one("a", Element::Int64), one("b", Element::Int64)],
+        };
+        const RESPONSE: Interface = Interface {
+            name: "example_interfaces/srv/AddTwoInts_Response",
+            fields: &[one("sum", Element::Int64)],
+        };
+        const ADD_TWO_INTS: Service =
+            service!("example_interfaces/srv/AddTwoInts", REQUEST, RESPONSE);
+        assert_eq!(
+            ADD_TWO_INTS.service.dds_name(),
+            "example_interfaces::srv::dds_::AddTwoInts_"
+        );
+        assert_eq!(
+            ADD_TWO_INTS.service.rihs01(),
+            "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
+        );
+        // an action's keys: example_interfaces/action/Fibonacci on Jazzy, as an independent
+        // rmw_zenoh client for Swift holds them in its key tests (hiroz 0.2.1's generator gives
+        // the same SendGoal, GetResult and FeedbackMessage hashes; its CancelGoal differs, as it
+        // names that type action_msgs/action/CancelGoal)
+        const GOAL: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_Goal",
+            fields: &[one("order", Element::Int32)],
+        };
+        const RESULT: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_Result",
+            fields: &[sequence("sequence", Element::Int32)],
+        };
+        const FEEDBACK: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_Feedback",
+            fields: &[sequence("sequence", Element::Int32)],
+        };
+        const SEND_GOAL_REQUEST: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_SendGoal_Request",
+            fields: &[
+                one("goal_id", Element::Nested(&UUID)),
+                one("goal", Element::Nested(&GOAL)),
+            ],
+        };
+        const SEND_GOAL_RESPONSE: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_SendGoal_Response",
+            fields: FJT_SEND_GOAL_RESPONSE.fields,
+        };
+        const GET_RESULT_REQUEST: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_GetResult_Request",
+            fields: FJT_GET_RESULT_REQUEST.fields,
+        };
+        const GET_RESULT_RESPONSE: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_GetResult_Response",
+            fields: &[
+                one("status", Element::Int8),
+                one("result", Element::Nested(&RESULT)),
+            ],
+        };
+        const FEEDBACK_MESSAGE: Interface = Interface {
+            name: "example_interfaces/action/Fibonacci_FeedbackMessage",
+            fields: &[
+                one("goal_id", Element::Nested(&UUID)),
+                one("feedback", Element::Nested(&FEEDBACK)),
+            ],
+        };
+        const SEND_GOAL: Service = service!(
+            "example_interfaces/action/Fibonacci_SendGoal",
+            SEND_GOAL_REQUEST,
+            SEND_GOAL_RESPONSE
+        );
+        const GET_RESULT: Service = service!(
+            "example_interfaces/action/Fibonacci_GetResult",
+            GET_RESULT_REQUEST,
+            GET_RESULT_RESPONSE
+        );
+        let hashes = [
+            (
+                &SEND_GOAL.service,
+                "d1a57fb2a4afe8c21e34fb10db206f16ce6729b28531141472df92277c55b557",
+            ),
+            (
+                &GET_RESULT.service,
+                "1b0de0d5d29dc955d92f546706568428632771db13ec84c15ec1c1a59f424a57",
+            ),
+            (
+                &FEEDBACK_MESSAGE,
+                "c1de71afd52e49a89c53d8262366884185bc0a02f78ce051c4e46b0a7fe59bb2",
+            ),
+            (
+                &CANCEL_GOAL.service,
+                "573d8b0a534451d7bc2ac8c5ffde8ac14b8593b7001175d0cd6516dcbeb8689a",
+            ),
+            (
+                &GOAL_STATUS_ARRAY,
+                "6c1684b00f177d37438febe6e709fc4e2b0d4248dca4854946f9ed8b30cda83e",
+            ),
+        ];
+        for (interface, hash) in hashes {
+            assert_eq!(
+                interface.rihs01(),
+                format!("RIHS01_{hash}"),
+                "{}",
+                interface.name
+            );
+        }
+        assert_eq!(
+            FJT_SEND_GOAL.service.dds_name(),
+            "control_msgs::action::dds_::FollowJointTrajectory_SendGoal_"
         );
     }
 }

@@ -2,6 +2,7 @@
 // a `pub` item is part of the crate's API, reachable from its root
 #![warn(unreachable_pub)]
 
+pub mod action;
 pub mod cdr;
 pub mod commands;
 pub mod domain;
@@ -22,6 +23,8 @@ pub enum Error {
     Encapsulation { found: [u8; 4] },
     #[error("CDR payload of {len} bytes, shorter than its 4-byte encapsulation header")]
     Short { len: usize },
+    #[error("a request on `{key}` without rmw_zenoh's attachment (sequence number, time, GID)")]
+    Attachment { key: String },
     #[error("zenoh: {0}")]
     Zenoh(#[source] zenoh::Error),
     #[error(transparent)]

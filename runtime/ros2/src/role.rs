@@ -20,6 +20,7 @@ use tellegen_dynamics::Model;
 use tellegen_msgs::{RobotId, Source};
 use tellegen_transport::{Local, Node, TransportConfig, ZenohConfig, unix_now_ns};
 
+use crate::action::ActionServer;
 use crate::commands::CommandReport;
 use crate::domain::Domain;
 use crate::msg::{
@@ -51,7 +52,9 @@ pub struct Ros2Config {
     pub node: String,
     /// Joint states, transforms and reactions at most this often \[Hz\]; `None`: each one.
     pub rate_hz: Option<f64>,
-    /// Take joint trajectories on `/tellegen/<robot>/joint_trajectory` ([`crate::commands`]):
+    /// Take joint trajectories on `/tellegen/<robot>/joint_trajectory` and serve the
+    /// `FollowJointTrajectory` action on `/tellegen/<robot>/follow_joint_trajectory`
+    /// ([`crate::commands`], [`crate::action`]):
     /// only on a secured domain (mutual TLS and access control: the caller checks it), and
     /// `set` must carry an identity that may send tasks.
     pub commands: bool,
@@ -172,9 +175,12 @@ pub async fn run(
     let (stop_commands, commands_stopped) = tokio::sync::oneshot::channel::<()>();
     let commands = match config.commands {
         true => {
-            let subscription = domain
-                .subscription::<JointTrajectory>(&topics.joint_trajectory, Qos::DEFAULT)
-                .await?;
+            let inputs = crate::commands::Inputs {
+                trajectories: domain
+                    .subscription::<JointTrajectory>(&topics.joint_trajectory, Qos::DEFAULT)
+                    .await?,
+                action: ActionServer::declare(&mut domain, &topics.follow_joint_trajectory).await?,
+            };
             // a second session on the set, the planner's client: it connects where the first
             // does and listens nowhere (the first holds the role's endpoint)
             let transport = TransportConfig {
@@ -193,10 +199,7 @@ pub async fn run(
                 let _ = commands_stopped.await;
             };
             Some(tokio::spawn(crate::commands::follow(
-                node,
-                model,
-                subscription,
-                stopped,
+                node, model, inputs, stopped,
             )))
         }
         false => None,

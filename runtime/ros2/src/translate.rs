@@ -75,6 +75,9 @@ pub struct Topics {
     /// The trajectories the role takes when it takes commands ([`crate::commands`]):
     /// `/tellegen/<robot>/joint_trajectory`.
     pub joint_trajectory: String,
+    /// The `FollowJointTrajectory` action the role serves when it takes commands
+    /// ([`crate::action`]): `/tellegen/<robot>/follow_joint_trajectory`.
+    pub follow_joint_trajectory: String,
 }
 
 impl Topics {
@@ -95,6 +98,10 @@ impl Topics {
                 .map(|j| format!("/tellegen/{}/reactions/{}", ros_name(robot), j.name))
                 .collect(),
             joint_trajectory: format!("/tellegen/{}/joint_trajectory", ros_name(robot)),
+            follow_joint_trajectory: format!(
+                "/tellegen/{}/follow_joint_trajectory",
+                ros_name(robot)
+            ),
         }
     }
 }

@@ -153,6 +153,8 @@ impl Qos {
 pub enum Entity {
     Publisher,
     Subscription,
+    /// A service server (`SS`): a queryable on the service's key.
+    ServiceServer,
 }
 
 /// A node of the ROS graph: where its entities' tokens say they live.
@@ -182,9 +184,10 @@ impl Node {
         self.entity_prefix(self.id, "NN")
     }
 
-    /// The token of entity `id` (unique within the node), a publisher or a subscription of
-    /// `topic` with `interface` and `qos`: the node's token with the entity's id and kind (`MP`,
-    /// `MS`), then `<mangled topic>/<DDS type name>/<RIHS01 hash>/<qos>`.
+    /// The token of entity `id` (unique within the node), a publisher, a subscription or a
+    /// service server of `topic` (or service) with `interface` (a service's type, for a server)
+    /// and `qos`: the node's token with the entity's id and kind (`MP`, `MS`, `SS`), then
+    /// `<mangled topic>/<DDS type name>/<RIHS01 hash>/<qos>`.
     pub fn entity_token(
         &self,
         id: u32,
@@ -196,6 +199,7 @@ impl Node {
         let kind = match entity {
             Entity::Publisher => "MP",
             Entity::Subscription => "MS",
+            Entity::ServiceServer => "SS",
         };
         format!(
             "{}/{}/{}/{}/{}",
@@ -239,6 +243,13 @@ pub const ATTACHMENT_LEN: usize = 8 + 8 + 1 + 16;
 /// and its 16 bytes.
 pub fn attachment(sequence: i64, source_timestamp_ns: i64, gid: &[u8; 16]) -> ZBytes {
     zenoh_ext::z_serialize(&(sequence, source_timestamp_ns, *gid))
+}
+
+/// An attachment's sequence number, source timestamp and GID, or `None` for bytes that are
+/// not one (a service request's attachment names the client and its request, and the reply
+/// carries them back).
+pub fn parse_attachment(bytes: &ZBytes) -> Option<(i64, i64, [u8; 16])> {
+    zenoh_ext::z_deserialize(bytes).ok()
 }
 
 #[cfg(test)]

@@ -7,11 +7,20 @@
 //!   TLS (the certificate authority and `IDENTITY`'s certificate and key in `PKI`), reads the
 //!   arm's pose from `/joint_states`, and sends one `trajectory_msgs/JointTrajectory` point on
 //!   `/tellegen/ROBOT/joint_trajectory`: joints 1 and 3 moved by -0.1 and +0.1 rad in 2 s. It
-//!   prints the target and the pose 4 s later as JSON (`{"names", "target", "last"}`).
+//!   prints the target and the pose 4 s later as JSON (`{"names", "target", "last"}`);
+//! - `tellegen-ros2-peer ROUTER action PKI IDENTITY ROBOT` joins that domain as an action client
+//!   of `control_msgs/action/FollowJointTrajectory` on `/tellegen/ROBOT/follow_joint_trajectory`
+//!   (the types and hashes hiroz's generator makes from `interfaces/control_msgs`) and sends
+//!   three goals: two points with a goal tolerance (printed: its result, the last status, the
+//!   feedback count, the target and the pose after it); a goal naming a joint the arm lacks
+//!   (printed: whether it was refused); a slow point canceled 1 s after it started (printed: the
+//!   cancel's return code, the result, the status, and the pose 0.5 s and 1.5 s after the
+//!   cancel). One line of JSON for all.
 
 use std::time::Duration;
 
-use hiroz::{Builder, context::ZContextBuilder};
+use hiroz::action::{GoalStatus, ZAction};
+use hiroz::{Builder, TypeHash, TypeInfo, context::ZContextBuilder};
 use hiroz_msgs::builtin_interfaces::Duration as RosDuration;
 use hiroz_msgs::sensor_msgs::JointState;
 use hiroz_msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
@@ -21,11 +30,15 @@ async fn main() -> hiroz::Result<()> {
     let mut args = std::env::args().skip(1);
     let router = args.next().expect("the router's endpoint");
     let mode = args.next().unwrap_or_else(|| "5".to_owned());
-    if mode == "command" {
+    if mode == "command" || mode == "action" {
         let pki = args.next().expect("the certificates' directory");
         let identity = args.next().expect("the identity");
         let robot = args.next().expect("the robot");
-        return command(&router, &pki, &identity, &robot).await;
+        let ctx = secured(&router, &pki, &identity)?;
+        return match mode.as_str() {
+            "command" => command(ctx, &robot).await,
+            _ => action(ctx, &robot).await,
+        };
     }
     let n: usize = mode.parse().expect("a count");
     let ctx = ZContextBuilder::default()
@@ -46,24 +59,56 @@ async fn main() -> hiroz::Result<()> {
     Ok(())
 }
 
-async fn command(router: &str, pki: &str, identity: &str, robot: &str) -> hiroz::Result<()> {
+/// A context on a domain secured with mutual TLS, listening on TLS only.
+fn secured(router: &str, pki: &str, identity: &str) -> hiroz::Result<hiroz::context::ZContext> {
     let tls = "transport/link/tls";
-    let ctx = ZContextBuilder::default()
+    ZContextBuilder::default()
         .with_connect_endpoints([router])
         .with_listen_endpoints(["tls/127.0.0.1:0"])
         .disable_multicast_scouting()
-        .with_json(format!("{tls}/root_ca_certificate"), format!("{pki}/ca.pem"))
-        .with_json(format!("{tls}/connect_certificate"), format!("{pki}/{identity}.pem"))
-        .with_json(format!("{tls}/connect_private_key"), format!("{pki}/{identity}.key"))
-        .with_json(format!("{tls}/listen_certificate"), format!("{pki}/{identity}.pem"))
-        .with_json(format!("{tls}/listen_private_key"), format!("{pki}/{identity}.key"))
+        .with_json(
+            format!("{tls}/root_ca_certificate"),
+            format!("{pki}/ca.pem"),
+        )
+        .with_json(
+            format!("{tls}/connect_certificate"),
+            format!("{pki}/{identity}.pem"),
+        )
+        .with_json(
+            format!("{tls}/connect_private_key"),
+            format!("{pki}/{identity}.key"),
+        )
+        .with_json(
+            format!("{tls}/listen_certificate"),
+            format!("{pki}/{identity}.pem"),
+        )
+        .with_json(
+            format!("{tls}/listen_private_key"),
+            format!("{pki}/{identity}.key"),
+        )
         .with_json(format!("{tls}/enable_mtls"), true)
-        .build()?;
-    let node = ctx.create_node("tellegen_commander").build()?;
+        .build()
+}
+
+/// The newest joint state, from a subscription made now (no old samples).
+async fn measured(node: &hiroz::node::ZNode) -> hiroz::Result<JointState> {
     let sub = node.create_sub::<JointState>("/joint_states").build()?;
-    let pose = tokio::time::timeout(Duration::from_secs(20), sub.async_recv())
+    tokio::time::timeout(Duration::from_secs(20), sub.async_recv())
         .await
-        .map_err(|_| "no joint state within 20 s")??;
+        .map_err(|_| "no joint state within 20 s")?
+}
+
+fn point(positions: Vec<f64>, sec: i32, nanosec: u32) -> JointTrajectoryPoint {
+    JointTrajectoryPoint {
+        positions,
+        time_from_start: RosDuration { sec, nanosec },
+        ..Default::default()
+    }
+}
+
+async fn command(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()> {
+    let node = ctx.create_node("tellegen_commander").build()?;
+    let pose = measured(&node).await?;
     let publisher = node
         .create_pub::<JointTrajectory>(&format!("/tellegen/{robot}/joint_trajectory"))
         .build()?;
@@ -75,11 +120,7 @@ async fn command(router: &str, pki: &str, identity: &str, robot: &str) -> hiroz:
         .collect();
     let trajectory = JointTrajectory {
         joint_names: pose.name.clone(),
-        points: vec![JointTrajectoryPoint {
-            positions: target.clone(),
-            time_from_start: RosDuration { sec: 2, nanosec: 0 },
-            ..Default::default()
-        }],
+        points: vec![point(target.clone(), 2, 0)],
         ..Default::default()
     };
     // the role's subscription is found through the graph before the first sample goes out
@@ -87,13 +128,172 @@ async fn command(router: &str, pki: &str, identity: &str, robot: &str) -> hiroz:
     publisher.async_publish(&trajectory).await?;
     // the motion takes 2 s: then the pose, from a subscription made then (no old samples)
     tokio::time::sleep(Duration::from_secs(4)).await;
-    let now = node.create_sub::<JointState>("/joint_states").build()?;
-    let last = tokio::time::timeout(Duration::from_secs(20), now.async_recv())
-        .await
-        .map_err(|_| "no joint state within 20 s")??;
+    let last = measured(&node).await?;
     println!(
         "{{\"names\": {:?}, \"target\": {target:?}, \"last\": {:?}}}",
         pose.name, last.position
     );
     Ok(())
+}
+
+/// FollowJointTrajectory as hiroz's generator makes it, but for the cancel service's type
+/// hash: hiroz 0.2.1 hashes `action_msgs/srv/CancelGoal` under the name
+/// `action_msgs/action/CancelGoal`, which no ROS 2 server uses; this is ROS 2's (Jazzy) hash
+/// of the service, as an rmw_zenoh key carries it.
+struct FollowJointTrajectory;
+
+type Generated = generated::ros::control_msgs::action::FollowJointTrajectory;
+
+impl ZAction for FollowJointTrajectory {
+    type Goal = <Generated as ZAction>::Goal;
+    type Result = <Generated as ZAction>::Result;
+    type Feedback = <Generated as ZAction>::Feedback;
+    fn name() -> &'static str {
+        Generated::name()
+    }
+    fn send_goal_type_info() -> TypeInfo {
+        Generated::send_goal_type_info()
+    }
+    fn get_result_type_info() -> TypeInfo {
+        Generated::get_result_type_info()
+    }
+    fn cancel_goal_type_info() -> TypeInfo {
+        TypeInfo::new(
+            "action_msgs::srv::dds_::CancelGoal_",
+            TypeHash::from_rihs_string(
+                "RIHS01_573d8b0a534451d7bc2ac8c5ffde8ac14b8593b7001175d0cd6516dcbeb8689a",
+            )
+            .expect("a RIHS01 hash"),
+        )
+    }
+    fn feedback_type_info() -> TypeInfo {
+        Generated::feedback_type_info()
+    }
+    fn status_type_info() -> TypeInfo {
+        Generated::status_type_info()
+    }
+}
+
+async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()> {
+    use generated::ros::control_msgs::{FollowJointTrajectoryGoal, JointTolerance};
+    let node = ctx.create_node("tellegen_action_client").build()?;
+    let client = node
+        .create_action_client::<FollowJointTrajectory>(&format!(
+            "/tellegen/{robot}/follow_joint_trajectory"
+        ))
+        .build()?;
+    if !client.wait_for_server(Duration::from_secs(20)).await {
+        return Err("no FollowJointTrajectory server within 20 s".into());
+    }
+    let start = measured(&node).await?;
+    let names = start.name.clone();
+    let offset =
+        |d: [f64; 3]| -> Vec<f64> { start.position.iter().zip(d).map(|(q, d)| q + d).collect() };
+    let goal = |points: Vec<JointTrajectoryPoint>, names: Vec<String>| FollowJointTrajectoryGoal {
+        trajectory: JointTrajectory {
+            joint_names: names.clone(),
+            points,
+            ..Default::default()
+        },
+        goal_tolerance: names
+            .iter()
+            .map(|n| JointTolerance {
+                name: n.clone(),
+                position: 0.02,
+                ..Default::default()
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let status_of = |w: &Option<tokio::sync::watch::Receiver<GoalStatus>>| {
+        w.as_ref().map(|w| *w.borrow() as i32).unwrap_or(-1)
+    };
+
+    // 1. two points, within 0.02 rad of the last
+    let target = offset([-0.1, 0.0, 0.1]);
+    let points = vec![
+        point(offset([-0.05, 0.0, 0.05]), 1, 500_000_000),
+        point(target.clone(), 3, 0),
+    ];
+    let mut handle = client.send_goal(goal(points, names.clone())).await?;
+    let mut feedback = handle.feedback().expect("a feedback stream");
+    let status = handle.status_watch();
+    let result = handle.result_with_timeout(Duration::from_secs(20)).await?;
+    // the status topic may come after the result
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut feedbacks = 0;
+    let mut last_error = f64::NAN;
+    while let Ok(f) = feedback.try_recv() {
+        feedbacks += 1;
+        last_error = f
+            .error
+            .positions
+            .iter()
+            .fold(0.0, |m: f64, e| m.max(e.abs()));
+    }
+    let reached = measured(&node).await?;
+    let first = format!(
+        "{{\"error_code\": {}, \"error_string\": {:?}, \"status\": {}, \"feedbacks\": {feedbacks}, \"last_error\": {last_error}, \"target\": {target:?}, \"last\": {:?}}}",
+        result.error_code,
+        result.error_string,
+        status_of(&status),
+        reached.position
+    );
+
+    // 2. a joint the arm does not have: refused
+    let mut wrong = names.clone();
+    wrong[1] = "elbow".to_owned();
+    let refused = client
+        .send_goal(goal(vec![point(offset([0.0; 3]), 2, 0)], wrong))
+        .await
+        .is_err();
+
+    // 3. a slow point, canceled 1 s in: the arm stops where it is
+    let far = offset([0.4, 0.0, 0.0]);
+    let mut handle = client
+        .send_goal(FollowJointTrajectoryGoal {
+            trajectory: JointTrajectory {
+                joint_names: names.clone(),
+                points: vec![point(far.clone(), 8, 0)],
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .await?;
+    let status = handle.status_watch();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let canceled = handle.cancel().await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let after = measured(&node).await?;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let later = measured(&node).await?;
+    let result = handle.result_with_timeout(Duration::from_secs(10)).await?;
+    println!(
+        "{{\"names\": {names:?}, \"start\": {:?}, \"goal\": {first}, \"refused\": {refused}, \"cancel\": {{\"return_code\": {}, \"canceling\": {}, \"error_code\": {}, \"error_string\": {:?}, \"status\": {}, \"far\": {far:?}, \"after\": {:?}, \"later\": {:?}}}}}",
+        start.position,
+        canceled.return_code,
+        canceled.goals_canceling.len(),
+        result.error_code,
+        result.error_string,
+        status_of(&status),
+        after.position,
+        later.position
+    );
+    Ok(())
+}
+
+// the generated code's helpers, where it looks for them (hiroz-msgs' crate root)
+use hiroz_msgs::size_estimation;
+
+/// control_msgs, as hiroz's code generator makes it from `interfaces/control_msgs`.
+#[allow(
+    clippy::all,
+    dead_code,
+    non_snake_case,
+    non_camel_case_types,
+    unused,
+    unexpected_cfgs
+)]
+mod generated {
+    include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 }

@@ -108,7 +108,7 @@ pub fn run(a: Args, set: SetConfig) -> Result<()> {
                 n.zid,
                 ros2.connect.join(", "),
                 match ros2.commands {
-                    true => "; taking joint trajectories",
+                    true => "; taking joint trajectories and FollowJointTrajectory goals",
                     false => "; read-only",
                 }
             );
