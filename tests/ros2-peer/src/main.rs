@@ -185,6 +185,10 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     if !client.wait_for_server(Duration::from_secs(20)).await {
         return Err("no FollowJointTrajectory server within 20 s".into());
     }
+    // the links to the server settle first: a query sent while this peer's direct link to the
+    // server comes up can end (its final from the router) before the server's reply arrives
+    // over the new link (seen once on the serial path: "ended before any response")
+    tokio::time::sleep(Duration::from_secs(1)).await;
     let start = measured(&node).await?;
     let names = start.name.clone();
     let offset =
@@ -205,8 +209,23 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
             .collect(),
         ..Default::default()
     };
-    let status_of = |w: &Option<tokio::sync::watch::Receiver<GoalStatus>>| {
-        w.as_ref().map(|w| *w.borrow() as i32).unwrap_or(-1)
+    // the status topic's last word on a goal: hiroz stops routing a goal's statuses once its
+    // result is taken, so it is waited for first (up to 20 s)
+    let terminal = |w: Option<tokio::sync::watch::Receiver<GoalStatus>>| async move {
+        let Some(mut w) = w else { return -1 };
+        let ended = |s: &GoalStatus| {
+            matches!(
+                s,
+                GoalStatus::Succeeded | GoalStatus::Canceled | GoalStatus::Aborted
+            )
+        };
+        let waited = tokio::time::timeout(Duration::from_secs(20), w.wait_for(ended))
+            .await
+            .map(|r| r.map(|s| *s as i32));
+        match waited {
+            Ok(Ok(s)) => s,
+            _ => *w.borrow() as i32,
+        }
     };
 
     // 1. two points, within 0.02 rad of the last
@@ -217,10 +236,8 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     ];
     let mut handle = client.send_goal(goal(points, names.clone())).await?;
     let mut feedback = handle.feedback().expect("a feedback stream");
-    let status = handle.status_watch();
+    let status = terminal(handle.status_watch()).await;
     let result = handle.result_with_timeout(Duration::from_secs(20)).await?;
-    // the status topic may come after the result
-    tokio::time::sleep(Duration::from_millis(300)).await;
     let mut feedbacks = 0;
     let mut last_error = f64::NAN;
     while let Ok(f) = feedback.try_recv() {
@@ -234,10 +251,7 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     let reached = measured(&node).await?;
     let first = format!(
         "{{\"error_code\": {}, \"error_string\": {:?}, \"status\": {}, \"feedbacks\": {feedbacks}, \"last_error\": {last_error}, \"target\": {target:?}, \"last\": {:?}}}",
-        result.error_code,
-        result.error_string,
-        status_of(&status),
-        reached.position
+        result.error_code, result.error_string, status, reached.position
     );
 
     // 2. a joint the arm does not have: refused
@@ -263,6 +277,7 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     let status = handle.status_watch();
     tokio::time::sleep(Duration::from_secs(1)).await;
     let canceled = handle.cancel().await?;
+    let status = terminal(status).await;
     tokio::time::sleep(Duration::from_millis(500)).await;
     let after = measured(&node).await?;
     tokio::time::sleep(Duration::from_secs(1)).await;
@@ -275,7 +290,7 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
         canceled.goals_canceling.len(),
         result.error_code,
         result.error_string,
-        status_of(&status),
+        status,
         after.position,
         later.position
     );
