@@ -524,8 +524,10 @@ fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) -> b
         f(&cancel["later"][0]),
     );
     assert!((far - after).abs() > 0.2, "the canceled goal ran on: {r}");
+    // still, to two encoder counts (0.0057 rad each) of settling; running on at the goal's
+    // speed it would move about 0.07 rad
     assert!(
-        (later - after).abs() < 0.005,
+        (later - after).abs() < 0.012,
         "the arm did not stop at the cancel: {r}"
     );
     true
