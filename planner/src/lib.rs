@@ -2,6 +2,7 @@
 // a `pub` item is part of the crate's API, reachable from its root
 #![warn(unreachable_pub)]
 
+pub mod case_study;
 pub mod dls;
 pub mod ik;
 pub mod process;

@@ -134,10 +134,9 @@ pub fn bind_to_launcher() -> Result<bool> {
     let Ok(pid) = std::env::var(LAUNCHER_PID_ENV) else {
         return Ok(false);
     };
-    nix::sys::prctl::set_pdeathsig(Signal::SIGTERM)
-        .map_err(|e| Error::Launch(format!("prctl(PR_SET_PDEATHSIG): {e}")))?;
+    nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(Error::Bind)?;
     if nix::unistd::getppid().as_raw().to_string() != pid {
-        return Err(Error::Launch(format!("the launcher (pid {pid}) is gone")));
+        return Err(Error::LauncherGone { pid });
     }
     Ok(true)
 }
@@ -165,8 +164,10 @@ fn spawn(
     let mut socket = None;
     if let Some(hub) = hub {
         // in the hub's protocol and at its address: a secured set's processes listen secured too
-        let listen =
-            free_endpoint_like(hub).map_err(|e| Error::Launch(format!("no free port: {e}")))?;
+        let listen = free_endpoint_like(hub).map_err(|source| Error::NoEndpoint {
+            like: hub.to_owned(),
+            source,
+        })?;
         cmd.args(["--listen", &listen, "--connect", hub]);
         socket = socket_path(&listen);
     }
@@ -178,17 +179,14 @@ fn spawn(
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .kill_on_drop(true);
-    let mut child = cmd.spawn().map_err(|e| {
-        Error::Launch(format!(
-            "starting `{} {}`: {e}",
-            launch.exe.display(),
-            role.name()
-        ))
+    let mut child = cmd.spawn().map_err(|source| Error::Start {
+        command: format!("{} {}", launch.exe.display(), role.name()),
+        source,
     })?;
     let pid = child
         .id()
         .map(|id| Pid::from_raw(id as i32))
-        .ok_or_else(|| Error::Launch(format!("{} exited at once", role.name())))?;
+        .ok_or(Error::ExitedAtOnce(role))?;
     for stream in [
         child
             .stdout
@@ -275,10 +273,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                 (None, Some(dir)) => format!("unixsock-stream/{}/up", dir.path().display()),
                 (None, None) => "tcp/".to_owned(),
             };
-            Some(
-                free_endpoint_like(&like)
-                    .map_err(|e| Error::Launch(format!("no free endpoint: {e}")))?,
-            )
+            Some(free_endpoint_like(&like).map_err(|source| Error::NoEndpoint { like, source })?)
         }
     };
     let hub_socket = hub.as_deref().and_then(socket_path);
@@ -350,7 +345,7 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
             tokio::select! {
                 r = watchdog.wait_alive(&suffix, launch.ready_timeout) => r?,
                 Some((r, status)) = exits.recv() => {
-                    return Err(Error::Launch(format!("{} exited before it was live: {status:?}", r.name())));
+                    return Err(Error::NotLive { role: r, status: format!("{status:?}") });
                 }
                 _ = &mut shutdown => return Ok(()),
             }
@@ -396,10 +391,10 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
                         RestartPolicy::Always => true,
                     };
                     if !restart {
-                        return Err(Error::Launch(format!("{} exited ({status:?}) and the restart policy is {:?}", role.name(), set.restart.policy)));
+                        return Err(Error::NoRestart { role, status: format!("{status:?}"), policy: set.restart.policy });
                     }
                     if outcome.restarts[i] >= set.restart.max_restarts {
-                        return Err(Error::Launch(format!("{} exited ({status:?}) after {} restarts (max_restarts)", role.name(), outcome.restarts[i])));
+                        return Err(Error::RestartsSpent { role, status: format!("{status:?}"), restarts: outcome.restarts[i] });
                     }
                     outcome.restarts[i] += 1;
                     // a process that ends as it starts is restarted after a pause, not in a

@@ -42,7 +42,10 @@ impl LockstepConfig {
     /// bus with the set's settings: servo mapping, bridge and physics rates, the torque process's
     /// gain, computed torque; `settle` seconds simulated after the motion.
     pub fn of_set(set: &SetConfig, settle: f64) -> Result<LockstepConfig> {
-        let fail = |m: String| Error::Launch(format!("lockstep run of {}: {m}", set.source));
+        let fail = |why: String| Error::Lockstep {
+            of: Some(set.source.clone()),
+            why,
+        };
         if !matches!(set.bridge.bus, Bus::Sim(_)) {
             return Err(fail(format!(
                 "needs a simulated bus, not {}",
@@ -114,7 +117,10 @@ pub struct LockstepRun {
 
 /// Run the motion.
 pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
-    let fail = |e: &dyn std::fmt::Display| Error::Launch(format!("lockstep run: {e}"));
+    let fail = |e: &dyn std::fmt::Display| Error::Lockstep {
+        of: None,
+        why: e.to_string(),
+    };
     let n = config.model.nv();
     let arm = BusArm {
         model: &config.model,

@@ -66,6 +66,12 @@ impl Outcome {
         Some((at, (at[0] - goal[0]).hypot(at[1] - goal[1])))
     }
 
+    /// What `up` prints of the run: restarts, the tracking error, the peak torques beside the
+    /// paper's, where the joints and the gripper ended, and the servos' errors.
+    pub fn report<'a>(&'a self, set: &'a SetConfig) -> Report<'a> {
+        Report { outcome: self, set }
+    }
+
     /// Each criterion of a successful run, judged against the set's tolerances.
     pub fn verdict(&self, set: &SetConfig) -> Verdict {
         let mut criteria = Vec::new();
@@ -153,6 +159,75 @@ impl Outcome {
             },
         );
         Verdict { criteria }
+    }
+}
+
+/// The run as `up` reports it ([`Outcome::report`]), one `up: ` line per fact.
+#[derive(Debug, Clone, Copy)]
+pub struct Report<'a> {
+    outcome: &'a Outcome,
+    set: &'a SetConfig,
+}
+
+impl fmt::Display for Report<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (outcome, set) = (self.outcome, self.set);
+        let r = &outcome.restarts;
+        writeln!(
+            f,
+            "up: task {:?}, restarts bridge {} torque {} planner {}",
+            outcome.task, r[0], r[1], r[2]
+        )?;
+        let t = &outcome.tracking;
+        if t.samples == 0 {
+            return Ok(());
+        }
+        let peaks: Vec<String> = t.peak_torque.iter().map(|p| format!("{p:.4}")).collect();
+        writeln!(
+            f,
+            "up: tracking error max {:.5} rad over {} joint states; peak |T| per joint [{}] N m",
+            t.max_error,
+            t.samples,
+            peaks.join(", ")
+        )?;
+        let peaks: Vec<(f64, f64)> = t
+            .peak_torque
+            .iter()
+            .copied()
+            .zip(t.peak_time.iter().copied())
+            .collect();
+        if peaks.len() == 3 {
+            tellegen_planner::case_study::torque_table(f, "ours (this run)", &peaks)?;
+        }
+        let q: Vec<String> = t.final_q.iter().map(|q| format!("{q:.4}")).collect();
+        writeln!(f, "up: joints end at [{}]", q.join(", "))?;
+        if let (Some((at, miss)), Some(task)) = (outcome.gripper(set), &set.task) {
+            writeln!(
+                f,
+                "up: gripper ends at ({:.2}, {:.2}) mm, {miss:.2} mm from the goal ({:.1}, {:.1}) mm",
+                at[0], at[1], task.to[0], task.to[1]
+            )?;
+        }
+        if set.servo_ids().is_empty() {
+            return Ok(());
+        }
+        for (id, checksum, timeouts) in &t.bus_errors {
+            writeln!(
+                f,
+                "up: servo {id} bus errors: {checksum} checksum, {timeouts} timeouts"
+            )?;
+        }
+        if t.servo_errors.is_empty() {
+            writeln!(f, "up: servo status errors: none")?;
+        }
+        for (id, e) in &t.servo_errors {
+            writeln!(
+                f,
+                "up: servo {id} reported status error {:?}",
+                StatusError::from_bits_truncate(*e)
+            )?;
+        }
+        Ok(())
     }
 }
 

@@ -140,7 +140,6 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
     let exe = std::env::current_exe().context("locating the tellegen executable")?;
     // the children read the same file; the flags that changed the set are passed on
     let config_path = a.conn.remote.config.clone();
-    let on_servos = !set.servo_ids().is_empty();
     let judged = set.clone();
     let launch = Launch {
         set,
@@ -157,54 +156,7 @@ pub fn up(a: UpArgs, set: SetConfig) -> Result<()> {
         run_dir: Some(RunDir::of(&judged.robot)?),
     };
     let outcome = serve(|stop| async { Ok(tellegen_launch::launcher::run(launch, stop).await?) })?;
-    println!(
-        "up: task {:?}, restarts bridge {} torque {} planner {}",
-        outcome.task, outcome.restarts[0], outcome.restarts[1], outcome.restarts[2]
-    );
-    let t = &outcome.tracking;
-    if t.samples > 0 {
-        let peaks: Vec<String> = t.peak_torque.iter().map(|p| format!("{p:.4}")).collect();
-        println!(
-            "up: tracking error max {:.5} rad over {} joint states; peak |T| per joint [{}] N m",
-            t.max_error,
-            t.samples,
-            peaks.join(", ")
-        );
-        let peaks: Vec<(f64, f64)> = t
-            .peak_torque
-            .iter()
-            .copied()
-            .zip(t.peak_time.iter().copied())
-            .collect();
-        if peaks.len() == 3 {
-            let mut table = String::new();
-            super::case_study::torque_table(&mut table, "ours (this run)", &peaks)?;
-            print!("{table}");
-        }
-        let q: Vec<String> = t.final_q.iter().map(|q| format!("{q:.4}")).collect();
-        println!("up: joints end at [{}]", q.join(", "));
-        if let (Some((at, miss)), Some(t)) = (outcome.gripper(&judged), &judged.task) {
-            println!(
-                "up: gripper ends at ({:.2}, {:.2}) mm, {miss:.2} mm from the goal ({:.1}, {:.1}) mm",
-                at[0], at[1], t.to[0], t.to[1]
-            );
-        }
-        if on_servos {
-            for (id, checksum, timeouts) in &t.bus_errors {
-                println!("up: servo {id} bus errors: {checksum} checksum, {timeouts} timeouts");
-            }
-            if t.servo_errors.is_empty() {
-                println!("up: servo status errors: none");
-            } else {
-                for (id, e) in &t.servo_errors {
-                    println!(
-                        "up: servo {id} reported status error {:?}",
-                        tellegen_herkulex::StatusError::from_bits_truncate(*e)
-                    );
-                }
-            }
-        }
-    }
+    print!("{}", outcome.report(&judged));
     if !a.once {
         return Ok(());
     }
