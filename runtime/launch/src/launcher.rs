@@ -6,6 +6,11 @@
 //! On a set spread over hosts each host's launcher starts its part ([`Launch::roles`]) and waits
 //! for the others' processes to be live too; the launcher that runs the planner submits the task
 //! and every launcher follows it.
+//!
+//! [`run`] sets the set up (role claims, shared memory, the launcher's session) and tears it
+//! down, and spawns and stops the processes; between them the supervisor (`supervisor.rs`)
+//! answers each event with a method (a process's exit, restarted per policy; the planner's task
+//! status) and the monitor (`monitor.rs`) records the task's motion.
 
 use std::future::Future;
 use std::path::PathBuf;
@@ -14,19 +19,17 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use tellegen_msgs::{
-    EStop, JointState, ServoStatus, Setpoint, Source, Task, TaskRequest, TaskState, TaskStatus,
-    TorqueCommand, keys,
-};
+use tellegen_msgs::{EStop, Source, Task, TaskRequest, TaskStatus, keys};
 use tellegen_transport::{
-    Local, Mode, Node, PeerEvent, RunDir, Subscriber, TransportConfig, ZenohConfig,
-    free_endpoint_like,
+    Local, Mode, Node, PeerEvent, RunDir, TransportConfig, ZenohConfig, free_endpoint_like,
 };
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::sync::mpsc;
 
-use crate::config::{RestartPolicy, SetConfig, TaskAfterRestart, TaskSection};
+use crate::config::{SetConfig, TaskSection};
+use crate::monitor::Monitor;
 use crate::outcome::{Outcome, Tracking};
+use crate::supervisor::{Flow, Supervisor};
 use crate::{Error, Result};
 
 /// A process of the set, in start order.
@@ -82,7 +85,7 @@ pub struct Launch {
     pub run_dir: Option<RunDir>,
 }
 
-struct Running {
+pub(crate) struct Running {
     role: Role,
     pid: Pid,
     started: Instant,
@@ -106,18 +109,18 @@ fn socket_path(endpoint: &str) -> Option<PathBuf> {
         .map(|p| PathBuf::from(p.split('#').next().unwrap_or(p)))
 }
 
-type Exit = (Role, std::io::Result<ExitStatus>);
+pub(crate) type Exit = (Role, std::io::Result<ExitStatus>);
 
 /// A process that ends by itself (an exit status, not a signal) within this of its start is
 /// restarted after [`RESTART_PAUSE`]: a bus that vanished fails every bridge at once, and three
 /// restarts within milliseconds would end the run before the planner has seen the joint states
 /// stop (its `state_timeout_ms`, 100 ms) and aborted the task, which the run's outcome reports.
-const CRASH_LOOP: Duration = Duration::from_secs(1);
+pub(crate) const CRASH_LOOP: Duration = Duration::from_secs(1);
 /// See [`CRASH_LOOP`].
-const RESTART_PAUSE: Duration = Duration::from_millis(250);
+pub(crate) const RESTART_PAUSE: Duration = Duration::from_millis(250);
 
 /// `role`'s process has exited: it leaves `running` (its socket removed); how long it ran.
-fn ended(running: &mut Vec<Running>, role: Role) -> Option<Duration> {
+pub(crate) fn ended(running: &mut Vec<Running>, role: Role) -> Option<Duration> {
     let k = running.iter().position(|r| r.role == role)?;
     let r = running.remove(k);
     r.forget();
@@ -144,7 +147,7 @@ pub fn bind_to_launcher() -> Result<bool> {
 /// Start `role`; as a peer it listens like the `hub` (the launcher's session) and connects to it,
 /// as a client (`hub` None) it reaches the set's routers only.
 /// `realtime_refused`: the launcher said already that real-time scheduling is not permitted.
-fn spawn(
+pub(crate) fn spawn(
     launch: &Launch,
     role: Role,
     hub: Option<&str>,
@@ -320,157 +323,62 @@ pub async fn run(launch: Launch, shutdown: impl Future<Output = ()>) -> Result<O
         );
     }
     let (exit_tx, mut exits) = mpsc::channel::<Exit>(8);
-    let mut running: Vec<Running> = Vec::new();
-    // subscribed only while the set's task runs
-    let mut monitor: Option<Monitor> = None;
-    let servo_ids = set.servo_ids();
-    let mut outcome = Outcome {
-        task: None,
-        restarts: [0; 3],
-        deaths: Vec::new(),
-        tracking: Tracking::default(),
+    let mut sup = Supervisor {
+        launch: &launch,
+        hub: hub.as_deref(),
+        exit_tx,
+        realtime_refused,
+        shm: shm.as_ref(),
+        node: &node,
+        watchdog: &watchdog,
+        submits: launch.roles.contains(&Role::Planner),
+        running: Vec::new(),
+        outcome: Outcome {
+            task: None,
+            restarts: [0; 3],
+            deaths: Vec::new(),
+            tracking: Tracking::default(),
+        },
+        monitor: None,
+        task_id: None,
     };
     tokio::pin!(shutdown);
     let result = async {
-        // ours in start order, then the other hosts'
-        let remote = Role::ALL.into_iter().filter(|r| !launch.roles.contains(r));
-        for role in Role::ALL.into_iter().filter(|r| launch.roles.contains(r)).chain(remote) {
-            let local = launch.roles.contains(&role);
-            if local {
-                running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
-            } else {
-                eprintln!("[up] waiting for the {} of another host", role.name());
-            }
-            let suffix = format!("{}/0", role.name());
-            tokio::select! {
-                r = watchdog.wait_alive(&suffix, launch.ready_timeout) => r?,
-                Some((r, status)) = exits.recv() => {
-                    return Err(Error::NotLive { role: r, status: format!("{status:?}") });
-                }
-                _ = &mut shutdown => return Ok(()),
-            }
-            tracing::info!(role = role.name(), local, "live");
-        }
-        eprintln!("[up] all {} processes live (robot {}, transport {})", Role::ALL.len(), set.robot, set.transport.local.as_str());
-        let submits = launch.roles.contains(&Role::Planner);
-        if let (Some(r), true) = (&set.ros2, submits) {
-            running.push(spawn(&launch, Role::Ros2, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
-            eprintln!("[up] ros2: the arm on ROS domain {} through {}", r.domain_id, r.connect.join(", "));
-        }
-        // the set's task is task 1, submitted by the planner's launcher, followed by every one
-        let mut task_id = None;
-        if let Some(t) = &set.task {
-            monitor = Some(Monitor::open(&node, 1, &servo_ids).await?);
-            task_id = Some(1);
-            if submits {
-                let reply = submit(&node, set, t, 1, Duration::from_secs(5)).await?;
-                eprintln!("[up] task 1 (gripper to {:?} mm in {} s): {:?}", t.to, t.time_s, reply.state);
-                if matches!(reply.state, TaskState::Rejected { .. }) {
-                    outcome.task = Some(reply.state);
-                    if launch.once { return Ok(()); }
-                }
-            }
+        if sup.start(&mut exits, &mut shutdown).await? == Flow::Done {
+            return Ok(());
         }
         loop {
-            tokio::select! {
-                _ = &mut shutdown => return Ok(()),
-                Some((role, status)) = exits.recv() => {
-                    let lived = ended(&mut running, role);
-                    if role == Role::Ros2 {
-                        eprintln!("[up] ros2 exited: {status:?} (the set goes on, off the ROS domain)");
-                        outcome.deaths.push((role, exit_status(&status)));
-                        continue;
-                    }
-                    let i = Role::ALL.iter().position(|r| *r == role).unwrap_or(0);
-                    let failed = !matches!(&status, Ok(s) if s.success());
-                    eprintln!("[up] {} exited: {status:?}", role.name());
-                    outcome.deaths.push((role, exit_status(&status)));
-                    let restart = match set.restart.policy {
-                        RestartPolicy::Never => false,
-                        RestartPolicy::OnFailure => failed,
-                        RestartPolicy::Always => true,
-                    };
-                    if !restart {
-                        return Err(Error::NoRestart { role, status: format!("{status:?}"), policy: set.restart.policy });
-                    }
-                    if outcome.restarts[i] >= set.restart.max_restarts {
-                        return Err(Error::RestartsSpent { role, status: format!("{status:?}"), restarts: outcome.restarts[i] });
-                    }
-                    outcome.restarts[i] += 1;
-                    // a process that ends as it starts is restarted after a pause, not in a
-                    // burst that spends the restarts before the set has noticed; one killed
-                    // from outside, by a signal, at once: its arm waits
-                    let ended_itself = matches!(&status, Ok(s) if s.code().is_some());
-                    if ended_itself && lived.is_some_and(|l| l < CRASH_LOOP) {
-                        tokio::time::sleep(RESTART_PAUSE).await;
-                    }
-                    eprintln!("[up] restarting {} ({} of {})", role.name(), outcome.restarts[i], set.restart.max_restarts);
-                    // what it left in shared memory goes before it opens its node again
-                    tellegen_transport::remove_stale_resources(shm.as_ref())?;
-                    running.push(spawn(&launch, role, hub.as_deref(), exit_tx.clone(), realtime_refused)?);
-                    // a new planner knows no task: the set's task goes on or ends per policy
-                    if let (Role::Planner, Some(t), Some(id), None) = (role, &set.task, task_id, &outcome.task) {
-                        match set.restart.task {
-                            TaskAfterRestart::Continue => {
-                                watchdog.wait_alive("planner/0", launch.ready_timeout).await?;
-                                let next = id + 1;
-                                let reply = submit(&node, set, t, next, launch.ready_timeout).await?;
-                                eprintln!("[up] task {next} (task {id} again, from the measured pose, after the planner restarted): {:?}", reply.state);
-                                task_id = Some(next);
-                                if let Some(m) = monitor.as_mut() {
-                                    m.task = next;
-                                }
-                                if matches!(reply.state, TaskState::Rejected { .. }) {
-                                    outcome.task = Some(reply.state);
-                                    if launch.once { return Ok(()); }
-                                }
-                            }
-                            TaskAfterRestart::Abort => {
-                                let state = TaskState::Aborted { reason: format!("the planner was restarted during task {id}") };
-                                eprintln!("[up] task {id}: {state:?}");
-                                outcome.task = Some(state);
-                                if let Some(m) = monitor.take() {
-                                    outcome.tracking = m.tracking;
-                                }
-                                if launch.once { return Ok(()); }
-                            }
-                        }
-                    }
+            let flow = tokio::select! {
+                _ = &mut shutdown => Flow::Done,
+                Some((role, status)) = exits.recv() => sup.on_exit(role, status).await?,
+                e = estops.recv() => {
+                    keep_stop(launch.run_dir.as_ref(), &mut stopped, e?)?;
+                    Flow::Continue
                 }
-                e = estops.recv() => keep_stop(launch.run_dir.as_ref(), &mut stopped, e?)?,
                 ev = watchdog.next() => {
                     if let PeerEvent::Lost(k) = ev? {
                         eprintln!("[up] lost {k}");
                     }
+                    Flow::Continue
                 }
-                r = Monitor::next(&mut monitor) => r?,
-                st = statuses.recv() => {
-                    let st = st?;
-                    // another host's launcher sent the task again (its planner was restarted)
-                    if !submits && task_id.is_some_and(|id| st.id > id) && outcome.task.is_none() {
-                        task_id = Some(st.id);
-                        if let Some(m) = monitor.as_mut() {
-                            m.task = st.id;
-                        }
-                    }
-                    // the planner repeats a final status every second: the first one counts
-                    if Some(st.id) != task_id || outcome.task.is_some() { continue; }
-                    match &st.state {
-                        TaskState::Completed | TaskState::Aborted { .. } | TaskState::Rejected { .. } => {
-                            eprintln!("[up] task {}: {:?}", st.id, st.state);
-                            outcome.task = Some(st.state);
-                            if let Some(m) = monitor.take() {
-                                outcome.tracking = m.tracking;
-                            }
-                            if launch.once { return Ok(()); }
-                        }
-                        _ => {}
-                    }
+                r = Monitor::next(&mut sup.monitor) => {
+                    r?;
+                    Flow::Continue
                 }
+                st = statuses.recv() => sup.on_status(st?),
+            };
+            if flow == Flow::Done {
+                return Ok(());
             }
         }
     }
     .await;
+    let Supervisor {
+        running,
+        mut outcome,
+        mut monitor,
+        ..
+    } = sup;
     if let Some(m) = monitor.take() {
         outcome.tracking = m.tracking; // stopped mid-task
     }
@@ -525,7 +433,7 @@ fn keep_stop(dir: Option<&RunDir>, stop: &mut Option<String>, e: EStop) -> Resul
 }
 
 /// Sends the set's task to the planner under `id`; its first status.
-async fn submit(
+pub(crate) async fn submit(
     node: &Node,
     set: &SetConfig,
     t: &TaskSection,
@@ -544,94 +452,8 @@ async fn submit(
     Ok(node.request(&keys::task(&set.robot), &req, timeout).await?)
 }
 
-/// The launcher's record of one task's motion, from the set's own messages.
-struct Monitor {
-    task: u64,
-    setpoints: Subscriber<Setpoint>,
-    states: Subscriber<JointState>,
-    torques: Subscriber<TorqueCommand>,
-    /// Status reports of the bus's servos (polled with each joint state).
-    statuses: Vec<Subscriber<ServoStatus>>,
-    /// The newest setpoint of the task.
-    setpoint: Option<Setpoint>,
-    tracking: Tracking,
-}
-
-impl Monitor {
-    async fn open(node: &Node, task: u64, servo_ids: &[u8]) -> Result<Monitor> {
-        let robot = node.robot();
-        let mut statuses = Vec::new();
-        for id in servo_ids {
-            statuses.push(node.subscriber(&keys::servo_status(robot, *id)).await?);
-        }
-        Ok(Monitor {
-            task,
-            setpoints: node.subscriber(&keys::setpoint(robot)).await?,
-            states: node.subscriber(&keys::joint_state(robot)).await?,
-            torques: node.subscriber(&keys::torque_command(robot)).await?,
-            statuses,
-            setpoint: None,
-            tracking: Tracking::default(),
-        })
-    }
-
-    /// Take the next message of the motion into the record (never returns without a monitor).
-    async fn next(monitor: &mut Option<Monitor>) -> Result<()> {
-        let Some(m) = monitor else {
-            return std::future::pending().await;
-        };
-        tokio::select! {
-            sp = m.setpoints.recv() => {
-                let sp = sp?;
-                if sp.task == m.task {
-                    m.setpoint = Some(sp);
-                }
-            }
-            js = m.states.recv() => {
-                let js = js?;
-                if let Some(sp) = m.setpoint.as_ref().filter(|sp| sp.q.len() == js.q.len()) {
-                    let e = sp.q.iter().zip(&js.q).map(|(d, q)| (d - q).abs()).fold(0.0, f64::max);
-                    m.tracking.max_error = m.tracking.max_error.max(e);
-                    m.tracking.samples += 1;
-                    m.tracking.final_q = js.q;
-                }
-                for sub in &m.statuses {
-                    while let Some(st) = sub.try_recv() {
-                        let errors = &mut m.tracking.servo_errors;
-                        if st.status_error != 0 && !errors.iter().any(|(id, _)| *id == st.servo_id) {
-                            errors.push((st.servo_id, st.status_error));
-                        }
-                        let counters = (st.servo_id, st.checksum_errors, st.timeouts);
-                        let bus = &mut m.tracking.bus_errors;
-                        match bus.iter_mut().find(|(id, ..)| *id == st.servo_id) {
-                            Some(c) => *c = counters,
-                            None => bus.push(counters),
-                        }
-                    }
-                }
-            }
-            tc = m.torques.recv() => {
-                let tc = tc?;
-                if let Some(sp) = &m.setpoint {
-                    let n = tc.tau.len();
-                    let tr = &mut m.tracking;
-                    tr.peak_torque.resize(n, 0.0);
-                    tr.peak_time.resize(n, 0.0);
-                    for ((p, at), t) in tr.peak_torque.iter_mut().zip(&mut tr.peak_time).zip(&tc.tau) {
-                        if t.abs() > *p {
-                            *p = t.abs();
-                            *at = sp.t_ns as f64 * 1e-9;
-                        }
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
 /// How a process ended, as `ExitStatus` says it (`exit status: 1`, `signal: 9 (SIGKILL)`).
-fn exit_status(status: &std::io::Result<ExitStatus>) -> String {
+pub(crate) fn exit_status(status: &std::io::Result<ExitStatus>) -> String {
     match status {
         Ok(s) => s.to_string(),
         Err(e) => format!("its status is unknown: {e}"),

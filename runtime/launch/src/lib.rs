@@ -5,7 +5,9 @@
 pub mod config;
 pub mod launcher;
 pub mod lockstep;
+mod monitor;
 pub mod outcome;
+mod supervisor;
 
 pub use config::{ConfigError, Ros2Section, SetConfig};
 pub use launcher::{Launch, Role};
