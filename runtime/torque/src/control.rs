@@ -36,11 +36,11 @@ impl Controller {
     pub fn new(model: Model, gains: Gains, law: ControlLaw) -> Result<Self> {
         let n = model.nv();
         if gains.kp.len() != n || gains.kd.len() != n {
-            return Err(Error::Gains(format!(
-                "gains for {} / {} joints, the model has {n}",
-                gains.kp.len(),
-                gains.kd.len()
-            )));
+            return Err(Error::GainCount {
+                kp: gains.kp.len(),
+                kd: gains.kd.len(),
+                joints: n,
+            });
         }
         if let Some(g) = gains
             .kp
@@ -48,9 +48,7 @@ impl Controller {
             .chain(&gains.kd)
             .find(|g| !(g.is_finite() && **g >= 0.0))
         {
-            return Err(Error::Gains(format!(
-                "gain {g} must be finite and non-negative"
-            )));
+            return Err(Error::Gain(*g));
         }
         let data = Data::new(&model);
         Ok(Controller {

@@ -12,6 +12,7 @@ pub use settings::{ControlLaw, TorqueSettings};
 
 /// Errors of the torque process.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     #[error(transparent)]
     Dynamics(#[from] tellegen_dynamics::Error),
@@ -19,8 +20,10 @@ pub enum Error {
     Transport(#[from] tellegen_transport::Error),
     #[error(transparent)]
     Setting(#[from] tellegen_transport::setting::Invalid),
-    #[error("gains: {0}")]
-    Gains(String),
+    #[error("gains: gains for {kp} / {kd} joints, the model has {joints}")]
+    GainCount { kp: usize, kd: usize, joints: usize },
+    #[error("gains: gain {0} must be finite and non-negative")]
+    Gain(f64),
     /// The loop's thread could not start or panicked.
     #[error(transparent)]
     Loop(Box<tellegen_transport::LoopError<Error>>),
