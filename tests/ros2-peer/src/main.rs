@@ -90,10 +90,23 @@ fn secured(router: &str, pki: &str, identity: &str) -> hiroz::Result<hiroz::cont
         .build()
 }
 
-/// The newest joint state, from a subscription made now (no old samples).
-async fn measured(node: &hiroz::node::ZNode) -> hiroz::Result<JointState> {
-    let sub = node.create_sub::<JointState>("/joint_states").build()?;
-    tokio::time::timeout(Duration::from_secs(20), sub.async_recv())
+/// The arm's joint states, through one subscription made when the node starts: a subscription
+/// declared later, while this peer's links to the others come up, was once given nothing for
+/// 20 s (the suite on a loaded host).
+type States = hiroz::pubsub::ZSub<
+    JointState,
+    zenoh::sample::Sample,
+    <JointState as hiroz::msg::ZMessage>::Serdes,
+>;
+
+fn states(node: &hiroz::node::ZNode) -> hiroz::Result<States> {
+    node.create_sub::<JointState>("/joint_states").build()
+}
+
+/// The newest joint state: the queued ones are dropped, the next one taken (within 20 s).
+async fn measured(states: &States) -> hiroz::Result<JointState> {
+    while states.recv_timeout(Duration::ZERO).is_ok() {}
+    tokio::time::timeout(Duration::from_secs(20), states.async_recv())
         .await
         .map_err(|_| "no joint state within 20 s")?
 }
@@ -108,7 +121,8 @@ fn point(positions: Vec<f64>, sec: i32, nanosec: u32) -> JointTrajectoryPoint {
 
 async fn command(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()> {
     let node = ctx.create_node("tellegen_commander").build()?;
-    let pose = measured(&node).await?;
+    let states = states(&node)?;
+    let pose = measured(&states).await?;
     let publisher = node
         .create_pub::<JointTrajectory>(&format!("/tellegen/{robot}/joint_trajectory"))
         .build()?;
@@ -128,7 +142,7 @@ async fn command(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()
     publisher.async_publish(&trajectory).await?;
     // the motion takes 2 s: then the pose, from a subscription made then (no old samples)
     tokio::time::sleep(Duration::from_secs(4)).await;
-    let last = measured(&node).await?;
+    let last = measured(&states).await?;
     println!(
         "{{\"names\": {:?}, \"target\": {target:?}, \"last\": {:?}}}",
         pose.name, last.position
@@ -177,6 +191,7 @@ impl ZAction for FollowJointTrajectory {
 async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()> {
     use generated::ros::control_msgs::{FollowJointTrajectoryGoal, JointTolerance};
     let node = ctx.create_node("tellegen_action_client").build()?;
+    let states = states(&node)?;
     let client = node
         .create_action_client::<FollowJointTrajectory>(&format!(
             "/tellegen/{robot}/follow_joint_trajectory"
@@ -185,11 +200,11 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     if !client.wait_for_server(Duration::from_secs(20)).await {
         return Err("no FollowJointTrajectory server within 20 s".into());
     }
-    // the links to the server settle first: a query sent while this peer's direct link to the
-    // server comes up can end (its final from the router) before the server's reply arrives
-    // over the new link (seen once on the serial path: "ended before any response")
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let start = measured(&node).await?;
+    // the links to the server settle first: a query sent while this peer's links come up can
+    // end before the server's reply arrives ("ended before any response": once in 6 runs on
+    // the serial path after 0 s, once in 10 runs of the test on a loaded host after 1 s)
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let start = measured(&states).await?;
     let names = start.name.clone();
     let offset =
         |d: [f64; 3]| -> Vec<f64> { start.position.iter().zip(d).map(|(q, d)| q + d).collect() };
@@ -234,10 +249,16 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
         point(offset([-0.05, 0.0, 0.05]), 1, 500_000_000),
         point(target.clone(), 3, 0),
     ];
-    let mut handle = client.send_goal(goal(points, names.clone())).await?;
+    let mut handle = client
+        .send_goal(goal(points, names.clone()))
+        .await
+        .map_err(|e| format!("goal 1, send_goal: {e}"))?;
     let mut feedback = handle.feedback().expect("a feedback stream");
     let status = terminal(handle.status_watch()).await;
-    let result = handle.result_with_timeout(Duration::from_secs(20)).await?;
+    let result = handle
+        .result_with_timeout(Duration::from_secs(20))
+        .await
+        .map_err(|e| format!("goal 1, get_result: {e}"))?;
     let mut feedbacks = 0;
     let mut last_error = f64::NAN;
     while let Ok(f) = feedback.try_recv() {
@@ -248,7 +269,7 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
             .iter()
             .fold(0.0, |m: f64, e| m.max(e.abs()));
     }
-    let reached = measured(&node).await?;
+    let reached = measured(&states).await?;
     let first = format!(
         "{{\"error_code\": {}, \"error_string\": {:?}, \"status\": {}, \"feedbacks\": {feedbacks}, \"last_error\": {last_error}, \"target\": {target:?}, \"last\": {:?}}}",
         result.error_code, result.error_string, status, reached.position
@@ -273,16 +294,23 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
             },
             ..Default::default()
         })
-        .await?;
+        .await
+        .map_err(|e| format!("goal 3, send_goal: {e}"))?;
     let status = handle.status_watch();
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let canceled = handle.cancel().await?;
+    let canceled = handle
+        .cancel()
+        .await
+        .map_err(|e| format!("goal 3, cancel_goal: {e}"))?;
     let status = terminal(status).await;
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let after = measured(&node).await?;
+    let after = measured(&states).await?;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let later = measured(&node).await?;
-    let result = handle.result_with_timeout(Duration::from_secs(10)).await?;
+    let later = measured(&states).await?;
+    let result = handle
+        .result_with_timeout(Duration::from_secs(10))
+        .await
+        .map_err(|e| format!("goal 3, get_result: {e}"))?;
     println!(
         "{{\"names\": {names:?}, \"start\": {:?}, \"goal\": {first}, \"refused\": {refused}, \"cancel\": {{\"return_code\": {}, \"canceling\": {}, \"error_code\": {}, \"error_string\": {:?}, \"status\": {}, \"far\": {far:?}, \"after\": {:?}, \"later\": {:?}}}}}",
         start.position,
