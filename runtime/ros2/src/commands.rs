@@ -181,6 +181,8 @@ struct RunningGoal {
     goal: Goal,
     /// The last point, in the model's joint order.
     last: Vec<f64>,
+    /// The point being moved to (or, between points, the one reached), in the model's order.
+    target: Vec<f64>,
     /// Once the last point's task completed outside the goal tolerance: until when the joints
     /// may still come within it.
     settle_until: Option<Instant>,
@@ -251,6 +253,9 @@ impl Follower<'_> {
         let Some(step) = self.steps.pop_front() else {
             return self.goal_reached().await;
         };
+        if let Some(g) = &mut self.goal {
+            g.target.clone_from(&step.q);
+        }
         let task = Task::Joints {
             q: step.q,
             duration_s: step.duration_s,
@@ -458,6 +463,7 @@ impl Follower<'_> {
         let running = RunningGoal {
             id,
             goal,
+            target: last.clone(),
             last,
             settle_until: None,
         };
@@ -535,23 +541,26 @@ impl Follower<'_> {
     }
 
     /// A running goal's feedback (the planner's setpoint as desired, the measured state as
-    /// actual, in the goal's joint order) and its tolerances checked.
+    /// actual, in the goal's joint order) and its tolerances checked. The measured state is
+    /// taken at every tick, goal or not, so that it is never older than a tick.
     async fn on_tick(&mut self) -> crate::Result<()> {
+        self.measured.update();
         let Some(g) = &self.goal else {
             return Ok(());
         };
         if g.settle_until.is_some() {
             return self.goal_reached().await;
         }
-        self.measured.update();
         let (Some(state), Some(out)) = (&self.measured.q, &mut self.action) else {
             return Ok(());
         };
-        // the setpoint of the point running, else (between points) the point reached
-        let desired_q = match (&self.measured.setpoint, self.running) {
-            (Some(s), Some(task)) if s.task == task => s.q.as_slice(),
-            _ => g.last.as_slice(),
+        // the planner's setpoint of the point running, else (before its first setpoint, and
+        // between points) the point moved to
+        let setpoint = match (&self.measured.setpoint, self.running) {
+            (Some(s), Some(task)) if s.task == task => Some(s.q.as_slice()),
+            _ => None,
         };
+        let desired_q = setpoint.unwrap_or(g.target.as_slice());
         let order = |v: &[f64]| -> Vec<f64> {
             g.goal
                 .columns
@@ -588,7 +597,10 @@ impl Follower<'_> {
         };
         let now = tellegen_transport::unix_now_ns() as i64;
         out.feedback.put(&message, now).await?;
-        let Some((i, e, tol)) = Goal::violation(&g.goal.path_tolerance, desired_q, &state.q) else {
+        // the path is the planner's setpoints: without one there is nothing to hold it to
+        let Some((i, e, tol)) =
+            setpoint.and_then(|sp| Goal::violation(&g.goal.path_tolerance, sp, &state.q))
+        else {
             return Ok(());
         };
         let why = format!(

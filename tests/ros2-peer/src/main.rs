@@ -11,7 +11,7 @@
 //! - `tellegen-ros2-peer ROUTER action PKI IDENTITY ROBOT` joins that domain as an action client
 //!   of `control_msgs/action/FollowJointTrajectory` on `/tellegen/ROBOT/follow_joint_trajectory`
 //!   (the types and hashes hiroz's generator makes from `interfaces/control_msgs`) and sends
-//!   three goals: two points with a goal tolerance (printed: its result, the last status, the
+//!   three goals: two points with a path and a goal tolerance (printed: its result, the last status, the
 //!   feedback count, the target and the pose after it); a goal naming a joint the arm lacks
 //!   (printed: whether it was refused); a slow point canceled 1 s after it started (printed: the
 //!   cancel's return code, the result, the status, and the pose 0.5 s and 1.5 s after the
@@ -208,20 +208,24 @@ async fn action(ctx: hiroz::context::ZContext, robot: &str) -> hiroz::Result<()>
     let names = start.name.clone();
     let offset =
         |d: [f64; 3]| -> Vec<f64> { start.position.iter().zip(d).map(|(q, d)| q + d).collect() };
+    let tolerance = |names: &[String], position: f64| -> Vec<JointTolerance> {
+        let tolerance = |name: &String| JointTolerance {
+            name: name.clone(),
+            position,
+            ..Default::default()
+        };
+        names.iter().map(tolerance).collect()
+    };
     let goal = |points: Vec<JointTrajectoryPoint>, names: Vec<String>| FollowJointTrajectoryGoal {
         trajectory: JointTrajectory {
             joint_names: names.clone(),
             points,
             ..Default::default()
         },
-        goal_tolerance: names
-            .iter()
-            .map(|n| JointTolerance {
-                name: n.clone(),
-                position: 0.02,
-                ..Default::default()
-            })
-            .collect(),
+        // within 0.05 rad of the planner's setpoints along the way (the arm tracks to about
+        // 0.005), within 0.02 rad of the last point at the end
+        path_tolerance: tolerance(&names, 0.05),
+        goal_tolerance: tolerance(&names, 0.02),
         ..Default::default()
     };
     // the status topic's last word on a goal: hiroz stops routing a goal's statuses once its
