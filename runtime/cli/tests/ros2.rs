@@ -469,19 +469,9 @@ except zenoh.ZError:
 /// control_msgs' definitions) sends its three goals as `operator` (`tests/ros2-peer`'s `action`
 /// mode), and each ends as it should: two points reached within their goal tolerance with
 /// feedback on the way, a goal naming a joint the arm lacks refused, a slow goal canceled with
-/// the arm stopped where it was. True once checked.
-fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) -> bool {
-    let out = Command::new(peer)
-        .args([router, "action", pki, "operator", "e2e_ros2c"])
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "the hiroz action client: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+/// the arm stopped where it was.
+fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) {
+    let r = secured_peer(peer, "action", router, pki);
     println!("hiroz's goals: {r}");
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
     let goal = &r["goal"];
@@ -530,7 +520,22 @@ fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) -> b
         (later - after).abs() < 0.012,
         "the arm did not stop at the cancel: {r}"
     );
-    true
+}
+
+/// The hiroz node in `mode` (`command`, `action`) on the secured domain as `operator`, commanding
+/// robot `e2e_ros2c`: what it printed, a line of JSON.
+fn secured_peer(peer: &std::path::Path, mode: &str, router: &str, pki: &str) -> serde_json::Value {
+    let out = Command::new(peer)
+        .args([router, mode, pki, "operator", "e2e_ros2c"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the hiroz node ({mode}): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// The domain's access control: every node of the domain (a certificate of its authority) may
@@ -704,17 +709,7 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
     // sends one point, as `operator`
     let (mut trajectories, mut goals) = (2, false);
     if let Some(peer) = ros2_peer() {
-        let out = Command::new(&peer)
-            .args([&router_ep, "command", pki_str, "operator", "e2e_ros2c"])
-            .stdin(Stdio::null())
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "the hiroz commander: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let hiroz: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let hiroz = secured_peer(&peer, "command", &router_ep, pki_str);
         println!("hiroz's trajectory: {hiroz}");
         let (target, last) = (
             hiroz["target"].as_array().unwrap(),
@@ -728,7 +723,8 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
             );
         }
         trajectories += 1;
-        goals = follow_joint_trajectory(&peer, &router_ep, pki_str);
+        follow_joint_trajectory(&peer, &router_ep, pki_str);
+        goals = true;
     }
     signal(up.pid(), "-INT");
     let (_, log) = up.finish(Duration::from_secs(60));

@@ -1,7 +1,8 @@
 //! Commands from ROS 2: `trajectory_msgs/msg/JointTrajectory` on
 //! `/tellegen/<robot>/joint_trajectory` and the goals of the `FollowJointTrajectory` action
-//! ([`crate::action`]), turned into planner tasks and validated as any task is. The role is then a client of the planner as `tellegen move` is: it sends tasks, never
-//! torques or setpoints, and the planner stays the one commander of the arm's setpoints.
+//! ([`crate::action`]), turned into planner tasks and validated as any task is. The role is
+//! then a client of the planner as `tellegen move` is: it sends tasks, never torques or
+//! setpoints, and the planner stays the one commander of the arm's setpoints.
 //!
 //! A trajectory's points are reached one after the other: point k is a `Joints` task to its
 //! positions in the time from point k-1 (from the trajectory's start for the first), sent when
@@ -179,13 +180,19 @@ struct ActionOut {
 struct RunningGoal {
     id: Uuid,
     goal: Goal,
-    /// The last point, in the model's joint order.
-    last: Vec<f64>,
     /// The point being moved to (or, between points, the one reached), in the model's order.
     target: Vec<f64>,
     /// Once the last point's task completed outside the goal tolerance: until when the joints
     /// may still come within it.
     settle_until: Option<Instant>,
+}
+
+impl RunningGoal {
+    /// The goal's last point, in the model's joint order.
+    fn last(&self) -> &[f64] {
+        // a goal has a point at least (`Goal::check`)
+        self.goal.steps.last().map_or(&[], |s| s.q.as_slice())
+    }
 }
 
 /// The newest measured joint state and setpoint, drained from their subscribers when needed.
@@ -217,7 +224,7 @@ struct Follower<'a> {
     /// The goal the steps belong to (none: a trajectory of the topic's).
     goal: Option<RunningGoal>,
     goals: Goals,
-    action: Option<ActionOut>,
+    action: ActionOut,
     measured: Measured,
     next_id: u64,
     report: CommandReport,
@@ -244,6 +251,18 @@ impl Follower<'_> {
         };
         tracing::warn!(id, "joint trajectory: {why}");
         Err(why)
+    }
+
+    /// Drop the steps left and the task running: nothing more is sent for them.
+    fn halt(&mut self) {
+        self.steps.clear();
+        self.running = None;
+    }
+
+    /// Halt, and stop the arm where it is (the planner's `Stop` task).
+    async fn stop_arm(&mut self) -> Result<u64, String> {
+        self.halt();
+        self.send(Task::Stop).await
     }
 
     /// The next step, if any, as the running task; a step the planner refuses ends the
@@ -297,7 +316,7 @@ impl Follower<'_> {
                 )
                 .await;
         };
-        match Goal::violation(&g.goal.goal_tolerance, &g.last, &state.q) {
+        match Goal::violation(&g.goal.goal_tolerance, g.last(), &state.q) {
             None => {
                 self.end_goal(
                     GoalStatus::STATUS_SUCCEEDED,
@@ -359,11 +378,9 @@ impl Follower<'_> {
     }
 
     async fn publish_status(&mut self) -> crate::Result<()> {
-        if let Some(out) = &mut self.action {
-            let now = tellegen_transport::unix_now_ns() as i64;
-            out.status.put(&self.goals.status_array(), now).await?;
-        }
-        Ok(())
+        let now = tellegen_transport::unix_now_ns() as i64;
+        let array = self.goals.status_array();
+        self.action.status.put(&array, now).await
     }
 
     /// Replace what runs by `steps` (of the goal `goal`, if any): the goal running before, if
@@ -396,8 +413,6 @@ impl Follower<'_> {
                 Ok(())
             }
             Ok(steps) if steps.is_empty() => {
-                self.steps.clear();
-                self.running = None;
                 tracing::info!("joint trajectory: empty, the arm stops");
                 self.end_goal(
                     GoalStatus::STATUS_ABORTED,
@@ -405,7 +420,7 @@ impl Follower<'_> {
                     "stopped by an empty joint trajectory on the topic".to_owned(),
                 )
                 .await?;
-                let _ = self.send(Task::Stop).await;
+                let _ = self.stop_arm().await;
                 Ok(())
             }
             Ok(steps) => {
@@ -415,14 +430,7 @@ impl Follower<'_> {
         }
     }
 
-    async fn on_goal(&mut self, request: crate::Result<Request<SendGoal>>) -> crate::Result<()> {
-        let request = match request {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::warn!("follow joint trajectory: a goal request refused: {e}");
-                return Ok(());
-            }
-        };
+    async fn on_goal(&mut self, request: Request<SendGoal>) -> crate::Result<()> {
         self.report.goals += 1;
         let id = request.request.goal_id;
         let stamp = Time::from_unix_ns(tellegen_transport::unix_now_ns());
@@ -459,37 +467,24 @@ impl Follower<'_> {
             .await?;
         self.publish_status().await?;
         let steps = goal.steps.clone();
-        let last = steps.last().map(|s| s.q.clone()).unwrap_or_default();
         let running = RunningGoal {
             id,
             goal,
-            target: last.clone(),
-            last,
+            // each step sets it as it goes out
+            target: Vec::new(),
             settle_until: None,
         };
         self.start(steps, Some(running)).await
     }
 
-    async fn on_cancel(
-        &mut self,
-        request: crate::Result<Request<CancelGoal>>,
-    ) -> crate::Result<()> {
-        let request = match request {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::warn!("follow joint trajectory: a cancel request refused: {e}");
-                return Ok(());
-            }
-        };
+    async fn on_cancel(&mut self, request: Request<CancelGoal>) -> crate::Result<()> {
         let (ids, response) = self.goals.cancel(&request.request);
         request.reply(&response).await?;
         for id in ids {
             // the running goal (the only one not ended): the arm stops where it is
             self.goals.set(&id, GoalStatus::STATUS_CANCELING);
             self.publish_status().await?;
-            self.steps.clear();
-            self.running = None;
-            let why = match self.send(Task::Stop).await {
+            let why = match self.stop_arm().await {
                 Ok(_) => "canceled: the arm stopped".to_owned(),
                 Err(why) => format!("canceled, but the stop was not taken: {why}"),
             };
@@ -499,19 +494,10 @@ impl Follower<'_> {
         Ok(())
     }
 
-    async fn on_get_result(
-        &mut self,
-        request: crate::Result<Request<GetResult>>,
-    ) -> crate::Result<()> {
-        match request {
-            Ok(request) => match self.goals.get_result(request) {
-                Some((request, response)) => request.reply(&response).await,
-                None => Ok(()),
-            },
-            Err(e) => {
-                tracing::warn!("follow joint trajectory: a result request refused: {e}");
-                Ok(())
-            }
+    async fn on_get_result(&mut self, request: Request<GetResult>) -> crate::Result<()> {
+        match self.goals.get_result(request) {
+            Some((request, response)) => request.reply(&response).await,
+            None => Ok(()),
         }
     }
 
@@ -527,8 +513,7 @@ impl Follower<'_> {
             TaskState::Aborted { reason } | TaskState::Rejected { reason, .. } => {
                 tracing::warn!(id = status.id, "joint trajectory: point aborted: {reason}");
                 self.report.points_failed += 1;
-                self.steps.clear();
-                self.running = None;
+                self.halt();
                 self.end_goal(
                     GoalStatus::STATUS_ABORTED,
                     FjtResult::INVALID_GOAL,
@@ -551,9 +536,10 @@ impl Follower<'_> {
         if g.settle_until.is_some() {
             return self.goal_reached().await;
         }
-        let (Some(state), Some(out)) = (&self.measured.q, &mut self.action) else {
+        let Some(state) = &self.measured.q else {
             return Ok(());
         };
+        let now = tellegen_transport::unix_now_ns();
         // the planner's setpoint of the point running, else (before its first setpoint, and
         // between points) the point moved to
         let setpoint = match (&self.measured.setpoint, self.running) {
@@ -572,7 +558,7 @@ impl Follower<'_> {
         let actual = order(&state.q);
         let feedback = FollowJointTrajectoryFeedback {
             header: Header {
-                stamp: Time::from_unix_ns(tellegen_transport::unix_now_ns()),
+                stamp: Time::from_unix_ns(now),
                 frame_id: String::new(),
             },
             joint_names: g.goal.joint_names.clone(),
@@ -595,8 +581,7 @@ impl Follower<'_> {
             goal_id: g.id,
             feedback,
         };
-        let now = tellegen_transport::unix_now_ns() as i64;
-        out.feedback.put(&message, now).await?;
+        self.action.feedback.put(&message, now as i64).await?;
         // the path is the planner's setpoints: without one there is nothing to hold it to
         let Some((i, e, tol)) =
             setpoint.and_then(|sp| Goal::violation(&g.goal.path_tolerance, sp, &state.q))
@@ -607,9 +592,7 @@ impl Follower<'_> {
             "joint `{}` {e:.4} from its path, beyond its path tolerance {tol}",
             self.model.joints[i].name
         );
-        self.steps.clear();
-        self.running = None;
-        let _ = self.send(Task::Stop).await;
+        let _ = self.stop_arm().await;
         self.end_goal(
             GoalStatus::STATUS_ABORTED,
             FjtResult::PATH_TOLERANCE_VIOLATED,
@@ -617,6 +600,11 @@ impl Follower<'_> {
         )
         .await
     }
+}
+
+/// A request that did not decode, or came without rmw_zenoh's attachment: logged, unanswered.
+fn refused(what: &str, e: &crate::Error) {
+    tracing::warn!("follow joint trajectory: a {what} request refused: {e}");
 }
 
 /// A goal's id as ROS tools print it (hex, with dashes).
@@ -693,7 +681,7 @@ pub async fn follow(
         running: None,
         goal: None,
         goals: Goals::default(),
-        action: Some(ActionOut { feedback, status }),
+        action: ActionOut { feedback, status },
         measured,
         // ids no earlier command used: the Unix time in microseconds, counting up
         next_id: tellegen_transport::unix_now_ns() / 1000,
@@ -712,15 +700,18 @@ pub async fn follow(
                 None => break,
             },
             r = send_goal.recv() => match r {
-                Some(r) => follower.on_goal(r).await?,
+                Some(Ok(r)) => follower.on_goal(r).await?,
+                Some(Err(e)) => refused("goal", &e),
                 None => break,
             },
             r = cancel_goal.recv() => match r {
-                Some(r) => follower.on_cancel(r).await?,
+                Some(Ok(r)) => follower.on_cancel(r).await?,
+                Some(Err(e)) => refused("cancel", &e),
                 None => break,
             },
             r = get_result.recv() => match r {
-                Some(r) => follower.on_get_result(r).await?,
+                Some(Ok(r)) => follower.on_get_result(r).await?,
+                Some(Err(e)) => refused("result", &e),
                 None => break,
             },
             s = statuses.recv() => match s {

@@ -8,15 +8,13 @@ use std::marker::PhantomData;
 use std::time::Duration;
 
 use serde::de::DeserializeOwned;
-use zenoh::handlers::{RingChannel, RingChannelHandler};
+use zenoh::handlers::{FifoChannel, FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Subscriber;
 use zenoh::qos::{CongestionControl, Reliability};
+use zenoh::query::{Query, Queryable};
 use zenoh::sample::Sample;
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
-
-use zenoh::handlers::{FifoChannel, FifoChannelHandler};
-use zenoh::query::{Query, Queryable};
 
 use crate::interface::Interface;
 use crate::msg::{RosMessage, RosService};
