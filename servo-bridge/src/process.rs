@@ -12,7 +12,9 @@
 //! stale between two cycles wakes the thread at its deadline; entering it is logged
 //! with the reason and timed ([`BridgeStats::max_safe_latency_us`]: the longest delay from a
 //! command going stale to the safe state being commanded). A command's age counts from its
-//! arrival, as the transport's receiving thread saw it.
+//! arrival, as the transport's receiving thread saw it, less the time the actuator thread itself
+//! was late since then ([`Tick::late`]: the host did not run it): a bridge that was not run
+//! published no joint state to answer, and its lateness is not the commander's.
 
 use std::fmt::Write as _;
 use std::future::Future;
@@ -213,6 +215,11 @@ struct Inputs {
     qd: Vec<f64>,
     /// When the newest valid command arrived (`None`: none held).
     arrived: Option<Instant>,
+    /// How long the actuator thread was late ([`Tick::late`]) since that arrival: the command's
+    /// deadlines move by as much.
+    late_since: Duration,
+    /// This cycle's wake-up and how late it was ([`Inputs::take`]).
+    cycle: (Instant, Duration),
     /// Why the last refused command was refused, and whether one was refused since the last
     /// cycle.
     refused: String,
@@ -278,6 +285,8 @@ impl Inputs {
             q: vec![0.0; n],
             qd: vec![0.0; n],
             arrived: None,
+            late_since: Duration::ZERO,
+            cycle: (Instant::now(), Duration::ZERO),
             refused: String::with_capacity(REASON_ROOM),
             refused_now: false,
             rejected: 0,
@@ -304,6 +313,9 @@ impl Inputs {
             self.q.copy_from_slice(q);
             self.qd.copy_from_slice(qd);
             self.arrived = Some(at);
+            // of this cycle's lateness, what came after the command's arrival
+            let (now, late) = self.cycle;
+            self.late_since = late.min(now.saturating_duration_since(at));
         } else {
             self.arrived = None;
             self.refused_now = true;
@@ -312,7 +324,8 @@ impl Inputs {
     }
 
     /// Everything queued since the last cycle, checked against the model. A command's age counts
-    /// from its arrival in the transport's receiving thread, not from this cycle. A torque
+    /// from its arrival in the transport's receiving thread, not from this cycle, less the
+    /// actuator thread's lateness since (`tick`'s, added to the held command's). A torque
     /// command is considered only if it carries the lease and answers one of the joint states
     /// published in the last `max_lag` cycles; the others are ignored (counted, logged), which
     /// leaves the one held to go stale.
@@ -324,9 +337,12 @@ impl Inputs {
         ports: &Ports,
         model: &Model,
         (mode, modes): (Mode, &[Mode]),
-        now: Instant,
+        tick: &Tick,
         published: Option<u64>,
     ) {
+        let now = tick.now;
+        self.cycle = (now, tick.late);
+        self.late_since += tick.late;
         while let Some(at) = ports.commands.try_recv_into(&mut self.command) {
             if mode == Mode::Torque {
                 let c = &self.command;
@@ -860,11 +876,12 @@ impl Cycle for BridgeLoop {
         let published = self.state_seq;
         let modes = (self.mode, self.modes.as_slice());
         self.inputs
-            .take(&self.ports, &self.model, modes, now, published);
+            .take(&self.ports, &self.model, modes, tick, published);
         self.stats.rejected = self.inputs.rejected;
         let arrived = self.inputs.arrived;
-        let hold_at = arrived.map(|t| t + self.timeout);
-        let brake_at = arrived.map(|t| t + self.brake_after);
+        let since = arrived.map(|t| t + self.inputs.late_since);
+        let hold_at = since.map(|t| t + self.timeout);
+        let brake_at = since.map(|t| t + self.brake_after);
         let late = hold_at.filter(|d| now > *d);
         let expired = brake_at.filter(|d| now > *d);
         // the lease of the newest command given back by its holder: an orderly stop (kept

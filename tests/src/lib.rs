@@ -298,7 +298,7 @@ impl Drop for Running {
     }
 }
 
-/// Sends `sig` (`-INT`, `-TERM`, `-KILL` or `-9`) to `pid`, by the system call itself (no
+/// Sends `sig` (`-INT`, `-TERM`, `-KILL` or `-9`, `-STOP`, `-CONT`) to `pid`, by the system call itself (no
 /// `kill` process to wait for: a test times what follows from this instant).
 pub fn signal(pid: u32, sig: &str) {
     use nix::sys::signal::Signal;
@@ -306,7 +306,9 @@ pub fn signal(pid: u32, sig: &str) {
         "-INT" => Signal::SIGINT,
         "-TERM" => Signal::SIGTERM,
         "-KILL" | "-9" => Signal::SIGKILL,
-        other => panic!("signal {other}: use -INT, -TERM, -KILL or -9"),
+        "-STOP" => Signal::SIGSTOP,
+        "-CONT" => Signal::SIGCONT,
+        other => panic!("signal {other}: use -INT, -TERM, -KILL or -9, -STOP, -CONT"),
     };
     let pid = nix::unistd::Pid::from_raw(i32::try_from(pid).expect("a pid"));
     nix::sys::signal::kill(pid, signal).unwrap_or_else(|e| panic!("kill {sig} {pid}: {e}"));

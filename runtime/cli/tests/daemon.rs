@@ -214,6 +214,45 @@ fn a_lost_bridge_stops_the_torque_commands_until_it_is_back() {
     println!("bridge killed mid-motion: {noticed}");
 }
 
+#[test]
+fn a_bridge_the_host_stops_for_a_while_does_not_take_its_lateness_for_the_commanders() {
+    // SIGSTOP stands for a host that does not run the bridge's threads (measured on this VM: a
+    // bare SCHED_FIFO thread woken up to 20 ms late, every vCPU at once): it published no joint
+    // state meanwhile, so the torque process owed it no command, and its own lateness must not
+    // age the command it holds into a hold or, past `brake_after_ms`, a brake
+    let _one = one_set();
+    let robot = "e2e-bridge-stopped";
+    let file = set_file(robot, &case_study_toml(robot, "auto"));
+    let mut up = tellegen().spawn(&["up", "--config", file.to_str().unwrap()]);
+    let pid = up.wait_started("bridge");
+    up.wait_for(Duration::from_secs(60), |l| l.contains("task 1: Completed"));
+    let before = up.log_so_far().len();
+    let pauses = 5;
+    let pause = Duration::from_millis(2 * BRAKE_AFTER_MS as u64);
+    for _ in 0..pauses {
+        signal(pid, "-STOP");
+        std::thread::sleep(pause);
+        signal(pid, "-CONT");
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let window = up.log_so_far()[before..].to_owned();
+    signal(up.pid(), "-TERM");
+    let (_, log) = up.finish(Duration::from_secs(20));
+    let count = |what: &str| window.lines().filter(|l| l.contains(what)).count();
+    let (holds, brakes) = (
+        count("actuators holding: commands late"),
+        count("actuators to the safe state"),
+    );
+    println!("{pauses} pauses of {pause:?}: {holds} holds, {brakes} brakes");
+    // (holds are not counted against it: a late command of the VM's own comes now and then, up
+    // to 20 a second in its slow phases, RELIABILITY.md)
+    assert_eq!(brakes, 0, "{log}");
+    assert!(
+        log.contains("restarts bridge 0 torque 0 planner 0"),
+        "{log}"
+    );
+}
+
 /// The case-study set on the bus `url`.
 fn on_bus(robot: &str, url: &str) -> String {
     format!(

@@ -62,6 +62,10 @@ pub trait Cycle: Send + 'static {
 pub struct Tick<'a> {
     /// When the loop woke.
     pub now: Instant,
+    /// How long after it was due (the grid's deadline, or the early wake-up asked for) the loop
+    /// woke: the scheduler's latency, or the whole time the host did not run the loop's thread
+    /// (lost deadlines included).
+    pub late: Duration,
     /// Since the previous cycle's wake-up (one period on time).
     pub since_last: Duration,
     /// Cycles before this one.
@@ -365,6 +369,10 @@ fn run<C: Cycle>(spec: &LoopSpec, mut body: C, stop: &AtomicBool) -> Joined<C> {
     let mut last: Option<(Instant, bool)> = None;
     let mut failed = None;
     while !stop.load(Ordering::Relaxed) {
+        let due = match wake {
+            Wake::At(at) if at < clock.next() => at,
+            _ => clock.next(),
+        };
         let on_grid = match wake {
             Wake::At(at) if at < clock.next() => {
                 std::thread::sleep(at.saturating_duration_since(Instant::now()));
@@ -387,6 +395,7 @@ fn run<C: Cycle>(spec: &LoopSpec, mut body: C, stop: &AtomicBool) -> Joined<C> {
         let second_completed = timing.roll(now);
         let tick = Tick {
             now,
+            late: now.saturating_duration_since(due),
             since_last: last.map_or(spec.period, |(t, _)| now.duration_since(t)),
             index: timing.cycles,
             on_grid,

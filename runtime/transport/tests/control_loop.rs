@@ -17,6 +17,9 @@ struct Body {
     early_every: u64,
     fail_at: Option<u64>,
     panic_at: Option<u64>,
+    /// Cycle that works 30 ms, and how late the loop said the next one woke.
+    stall_at: Option<u64>,
+    late_after_stall: Option<Duration>,
     seconds: u32,
     last_window_p99_us: f64,
     /// Early wake-ups asked for, and those the loop took (ticks off the grid).
@@ -40,7 +43,14 @@ impl Cycle for Body {
             self.seconds += 1;
             self.last_window_p99_us = tick.last_second().work.p99_us;
         }
-        let until = tick.now + self.work;
+        if self.stall_at.is_some_and(|k| tick.index == k + 1) {
+            self.late_after_stall = Some(tick.late);
+        }
+        let work = match self.stall_at == Some(tick.index) {
+            true => Duration::from_millis(30),
+            false => self.work,
+        };
+        let until = tick.now + work;
         while Instant::now() < until {
             std::hint::spin_loop();
         }
@@ -63,6 +73,8 @@ fn body() -> Body {
         early_every: 10,
         fail_at: None,
         panic_at: None,
+        stall_at: None,
+        late_after_stall: None,
         seconds: 0,
         last_window_p99_us: 0.0,
         early_asked: 0,
@@ -108,6 +120,21 @@ async fn a_loop_runs_until_stopped_and_reports_its_timing() {
     assert!((2..=3).contains(&b.seconds), "{}", b.seconds);
     assert!(b.last_window_p99_us >= 195.0, "{}", b.last_window_p99_us);
     assert_eq!(t.last_second.work.p99_us, b.last_window_p99_us);
+}
+
+#[tokio::test]
+async fn a_tick_says_how_late_it_woke_lost_deadlines_included() {
+    let b = Body {
+        stall_at: Some(20),
+        ..body()
+    };
+    let stop = tokio::time::sleep(Duration::from_millis(200));
+    let (b, t) = LoopHandle::run_until(spec(), b, stop).await.unwrap();
+    // due 2 ms after the stalled cycle's wake-up (or 1 ms, for an early one), woken after its
+    // 30 ms: 28 ms late at least, not the one period the skipped grid would say
+    let late = b.late_after_stall.expect("a cycle after the stall");
+    assert!(late >= Duration::from_millis(28), "{late:?} {t:?}");
+    assert!(t.overruns > 0, "{t:?}");
 }
 
 #[tokio::test]
