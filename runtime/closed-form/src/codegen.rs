@@ -20,6 +20,20 @@ pub enum Language {
     C,
 }
 
+/// A C identifier prefix from a model name (`paper-arm` -> `paper_arm_`): the generated C
+/// functions' default prefix.
+pub fn c_prefix(name: &str) -> String {
+    let mut s: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert_str(0, "model_");
+    }
+    s.push('_');
+    s
+}
+
 /// Arithmetic operations of an expression (or of several, shared parts counted once).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct OpCount {

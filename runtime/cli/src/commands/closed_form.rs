@@ -64,19 +64,6 @@ fn parse_classes(s: &str) -> Result<Classes, String> {
         .map(Classes)
 }
 
-/// A C identifier from a model name.
-fn c_prefix(name: &str) -> String {
-    let mut s: String = name
-        .chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-        .collect();
-    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
-        s.insert_str(0, "model_");
-    }
-    s.push('_');
-    s
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let model = args.model.load_or_paper_arm()?;
     let options = Options {
@@ -100,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Format::Latex => print::print(&cf, Notation::Latex, args.reactions)?,
         Format::Rust => codegen::generate(&cf, Language::Rust, ""),
         Format::C => {
-            let prefix = args.prefix.unwrap_or_else(|| c_prefix(&cf.model));
+            let prefix = args.prefix.unwrap_or_else(|| codegen::c_prefix(&cf.model));
             codegen::generate(&cf, Language::C, &prefix)
         }
     };
