@@ -32,6 +32,7 @@ use tellegen_dynamics::{
 };
 
 mod arrays;
+mod client;
 
 use arrays::{Arg, array, filled, matrix, vector};
 
@@ -655,5 +656,12 @@ fn tellegen_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rnea_batch, m)?)?;
     m.add_function(wrap_pyfunction!(aba_batch, m)?)?;
     m.add_function(wrap_pyfunction!(crba_batch, m)?)?;
+    m.add_class::<client::Set>()?;
+    m.add_class::<client::JointStates>()?;
+    m.add_function(wrap_pyfunction!(client::connect, m)?)?;
+    let py = m.py();
+    m.add("SetError", py.get_type::<client::SetError>())?;
+    m.add("TaskRejected", py.get_type::<client::TaskRejected>())?;
+    m.add("TaskAborted", py.get_type::<client::TaskAborted>())?;
     Ok(())
 }

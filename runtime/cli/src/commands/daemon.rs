@@ -6,11 +6,9 @@
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
+use tellegen_client::Client;
 use tellegen_launch::{Launch, Role, SetConfig};
-use tellegen_msgs::{
-    ActuatorState, EStop, RecoverReply, RecoverRequest, Source, Task, TaskRequest, TaskState,
-    TaskStatus, keys,
-};
+use tellegen_msgs::{RecoverReply, RecoverRequest, Source, Task, TaskRequest, TaskStatus, keys};
 use tellegen_transport::{Node, RunDir, free_endpoint_like};
 
 use super::connection::{Conn, serve};
@@ -237,47 +235,12 @@ pub fn move_(a: MoveArgs, set: SetConfig) -> Result<()> {
     let id = a.id.unwrap_or_else(task_id_now);
     let robot = set.robot.clone();
     serve(|stop| async move {
-        let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
-        let statuses = node
-            .subscriber::<TaskStatus>(&keys::task_status(&robot))
-            .await?;
-        let watchdog = node.watchdog().await?;
-        watchdog
-            .wait_alive("planner/0", Duration::from_secs(10))
-            .await?;
-        let req = TaskRequest {
-            header: node.header(0),
-            id,
-            task,
-        };
-        let reply: TaskStatus = node
-            .request(&keys::task(&robot), &req, Duration::from_secs(5))
-            .await?;
-        println!("task {id}: {:?}", reply.state);
-        let mut last = reply.state;
-        if a.wait && matches!(last, TaskState::Accepted { .. }) {
-            tokio::pin!(stop);
-            loop {
-                tokio::select! {
-                    _ = &mut stop => break,
-                    st = statuses.recv() => {
-                        let st = st?;
-                        if st.id != id { continue; }
-                        if matches!(st.state, TaskState::Running { .. }) { continue; }
-                        println!("task {id}: {:?}", st.state);
-                        last = st.state;
-                        break;
-                    }
-                }
-            }
-        }
-        node.close().await?;
-        match last {
-            // the planner's reason names the minimum feasible time where there is one
-            TaskState::Rejected { reason, .. } => bail!("task rejected: {reason}"),
-            TaskState::Aborted { reason } => bail!("task aborted: {reason}"),
-            _ => Ok(()),
-        }
+        let client = Client::connect(&transport, robot).await?;
+        let outcome = client.task(id, task, a.wait, stop).await;
+        client.close().await?;
+        // a rejection's reason names the minimum feasible time where there is one
+        println!("task {id}: {:?}", outcome?);
+        Ok(())
     })
 }
 
@@ -358,13 +321,6 @@ pub fn recover(a: RecoverArgs, set: SetConfig) -> Result<()> {
     })
 }
 
-/// How long `estop` waits for the bridge to report the e-stop in effect before it fails.
-const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
-/// How often it sends the e-stop again meanwhile: an e-stop is a state, so a repeat is harmless,
-/// and a message put just before a session closes can be lost (Zenoh's QUIC link drops what it
-/// has not sent when it closes).
-const ESTOP_REPEAT: Duration = Duration::from_millis(100);
-
 /// How long `estop` waits for each servo's status after the bridge confirmed the stop: its
 /// round robin reads one servo every 50 cycles (0.3 s per servo with three at 500 Hz, 1.5 s at
 /// the serial cell's 100 Hz).
@@ -419,41 +375,16 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
     let robot = set.robot.clone();
     let what = if a.release { "released" } else { "engaged" };
     serve(|_stop| async move {
-        let node = Node::open(&transport, robot.clone(), Source::Cli, 0).await?;
-        let states = node.subscriber(&keys::actuator_state(&robot)).await?;
-        let publisher = node.publisher(&keys::estop(&robot)).await?;
-        publisher.wait_subscribed(Duration::from_secs(10)).await?;
-        let wanted = (!a.release).then(|| a.reason.clone());
-        let deadline = tokio::time::Instant::now() + ESTOP_CONFIRM;
-        let mut last = None;
-        let confirmed = 'sending: loop {
-            publisher
-                .put(&EStop {
-                    header: node.header(publisher.next_seq()),
-                    engaged: !a.release,
-                    reason: a.reason.clone(),
-                })
-                .await?;
-            let next = (tokio::time::Instant::now() + ESTOP_REPEAT).min(deadline);
-            while let Ok(state) = tokio::time::timeout_at(next, states.recv()).await {
-                let state: ActuatorState = state?;
-                if state.estop == wanted {
-                    break 'sending Some(state);
-                }
-                last = Some(state);
-            }
-            if tokio::time::Instant::now() >= deadline {
-                break None;
-            }
-        };
+        let client = Client::connect(&transport, robot.clone()).await?;
+        let confirmed = client.estop(!a.release, &a.reason).await;
         // a stop is what the servos do: read back from their Torque Control registers
         let read_back = match (&confirmed, a.release) {
-            (Some(_), false) => Some(read_back_stop(&node, &set).await),
+            (Ok(_), false) => Some(read_back_stop(client.node(), &set).await),
             _ => None,
         };
-        node.close().await?;
+        client.close().await?;
         match confirmed {
-            Some(s) => {
+            Ok(s) => {
                 // kept on this host as well as by the launchers, so that a process restarted
                 // from now on starts as the bridge now is
                 RunDir::of(&robot)?.set_stop((!a.release).then_some(a.reason.as_str()))?;
@@ -472,13 +403,7 @@ pub fn estop(a: EStopArgs, set: SetConfig) -> Result<()> {
                 }
                 Ok(())
             }
-            None => bail!(
-                "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within {:?} \
-                 (last actuator state: {}). The set's access control may refuse this identity \
-                 (`--identity`), or the bridge is not running",
-                ESTOP_CONFIRM,
-                last.map_or("none received".to_owned(), |s| format!("{s:?}"))
-            ),
+            Err(e) => Err(e.into()),
         }
     })
 }

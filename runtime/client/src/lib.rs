@@ -1,0 +1,178 @@
+#![doc = include_str!("../README.md")]
+
+use std::future::Future;
+use std::time::Duration;
+
+use tellegen_msgs::{
+    ActuatorState, EStop, JointState, Source, Task, TaskRequest, TaskState, TaskStatus, keys,
+};
+use tellegen_transport::{Node, RobotId, Subscriber, TransportConfig};
+
+/// What went wrong, each with what the set said.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    #[error(transparent)]
+    Transport(#[from] tellegen_transport::Error),
+    /// The planner refused the task (its reason names the minimum feasible time where there is
+    /// one).
+    #[error("task rejected: {reason}")]
+    Rejected { id: u64, reason: String },
+    /// The task started and did not complete.
+    #[error("task aborted: {reason}")]
+    Aborted { id: u64, reason: String },
+    /// No bridge reported the stop (or its release) in time.
+    #[error(
+        "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within \
+         {within:?} (last actuator state: {last}). The set's access control may refuse this \
+         identity, or the bridge is not running"
+    )]
+    NotConfirmed {
+        what: &'static str,
+        robot: RobotId,
+        within: Duration,
+        last: String,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// How long the planner has to be live after connecting.
+pub const PLANNER_WAIT: Duration = Duration::from_secs(10);
+/// How long the planner has to answer a task request.
+pub const TASK_ANSWER: Duration = Duration::from_secs(5);
+/// How long the bridge has to report an e-stop (or its release) in its actuator state.
+pub const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
+/// How often the e-stop is sent again until the bridge reports it: an e-stop is a state, so a
+/// repeat is harmless, and a message put just before a session closes can be lost (Zenoh's QUIC
+/// link drops what it has not sent when it closes).
+pub const ESTOP_REPEAT: Duration = Duration::from_millis(100);
+
+/// A connection to the set of one robot.
+#[derive(Debug)]
+pub struct Client {
+    node: Node,
+    robot: RobotId,
+}
+
+impl Client {
+    /// Join the set through `transport` (Zenoh only: a client never uses the set's shared
+    /// memory) as a command-line client.
+    pub async fn connect(transport: &TransportConfig, robot: RobotId) -> Result<Client> {
+        let node = Node::open(transport, robot.clone(), Source::Cli, 0).await?;
+        Ok(Client { node, robot })
+    }
+
+    pub fn robot(&self) -> &RobotId {
+        &self.robot
+    }
+
+    /// The node, for what else a command reads (servo status, joint states).
+    pub fn node(&self) -> &Node {
+        &self.node
+    }
+
+    /// The set's joint states from now on.
+    pub async fn joint_states(&self) -> Result<Subscriber<JointState>> {
+        Ok(self
+            .node
+            .subscriber(&keys::joint_state(&self.robot))
+            .await?)
+    }
+
+    /// Send `task` as task `id`: the planner's answer (`Accepted`, or an error if `Rejected`),
+    /// and with `wait` the task's end (`Completed`, or an error if `Aborted`), unless `until`
+    /// comes first (then the last state seen).
+    pub async fn task(
+        &self,
+        id: u64,
+        task: Task,
+        wait: bool,
+        until: impl Future<Output = ()>,
+    ) -> Result<TaskState> {
+        let statuses = self
+            .node
+            .subscriber::<TaskStatus>(&keys::task_status(&self.robot))
+            .await?;
+        self.node
+            .watchdog()
+            .await?
+            .wait_alive("planner/0", PLANNER_WAIT)
+            .await?;
+        let req = TaskRequest {
+            header: self.node.header(0),
+            id,
+            task,
+        };
+        let reply: TaskStatus = self
+            .node
+            .request(&keys::task(&self.robot), &req, TASK_ANSWER)
+            .await?;
+        let mut last = reply.state;
+        if wait && matches!(last, TaskState::Accepted { .. }) {
+            tokio::pin!(until);
+            loop {
+                tokio::select! {
+                    _ = &mut until => break,
+                    st = statuses.recv() => {
+                        let st = st?;
+                        if st.id == id && !matches!(st.state, TaskState::Running { .. }) {
+                            last = st.state;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        match last {
+            TaskState::Rejected { reason, .. } => Err(Error::Rejected { id, reason }),
+            TaskState::Aborted { reason } => Err(Error::Aborted { id, reason }),
+            other => Ok(other),
+        }
+    }
+
+    /// Engage the protective stop for `reason` (or release it): sent until the bridge's actuator
+    /// state reports it so, within [`ESTOP_CONFIRM`]; that state. A stop that was refused (the
+    /// access control), lost, or not kept by the bridge is an error, never a silent success.
+    pub async fn estop(&self, engaged: bool, reason: &str) -> Result<ActuatorState> {
+        let states = self
+            .node
+            .subscriber::<ActuatorState>(&keys::actuator_state(&self.robot))
+            .await?;
+        let publisher = self.node.publisher(&keys::estop(&self.robot)).await?;
+        publisher.wait_subscribed(Duration::from_secs(10)).await?;
+        let wanted = engaged.then(|| reason.to_owned());
+        let deadline = tokio::time::Instant::now() + ESTOP_CONFIRM;
+        let mut last = None;
+        loop {
+            publisher
+                .put(&EStop {
+                    header: self.node.header(publisher.next_seq()),
+                    engaged,
+                    reason: reason.to_owned(),
+                })
+                .await?;
+            let next = (tokio::time::Instant::now() + ESTOP_REPEAT).min(deadline);
+            while let Ok(state) = tokio::time::timeout_at(next, states.recv()).await {
+                let state = state?;
+                if state.estop == wanted {
+                    return Ok(state);
+                }
+                last = Some(state);
+            }
+            if tokio::time::Instant::now() >= deadline {
+                return Err(Error::NotConfirmed {
+                    what: if engaged { "engaged" } else { "released" },
+                    robot: self.robot.clone(),
+                    within: ESTOP_CONFIRM,
+                    last: last.map_or("none received".to_owned(), |s| format!("{s:?}")),
+                });
+            }
+        }
+    }
+
+    /// Leave the set.
+    pub async fn close(self) -> Result<()> {
+        Ok(self.node.close().await?)
+    }
+}
