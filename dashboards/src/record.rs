@@ -6,6 +6,7 @@ use std::future::Future;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use tellegen_msgs::keys;
 use tellegen_ros2::translate::Stream;
 use tellegen_transport::{ZenohConfig, unix_now_ns};
 
@@ -13,6 +14,17 @@ use crate::error::Result;
 use crate::listen::listen;
 use crate::recording::RecordWriter;
 use crate::ros2_recording::{Ros2Profile, Ros2Writer};
+
+/// What the monitors subscribe to (and a recording holds by default): the monitoring keys of
+/// one robot (or all) and its torque commands, which they show and never send.
+pub fn watched(robot: Option<&keys::RobotId>) -> Vec<String> {
+    let mut k = keys::monitor_wildcards(robot);
+    k.push(match robot {
+        Some(r) => keys::torque_command(r).as_str().to_owned(),
+        None => format!("{}/*/cmd/torque", keys::ROOT),
+    });
+    k
+}
 
 /// What a recording holds.
 #[derive(Debug, Clone)]

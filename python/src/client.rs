@@ -11,7 +11,9 @@ use numpy::PyArray1;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyTimeoutError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use tellegen_client::Client;
+use tellegen_dashboards::record;
 use tellegen_msgs::{JointState, Task, TaskState};
 use tellegen_transport::{
     Local, RobotId, RunDir, Subscriber, TlsConfig, TransportConfig, ZenohConfig,
@@ -56,6 +58,8 @@ fn transport_error(e: tellegen_transport::Error) -> PyErr {
 pub(crate) struct Set {
     runtime: Arc<tokio::runtime::Runtime>,
     client: Arc<Client>,
+    /// How the client reached the set: a recording opens a session of its own the same way.
+    zenoh: ZenohConfig,
     /// Task ids from here, after the Unix time in ms at connection (the planner keeps tasks by
     /// id).
     next_id: std::sync::atomic::AtomicU64,
@@ -183,6 +187,46 @@ impl Set {
         self.stop_state(py, false, "released".to_owned())
     }
 
+    /// Record the robot's monitoring messages and torque commands to the MCAP file `path`
+    /// (what `tellegen record` writes), from when this returns until `stop()`: a `Recording`.
+    /// `flush_ms`: the longest time a message waits in memory before it is in the file.
+    #[pyo3(signature = (path, flush_ms = 200))]
+    fn record(&self, py: Python<'_>, path: PathBuf, flush_ms: u64) -> PyResult<Recording> {
+        let config = record::RecordConfig {
+            zenoh: self.zenoh.clone(),
+            profile: record::Profile::Tellegen {
+                keys: record::watched(Some(self.client.robot())),
+            },
+            output: path.clone(),
+            flush_every: Duration::from_millis(flush_ms.clamp(10, 60_000)),
+        };
+        let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let task = self.runtime.spawn(async move {
+            let ready = move || {
+                let _ = ready_tx.send(());
+            };
+            record::run(config, ready, async move {
+                let _ = stop_rx.await;
+            })
+            .await
+        });
+        if self.wait(py, ready_rx)?.is_err() {
+            // it ended before it was ready: its error
+            let ended = self.wait(py, task)?;
+            return Err(match ended {
+                Ok(Err(e)) => SetError::new_err(format!("recording to {}: {e}", path.display())),
+                _ => SetError::new_err(format!("recording to {} ended at once", path.display())),
+            });
+        }
+        Ok(Recording {
+            runtime: self.runtime.clone(),
+            stop: Some(stop_tx),
+            task: Some(task),
+            path,
+        })
+    }
+
     fn __enter__(slf: Py<Self>) -> Py<Self> {
         slf
     }
@@ -208,6 +252,57 @@ impl Set {
             .wait(py, async move { client.estop(engaged, &reason).await })?
             .map_err(set_error)?;
         Ok(state.safe.unwrap_or_else(|| "following commands".into()))
+    }
+}
+
+type RecordTask = tokio::task::JoinHandle<tellegen_dashboards::error::Result<record::RecordReport>>;
+
+/// A recording under way (`Set.record`); `stop()` closes its file.
+#[pyclass(name = "Recording", module = "tellegen")]
+pub(crate) struct Recording {
+    runtime: Arc<tokio::runtime::Runtime>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    task: Option<RecordTask>,
+    path: PathBuf,
+}
+
+#[pymethods]
+impl Recording {
+    /// Stop and close the file: `{"written": messages, "raw": those that did not decode}`.
+    fn stop<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (Some(stop), Some(task)) = (self.stop.take(), self.task.take()) else {
+            return Err(SetError::new_err(format!(
+                "the recording to {} is stopped already",
+                self.path.display()
+            )));
+        };
+        let _ = stop.send(());
+        let rt = &self.runtime;
+        let report = py
+            .detach(|| rt.block_on(task))
+            .map_err(|e| SetError::new_err(format!("the recording failed: {e}")))?
+            .map_err(|e| SetError::new_err(format!("recording to {}: {e}", self.path.display())))?;
+        let out = PyDict::new(py);
+        out.set_item("written", report.written)?;
+        out.set_item("raw", report.raw)?;
+        Ok(out)
+    }
+
+    fn __enter__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+
+    fn __exit__(
+        &mut self,
+        py: Python<'_>,
+        _kind: &Bound<'_, PyAny>,
+        _value: &Bound<'_, PyAny>,
+        _traceback: &Bound<'_, PyAny>,
+    ) -> PyResult<bool> {
+        if self.task.is_some() {
+            self.stop(py)?;
+        }
+        Ok(false)
     }
 }
 
@@ -293,18 +388,19 @@ pub(crate) fn connect(
         std::os::unix::net::UnixStream::connect(path)
             .map_err(|e| SetError::new_err(format!("cannot reach the set at {endpoint}: {e}")))?;
     }
+    let zenoh = ZenohConfig {
+        connect: vec![endpoint],
+        identity: Some(identity.unwrap_or_else(|| "cli".into())),
+        tls: tls_dir.map(|dir| TlsConfig {
+            dir,
+            mutual: true,
+            verify_name: true,
+        }),
+        ..ZenohConfig::default()
+    };
     let transport = TransportConfig {
         local: Local::Zenoh,
-        zenoh: ZenohConfig {
-            connect: vec![endpoint],
-            identity: Some(identity.unwrap_or_else(|| "cli".into())),
-            tls: tls_dir.map(|dir| TlsConfig {
-                dir,
-                mutual: true,
-                verify_name: true,
-            }),
-            ..ZenohConfig::default()
-        },
+        zenoh: zenoh.clone(),
         shm: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -324,6 +420,7 @@ pub(crate) fn connect(
     Ok(Set {
         runtime,
         client: Arc::new(client),
+        zenoh,
         next_id: std::sync::atomic::AtomicU64::new(first_id),
     })
 }

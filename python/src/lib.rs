@@ -658,6 +658,7 @@ fn tellegen_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(crba_batch, m)?)?;
     m.add_class::<client::Set>()?;
     m.add_class::<client::JointStates>()?;
+    m.add_class::<client::Recording>()?;
     m.add_function(wrap_pyfunction!(client::connect, m)?)?;
     let py = m.py();
     m.add("SetError", py.get_type::<client::SetError>())?;

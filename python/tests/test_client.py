@@ -138,6 +138,25 @@ def test_the_protective_stop_refuses_tasks_until_released(running):
     assert arm.move_joints([0.0, 0.0, 0.0], 20.0) == "completed"
 
 
+def test_a_recording_holds_the_motion(running, tmp_path):
+    mcap_reader = pytest.importorskip("mcap.reader")
+    _, endpoint = running
+    arm = tellegen.connect(endpoint, robot=ROBOT)
+    path = tmp_path / "move.mcap"
+    with arm.record(str(path)) as rec:
+        assert arm.move_joints([0.1, 0.0, 0.0], 10.0) == "completed"
+        report = rec.stop()
+    assert report["written"] > 1000 and report["raw"] == 0, report
+    with pytest.raises(tellegen.SetError, match="stopped already"):
+        rec.stop()
+    with open(path, "rb") as f:
+        topics = [c.topic for _, c, _ in mcap_reader.make_reader(f).iter_messages()]
+    joints = topics.count(f"tellegen/{ROBOT}/state/joints")
+    # the move takes 10 s at the bridge's 500 Hz
+    assert joints > 4000, {t: topics.count(t) for t in set(topics)}
+    assert f"tellegen/{ROBOT}/cmd/torque" in topics
+
+
 def test_a_raw_torque_command_beside_the_client_is_ignored_and_counted(running):
     zenoh = pytest.importorskip("zenoh")
     s, endpoint = running

@@ -11,17 +11,6 @@ use tellegen_launch::SetConfig;
 
 use super::connection::{Conn, Remote, serve};
 
-/// What the monitors subscribe to: the monitoring keys of one robot (or all) and its torque
-/// commands, which they show and never send.
-fn watched(robot: Option<&keys::RobotId>) -> Vec<String> {
-    let mut k = keys::monitor_wildcards(robot);
-    k.push(match robot {
-        Some(r) => keys::torque_command(r).as_str().to_owned(),
-        None => format!("{}/*/cmd/torque", keys::ROOT),
-    });
-    k
-}
-
 #[derive(clap::Args, Debug)]
 pub struct RecordArgs {
     #[command(flatten)]
@@ -56,7 +45,7 @@ pub fn record(a: RecordArgs, set: SetConfig) -> Result<()> {
     let profile = match kind {
         RecordProfile::Tellegen => record::Profile::Tellegen {
             keys: match a.keys.is_empty() {
-                true => watched(Some(&set.robot)),
+                true => record::watched(Some(&set.robot)),
                 false => a.keys,
             },
         },
@@ -238,7 +227,7 @@ pub fn top(a: TopArgs, set: SetConfig) -> Result<()> {
     let robot = (!a.all_robots).then_some(&set.robot);
     let config = top::TopConfig {
         zenoh: transport.zenoh,
-        keys: watched(robot),
+        keys: record::watched(robot),
         tokens: keys::alive_wildcard(robot),
         refresh: Duration::from_millis(200),
     };
@@ -324,7 +313,7 @@ pub fn dashboard(a: DashboardArgs, set: SetConfig) -> Result<()> {
     let robot = set.robot.clone();
     let config = web::DashboardConfig {
         zenoh: transport.zenoh,
-        keys: watched(Some(&robot)),
+        keys: record::watched(Some(&robot)),
         tokens: keys::alive_wildcard(Some(&robot)),
         model: set.model,
         http: a.listen,
