@@ -1,15 +1,11 @@
-"""The client of a running set: `tellegen up --sim` in its own process (the binary the
-workspace builds, or $TELLEGEN_BIN), reached on the private Unix socket it prints. Joint states
-arrive, a move completes, a bad task and a task during the protective stop are refused with the
-planner's reason, and a raw TorqueCommand from a plain Zenoh session beside the client is
-ignored by the bridge and counted (one commander per robot).
+"""The client of a running set: `tellegen up --sim` in its own process (`running_set`), reached
+on the private Unix socket it prints. Joint states arrive, a move completes, a bad task and a task
+during the protective stop are refused with the planner's reason, a recording holds the motion,
+and a raw TorqueCommand from a plain Zenoh session beside the client is ignored by the bridge and
+counted (one commander per robot).
 """
 import itertools
-import os
 import re
-import signal
-import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -17,9 +13,8 @@ import numpy as np
 import pytest
 
 import tellegen
+from running_set import BIN, Set
 
-REPO = Path(__file__).resolve().parents[2]
-BIN = os.environ.get("TELLEGEN_BIN", str(REPO / "target/release/tellegen"))
 ROBOT = "arm1"  # the embedded set's robot: the forged command below is a golden vector for it
 
 # runtime/msgs/tests/golden.rs: a TorqueCommand of robot arm1 carrying lease 300, which the
@@ -37,54 +32,11 @@ def forged(seq):
     return GOLDEN[:SEQ_AT] + bytes([seq]) + GOLDEN[SEQ_AT + 1:]
 
 
-class Set:
-    """`tellegen up --sim` with its log read line by line in a thread."""
-
-    def __init__(self):
-        self.proc = subprocess.Popen(
-            [BIN, "up", "--sim"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        self.lines = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    def log(self):
-        return "".join(self.lines)
-
-    def wait_for(self, pattern, seconds=60):
-        deadline = time.time() + seconds
-        while time.time() < deadline:
-            m = re.search(pattern, self.log())
-            if m:
-                return m
-            if self.proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        raise AssertionError(f"{pattern!r} not seen within {seconds} s:\n{self.log()}")
-
-    def stop(self):
-        self.proc.send_signal(signal.SIGINT)
-        try:
-            self.proc.wait(30)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.reader.join(5)
-        return self.log()
-
-
 @pytest.fixture(scope="module")
 def running():
     if not Path(BIN).exists():
         pytest.fail(f"{BIN} is missing: cargo build --release -p tellegen")
-    s = Set()
+    s = Set([BIN, "up", "--sim"])
     try:
         endpoint = s.wait_for(r"--connect (\S+)").group(1)
         s.wait_for(r"all 3 processes live")
