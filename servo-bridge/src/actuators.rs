@@ -230,9 +230,7 @@ impl Actuators for IdealArm {
             }
             Actuation::Safe => self.brake.advance(&mut self.arm, dt.min(0.1))?,
             Actuation::Position { .. } => {
-                return Err(Error::Config(
-                    "position actuation needs servos (a sim:// or serial:// bus)".into(),
-                ));
+                return Err(Error::NeedsServos);
             }
         }
         let n = self.arm.q().len();
@@ -555,25 +553,22 @@ impl<P: Port> Servos<P> {
             let id = j.id;
             let (model, _) = s.patiently(|c| c.read(id, Memory::Eep, &reg::MODEL_NO1))?;
             if model != 0x01 && model != 0x02 {
-                return Err(Error::Servo(format!(
-                    "servo {id}: model number {model:#04x} is not a DRS-0101/0201"
-                )));
+                return Err(Error::ServoModel { id, model });
             }
             let (policy, _) = s.patiently(|c| c.read(id, Memory::Ram, &reg::ACK_POLICY))?;
             if policy != u16::from(s.client.config().ack_policy) {
-                return Err(Error::Servo(format!(
-                    "servo {id}: ACK policy {policy}, the bridge is configured for {}",
-                    s.client.config().ack_policy
-                )));
+                return Err(Error::AckPolicy {
+                    id,
+                    policy,
+                    configured: s.client.config().ack_policy,
+                });
             }
             let mut status = s.patiently(|c| c.stat(id))?;
             // a packet defect is the bus's, not the servo's: cleared; any other standing error
             // only when told
             let faults = status.error - StatusError::INVALID_PACKET;
             if !faults.is_empty() && !s.settings.clear_errors {
-                return Err(Error::Servo(format!(
-                    "servo {id}: status error {faults} at start-up (set bridge.clear_errors to clear it)"
-                )));
+                return Err(Error::StandingError { id, error: faults });
             }
             if !status.error.is_empty() {
                 tracing::warn!(id, error = %status.error, "clearing the servo's status error");
@@ -654,7 +649,11 @@ impl<P: Port> Servos<P> {
             policy as u8,
             self.release[k],
         )
-        .map_err(|m| Error::Servo(format!("servo {id}: joint {k} {m}")))
+        .map_err(|reason| Error::ServoEnvelope {
+            id,
+            joint: k,
+            reason,
+        })
     }
 
     /// Clear servo `id`'s status error; its status then (a standing condition sets it again).
@@ -680,10 +679,13 @@ impl<P: Port> Servos<P> {
                     break;
                 }
                 if tries == START_ATTEMPTS {
-                    return Err(Error::Servo(format!(
-                        "servo {id}: {} reads {read} after the bridge wrote {value} {tries} times",
-                        r.name
-                    )));
+                    return Err(Error::ReadBack {
+                        id,
+                        register: r.name,
+                        read,
+                        wrote: value,
+                        tries,
+                    });
                 }
                 tries += 1;
             }
@@ -726,7 +728,7 @@ impl<P: Port> Servos<P> {
         self.client
             .port_mut()
             .set_line(line, self.line_level)
-            .map_err(|e| Error::Servo(format!("bridge.watchdog: {e}")))
+            .map_err(Error::Watchdog)
     }
 
     fn broadcast_torque(&mut self, value: u8) -> Result<()> {
@@ -1027,10 +1029,7 @@ impl<P: Port> Servos<P> {
                     self.jogged[k] = 0;
                     playtime = ((dt / TICK_S).round() as u8).max(1);
                     let (Some(q), Some(qd)) = (q.get(k), qd.get(k)) else {
-                        return Err(Error::Config(format!(
-                            "servo {}: joint {k} in position mode without a setpoint",
-                            j.id
-                        )));
+                        return Err(Error::NoSetpoint { id: j.id, joint: k });
                     };
                     // the goal where the setpoint will be when the playtime ends, so that the
                     // servo's profile moves at the setpoint's speed
@@ -1038,11 +1037,8 @@ impl<P: Port> Servos<P> {
                     Jog::position(j.id, counts_from_rad(j.servo_angle(ahead))?, Set::GREEN)?
                 }
             };
-            jogs.try_push(jog).map_err(|_| {
-                Error::Servo(format!(
-                    "{} servos do not fit one S_JOG",
-                    self.settings.joints.len()
-                ))
+            jogs.try_push(jog).map_err(|_| Error::JogFull {
+                servos: self.settings.joints.len(),
             })?;
         }
         self.client

@@ -79,11 +79,11 @@ pub fn check_calibration<P: Port>(
     // must lie within the joints' limits
     for (i, j) in model.joints.iter().enumerate() {
         if !(j.limits.lower <= 0.0 && j.limits.upper > 0.0) {
-            return Err(Error::Config(format!(
-                "joint {i}: its limits {}..={} leave no room to check it from 0 in its positive \
-                 sense",
-                j.limits.lower, j.limits.upper
-            )));
+            return Err(Error::NoRoomToCalibrate {
+                joint: i,
+                lower: j.limits.lower,
+                upper: j.limits.upper,
+            });
         }
     }
     let mut m = Mover::new(servos, rate_hz, "the calibration check")?;
@@ -100,14 +100,14 @@ pub fn check_calibration<P: Port>(
         let peak = m.reading().q[i];
         m.travel(&out, &reference, model, speed)?;
         if (peak - to).abs() > 0.03 {
-            return Err(Error::Servo(format!(
-                "joint {i} reached {peak:.3} rad, not {to:.3}: its servo does not follow"
-            )));
+            return Err(Error::NotFollowing {
+                joint: i,
+                reached: peak,
+                goal: to,
+            });
         }
         if !watched(i, peak) {
-            return Err(Error::Servo(format!(
-                "joint {i} did not move in its positive sense: calibrate again"
-            )));
+            return Err(Error::WrongSense { joint: i });
         }
         reached.push(peak);
     }

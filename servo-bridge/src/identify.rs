@@ -119,19 +119,19 @@ pub fn identify<P: Port>(
     let n = model.nv();
     check_pose(model, &config.pose)?;
     if let Some(i) = config.joints.iter().find(|i| **i >= n) {
-        return Err(Error::Config(format!(
-            "joint {i}: the model has {n} joints"
-        )));
+        return Err(Error::NoSuchJoint {
+            joint: *i,
+            joints: n,
+        });
     }
     let mut data = Data::new(model);
     let g = gravity_torque(model, &mut data, &config.pose)?;
     // every joint to identify loaded at the pose, before anything moves
     if let Some(&i) = config.joints.iter().find(|i| g[**i].abs() < 0.05) {
-        return Err(Error::Config(format!(
-            "joint {i}: gravity loads it with {:.3} at the pose: the stall torque cannot be \
-             told from the inertia there (choose a pose that loads it)",
-            g[i]
-        )));
+        return Err(Error::UnloadedJoint {
+            joint: i,
+            gravity: g[i],
+        });
     }
     let m = mass_matrix(model, &mut data, &config.pose)?.clone();
     let speed = 0.3;
@@ -303,11 +303,7 @@ fn fit(
     model_inertia: f64,
 ) -> Result<DriveFit> {
     let n = model.nv();
-    let too_few = |got: usize| {
-        Error::Servo(format!(
-            "joint {i}: {got} samples in a row, too few to fit (the bus lost replies)"
-        ))
-    };
+    let too_few = |samples: usize| Error::FewSamples { joint: i, samples };
     let positions = &taken.positions;
     let [first, .., last] = positions.as_slice() else {
         return Err(too_few(positions.len()));
@@ -316,12 +312,11 @@ fn fit(
     // (a busy host) makes it uneven, so the samples go on an even grid at their mean spacing
     let dt = (last.t - first.t) / (positions.len() - 1) as f64;
     if let Some(w) = positions.windows(2).find(|w| w[1].t - w[0].t > 5.0 * dt) {
-        return Err(Error::Servo(format!(
-            "joint {i}: the cycle stalled for {:.1} ms (the samples average {:.1} ms): identify \
-             again on a quieter host or at a lower rate",
-            (w[1].t - w[0].t) * 1e3,
-            dt * 1e3
-        )));
+        return Err(Error::CycleStalled {
+            joint: i,
+            gap_ms: (w[1].t - w[0].t) * 1e3,
+            mean_ms: dt * 1e3,
+        });
     }
     let grid = on_a_grid(taken, dt);
     let record = grid.as_slice();
@@ -387,13 +382,13 @@ fn fit(
         .clone()
         .svd(true, true)
         .solve(&y, 1e-12)
-        .map_err(|e| Error::Servo(format!("joint {i}: the fit failed: {e}")))?;
+        .map_err(|reason| Error::FitFailed { joint: i, reason })?;
     let tau_s = 1.0 / theta[3];
     if !(tau_s.is_finite() && tau_s > 0.0) {
-        return Err(Error::Servo(format!(
-            "joint {i}: the fit gives a stall torque of {tau_s}: not a drive (is the gravity \
-             torque's sense the model's?)"
-        )));
+        return Err(Error::NotADrive {
+            joint: i,
+            stall_torque: tau_s,
+        });
     }
     let k = theta[1] * tau_s;
     let residual = (&y - &x * &theta).norm() / (rows.len() as f64).sqrt() * tau_s;

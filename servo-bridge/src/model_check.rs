@@ -135,11 +135,10 @@ pub fn check_model<P: Port>(
         loaded = g.iter().fold(loaded, |m, x| m.max(x.abs()));
     }
     if loaded <= config.floor {
-        return Err(Error::Config(format!(
-            "the model's gravity torques at these poses are at most {loaded:.3}, within the \
-             tolerance's floor {}: nothing to compare (are the joint axes along gravity?)",
-            config.floor
-        )));
+        return Err(Error::UnloadedPoses {
+            loaded,
+            floor: config.floor,
+        });
     }
     let mut m = Mover::new(servos, config.rate_hz, "check-model")?;
     let start = m.reading().q.clone();

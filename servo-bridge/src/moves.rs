@@ -14,17 +14,20 @@ use crate::{Error, Result};
 pub fn check_pose(model: &Model, pose: &[f64]) -> Result<()> {
     let n = model.nv();
     if pose.len() != n {
-        return Err(Error::Config(format!(
-            "pose {pose:?}: {} values for the model's {n} joints",
-            pose.len()
-        )));
+        return Err(Error::PoseLength {
+            pose: pose.to_vec(),
+            joints: n,
+        });
     }
     for (i, (x, j)) in pose.iter().zip(&model.joints).enumerate() {
         if !(j.limits.lower..=j.limits.upper).contains(x) {
-            return Err(Error::Config(format!(
-                "pose {pose:?}: joint {i} at {x} is outside its limits {}..={}",
-                j.limits.lower, j.limits.upper
-            )));
+            return Err(Error::PoseOutside {
+                pose: pose.to_vec(),
+                joint: i,
+                value: *x,
+                lower: j.limits.lower,
+                upper: j.limits.upper,
+            });
         }
     }
     Ok(())
@@ -73,8 +76,11 @@ impl<'s, P: Port> Mover<'s, P> {
         port.idle_until(self.t).map_err(BusError::Io)?;
         self.servos.cycle(actuation, self.dt, &mut self.reading)?;
         self.t += self.dt;
-        if let Some(f) = &self.reading.fault {
-            return Err(Error::Servo(format!("{} stopped: {f}", self.what)));
+        if let Some(fault) = self.reading.fault {
+            return Err(Error::Stopped {
+                what: self.what,
+                fault,
+            });
         }
         Ok(())
     }
@@ -115,5 +121,32 @@ impl<'s, P: Port> Mover<'s, P> {
             })?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pose_the_model_cannot_take_is_an_error_naming_the_joint_and_its_limits() {
+        let model = tellegen_dynamics::load::builtin("paper-arm", Default::default()).unwrap();
+        match check_pose(&model, &[0.0, 0.0]) {
+            Err(Error::PoseLength { pose, joints: 3 }) if pose == [0.0, 0.0] => {}
+            other => panic!("{other:?}"),
+        }
+        let e = check_pose(&model, &[0.0, 2.0, 0.0]).unwrap_err();
+        match &e {
+            Error::PoseOutside {
+                joint: 1, value, ..
+            } if *value == 2.0 => {}
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            e.to_string()
+                .starts_with("pose [0.0, 2.0, 0.0]: joint 1 at 2 is outside its limits -"),
+            "{e}"
+        );
+        check_pose(&model, &[0.0, 0.5, 0.0]).unwrap();
     }
 }
