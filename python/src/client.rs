@@ -93,7 +93,11 @@ impl Set {
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let client = self.client.clone();
         let outcome = self.wait(py, async move {
-            client.task(id, task, true, std::future::pending()).await
+            client
+                .send(id, task)
+                .await?
+                .outcome(std::future::pending())
+                .await
         })?;
         match outcome.map_err(set_error)? {
             TaskState::Completed => Ok("completed".into()),

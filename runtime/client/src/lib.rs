@@ -48,6 +48,47 @@ pub const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
 /// link drops what it has not sent when it closes).
 pub const ESTOP_REPEAT: Duration = Duration::from_millis(100);
 
+/// A task the planner took ([`Client::send`]).
+#[derive(Debug)]
+pub struct Sent {
+    id: u64,
+    answer: TaskState,
+    statuses: Subscriber<TaskStatus>,
+}
+
+impl Sent {
+    /// The planner's answer to the request (`Accepted`, with the task's time).
+    pub fn answer(&self) -> &TaskState {
+        &self.answer
+    }
+
+    /// The task's end: `Completed`, or an error if `Aborted`; the last state seen if `until`
+    /// comes first.
+    pub async fn outcome(self, until: impl Future<Output = ()>) -> Result<TaskState> {
+        let id = self.id;
+        let mut last = self.answer;
+        if matches!(last, TaskState::Accepted { .. }) {
+            tokio::pin!(until);
+            loop {
+                tokio::select! {
+                    _ = &mut until => break,
+                    st = self.statuses.recv() => {
+                        let st = st?;
+                        if st.id == id && !matches!(st.state, TaskState::Running { .. }) {
+                            last = st.state;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        match last {
+            TaskState::Aborted { reason } => Err(Error::Aborted { id, reason }),
+            other => Ok(other),
+        }
+    }
+}
+
 /// A connection to the set of one robot.
 #[derive(Debug)]
 pub struct Client {
@@ -80,16 +121,10 @@ impl Client {
             .await?)
     }
 
-    /// Send `task` as task `id`: the planner's answer (`Accepted`, or an error if `Rejected`),
-    /// and with `wait` the task's end (`Completed`, or an error if `Aborted`), unless `until`
-    /// comes first (then the last state seen).
-    pub async fn task(
-        &self,
-        id: u64,
-        task: Task,
-        wait: bool,
-        until: impl Future<Output = ()>,
-    ) -> Result<TaskState> {
+    /// Send `task` as task `id`: the planner's answer ([`Sent::answer`]: `Accepted`, or an error
+    /// if `Rejected`), and what awaits its end ([`Sent::outcome`]).
+    pub async fn send(&self, id: u64, task: Task) -> Result<Sent> {
+        // subscribed before the request goes out, so that no status of the task is missed
         let statuses = self
             .node
             .subscriber::<TaskStatus>(&keys::task_status(&self.robot))
@@ -108,26 +143,13 @@ impl Client {
             .node
             .request(&keys::task(&self.robot), &req, TASK_ANSWER)
             .await?;
-        let mut last = reply.state;
-        if wait && matches!(last, TaskState::Accepted { .. }) {
-            tokio::pin!(until);
-            loop {
-                tokio::select! {
-                    _ = &mut until => break,
-                    st = statuses.recv() => {
-                        let st = st?;
-                        if st.id == id && !matches!(st.state, TaskState::Running { .. }) {
-                            last = st.state;
-                            break;
-                        }
-                    }
-                }
-            }
-        }
-        match last {
+        match reply.state {
             TaskState::Rejected { reason, .. } => Err(Error::Rejected { id, reason }),
-            TaskState::Aborted { reason } => Err(Error::Aborted { id, reason }),
-            other => Ok(other),
+            answer => Ok(Sent {
+                id,
+                answer,
+                statuses,
+            }),
         }
     }
 

@@ -236,11 +236,18 @@ pub fn move_(a: MoveArgs, set: SetConfig) -> Result<()> {
     let robot = set.robot.clone();
     serve(|stop| async move {
         let client = Client::connect(&transport, robot).await?;
-        let outcome = client.task(id, task, a.wait, stop).await;
+        let outcome = async {
+            // a rejection's reason names the minimum feasible time where there is one
+            let sent = client.send(id, task).await?;
+            println!("task {id}: {:?}", sent.answer());
+            if a.wait {
+                println!("task {id}: {:?}", sent.outcome(stop).await?);
+            }
+            Ok::<_, tellegen_client::Error>(())
+        }
+        .await;
         client.close().await?;
-        // a rejection's reason names the minimum feasible time where there is one
-        println!("task {id}: {:?}", outcome?);
-        Ok(())
+        Ok(outcome?)
     })
 }
 
