@@ -7,8 +7,8 @@ Each figure is the median of 15 repeats of a timed loop over 2 000 random states
 drawn once, converted to Pinocchio's configuration beforehand, so that neither side pays for
 conversions); the batch figure is the median of 5 repeats.
 """
-import math
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -17,23 +17,15 @@ import pinocchio as pin
 
 import tellegen
 
-CMEEL = next(p for p in Path(pin.__file__).parents if p.name == "cmeel.prefix")
-ROBOTS = CMEEL / "share/example-robot-data/robots"
+# the tests' vendor files and Pinocchio's configurations
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from vendor import ROBOTS, pin_q  # noqa: E402
+
 FILES = {
     "UR5": "ur_description/urdf/ur5_robot.urdf",
     "SO-101": "so_arm_description/urdf/so101.urdf",
 }
 CALLS, REPEATS = 2000, 15
-
-
-def pin_q(model, angles):
-    q = np.zeros(model.nq)
-    for k, j in enumerate(model.joints[1:]):
-        if j.nq == 2:
-            q[j.idx_q:j.idx_q + 2] = [math.cos(angles[k]), math.sin(angles[k])]
-        else:
-            q[j.idx_q] = angles[k]
-    return q
 
 
 def per_call(f, args):

@@ -41,11 +41,20 @@ create_exception!(
 /// How often a blocking call lets Python handle a signal (Ctrl-C) meanwhile.
 const SIGNAL_CHECK: Duration = Duration::from_millis(100);
 
+/// `e` as Python's exception, its message followed by its causes (`cannot reach the set at ...:
+/// Permission denied`).
 fn set_error(e: tellegen_client::Error) -> PyErr {
+    let mut message = e.to_string();
+    let mut cause = std::error::Error::source(&e);
+    while let Some(c) = cause {
+        message.push_str(": ");
+        message.push_str(&c.to_string());
+        cause = c.source();
+    }
     match e {
-        tellegen_client::Error::Rejected { .. } => TaskRejected::new_err(e.to_string()),
-        tellegen_client::Error::Aborted { .. } => TaskAborted::new_err(e.to_string()),
-        _ => SetError::new_err(e.to_string()),
+        tellegen_client::Error::Rejected { .. } => TaskRejected::new_err(message),
+        tellegen_client::Error::Aborted { .. } => TaskAborted::new_err(message),
+        _ => SetError::new_err(message),
     }
 }
 
@@ -385,13 +394,7 @@ pub(crate) fn connect(
                 ))
             })?,
     };
-    // a Unix socket says at once why it cannot be reached (another user's set, a set that is
-    // gone), where Zenoh would retry in silence
-    if let Some(path) = endpoint.strip_prefix("unixsock-stream/") {
-        let path = path.split('#').next().unwrap_or(path);
-        std::os::unix::net::UnixStream::connect(path)
-            .map_err(|e| SetError::new_err(format!("cannot reach the set at {endpoint}: {e}")))?;
-    }
+    tellegen_client::reach(&endpoint).map_err(set_error)?;
     let zenoh = ZenohConfig {
         connect: vec![endpoint],
         identity: Some(identity.unwrap_or_else(|| "cli".into())),

@@ -226,6 +226,21 @@ fn vectors<'py, const K: usize>(
         .unwrap_or_else(|_| unreachable!("one per argument")))
 }
 
+/// `f` on the model, its workspace and the values of `args`, once each argument holds the
+/// model's `nv` float64 values (in order: the first wrong one is the error) and `data` was made
+/// for `model`: every algorithm's checks, in one place.
+fn call<'py, const K: usize, T>(
+    model: &Model,
+    data: &mut Data,
+    args: [(&Bound<'py, PyAny>, &str); K],
+    f: impl FnOnce(&tellegen_dynamics::Model, &mut tellegen_dynamics::Data, [&[f64]; K]) -> PyResult<T>,
+) -> PyResult<T> {
+    let args = vectors(model, args)?;
+    let d = data.of(model)?;
+    let values = args.each_ref().map(Arg::values);
+    f(&model.inner, d, values.each_ref().map(|v| v.as_ref()))
+}
+
 /// Inverse dynamics, the joint torques `tau = M(q) a + b(q, v)` (Pinocchio's `rnea`).
 #[pyfunction]
 fn rnea<'py>(
@@ -236,11 +251,15 @@ fn rnea<'py>(
     v: &Bound<'py, PyAny>,
     a: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let [q, v, a] = vectors(model, [(q, "q"), (v, "v"), (a, "a")])?;
-    let d = data.of(model)?;
-    let tau = inverse_dynamics(&model.inner, d, &q.values(), &v.values(), &a.values(), None)
-        .map_err(error)?;
-    Ok(PyArray1::from_slice(py, tau.as_slice()))
+    call(
+        model,
+        data,
+        [(q, "q"), (v, "v"), (a, "a")],
+        |m, d, [q, v, a]| {
+            let tau = inverse_dynamics(m, d, q, v, a, None).map_err(error)?;
+            Ok(PyArray1::from_slice(py, tau.as_slice()))
+        },
+    )
 }
 
 /// Forward dynamics, the joint accelerations `M(q)^-1 (tau - b(q, v))` (Pinocchio's `aba`).
@@ -253,18 +272,15 @@ fn aba<'py>(
     v: &Bound<'py, PyAny>,
     tau: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let [q, v, tau] = vectors(model, [(q, "q"), (v, "v"), (tau, "tau")])?;
-    let d = data.of(model)?;
-    let a = forward_dynamics(
-        &model.inner,
-        d,
-        &q.values(),
-        &v.values(),
-        &tau.values(),
-        None,
+    call(
+        model,
+        data,
+        [(q, "q"), (v, "v"), (tau, "tau")],
+        |m, d, [q, v, tau]| {
+            let a = forward_dynamics(m, d, q, v, tau, None).map_err(error)?;
+            Ok(PyArray1::from_slice(py, a.as_slice()))
+        },
     )
-    .map_err(error)?;
-    Ok(PyArray1::from_slice(py, a.as_slice()))
 }
 
 /// The joint-space mass matrix `M(q)`, full and symmetric (Pinocchio's `crba`, whose lower
@@ -276,10 +292,9 @@ fn crba<'py>(
     data: &mut Data,
     q: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    let m = mass_matrix(&model.inner, d, &q.values()).map_err(error)?;
-    Ok(matrix(py, m))
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        Ok(matrix(py, mass_matrix(m, d, q).map_err(error)?))
+    })
 }
 
 /// The bias forces `b(q, v)`: Coriolis, centrifugal and gravity (Pinocchio's `nonLinearEffects`).
@@ -291,10 +306,10 @@ fn nle<'py>(
     q: &Bound<'py, PyAny>,
     v: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let [q, v] = vectors(model, [(q, "q"), (v, "v")])?;
-    let d = data.of(model)?;
-    let b = tellegen_dynamics::bias(&model.inner, d, &q.values(), &v.values()).map_err(error)?;
-    Ok(PyArray1::from_slice(py, b.as_slice()))
+    call(model, data, [(q, "q"), (v, "v")], |m, d, [q, v]| {
+        let b = tellegen_dynamics::bias(m, d, q, v).map_err(error)?;
+        Ok(PyArray1::from_slice(py, b.as_slice()))
+    })
 }
 
 /// The gravity torques `g(q)` (Pinocchio's `computeGeneralizedGravity`).
@@ -305,10 +320,10 @@ fn compute_generalized_gravity<'py>(
     data: &mut Data,
     q: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    let g = gravity_torque(&model.inner, d, &q.values()).map_err(error)?;
-    Ok(PyArray1::from_slice(py, g.as_slice()))
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        let g = gravity_torque(m, d, q).map_err(error)?;
+        Ok(PyArray1::from_slice(py, g.as_slice()))
+    })
 }
 
 /// The inverse of the mass matrix, full and symmetric (Pinocchio's `computeMinverse`).
@@ -319,10 +334,9 @@ fn compute_minverse<'py>(
     data: &mut Data,
     q: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    let m = inverse_mass_matrix(&model.inner, d, &q.values()).map_err(error)?;
-    Ok(matrix(py, m))
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        Ok(matrix(py, inverse_mass_matrix(m, d, q).map_err(error)?))
+    })
 }
 
 /// The joint reaction wrenches the graph gives beside the torques: one row `[force; moment]`
@@ -337,24 +351,20 @@ fn joint_reactions<'py>(
     v: &Bound<'py, PyAny>,
     a: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let [q, v, a] = vectors(model, [(q, "q"), (v, "v"), (a, "a")])?;
-    let d = data.of(model)?;
-    let n = model.inner.nv();
-    let w = tellegen_dynamics::joint_reactions(
-        &model.inner,
-        d,
-        &q.values(),
-        &v.values(),
-        &a.values(),
-        None,
+    call(
+        model,
+        data,
+        [(q, "q"), (v, "v"), (a, "a")],
+        |m, d, [q, v, a]| {
+            let w = tellegen_dynamics::joint_reactions(m, d, q, v, a, None).map_err(error)?;
+            filled(py, &[m.nv(), 6], |out: &mut [f64]| {
+                for (row, wrench) in out.chunks_exact_mut(6).zip(w) {
+                    row.copy_from_slice(&wrench.to_array());
+                }
+                Ok::<_, PyErr>(())
+            })
+        },
     )
-    .map_err(error)?;
-    filled(py, &[n, 6], |out: &mut [f64]| {
-        for (row, wrench) in out.chunks_exact_mut(6).zip(w) {
-            row.copy_from_slice(&wrench.to_array());
-        }
-        Ok::<_, PyErr>(())
-    })
 }
 
 /// The orthogonality principle's edge sums [W] for the state `(q, v, a)` and torques `tau`: a
@@ -371,41 +381,37 @@ fn power_balance_of<'py>(
     a: &Bound<'py, PyAny>,
     tau: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let [q, v, a, tau] = vectors(model, [(q, "q"), (v, "v"), (a, "a"), (tau, "tau")])?;
-    let d = data.of(model)?;
-    let p = power_balance(
-        &model.inner,
-        d,
-        &q.values(),
-        &v.values(),
-        &a.values(),
-        &tau.values(),
-        None,
+    call(
+        model,
+        data,
+        [(q, "q"), (v, "v"), (a, "a"), (tau, "tau")],
+        |m, d, [q, v, a, tau]| {
+            let p = power_balance(m, d, q, v, a, tau, None).map_err(error)?;
+            let out = PyDict::new(py);
+            for (k, x) in [
+                ("branches_p", p.branches_p),
+                ("branches_r", p.branches_r),
+                ("gravity", p.gravity),
+                ("external", p.external),
+                ("rotors", p.rotors),
+                ("joints", p.joints),
+                ("residual", p.residual),
+                ("relative", p.relative),
+            ] {
+                out.set_item(k, x)?;
+            }
+            Ok(out)
+        },
     )
-    .map_err(error)?;
-    let out = PyDict::new(py);
-    for (k, x) in [
-        ("branches_p", p.branches_p),
-        ("branches_r", p.branches_r),
-        ("gravity", p.gravity),
-        ("external", p.external),
-        ("rotors", p.rotors),
-        ("joints", p.joints),
-        ("residual", p.residual),
-        ("relative", p.relative),
-    ] {
-        out.set_item(k, x)?;
-    }
-    Ok(out)
 }
 
 /// Every joint's pose for `q`, kept in `data` for `frame_placement` (Pinocchio's
 /// `forwardKinematics` with `updateFramePlacements`).
 #[pyfunction(name = "forward_kinematics")]
 fn forward_kinematics_of(model: &Model, data: &mut Data, q: &Bound<'_, PyAny>) -> PyResult<()> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    forward_kinematics(&model.inner, d, &q.values()).map_err(error)
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        forward_kinematics(m, d, q).map_err(error)
+    })
 }
 
 /// The pose of frame `name` in the world, from the last `forward_kinematics`: a 4 x 4
@@ -466,10 +472,10 @@ fn center_of_mass_of<'py>(
     data: &mut Data,
     q: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    let c = center_of_mass(&model.inner, d, &q.values()).map_err(error)?;
-    Ok(PyArray1::from_slice(py, c.as_slice()))
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        let c = center_of_mass(m, d, q).map_err(error)?;
+        Ok(PyArray1::from_slice(py, c.as_slice()))
+    })
 }
 
 /// The kinetic energy [J] at `(q, v)` (Pinocchio's `computeKineticEnergy`).
@@ -480,17 +486,17 @@ fn kinetic_energy_of(
     q: &Bound<'_, PyAny>,
     v: &Bound<'_, PyAny>,
 ) -> PyResult<f64> {
-    let [q, v] = vectors(model, [(q, "q"), (v, "v")])?;
-    let d = data.of(model)?;
-    kinetic_energy(&model.inner, d, &q.values(), &v.values()).map_err(error)
+    call(model, data, [(q, "q"), (v, "v")], |m, d, [q, v]| {
+        kinetic_energy(m, d, q, v).map_err(error)
+    })
 }
 
 /// The potential energy in gravity [J] at `q` (Pinocchio's `computePotentialEnergy`).
 #[pyfunction(name = "potential_energy")]
 fn potential_energy_of(model: &Model, data: &mut Data, q: &Bound<'_, PyAny>) -> PyResult<f64> {
-    let [q] = vectors(model, [(q, "q")])?;
-    let d = data.of(model)?;
-    potential_energy(&model.inner, d, &q.values()).map_err(error)
+    call(model, data, [(q, "q")], |m, d, [q]| {
+        potential_energy(m, d, q).map_err(error)
+    })
 }
 
 /// The closed form `A(q) q'' = B(q, q', T)` derived from the graph on symbols, as `tellegen

@@ -12,10 +12,8 @@ import pinocchio as pin
 import pytest
 
 import tellegen
+from vendor import ROBOTS, pin_q
 
-# example-robot-data and pin are cmeel packages: both under one cmeel.prefix
-CMEEL = next(p for p in Path(pin.__file__).parents if p.name == "cmeel.prefix")
-ROBOTS = CMEEL / "share/example-robot-data/robots"
 REPO = Path(__file__).resolve().parents[2]
 
 # the vendors' files (runtime/dynamics/tests/vendor_models.rs has the same list, each with what
@@ -57,17 +55,6 @@ def close(got, want, what):
 def symmetric(m):
     """Pinocchio's crba and computeMinverse fill the upper triangle."""
     return np.triu(m) + np.triu(m, 1).T
-
-
-def pin_q(model, angles):
-    """Pinocchio's configuration of one angle per joint: a continuous joint is (cos, sin)."""
-    q = np.zeros(model.nq)
-    for k, j in enumerate(model.joints[1:]):
-        if j.nq == 2:
-            q[j.idx_q:j.idx_q + 2] = [math.cos(angles[k]), math.sin(angles[k])]
-        else:
-            q[j.idx_q] = angles[k]
-    return q
 
 
 def models(path):

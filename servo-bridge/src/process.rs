@@ -218,8 +218,6 @@ struct Inputs {
     /// How long the actuator thread was late ([`Tick::late`]) since that arrival: the command's
     /// deadlines move by as much.
     late_since: Duration,
-    /// This cycle's wake-up and how late it was ([`Inputs::take`]).
-    cycle: (Instant, Duration),
     /// Why the last refused command was refused, and whether one was refused since the last
     /// cycle.
     refused: String,
@@ -286,7 +284,6 @@ impl Inputs {
             qd: vec![0.0; n],
             arrived: None,
             late_since: Duration::ZERO,
-            cycle: (Instant::now(), Duration::ZERO),
             refused: String::with_capacity(REASON_ROOM),
             refused_now: false,
             rejected: 0,
@@ -303,9 +300,18 @@ impl Inputs {
         }
     }
 
-    /// A command that arrived `at`, valid or not (then [`Inputs::refused`] says why): held (its
-    /// torques, if it has any, and its setpoint copied), or refused (dropping the one held).
-    fn offer(&mut self, valid: bool, tau: Option<&[f64]>, q: &[f64], qd: &[f64], at: Instant) {
+    /// A command that arrived `at`, taken at `tick`, valid or not (then [`Inputs::refused`] says
+    /// why): held (its torques, if it has any, and its setpoint copied), or refused (dropping the
+    /// one held).
+    fn offer(
+        &mut self,
+        valid: bool,
+        tau: Option<&[f64]>,
+        q: &[f64],
+        qd: &[f64],
+        at: Instant,
+        tick: &Tick,
+    ) {
         if valid {
             if let Some(t) = tau {
                 self.tau.copy_from_slice(t);
@@ -314,8 +320,7 @@ impl Inputs {
             self.qd.copy_from_slice(qd);
             self.arrived = Some(at);
             // of this cycle's lateness, what came after the command's arrival
-            let (now, late) = self.cycle;
-            self.late_since = late.min(now.saturating_duration_since(at));
+            self.late_since = tick.late.min(tick.now.saturating_duration_since(at));
         } else {
             self.arrived = None;
             self.refused_now = true;
@@ -341,7 +346,6 @@ impl Inputs {
         published: Option<u64>,
     ) {
         let now = tick.now;
-        self.cycle = (now, tick.late);
         self.late_since += tick.late;
         while let Some(at) = ports.commands.try_recv_into(&mut self.command) {
             if mode == Mode::Torque {
@@ -365,7 +369,7 @@ impl Inputs {
                     && check_joint_values(model, &c.qd_d, "goal velocity", why, |_, _| None);
                 let c = &mut self.command;
                 let (tau, q, qd) = (take(&mut c.tau), take(&mut c.q_d), take(&mut c.qd_d));
-                self.offer(valid, Some(&tau), &q, &qd, at);
+                self.offer(valid, Some(&tau), &q, &qd, at, tick);
                 (self.command.tau, self.command.q_d, self.command.qd_d) = (tau, q, qd);
                 // the token it carried, which the check above found current
                 self.held_lease = Some(self.command.lease);
@@ -387,7 +391,7 @@ impl Inputs {
                     Some((j.limits.lower, j.limits.upper))
                 }) && check_joint_values(model, &s.qd, "velocity", why, |_, _| None);
                 let (q, qd) = (take(&mut self.setpoint.q), take(&mut self.setpoint.qd));
-                self.offer(valid, None, &q, &qd, at);
+                self.offer(valid, None, &q, &qd, at, tick);
                 (self.setpoint.q, self.setpoint.qd) = (q, qd);
             }
         }

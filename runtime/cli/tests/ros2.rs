@@ -525,14 +525,19 @@ fn follow_joint_trajectory(peer: &std::path::Path, router: &str, pki: &str) {
 /// The hiroz node in `mode` (`command`, `action`) on the secured domain as `operator`, commanding
 /// robot `e2e_ros2c`: what it printed, a line of JSON.
 fn secured_peer(peer: &std::path::Path, mode: &str, router: &str, pki: &str) -> serde_json::Value {
-    let out = Command::new(peer)
-        .args([router, mode, pki, "operator", "e2e_ros2c"])
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
+    json_of(
+        Command::new(peer).args([router, mode, pki, "operator", "e2e_ros2c"]),
+        &format!("the hiroz node ({mode})"),
+    )
+}
+
+/// What `cmd` (a client that prints one line of JSON) printed, run to its end with no input; it
+/// must succeed, else its stderr, as `what`'s.
+fn json_of(cmd: &mut Command, what: &str) -> serde_json::Value {
+    let out = cmd.stdin(Stdio::null()).output().unwrap();
     assert!(
         out.status.success(),
-        "the hiroz node ({mode}): {}",
+        "{what}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
@@ -639,8 +644,8 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
     up.wait_for(Duration::from_secs(30), |l| l.contains("task 1: Completed"));
 
     let command = |identity: &str, spec: serde_json::Value, watch: f64| {
-        let out = Command::new("python3")
-            .args([
+        json_of(
+            Command::new("python3").args([
                 "-c",
                 COMMANDER,
                 &router_ep,
@@ -649,16 +654,9 @@ fn a_ros2_commander_on_a_secured_domain_moves_the_arm_and_no_one_else_does() {
                 "e2e_ros2c",
                 &spec.to_string(),
                 &watch.to_string(),
-            ])
-            .stdin(Stdio::null())
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "the commander {identity}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+            ]),
+            &format!("the commander {identity}"),
+        )
     };
     let names = ["joint1", "joint2", "joint3"];
     let offsets = |a: f64, c: f64| serde_json::json!([a, 0.0, c]);

@@ -21,6 +21,13 @@ pub enum Error {
     /// The task started and did not complete.
     #[error("task aborted: {reason}")]
     Aborted { id: u64, reason: String },
+    /// A Unix-socket endpoint that cannot be connected to ([`reach`]).
+    #[error("cannot reach the set at {endpoint}")]
+    Unreachable {
+        endpoint: String,
+        #[source]
+        source: std::io::Error,
+    },
     /// No bridge reported the stop (or its release) in time.
     #[error(
         "the e-stop was sent but not {what}: no bridge of `{robot}` reported it within \
@@ -47,6 +54,19 @@ pub const ESTOP_CONFIRM: Duration = Duration::from_secs(3);
 /// repeat is harmless, and a message put just before a session closes can be lost (Zenoh's QUIC
 /// link drops what it has not sent when it closes).
 pub const ESTOP_REPEAT: Duration = Duration::from_millis(100);
+
+/// Try a Unix-socket endpoint at once: it says why it cannot be reached (another user's set, a
+/// set that is gone), where Zenoh would retry in silence. Other endpoints pass untried.
+pub fn reach(endpoint: &str) -> Result<()> {
+    if let Some(path) = endpoint.strip_prefix("unixsock-stream/") {
+        let path = path.split('#').next().unwrap_or(path);
+        std::os::unix::net::UnixStream::connect(path).map_err(|source| Error::Unreachable {
+            endpoint: endpoint.to_owned(),
+            source,
+        })?;
+    }
+    Ok(())
+}
 
 /// A task the planner took ([`Client::send`]).
 #[derive(Debug)]

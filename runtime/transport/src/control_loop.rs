@@ -369,19 +369,18 @@ fn run<C: Cycle>(spec: &LoopSpec, mut body: C, stop: &AtomicBool) -> Joined<C> {
     let mut last: Option<(Instant, bool)> = None;
     let mut failed = None;
     while !stop.load(Ordering::Relaxed) {
-        let due = match wake {
-            Wake::At(at) if at < clock.next() => at,
-            _ => clock.next(),
-        };
-        let on_grid = match wake {
+        // when the loop is due: the early wake-up asked for, or the grid's next deadline (which
+        // `wait` skips past when the loop is that late)
+        let (on_grid, due) = match wake {
             Wake::At(at) if at < clock.next() => {
                 std::thread::sleep(at.saturating_duration_since(Instant::now()));
                 timing.early += 1;
-                false
+                (false, at)
             }
             _ => {
+                let due = clock.next();
                 clock.wait();
-                true
+                (true, due)
             }
         };
         let now = Instant::now();

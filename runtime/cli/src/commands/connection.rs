@@ -98,14 +98,8 @@ impl Remote {
                 ),
             }
         }
-        // a Unix socket says at once why it cannot be reached (another user's set, a set that
-        // is gone), where Zenoh would retry in silence
         for ep in &transport.zenoh.connect {
-            if let Some(path) = ep.strip_prefix("unixsock-stream/") {
-                let path = path.split('#').next().unwrap_or(path);
-                std::os::unix::net::UnixStream::connect(path)
-                    .with_context(|| format!("cannot reach the set at {ep}"))?;
-            }
+            tellegen_client::reach(ep)?;
         }
         Ok((set, transport))
     }
