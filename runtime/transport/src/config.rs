@@ -196,15 +196,12 @@ impl ZenohConfig {
         }
         if self.mode == Mode::Client {
             if !self.listen.is_empty() {
-                return Err(Error::Config(format!(
-                    "mode = \"client\" does not listen (it reaches routers only): remove listen = {:?}",
-                    self.listen
-                )));
+                return Err(Error::ClientListens {
+                    listen: self.listen.clone(),
+                });
             }
             if self.connect.is_empty() {
-                return Err(Error::Config(
-                    "mode = \"client\" needs a router to connect to (`connect`)".into(),
-                ));
+                return Err(Error::ClientAlone);
             }
         }
         let mut c = zenoh::Config::default();
@@ -226,13 +223,14 @@ impl ZenohConfig {
         }
         if let Some(tls) = &self.tls {
             let readable = |what: &str, f: &Path| {
-                std::fs::File::open(f).map(drop).map_err(|e| {
-                    Error::Config(format!(
-                        "zenoh.tls: {what} `{}`: {e} (`tellegen certs --out {}` makes a cell's certificates)",
-                        f.display(),
-                        tls.dir.display()
-                    ))
-                })
+                std::fs::File::open(f)
+                    .map(drop)
+                    .map_err(|error| Error::TlsFile {
+                        what: what.to_owned(),
+                        file: f.to_owned(),
+                        dir: tls.dir.clone(),
+                        error,
+                    })
             };
             let ca = tls.ca_file();
             readable("the certificate authority", &ca)?;
@@ -243,9 +241,7 @@ impl ZenohConfig {
                 }
                 (None, false) => return Ok(c),
                 (None, true) => {
-                    return Err(Error::Config(
-                        "zenoh.tls: no identity given for this process".into(),
-                    ));
+                    return Err(Error::NoIdentity);
                 }
             };
             let (cert, key) = tls.identity_files(identity);
@@ -275,13 +271,18 @@ impl ZenohConfig {
 
 fn set(c: &mut zenoh::Config, key: &str, value: serde_json::Value) -> Result<()> {
     c.insert_json5(key, &value.to_string())
-        .map_err(|e| Error::Config(format!("{key}: {e}")))
+        .map_err(|error| Error::ZenohKey {
+            key: key.to_owned(),
+            error,
+        })
 }
 
 /// The `access_control` object of an access-control file.
 fn read_access_control(file: &Path) -> Result<serde_json::Value> {
-    let bad =
-        |why: String| Error::Config(format!("access control file `{}`: {why}", file.display()));
+    let bad = |why: String| Error::AccessControl {
+        file: file.to_owned(),
+        why,
+    };
     let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
     let value: serde_json::Value = json5::from_str(&text).map_err(|e| bad(e.to_string()))?;
     match value {
@@ -307,9 +308,17 @@ fn read_access_control(file: &Path) -> Result<serde_json::Value> {
 /// links). QUIC is the secured link to use: Zenoh 1.10's TLS link reads and writes one rustls
 /// stream from two threads at once (zenoh #2557) and was seen to abort a process under load.
 fn check_endpoint(e: &str, tls: bool) -> Result<()> {
-    let bad = |why: &str| Err(Error::Config(format!("endpoint `{e}`: {why}")));
+    let bad = |why: &str| {
+        Err(Error::Endpoint {
+            endpoint: e.to_owned(),
+            why: why.to_owned(),
+        })
+    };
     e.parse::<zenoh::config::EndPoint>()
-        .map_err(|err| Error::Config(format!("endpoint `{e}`: {err}")))?;
+        .map_err(|err| Error::Endpoint {
+            endpoint: e.to_owned(),
+            why: err.to_string(),
+        })?;
     let (proto, addr) = e.split_once('/').unwrap_or((e, ""));
     let addr = addr.split('#').next().unwrap_or_default();
     match proto {

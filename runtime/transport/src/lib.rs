@@ -37,17 +37,107 @@ pub use tellegen_msgs::{Key, Message, RobotId, Source};
 pub use ticker::Ticker;
 pub use watchdog::{PeerEvent, Watchdog};
 
-/// Errors of the transport.
+/// Errors of the transport. Each variant's message names what was wrong (the file, the key, the
+/// value); a variant that wraps another library's error prints it in its own message.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
-    #[error("zenoh configuration: {0}")]
-    Config(String),
-    #[error("certificates: {0}")]
-    Certificates(String),
+    /// `mode = "client"` with endpoints to listen on.
+    #[error(
+        "zenoh configuration: mode = \"client\" does not listen (it reaches routers only): \
+         remove listen = {listen:?}"
+    )]
+    ClientListens { listen: Vec<String> },
+    /// `mode = "client"` with no router to connect to.
+    #[error("zenoh configuration: mode = \"client\" needs a router to connect to (`connect`)")]
+    ClientAlone,
+    /// A router with no endpoint to listen on.
+    #[error(
+        "zenoh configuration: a router needs an endpoint to listen on (`--listen`, or `listen` in \
+         [zenoh])"
+    )]
+    RouterDeaf,
+    /// A file of `[zenoh.tls]` that cannot be opened.
+    #[error(
+        "zenoh configuration: zenoh.tls: {what} `{}`: {error} (`tellegen certs --out {}` makes a \
+         cell's certificates)",
+        file.display(),
+        dir.display()
+    )]
+    TlsFile {
+        what: String,
+        file: std::path::PathBuf,
+        /// The cell's certificate directory (`[zenoh.tls] dir`).
+        dir: std::path::PathBuf,
+        error: std::io::Error,
+    },
+    /// A secured process with no identity to present.
+    #[error("zenoh configuration: zenoh.tls: no identity given for this process")]
+    NoIdentity,
+    /// An identity that is not a file stem and a common name.
+    #[error("zenoh configuration: identity `{0}`: expected 1-64 of a-z, 0-9, _ and -")]
+    Identity(String),
+    /// A value Zenoh's configuration refused at `key`.
+    #[error("zenoh configuration: {key}: {error}")]
+    ZenohKey { key: String, error: zenoh::Error },
+    /// An access-control file that cannot be read or is not one.
+    #[error("zenoh configuration: access control file `{}`: {why}", file.display())]
+    AccessControl {
+        file: std::path::PathBuf,
+        why: String,
+    },
+    /// An endpoint this build cannot use.
+    #[error("zenoh configuration: endpoint `{endpoint}`: {why}")]
+    Endpoint { endpoint: String, why: String },
+    /// `tellegen certs` with nothing to issue.
+    #[error("certificates: no identity to issue")]
+    NothingToIssue,
+    /// `tellegen certs` with no host to name in the certificates.
+    #[error("certificates: no host: a certificate names the hosts it is reached at")]
+    NoHost,
+    /// A host that is not a host name or an address.
+    #[error("certificates: host `{0}`: not a host name or address")]
+    Host(String),
+    /// A certificate or key file that exists, cannot be read or written, or does not parse.
+    #[error("certificates: {}: {why}", file.display())]
+    CertificateFile {
+        file: std::path::PathBuf,
+        why: String,
+    },
+    /// An error of a Zenoh session (opening, declaring, putting, closing).
     #[error("zenoh: {0}")]
-    Zenoh(String),
-    #[error("iceoryx2: {0}")]
-    Local(String),
+    Zenoh(zenoh::Error),
+    /// A publisher's sender thread that could not be started.
+    #[error("zenoh: starting a sender thread: {0}")]
+    SenderThread(std::io::Error),
+    /// A reply to a request that does not decode as the key's reply type.
+    #[error("zenoh: reply on `{key}`: {error}")]
+    Reply {
+        key: String,
+        error: tellegen_msgs::DecodeError,
+    },
+    /// A request answered with an error.
+    #[error("zenoh: `{key}` answered with an error: {message}")]
+    Refused { key: String, message: String },
+    /// An iceoryx2 call that failed: what was done, and iceoryx2's error (its `Debug` text, as
+    /// its error types have no other).
+    #[error("iceoryx2: {what}: {error}")]
+    Iceoryx { what: String, error: String },
+    /// A shared-memory directory whose event sockets would exceed the socket path limit.
+    #[error(
+        "iceoryx2: the shared-memory directory `{root}` is too long for iceoryx2's event sockets \
+         (at most {max} characters): set TELLEGEN_RUNTIME_DIR to a shorter directory"
+    )]
+    ShmDirTooLong { root: String, max: usize },
+    /// A message larger than a shared-memory slot.
+    #[error(
+        "iceoryx2: `{topic}`: a {len}-byte message exceeds the {max}-byte shared-memory slot",
+        max = MAX_LOCAL_PAYLOAD
+    )]
+    TooLarge { topic: String, len: usize },
+    /// The operating system gave no random numbers (for a set's shared-memory prefix).
+    #[error("iceoryx2: no random numbers: {0}")]
+    Random(getrandom::Error),
     #[error("no reply on `{key}` within {timeout:?}")]
     NoReply {
         key: String,
@@ -84,12 +174,6 @@ pub enum Error {
         path: std::path::PathBuf,
         message: String,
     },
-}
-
-impl Error {
-    pub(crate) fn zenoh(e: impl std::fmt::Display) -> Self {
-        Error::Zenoh(e.to_string())
-    }
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -65,7 +65,10 @@ const SUBSCRIBER_BUFFER: usize = 16;
 const READER_WAKE: Duration = Duration::from_millis(50);
 
 fn err(what: &str, e: impl std::fmt::Debug) -> Error {
-    Error::Local(format!("{what}: {e:?}"))
+    Error::Iceoryx {
+        what: what.to_owned(),
+        error: format!("{e:?}"),
+    }
 }
 
 /// One process's iceoryx2 node.
@@ -122,11 +125,10 @@ impl ShmScope {
     fn config(&self) -> Result<Config> {
         let root = self.root.to_string_lossy();
         if root.len() + 1 + self.prefix.len() + EVENT_SOCKET_NAME > SOCKET_PATH_MAX {
-            return Err(Error::Local(format!(
-                "the shared-memory directory `{root}` is too long for iceoryx2's event sockets \
-                 (at most {} characters): set TELLEGEN_RUNTIME_DIR to a shorter directory",
-                SOCKET_PATH_MAX - 1 - self.prefix.len() - EVENT_SOCKET_NAME
-            )));
+            return Err(Error::ShmDirTooLong {
+                root: root.into_owned(),
+                max: SOCKET_PATH_MAX - 1 - self.prefix.len() - EVENT_SOCKET_NAME,
+            });
         }
         let mut c = Config::global_config().clone();
         let path = iceoryx2::prelude::Path::new(root.as_bytes())
@@ -366,11 +368,10 @@ pub(crate) struct LocalPublisher {
 impl LocalPublisher {
     pub(crate) fn send(&self, bytes: &[u8]) -> Result<()> {
         if bytes.len() > MAX_LOCAL_PAYLOAD {
-            return Err(Error::Local(format!(
-                "`{}`: a {}-byte message exceeds the {MAX_LOCAL_PAYLOAD}-byte shared-memory slot",
-                self.name,
-                bytes.len()
-            )));
+            return Err(Error::TooLarge {
+                topic: self.name.to_string(),
+                len: bytes.len(),
+            });
         }
         let sample = self
             .publisher

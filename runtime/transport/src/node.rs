@@ -105,12 +105,12 @@ impl Node {
         zenoh
             .identity
             .get_or_insert_with(|| keys::source_name(source).to_owned());
-        let session = zenoh::open(zenoh.to_zenoh()?).await.map_err(Error::zenoh)?;
+        let session = zenoh::open(zenoh.to_zenoh()?).await.map_err(Error::Zenoh)?;
         let token = session
             .liveliness()
             .declare_token(keys::alive(&robot, source, instance))
             .await
-            .map_err(Error::zenoh)?;
+            .map_err(Error::Zenoh)?;
         Ok(Node {
             session,
             local,
@@ -183,7 +183,7 @@ impl Node {
             .declare_publisher(key.as_str().to_owned())
             .express(true)
             .await
-            .map_err(Error::zenoh)?;
+            .map_err(Error::Zenoh)?;
         Ok(Publisher {
             inner: Arc::new(inner),
             local,
@@ -197,7 +197,7 @@ impl Node {
     /// that a put neither waits on a transport nor allocates.
     pub async fn loop_publisher<T: Message>(&self, key: &Key<T>) -> Result<LoopPublisher<T>> {
         let mut publisher = self.publisher(key).await?;
-        let spawn = |e: std::io::Error| Error::Zenoh(format!("starting a sender thread: {e}"));
+        let spawn = Error::SenderThread;
         let local = match publisher.local.take() {
             Some(l) => {
                 // at the loop's priority: the shared-memory copy is the loop's own path
@@ -213,7 +213,7 @@ impl Node {
         let inner = publisher.inner.clone();
         let what = format!("{key}: Zenoh");
         let zenoh = Handoff::start("zenoh-put", what, None, move |b| {
-            inner.put(b).wait().map_err(Error::zenoh)
+            inner.put(b).wait().map_err(Error::Zenoh)
         })
         .map_err(spawn)?;
         Ok(LoopPublisher {
@@ -273,7 +273,7 @@ impl Node {
                     }
                 })
                 .await
-                .map_err(Error::zenoh)?;
+                .map_err(Error::Zenoh)?;
             Some(sub)
         } else {
             None
@@ -300,7 +300,7 @@ impl Node {
             .session
             .declare_queryable(key.as_str().to_owned())
             .await
-            .map_err(Error::zenoh)?;
+            .map_err(Error::Zenoh)?;
         Ok(Queryable {
             inner,
             key: key.as_str().to_owned(),
@@ -331,7 +331,7 @@ impl Node {
             .declare_subscriber(key)
             .history(true)
             .await
-            .map_err(Error::zenoh)?;
+            .map_err(Error::Zenoh)?;
         Ok(Watchdog {
             inner,
             alive: Mutex::new(std::collections::BTreeSet::new()),
@@ -341,7 +341,7 @@ impl Node {
     /// Close the session (the liveliness token goes with it).
     pub async fn close(self) -> Result<()> {
         CLOSING.store(true, Ordering::Release);
-        self.session.close().await.map_err(Error::zenoh)
+        self.session.close().await.map_err(Error::Zenoh)
     }
 }
 

@@ -36,9 +36,7 @@ pub fn check_identity(identity: &str) -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(Error::Config(format!(
-            "identity `{identity}`: expected 1-64 of a-z, 0-9, _ and -"
-        )))
+        Err(Error::Identity(identity.to_owned()))
     }
 }
 
@@ -48,24 +46,21 @@ pub fn check_identity(identity: &str) -> Result<()> {
 /// authority written there first. An identity whose certificate exists is an error: nothing is
 /// overwritten.
 pub fn issue(dir: &Path, identities: &[String], hosts: &[String], days: u32) -> Result<Issued> {
-    let fail = |what: &Path, e: &dyn std::fmt::Display| {
-        Error::Certificates(format!("{}: {e}", what.display()))
+    let fail = |file: &Path, e: &dyn std::fmt::Display| Error::CertificateFile {
+        file: file.to_owned(),
+        why: e.to_string(),
     };
     if identities.is_empty() {
-        return Err(Error::Certificates("no identity to issue".into()));
+        return Err(Error::NothingToIssue);
     }
     if hosts.is_empty() {
-        return Err(Error::Certificates(
-            "no host: a certificate names the hosts it is reached at".into(),
-        ));
+        return Err(Error::NoHost);
     }
     if let Some(h) = hosts
         .iter()
         .find(|h| h.is_empty() || h.contains(|c: char| c.is_whitespace() || c == '/'))
     {
-        return Err(Error::Certificates(format!(
-            "host `{h}`: not a host name or address"
-        )));
+        return Err(Error::Host(h.clone()));
     }
     for i in identities {
         check_identity(i)?;
@@ -157,5 +152,8 @@ fn write(path: &Path, text: &str, private: bool) -> Result<()> {
     }
     o.open(path)
         .and_then(|mut f| f.write_all(text.as_bytes()))
-        .map_err(|e| Error::Certificates(format!("{}: {e}", path.display())))
+        .map_err(|e| Error::CertificateFile {
+            file: path.to_owned(),
+            why: e.to_string(),
+        })
 }

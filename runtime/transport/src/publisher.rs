@@ -172,7 +172,7 @@ impl<T: Message> Publisher<T> {
                 .inner
                 .matching_status()
                 .await
-                .map_err(Error::zenoh)?
+                .map_err(Error::Zenoh)?
                 .matching()
             {
                 return Ok(());
@@ -190,7 +190,7 @@ impl<T: Message> Publisher<T> {
     /// Encode once; send over shared memory (if in use), then over Zenoh.
     pub async fn put(&self, msg: &T) -> Result<()> {
         let bytes = self.encode_and_send_local(msg)?;
-        self.inner.put(bytes).await.map_err(Error::zenoh)
+        self.inner.put(bytes).await.map_err(Error::Zenoh)
     }
 
     fn encode_and_send_local(&self, msg: &T) -> Result<Vec<u8>> {

@@ -24,7 +24,7 @@ pub(crate) async fn request<Req: Message, Resp: Message>(
             .payload(payload.clone())
             .timeout(remaining)
             .await
-            .map_err(Error::zenoh)?;
+            .map_err(Error::Zenoh)?;
         match replies.recv_async().await {
             Ok(r) => break r,
             Err(_) if remaining > std::time::Duration::from_millis(20) => {
@@ -39,12 +39,14 @@ pub(crate) async fn request<Req: Message, Resp: Message>(
         }
     };
     match reply.into_result() {
-        Ok(sample) => decode::<Resp>(&sample.payload().to_bytes())
-            .map_err(|e| Error::Zenoh(format!("reply on `{key}`: {e}"))),
-        Err(e) => Err(Error::Zenoh(format!(
-            "`{key}` answered with an error: {}",
-            String::from_utf8_lossy(&e.payload().to_bytes())
-        ))),
+        Ok(sample) => decode::<Resp>(&sample.payload().to_bytes()).map_err(|error| Error::Reply {
+            key: key.as_str().to_owned(),
+            error,
+        }),
+        Err(e) => Err(Error::Refused {
+            key: key.as_str().to_owned(),
+            message: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
+        }),
     }
 }
 
@@ -81,7 +83,7 @@ impl<Req: Message, Resp: Message> Request<Req, Resp> {
         self.query
             .reply(key, encode(resp))
             .await
-            .map_err(Error::zenoh)
+            .map_err(Error::Zenoh)
     }
 }
 

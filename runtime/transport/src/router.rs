@@ -20,9 +20,7 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<()> {
     if config.listen.is_empty() {
-        return Err(Error::Config(
-            "a router needs an endpoint to listen on (`--listen`, or `listen` in [zenoh])".into(),
-        ));
+        return Err(Error::RouterDeaf);
     }
     let mut config = config.clone();
     config.mode = Mode::Router;
@@ -30,8 +28,8 @@ pub async fn run(
     // zenoh binds its listeners before `open` returns: past it, peers can connect
     let session = zenoh::open(config.to_zenoh()?)
         .await
-        .map_err(Error::zenoh)?;
+        .map_err(Error::Zenoh)?;
     ready(&session.zid().to_string());
     shutdown.await;
-    session.close().await.map_err(Error::zenoh)
+    session.close().await.map_err(Error::Zenoh)
 }

@@ -326,7 +326,7 @@ impl RunDir {
 /// `t<12 hex digits>_`: 48 random bits, short enough for iceoryx2's socket names.
 fn new_prefix() -> Result<String> {
     let mut bytes = [0u8; 6];
-    getrandom::fill(&mut bytes).map_err(|e| Error::Local(format!("no random numbers: {e}")))?;
+    getrandom::fill(&mut bytes).map_err(Error::Random)?;
     let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
     Ok(format!("t{hex}_"))
 }
