@@ -388,3 +388,43 @@ pub fn free_endpoint_like(like: &str) -> std::io::Result<String> {
     };
     Ok(format!("{proto}/{host}:{port}"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bad setting is an error a caller can match, carrying what was wrong, and its message
+    /// names it as the set file has it.
+    #[test]
+    fn a_bad_setting_is_a_variant_naming_what_was_wrong() {
+        let listen = vec!["tcp/127.0.0.1:7447".to_owned()];
+        let client = ZenohConfig {
+            mode: Mode::Client,
+            connect: vec!["tcp/127.0.0.1:7448".to_owned()],
+            listen: listen.clone(),
+            ..ZenohConfig::default()
+        };
+        match client.check() {
+            Err(Error::ClientListens { listen: l }) => assert_eq!(l, listen),
+            other => panic!("{other:?}"),
+        }
+        let secured_only = ZenohConfig::peer("quic/127.0.0.1:7447", &[]);
+        let e = secured_only.check().unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("zenoh configuration: endpoint `quic/127.0.0.1:7447`: "),
+            "{e}"
+        );
+        match e {
+            Error::Endpoint { endpoint, why } => {
+                assert_eq!(endpoint, "quic/127.0.0.1:7447");
+                assert!(why.contains("[zenoh.tls]"), "{why}");
+            }
+            other => panic!("{other:?}"),
+        }
+        match crate::pki::check_identity("Torque Process") {
+            Err(Error::Identity(i)) => assert_eq!(i, "Torque Process"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
