@@ -30,7 +30,9 @@ struct BatchIp {
 /// When a cable was pulled or plugged: between these two Unix times \[ns\].
 #[derive(Debug, Clone, Copy)]
 pub struct Plugged {
+    /// Just before the link changed \[ns\].
     pub before_ns: u64,
+    /// Just after \[ns\].
     pub after_ns: u64,
 }
 

@@ -67,20 +67,24 @@ impl Direction {
 /// What one direction of the relay did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DirectionStats {
+    /// Datagrams passed on.
     pub passed: u64,
     /// Dropped by the loss draw.
     pub dropped: u64,
     /// Not sent: the socket refused (the receiver gone, or no socket towards the target).
     pub failed: u64,
-    /// How late datagrams left beyond the delay: mean and maximum \[us\].
+    /// How late datagrams left beyond the delay, on average \[us\].
     pub late_mean_us: f64,
+    /// The maximum of the same \[us\].
     pub late_max_us: f64,
 }
 
 /// Both directions: towards the relay's target, and back to whoever dialled the relay.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {
+    /// Towards the relay's target.
     pub to_target: DirectionStats,
+    /// Back to the dialler.
     pub to_dialler: DirectionStats,
 }
 
@@ -201,6 +205,7 @@ impl Impaired {
         })
     }
 
+    /// What the relay did so far.
     pub fn stats(&self) -> Stats {
         Stats {
             to_target: self.counts[0].stats(),

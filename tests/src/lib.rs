@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 pub mod hosts;
 pub mod impair;
@@ -66,6 +66,7 @@ pub struct Binary {
 }
 
 impl Binary {
+    /// The binary at `path` (a test's `env!("CARGO_BIN_EXE_tellegen")`).
     pub fn new(path: &str) -> Self {
         Binary {
             path: PathBuf::from(path),
@@ -357,10 +358,13 @@ pub fn unix_ns() -> u64 {
 /// torque brake at bus time T s (unix_ns X)`).
 #[derive(Debug)]
 pub struct Release<'a> {
+    /// The servo's id.
     pub id: u8,
     /// `brake` or `free`.
     pub to: &'a str,
+    /// Bus time \[s\].
     pub bus_s: f64,
+    /// The same as ns since the Unix epoch, where the bus is paced by the wall clock.
     pub unix_ns: Option<u64>,
 }
 
@@ -456,8 +460,11 @@ pub fn sim_bus_pty(tellegen: &Binary, args: &[&str]) -> (Running, String) {
 /// bench run against. Started in that order, each waited for; [`RosSet::stop`] ends them.
 #[derive(Debug)]
 pub struct RosSet {
+    /// `tellegen router`.
     pub router: Running,
+    /// `tellegen up`, the set.
     pub up: Running,
+    /// `tellegen ros2`, the ROS 2 node.
     pub ros2: Running,
     /// Where the router listens (a ROS node connects there).
     pub router_endpoint: String,

@@ -1,4 +1,5 @@
 #![doc = include_str!("../README.md")]
+#![warn(unreachable_pub, missing_docs)]
 
 use std::future::Future;
 use std::time::Duration;
@@ -12,19 +13,32 @@ use tellegen_transport::{Node, RobotId, Subscriber, TransportConfig};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
+    /// The transport failed (the session, a request with no reply).
     #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
     /// The planner refused the task (its reason names the minimum feasible time where there is
     /// one).
     #[error("task rejected: {reason}")]
-    Rejected { id: u64, reason: String },
+    Rejected {
+        /// The task's id.
+        id: u64,
+        /// The planner's reason.
+        reason: String,
+    },
     /// The task started and did not complete.
     #[error("task aborted: {reason}")]
-    Aborted { id: u64, reason: String },
+    Aborted {
+        /// The task's id.
+        id: u64,
+        /// Why it stopped (the planner's, the bridge's or the stop's words).
+        reason: String,
+    },
     /// A Unix-socket endpoint that cannot be connected to ([`reach`]).
     #[error("cannot reach the set at {endpoint}")]
     Unreachable {
+        /// The endpoint (`unixsock-stream/<path>`).
         endpoint: String,
+        /// Why the socket could not be connected to.
         #[source]
         source: std::io::Error,
     },
@@ -35,13 +49,18 @@ pub enum Error {
          identity, or the bridge is not running"
     )]
     NotConfirmed {
+        /// What was not confirmed: `engaged` or `released`.
         what: &'static str,
+        /// The robot the stop was for.
         robot: RobotId,
+        /// How long the client waited.
         within: Duration,
+        /// The last actuator state heard, or that none was.
         last: String,
     },
 }
 
+/// The client's results.
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// How long the planner has to be live after connecting.
@@ -124,6 +143,7 @@ impl Client {
         Ok(Client { node, robot })
     }
 
+    /// The robot this client talks to.
     pub fn robot(&self) -> &RobotId {
         &self.robot
     }

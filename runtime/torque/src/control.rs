@@ -6,7 +6,9 @@ use tellegen_dynamics::{Data, Model, joint_reactions};
 /// Diagonal PD gains of the computed-torque law [1/s^2, 1/s].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
+    /// Proportional gain per joint \[1/s^2\].
     pub kp: Vec<f64>,
+    /// Derivative gain per joint \[1/s\].
     pub kd: Vec<f64>,
 }
 
@@ -33,6 +35,8 @@ pub struct Controller {
 }
 
 impl Controller {
+    /// A controller of `model` with `gains` (one of each per joint, finite and non-negative)
+    /// and `law`; its workspace is allocated here, once.
     pub fn new(model: Model, gains: Gains, law: ControlLaw) -> Result<Self> {
         let n = model.nv();
         if gains.kp.len() != n || gains.kd.len() != n {
@@ -62,10 +66,12 @@ impl Controller {
         })
     }
 
+    /// The model it commands.
     pub fn model(&self) -> &Model {
         &self.model
     }
 
+    /// The control law it computes.
     pub fn law(&self) -> ControlLaw {
         self.law
     }

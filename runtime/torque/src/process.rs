@@ -27,12 +27,15 @@ use crate::{Controller, Error, Result, TorqueSettings};
 /// Everything the torque process needs.
 #[derive(Debug, Clone)]
 pub struct TorqueConfig {
+    /// The robot it commands (its keys' prefix).
     pub robot: RobotId,
+    /// Its instance among the torque processes (its messages' header, [`tellegen_msgs::Header`]).
     pub instance: u16,
     /// A validated model (loading refuses invalid files, so the process never starts with one).
     pub model: Model,
     /// The set file's `[torque]`.
     pub settings: TorqueSettings,
+    /// How it meets the other processes (Zenoh, and iceoryx2 for the control loop).
     pub transport: TransportConfig,
     /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
     /// outlives the process; in-process tests).
@@ -45,6 +48,7 @@ pub struct TorqueConfig {
 /// What the loop did (returned at shutdown; its timing is summarised in the heartbeats).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoopStats {
+    /// Torque commands published.
     pub commands: u64,
     /// Cycles without a fresh joint state.
     pub stale_cycles: u64,
@@ -52,6 +56,7 @@ pub struct LoopStats {
     pub rejected: u64,
     /// Commands saturated at a joint's effort limit (the model's `limits.effort`).
     pub saturated: u64,
+    /// The loop's timing (periods, work, late cycles).
     pub timing: LoopTiming,
 }
 

@@ -36,6 +36,7 @@ impl From<ControlLaw> for ControlMode {
 pub struct TorqueSettings {
     /// Control rate \[Hz\].
     pub rate_hz: f64,
+    /// The control law (`mode = ...`).
     pub mode: ControlLaw,
     /// Closed-loop natural frequency [rad/s] of the critically damped error dynamics.
     pub omega: f64,
@@ -67,10 +68,12 @@ impl TorqueSettings {
     }
 
     /// One control period.
+    /// The control period (`1 / rate_hz`).
     pub fn period(&self) -> Duration {
         Duration::from_secs_f64(1.0 / self.rate_hz)
     }
 
+    /// How old the newest joint state may be before the process stops commanding.
     pub fn stale_after(&self) -> Duration {
         Duration::from_secs_f64(self.stale_after_ms * 1e-3)
     }

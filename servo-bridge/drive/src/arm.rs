@@ -59,6 +59,7 @@ impl ArmSim {
         })
     }
 
+    /// The arm's model.
     pub fn model(&self) -> &Model {
         &self.model
     }
@@ -71,14 +72,17 @@ impl ArmSim {
         Ok(())
     }
 
+    /// Joint coordinates \[rad or m\].
     pub fn q(&self) -> &[f64] {
         &self.q
     }
 
+    /// Joint velocities \[rad/s or m/s\].
     pub fn qd(&self) -> &[f64] {
         &self.qd
     }
 
+    /// Simulated time \[s\].
     pub fn t(&self) -> f64 {
         self.t
     }

@@ -128,11 +128,12 @@ impl JointServo {
         (theta - self.zero_offset_rad()) / (self.direction * self.gear)
     }
 
-    /// Servo shaft speed of joint speed `qd`, and the other way round.
+    /// Servo shaft speed of joint speed `qd`.
     pub fn servo_speed(&self, qd: f64) -> f64 {
         self.direction * self.gear * qd
     }
 
+    /// Joint speed of servo shaft speed `omega` (the inverse of [`JointServo::servo_speed`]).
     pub fn joint_speed(&self, omega: f64) -> f64 {
         omega / (self.direction * self.gear)
     }

@@ -11,32 +11,50 @@ use crate::Port;
 /// Errors of bus transactions.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
+    /// The port failed (it closed, the device went away).
     #[error("bus IO: {0}")]
     Io(#[from] std::io::Error),
+    /// A request that does not encode (too long for a packet).
     #[error(transparent)]
     Encode(#[from] tellegen_herkulex::EncodeError),
+    /// No valid answer after every attempt.
     #[error("servo {id}: no valid {command:?} ACK after {attempts} attempt(s)")]
     NoReply {
+        /// The servo asked.
         id: u8,
+        /// The request's command.
         command: Command,
+        /// Attempts made (the first and its retries).
         attempts: u32,
     },
+    /// A request the servos' ACK policy leaves unanswered, where the caller needs its ACK.
     #[error("servo {id}: {command:?} gets no ACK under ACK policy {ack_policy}")]
     NotAnswered {
+        /// The servo asked.
         id: u8,
+        /// The request's command.
         command: Command,
+        /// The client's ACK policy (0 never, 1 reads only, 2 everything).
         ack_policy: u8,
     },
+    /// A reply with fewer data bytes than the register has.
     #[error("servo {id}: {register} is {len} byte(s) in the reply, expected {expected}")]
     ShortRead {
+        /// The servo asked.
         id: u8,
+        /// The register read.
         register: &'static str,
+        /// Data bytes in the reply.
         len: usize,
+        /// The register's length.
         expected: u8,
     },
+    /// A register that has no address in the memory asked for (a RAM-only register in EEP).
     #[error("{register} has no {memory:?} address")]
     NoAddress {
+        /// The register.
         register: &'static str,
+        /// The memory asked for.
         memory: Memory,
     },
 }
@@ -104,7 +122,9 @@ impl Default for ClientConfig {
 /// What the client saw.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ClientStats {
+    /// Transactions begun.
     pub requests: u64,
+    /// Valid ACKs received.
     pub acks: u64,
     /// Attempts that timed out.
     pub timeouts: u64,
@@ -137,6 +157,7 @@ pub struct Client<P: Port> {
 }
 
 impl<P: Port> Client<P> {
+    /// A host on `port` with `config`.
     pub fn new(port: P, config: ClientConfig) -> Client<P> {
         Client {
             port,
@@ -149,10 +170,12 @@ impl<P: Port> Client<P> {
         }
     }
 
+    /// The port it talks through.
     pub fn port(&self) -> &P {
         &self.port
     }
 
+    /// The same, to change (its modem lines, its clock).
     pub fn port_mut(&mut self) -> &mut P {
         &mut self.port
     }
@@ -162,10 +185,12 @@ impl<P: Port> Client<P> {
         self.port
     }
 
+    /// What it saw so far.
     pub fn stats(&self) -> ClientStats {
         self.stats
     }
 
+    /// Its configuration (timeouts, retries, ACK policy).
     pub fn config(&self) -> &ClientConfig {
         &self.config
     }

@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 use std::io;
 use std::path::Path;
@@ -19,7 +19,9 @@ pub const READ_CHUNK: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModemLine {
+    /// Data Terminal Ready.
     Dtr,
+    /// Request To Send.
     Rts,
 }
 

@@ -52,6 +52,7 @@ pub struct SimBusConfig {
     pub drop: f64,
     /// Seed of the bad-bus randomness.
     pub seed: u64,
+    /// The servos' drive (stall torque, no-load speed) that turns PWM into joint torque.
     pub motor: Motor,
     /// Faults that appear on their own: `(servo id, fault, bus time [s])`.
     pub faults: Vec<(u8, Fault, f64)>,
@@ -207,6 +208,7 @@ impl SimBusConfig {
         }
     }
 
+    /// Every setting within its range (the baud rate, the rates, the probabilities).
     pub fn check(&self) -> Result<()> {
         let bad = |what: &str, v: f64, range: &str| {
             Err(Error::Config(format!("{what} = {v}: must be {range}")))
@@ -247,7 +249,9 @@ impl SimBusConfig {
 /// What the bus saw.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SimBusStats {
+    /// Bytes the host wrote.
     pub bytes_from_host: u64,
+    /// Bytes the host received.
     pub bytes_to_host: u64,
     /// Requests the servos decoded.
     pub requests: u64,
@@ -268,6 +272,7 @@ pub struct SimBusStats {
 /// A servo's torque went off.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Release {
+    /// The servo's id.
     pub id: u8,
     /// Bus time \[s\].
     pub at_s: f64,
@@ -304,6 +309,7 @@ pub struct Ftdi {
 pub const FTDI_PACKET_DATA: usize = 62;
 
 impl Ftdi {
+    /// An adapter whose latency timer is `latency` \[s\].
     pub fn new(latency: f64) -> Ftdi {
         Ftdi {
             latency,
@@ -572,14 +578,17 @@ impl SimBus {
         10.0 / f64::from(self.host_baud)
     }
 
+    /// The bus's configuration.
     pub fn config(&self) -> &SimBusConfig {
         &self.config
     }
 
+    /// What the bus saw so far.
     pub fn stats(&self) -> SimBusStats {
         self.stats
     }
 
+    /// The simulated arm (its state, its time).
     pub fn arm(&self) -> &ArmSim {
         &self.arm
     }
@@ -589,6 +598,7 @@ impl SimBus {
         Ok(self.arm.place(q)?)
     }
 
+    /// Which servo drives each joint, and through what gear.
     pub fn joints(&self) -> &[JointServo] {
         &self.joints
     }
@@ -603,6 +613,7 @@ impl SimBus {
         self.servos.iter_mut().find(|s| s.id() == id)
     }
 
+    /// The emulated servos, in the order of their ids as given.
     pub fn servos(&self) -> &[SimServo] {
         &self.servos
     }

@@ -30,6 +30,7 @@ pub struct SimPort {
 }
 
 impl SimPort {
+    /// A port onto `bus`, its time kept by `pacing` (the wall clock's from now on).
     pub fn new(mut bus: SimBus, pacing: Pacing) -> SimPort {
         let epoch = match pacing {
             Pacing::WallClock => bus.start_wall_clock(),
@@ -38,10 +39,12 @@ impl SimPort {
         SimPort { bus, pacing, epoch }
     }
 
+    /// The bus behind the port.
     pub fn bus(&self) -> &SimBus {
         &self.bus
     }
 
+    /// The same, to change (its servos' faults, a hand on the arm).
     pub fn bus_mut(&mut self) -> &mut SimBus {
         &mut self.bus
     }
@@ -51,6 +54,7 @@ impl SimPort {
         self.bus
     }
 
+    /// How the port keeps bus time.
     pub fn pacing(&self) -> Pacing {
         self.pacing
     }

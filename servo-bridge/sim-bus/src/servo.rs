@@ -32,9 +32,13 @@ pub const GAIN_SCALE: f64 = 16.0;
 /// A fault the simulator can force on a servo, as if the condition were physically present.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Fault {
+    /// An overload (status error Overload).
     Overload,
+    /// The temperature above its limit (status error Temperature).
     Overheat,
+    /// The supply voltage below its limit (status error Input Voltage).
     Voltage,
+    /// A fault of the drive's electronics (status error Driver Fault).
     DriverFault,
     /// The drive sticks at full duty forward while torque is on, whatever it is commanded, and
     /// reports nothing: a runaway only the measured motion shows. Torque Control still works
@@ -229,6 +233,7 @@ impl SimServo {
         self.supply_normal = self.supply_raw;
     }
 
+    /// Its id (RAM register ID).
     pub fn id(&self) -> u8 {
         self.ram_value(&reg::ID) as u8
     }
@@ -243,6 +248,7 @@ impl SimServo {
         r.eep.map_or(0, |a| get(&self.eep, a, r.size))
     }
 
+    /// Its status (error and detail), as a STAT request would read it.
     pub fn status(&self) -> Status {
         Status::from_bytes(
             self.ram_value(&reg::STATUS_ERROR) as u8,
@@ -262,6 +268,7 @@ impl SimServo {
         }
     }
 
+    /// Take a forced fault away (the condition ends; see [`SimServo::inject`]).
     pub fn clear_fault(&mut self, fault: Fault) {
         self.faults.remove(fault.error());
         if fault == Fault::Runaway {
