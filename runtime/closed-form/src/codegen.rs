@@ -16,7 +16,9 @@ use crate::symbols::Symbol;
 /// Target language.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Language {
+    /// Rust functions over fixed-size arrays.
     Rust,
+    /// C functions over `double` arrays.
     C,
 }
 
@@ -37,6 +39,7 @@ pub fn c_prefix(name: &str) -> String {
 /// Arithmetic operations of an expression (or of several, shared parts counted once).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct OpCount {
+    /// Multiplications.
     pub mul: u64,
     /// Additions and subtractions.
     pub add: u64,
@@ -45,6 +48,7 @@ pub struct OpCount {
 }
 
 impl OpCount {
+    /// All operations.
     pub fn total(&self) -> u64 {
         self.mul + self.add + self.neg
     }

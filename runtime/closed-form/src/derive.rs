@@ -27,15 +27,20 @@ pub const SNAP: f64 = 1e-13;
 /// Which model parameters stay symbols; the others are numbers folded into the expressions.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Options {
+    /// The parameter classes kept as symbols (none: every parameter a number).
     pub symbolic: Vec<ParamClass>,
 }
 
 /// The equations of motion of one model in closed form: roots in one shared expression graph.
 #[derive(Debug, Clone)]
 pub struct ClosedForm {
+    /// The model's name.
     pub model: String,
+    /// Each joint's kind (revolute or prismatic), base to tip.
     pub kinds: Vec<JointKind>,
+    /// The atoms the expressions are made of.
     pub symbols: Symbols,
+    /// The shared expression graph that the roots below index.
     pub arena: Arena,
     /// Inverse dynamics `T_i(q, q', q'')`.
     pub tau: Vec<u32>,
@@ -51,6 +56,7 @@ pub struct ClosedForm {
 }
 
 impl ClosedForm {
+    /// Degrees of freedom (joints).
     pub fn dof(&self) -> usize {
         self.kinds.len()
     }

@@ -20,13 +20,18 @@ pub type AtomId = u32;
 pub enum Node {
     /// A number, by its bits (`-0.0` is stored as `0.0`).
     Const(u64),
+    /// A symbol of the [`crate::Symbols`] table.
     Atom(AtomId),
+    /// The sum of two nodes.
     Add(u32, u32),
+    /// The product of two nodes.
     Mul(u32, u32),
+    /// The negation of a node.
     Neg(u32),
 }
 
 impl Node {
+    /// The number a constant node stands for.
     pub fn constant(&self) -> Option<f64> {
         match self {
             Node::Const(b) => Some(f64::from_bits(*b)),
@@ -55,6 +60,7 @@ impl Arena {
         a
     }
 
+    /// Every node, by id (children before parents).
     pub fn nodes(&self) -> &[Node] {
         &self.nodes
     }
@@ -243,10 +249,12 @@ fn arena<R>(operation: bool, f: impl FnOnce(&mut Arena) -> R) -> R {
 pub struct Expr(pub(crate) u32);
 
 impl Expr {
+    /// Its node's id in the arena.
     pub fn id(self) -> u32 {
         self.0
     }
 
+    /// The expression of atom `a`.
     pub fn atom(a: AtomId) -> Expr {
         Expr(arena(false, |x| x.atom(a)))
     }

@@ -1,9 +1,10 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 pub mod codegen;
 pub mod derive;
+/// The closed form's errors.
 pub mod error;
 pub mod expr;
 pub mod poly;

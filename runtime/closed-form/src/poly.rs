@@ -22,6 +22,7 @@ pub const RESIDUE: f64 = 1e-12;
 pub struct Monomial(pub Vec<(AtomId, u32)>);
 
 impl Monomial {
+    /// The sum of its exponents.
     pub fn degree(&self) -> u32 {
         self.0.iter().map(|(_, e)| e).sum()
     }
@@ -46,10 +47,12 @@ impl Monomial {
 pub struct Poly(pub BTreeMap<Monomial, f64>);
 
 impl Poly {
+    /// Its terms.
     pub fn len(&self) -> usize {
         self.0.len()
     }
 
+    /// Whether it is zero (no terms).
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }

@@ -16,7 +16,9 @@ use crate::symbols::Symbol;
 /// Output notation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Notation {
+    /// Plain text (`cq_1`, `m_2`).
     Text,
+    /// LaTeX (`cq_{1}`, `\dot{q}_{1}`).
     Latex,
 }
 

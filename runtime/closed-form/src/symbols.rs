@@ -9,32 +9,43 @@ use crate::expr::AtomId;
 pub enum Symbol {
     /// `cq_i = cos q_i` of a revolute joint.
     Cos {
+        /// The joint (0-based).
         joint: usize,
     },
     /// `sq_i = sin q_i`.
     Sin {
+        /// The joint (0-based).
         joint: usize,
     },
     /// `q_i`, the displacement of a prismatic joint.
     Position {
+        /// The joint (0-based).
         joint: usize,
     },
+    /// `q'_i`.
     Velocity {
+        /// The joint (0-based).
         joint: usize,
     },
+    /// `q''_i`.
     Acceleration {
+        /// The joint (0-based).
         joint: usize,
     },
     /// The drive torque (force) `T_i`.
     Drive {
+        /// The joint (0-based).
         joint: usize,
     },
     /// A model parameter kept symbolic, with the model's value.
     Parameter {
+        /// Its class.
         class: ParamClass,
+        /// The joint (or link) it belongs to (0-based).
         joint: usize,
         /// `x`, `y`, `z`, `xx`, `xy`, ... (empty for a mass).
         component: &'static str,
+        /// The model's value.
         value: f64,
     },
 }
@@ -53,6 +64,7 @@ pub enum ParamClass {
 }
 
 impl ParamClass {
+    /// Every class.
     pub const ALL: [ParamClass; 4] = [
         ParamClass::Mass,
         ParamClass::Length,
@@ -83,10 +95,12 @@ impl Symbols {
         (self.symbols.len() - 1) as AtomId
     }
 
+    /// What atom `a` stands for.
     pub fn get(&self, a: AtomId) -> &Symbol {
         &self.symbols[a as usize]
     }
 
+    /// Every atom, with what it stands for.
     pub fn iter(&self) -> impl Iterator<Item = (AtomId, &Symbol)> {
         self.symbols
             .iter()
@@ -168,6 +182,7 @@ impl Symbols {
         matches!(self.get(a), Symbol::Parameter { .. })
     }
 
+    /// The link whose mass atom `a` is, if it is a symbolic mass.
     pub fn is_mass(&self, a: AtomId) -> Option<usize> {
         match self.get(a) {
             Symbol::Parameter {
