@@ -33,8 +33,11 @@ pub const SIM_NAME: &str = "configs/sim.toml (built in)";
 #[derive(Debug, thiserror::Error)]
 #[error("{file}: `{key}`: {message}")]
 pub struct ConfigError {
+    /// The set file (a path, or [`SIM_NAME`]).
     pub file: String,
+    /// The key, as the file writes it (`bridge.rate_hz`).
     pub key: String,
+    /// What is wrong with its value.
     pub message: String,
 }
 
@@ -46,6 +49,7 @@ pub struct TaskSection {
     pub start: Option<[f64; 2]>,
     /// \[mm\]
     pub to: [f64; 2],
+    /// The motion's duration \[s\].
     pub time_s: f64,
     /// What `up --once` accepts as success besides the task's completion.
     #[serde(default)]
@@ -75,12 +79,16 @@ impl Default for Tolerance {
     }
 }
 
+/// `[restart] policy`: which ended processes of the set the launcher starts again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum RestartPolicy {
+    /// None: an ended process ends the set.
     Never,
+    /// Those that failed (a non-zero status, a signal).
     #[default]
     OnFailure,
+    /// Every one, whatever its status.
     Always,
 }
 
@@ -96,11 +104,15 @@ pub enum TaskAfterRestart {
     Abort,
 }
 
+/// `[restart]`: what the launcher does when a process of the set ends.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RestartSection {
+    /// Which ended processes are started again.
     pub policy: RestartPolicy,
+    /// Restarts per process before the set gives up.
     pub max_restarts: u32,
+    /// The task of a restarted planner.
     pub task: TaskAfterRestart,
 }
 
@@ -285,20 +297,28 @@ struct JointsSection {
 pub struct SetConfig {
     /// Where it came from (a path, or [`SIM_NAME`]).
     pub source: String,
+    /// `robot`: the robot id, its keys' prefix.
     pub robot: RobotId,
+    /// The arm's model (`model` or the built-in paper arm), validated.
     pub model: Model,
     /// The file the model came from (`None`: a built-in model).
     pub model_file: Option<PathBuf>,
+    /// `transport` and `[zenoh]`: how the processes meet.
     pub transport: TransportConfig,
     /// `shared_memory_trusts_same_user`: a secured set may run its control loop over shared
     /// memory, which every process of this user can read and write.
     pub shared_memory_trusts_same_user: bool,
+    /// `[torque]`.
     pub torque: TorqueSettings,
+    /// `[planner]`.
     pub planner: PlannerSettings,
+    /// `[bridge]`.
     pub bridge: BridgeSettings,
     /// The bridge's initial pose: `bridge.q0`, or resolved from `task.start`, or zeros.
     pub q0: Vec<f64>,
+    /// `[task]`: what `up` asks the planner for once the set is live.
     pub task: Option<TaskSection>,
+    /// `[restart]`.
     pub restart: RestartSection,
     /// `[ros2]`: the launcher starts the ros2 role beside the planner.
     pub ros2: Option<Ros2Section>,
@@ -473,6 +493,7 @@ impl SetConfig {
         }
     }
 
+    /// The planner's configuration on `transport`.
     pub fn planner_config(&self, transport: TransportConfig) -> PlannerConfig {
         PlannerConfig {
             robot: self.robot.clone(),
@@ -484,6 +505,7 @@ impl SetConfig {
         }
     }
 
+    /// The bridge's configuration on `transport`.
     pub fn bridge_config(&self, transport: TransportConfig) -> BridgeConfig {
         BridgeConfig {
             robot: self.robot.clone(),

@@ -35,8 +35,11 @@ use crate::{Error, Result};
 /// A process of the set, in start order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
+    /// The servo bridge, first: the others wait for its joint states.
     Bridge,
+    /// The torque process.
     Torque,
+    /// The planner, last.
     Planner,
     /// The arm on a ROS 2 domain (`[ros2]`), read-only: started beside the planner once the
     /// set is live, not waited for, not restarted (the set goes on without it; its death
@@ -45,6 +48,7 @@ pub enum Role {
 }
 
 impl Role {
+    /// The control roles, in start order.
     pub const ALL: [Role; 3] = [Role::Bridge, Role::Torque, Role::Planner];
 
     /// The control role named `name` (`bridge`, `torque`, `planner`).
@@ -66,6 +70,7 @@ impl Role {
 /// What to launch.
 #[derive(Debug, Clone)]
 pub struct Launch {
+    /// The set file, checked.
     pub set: SetConfig,
     /// Handed to the children as `--config`; `None`: they use the embedded default too.
     pub config_path: Option<PathBuf>,

@@ -20,6 +20,7 @@ use crate::{Error, Result, SetConfig};
 /// One lockstep run.
 #[derive(Debug, Clone)]
 pub struct LockstepConfig {
+    /// The arm's model.
     pub model: Model,
     /// The motion; the arm starts at rest at `plan.start`.
     pub plan: Trapezoid,
@@ -29,11 +30,13 @@ pub struct LockstepConfig {
     pub bus: Bus,
     /// Integration rate of the simulated arm \[Hz\].
     pub physics_hz: f64,
+    /// The bridge's servos (ids, gears, modes).
     pub servos: ServoSettings,
     /// Bridge cycle rate \[Hz\].
     pub rate_hz: f64,
     /// Closed-loop natural frequency of the computed-torque law \[rad/s\].
     pub omega: f64,
+    /// The torque process's control law.
     pub law: ControlLaw,
 }
 
@@ -107,7 +110,9 @@ pub struct Sample {
 /// What a run did.
 #[derive(Debug, Clone)]
 pub struct LockstepRun {
+    /// Every bridge cycle.
     pub samples: Vec<Sample>,
+    /// What the bus saw.
     pub bus: SimBusStats,
     /// Largest `|q_d - q_true|` over joints and cycles \[rad\].
     pub max_error: f64,

@@ -236,6 +236,7 @@ impl fmt::Display for Report<'_> {
 pub struct Criterion {
     /// `task`, `tracking`, `goal`, `processes` or `servos`.
     pub name: &'static str,
+    /// Whether the run met it.
     pub passed: bool,
     /// The figure it was judged on.
     pub detail: String,
@@ -244,6 +245,7 @@ pub struct Criterion {
 /// Whether a run succeeded, criterion by criterion.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Verdict {
+    /// Every criterion, in the report's order.
     pub criteria: Vec<Criterion>,
 }
 
