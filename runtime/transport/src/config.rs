@@ -37,6 +37,7 @@ pub enum Local {
 }
 
 impl Local {
+    /// Its name in a set file (`zenoh`, `iceoryx2`, `auto`).
     pub fn as_str(&self) -> &'static str {
         match self {
             Local::Zenoh => "zenoh",
@@ -64,8 +65,10 @@ impl std::str::FromStr for Local {
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TransportConfig {
+    /// `transport`: how the control-loop topics travel between processes of one host.
     #[serde(default)]
     pub local: Local,
+    /// `[zenoh]`: the session every process opens.
     #[serde(default)]
     pub zenoh: ZenohConfig,
     /// Where the control loop's shared memory lives (the set's scope in its runtime directory);
@@ -84,6 +87,7 @@ impl TransportConfig {
         }
     }
 
+    /// The same, the control-loop topics carried by `local`.
     pub fn with_local(mut self, local: Local) -> Self {
         self.local = local;
         self
@@ -94,6 +98,7 @@ impl TransportConfig {
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ZenohConfig {
+    /// Peer, client (of routers) or router.
     #[serde(default)]
     pub mode: Mode,
     /// Endpoints to connect to, e.g. `tcp/127.0.0.1:7447`.

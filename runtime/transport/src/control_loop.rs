@@ -45,6 +45,7 @@ pub enum Wake {
 
 /// The body of a control loop.
 pub trait Cycle: Send + 'static {
+    /// What ends the loop with a failure.
     type Error: std::error::Error + Send + Sync + 'static;
     /// What the body has to say once the loop has stopped.
     type Report: Send + 'static;
@@ -94,8 +95,11 @@ impl Tick<'_> {
 /// Median, 99th percentile and maximum \[us\].
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Percentiles {
+    /// The median.
     pub p50_us: f64,
+    /// The 99th percentile.
     pub p99_us: f64,
+    /// The maximum.
     pub max_us: f64,
 }
 
@@ -126,7 +130,9 @@ impl std::fmt::Display for Percentiles {
 /// A loop's timing over one second.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Window {
+    /// Each cycle's work: from its wake-up to the end of the body's call.
     pub work: Percentiles,
+    /// How far each wake-up was from its deadline.
     pub jitter: Percentiles,
     /// Overruns in the second.
     pub overruns: u64,
@@ -135,6 +141,7 @@ pub struct Window {
 /// A loop's timing over its whole run.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LoopTiming {
+    /// Cycles run.
     pub cycles: u64,
     /// Cycles woken before the grid's deadline at the body's request ([`Wake::At`]).
     pub early: u64,
@@ -253,14 +260,24 @@ impl Timing {
 /// Why a loop did not end well.
 #[derive(Debug, thiserror::Error)]
 pub enum LoopError<E: std::error::Error + 'static> {
+    /// The loop's thread could not be started.
     #[error("cannot start the loop thread `{name}`: {source}")]
     Spawn {
+        /// The thread's name.
         name: String,
+        /// Why it did not start.
         #[source]
         source: std::io::Error,
     },
+    /// The loop's body panicked.
     #[error("the loop thread `{name}` panicked: {message}")]
-    Panicked { name: String, message: String },
+    Panicked {
+        /// The thread's name.
+        name: String,
+        /// The panic's message.
+        message: String,
+    },
+    /// The body ended the loop with an error.
     #[error("{0}")]
     Failed(#[source] E),
 }

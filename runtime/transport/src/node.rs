@@ -135,6 +135,7 @@ impl Node {
         self
     }
 
+    /// The robot whose keys this node uses.
     pub fn robot(&self) -> &RobotId {
         &self.stamp.robot
     }
@@ -144,6 +145,7 @@ impl Node {
         self.stamp.clone()
     }
 
+    /// The node's Zenoh session (for what the node does not wrap: liveliness, raw keys).
     pub fn session(&self) -> &zenoh::Session {
         &self.session
     }

@@ -74,10 +74,12 @@ pub struct Request<Req, Resp> {
 }
 
 impl<Req: Message, Resp: Message> Request<Req, Resp> {
+    /// The request, decoded.
     pub fn body(&self) -> &Req {
         &self.body
     }
 
+    /// Answer it with `resp`.
     pub async fn reply(self, resp: &Resp) -> Result<()> {
         let key = self.query.key_expr().clone();
         self.query

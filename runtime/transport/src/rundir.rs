@@ -161,6 +161,7 @@ impl RunDir {
         Ok(ClaimWatch { file })
     }
 
+    /// The directory.
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -10,10 +10,12 @@
 pub struct Invalid {
     /// The key as the set file writes it: `section.key`, `bridge.servo[1].id`.
     pub key: String,
+    /// What is wrong with its value.
     pub message: String,
 }
 
 impl Invalid {
+    /// `key`'s value is wrong: `message` says how.
     pub fn new(key: impl Into<String>, message: impl Into<String>) -> Invalid {
         Invalid {
             key: key.into(),

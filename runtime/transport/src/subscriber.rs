@@ -151,6 +151,7 @@ impl<T: Message> Subscriber<T> {
         None
     }
 
+    /// What the subscription received and dropped so far.
     pub fn stats(&self) -> SubscriberStats {
         let c = &self.counters;
         let get = |a: &AtomicU64| a.load(Ordering::Relaxed);

@@ -10,7 +10,9 @@ use crate::{Error, Result};
 /// A peer appeared or vanished.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum PeerEvent {
+    /// The liveliness key of a process that appeared.
     Alive(String),
+    /// The liveliness key of a process that vanished.
     Lost(String),
 }
 
