@@ -18,18 +18,23 @@ use crate::profile::{JointLimits, Trapezoid};
 
 /// The paper's reported peak torques \[N m\] and their time \[s\] (section 3.2.2).
 pub const PAPER_PEAKS: [f64; 3] = [0.4367, 0.0490, 0.0846];
+/// When the paper says the peaks come \[s\] (section 3.2.2).
 pub const PAPER_PEAK_TIME: f64 = 0.4;
 
 /// Why the case study could not be evaluated.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum CaseStudyError {
+    /// An evaluation rate out of its range \[Hz\].
     #[error("evaluation rate {0} Hz: must be between 10 and 1e6")]
     Rate(f64),
+    /// A model that is not the paper's kind of arm.
     #[error("the case study needs the paper's planar 3R arm: {0}")]
     NotPlanar3R(#[source] PlanError),
+    /// The task cannot be planned (out of reach, too short for the limits).
     #[error(transparent)]
     Plan(#[from] PlanError),
+    /// The dynamics along the motion failed.
     #[error(transparent)]
     Dynamics(#[from] tellegen_dynamics::Error),
 }
@@ -38,9 +43,13 @@ pub enum CaseStudyError {
 /// in `time_s`, evaluated at `rate_hz`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CaseStudy {
+    /// Where the gripper starts \[mm\].
     pub from_mm: [f64; 2],
+    /// Where it goes \[mm\].
     pub to_mm: [f64; 2],
+    /// The motion's duration \[s\].
     pub time_s: f64,
+    /// How often the motion is evaluated \[Hz\].
     pub rate_hz: f64,
 }
 
@@ -59,12 +68,19 @@ impl Default for CaseStudy {
 /// One evaluated instant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
+    /// Time from the motion's start \[s\].
     pub t: f64,
+    /// Planned joint positions \[rad\].
     pub q: Vec<f64>,
+    /// Planned joint velocities \[rad/s\].
     pub qd: Vec<f64>,
+    /// Planned joint accelerations \[rad/s^2\].
     pub qdd: Vec<f64>,
+    /// Drive torques of the graph dynamics \[N m\].
     pub tau: Vec<f64>,
+    /// Joint reactions (`tellegen_dynamics::joint_reactions`'s frames).
     pub reactions: Vec<Wrench>,
+    /// The orthogonality principle's residual over the magnitude of its terms.
     pub power_residual: f64,
 }
 
@@ -140,12 +156,19 @@ fn peaks(samples: &[Sample], f: impl Fn(&Sample, usize) -> f64, n: usize) -> Vec
 /// the closest that any start configuration at A brings the gripper to B with it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PaperHypothesis {
+    /// `t_a,i = v_i / a_i` per joint \[s\].
     pub accel_time: [f64; 3],
+    /// The displacement per joint the profiles imply \[rad\].
     pub delta: [f64; 3],
+    /// The start configuration at A that ends closest to B \[rad\].
     pub best_start: [f64; 3],
+    /// How far from B that ends \[mm\].
     pub miss_mm: f64,
 }
 
+/// The paper's per-joint profiles (velocity and acceleration limits in `limits`, over
+/// `duration`) tried from every start configuration of `arm` at `a` (last-link direction in
+/// 0.01 deg steps): how close to `b` they can bring the gripper.
 pub fn paper_hypothesis(
     arm: &Planar3R,
     limits: &[JointLimits; 3],
@@ -192,17 +215,25 @@ fn fmt3(v: &[f64]) -> String {
 /// The case study planned and evaluated on a model; its `Display` is the report.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
+    /// The task evaluated.
     pub task: CaseStudy,
+    /// The model's name.
     pub model_name: String,
+    /// The model's gravity \[m/s^2\].
     pub gravity: [f64; 3],
     /// Per joint, its axis (in its frame), for the bearing moment.
     axes: Vec<nalgebra::Vector3<f64>>,
+    /// The start and goal configurations chosen.
     pub resolution: Resolution,
+    /// The planned motion.
     pub plan: Trapezoid,
+    /// The joints' limits the plan kept.
     pub limits: [JointLimits; 3],
     /// Where the gripper ends \[mm\].
     pub end_mm: [f64; 2],
+    /// The motion, evaluated at `task.rate_hz`.
     pub samples: Vec<Sample>,
+    /// The paper's data read literally.
     pub hypothesis: PaperHypothesis,
     /// Peak drive torques (and when) along the paper's per-joint profiles read literally.
     pub paper_profile_peaks: Vec<(f64, f64)>,

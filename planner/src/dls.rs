@@ -26,6 +26,7 @@ pub struct DlsOptions {
     pub damping: f64,
     /// Position error at which the solution is accepted \[m\].
     pub tolerance: f64,
+    /// Iterations before it gives up.
     pub max_iterations: usize,
     /// Largest joint step per iteration [rad or m].
     pub max_step: f64,

@@ -167,7 +167,9 @@ impl Planar3R {
 /// The chosen start and goal configurations of a point-to-point task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Resolution {
+    /// The start configuration \[rad\].
     pub start: [f64; 3],
+    /// The goal configuration \[rad\].
     pub goal: [f64; 3],
     /// Last-link directions at start and goal \[rad\].
     pub phi: [f64; 2],

@@ -32,11 +32,15 @@ use crate::{PlanError, PlannerSettings};
 /// Everything the planner process needs.
 #[derive(Debug, Clone)]
 pub struct PlannerConfig {
+    /// The robot it plans for (its keys' prefix).
     pub robot: RobotId,
+    /// Its instance among the planners (its messages' header).
     pub instance: u16,
+    /// The arm's model, validated.
     pub model: Model,
     /// The set file's `[planner]`.
     pub settings: PlannerSettings,
+    /// How it meets the other processes.
     pub transport: TransportConfig,
     /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
     /// outlives the process; in-process tests).
@@ -46,10 +50,13 @@ pub struct PlannerConfig {
 /// Errors of the planner process.
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
+    /// The transport failed (the session, a claim, the lease).
     #[error(transparent)]
     Transport(#[from] tellegen_transport::Error),
+    /// A setting of `[planner]` out of its range.
     #[error(transparent)]
     Setting(#[from] tellegen_transport::setting::Invalid),
+    /// A configuration the process cannot run with (its message says which).
     #[error("invalid configuration: {0}")]
     Config(String),
 }

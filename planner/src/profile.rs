@@ -16,9 +16,13 @@ use crate::PlanError;
 /// Limits of one joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
+    /// Lowest position \[rad or m\].
     pub lower: f64,
+    /// Highest position \[rad or m\].
     pub upper: f64,
+    /// Largest speed \[rad/s or m/s\].
     pub velocity: f64,
+    /// Largest acceleration \[rad/s^2 or m/s^2\].
     pub acceleration: f64,
 }
 
@@ -53,7 +57,9 @@ impl JointLimits {
 /// A planned synchronised trapezoid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trapezoid {
+    /// The start configuration.
     pub start: Vec<f64>,
+    /// Each joint's displacement to the goal.
     pub delta: Vec<f64>,
     /// Task time `T` \[s\].
     pub duration: f64,
@@ -64,8 +70,11 @@ pub struct Trapezoid {
 /// `(q, q', q'')` at one instant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setpoint {
+    /// Positions.
     pub q: Vec<f64>,
+    /// Velocities.
     pub qd: Vec<f64>,
+    /// Accelerations.
     pub qdd: Vec<f64>,
 }
 
@@ -75,11 +84,16 @@ pub enum Binding {
     /// The cruise reaches joint `velocity`'s velocity limit; joint `acceleration`'s acceleration
     /// limit shapes the ramps.
     Velocity {
+        /// The joint (0-based) at its velocity limit.
         velocity: usize,
+        /// The joint (0-based) at its acceleration limit.
         acceleration: usize,
     },
     /// A triangular profile: joint `joint`'s acceleration limit alone.
-    Acceleration { joint: usize },
+    Acceleration {
+        /// The joint (0-based).
+        joint: usize,
+    },
 }
 
 impl std::fmt::Display for Binding {

@@ -63,10 +63,12 @@ impl PlannerSettings {
         Duration::from_secs_f64(1.0 / self.rate_hz)
     }
 
+    /// `state_timeout_ms` as a duration.
     pub fn state_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.state_timeout_ms * 1e-3)
     }
 
+    /// `settle_timeout_s` as a duration.
     pub fn settle_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.settle_timeout_s)
     }
