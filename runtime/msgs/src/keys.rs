@@ -25,11 +25,14 @@ pub struct RobotId(String);
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("robot id `{id}`: {reason}")]
 pub struct RobotIdError {
+    /// The id as given.
     pub id: String,
+    /// What is wrong with it.
     pub reason: &'static str,
 }
 
 impl RobotId {
+    /// `id` as a robot id: 1-32 of `a-z 0-9 _ -`, starting with a letter or digit.
     pub fn new(id: &str) -> Result<Self, RobotIdError> {
         let err = |reason| {
             Err(RobotIdError {
@@ -52,6 +55,7 @@ impl RobotId {
         Ok(RobotId(id.to_owned()))
     }
 
+    /// The id.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -83,6 +87,7 @@ pub enum Plane {
 }
 
 impl Plane {
+    /// Every plane.
     pub const ALL: [Plane; 7] = [
         Plane::State,
         Plane::Setpoint,
@@ -93,6 +98,7 @@ impl Plane {
         Plane::Ctl,
     ];
 
+    /// Its segment in the key expressions (`state`, `cmd`, ...).
     pub fn as_str(&self) -> &'static str {
         match self {
             Plane::State => "state",
@@ -165,6 +171,7 @@ impl<T> Key<T> {
         &self.expr
     }
 
+    /// The plane the key is on.
     pub fn plane(&self) -> Plane {
         self.plane
     }

@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 pub mod keys;
 pub mod types;
@@ -27,26 +27,51 @@ pub trait Message: serde::Serialize + serde::de::DeserializeOwned {
     const NAME: &'static str;
     /// The message header.
     fn header(&self) -> &Header;
+    /// The same, to stamp.
     fn header_mut(&mut self) -> &mut Header;
 }
 
 /// Why a payload could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
+    /// A payload shorter than the prefix.
     #[error("payload of {len} bytes is shorter than the {PREFIX_LEN}-byte prefix")]
-    Truncated { len: usize },
+    Truncated {
+        /// The payload's length.
+        len: usize,
+    },
+    /// Another wire version than this build's.
     #[error("wire version {got}, this build speaks {WIRE_VERSION}")]
-    Version { got: u16 },
+    Version {
+        /// The payload's version.
+        got: u16,
+    },
+    /// Another message type than the key's.
     #[error("message kind {got}, expected {expected} ({name})")]
     Kind {
+        /// The payload's kind byte.
         got: u8,
+        /// The expected type's.
         expected: u8,
+        /// The expected type.
         name: &'static str,
     },
+    /// A body that postcard cannot decode as the type.
     #[error("malformed {name} body: {reason}")]
-    Body { name: &'static str, reason: String },
+    Body {
+        /// The type.
+        name: &'static str,
+        /// postcard's reason.
+        reason: String,
+    },
+    /// Bytes left after a complete message.
     #[error("{count} trailing bytes after a complete {name}")]
-    Trailing { count: usize, name: &'static str },
+    Trailing {
+        /// How many.
+        count: usize,
+        /// The type.
+        name: &'static str,
+    },
 }
 
 /// Encode a message: prefix then postcard body.
