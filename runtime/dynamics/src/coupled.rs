@@ -130,21 +130,28 @@ impl Coupled {
 /// outputs in the independent coordinates.
 #[derive(Debug, Clone)]
 pub struct CoupledData {
+    /// The workspace of the model with every joint.
     pub data: Data,
-    /// The expanded state (every joint of the model).
+    /// The expanded state (every joint of the model): positions.
     pub q: Vec<f64>,
+    /// Velocities of every joint.
     pub qd: Vec<f64>,
+    /// Accelerations of every joint.
     pub qdd: Vec<f64>,
-    /// `T_c`, `A_c`, `h_c` and `q''_c`.
+    /// `T_c`: the drive torques of the independent coordinates.
     pub tau: DVector<f64>,
+    /// `A_c`: their mass matrix.
     pub mass_matrix: DMatrix<f64>,
+    /// `h_c`: their bias torques (Coriolis, centrifugal, gravity).
     pub bias: DVector<f64>,
+    /// `q''_c`: their accelerations.
     pub qdd_c: DVector<f64>,
     /// The Cholesky factor of `A_c` (lower triangle).
     factor: DMatrix<f64>,
 }
 
 impl CoupledData {
+    /// The workspace of `coupled`, allocated here once.
     pub fn new(coupled: &Coupled) -> Self {
         let (n, n_c) = (coupled.model.nv(), coupled.nv());
         CoupledData {

@@ -12,7 +12,9 @@ use crate::spatial::{Force, Motion, RigidInertia};
 /// A wrench in a joint frame: force and moment, the moment about the joint-frame origin.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Wrench {
+    /// Force \[N\], joint-frame axes.
     pub force: Vector3<f64>,
+    /// Moment about the joint-frame origin \[N m\], joint-frame axes.
     pub moment: Vector3<f64>,
 }
 
@@ -34,7 +36,9 @@ impl Wrench {
 /// These are the external-force chords (green edges) of the energy graph.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ExternalWrench {
+    /// Force through the body's centre of mass \[N\], world axes.
     pub force: Vector3<f64>,
+    /// Couple \[N m\], world axes.
     pub couple: Vector3<f64>,
 }
 

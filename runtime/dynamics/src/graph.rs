@@ -66,12 +66,18 @@ pub enum Vertex {
     /// `O0`, the origin of the base frame (the graph's root).
     Root,
     /// `C_{parent,joint}`, the contact point of joint `joint` on body `parent` (0: the base).
-    Contact { joint: usize, parent: usize },
+    Contact {
+        /// The joint (1-based).
+        joint: usize,
+        /// The body it is on (1-based; 0: the base).
+        parent: usize,
+    },
     /// `C_i`, the mass centre of link i.
     MassCentre(usize),
 }
 
 impl Vertex {
+    /// Its name in the figures: `O0`, `C0,1`, `C1`.
     pub fn label(&self) -> String {
         match self {
             Vertex::Root => "O0".into(),
@@ -97,8 +103,11 @@ pub enum EdgeKind {
 pub struct Edge {
     /// The paper's number (external chords are printed as `[2i]`, see [`Edge::label`]).
     pub number: usize,
+    /// Branch, reaction chord or external chord.
     pub kind: EdgeKind,
+    /// The vertex it leaves.
     pub tail: usize,
+    /// The vertex it enters.
     pub head: usize,
     /// The joint (1-based) the edge belongs to: a branch's vertex's joint, a reaction chord's
     /// contact point's joint, an external chord's body.
@@ -118,9 +127,11 @@ impl Edge {
 /// The energy graph of an n-joint chain or tree.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct EnergyGraph {
+    /// Joints.
     pub n: usize,
     /// Parent joint of each joint (0-based; `None`: on the base), parents before children.
     pub parents: Vec<Option<usize>>,
+    /// `O0`, then per joint its contact point and its link's mass centre.
     pub vertices: Vec<Vertex>,
     /// Branches `1..=2n`, then the reaction chords, then the `n` external chords.
     pub edges: Vec<Edge>,

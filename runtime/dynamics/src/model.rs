@@ -33,10 +33,15 @@ pub enum JointKind {
 /// optional (the planner enforces what is given).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Limits {
+    /// Lowest position \[rad or m\].
     pub lower: f64,
+    /// Highest position \[rad or m\].
     pub upper: f64,
+    /// Largest speed \[rad/s or m/s\].
     pub velocity: Option<f64>,
+    /// Largest acceleration \[rad/s^2 or m/s^2\].
     pub acceleration: Option<f64>,
+    /// Largest drive torque or force \[N m or N\].
     pub effort: Option<f64>,
 }
 
@@ -112,9 +117,13 @@ impl Inertia {
 /// mimic itself).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Mimic {
+    /// The joint that follows.
     pub joint: usize,
+    /// The joint it follows.
     pub source: usize,
+    /// `multiplier` of `q_joint = multiplier q_source + offset`.
     pub multiplier: f64,
+    /// `offset` of the same \[rad or m\].
     pub offset: f64,
 }
 
@@ -130,8 +139,11 @@ pub struct Mimic {
 ///   rigid-body algorithms (they are a drive model's, with their sign conventions at `q' = 0`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Drive {
+    /// Rotor inertia reflected through the gear \[kg m^2 or kg\].
     pub armature: f64,
+    /// Viscous friction \[N m s/rad or N s/m\] (carried, not applied).
     pub damping: f64,
+    /// Coulomb friction \[N m or N\] (carried, not applied).
     pub friction: f64,
 }
 
@@ -147,7 +159,9 @@ impl Drive {
 /// One joint and the body that follows it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Joint {
+    /// Its name in the file.
     pub name: String,
+    /// Revolute or prismatic.
     pub kind: JointKind,
     /// The joint whose body this joint's body hangs from (`None`: the base), always before it
     /// (`parent < i`): `i - 1` in a chain; a tree (two fingers on a hand) has joints with the same
@@ -157,6 +171,7 @@ pub struct Joint {
     pub axis: Unit<Vector3<f64>>,
     /// Pose of joint frame i relative to joint frame `parent` (or the world) at `q_i = 0`.
     pub placement: Isometry3<f64>,
+    /// Its position, speed, acceleration and effort limits.
     pub limits: Limits,
     /// Body i, rigidly attached to joint frame i.
     pub body: Inertia,
@@ -200,7 +215,9 @@ pub enum FrameKind {
 /// A named frame rigidly attached to a body (or to the base).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Frame {
+    /// Its name in the file (a link's, a joint's, `tool`).
     pub name: String,
+    /// What it stands for.
     pub kind: FrameKind,
     /// The joint whose body carries the frame; `None`: the base (world frame).
     pub parent: Option<usize>,
@@ -212,14 +229,23 @@ pub struct Frame {
 /// (e.g. `joints[2].body.mass`, `links[1].mass`, `link 'forearm' <inertial><mass>`).
 #[derive(Debug, Clone, Default)]
 pub struct FieldPaths {
+    /// The joint itself.
     pub joint: String,
+    /// Its type.
     pub kind: String,
+    /// Its axis.
     pub axis: String,
+    /// Its placement.
     pub placement: String,
+    /// Its limits.
     pub limits: String,
+    /// Its body's mass.
     pub mass: String,
+    /// Its body's centre of mass.
     pub com: String,
+    /// Its body's inertia.
     pub inertia: String,
+    /// Its drive (armature, damping, friction).
     pub drive: String,
 }
 
@@ -247,16 +273,25 @@ impl FieldPaths {
 /// A joint as read from a file, before validation.
 #[derive(Debug, Clone)]
 pub struct JointSpec {
+    /// See [`Joint::name`].
     pub name: String,
+    /// See [`Joint::kind`].
     pub kind: JointKind,
     /// See [`Joint::parent`]; must be before this joint.
     pub parent: Option<usize>,
+    /// Joint axis in joint frame i, not yet normalised (validation refuses a zero axis).
     pub axis: Vector3<f64>,
+    /// Rotation of [`Joint::placement`], not yet checked to be orthonormal.
     pub placement_rotation: Matrix3<f64>,
+    /// Translation of [`Joint::placement`] \[m\].
     pub placement_translation: Vector3<f64>,
+    /// See [`Joint::limits`].
     pub limits: Limits,
+    /// See [`Joint::body`].
     pub body: Inertia,
+    /// See [`Joint::drive`].
     pub drive: Drive,
+    /// Where each part came from, for the validation's errors.
     pub fields: FieldPaths,
 }
 
@@ -510,7 +545,9 @@ pub(crate) enum JointMotion {
 /// [`Model::from_specs`]; every algorithm takes `&Model` and a [`crate::Data`] workspace.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model {
+    /// Its name (the file's, or the robot's in a URDF).
     pub name: String,
+    /// The joints, parents before children.
     pub joints: Vec<Joint>,
     /// Gravitational acceleration in the world frame [m/s^2] (e.g. `[0, 0, -9.81]`).
     pub gravity: Vector3<f64>,

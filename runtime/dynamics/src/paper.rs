@@ -62,12 +62,16 @@ impl GraphScalar for f64 {
 /// joint) and, for a revolute joint, the cosine and sine of its angle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coordinate<T> {
+    /// `q_i` \[rad or m\].
     pub value: T,
+    /// `cos q_i`.
     pub cos: T,
+    /// `sin q_i`.
     pub sin: T,
 }
 
 impl Coordinate<f64> {
+    /// The coordinate `q`, its cosine and sine computed.
     pub fn of(q: f64) -> Self {
         let (sin, cos) = q.sin_cos();
         Coordinate { value: q, cos, sin }
@@ -82,6 +86,7 @@ fn coordinates(q: &[f64]) -> Vec<Coordinate<f64>> {
 /// masses, centres of mass and inertias are scalars of the procedure (they may be symbols).
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointParameters<T> {
+    /// Revolute or prismatic.
     pub kind: JointKind,
     /// The parent joint ([`crate::Joint::parent`]): `None` on the base.
     pub parent: Option<usize>,
@@ -91,6 +96,7 @@ pub struct JointParameters<T> {
     pub rotation: Matrix3<f64>,
     /// Placement translation (origin of frame i in frame i-1 at `q_i = 0`).
     pub translation: Vector3<T>,
+    /// Mass of link i.
     pub mass: T,
     /// Centre of mass, joint frame i.
     pub com: Vector3<T>,
@@ -101,6 +107,7 @@ pub struct JointParameters<T> {
 /// The model's numbers as scalars of the procedure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Parameters<T> {
+    /// Per joint, base to tip.
     pub joints: Vec<JointParameters<T>>,
     /// Gravity, world frame.
     pub gravity: Vector3<T>,
@@ -129,6 +136,7 @@ impl<T: GraphScalar> Parameters<T> {
         }
     }
 
+    /// Degrees of freedom.
     pub fn nv(&self) -> usize {
         self.joints.len()
     }
@@ -151,32 +159,45 @@ pub struct GraphVariables<T = f64> {
     pub x_b_p: Vec<Vector3<T>>,
     /// G_p chord across variables `rho_k`, one per reaction chord (`2n-1` in a chain).
     pub x_c_p: Vec<Vector3<T>>,
-    /// Rates of the above.
+    /// Velocities of the vertices (G_p branch across rates).
     pub xd_b_p: Vec<Vector3<T>>,
+    /// Rates of the chord vectors `rho_k`.
     pub xd_c_p: Vec<Vector3<T>>,
+    /// Accelerations of the vertices.
     pub xdd_b_p: Vec<Vector3<T>>,
+    /// Second rates of the chord vectors.
     pub xdd_c_p: Vec<Vector3<T>>,
-    /// G_r: angular velocities of the vertices and relative ones of the chords, and their rates.
+    /// G_r: angular velocities of the vertices (their bodies') \[rad/s\].
     pub xd_b_r: Vec<Vector3<T>>,
+    /// G_r: relative angular velocities across the reaction chords.
     pub xd_c_r: Vec<Vector3<T>>,
+    /// G_r: angular accelerations of the vertices.
     pub xdd_b_r: Vec<Vector3<T>>,
+    /// G_r: relative angular accelerations across the reaction chords.
     pub xdd_c_r: Vec<Vector3<T>>,
-    /// Through variables: branches (the entry of a joint on the base: its base reaction; in a
-    /// chain entry 0, branch 1), reaction chords, external chords.
+    /// Through variables of G_p (forces \[N\]) on the branches (the entry of a joint on the
+    /// base: its base reaction; in a chain entry 0, branch 1).
     pub y_b_p: Vec<Vector3<T>>,
+    /// G_p forces on the reaction chords (the joint reaction forces).
     pub y_c_p: Vec<Vector3<T>>,
+    /// G_p forces on the external chords (the loads on the mass centres).
     pub y_e_p: Vec<Vector3<T>>,
+    /// Through variables of G_r (torques \[N m\]) on the branches.
     pub y_b_r: Vec<Vector3<T>>,
+    /// G_r torques on the reaction chords (the joint reaction moments).
     pub y_c_r: Vec<Vector3<T>>,
+    /// G_r torques on the external chords (the couples on the bodies).
     pub y_e_r: Vec<Vector3<T>>,
 }
 
 /// The result of the reference inverse dynamics.
 #[derive(Debug, Clone)]
 pub struct ReferenceSolution {
+    /// Drive torques (forces at prismatic joints).
     pub tau: DVector<f64>,
     /// Same convention as [`crate::joint_reactions`].
     pub reactions: Vec<Wrench>,
+    /// Every across and through variable of the solution.
     pub variables: GraphVariables,
 }
 
@@ -220,8 +241,11 @@ pub struct GraphMatrices {
     pub p_hat_inv_t: DMatrix<f64>,
     /// `P^-1`.
     pub p_hat_inv: DMatrix<f64>,
+    /// `P*^T`.
     pub p_star_t: DMatrix<f64>,
+    /// `P*` (21): `P` restricted to the mass-centre rows.
     pub p_star: DMatrix<f64>,
+    /// `E`: the external-chord columns of the reduced incidence.
     pub e: DMatrix<f64>,
     /// Slot of each reaction chord.
     chord_slots: Vec<usize>,
@@ -233,6 +257,7 @@ pub struct GraphMatrices {
 }
 
 impl GraphMatrices {
+    /// The matrices of `graph`.
     pub fn new(graph: &EnergyGraph) -> Self {
         let p_hat_inv = graph
             .p_hat()
@@ -511,7 +536,9 @@ pub fn eq27_cut_set_torques<T: GraphScalar>(
 /// External loads on the mass centres, world frame: a force and a couple per link.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Load<T> {
+    /// Force through the mass centre.
     pub force: Vector3<T>,
+    /// Couple.
     pub couple: Vector3<T>,
 }
 
@@ -616,7 +643,9 @@ pub fn solve_graph<T: GraphScalar>(
 /// parent `p(i)` (or the base), in joint frame i (see [`crate::joint_reactions`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reaction<T> {
+    /// Force, joint-frame axes.
     pub force: Vector3<T>,
+    /// Moment about the joint-frame origin, joint-frame axes.
     pub moment: Vector3<T>,
 }
 

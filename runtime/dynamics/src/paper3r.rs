@@ -26,7 +26,9 @@
 /// Parameters of the planar arm in the paper's notation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmParameters {
+    /// `d_i`: from the mass centre of link i to either of its joints \[m\].
     pub d: [f64; 3],
+    /// `m_i`: mass of link i \[kg\].
     pub m: [f64; 3],
     /// `I_(3,3)` of each link about its mass centre.
     pub izz: [f64; 3],

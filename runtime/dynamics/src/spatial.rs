@@ -10,18 +10,23 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 /// A twist: angular velocity `ang` and the velocity `lin` of the body point that is at `O0`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Motion {
+    /// Angular velocity \[rad/s\], world axes.
     pub ang: Vector3<f64>,
+    /// Velocity of the body point at `O0` \[m/s\], world axes.
     pub lin: Vector3<f64>,
 }
 
 /// A wrench: moment `ang` about `O0` and force `lin`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Force {
+    /// Moment about `O0` \[N m\], world axes.
     pub ang: Vector3<f64>,
+    /// Force \[N\], world axes.
     pub lin: Vector3<f64>,
 }
 
 impl Motion {
+    /// No motion.
     pub const ZERO: Motion = Motion {
         ang: Vector3::new(0.0, 0.0, 0.0),
         lin: Vector3::new(0.0, 0.0, 0.0),
@@ -53,6 +58,7 @@ impl Motion {
         }
     }
 
+    /// The sum of two twists.
     #[inline]
     pub fn add(&self, o: &Motion) -> Motion {
         Motion {
@@ -91,6 +97,7 @@ impl Motion {
         self.lin + self.ang.cross(p)
     }
 
+    /// `[ang; lin]`.
     #[inline]
     pub fn to_vector(self) -> Vector6<f64> {
         Vector6::new(
@@ -98,6 +105,7 @@ impl Motion {
         )
     }
 
+    /// From `[ang; lin]`.
     #[inline]
     pub fn from_vector(v: &Vector6<f64>) -> Motion {
         Motion {
@@ -108,11 +116,13 @@ impl Motion {
 }
 
 impl Force {
+    /// No load.
     pub const ZERO: Force = Force {
         ang: Vector3::new(0.0, 0.0, 0.0),
         lin: Vector3::new(0.0, 0.0, 0.0),
     };
 
+    /// The sum of two wrenches.
     #[inline]
     pub fn add(&self, o: &Force) -> Force {
         Force {
@@ -121,6 +131,7 @@ impl Force {
         }
     }
 
+    /// The difference of two wrenches.
     #[inline]
     pub fn sub(&self, o: &Force) -> Force {
         Force {
@@ -144,6 +155,7 @@ impl Force {
         self.ang - p.cross(&self.lin)
     }
 
+    /// `[ang; lin]`.
     #[inline]
     pub fn to_vector(self) -> Vector6<f64> {
         Vector6::new(
@@ -167,12 +179,16 @@ impl Force {
 /// inertia `i_o` about `O0`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigidInertia {
+    /// Mass \[kg\].
     pub m: f64,
+    /// First moment `m c` \[kg m\], world axes.
     pub h: Vector3<f64>,
+    /// Rotational inertia about `O0` \[kg m^2\], world axes.
     pub i_o: Matrix3<f64>,
 }
 
 impl RigidInertia {
+    /// No body.
     pub const ZERO: RigidInertia = RigidInertia {
         m: 0.0,
         h: Vector3::new(0.0, 0.0, 0.0),
@@ -199,6 +215,7 @@ impl RigidInertia {
         RigidInertia { m, h, i_o }
     }
 
+    /// The two bodies as one.
     #[inline]
     pub fn add(&self, o: &RigidInertia) -> RigidInertia {
         RigidInertia {

@@ -25,15 +25,20 @@ use crate::spatial::Motion;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Reference {
+    /// World axes; the linear part the velocity of the body point at the world origin.
     World,
+    /// The frame's own axes; the velocity of the frame's origin.
     Local,
+    /// World axes; the velocity of the frame's origin.
     LocalWorldAligned,
 }
 
 /// A spatial velocity `[linear; angular]` (see [`Reference`] for the point and the axes).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Twist {
+    /// Linear velocity \[m/s\] (of which point, and in which axes: the [`Reference`]).
     pub linear: Vector3<f64>,
+    /// Angular velocity \[rad/s\] (in the [`Reference`]'s axes).
     pub angular: Vector3<f64>,
 }
 
