@@ -18,8 +18,11 @@ bitflags! {
         const STOP = 0x01;
         /// Continuous-rotation mode (the JOG value is a PWM duty); clear = position mode.
         const CONTINUOUS = 0x02;
+        /// The green LED on.
         const GREEN = 0x04;
+        /// The blue LED on.
         const BLUE = 0x08;
+        /// The red LED on.
         const RED = 0x10;
         /// Ignore this entry.
         const INVALID = 0x20;
@@ -48,9 +51,11 @@ pub enum Goal {
 /// One servo's entry in an I_JOG or S_JOG.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Jog {
+    /// The servo it is for.
     pub id: u8,
     /// The 15-bit JOG field as sent.
     pub value: u16,
+    /// Its SET byte: the mode, the LEDs, stop.
     pub set: Set,
 }
 
@@ -112,6 +117,7 @@ impl Jog {
 /// One entry of an I_JOG: a JOG with its own playtime.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TimedJog {
+    /// The entry.
     pub jog: Jog,
     /// Playtime [ticks of 11.2 ms].
     pub playtime: u8,
@@ -139,26 +145,43 @@ pub type RegisterBytes = ArrayVec<u8, { MAX_DATA - 4 }>;
 /// allocating.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Request {
+    /// EEP_WRITE or RAM_WRITE: `bytes` from `addr` on.
     Write {
+        /// EEP or RAM.
         memory: Memory,
+        /// The first address written.
         addr: u8,
+        /// The bytes.
         bytes: WriteBytes,
     },
+    /// EEP_READ or RAM_READ: `len` bytes from `addr` on.
     Read {
+        /// EEP or RAM.
         memory: Memory,
+        /// The first address read.
         addr: u8,
+        /// Bytes to read.
         len: u8,
     },
+    /// I_JOG: each servo's goal with its own playtime.
     IJog(TimedJogs),
+    /// S_JOG: each servo's goal, one playtime for all.
     SJog {
+        /// Playtime \[ticks of 11.2 ms\].
         playtime: u8,
+        /// The entries.
         jogs: Jogs,
     },
+    /// STAT: the status error and detail bytes.
     Stat,
+    /// ROLLBACK: EEP back to the factory defaults.
     Rollback {
+        /// Keep the ID.
         keep_id: bool,
+        /// Keep the baud rate.
         keep_baud: bool,
     },
+    /// REBOOT: restart, EEP copied into RAM.
     Reboot,
 }
 
@@ -193,6 +216,7 @@ impl Request {
         ))
     }
 
+    /// The command byte it is sent with.
     pub fn command(&self) -> Command {
         match self {
             Request::Write {
@@ -402,7 +426,9 @@ fn parse_jog(
 /// Register bytes in a read ACK.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReadReply {
+    /// The first address read.
     pub addr: u8,
+    /// The bytes from it on.
     pub bytes: RegisterBytes,
 }
 
@@ -423,10 +449,12 @@ pub struct Ack {
     pub command: Command,
     /// The registers read (EEP_READ and RAM_READ only).
     pub read: Option<ReadReply>,
+    /// The servo's status error and detail bytes, which end every ACK.
     pub status: Status,
 }
 
 impl Ack {
+    /// The ACK as a packet, to encode (a simulated servo's answer).
     pub fn to_packet(&self) -> Result<Packet, EncodeError> {
         check_id(self.id)?;
         // a read's capacity leaves room for its address, length and the two status bytes

@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 pub mod command;
 mod error;

@@ -32,14 +32,23 @@ pub const MAX_ID: u8 = 0xFD;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum Command {
+    /// EEP_WRITE: write non-volatile registers.
     EepWrite = 0x01,
+    /// EEP_READ: read non-volatile registers.
     EepRead = 0x02,
+    /// RAM_WRITE: write working registers.
     RamWrite = 0x03,
+    /// RAM_READ: read working registers.
     RamRead = 0x04,
+    /// I_JOG: goals of several servos, each with its own playtime.
     IJog = 0x05,
+    /// S_JOG: goals of several servos, one playtime.
     SJog = 0x06,
+    /// STAT: the status bytes.
     Stat = 0x07,
+    /// ROLLBACK: factory defaults.
     Rollback = 0x08,
+    /// REBOOT: restart.
     Reboot = 0x09,
 }
 
@@ -47,6 +56,7 @@ pub enum Command {
 pub const ACK_OFFSET: u8 = 0x40;
 
 impl Command {
+    /// Every command, by code.
     pub const ALL: [Command; 9] = [
         Command::EepWrite,
         Command::EepRead,
@@ -78,11 +88,14 @@ impl Command {
 /// What a CMD byte says: a request or the ACK of one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Kind {
+    /// A request of the command (host to servo).
     Request(Command),
+    /// The ACK of the command (servo to host).
     Ack(Command),
 }
 
 impl Kind {
+    /// What CMD byte `cmd` says, if it is one of the commands' or their ACKs'.
     pub fn from_byte(cmd: u8) -> Option<Kind> {
         match cmd {
             0x01..=0x09 => Command::from_code(cmd).map(Kind::Request),
@@ -91,6 +104,7 @@ impl Kind {
         }
     }
 
+    /// Its CMD byte.
     pub fn to_byte(self) -> u8 {
         match self {
             Kind::Request(c) => c.code(),
@@ -107,7 +121,9 @@ pub type Data = ArrayVec<u8, MAX_DATA>;
 pub struct Packet {
     /// pID: the addressed servo, [`BROADCAST`], or in an ACK the answering servo.
     pub id: u8,
+    /// Request or ACK, and of which command.
     pub kind: Kind,
+    /// The data bytes.
     pub data: Data,
 }
 
@@ -175,6 +191,7 @@ pub struct Decoder {
 }
 
 impl Decoder {
+    /// An empty decoder (its buffer grows to what is pushed).
     pub fn new() -> Decoder {
         Decoder::default()
     }

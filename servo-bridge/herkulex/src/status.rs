@@ -7,12 +7,19 @@ bitflags! {
     /// releases torque when it occurs; one set in the Alarm LED Policy blinks the red LED.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
     pub struct StatusError: u8 {
+        /// The supply voltage outside Min Voltage..=Max Voltage.
         const INPUT_VOLTAGE = 0x01;
+        /// The position outside Min Position..=Max Position.
         const POSITION_LIMIT = 0x02;
+        /// The temperature above Max Temperature.
         const TEMPERATURE = 0x04;
+        /// A packet the servo could not take (its detail in Status Detail).
         const INVALID_PACKET = 0x08;
+        /// The PWM above Overload PWM Threshold for Overload Detection Period.
         const OVERLOAD = 0x10;
+        /// A fault of the motor driver.
         const DRIVER_FAULT = 0x20;
+        /// The EEP's contents damaged.
         const EEP_DISTORTED = 0x40;
     }
 }
@@ -21,12 +28,19 @@ bitflags! {
     /// Status Detail (RAM 49).
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
     pub struct StatusDetail: u8 {
+        /// The servo is moving.
         const MOVING = 0x01;
+        /// The position within Inposition Margin of the goal.
         const INPOSITION = 0x02;
+        /// A packet with a checksum mismatch (with INVALID_PACKET).
         const CHECKSUM_ERROR = 0x04;
+        /// A packet with an unknown command (with INVALID_PACKET).
         const UNKNOWN_COMMAND = 0x08;
+        /// A request beyond the register map (with INVALID_PACKET).
         const REGISTER_RANGE = 0x10;
+        /// Bytes the decoder dropped (with INVALID_PACKET).
         const GARBAGE = 0x20;
+        /// Torque is on.
         const MOTOR_ON = 0x40;
     }
 }
@@ -34,7 +48,9 @@ bitflags! {
 /// Both status bytes, as an ACK carries them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct Status {
+    /// Status Error.
     pub error: StatusError,
+    /// Status Detail.
     pub detail: StatusDetail,
 }
 
@@ -47,6 +63,7 @@ impl Status {
         }
     }
 
+    /// The two bytes, error first.
     pub fn to_bytes(self) -> [u8; 2] {
         [self.error.bits(), self.detail.bits()]
     }
