@@ -32,10 +32,15 @@ use crate::wire::Qos;
 /// The action's entities on the ROS domain.
 #[derive(Debug)]
 pub struct ActionServer {
+    /// `_action/send_goal`: goals in, accepted or refused.
     pub send_goal: ServiceServer<SendGoal>,
+    /// `_action/cancel_goal`.
     pub cancel_goal: ServiceServer<CancelGoal>,
+    /// `_action/get_result`: a goal's result once it ends.
     pub get_result: ServiceServer<GetResult>,
+    /// `_action/feedback`: the running goal's desired and actual joints.
     pub feedback: Publisher<FollowJointTrajectoryFeedbackMessage>,
+    /// `_action/status`: every goal's status.
     pub status: Publisher<GoalStatusArray>,
 }
 
@@ -69,20 +74,34 @@ impl ActionServer {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum GoalError {
+    /// The goal's trajectory itself (its joints, its points).
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// A trajectory with no points.
     #[error("the trajectory has no points")]
     Empty,
+    /// A multi-DOF trajectory, which this arm has no joints for.
     #[error("a multi-DOF trajectory ({0} points): the arm has no planar or floating joints")]
     MultiDof(usize),
+    /// A tolerance for a joint the model does not have.
     #[error("{which} tolerance of joint `{joint}`: it is none of the model's joints")]
-    UnknownTolerance { which: &'static str, joint: String },
+    UnknownTolerance {
+        /// `path` or `goal`.
+        which: &'static str,
+        /// The joint named.
+        joint: String,
+    },
+    /// A position tolerance that is neither -1 (erase), 0 (the default: none) nor positive.
     #[error("{which} position tolerance {value} of joint `{joint}`: not -1, 0 or positive")]
     BadTolerance {
+        /// `path` or `goal`.
         which: &'static str,
+        /// The joint.
         joint: String,
+        /// The tolerance given.
         value: f64,
     },
+    /// A negative `goal_time_tolerance` \[s\].
     #[error("goal_time_tolerance {0} s is negative")]
     GoalTime(f64),
 }
@@ -105,6 +124,7 @@ impl GoalError {
 /// A goal as the server runs it: its points as steps, its tolerances per joint of the model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
+    /// Its points as tasks, in order.
     pub steps: Vec<Step>,
     /// The trajectory's joint names, in its order (the feedback's).
     pub joint_names: Vec<String>,
@@ -113,6 +133,7 @@ pub struct Goal {
     /// Per joint of the model, the position tolerance along the path and at the goal
     /// \[rad or m\] (`None`: not checked).
     pub path_tolerance: Vec<Option<f64>>,
+    /// The same at the goal.
     pub goal_tolerance: Vec<Option<f64>>,
     /// How long after the last point's task completed the joints may take to come within
     /// the goal tolerance \[s\].

@@ -33,30 +33,45 @@ use crate::msg::{
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrajectoryError {
+    /// A name in `joint_names` that is none of the model's joints.
     #[error("joint `{0}` is none of the model's joints")]
     UnknownJoint(String),
+    /// A joint named twice in `joint_names`.
     #[error("joint `{0}` is named twice")]
     DuplicateJoint(String),
+    /// A joint of the model that `joint_names` leaves out.
     #[error("joint `{0}` of the model is not in `joint_names` (a trajectory moves every joint)")]
     MissingJoint(String),
+    /// A point with another number of positions than joint names.
     #[error("point {point}: {len} positions for {expected} joint names")]
     Positions {
+        /// The point (0-based).
         point: usize,
+        /// Its positions.
         len: usize,
+        /// The joint names.
         expected: usize,
     },
+    /// A position that is not finite.
     #[error("point {point}: position {value} of joint `{joint}` is not finite")]
     NotFinite {
+        /// The point (0-based).
         point: usize,
+        /// The joint.
         joint: String,
+        /// The position.
         value: f64,
     },
+    /// A point not after the one before it.
     #[error(
         "point {point}: time_from_start {time_s} s is not after the previous point's ({previous_s} s)"
     )]
     NotIncreasing {
+        /// The point (0-based).
         point: usize,
+        /// Its `time_from_start` \[s\].
         time_s: f64,
+        /// The previous point's \[s\].
         previous_s: f64,
     },
 }
@@ -65,7 +80,9 @@ pub enum TrajectoryError {
 /// from the previous point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
+    /// Positions of the model's joints \[rad or m\].
     pub q: Vec<f64>,
+    /// Time from the previous point \[s\].
     pub duration_s: f64,
 }
 
@@ -133,12 +150,15 @@ pub struct CommandReport {
     pub points_completed: u64,
     /// Points the planner rejected or aborted (each ends its trajectory or goal).
     pub points_failed: u64,
-    /// `FollowJointTrajectory` goals received, and of those refused before any ran.
+    /// `FollowJointTrajectory` goals received.
     pub goals: u64,
+    /// Goals refused before any of them ran.
     pub goals_refused: u64,
-    /// Goals that ended succeeded, canceled, aborted.
+    /// Goals that ended succeeded.
     pub goals_succeeded: u64,
+    /// Goals canceled.
     pub goals_canceled: u64,
+    /// Goals aborted.
     pub goals_aborted: u64,
 }
 
@@ -633,7 +653,9 @@ fn status_name(status: i8) -> &'static str {
 /// `FollowJointTrajectory` action's server.
 #[derive(Debug)]
 pub struct Inputs {
+    /// `joint_trajectory`: `trajectory_msgs/msg/JointTrajectory` in.
     pub trajectories: Subscription<JointTrajectory>,
+    /// The `follow_joint_trajectory` action's server.
     pub action: ActionServer,
 }
 

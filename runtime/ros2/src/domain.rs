@@ -245,6 +245,7 @@ impl<S: RosService> ServiceServer<S> {
 /// A request to a service `S`, to be answered once.
 #[derive(Debug)]
 pub struct Request<S: RosService> {
+    /// The request, decoded.
     pub request: S::Request,
     key: String,
     query: Query,

@@ -17,7 +17,9 @@ use crate::msg::{Header, Quaternion, TfMessage, Time, Transform, TransformStampe
 /// A link: its name and the model's frame that is it ([`Model::frames`]).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Link {
+    /// Its name (the TF frame id).
     pub name: String,
+    /// The index of its frame in [`Model::frames`].
     pub frame: usize,
     /// Whether it moves with a joint (else it is rigidly on the base).
     pub moving: bool,
@@ -28,6 +30,7 @@ pub struct Link {
 pub struct Links {
     /// The root link (the TF parent of every other link).
     pub root: String,
+    /// Every link but the root.
     pub links: Vec<Link>,
     /// Per joint, the link that is its joint frame (in a URDF its child link; the root where
     /// none is: a joint frame that no link of the file coincides with), the frame of its

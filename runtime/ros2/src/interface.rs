@@ -13,18 +13,29 @@ use sha2::{Digest, Sha256};
 /// An element type of a field, with its `type_description_interfaces/msg/FieldType` id.
 #[derive(Debug, Clone, Copy)]
 pub enum Element {
+    /// `int8`.
     Int8,
+    /// `uint8`.
     UInt8,
+    /// `int16`.
     Int16,
+    /// `uint16`.
     UInt16,
+    /// `int32`.
     Int32,
+    /// `uint32`.
     UInt32,
+    /// `int64`.
     Int64,
+    /// `uint64`.
     UInt64,
+    /// `float32`.
     Float32,
+    /// `float64`.
     Float64,
     /// `char` (in `service_msgs/msg/ServiceEventInfo`'s `char[16] client_gid`).
     Char,
+    /// `bool`.
     Bool,
     /// `byte` (an octet, not a number).
     Byte,
@@ -107,6 +118,7 @@ const fn at_most(name: &'static str, element: Element, n: u64) -> Field {
 /// How many elements a field holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shape {
+    /// `T`: one element.
     One,
     /// `T[N]`.
     Array(u64),
@@ -119,15 +131,20 @@ pub enum Shape {
 /// A field of a message type.
 #[derive(Debug, Clone, Copy)]
 pub struct Field {
+    /// Its name in the `.msg` file.
     pub name: &'static str,
+    /// Its element type.
     pub element: Element,
+    /// How many elements.
     pub shape: Shape,
 }
 
 /// A message type: its fully qualified name (`sensor_msgs/msg/JointState`) and fields.
 #[derive(Debug)]
 pub struct Interface {
+    /// The fully qualified name.
     pub name: &'static str,
+    /// The fields, in order.
     pub fields: &'static [Field],
 }
 
@@ -147,16 +164,19 @@ const fn sequence(name: &'static str, element: Element) -> Field {
     }
 }
 
+/// `builtin_interfaces/msg/Time`.
 pub const TIME: Interface = Interface {
     name: "builtin_interfaces/msg/Time",
     fields: &[one("sec", Element::Int32), one("nanosec", Element::UInt32)],
 };
 
+/// `builtin_interfaces/msg/Duration`.
 pub const DURATION: Interface = Interface {
     name: "builtin_interfaces/msg/Duration",
     fields: &[one("sec", Element::Int32), one("nanosec", Element::UInt32)],
 };
 
+/// `std_msgs/msg/Header`.
 pub const HEADER: Interface = Interface {
     name: "std_msgs/msg/Header",
     fields: &[
@@ -165,11 +185,13 @@ pub const HEADER: Interface = Interface {
     ],
 };
 
+/// `std_msgs/msg/String`.
 pub const STRING: Interface = Interface {
     name: "std_msgs/msg/String",
     fields: &[one("data", Element::String)],
 };
 
+/// `sensor_msgs/msg/JointState`.
 pub const JOINT_STATE: Interface = Interface {
     name: "sensor_msgs/msg/JointState",
     fields: &[
@@ -181,6 +203,7 @@ pub const JOINT_STATE: Interface = Interface {
     ],
 };
 
+/// `trajectory_msgs/msg/JointTrajectoryPoint`.
 pub const JOINT_TRAJECTORY_POINT: Interface = Interface {
     name: "trajectory_msgs/msg/JointTrajectoryPoint",
     fields: &[
@@ -192,6 +215,7 @@ pub const JOINT_TRAJECTORY_POINT: Interface = Interface {
     ],
 };
 
+/// `trajectory_msgs/msg/JointTrajectory`.
 pub const JOINT_TRAJECTORY: Interface = Interface {
     name: "trajectory_msgs/msg/JointTrajectory",
     fields: &[
@@ -201,6 +225,7 @@ pub const JOINT_TRAJECTORY: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/Vector3`.
 pub const VECTOR3: Interface = Interface {
     name: "geometry_msgs/msg/Vector3",
     fields: &[
@@ -210,6 +235,7 @@ pub const VECTOR3: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/Quaternion`.
 pub const QUATERNION: Interface = Interface {
     name: "geometry_msgs/msg/Quaternion",
     fields: &[
@@ -220,6 +246,7 @@ pub const QUATERNION: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/Transform`.
 pub const TRANSFORM: Interface = Interface {
     name: "geometry_msgs/msg/Transform",
     fields: &[
@@ -228,6 +255,7 @@ pub const TRANSFORM: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/TransformStamped`.
 pub const TRANSFORM_STAMPED: Interface = Interface {
     name: "geometry_msgs/msg/TransformStamped",
     fields: &[
@@ -237,11 +265,13 @@ pub const TRANSFORM_STAMPED: Interface = Interface {
     ],
 };
 
+/// `tf2_msgs/msg/TFMessage`.
 pub const TF_MESSAGE: Interface = Interface {
     name: "tf2_msgs/msg/TFMessage",
     fields: &[sequence("transforms", Element::Nested(&TRANSFORM_STAMPED))],
 };
 
+/// `geometry_msgs/msg/Wrench`.
 pub const WRENCH: Interface = Interface {
     name: "geometry_msgs/msg/Wrench",
     fields: &[
@@ -250,6 +280,7 @@ pub const WRENCH: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/WrenchStamped`.
 pub const WRENCH_STAMPED: Interface = Interface {
     name: "geometry_msgs/msg/WrenchStamped",
     fields: &[
@@ -258,11 +289,13 @@ pub const WRENCH_STAMPED: Interface = Interface {
     ],
 };
 
+/// `diagnostic_msgs/msg/KeyValue`.
 pub const KEY_VALUE: Interface = Interface {
     name: "diagnostic_msgs/msg/KeyValue",
     fields: &[one("key", Element::String), one("value", Element::String)],
 };
 
+/// `diagnostic_msgs/msg/DiagnosticStatus`.
 pub const DIAGNOSTIC_STATUS: Interface = Interface {
     name: "diagnostic_msgs/msg/DiagnosticStatus",
     fields: &[
@@ -274,6 +307,7 @@ pub const DIAGNOSTIC_STATUS: Interface = Interface {
     ],
 };
 
+/// `diagnostic_msgs/msg/DiagnosticArray`.
 pub const DIAGNOSTIC_ARRAY: Interface = Interface {
     name: "diagnostic_msgs/msg/DiagnosticArray",
     fields: &[
@@ -282,6 +316,7 @@ pub const DIAGNOSTIC_ARRAY: Interface = Interface {
     ],
 };
 
+/// `geometry_msgs/msg/Twist`.
 pub const TWIST: Interface = Interface {
     name: "geometry_msgs/msg/Twist",
     fields: &[
@@ -290,6 +325,7 @@ pub const TWIST: Interface = Interface {
     ],
 };
 
+/// `trajectory_msgs/msg/MultiDOFJointTrajectoryPoint`.
 pub const MULTI_DOF_JOINT_TRAJECTORY_POINT: Interface = Interface {
     name: "trajectory_msgs/msg/MultiDOFJointTrajectoryPoint",
     fields: &[
@@ -300,6 +336,7 @@ pub const MULTI_DOF_JOINT_TRAJECTORY_POINT: Interface = Interface {
     ],
 };
 
+/// `trajectory_msgs/msg/MultiDOFJointTrajectory`.
 pub const MULTI_DOF_JOINT_TRAJECTORY: Interface = Interface {
     name: "trajectory_msgs/msg/MultiDOFJointTrajectory",
     fields: &[
@@ -309,11 +346,13 @@ pub const MULTI_DOF_JOINT_TRAJECTORY: Interface = Interface {
     ],
 };
 
+/// `unique_identifier_msgs/msg/UUID`.
 pub const UUID: Interface = Interface {
     name: "unique_identifier_msgs/msg/UUID",
     fields: &[array("uuid", Element::UInt8, 16)],
 };
 
+/// `action_msgs/msg/GoalInfo`.
 pub const GOAL_INFO: Interface = Interface {
     name: "action_msgs/msg/GoalInfo",
     fields: &[
@@ -322,6 +361,7 @@ pub const GOAL_INFO: Interface = Interface {
     ],
 };
 
+/// `action_msgs/msg/GoalStatus`.
 pub const GOAL_STATUS: Interface = Interface {
     name: "action_msgs/msg/GoalStatus",
     fields: &[
@@ -330,11 +370,13 @@ pub const GOAL_STATUS: Interface = Interface {
     ],
 };
 
+/// `action_msgs/msg/GoalStatusArray`.
 pub const GOAL_STATUS_ARRAY: Interface = Interface {
     name: "action_msgs/msg/GoalStatusArray",
     fields: &[sequence("status_list", Element::Nested(&GOAL_STATUS))],
 };
 
+/// `service_msgs/msg/ServiceEventInfo`.
 pub const SERVICE_EVENT_INFO: Interface = Interface {
     name: "service_msgs/msg/ServiceEventInfo",
     fields: &[
@@ -353,7 +395,9 @@ pub struct Service {
     /// The service type (`action_msgs/srv/CancelGoal`), by whose name and hash a server's key
     /// and token go.
     pub service: Interface,
+    /// The request's type.
     pub request: &'static Interface,
+    /// The response's type.
     pub response: &'static Interface,
 }
 
@@ -383,11 +427,13 @@ macro_rules! service {
     }};
 }
 
+/// `action_msgs/srv/CancelGoal_Request`.
 pub const CANCEL_GOAL_REQUEST: Interface = Interface {
     name: "action_msgs/srv/CancelGoal_Request",
     fields: &[one("goal_info", Element::Nested(&GOAL_INFO))],
 };
 
+/// `action_msgs/srv/CancelGoal_Response`.
 pub const CANCEL_GOAL_RESPONSE: Interface = Interface {
     name: "action_msgs/srv/CancelGoal_Response",
     fields: &[
@@ -396,6 +442,7 @@ pub const CANCEL_GOAL_RESPONSE: Interface = Interface {
     ],
 };
 
+/// `action_msgs/srv/CancelGoal`.
 pub const CANCEL_GOAL: Service = service!(
     "action_msgs/srv/CancelGoal",
     CANCEL_GOAL_REQUEST,
@@ -450,6 +497,7 @@ pub const FJT_GOAL: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_Result`.
 pub const FJT_RESULT: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_Result",
     fields: &[
@@ -458,6 +506,7 @@ pub const FJT_RESULT: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_Feedback`.
 pub const FJT_FEEDBACK: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_Feedback",
     fields: &[
@@ -491,6 +540,7 @@ pub const FJT_FEEDBACK_MESSAGE: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_SendGoal_Request`.
 pub const FJT_SEND_GOAL_REQUEST: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_SendGoal_Request",
     fields: &[
@@ -499,6 +549,7 @@ pub const FJT_SEND_GOAL_REQUEST: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_SendGoal_Response`.
 pub const FJT_SEND_GOAL_RESPONSE: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_SendGoal_Response",
     fields: &[
@@ -507,17 +558,20 @@ pub const FJT_SEND_GOAL_RESPONSE: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_SendGoal`.
 pub const FJT_SEND_GOAL: Service = service!(
     "control_msgs/action/FollowJointTrajectory_SendGoal",
     FJT_SEND_GOAL_REQUEST,
     FJT_SEND_GOAL_RESPONSE
 );
 
+/// `control_msgs/action/FollowJointTrajectory_GetResult_Request`.
 pub const FJT_GET_RESULT_REQUEST: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_GetResult_Request",
     fields: &[one("goal_id", Element::Nested(&UUID))],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_GetResult_Response`.
 pub const FJT_GET_RESULT_RESPONSE: Interface = Interface {
     name: "control_msgs/action/FollowJointTrajectory_GetResult_Response",
     fields: &[
@@ -526,6 +580,7 @@ pub const FJT_GET_RESULT_RESPONSE: Interface = Interface {
     ],
 };
 
+/// `control_msgs/action/FollowJointTrajectory_GetResult`.
 pub const FJT_GET_RESULT: Service = service!(
     "control_msgs/action/FollowJointTrajectory_GetResult",
     FJT_GET_RESULT_REQUEST,

@@ -1,5 +1,9 @@
 //! The ROS 2 messages and services the role publishes, takes and serves, as Rust types whose fields follow their
 //! [`Interface`]s in order, so that serde's field order is CDR's.
+//!
+//! Their fields and constants are the interfaces' own, named as the `.msg` files of Jazzy name
+//! them, and documented there: they are not documented a second time here.
+#![allow(missing_docs)]
 
 use serde::{Deserialize, Serialize};
 
@@ -7,13 +11,17 @@ use crate::interface::{self, Interface, Service};
 
 /// A message type with its ROS 2 interface.
 pub trait RosMessage: Serialize {
+    /// Its ROS 2 interface (name, fields, type hash).
     const INTERFACE: &'static Interface;
 }
 
 /// A service type: its description, and the Rust types of its request and response.
 pub trait RosService {
+    /// Its ROS 2 description.
     const SERVICE: &'static Service;
+    /// What a client sends.
     type Request: serde::de::DeserializeOwned;
+    /// What the server answers.
     type Response: Serialize;
 }
 

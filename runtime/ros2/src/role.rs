@@ -36,7 +36,9 @@ pub struct Ros2Config {
     /// The session on the set: a client of it (read-only: the `monitor` identity of a secured
     /// set).
     pub set: ZenohConfig,
+    /// The robot it shows (the set's keys, the topics' `<robot>`).
     pub robot: RobotId,
+    /// The arm's model (its joints' names, its links for `/tf`).
     pub model: Model,
     /// The URDF text of the model's file, published as it is; `None`: a model from a DH table
     /// or a JSON frame list, whose URDF is generated ([`crate::frames::urdf`]).
@@ -49,6 +51,7 @@ pub struct Ros2Config {
     pub distro: Distro,
     /// The node's namespace (`/` for none) and name.
     pub namespace: String,
+    /// The node's name.
     pub node: String,
     /// Joint states, transforms and reactions at most this often \[Hz\]; `None`: each one.
     pub rate_hz: Option<f64>,

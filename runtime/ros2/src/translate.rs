@@ -30,15 +30,22 @@ use crate::msg::{
 /// The set's streams a translation reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stream {
+    /// The bridge's joint states.
     JointState,
+    /// The torque process's commands (the efforts of `/joint_states`).
     TorqueCommand,
+    /// The joint reactions.
     Reactions,
+    /// Every servo's status.
     Servo,
+    /// Every process's heartbeat.
     Heartbeat,
+    /// The bridge's actuator state.
     Actuators,
 }
 
 impl Stream {
+    /// Every stream.
     pub const ALL: [Stream; 6] = [
         Stream::JointState,
         Stream::TorqueCommand,
@@ -65,10 +72,15 @@ impl Stream {
 /// topics in the namespace, `/tf`, `/tf_static` and `/diagnostics` global as ROS has them.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Topics {
+    /// `<namespace>/joint_states`.
     pub joint_states: String,
+    /// `/tf`.
     pub tf: String,
+    /// `/tf_static`.
     pub tf_static: String,
+    /// `<namespace>/robot_description`.
     pub robot_description: String,
+    /// `/diagnostics`.
     pub diagnostics: String,
     /// Per joint, its reaction wrench: `/tellegen/<robot>/reactions/<joint>`.
     pub reactions: Vec<String>,
@@ -81,6 +93,7 @@ pub struct Topics {
 }
 
 impl Topics {
+    /// The topics of `robot`'s node in `namespace`, with a reaction topic per joint of `model`.
     pub fn new(namespace: &str, robot: &RobotId, model: &Model) -> Topics {
         let relative = |topic: &str| match namespace.trim_end_matches('/') {
             "" => format!("/{topic}"),
@@ -131,7 +144,9 @@ pub enum Translated<'a> {
     Nothing,
     /// `/joint_states` and, where the forward kinematics succeeded, `/tf`.
     Joints {
+        /// For `/joint_states`.
         joints: &'a JointState,
+        /// For `/tf`.
         tf: Option<&'a TfMessage>,
     },
     /// Per joint, in the order of [`Topics::reactions`].
@@ -208,6 +223,7 @@ impl Translator {
         }
     }
 
+    /// What it translated and skipped so far.
     pub fn counts(&self) -> &Counts {
         &self.counts
     }

@@ -56,7 +56,9 @@ pub fn mangle(name: &str) -> String {
 /// Reliability of a publisher (rmw's `RMW_QOS_POLICY_RELIABILITY_*` values).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Reliability {
+    /// Every sample delivered.
     Reliable = 1,
+    /// Samples may be dropped.
     BestEffort = 2,
 }
 
@@ -64,7 +66,9 @@ pub enum Reliability {
 /// samples for subscribers that come later.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Durability {
+    /// The last samples kept for late subscribers.
     TransientLocal = 1,
+    /// Nothing kept.
     Volatile = 2,
 }
 
@@ -72,8 +76,11 @@ pub enum Durability {
 /// deadline, lifespan and liveliness lease are infinite, liveliness automatic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
+    /// Its reliability.
     pub reliability: Reliability,
+    /// Its durability.
     pub durability: Durability,
+    /// The history's depth (`KEEP_LAST`).
     pub depth: usize,
 }
 
@@ -151,7 +158,9 @@ impl Qos {
 /// The kinds of a node's entities that the role declares.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Entity {
+    /// A publisher (`MP`).
     Publisher,
+    /// A subscription (`MS`).
     Subscription,
     /// A service server (`SS`): a queryable on the service's key.
     ServiceServer,
@@ -160,6 +169,7 @@ pub enum Entity {
 /// A node of the ROS graph: where its entities' tokens say they live.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Node {
+    /// `ROS_DOMAIN_ID`.
     pub domain: u32,
     /// The Zenoh session's id, as it prints itself (lowercase hex).
     pub zid: String,
@@ -169,7 +179,9 @@ pub struct Node {
     pub enclave: String,
     /// The namespace (`/` for none).
     pub namespace: String,
+    /// The node's name.
     pub name: String,
+    /// Whose rmw_zenoh the tokens follow.
     pub distro: Distro,
 }
 
