@@ -26,12 +26,20 @@ pub enum Actuation<'a> {
     /// or m/s]: a joint in position mode ([`ServoSettings::modes`]) is driven to the setpoint by
     /// its servo instead, `tau` only the torque it is expected to take.
     Torque {
+        /// Drive torques.
         tau: &'a [f64],
+        /// Setpoint positions.
         q: &'a [f64],
+        /// Setpoint velocities.
         qd: &'a [f64],
     },
     /// Follow joint positions `q` \[rad\] moving at `qd` [rad/s] (position mode).
-    Position { q: &'a [f64], qd: &'a [f64] },
+    Position {
+        /// Goal positions.
+        q: &'a [f64],
+        /// Their rates.
+        qd: &'a [f64],
+    },
     /// The safe state.
     Safe,
 }
@@ -72,9 +80,13 @@ impl SafeState {
 /// One servo's condition as last read.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ServoReading {
+    /// The servo.
     pub id: u8,
+    /// Its status bytes, from its last ACK.
     pub status: Status,
+    /// Its Voltage register, raw.
     pub voltage_raw: u8,
+    /// Its Temperature register, raw.
     pub temperature_raw: u8,
     /// Transactions with this servo that failed after every retry.
     pub failures: u32,
@@ -93,13 +105,26 @@ pub struct ServoReading {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fault {
     /// A servo's torque policy released its torque on these status errors.
-    Released { id: u8, error: StatusError },
+    Released {
+        /// The servo.
+        id: u8,
+        /// The status errors.
+        error: StatusError,
+    },
     /// A servo did not answer this many position reads in a row with a reading the joint's
     /// motion explains (no reply, or a refuted one: [`Tracker`]).
-    Lost { id: u8, misses: u32 },
+    Lost {
+        /// The servo.
+        id: u8,
+        /// Reads missed in a row.
+        misses: u32,
+    },
     /// A servo no longer holds what the bridge set it to keep: it was reset (its supply cut,
     /// as by the watchdog relay, and back). Held until the bridge restarts and sets it again.
-    Reset { id: u8 },
+    Reset {
+        /// The servo.
+        id: u8,
+    },
 }
 
 impl ServoReading {
@@ -210,6 +235,8 @@ pub struct IdealArm {
 }
 
 impl IdealArm {
+    /// The arm of `model` at rest at `q0`, integrated at `physics_hz`, its safe state a brake of
+    /// damping `brake_damping` [N m s/rad or N s/m].
     pub fn new(model: Model, q0: &[f64], physics_hz: f64, brake_damping: f64) -> Result<IdealArm> {
         let max_step = 1.0 / physics_hz;
         Ok(IdealArm {
@@ -273,7 +300,9 @@ impl Actuators for IdealArm {
 /// depend on the model's acceleration being right.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tracker {
+    /// The position estimate \[rad or m\].
     pub q: f64,
+    /// The velocity estimate \[rad/s or m/s\].
     pub qd: f64,
     alpha: f64,
     beta: f64,
@@ -369,23 +398,33 @@ impl Tracker {
 /// they carry) and what the bridge fixes itself.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoSettings {
+    /// Per joint, its servo (`[[bridge.servo]]`).
     pub joints: Vec<JointServo>,
     /// Per joint, how its servo is driven under [`Actuation::Torque`] (`[[bridge.servo]]
     /// mode`): by PWM from the motor model, or to the setpoint by its own position controller.
     pub modes: Vec<Mode>,
+    /// [`BridgeSettings::motor`], resolved.
     pub motor: Motor,
+    /// [`BridgeSettings::safe_state`].
     pub safe_state: SafeState,
+    /// [`BridgeSettings::clear_errors`].
     pub clear_errors: bool,
+    /// [`BridgeSettings::velocity_filter`].
     pub velocity_filter: f64,
+    /// [`BridgeSettings::position_gain_scale`].
     pub position_gain_scale: f64,
+    /// [`BridgeSettings::position_feedforward`].
     pub position_feedforward: bool,
     /// Cycles between two voltage/temperature reads, one servo at a time (round robin).
     pub status_every: u32,
     /// Consecutive failed position reads (one attempt each, one per cycle) after which a servo
     /// counts as lost.
     pub lost_after: u32,
+    /// [`BridgeSettings::servo_margin`].
     pub servo_margin: f64,
+    /// [`BridgeSettings::release_at_position_limit`].
     pub release_at_position_limit: Option<Vec<bool>>,
+    /// [`BridgeSettings::watchdog`].
     pub watchdog: Option<ModemLine>,
 }
 
@@ -693,6 +732,7 @@ impl<P: Port> Servos<P> {
         Ok(())
     }
 
+    /// The bus's client.
     pub fn client(&self) -> &Client<P> {
         &self.client
     }
@@ -714,6 +754,7 @@ impl<P: Port> Servos<P> {
         self.settings.modes[k] = mode;
     }
 
+    /// The same, to transact with the servos directly (a bring-up step).
     pub fn client_mut(&mut self) -> &mut Client<P> {
         &mut self.client
     }

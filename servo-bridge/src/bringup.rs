@@ -16,11 +16,13 @@ pub const SERVO_BAUDS: [u32; 7] = [666_666, 500_000, 400_000, 250_000, 200_000, 
 pub struct Found {
     /// The baud rate it answered at.
     pub baud: u32,
+    /// Its id.
     pub id: u8,
     /// EEP Model No1, No2 (0x01 0x01: DRS-0101; 0x02 0x01: DRS-0201).
     pub model: (u8, u8),
     /// EEP Version1, Version2 (the firmware).
     pub version: (u8, u8),
+    /// Its status bytes.
     pub status: Status,
     /// Its supply \[V\].
     pub volts: f64,
@@ -108,16 +110,21 @@ pub const COLLISION_PROBES: u32 = 8;
 /// Why an id is not one servo's.
 #[derive(Debug, thiserror::Error)]
 pub enum Alone {
+    /// Replies that collide, as those of several servos at one id do.
     #[error(
         "several servos answer at id {id}: {defective} of {COLLISION_PROBES} replies to a \
          position read were garbled ({frame_errors} defects in the byte stream), as replies \
          that collide on the wire are: connect one servo at a time"
     )]
     Several {
+        /// The id.
         id: u8,
+        /// Replies garbled.
         defective: u32,
+        /// Defects in the byte stream.
         frame_errors: u64,
     },
+    /// The bus failed.
     #[error(transparent)]
     Bus(#[from] BusError),
 }
@@ -167,8 +174,11 @@ pub fn describe(s: Status) -> String {
 /// One register of a servo as read: its EEP and RAM values (none where it has no address there).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RegisterValue {
+    /// The register.
     pub register: &'static reg::Register,
+    /// Its EEP value.
     pub eep: Option<u16>,
+    /// Its RAM value.
     pub ram: Option<u16>,
 }
 

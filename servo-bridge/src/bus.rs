@@ -22,11 +22,16 @@ use crate::{BridgeSettings, Result};
 /// Which bus, with its settings.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Bus {
+    /// `ideal://`: the arm's dynamics driven by the torques as they are, no servos.
     #[default]
     Ideal,
+    /// `sim://`: the byte-level simulated bus in this process.
     Sim(SimBusConfig),
+    /// `serial://`: a real bus behind a serial port (or a `sim-bus --pty`).
     Serial {
+        /// The serial device.
         path: String,
+        /// Its baud rate.
         baud: u32,
         /// The adapter's latency timer \[s\] where the port does not tell (`ftdi_latency_ms=`).
         ftdi_latency: Option<f64>,
@@ -85,7 +90,9 @@ impl<'de> serde::Deserialize<'de> for Bus {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("bus {url:?}: {message}")]
 pub struct BusUrlError {
+    /// The URL.
     pub url: String,
+    /// What is wrong in it.
     pub message: String,
 }
 
@@ -154,6 +161,7 @@ impl FromStr for Bus {
 /// The arm a bus drives.
 #[derive(Debug, Clone, Copy)]
 pub struct BusArm<'a> {
+    /// The arm's model.
     pub model: &'a Model,
     /// Joint i is driven by `joints[i]` (servo buses).
     pub joints: &'a [JointServo],
@@ -168,10 +176,12 @@ pub struct BusArm<'a> {
 /// An opened bus, before anyone drives it.
 #[derive(Debug)]
 pub enum OpenBus {
+    /// The ideal arm.
     Ideal(Box<IdealArm>),
     /// The simulated bus, powered up with the arm at rest at its initial pose; the caller picks
     /// its clock ([`tellegen_sim_bus::SimPort`]) or serves it on a pseudo-terminal.
     Sim(Box<SimBus>),
+    /// The serial port, open at the bus's baud rate.
     Serial(SerialPort),
 }
 
@@ -215,8 +225,11 @@ pub fn open_bus(bus: &Bus, arm: &BusArm) -> Result<OpenBus> {
 /// servos on a simulated (in this process, on the wall clock) or a real bus, not yet taken over.
 #[derive(Debug)]
 pub enum OpenClient {
+    /// The ideal arm.
     Ideal(Box<IdealArm>),
+    /// A client of the simulated bus.
     Sim(Box<Client<SimPort>>),
+    /// A client of the serial bus.
     Serial(Box<Client<SerialPort>>),
 }
 
@@ -253,8 +266,11 @@ pub fn open_client(settings: &BridgeSettings, model: &Model, q0: &[f64]) -> Resu
 /// process, on the wall clock) or a real bus.
 #[derive(Debug)]
 pub enum TakenOver {
+    /// The ideal arm.
     Ideal(Box<IdealArm>),
+    /// The servos of the simulated bus.
     Sim(Box<Servos<SimPort>>),
+    /// The servos of the serial bus.
     Serial(Box<Servos<SerialPort>>),
 }
 

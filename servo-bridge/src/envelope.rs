@@ -64,16 +64,26 @@ pub enum Breach {
     /// Joint `joint` at `q`, moving at `qd`, would come to rest at `rest` if braked now (`q`
     /// itself without a brake): outside `lower..=upper`.
     Position {
+        /// The joint (0-based).
         joint: usize,
+        /// Its position \[rad or m\].
         q: f64,
+        /// Its velocity \[rad/s or m/s\].
         qd: f64,
+        /// Where it would come to rest.
         rest: f64,
+        /// Its lower limit less the margin.
         lower: f64,
+        /// Its upper limit plus the margin.
         upper: f64,
     },
+    /// Joint `joint` moving at `qd`, faster than `limit`.
     Speed {
+        /// The joint (0-based).
         joint: usize,
+        /// Its velocity \[rad/s or m/s\].
         qd: f64,
+        /// Its drive's no-load speed plus the margin.
         limit: f64,
     },
 }

@@ -34,6 +34,7 @@ use tellegen_herkulex::units::{CENTRE_COUNTS, MAX_PWM, RAD_PER_COUNT};
 pub struct ServoEnvelope {
     /// Min / Max Position [calibrated counts].
     pub min_position: u16,
+    /// Max Position \[calibrated counts\].
     pub max_position: u16,
     /// Max PWM (0..=1023).
     pub max_pwm: u16,

@@ -62,19 +62,23 @@ impl IdentifyConfig {
 /// One joint's drive as fitted.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveFit {
+    /// The joint (0-based).
     pub joint: usize,
     /// At the servo's output, at the nominal supply [N m], and its speed at full duty and no
     /// load [rad/s] (viscous friction, if any, counted in).
     pub stall_torque: f64,
+    /// (see `stall_torque`).
     pub no_load_speed: f64,
     /// Coulomb friction at the joint [N m or N].
     pub friction: f64,
     /// The joint's inertia with the others where they were held [kg m^2 or kg], and the
     /// model's there.
     pub inertia: f64,
+    /// (see `inertia`).
     pub model_inertia: f64,
     /// The fit's residual, RMS, as joint torque [N m or N], over this many samples.
     pub residual: f64,
+    /// (see `residual`).
     pub samples: usize,
 }
 

@@ -37,6 +37,7 @@ pub struct CheckConfig {
     /// A joint passes when its held torque is within `floor + share |g|` of the model's
     /// gravity torque `g` [N m or N; share: 0..1].
     pub floor: f64,
+    /// (see `floor`).
     pub share: f64,
 }
 
@@ -69,15 +70,19 @@ impl CheckConfig {
 }
 
 /// One pose as held.
+/// One pose held, joint by joint against the model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeldPose {
     /// The pose asked for and the one measured, the mean over the samples [rad or m].
     pub goal: Vec<f64>,
+    /// (see `goal`).
     pub q: Vec<f64>,
     /// Per joint: the mean PWM its servo applied [-1023..=1023], the torque that is at the
     /// joint, and the model's gravity torque at `q` [N m or N].
     pub pwm: Vec<f64>,
+    /// (see `pwm`).
     pub held: Vec<f64>,
+    /// (see `pwm`).
     pub model: Vec<f64>,
     /// Per joint, whether `held` is within the tolerance of `model`.
     pub pass: Vec<bool>,
@@ -103,6 +108,7 @@ impl std::fmt::Display for HeldPose {
 /// The check's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelCheck {
+    /// Every pose held.
     pub poses: Vec<HeldPose>,
 }
 

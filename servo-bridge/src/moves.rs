@@ -66,6 +66,7 @@ impl<'s, P: Port> Mover<'s, P> {
         &self.reading
     }
 
+    /// The servos it moves.
     pub fn servos(&mut self) -> &mut Servos<P> {
         self.servos
     }

@@ -44,13 +44,17 @@ use crate::{BridgeSettings, Error, Mode, Result, StaleHold};
 /// Everything the bridge needs.
 #[derive(Debug, Clone)]
 pub struct BridgeConfig {
+    /// The robot it drives (its keys' prefix).
     pub robot: RobotId,
+    /// Its instance among the bridges (its messages' header).
     pub instance: u16,
+    /// The arm's model, validated.
     pub model: Model,
     /// The set file's `[bridge]`.
     pub settings: BridgeSettings,
     /// Initial pose of a simulated arm [rad or m]: `bridge.q0`, or as the set resolved it.
     pub q0: Vec<f64>,
+    /// How it meets the other processes.
     pub transport: TransportConfig,
     /// The set's runtime directory, where an engaged protective stop is kept (`None`: nothing
     /// outlives the process; in-process tests).

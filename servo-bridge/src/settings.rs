@@ -48,6 +48,7 @@ pub enum StaleHold {
 pub struct BridgeSettings {
     /// The bus, by URL ([`Bus`]).
     pub bus: Bus,
+    /// What it follows: torque commands or setpoints.
     pub mode: Mode,
     /// Cycle rate \[Hz\]: on a servo bus one cycle reads every servo's position and writes one
     /// S_JOG, so the bus's baud rate bounds it ([`BridgeSettings::validate`]).
@@ -64,6 +65,7 @@ pub struct BridgeSettings {
     pub stale_hold: StaleHold,
     /// Brake damping `b` of the ideal arm's safe state `T = -b q'` [N m s/rad or N s/m].
     pub brake_damping: f64,
+    /// What the actuators do in the safe state: brake or free.
     pub safe_state: SafeState,
     /// Clear standing servo status errors at start-up (otherwise a servo with one refuses the
     /// start).
@@ -158,6 +160,7 @@ impl Default for BridgeSettings {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoTable {
+    /// The joint it drives, by name (without it: the tables' order).
     #[serde(default)]
     pub joint: Option<String>,
     /// `"position"` in a torque-mode set: the servo's own controller positions this joint (a
@@ -165,11 +168,15 @@ pub struct ServoTable {
     /// (`TorqueCommand::q_d`); without it, `bridge.mode`.
     #[serde(default)]
     pub mode: Option<Mode>,
+    /// [`JointServo::id`].
     pub id: u8,
+    /// [`JointServo::direction`] (default 1).
     #[serde(default = "one")]
     pub direction: f64,
+    /// [`JointServo::zero_counts`] (default the centre, 512).
     #[serde(default = "centre")]
     pub zero_counts: f64,
+    /// [`JointServo::gear`] (default 1).
     #[serde(default = "one")]
     pub gear: f64,
 }
@@ -271,14 +278,17 @@ impl BridgeSettings {
         }
     }
 
+    /// The cycle period (`1 / rate_hz`).
     pub fn period(&self) -> Duration {
         Duration::from_secs_f64(1.0 / self.rate_hz)
     }
 
+    /// `command_timeout_ms` as a duration.
     pub fn command_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.command_timeout_ms * 1e-3)
     }
 
+    /// `brake_after_ms` as a duration.
     pub fn brake_after(&self) -> Duration {
         Duration::from_secs_f64(self.brake_after_ms * 1e-3)
     }
