@@ -33,6 +33,7 @@ impl Kind {
         (self.from_json)(value)
     }
 
+    /// Its schema's name in recordings: `tellegen.<Type>`.
     pub fn schema_name(&self) -> String {
         format!("tellegen.{}", self.name)
     }

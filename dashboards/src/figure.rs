@@ -10,8 +10,11 @@ use plotters::prelude::*;
 /// One panel: title, y-axis label and `(name, points)` series.
 #[derive(Debug)]
 pub struct Panel<'a> {
+    /// Its title.
     pub title: &'a str,
+    /// Its y axis's label.
     pub y_label: &'a str,
+    /// Each line: its name and its `(x, y)` points.
     pub series: Vec<(String, Vec<(f64, f64)>)>,
 }
 

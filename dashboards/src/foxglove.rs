@@ -40,7 +40,9 @@ use crate::ros2_recording::{MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub struct FoxgloveConfig {
     /// The session on the set (read-only: the `monitor` identity of a secured set).
     pub zenoh: ZenohConfig,
+    /// The robot it shows.
     pub robot: RobotId,
+    /// The arm's model (its links for the transforms).
     pub model: Model,
     /// The URDF file's text, served as it is; `None`: generated from the model.
     pub description: Option<String>,

@@ -30,8 +30,10 @@ pub const PATH_STEP_M: f64 = 1e-3;
 /// A point for drawing \[m\], rounded to 0.1 mm (short JSON: a frame goes out many times a second).
 pub type Point = [f32; 3];
 
+/// One update of the dashboard: every robot heard.
 #[derive(Debug, Clone, Serialize)]
 pub struct Frame {
+    /// Its number, from 0.
     pub seq: u64,
     /// Seconds since the dashboard started.
     pub t: f64,
@@ -39,29 +41,39 @@ pub struct Frame {
     pub peers: usize,
     /// Payloads that did not decode (another wire version, garbage).
     pub undecodable: u64,
+    /// Per robot, by id.
     pub robots: Vec<RobotFrame>,
 }
 
+/// One robot's part of a frame.
 #[derive(Debug, Clone, Serialize)]
 pub struct RobotFrame {
+    /// Its robot id.
     pub id: String,
     /// A message came within [`SILENT_AFTER_S`].
     pub live: bool,
     /// Seconds since the last message (`None`: none yet).
     pub silent_s: Option<f64>,
+    /// Messages heard from it.
     pub messages: u64,
+    /// Its latest task.
     pub task: Option<TaskRow>,
     /// Control mode of the last torque command.
     pub mode: Option<String>,
+    /// Per joint.
     pub joints: Vec<JointRow>,
     /// `None` when the robot's joints do not match the model.
     pub pose: Option<Pose>,
+    /// Per process heard.
     pub processes: Vec<ProcessRow>,
+    /// Per servo heard.
     pub servos: Vec<ServoRow>,
 }
 
+/// A task's status.
 #[derive(Debug, Clone, Serialize)]
 pub struct TaskRow {
+    /// Its id.
     pub id: u64,
     /// `Accepted`, `Running`, `Completed`, `Rejected` or `Aborted`.
     pub state: String,
@@ -75,16 +87,23 @@ pub struct TaskRow {
 /// frame, at `C_{i-1,i}`.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct JointRow {
+    /// Measured position.
     pub q: Option<f64>,
+    /// Planned position.
     pub q_plan: Option<f64>,
     /// `q_plan - q`.
     pub error: Option<f64>,
+    /// Measured velocity.
     pub qd: Option<f64>,
+    /// Planned velocity.
     pub qd_plan: Option<f64>,
+    /// The last torque command's.
     pub tau_cmd: Option<f64>,
+    /// The model's for the planned motion, `ID(q_d, q_d', q_d'')`.
     pub tau_pred: Option<f64>,
     /// `|F|` \[N\] and `|N|` [N m] of the joint reaction.
     pub force: Option<f64>,
+    /// (see `force`).
     pub moment: Option<f64>,
 }
 
@@ -97,36 +116,51 @@ pub struct Pose {
     pub planned: Vec<Point>,
     /// The tool point's planned and measured paths in the current task.
     pub path_planned: Vec<Point>,
+    /// (see `path_planned`).
     pub path_measured: Vec<Point>,
 }
 
+/// One process of the set.
 #[derive(Debug, Clone, Serialize)]
 pub struct ProcessRow {
     /// `source-instance` (`bridge-0`).
     pub name: String,
+    /// Its liveliness token withdrawn, or its heartbeats stopped.
     pub lost: bool,
     /// Liveliness token declared (`None`: not seen).
     pub token: Option<bool>,
+    /// [`tellegen_msgs::Heartbeat::rate_hz`].
     pub rate_hz: Option<f64>,
+    /// [`tellegen_msgs::Heartbeat::overruns`].
     pub overruns: Option<u64>,
+    /// [`tellegen_msgs::Heartbeat::loop_p99_us`].
     pub loop_p99_us: Option<f64>,
     /// Seconds since the last heartbeat.
     pub heartbeat_age_s: Option<f64>,
 }
 
+/// One servo, from its [`tellegen_msgs::ServoStatus`].
 #[derive(Debug, Clone, Serialize)]
 pub struct ServoRow {
+    /// Its id.
     pub id: u8,
+    /// Its torque on, as read back.
     pub torque_on: bool,
+    /// Its supply \[V\].
     pub voltage_v: f64,
     /// The servo's raw temperature reading (the manual gives no conversion).
     pub temperature_raw: u8,
+    /// Its status error byte.
     pub status_error: u8,
+    /// Its status detail byte.
     pub status_detail: u8,
     /// Names of the flags set in `status_error` and `status_detail`.
     pub errors: Vec<String>,
+    /// (see `errors`).
     pub details: Vec<String>,
+    /// [`tellegen_msgs::ServoStatus::checksum_errors`].
     pub checksum_errors: u32,
+    /// [`tellegen_msgs::ServoStatus::timeouts`].
     pub timeouts: u32,
 }
 
@@ -236,6 +270,7 @@ fn joint_rows(r: &Robot, tau_pred: Option<&[f64]>) -> Vec<JointRow> {
 }
 
 impl Framer {
+    /// A framer for robots of `model`.
     pub fn new(model: Model) -> Self {
         let data = Data::new(&model);
         Framer {

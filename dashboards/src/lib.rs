@@ -1,8 +1,9 @@
 #![doc = include_str!("../README.md")]
 // a `pub` item is part of the crate's API, reachable from its root
-#![warn(unreachable_pub)]
+#![warn(unreachable_pub, missing_docs)]
 
 pub mod codec;
+/// The monitoring tools' errors.
 pub mod error;
 pub mod figure;
 pub mod foxglove;

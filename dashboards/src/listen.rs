@@ -13,10 +13,13 @@ use crate::view::View;
 /// One received sample.
 #[derive(Debug, Clone)]
 pub struct Incoming {
+    /// Its key.
     pub topic: String,
     /// Receive time, ns since the Unix epoch (recordings) and as an instant (staleness).
     pub unix_ns: u64,
+    /// (see `unix_ns`).
     pub at: Instant,
+    /// The wire payload.
     pub payload: Vec<u8>,
 }
 
@@ -24,16 +27,21 @@ pub struct Incoming {
 /// lost).
 #[derive(Debug, Clone)]
 pub struct Token {
+    /// The token's key.
     pub key: String,
+    /// Appeared (true) or went (false).
     pub alive: bool,
+    /// When it was heard.
     pub at: Instant,
 }
 
 /// An open session with its subscribers and their queue.
 pub struct Listener {
+    /// The session.
     pub session: zenoh::Session,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     tokens: Vec<zenoh::pubsub::Subscriber<()>>,
+    /// Every sample received, in order.
     pub rx: UnboundedReceiver<Incoming>,
 }
 
@@ -111,6 +119,7 @@ impl Listener {
         Ok(())
     }
 
+    /// Undeclare the subscribers and close the session.
     pub async fn close(mut self) -> Result<()> {
         self.unsubscribe().await?;
         self.session
@@ -123,6 +132,7 @@ impl Listener {
 /// What a live view is fed from: the monitoring topics and the processes' liveliness tokens.
 #[derive(Debug)]
 pub struct Feed {
+    /// The samples' listener.
     pub listener: Listener,
     tokens: UnboundedReceiver<Token>,
 }

@@ -18,8 +18,10 @@ use crate::listen::listen;
 /// The root of the mirrored keys.
 pub const JSON_ROOT: &str = "tellegen-json";
 
+/// What `tellegen mirror` republishes as JSON.
 #[derive(Debug, Clone)]
 pub struct MirrorConfig {
+    /// The session on the set (it publishes the JSON there, under [`JSON_ROOT`]).
     pub zenoh: ZenohConfig,
     /// Key expressions to mirror (a monitor's: no command keys).
     pub keys: Vec<String>,
@@ -27,8 +29,10 @@ pub struct MirrorConfig {
     pub rate_hz: f64,
 }
 
+/// What a mirror did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct MirrorReport {
+    /// Messages republished as JSON.
     pub mirrored: u64,
     /// Skipped by the rate limit.
     pub skipped: u64,

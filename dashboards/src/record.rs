@@ -31,7 +31,10 @@ pub fn watched(robot: Option<&keys::RobotId>) -> Vec<String> {
 pub enum Profile {
     /// The messages on these key expressions (wildcards allowed), as they are (MCAP profile
     /// `tellegen`).
-    Tellegen { keys: Vec<String> },
+    Tellegen {
+        /// The key expressions.
+        keys: Vec<String>,
+    },
     /// The set's robot as ROS 2 sees it (MCAP profile `ros2`).
     Ros2(Box<Ros2Profile>),
 }
@@ -46,10 +49,14 @@ impl Profile {
     }
 }
 
+/// What `tellegen record` records, and where.
 #[derive(Debug, Clone)]
 pub struct RecordConfig {
+    /// The session on the set (read-only: the `monitor` identity of a secured set).
     pub zenoh: ZenohConfig,
+    /// What it holds.
     pub profile: Profile,
+    /// The MCAP file to write.
     pub output: PathBuf,
     /// Longest time a received message stays in memory before it is in the file.
     pub flush_every: Duration,

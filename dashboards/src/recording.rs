@@ -24,7 +24,9 @@ use serde_json::Value;
 use crate::codec::{Kind, kind_named, kind_of};
 use crate::error::{Error, Result};
 
+/// The messages' encoding in a recording (MCAP's `message_encoding`).
 pub const MESSAGE_ENCODING: &str = "json";
+/// The schemas' encoding (MCAP's `schema.encoding`).
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 /// Payloads that did not decode, as received.
 pub const RAW_ENCODING: &str = "tellegen-wire";
@@ -151,6 +153,7 @@ pub struct RecordWriter {
     schemas: HashMap<u8, u16>,
     /// Messages written, and of those kept raw.
     pub written: u64,
+    /// (see `written`).
     pub raw: u64,
 }
 
@@ -161,6 +164,8 @@ impl std::fmt::Debug for RecordWriter {
 }
 
 impl RecordWriter {
+    /// A new recording at `path`, its messages in the file within `flush_every` of their
+    /// arrival.
     pub fn create(path: &Path, flush_every: Duration) -> Result<Self> {
         Ok(RecordWriter {
             file: McapFile::create(path, "tellegen", flush_every)?,
@@ -236,13 +241,17 @@ impl RecordWriter {
 /// One recorded message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recorded {
+    /// Its key.
     pub topic: String,
     /// Receive time, ns since the Unix epoch.
     pub log_time_ns: u64,
+    /// The header's stamp (the sender's monotonic clock) \[ns\]; the receive time for raw payloads.
     pub publish_time_ns: u64,
     /// `tellegen.<Type>`, empty for raw payloads.
     pub schema: String,
+    /// [`MESSAGE_ENCODING`] or [`RAW_ENCODING`].
     pub encoding: String,
+    /// The message's bytes in that encoding.
     pub data: Vec<u8>,
 }
 
@@ -270,6 +279,7 @@ pub struct Damage {
     pub offset: u64,
     /// File length.
     pub len: u64,
+    /// What was wrong there.
     pub reason: String,
 }
 
@@ -286,7 +296,9 @@ impl std::fmt::Display for Damage {
 /// A recording as read: its messages in file order and, if the file is damaged, where.
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
+    /// The messages read.
     pub messages: Vec<Recorded>,
+    /// Where it stops being readable, if it does.
     pub damage: Option<Damage>,
 }
 

@@ -12,9 +12,12 @@ use tellegen_transport::ZenohConfig;
 use crate::error::{Error, Result};
 use crate::recording::{Damage, read};
 
+/// What `tellegen replay` publishes, and how fast.
 #[derive(Debug, Clone)]
 pub struct ReplayConfig {
+    /// The session it publishes on.
     pub zenoh: ZenohConfig,
+    /// The MCAP file.
     pub input: PathBuf,
     /// 1.0 = as recorded, 2.0 = twice as fast; `f64::INFINITY` = as fast as possible.
     pub speed: f64,
@@ -25,8 +28,10 @@ pub struct ReplayConfig {
     pub wait_for_subscriber: Duration,
 }
 
+/// What a replay did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReplayReport {
+    /// Messages published.
     pub published: u64,
     /// Command messages left out.
     pub skipped_commands: u64,

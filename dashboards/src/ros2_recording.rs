@@ -38,10 +38,13 @@ pub const ROS_DISTRO: &str = "jazzy";
 /// for none) and the model's URDF text.
 #[derive(Debug, Clone)]
 pub struct Ros2Profile {
+    /// The robot recorded.
     pub robot: RobotId,
+    /// The arm's model.
     pub model: Model,
     /// The URDF file's text, recorded as it is; `None`: generated from the model.
     pub description: Option<String>,
+    /// The node's namespace (`/` for none).
     pub namespace: String,
 }
 

@@ -18,13 +18,16 @@ use crate::error::{Error, Result};
 use crate::listen::Feed;
 use crate::view::{Robot, View};
 
+/// What `tellegen top` watches.
 #[derive(Debug, Clone)]
 pub struct TopConfig {
+    /// The session on the set (read-only: the `monitor` identity of a secured set).
     pub zenoh: ZenohConfig,
     /// Key expressions to watch (a monitor's: no command keys).
     pub keys: Vec<String>,
     /// Liveliness keys of the processes to show.
     pub tokens: String,
+    /// How often the screen is drawn.
     pub refresh: Duration,
 }
 

@@ -11,11 +11,13 @@ use tellegen_msgs::{
 };
 
 /// A process whose last heartbeat is older than this counts as lost.
+/// A process counts as lost after this long without a heartbeat.
 pub const LOST_AFTER: Duration = Duration::from_secs(3);
 
 /// One process: its liveliness token and its last heartbeat.
 #[derive(Debug, Clone, Default)]
 pub struct Process {
+    /// Its last heartbeat.
     pub heartbeat: Option<Heartbeat>,
     /// When the last heartbeat came.
     pub received: Option<Instant>,
@@ -27,24 +29,32 @@ pub struct Process {
 /// Everything known about one robot.
 #[derive(Debug, Clone, Default)]
 pub struct Robot {
+    /// Its last joint state.
     pub joints: Option<JointState>,
+    /// Its last setpoint.
     pub setpoint: Option<Setpoint>,
+    /// Its last torque command.
     pub command: Option<TorqueCommand>,
+    /// Its last joint reactions.
     pub reactions: Option<JointReactions>,
+    /// Each servo's last status, by id.
     pub servos: BTreeMap<u8, ServoStatus>,
     /// What the bridge's actuators do (following commands, or safe and why).
     pub actuators: Option<ActuatorState>,
     /// By `source-instance` (`bridge-0`).
     pub processes: BTreeMap<String, Process>,
+    /// Its last task status.
     pub task: Option<TaskStatus>,
     /// Messages taken, and when the last one came.
     pub messages: u64,
+    /// (see `messages`).
     pub last: Option<Instant>,
 }
 
 /// All robots seen, by id.
 #[derive(Debug, Clone, Default)]
 pub struct View {
+    /// By robot id.
     pub robots: BTreeMap<String, Robot>,
     /// Payloads that did not decode (another wire version, garbage).
     pub undecodable: u64,

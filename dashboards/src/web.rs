@@ -38,8 +38,10 @@ const INDEX: &str = include_str!("../web/index.html");
 const APP_JS: &str = include_str!("../web/app.js");
 const STYLE_CSS: &str = include_str!("../web/style.css");
 
+/// What `tellegen dashboard` shows, and where it serves it.
 #[derive(Debug, Clone)]
 pub struct DashboardConfig {
+    /// The session on the set (read-only: the `monitor` identity of a secured set).
     pub zenoh: ZenohConfig,
     /// Key expressions to show (a monitor's: no command keys but the torque commands, which
     /// it subscribes to and never publishes).
@@ -54,8 +56,10 @@ pub struct DashboardConfig {
     pub rate_hz: f64,
 }
 
+/// What a dashboard did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct DashboardReport {
+    /// Frames sent (to every browser together).
     pub frames: u64,
     /// Event streams opened by browsers.
     pub clients: u64,

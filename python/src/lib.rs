@@ -15,6 +15,7 @@
 //!
 //! The batch functions (`rnea_batch`, `aba_batch`, `crba_batch`) release the GIL and run the
 //! states on every core (rayon), one `Data` per worker.
+#![warn(unreachable_pub, missing_docs)]
 
 use std::path::PathBuf;
 use std::sync::Arc;
