@@ -1,7 +1,4 @@
-//! `import tellegen`: the energy-graph dynamics of `tellegen-dynamics` from Python, shaped like
-//! Pinocchio's Python API (`pin`), so that its users feel at home: an immutable `Model` loaded
-//! from a file, a `Data` workspace made from it, and one function per algorithm taking
-//! `(model, data, ...)` and NumPy arrays. docs/python.md puts each name beside Pinocchio's.
+#![doc = include_str!("../README.md")]
 //!
 //! Differences from `pin` a user meets:
 //! - `q` holds one coordinate per joint (an angle, or a displacement): a continuous joint is one

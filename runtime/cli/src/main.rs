@@ -1,4 +1,4 @@
-//! `tellegen`: the one user-facing command. Each subcommand is a thin layer over library calls.
+#![doc = include_str!("../README.md")]
 
 mod commands;
 
