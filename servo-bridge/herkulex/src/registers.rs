@@ -117,7 +117,7 @@ pub use map::*;
 
 /// The register map, one constant per register of the manual, named as the manual names it
 /// (its `name` field), with its addresses, size, access and default: the constant is its own
-/// documentation, and [`ALL`] lists them in address order.
+/// documentation, and [`crate::registers::ALL`] lists them in address order.
 #[allow(missing_docs)]
 mod map {
     use super::{RO, RW, Register, both, eep_only, ram};
