@@ -195,6 +195,13 @@ impl ZenohConfig {
         self.build(true)
     }
 
+    /// Whether every endpoint this session listens on and connects to is a Unix socket: its
+    /// peers are on this host.
+    fn meets_on_unix_sockets(&self) -> bool {
+        let mut endpoints = self.connect.iter().chain(&self.listen).peekable();
+        endpoints.peek().is_some() && endpoints.all(|e| e.starts_with("unixsock-stream/"))
+    }
+
     fn build(&self, for_process: bool) -> Result<zenoh::Config> {
         for e in self.connect.iter().chain(&self.listen) {
             check_endpoint(e, self.tls.is_some())?;
@@ -223,6 +230,26 @@ impl ZenohConfig {
             "scouting/multicast/enabled",
             serde_json::json!(self.multicast_scouting),
         )?;
+        if self.mode == Mode::Peer && self.meets_on_unix_sockets() {
+            // A peer of a set on this host connects to its hub once, in `open` itself, and
+            // `open` fails if it cannot (the hub is live before any process of the set starts;
+            // a client checks the socket first).
+            // Zenoh 1.10.2 connects a configured endpoint in the background otherwise, and its
+            // start conditions then race: the hub's declarations, handled before the connector
+            // has recorded the hub's id, leave the connector's entry unmet, and `open` waits its
+            // whole scouting delay (500 ms) and warns "Scouting delay elapsed before start
+            // conditions are met" (README: "Three kinds of warning").
+            set(
+                &mut c,
+                "connect/timeout_ms",
+                serde_json::json!({ "peer": 0 }),
+            )?;
+            set(
+                &mut c,
+                "connect/exit_on_failure",
+                serde_json::json!({ "peer": true }),
+            )?;
+        }
         if let Some(file) = &self.access_control {
             set(&mut c, "access_control", read_access_control(file)?)?;
         }
