@@ -22,7 +22,7 @@ use crate::{BridgeSettings, Result};
 /// Which bus, with its settings.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Bus {
-    /// `ideal://`: the arm's dynamics driven by the torques as they are, no servos.
+    /// `ideal`: the arm's dynamics driven by the torques as they are, no servos.
     #[default]
     Ideal,
     /// `sim://`: the byte-level simulated bus in this process.

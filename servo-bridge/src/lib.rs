@@ -243,7 +243,7 @@ pub enum Error {
         /// The joint (0-based).
         joint: usize,
     },
-    /// A bus URL that does not parse (`sim://`, `serial://`, `ideal://`).
+    /// A bus URL that does not parse (`ideal`, `sim://`, `serial://`).
     #[error(transparent)]
     BusUrl(#[from] bus::BusUrlError),
     /// The actuator loop's thread could not start or panicked.

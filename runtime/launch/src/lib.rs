@@ -87,7 +87,7 @@ pub enum Error {
         /// The model or set file it was of, where it had one.
         of: Option<String>,
         /// What went wrong.
-        why: String,
+        why: Box<lockstep::LockstepFault>,
     },
 }
 

@@ -17,6 +17,36 @@ use tellegen_torque::{ControlLaw, Controller, Gains};
 
 use crate::{Error, Result, SetConfig};
 
+/// Why a lockstep run could not be set up or run ([`Error::Lockstep`]).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LockstepFault {
+    /// A bus that is not the simulated one.
+    #[error("needs a simulated bus, not {0}")]
+    NotSimulated(String),
+    /// A set file without `[task]`.
+    #[error("no [task]")]
+    NoTask,
+    /// A task without a start point.
+    #[error("the task has no start point")]
+    NoStart,
+    /// The task cannot be planned on the model (not the planar arm, out of reach, too short).
+    #[error(transparent)]
+    Plan(#[from] tellegen_planner::PlanError),
+    /// The bus or the servos failed.
+    #[error(transparent)]
+    Bridge(#[from] tellegen_servo_bridge::Error),
+    /// The controller failed.
+    #[error(transparent)]
+    Torque(#[from] tellegen_torque::Error),
+    /// The simulated bus's clock failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// A servo stopped following (its torque released, its readings lost).
+    #[error("{0}")]
+    Servo(tellegen_servo_bridge::actuators::Fault),
+}
+
 /// One lockstep run.
 #[derive(Debug, Clone)]
 pub struct LockstepConfig {
@@ -45,23 +75,23 @@ impl LockstepConfig {
     /// bus with the set's settings: servo mapping, bridge and physics rates, the torque process's
     /// gain, computed torque; `settle` seconds simulated after the motion.
     pub fn of_set(set: &SetConfig, settle: f64) -> Result<LockstepConfig> {
-        let fail = |why: String| Error::Lockstep {
+        let fail = |why: LockstepFault| Error::Lockstep {
             of: Some(set.source.clone()),
-            why,
+            why: Box::new(why),
         };
         if !matches!(set.bridge.bus, Bus::Sim(_)) {
-            return Err(fail(format!(
-                "needs a simulated bus, not {}",
-                set.bridge.bus
+            return Err(fail(LockstepFault::NotSimulated(
+                set.bridge.bus.to_string(),
             )));
         }
-        let task = set.task.as_ref().ok_or_else(|| fail("no [task]".into()))?;
-        let start = task
-            .start
-            .ok_or_else(|| fail("the task has no start point".into()))?;
+        let task = set
+            .task
+            .as_ref()
+            .ok_or_else(|| fail(LockstepFault::NoTask))?;
+        let start = task.start.ok_or_else(|| fail(LockstepFault::NoStart))?;
         let model = set.model.clone();
-        let arm = Planar3R::from_model(&model).map_err(|e| fail(e.to_string()))?;
-        let limits = JointLimits::of_model(&model).map_err(|e| fail(e.to_string()))?;
+        let arm = Planar3R::from_model(&model).map_err(|e| fail(e.into()))?;
+        let limits = JointLimits::of_model(&model).map_err(|e| fail(e.into()))?;
         let mm = |p: [f64; 2]| [p[0] * 1e-3, p[1] * 1e-3];
         let r = resolve_point_to_point(
             &arm,
@@ -69,9 +99,9 @@ impl LockstepConfig {
             mm(task.to),
             &[limits[0], limits[1], limits[2]],
         )
-        .map_err(|e| fail(e.to_string()))?;
-        let plan = Trapezoid::plan(&r.start, &r.goal, task.time_s, &limits)
-            .map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| fail(e.into()))?;
+        let plan =
+            Trapezoid::plan(&r.start, &r.goal, task.time_s, &limits).map_err(|e| fail(e.into()))?;
         Ok(LockstepConfig {
             servos: ServoSettings::new(&set.bridge, model.nv()),
             model,
@@ -122,9 +152,9 @@ pub struct LockstepRun {
 
 /// Run the motion.
 pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
-    let fail = |e: &dyn std::fmt::Display| Error::Lockstep {
+    let fail = |why: LockstepFault| Error::Lockstep {
         of: None,
-        why: e.to_string(),
+        why: Box::new(why),
     };
     let n = config.model.nv();
     let arm = BusArm {
@@ -134,19 +164,19 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
         physics_hz: config.physics_hz,
         brake_damping: 0.0,
     };
-    let OpenBus::Sim(bus) = open_bus(&config.bus, &arm).map_err(|e| fail(&e))? else {
-        return Err(fail(&format!("needs a simulated bus, not {}", config.bus)));
+    let OpenBus::Sim(bus) = open_bus(&config.bus, &arm).map_err(|e| fail(e.into()))? else {
+        return Err(fail(LockstepFault::NotSimulated(config.bus.to_string())));
     };
     let client_config = ClientConfig::at_baud(bus.config().baud);
     let client = Client::new(SimPort::new(*bus, Pacing::Lockstep), client_config);
-    let mut servos =
-        Servos::start(client, config.servos.clone(), config.model.clone()).map_err(|e| fail(&e))?;
+    let mut servos = Servos::start(client, config.servos.clone(), config.model.clone())
+        .map_err(|e| fail(e.into()))?;
     let mut controller = Controller::new(
         config.model.clone(),
         Gains::critically_damped(n, config.omega),
         config.law,
     )
-    .map_err(|e| fail(&e))?;
+    .map_err(|e| fail(e.into()))?;
     let period = 1.0 / config.rate_hz;
     let t0 = servos.client().port().now();
     let end = config.plan.duration + config.settle;
@@ -168,7 +198,7 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
             .client_mut()
             .port_mut()
             .idle_until(t0 + t)
-            .map_err(|e| fail(&e))?;
+            .map_err(|e| fail(e.into()))?;
         servos
             .cycle(
                 Actuation::Torque {
@@ -179,15 +209,15 @@ pub fn run(config: &LockstepConfig) -> Result<LockstepRun> {
                 period,
                 &mut reading,
             )
-            .map_err(|e| fail(&e))?;
+            .map_err(|e| fail(e.into()))?;
         if let Some(f) = &reading.fault {
-            return Err(fail(f));
+            return Err(fail(LockstepFault::Servo(*f)));
         }
         last_servos = reading.servos.clone();
         let sp = config.plan.sample(t);
         tau = controller
             .command(&reading.q, &reading.qd, &sp.q, &sp.qd, &sp.qdd)
-            .map_err(|e| fail(&e))?
+            .map_err(|e| fail(e.into()))?
             .to_vec();
         q_d.clone_from(&sp.q);
         qd_d.clone_from(&sp.qd);

@@ -42,3 +42,25 @@ fn the_case_study_on_the_simulated_servos_ends_within_2_mm_of_b() {
         peak(|s| &s.tau)
     );
 }
+
+#[test]
+fn a_set_on_another_bus_is_refused_with_its_reason_as_a_variant() {
+    let text = tellegen_launch::config::SIM_TOML
+        .replace("bus = \"sim://?baud=666666\"", "bus = \"ideal\"");
+    let set = SetConfig::parse(&text, "ideal.toml", None).unwrap();
+    let e = LockstepConfig::of_set(&set, 0.5).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "launcher: lockstep run of ideal.toml: needs a simulated bus, not ideal"
+    );
+    match e {
+        tellegen_launch::Error::Lockstep { of, why } => {
+            assert_eq!(of.as_deref(), Some("ideal.toml"));
+            assert!(matches!(
+                *why,
+                tellegen_launch::lockstep::LockstepFault::NotSimulated(_)
+            ));
+        }
+        other => panic!("{other:?}"),
+    }
+}
