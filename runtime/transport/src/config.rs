@@ -238,7 +238,7 @@ impl ZenohConfig {
             // start conditions then race: the hub's declarations, handled before the connector
             // has recorded the hub's id, leave the connector's entry unmet, and `open` waits its
             // whole scouting delay (500 ms) and warns "Scouting delay elapsed before start
-            // conditions are met" (README: "Three kinds of warning").
+            // conditions are met" (README: "A good run of the first command").
             set(
                 &mut c,
                 "connect/timeout_ms",
@@ -346,11 +346,9 @@ fn check_endpoint(e: &str, tls: bool) -> Result<()> {
             why: why.to_owned(),
         })
     };
-    e.parse::<zenoh::config::EndPoint>()
-        .map_err(|err| Error::Endpoint {
-            endpoint: e.to_owned(),
-            why: err.to_string(),
-        })?;
+    if let Err(err) = e.parse::<zenoh::config::EndPoint>() {
+        return bad(&err.to_string());
+    }
     let (proto, addr) = e.split_once('/').unwrap_or((e, ""));
     let addr = addr.split('#').next().unwrap_or_default();
     match proto {
