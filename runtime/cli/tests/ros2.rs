@@ -39,10 +39,17 @@ for topic, (key, typ, durable) in keys.items():
         subs[topic] = (zenoh.ext.declare_advanced_subscriber(s, key, history=latched), typ)
     else:
         subs[topic] = (s.declare_subscriber(key), typ)
+# the graph as rmw_zenoh's graph cache follows it: a liveliness subscriber with history (the
+# tokens already declared, then each new one and each one that goes)
+graph, tokens = s.liveliness().declare_subscriber("@ros2_lv/0/**", history=True), set()
 seen, attachments = {}, {}
 deadline = time.time() + 30
-while time.time() < deadline and len(seen) < len(subs):
+while time.time() < deadline and (len(seen) < len(subs) or len(tokens) < 9):
     idle = True
+    t = graph.try_recv()
+    if t is not None:
+        idle = False
+        (tokens.add if t.kind == zenoh.SampleKind.PUT else tokens.discard)(str(t.key_expr))
     for topic, (sub, typ) in subs.items():
         x = sub.try_recv()
         if x is None or topic in seen:
@@ -64,8 +71,7 @@ while time.time() < deadline and len(seen) < len(subs):
             seen[topic] = [(st.level, st.name, st.message) for st in m.status]
     if idle:
         time.sleep(0.005)
-tokens = sorted(str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/0/**") if r.ok)
-print(json.dumps({"seen": seen, "tokens": tokens, "attachments": attachments}), flush=True)
+print(json.dumps({"seen": seen, "tokens": sorted(tokens), "attachments": attachments}), flush=True)
 try:
     s.close()
 except zenoh.ZError:
