@@ -25,8 +25,9 @@ use rayon::prelude::*;
 use tellegen_closed_form::{Options, codegen, print};
 use tellegen_dynamics::{
     EnergyGraph, Reference, Validation, center_of_mass, forward_dynamics, forward_kinematics,
-    frame_jacobian, frame_placement, gravity_torque, inverse_dynamics, inverse_mass_matrix,
-    kinetic_energy, load_model as load, mass_matrix, potential_energy, power_balance,
+    frame_jacobian, frame_placement, gravity_torque, inverse_dynamics, inverse_dynamics_batch,
+    inverse_mass_matrix, kinetic_energy, load_model as load, mass_matrix, potential_energy,
+    power_balance,
 };
 
 mod arrays;
@@ -581,7 +582,12 @@ fn per_state<'py>(
     })
 }
 
-/// `rnea` over N states: `Q`, `V`, `A` of shape `(N, nv)` give `(N, nv)` torques.
+/// States per task of [`rnea_batch`]: a few passes of the kernel (`LANES` states each), enough
+/// tasks for every core, each worth handing to one.
+const STATES_PER_TASK: usize = 16 * tellegen_dynamics::LANES;
+
+/// `rnea` over N states: `Q`, `V`, `A` of shape `(N, nv)` give `(N, nv)` torques, by the batch
+/// kernel (several states per instruction) on every core without the GIL.
 #[pyfunction(name = "rnea_batch")]
 fn rnea_batch<'py>(
     py: Python<'py>,
@@ -592,11 +598,33 @@ fn rnea_batch<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let (rows, [q, v, a]) = batch(model, [(q, "Q"), (v, "V"), (a, "A")])?;
     let (q, v, a) = (q.values(), v.values(), a.values());
-    let n = model.inner.nv();
-    per_state(py, model, &[rows, n], &[&q, &v, &a], |d, x, out| {
-        let tau = inverse_dynamics(&model.inner, d, x[0], x[1], x[2], None)?;
-        out.copy_from_slice(tau.as_slice());
-        Ok(())
+    let m = &model.inner;
+    let n = m.nv();
+    let width = (STATES_PER_TASK * n).max(1);
+    filled(py, &[rows, n], |out: &mut [f64]| {
+        py.detach(|| {
+            out.par_chunks_mut(width).enumerate().try_for_each_init(
+                || tellegen_dynamics::Data::new(m),
+                |data, (k, tau)| {
+                    let span = k * width..k * width + tau.len();
+                    let (q, v, a) = (&q[span.clone()], &v[span.clone()], &a[span.clone()]);
+                    inverse_dynamics_batch(m, data, q, v, a, tau).map_err(|e| match e {
+                        // the entry of the whole array, not of this task's part
+                        tellegen_dynamics::Error::NonFinite {
+                            argument,
+                            index,
+                            value,
+                        } => tellegen_dynamics::Error::NonFinite {
+                            argument,
+                            index: index + span.start,
+                            value,
+                        },
+                        e => e,
+                    })
+                },
+            )
+        })
+        .map_err(error)
     })
 }
 

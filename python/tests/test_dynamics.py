@@ -158,7 +158,10 @@ def test_batches_are_their_single_calls(file):
     m = tellegen.crba_batch(model, Q)
     assert tau.shape == (count, n) and acc.shape == (count, n) and m.shape == (count, n, n)
     for k in range(0, count, 97):
-        np.testing.assert_array_equal(tau[k], tellegen.rnea(model, data, Q[k], V[k], A[k]))
+        # rnea_batch runs its own kernel (axis frames, several states per instruction): the same
+        # sums, rounded differently; the other two batches are their single calls bit for bit
+        single = tellegen.rnea(model, data, Q[k], V[k], A[k])
+        np.testing.assert_allclose(tau[k], single, rtol=0, atol=1e-12 * max(1.0, np.abs(single).max()))
         np.testing.assert_array_equal(m[k], tellegen.crba(model, data, Q[k]))
         np.testing.assert_array_equal(acc[k], tellegen.aba(model, data, Q[k], V[k], tau[k]))
     # forward of inverse: the accelerations back

@@ -1,4 +1,5 @@
-//! Inverse dynamics, mass matrix and forward dynamics, fast path, median ns per call:
+//! Inverse dynamics, mass matrix and forward dynamics, fast path, median ns per call (and the
+//! batch kernel over 256 states, the time of the batch):
 //! n = 3 (the paper arm), 6 (PUMA 560), 7, 15, 30, 60 (random revolute chains with random axes),
 //! and the vendors' URDFs as example-robot-data ships them (found through
 //! `tests/oracle/pinocchio_oracle.py robots-dir`; left out with a note when python3 lacks the
@@ -11,10 +12,11 @@
 use std::hint::black_box;
 use std::path::Path;
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tellegen_dynamics::sample::{random_chain, random_state, random_tree};
 use tellegen_dynamics::{
-    Data, Model, Validation, forward_dynamics, inverse_dynamics, load_model, mass_matrix,
+    Data, Model, Validation, forward_dynamics, inverse_dynamics, inverse_dynamics_batch,
+    load_model, mass_matrix,
 };
 
 fn models() -> Vec<(String, Model)> {
@@ -127,9 +129,36 @@ fn bench(c: &mut Criterion) {
                 .unwrap()[0]
             })
         });
+        // a batch of BATCH states, one thread: the time per batch over BATCH is a state's
+        let (mut qs, mut qds, mut qdds) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..BATCH {
+            let (q, qd, qdd) = random_state(n, 100 + k as u64);
+            qs.extend(q);
+            qds.extend(qd);
+            qdds.extend(qdd);
+        }
+        let mut taus = vec![0.0; BATCH * n];
+        g.throughput(Throughput::Elements(BATCH as u64));
+        g.bench_function(BenchmarkId::new("inverse_dynamics_batch", n), |b| {
+            b.iter(|| {
+                inverse_dynamics_batch(
+                    &model,
+                    &mut data,
+                    black_box(&qs),
+                    black_box(&qds),
+                    black_box(&qdds),
+                    &mut taus,
+                )
+                .unwrap();
+                taus[0]
+            })
+        });
         g.finish();
     }
 }
+
+/// States of the batch benchmark.
+const BATCH: usize = 256;
 
 criterion_group! {
     name = benches;

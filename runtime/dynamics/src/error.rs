@@ -64,6 +64,22 @@ pub enum Error {
         /// The argument's length.
         got: usize,
     },
+    /// An array of a batch does not hold one row of `nv` values per state of `q`.
+    #[error(
+        "argument `{argument}` has length {got}: {states} states of a model with {nv} degrees of \
+         freedom take {} values",
+        states * nv
+    )]
+    BatchDimension {
+        /// The argument (`qd`, `qdd`, `tau`, ...).
+        argument: &'static str,
+        /// The states `q` holds (its length over `nv`).
+        states: usize,
+        /// The model's degrees of freedom.
+        nv: usize,
+        /// The argument's length.
+        got: usize,
+    },
     /// A state or torque contains NaN or infinity.
     #[error("argument `{argument}`[{index}] = {value} is not finite")]
     NonFinite {

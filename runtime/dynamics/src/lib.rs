@@ -16,10 +16,10 @@ pub mod sample;
 pub mod spatial;
 
 pub use algo::{
-    PowerBalance, Reference, Twist, bias, center_of_mass, center_of_mass_jacobian,
+    LANES, PowerBalance, Reference, Twist, bias, center_of_mass, center_of_mass_jacobian,
     forward_dynamics, forward_kinematics, frame_jacobian, frame_placement, frame_velocity,
-    gravity_torque, inverse_dynamics, inverse_mass_matrix, joint_reactions, kinetic_energy,
-    mass_matrix, potential_energy, power_balance, tool_pose,
+    gravity_torque, inverse_dynamics, inverse_dynamics_batch, inverse_mass_matrix, joint_reactions,
+    kinetic_energy, mass_matrix, potential_energy, power_balance, tool_pose,
 };
 pub use data::{Data, ExternalWrench, Wrench};
 pub use error::{Error, Result};

@@ -8,9 +8,10 @@
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
 use tellegen_dynamics::sample::{random_chain, random_state, random_tree};
 use tellegen_dynamics::{
-    Data, Frame, FrameKind, Model, Reference, bias, center_of_mass, center_of_mass_jacobian,
+    Data, Frame, FrameKind, LANES, Model, Reference, bias, center_of_mass, center_of_mass_jacobian,
     forward_dynamics, forward_kinematics, frame_jacobian, frame_placement, frame_velocity,
-    inverse_dynamics, inverse_mass_matrix, kinetic_energy, mass_matrix, power_balance,
+    inverse_dynamics, inverse_dynamics_batch, inverse_mass_matrix, kinetic_energy, mass_matrix,
+    power_balance,
 };
 
 /// A random chain (even seeds) or tree (odd seeds) with rotors on every joint.
@@ -223,4 +224,52 @@ fn a_tree_numbered_out_of_depth_first_order_is_consistent() {
     assert!((back - &qdd_v).amax() < 1e-8 * qdd_v.amax());
     let minv = inverse_mass_matrix(&model, &mut data, &q).unwrap();
     assert!((minv * &a - DMatrix::identity(6, 6)).amax() < 1e-9);
+}
+
+/// The batch kernel (axis frames, [`LANES`] states per instruction) against the single call
+/// (world frame, one state) on chains and trees with rotors, prismatic joints among them, at a
+/// count of states that leaves the last pass part empty; and its errors.
+#[test]
+fn the_batch_is_the_single_call_at_every_state() {
+    for n in [1, 2, 6, 7, 14, 30] {
+        for seed in 0..4 {
+            let model = model(n, 90 + seed);
+            let mut data = Data::new(&model);
+            let states = 2 * LANES + 3;
+            let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
+            for k in 0..states {
+                let (a, b, c) = random_state(n, 1000 * seed + k as u64);
+                q.extend(a.iter().map(|x| 3.0 * x));
+                qd.extend(b);
+                qdd.extend(c);
+            }
+            let mut tau = vec![f64::NAN; states * n];
+            inverse_dynamics_batch(&model, &mut data, &q, &qd, &qdd, &mut tau).unwrap();
+            for k in 0..states {
+                let row = k * n..(k + 1) * n;
+                let (q, qd, qdd) = (&q[row.clone()], &qd[row.clone()], &qdd[row.clone()]);
+                let want = inverse_dynamics(&model, &mut data, q, qd, qdd, None).unwrap();
+                let scale = want.amax().max(1.0);
+                for (i, (got, want)) in tau[row.clone()].iter().zip(want.iter()).enumerate() {
+                    assert!(
+                        (got - want).abs() <= 1e-12 * scale,
+                        "n = {n}, seed {seed}, state {k}, joint {i}: {got} against {want}"
+                    );
+                }
+            }
+        }
+    }
+    let model = model(3, 1);
+    let mut data = Data::new(&model);
+    let (q, mut tau) = (vec![0.0; 6], vec![0.0; 6]);
+    let e = inverse_dynamics_batch(&model, &mut data, &q, &q[..5], &q, &mut tau).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "argument `qd` has length 5: 2 states of a model with 3 degrees of freedom take 6 values"
+    );
+    let mut qdd = q.clone();
+    qdd[4] = f64::INFINITY;
+    let e = inverse_dynamics_batch(&model, &mut data, &q, &q, &qdd, &mut tau).unwrap_err();
+    assert!(e.to_string().contains("qdd"), "{e}");
+    assert!(inverse_dynamics_batch(&model, &mut data, &[], &[], &[], &mut []).is_ok());
 }

@@ -11,6 +11,7 @@
 //! |---|---|---|
 //! | `kinematics.rs` | [`forward_kinematics`] | poses, axes, motion subspaces |
 //! | `inverse.rs` | [`inverse_dynamics`], [`bias`], [`gravity_torque`] | `T`, `h` |
+//! | `batch.rs` | [`inverse_dynamics_batch`] | `T` at many states, several per instruction |
 //! | `reactions.rs` | [`joint_reactions`] | wrench at every contact point `C_{i-1,i}` |
 //! | `mass_matrix.rs` | [`mass_matrix`] | `A(q)` |
 //! | `forward.rs` | [`forward_dynamics`] | `q''` (articulated-body recursion) |
@@ -19,6 +20,7 @@
 //! | `inverse_mass.rs` | [`inverse_mass_matrix`] | `A(q)^-1` |
 //! | `frames.rs` | [`frame_placement`], [`frame_velocity`], [`frame_jacobian`], [`center_of_mass`], [`center_of_mass_jacobian`] | named frames, centre of mass |
 
+mod batch;
 mod energy;
 mod forward;
 mod frames;
@@ -29,6 +31,8 @@ mod mass_matrix;
 mod power;
 mod reactions;
 
+pub(crate) use batch::JointLanes;
+pub use batch::{LANES, inverse_dynamics_batch};
 pub use energy::{kinetic_energy, potential_energy};
 pub use forward::forward_dynamics;
 pub use frames::{
