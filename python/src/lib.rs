@@ -582,9 +582,9 @@ fn per_state<'py>(
     })
 }
 
-/// States per task of [`rnea_batch`]: a few passes of the kernel (`LANES` states each), enough
-/// tasks for every core, each worth handing to one.
-const STATES_PER_TASK: usize = 16 * tellegen_dynamics::LANES;
+/// Tasks per worker of [`rnea_batch`]: a few, so that a worker that starts late leaves its
+/// share to the others, but each a workspace made once (a `Data` per task).
+const TASKS_PER_WORKER: usize = 4;
 
 /// `rnea` over N states: `Q`, `V`, `A` of shape `(N, nv)` give `(N, nv)` torques, by the batch
 /// kernel (several states per instruction) on every core without the GIL.
@@ -600,7 +600,13 @@ fn rnea_batch<'py>(
     let (q, v, a) = (q.values(), v.values(), a.values());
     let m = &model.inner;
     let n = m.nv();
-    let width = (STATES_PER_TASK * n).max(1);
+    // whole passes of the kernel (LANES states each) per task
+    let tasks = TASKS_PER_WORKER * rayon::current_num_threads();
+    let passes = rows
+        .div_ceil(tellegen_dynamics::LANES)
+        .div_ceil(tasks)
+        .max(1);
+    let width = (passes * tellegen_dynamics::LANES * n).max(1);
     filled(py, &[rows, n], |out: &mut [f64]| {
         py.detach(|| {
             out.par_chunks_mut(width).enumerate().try_for_each_init(

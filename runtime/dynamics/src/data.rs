@@ -6,7 +6,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::algo::JointLanes;
+use crate::algo::BatchScratch;
 use crate::model::Model;
 use crate::spatial::{Force, Motion, RigidInertia};
 
@@ -106,8 +106,8 @@ pub struct Data {
     /// Mass-matrix scratch: `subspace` as structure of arrays, component c of `S_k` at `(k, c)`
     /// (order `ang.x, ang.y, ang.z, lin.x, lin.y, lin.z`), each component contiguous over k.
     pub(crate) subspace_lanes: DMatrix<f64>,
-    /// [`crate::inverse_dynamics_batch`] scratch: joint i of `LANES` states, axis frame i.
-    pub(crate) batch: Vec<JointLanes>,
+    /// [`crate::inverse_dynamics_batch`] scratch.
+    pub(crate) batch: BatchScratch,
 }
 
 impl Data {
@@ -147,7 +147,7 @@ impl Data {
             local_rotation: vec![Matrix3::identity(); n],
             local_translation: vec![Vector3::zeros(); n],
             subspace_lanes: DMatrix::zeros(n, 6),
-            batch: vec![JointLanes::ZERO; n],
+            batch: BatchScratch::new(n),
         }
     }
 }

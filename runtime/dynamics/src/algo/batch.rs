@@ -93,20 +93,22 @@ impl Neg for X {
 /// taken off in three exact parts (fdlibm's `__rem_pio2` medium case).
 const REDUCED_MAX: f64 = 1.0e6;
 
-/// `(sin x, cos x)` of every lane: `x - n pi/2` into `[-pi/4, pi/4]` (Cody and Waite's three
-/// parts of `pi/2`, fdlibm's), fdlibm's kernel polynomials `__kernel_sin` / `__kernel_cos`
-/// there, and the quadrant `n mod 4` picking and signing them, all lane-wise. Up to `pi/4` it is
-/// `libm::sincos` bit for bit; beyond, within an ulp or two of it (tested).
+/// `(sin x, cos x)` of every `x` into `sin`, `cos` (slices of one length): `x - n pi/2` into
+/// `[-pi/4, pi/4]` (Cody and Waite's three parts of `pi/2`, fdlibm's), fdlibm's kernel
+/// polynomials `__kernel_sin` / `__kernel_cos` there, and the quadrant `n mod 4` picking and
+/// signing them. Up to `pi/4` it is `libm::sincos`; beyond, within an ulp or two of it (tested).
+/// One loop over all the angles of a pass, without calls or early exits, so that the compiler
+/// vectorises it whole (the same steps written on [`X`] it left partly scalar).
 // (the constants as fdlibm prints them, to the digit: they round to its doubles)
 #[allow(clippy::excessive_precision)]
 #[inline(always)]
-fn sin_cos(x: X) -> (X, X) {
-    if x.0.iter().any(|v| v.abs() > REDUCED_MAX) {
-        let (mut s, mut c) = (X::ZERO, X::ZERO);
-        for k in 0..LANES {
-            (s.0[k], c.0[k]) = libm::sincos(x.0[k]);
+fn sin_cos(x: &[f64], sin: &mut [f64], cos: &mut [f64]) {
+    let all = x.iter().zip(sin.iter_mut()).zip(cos.iter_mut());
+    if x.iter().any(|v| v.abs() > REDUCED_MAX) {
+        for ((x, s), c) in all {
+            (*s, *c) = libm::sincos(*x);
         }
-        return (s, c);
+        return;
     }
     // fdlibm's constants: 2/pi; pi/2 as 33 + 33 bits and the rest
     const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
@@ -129,37 +131,34 @@ fn sin_cos(x: X) -> (X, X) {
         2.087_572_321_298_174_827_9e-9,
         -1.135_964_755_778_819_482_65e-11,
     ];
-    // n = round(x 2/pi), its low bits in the mantissa of t (1.5 2^52 + n)
+    // round(v) for |v| < 2^51: v + 1.5 2^52 - 1.5 2^52
     const TO_INT: f64 = 6_755_399_441_055_744.0;
-    let t = X(std::array::from_fn(|k| x.0[k] * INV_PIO2 + TO_INT));
-    let n = t - X::splat(TO_INT);
-    let r = ((x - PIO2_1 * n) - PIO2_2 * n) - PIO2_2T * n;
-    let z = r * r;
-    let w = z * z;
-    let sin_r = {
-        let p =
-            X::splat(S[1]) + z * (X::splat(S[2]) + S[3] * z) + z * w * (X::splat(S[4]) + S[5] * z);
-        r + z * r * (X::splat(S[0]) + z * p)
-    };
-    let cos_r = {
-        let p = z * (X::splat(C[0]) + z * (X::splat(C[1]) + C[2] * z))
-            + w * w * (X::splat(C[3]) + z * (X::splat(C[4]) + C[5] * z));
-        let hz = 0.5 * z;
-        let one_hz = X::splat(1.0) - hz;
-        one_hz + (((X::splat(1.0) - one_hz) - hz) + z * p)
-    };
-    // the quadrant n mod 4 as m = n - 4 round(n / 4), in {-2, ..., 2} (exact): (sin, cos) =
-    // (s, c) at m = 0, (c, -s) at 1, (-s, -c) at +-2, (-c, s) at -1; compares and selects
-    // only, lane-wise
-    let m = n - 4.0 * ((0.25 * n + X::splat(TO_INT)) - X::splat(TO_INT));
-    let (mut sin, mut cos) = (X::ZERO, X::ZERO);
-    for k in 0..LANES {
-        let (m, s, c) = (m.0[k], sin_r.0[k], cos_r.0[k]);
-        let (a, b) = if m.abs() == 1.0 { (c, s) } else { (s, c) };
-        sin.0[k] = if (0.0..=1.5).contains(&m) { a } else { -a };
-        cos.0[k] = if (-1.5..=0.5).contains(&m) { b } else { -b };
+    for ((&x, sin), cos) in all {
+        let n = (x * INV_PIO2 + TO_INT) - TO_INT;
+        let r = ((x - PIO2_1 * n) - PIO2_2 * n) - PIO2_2T * n;
+        let z = r * r;
+        let w = z * z;
+        let sin_r = {
+            let p = S[1] + z * (S[2] + z * S[3]) + z * w * (S[4] + z * S[5]);
+            r + z * r * (S[0] + z * p)
+        };
+        let cos_r = {
+            let p = z * (C[0] + z * (C[1] + z * C[2])) + w * w * (C[3] + z * (C[4] + z * C[5]));
+            let hz = 0.5 * z;
+            let one_hz = 1.0 - hz;
+            one_hz + (((1.0 - one_hz) - hz) + z * p)
+        };
+        // the quadrant n mod 4 as m = n - 4 round(n / 4), in {-2, ..., 2}: (sin, cos) = (s, c)
+        // at m = 0, (c, -s) at 1, (-s, -c) at +-2, (-c, s) at -1
+        let m = n - 4.0 * ((0.25 * n + TO_INT) - TO_INT);
+        let (a, b) = if m.abs() == 1.0 {
+            (cos_r, sin_r)
+        } else {
+            (sin_r, cos_r)
+        };
+        *sin = if (0.0..=1.5).contains(&m) { a } else { -a };
+        *cos = if (-1.5..=0.5).contains(&m) { b } else { -b };
     }
-    (sin, cos)
 }
 
 /// A 3-vector per state.
@@ -285,10 +284,6 @@ impl M3 {
 /// frame i (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct JointLanes {
-    q: X,
-    qd: X,
-    qdd: X,
-    tau: X,
     e: M3,
     r: V3,
     w: V3,
@@ -302,10 +297,6 @@ pub(crate) struct JointLanes {
 impl JointLanes {
     /// Scratch for one joint.
     pub(crate) const ZERO: JointLanes = JointLanes {
-        q: X::ZERO,
-        qd: X::ZERO,
-        qdd: X::ZERO,
-        tau: X::ZERO,
         e: M3([[X::ZERO; 3]; 3]),
         r: V3::ZERO,
         w: V3::ZERO,
@@ -315,6 +306,36 @@ impl JointLanes {
         n: V3::ZERO,
         f: V3::ZERO,
     };
+}
+
+/// The scratch of [`inverse_dynamics_batch`], made once in [`Data`]: per joint, [`LANES`]
+/// states' motions and wrenches, and their inputs and outputs as flat arrays (state k's value
+/// of joint i at `i * LANES + k`).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Scratch {
+    joints: Vec<JointLanes>,
+    /// The inputs and the torques, the sines and cosines of `q`.
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    tau: Vec<f64>,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+}
+
+impl Scratch {
+    /// For `n` joints.
+    pub(crate) fn new(n: usize) -> Scratch {
+        Scratch {
+            joints: vec![JointLanes::ZERO; n],
+            q: vec![0.0; n * LANES],
+            qd: vec![0.0; n * LANES],
+            qdd: vec![0.0; n * LANES],
+            tau: vec![0.0; n * LANES],
+            sin: vec![0.0; n * LANES],
+            cos: vec![0.0; n * LANES],
+        }
+    }
 }
 
 /// `tau(q, q', q'')` at N states: `q`, `qd`, `qdd` and `tau` hold N rows of `nv` values each
@@ -356,26 +377,32 @@ pub fn inverse_dynamics_batch(
     if n == 0 {
         return Ok(());
     }
-    let lanes = &mut data.batch[..n];
+    let scratch = &mut data.batch;
     for start in (0..states).step_by(LANES) {
         let span = start * n..(start + LANES).min(states) * n;
         // state k's row into lane k of each joint (lanes past the last state at zero)
-        for joint in lanes.iter_mut() {
-            (joint.q, joint.qd, joint.qdd) = (X::ZERO, X::ZERO, X::ZERO);
-        }
-        let rows = q[span.clone()]
-            .chunks_exact(n)
-            .zip(qd[span.clone()].chunks_exact(n))
-            .zip(qdd[span.clone()].chunks_exact(n));
-        for (k, ((q, qd), qdd)) in rows.enumerate() {
-            for (i, joint) in lanes.iter_mut().enumerate() {
-                (joint.q.0[k], joint.qd.0[k], joint.qdd.0[k]) = (q[i], qd[i], qdd[i]);
+        let rows = (span.end - span.start) / n;
+        if rows < LANES {
+            for x in [&mut scratch.q, &mut scratch.qd, &mut scratch.qdd] {
+                x.fill(0.0);
             }
         }
-        kernel(model, lanes);
-        for (k, tau) in tau[span].chunks_exact_mut(n).enumerate() {
-            for (t, joint) in tau.iter_mut().zip(lanes.iter()) {
-                *t = joint.tau.0[k];
+        let inputs = [
+            (q, &mut scratch.q),
+            (qd, &mut scratch.qd),
+            (qdd, &mut scratch.qdd),
+        ];
+        for (from, to) in inputs {
+            for (k, row) in from[span.clone()].chunks_exact(n).enumerate() {
+                for (i, &x) in row.iter().enumerate() {
+                    to[i * LANES + k] = x;
+                }
+            }
+        }
+        kernel(model, scratch);
+        for (k, row) in tau[span].chunks_exact_mut(n).enumerate() {
+            for (i, t) in row.iter_mut().enumerate() {
+                *t = scratch.tau[i * LANES + k];
             }
         }
     }
@@ -396,14 +423,25 @@ fn all_finite(x: &[f64]) -> bool {
     sum.0.iter().all(|v| *v == 0.0) && rest.iter().all(|v| v.is_finite())
 }
 
-/// `tau` of every lane of `lanes` from their `q`, `qd`, `qdd`.
+/// The scratch's `tau` from its `q`, `qd`, `qdd`.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512dq", "x86_64+avx2+fma"))]
-fn kernel(model: &Model, lanes: &mut [JointLanes]) {
+fn kernel(model: &Model, scratch: &mut Scratch) {
+    sin_cos(&scratch.q, &mut scratch.sin, &mut scratch.cos);
+    let lanes = &mut scratch.joints[..];
     let n = lanes.len();
+    let of_joint = |x: &[f64], i: usize| {
+        let mut v = X::ZERO;
+        v.0.copy_from_slice(&x[i * LANES..(i + 1) * LANES]);
+        v
+    };
     let base_dv = V3::splat(&-model.gravity);
     for i in 0..n {
         let joint = &model.axis_chain[i];
-        let (qi, qdi, qddi) = (lanes[i].q, lanes[i].qd, lanes[i].qdd);
+        let (qi, qdi, qddi) = (
+            of_joint(&scratch.q, i),
+            of_joint(&scratch.qd, i),
+            of_joint(&scratch.qdd, i),
+        );
         // pose of axis frame i in its parent's: E = rot Rz(q) (then_rz's order), r = trans
         let rot = &joint.rot;
         let (e, r) = if joint.prismatic {
@@ -421,7 +459,7 @@ fn kernel(model: &Model, lanes: &mut [JointLanes]) {
                 },
             )
         } else {
-            let (s, co) = sin_cos(qi);
+            let (s, co) = (of_joint(&scratch.sin, i), of_joint(&scratch.cos, i));
             let row = |a: f64, b: f64, c: f64| [a * co + b * s, b * co - a * s, X::splat(c)];
             (
                 M3([
@@ -470,10 +508,6 @@ fn kernel(model: &Model, lanes: &mut [JointLanes]) {
             .add(&w.cross(&h_lin));
         lanes[i] = JointLanes {
             e,
-            q: qi,
-            qd: qdi,
-            qdd: qddi,
-            tau: X::ZERO,
             r,
             w,
             v,
@@ -488,7 +522,8 @@ fn kernel(model: &Model, lanes: &mut [JointLanes]) {
         let joint = &model.axis_chain[i];
         let l = lanes[i];
         let along = if joint.prismatic { l.f.z } else { l.n.z };
-        lanes[i].tau = along + model.cache[i].armature * l.qdd;
+        let t = along + model.cache[i].armature * of_joint(&scratch.qdd, i);
+        scratch.tau[i * LANES..(i + 1) * LANES].copy_from_slice(&t.0);
         let parent = model.cache[i].parent;
         if parent != NO_PARENT {
             let f = l.e.mul(&l.f);
@@ -540,27 +575,30 @@ mod tests {
             -1e12,
             1e300,
         ]);
-        for chunk in angles.chunks(LANES) {
-            let mut x = X::ZERO;
-            x.0[..chunk.len()].copy_from_slice(chunk);
-            let (s, c) = sin_cos(x);
-            for (k, &a) in chunk.iter().enumerate() {
-                let (ws, wc) = libm::sincos(a);
-                if a.abs() <= std::f64::consts::FRAC_PI_4 || a.abs() > REDUCED_MAX {
-                    assert_eq!((s.0[k], c.0[k]), (ws, wc), "at {a:e}");
-                } else {
-                    let ulp = f64::EPSILON;
-                    assert!(
-                        (s.0[k] - ws).abs() <= 2.0 * ulp,
-                        "sin {a:e}: {} against {ws}",
-                        s.0[k]
-                    );
-                    assert!(
-                        (c.0[k] - wc).abs() <= 2.0 * ulp,
-                        "cos {a:e}: {} against {wc}",
-                        c.0[k]
-                    );
-                }
+        let (mut sin, mut cos) = (vec![0.0; angles.len()], vec![0.0; angles.len()]);
+        // the large ones apart: one of them sends its whole call to libm
+        let (small, large): (Vec<f64>, Vec<f64>) =
+            angles.iter().partition(|a| a.abs() <= REDUCED_MAX);
+        let angles = [small, large].concat();
+        let split = angles.iter().position(|a| a.abs() > REDUCED_MAX).unwrap();
+        sin_cos(&angles[..split], &mut sin[..split], &mut cos[..split]);
+        sin_cos(&angles[split..], &mut sin[split..], &mut cos[split..]);
+        for (k, &a) in angles.iter().enumerate() {
+            let (ws, wc) = libm::sincos(a);
+            if a.abs() <= std::f64::consts::FRAC_PI_4 || a.abs() > REDUCED_MAX {
+                assert_eq!((sin[k], cos[k]), (ws, wc), "at {a:e}");
+            } else {
+                let ulp = f64::EPSILON;
+                assert!(
+                    (sin[k] - ws).abs() <= 2.0 * ulp,
+                    "sin {a:e}: {} against {ws}",
+                    sin[k]
+                );
+                assert!(
+                    (cos[k] - wc).abs() <= 2.0 * ulp,
+                    "cos {a:e}: {} against {wc}",
+                    cos[k]
+                );
             }
         }
     }

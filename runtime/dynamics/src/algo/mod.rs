@@ -31,7 +31,7 @@ mod mass_matrix;
 mod power;
 mod reactions;
 
-pub(crate) use batch::JointLanes;
+pub(crate) use batch::Scratch as BatchScratch;
 pub use batch::{LANES, inverse_dynamics_batch};
 pub use energy::{kinetic_energy, potential_energy};
 pub use forward::forward_dynamics;
