@@ -207,6 +207,11 @@ def test_bad_arguments_are_value_errors_naming_them():
             tellegen.rnea(model, data, *args)
     with pytest.raises(ValueError, match=r"argument `V`: expected .* shape \(3, 6\)"):
         tellegen.rnea_batch(model, np.zeros((3, 6)), np.zeros((4, 6)), np.zeros((3, 6)))
+    # a value that is not finite, named by its place in the whole (N, nv) array, row-major
+    Q = np.zeros((1000, 6))
+    Q[700, 2] = np.nan
+    with pytest.raises(ValueError, match=r"argument `q`\[4202\] = NaN is not finite"):
+        tellegen.rnea_batch(model, Q, np.zeros((1000, 6)), np.zeros((1000, 6)))
     with pytest.raises(ValueError, match="has no frame `nowhere`"):
         tellegen.frame_placement(model, data, "nowhere")
     with pytest.raises(ValueError, match="argument `reference_frame`"):
