@@ -212,16 +212,6 @@ impl V3 {
         }
     }
 
-    /// A constant vector of the model crossed with this one.
-    #[inline(always)]
-    fn crossed_by(c: &Vector3<f64>, o: &V3) -> V3 {
-        V3 {
-            x: c.y * o.z - c.z * o.y,
-            y: c.z * o.x - c.x * o.z,
-            z: c.x * o.y - c.y * o.x,
-        }
-    }
-
     /// `self x (s e_z)`.
     #[inline(always)]
     fn cross_z(&self, s: X) -> V3 {
@@ -363,15 +353,9 @@ pub fn inverse_dynamics_batch(
         }
     }
     for (argument, x) in [("q", q), ("qd", qd), ("qdd", qdd)] {
-        if all_finite(x) {
-            continue;
-        }
-        if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                argument,
-                index,
-                value,
-            });
+        // (the scan that vectorises first, the search for the culprit only when it fails)
+        if !all_finite(x) {
+            super::check_finite(argument, x)?;
         }
     }
     if n == 0 {
@@ -379,9 +363,9 @@ pub fn inverse_dynamics_batch(
     }
     let scratch = &mut data.batch;
     for start in (0..states).step_by(LANES) {
-        let span = start * n..(start + LANES).min(states) * n;
+        let rows = (states - start).min(LANES);
+        let span = start * n..(start + rows) * n;
         // state k's row into lane k of each joint (lanes past the last state at zero)
-        let rows = (span.end - span.start) / n;
         if rows < LANES {
             for x in [&mut scratch.q, &mut scratch.qd, &mut scratch.qdd] {
                 x.fill(0.0);
@@ -496,16 +480,14 @@ fn kernel(model: &Model, scratch: &mut Scratch) {
         }
         // the terminal equations: I a + v x* I v, about the origin of frame i
         let body = &joint.body;
-        let h_ang = mul_const(&body.i_o, &w).add(&V3::crossed_by(&body.h, &v));
-        let h_lin = v.scale(body.m).sub(&V3::crossed_by(&body.h, &w));
+        let h = V3::splat(&body.h);
+        let h_ang = mul_const(&body.i_o, &w).add(&h.cross(&v));
+        let h_lin = v.scale(body.m).sub(&h.cross(&w));
         let n_i = mul_const(&body.i_o, &dw)
-            .add(&V3::crossed_by(&body.h, &dv))
+            .add(&h.cross(&dv))
             .add(&w.cross(&h_ang))
             .add(&v.cross(&h_lin));
-        let f_i = dv
-            .scale(body.m)
-            .sub(&V3::crossed_by(&body.h, &dw))
-            .add(&w.cross(&h_lin));
+        let f_i = dv.scale(body.m).sub(&h.cross(&dw)).add(&w.cross(&h_lin));
         lanes[i] = JointLanes {
             e,
             r,

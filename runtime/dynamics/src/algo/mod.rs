@@ -82,14 +82,19 @@ pub(crate) fn check(argument: &'static str, x: &[f64], n: usize) -> Result<()> {
             got: x.len(),
         });
     }
-    if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(Error::NonFinite {
+    check_finite(argument, x)
+}
+
+/// Check that every value of an input is finite: the first that is not, by its index.
+pub(crate) fn check_finite(argument: &'static str, x: &[f64]) -> Result<()> {
+    match x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        Some((index, &value)) => Err(Error::NonFinite {
             argument,
             index,
             value,
-        });
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 pub(crate) fn check_external(f_ext: Option<&[ExternalWrench]>, n: usize) -> Result<()> {
